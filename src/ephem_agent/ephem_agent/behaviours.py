@@ -1,0 +1,207 @@
+"""The robot's py_trees behaviours and the context they act on.
+
+Every behaviour reads the robot's :class:`RobotContext` (observation in,
+command out). The context lives on the py_trees blackboard under the
+robot's namespace (``/robot_<i>/context``), so many robots can share one
+process; each behaviour resolves it once in ``setup`` and keeps the
+reference, which keeps blackboard look-ups out of the per-tick path.
+
+Statuses, per behaviour:
+
+========== ========================= ======================= ==========================
+behaviour  SUCCESS                   RUNNING                 FAILURE
+========== ========================= ======================= ==========================
+Avoid      never                     steering away           no robot too close
+Sense      carrying / seeing colour  never                   otherwise
+Deliver    drop commanded at zone    steering to the zone    not carrying that colour
+Fetch      never                     steering / picking      carrying, or none seen
+Ask        never                     never                   always (asks as a side effect)
+Walk       never                     always                  never
+========== ========================= ======================= ==========================
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+
+import py_trees
+from py_trees.common import Access, Status
+
+from .arena import ArenaGeometry
+from .config import BrainConfig
+from .messages import ACTION_DROP, ACTION_NONE, ACTION_PICK, NO_TARGET, Observation
+
+CONTEXT_KEY = "context"
+
+
+@dataclass(slots=True)
+class RobotContext:
+    """Everything the behaviours of one robot read and write during a tick."""
+
+    name: str
+    config: BrainConfig
+    arena: ArenaGeometry
+    rng: random.Random
+    known: set[int] = field(default_factory=set)  # colours with a subtree (innate or learned)
+    obs: Observation | None = None
+    # The command being built by this tick.
+    linear: float = 0.0
+    angular: float = 0.0
+    action: int = ACTION_NONE
+    target_id: int = NO_TARGET
+    # Side outputs of this tick.
+    asked: list[int] = field(default_factory=list)  # unknown colours seen (Ask)
+    sensed: set[int] = field(default_factory=set)  # colours whose condition held (Sense)
+    # Random-walk state.
+    walk_countdown: int = 0
+    walk_turn: float = 0.0
+
+    def reset_command(self) -> None:
+        self.linear = 0.0
+        self.angular = 0.0
+        self.action = ACTION_NONE
+        self.target_id = NO_TARGET
+        self.asked.clear()
+        self.sensed.clear()
+
+    def steer_to(self, tx: float, ty: float, speed: float | None = None) -> float:
+        """Point the command at (tx, ty); returns the distance to it."""
+        obs = self.obs
+        dx, dy = tx - obs.x, ty - obs.y
+        error = _wrap(math.atan2(dy, dx) - obs.theta)
+        # Turn within one step at most; drive only when roughly facing the goal.
+        dt_turn = self.config.max_turn
+        self.angular = max(-dt_turn, min(dt_turn, error * 100.0))
+        cruise = self.config.cruise_speed if speed is None else speed
+        self.linear = cruise * max(0.0, math.cos(error))
+        return math.hypot(dx, dy)
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class RobotBehaviour(py_trees.behaviour.Behaviour):
+    """A behaviour that acts on its robot's context, found on the blackboard."""
+
+    def __init__(self, name: str, namespace: str):
+        super().__init__(name)
+        self.namespace = namespace
+        self.ctx: RobotContext | None = None
+
+    def setup(self, **kwargs) -> None:
+        client = self.attach_blackboard_client(name=self.name, namespace=self.namespace)
+        client.register_key(key=CONTEXT_KEY, access=Access.READ)
+        self.ctx = client.get(CONTEXT_KEY)
+
+
+class Avoid(RobotBehaviour):
+    """Steer away from the nearest robot closer than ``avoid_distance``."""
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        limit = ctx.config.avoid_distance
+        xy = ctx.obs.robot_xy
+        if not xy:
+            return Status.FAILURE
+        # robot_xy is nearest first.
+        ox, oy = xy[0], xy[1]
+        obs = ctx.obs
+        if math.hypot(ox - obs.x, oy - obs.y) >= limit:
+            return Status.FAILURE
+        ctx.steer_to(2.0 * obs.x - ox, 2.0 * obs.y - oy)
+        return Status.RUNNING
+
+
+class Sense(RobotBehaviour):
+    """The condition of a colour's subtree: carrying that colour, or free and seeing it."""
+
+    def __init__(self, name: str, namespace: str, colour: int):
+        super().__init__(name, namespace)
+        self.colour = colour
+
+    def update(self) -> Status:
+        obs = self.ctx.obs
+        if obs.carrying_colour == self.colour or (obs.carrying == NO_TARGET and self.colour in obs.target_colours):
+            self.ctx.sensed.add(self.colour)
+            return Status.SUCCESS
+        return Status.FAILURE
+
+
+class Deliver(RobotBehaviour):
+    """Carry a target of ``colour`` to (x, y) and drop it there."""
+
+    def __init__(self, name: str, namespace: str, colour: int, x: float, y: float, radius: float):
+        super().__init__(name, namespace)
+        self.colour, self.x, self.y, self.radius = colour, x, y, radius
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        if ctx.obs.carrying_colour != self.colour:
+            return Status.FAILURE
+        if ctx.steer_to(self.x, self.y) <= self.radius:
+            ctx.linear = ctx.angular = 0.0
+            ctx.action = ACTION_DROP
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+class Fetch(RobotBehaviour):
+    """Go to the nearest visible free target of ``colour`` and pick it up."""
+
+    def __init__(self, name: str, namespace: str, colour: int, reach: float):
+        super().__init__(name, namespace)
+        self.colour, self.reach = colour, reach
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        obs = ctx.obs
+        if obs.carrying != NO_TARGET:
+            return Status.FAILURE
+        colours = obs.target_colours
+        try:
+            i = colours.index(self.colour)  # targets are nearest first
+        except ValueError:
+            return Status.FAILURE
+        tx, ty = obs.target_xy[2 * i], obs.target_xy[2 * i + 1]
+        if ctx.steer_to(tx, ty) <= self.reach:
+            ctx.linear = ctx.angular = 0.0
+            ctx.action = ACTION_PICK
+            ctx.target_id = obs.target_ids[i]
+        return Status.RUNNING
+
+
+class Ask(RobotBehaviour):
+    """Note every visible colour the robot has no subtree for; the brain turns them into queries."""
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        for colour in ctx.obs.target_colours:
+            if colour not in ctx.known and colour not in ctx.asked:
+                ctx.asked.append(colour)
+        return Status.FAILURE
+
+
+class Walk(RobotBehaviour):
+    """Random walk: a new random turn rate every ``walk_turn_period`` steps, away from walls."""
+
+    def initialise(self) -> None:
+        self.ctx.walk_countdown = 0
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        cfg, obs, arena = ctx.config, ctx.obs, ctx.arena
+        margin = cfg.wall_margin
+        if not (margin <= obs.x <= arena.width - margin and margin <= obs.y <= arena.height - margin):
+            ctx.steer_to(arena.width / 2.0, arena.height / 2.0)
+            ctx.walk_countdown = 0
+            return Status.RUNNING
+        if ctx.walk_countdown <= 0:
+            ctx.walk_turn = ctx.rng.uniform(-cfg.max_turn, cfg.max_turn) / 2.0
+            ctx.walk_countdown = cfg.walk_turn_period
+        ctx.walk_countdown -= 1
+        ctx.linear = cfg.cruise_speed
+        ctx.angular = ctx.walk_turn
+        return Status.RUNNING

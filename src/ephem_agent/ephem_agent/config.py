@@ -1,0 +1,93 @@
+"""The brain's parameters, with units, defaults and validation.
+
+Durations are in iterations (one iteration = 0.01 s of simulated time),
+distances in metres, speeds in m/s and rad/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+from .errors import ConfigError
+
+EVICTION_POLICIES = ("oldest", "lru", "reject")
+
+
+@dataclass(frozen=True, slots=True)
+class BrainConfig:
+    sharing: bool = True  # answer and send queries at all (False gives the NL floor)
+    comm_range: float = 5.0  # m, a message is heard only within this distance
+    query_timeout: int = 500  # iterations a query stays open (reference logs: ~500)
+    memory_duration: int = 20000  # iterations a learned subtree is kept
+    memory_size: int = 4  # learned subtrees held at most
+    eviction: str = "oldest"  # oldest | lru | reject, when memory is full
+    check_period: int = 100  # iterations between memory-manager checks
+    cruise_speed: float = 1.0  # m/s, forward speed when walking or approaching
+    max_turn: float = 3.0  # rad/s, turn-rate limit used when steering
+    walk_turn_period: int = 100  # iterations between random-walk heading changes
+    avoid_distance: float = 0.4  # m, another robot closer than this is avoided
+    wall_margin: float = 0.5  # m, the walk turns back this far from a wall
+    deliver_radius: float = 0.75  # m, drop once this close to the zone centre
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], prefix: str = "brain") -> BrainConfig:
+        return build_config(cls, values, prefix, _check_brain)
+
+
+def _check_brain(c: BrainConfig, prefix: str) -> None:
+    positive = ("comm_range", "query_timeout", "memory_duration", "memory_size",
+                "check_period", "cruise_speed", "max_turn", "walk_turn_period",
+                "deliver_radius")
+    for name in positive:
+        if getattr(c, name) <= 0:
+            raise ConfigError(f"{prefix}.{name}: must be > 0, got {getattr(c, name)!r}")
+    for name in ("avoid_distance", "wall_margin"):
+        if getattr(c, name) < 0:
+            raise ConfigError(f"{prefix}.{name}: must be >= 0, got {getattr(c, name)!r}")
+    if c.eviction not in EVICTION_POLICIES:
+        raise ConfigError(
+            f"{prefix}.eviction: must be one of {', '.join(EVICTION_POLICIES)}, got {c.eviction!r}"
+        )
+
+
+def build_config(cls: Any, values: dict[str, Any], prefix: str, check: Any = None) -> Any:
+    """Build a frozen config dataclass from a mapping, naming any bad key.
+
+    Unknown keys and wrong types are errors; ints are accepted for floats.
+    """
+    if values is None:
+        values = {}
+    if not isinstance(values, dict):
+        raise ConfigError(f"{prefix}: must be a mapping, got {type(values).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in known:
+            raise ConfigError(f"{prefix}.{key}: unknown parameter (known: {', '.join(known)})")
+        kwargs[key] = _coerce(f"{prefix}.{key}", known[key].type, value)
+    config = cls(**kwargs)
+    if check is not None:
+        check(config, prefix)
+    return config
+
+
+def _coerce(name: str, type_name: Any, value: Any) -> Any:
+    expected = type_name if isinstance(type_name, str) else type_name.__name__
+    if expected == "bool":
+        if isinstance(value, bool):
+            return value
+    elif expected == "int":
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif expected == "float":
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if value != value or value in (float("inf"), float("-inf")):
+                raise ConfigError(f"{name}: must be a finite number, got {value!r}")
+            return float(value)
+    elif expected == "str":
+        if isinstance(value, str):
+            return value
+    else:
+        return value
+    raise ConfigError(f"{name}: must be {expected}, got {type(value).__name__} {value!r}")

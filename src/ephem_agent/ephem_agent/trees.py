@@ -1,0 +1,68 @@
+"""Assembly of a robot's behaviour tree, per robot kind, in one place.
+
+::
+
+    robot_<i>            Selector (memory=False)
+    ├── avoid            Avoid
+    ├── knowledge        Selector (memory=False): one subtree per colour known
+    │   ├── handle_R     seq(sense, sel(deliver, fetch))   innate, then learned,
+    │   └── ...                                            each in colour order
+    ├── ask              Ask
+    └── walk             Walk
+
+Learned subtrees are grafted into and pruned from ``knowledge`` by the brain,
+between ticks only. :func:`build` turns a :class:`~ephem_agent.subtree.Node`
+into live behaviours; it knows only the whitelisted types.
+"""
+
+from __future__ import annotations
+
+import py_trees
+
+from .behaviours import Ask, Avoid, Deliver, Fetch, Sense, Walk
+from .messages import COLOUR_LETTERS, colour_from_letter
+from .subtree import Node
+
+KINDS = ("I", "M", "R", "G", "Y", "B")
+
+
+def innate_colours(kind: str) -> frozenset[int]:
+    """The colours a robot of ``kind`` knows from birth."""
+    if kind == "I":
+        return frozenset()
+    if kind == "M":
+        return frozenset(range(4))
+    if kind in KINDS:
+        return frozenset({colour_from_letter(kind)})
+    raise ValueError(f"unknown robot kind {kind!r}, expected one of {', '.join(KINDS)}")
+
+
+def build(node: Node, namespace: str, name: str | None = None) -> py_trees.behaviour.Behaviour:
+    """Live py_trees behaviours for a subtree description."""
+    if node.kind in ("seq", "sel"):
+        label = name or node.kind
+        cls = py_trees.composites.Sequence if node.kind == "seq" else py_trees.composites.Selector
+        behaviour = cls(label, memory=False)
+        behaviour.add_children([build(child, namespace) for child in node.children])
+        return behaviour
+    p = dict(node.params)
+    letter = COLOUR_LETTERS[int(p["colour"])]
+    if node.kind == "sense":
+        return Sense(f"sense_{letter}", namespace, int(p["colour"]))
+    if node.kind == "deliver":
+        return Deliver(f"deliver_{letter}", namespace, int(p["colour"]), p["x"], p["y"], p["radius"])
+    if node.kind == "fetch":
+        return Fetch(f"fetch_{letter}", namespace, int(p["colour"]), p["reach"])
+    raise ValueError(f"no behaviour for {node.kind!r}")
+
+
+def handler_name(colour: int) -> str:
+    return f"handle_{COLOUR_LETTERS[colour]}"
+
+
+def robot_tree(name: str, namespace: str) -> tuple[py_trees.trees.BehaviourTree, py_trees.composites.Selector]:
+    """The tree of a robot with no colour subtrees yet, and its knowledge selector."""
+    knowledge = py_trees.composites.Selector("knowledge", memory=False)
+    root = py_trees.composites.Selector(name, memory=False)
+    root.add_children([Avoid("avoid", namespace), knowledge, Ask("ask", namespace), Walk("walk", namespace)])
+    return py_trees.trees.BehaviourTree(root), knowledge

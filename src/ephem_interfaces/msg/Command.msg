@@ -1,0 +1,11 @@
+# Robot i's action for step `step` (robot -> /robot_<i>/command).
+
+uint8 ACTION_NONE=0
+uint8 ACTION_PICK=1
+uint8 ACTION_DROP=2
+
+uint32 step
+geometry_msgs/Twist velocity   # linear.x [m/s] and angular.z [rad/s] of a unicycle
+uint8 action
+int32 target_id                # target to pick (ACTION_PICK), -1 otherwise
+uint32 knowledge_sent          # knowledge messages this robot published in `step`

@@ -1,0 +1,19 @@
+# A robot's knowledge, published on /robot_<i>/knowledge whenever it changes.
+# Bit c of a mask is colour c (KnowledgeQuery.RED..BLUE).
+
+uint32 step
+string robot
+string kind                 # I, M, R, G, Y or B
+uint8 innate_mask           # colours known from birth (never forgotten)
+uint8 learned_mask          # colours held as grafted subtrees
+int64[4] learned_at         # step each learned colour was grafted, -1 when not held
+string event                # what changed: graft, forget, evict, reject, duplicate, spawn
+uint8 event_colour          # colour the event concerns, 255 for none
+string reason               # for reject: why (parser error or protocol rule)
+uint32 queries_sent
+uint32 responses_sent
+uint32 grafted
+uint32 forgotten            # pruned for age (memory duration)
+uint32 evicted              # pruned for room (memory size)
+uint32 rejected             # responses refused (bad string, unsolicited, ...)
+uint32 duplicates           # responses whose subtree was already held
