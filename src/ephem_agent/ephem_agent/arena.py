@@ -16,9 +16,13 @@ from .messages import BLUE, GREEN, RED, YELLOW
 
 @dataclass(frozen=True, slots=True)
 class ArenaGeometry:
-    width: float
-    height: float
-    zone_size: float
+    width: float = 20.0
+    height: float = 20.0
+    zone_size: float = 3.0
+
+    @classmethod
+    def default(cls) -> ArenaGeometry:
+        return cls()
 
     def zone_bounds(self, colour: int) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of the zone of ``colour``."""

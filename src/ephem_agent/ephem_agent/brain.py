@@ -69,13 +69,13 @@ class Brain:
         config: BrainConfig,
         arena: ArenaGeometry,
         seed: int,
-        reach: float,
+        reach: float | None = None,
     ):
         self.name = name
         self.kind = kind
         self.config = config
         self.innate = innate_colours(kind)
-        self.reach = reach
+        self.reach = config.pick_reach if reach is None else reach
         self.memory = EphemeralMemory(config.memory_duration, config.memory_size, config.eviction, config.check_period)
         self.ctx = RobotContext(name=name, config=config, arena=arena, rng=random.Random(seed))
         namespace = "/" + name

@@ -55,7 +55,8 @@ def _node_text(node: Node) -> str:
 def _value_text(key: str, kind: str, value: ParamValue) -> str:
     if SCHEMA.get(kind, {}).get(key) == "colour":
         return COLOUR_LETTERS[int(value)]
-    return repr(float(value))
+    # + 0.0 turns -0.0 into 0.0: the two compare equal, so they must print alike.
+    return repr(float(value) + 0.0)
 
 
 def parse(text: str | bytes) -> Node:
@@ -73,12 +74,20 @@ def parse(text: str | bytes) -> Node:
         raise SubtreeParseError(f"string longer than {MAX_LENGTH} characters ({len(text)})", MAX_LENGTH)
     prefix = VERSION + " "
     if not text.startswith(prefix):
+        if text.startswith(VERSION):
+            after = text[len(VERSION) : len(VERSION) + 1] or "end of string"
+            raise SubtreeParseError(f"expected ' ' after the version header, found {after!r}", len(VERSION))
         found = text.split(" ", 1)[0][:16]
         raise SubtreeParseError(f"expected version header {VERSION!r}, found {found!r}", 0)
     parser = _Parser(text, len(prefix))
     node = parser.node(depth=1)
     if parser.pos != len(text):
         raise SubtreeParseError("unexpected text after the tree", parser.pos)
+    # A short literal can print longer in canonical form (1e4 -> 10000.0); the
+    # tree must stay representable, or whoever accepts it could not pass it on.
+    canonical = len(serialize(node))
+    if canonical > MAX_LENGTH:
+        raise SubtreeParseError(f"canonical form longer than {MAX_LENGTH} characters ({canonical})", len(prefix))
     return node
 
 

@@ -29,6 +29,7 @@ class BrainConfig:
     avoid_distance: float = 0.4  # m, another robot closer than this is avoided
     wall_margin: float = 0.5  # m, the walk turns back this far from a wall
     deliver_radius: float = 0.75  # m, drop once this close to the zone centre
+    pick_reach: float = 0.25  # m, command a pick this close (kept below the world's reach)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], prefix: str = "brain") -> BrainConfig:
@@ -38,7 +39,7 @@ class BrainConfig:
 def _check_brain(c: BrainConfig, prefix: str) -> None:
     positive = ("comm_range", "query_timeout", "memory_duration", "memory_size",
                 "check_period", "cruise_speed", "max_turn", "walk_turn_period",
-                "deliver_radius")
+                "deliver_radius", "pick_reach")
     for name in positive:
         if getattr(c, name) <= 0:
             raise ConfigError(f"{prefix}.{name}: must be > 0, got {getattr(c, name)!r}")

@@ -1,0 +1,39 @@
+# ephem: the two commands of the README are `make demo` and `make test`.
+# Each bootstraps on first use (.venv from requirements.lock, colcon build)
+# and reuses both afterwards; see scripts/bootstrap.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+.PHONY: help bootstrap demo test shell lint clean distclean
+
+# Extra pytest arguments, e.g. make test PYTEST_ARGS="-k exchange -x"
+PYTEST_ARGS ?=
+
+help:
+	@echo "make demo       run the main job (for now: a knowledge query/response between two processes)"
+	@echo "make test       run the test suite"
+	@echo "make shell      a bash shell with everything sourced (same as: source scripts/env.sh)"
+	@echo "make bootstrap  create .venv and build the workspace (done by the others when needed)"
+	@echo "make lint       ruff over src/ and tests/"
+	@echo "make clean      remove build/ install/ log/ (keeps .venv); make distclean also removes .venv"
+	@echo "scripts/run <entry_point> [args]   run any entry point (like ros2 run)"
+
+bootstrap:
+	@scripts/bootstrap
+
+demo:
+	@scripts/run exchange_demo
+
+test:
+	@source scripts/env.sh && python -m pytest $(PYTEST_ARGS)
+
+shell:
+	@source scripts/env.sh && exec bash --rcfile <(echo '[ -f ~/.bashrc ] && source ~/.bashrc; source "$$EPHEM_ROOT/scripts/env.sh"; PS1="(ephem) $${PS1:-\$$ }"') -i
+
+lint:
+	@source scripts/env.sh && ruff check src tests
+
+clean:
+	rm -rf build install log
+
+distclean: clean
+	rm -rf .venv .bootstrap.lock

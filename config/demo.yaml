@@ -1,0 +1,14 @@
+# A short trial for the quick start and the tests: 10 robots, 2000 iterations.
+description: short demo trial
+extends: defaults.yaml
+world:
+  arena_width: 10.0
+  arena_height: 10.0
+  zone_size: 2.0
+  target_counts: [8, 8, 8, 8]
+trial:
+  iterations: 2000
+  robots: {I: 8, M: 2}
+  trials: 1
+conditions:
+  demo: {}

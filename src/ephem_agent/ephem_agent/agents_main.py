@@ -1,0 +1,92 @@
+"""``agents``: one process hosting one or many robot nodes.
+
+    agents --config config/demo.yaml --condition demo --trial 0 --robots 0-9
+
+All nodes share one ``rclpy.experimental.EventsExecutor`` (about 10x the
+single-threaded executor's throughput here, BRIEF section 10).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+
+from .cli import add_trial_arguments, run_main, split_ros_args
+from .errors import ConfigError
+from .experiment import load_experiment_file
+from .seeding import robot_seeds
+
+
+def parse_robots(text: str | None, n: int) -> list[int]:
+    """'0-4,7' -> [0, 1, 2, 3, 4, 7]; None -> every robot."""
+    if text is None:
+        return list(range(n))
+    indices: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                first, last = part.split("-", 1)
+                indices += range(int(first), int(last) + 1)
+            elif part:
+                indices.append(int(part))
+    except ValueError:
+        raise ConfigError(f"--robots: expected indices like '0-4,7', got {text!r}") from None
+    bad = [i for i in indices if not 0 <= i < n]
+    if bad:
+        raise ConfigError(f"--robots: robot {bad[0]} does not exist (the trial has robots 0..{n - 1})")
+    if not indices:
+        raise ConfigError("--robots: no robot selected")
+    return sorted(set(indices))
+
+
+def main(argv: list[str]) -> int:
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0])
+    add_trial_arguments(parser)
+    parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
+    parser.add_argument("--barrier-timeout", type=float, default=5.0,
+                        help="seconds to wait for a step's knowledge messages before going on")
+    args = parser.parse_args(own)
+    experiment = load_experiment_file(args.config)
+    condition = args.condition or experiment.condition_names()[0]
+    settings = experiment.trial_settings(condition, args.trial, args.iterations)
+    indices = parse_robots(args.robots, len(settings.kinds))
+    if args.barrier_timeout <= 0:
+        raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from .agent_node import AgentNode
+
+    seeds = robot_seeds(settings.seed, len(settings.kinds))
+    rclpy.init(args=["agents", *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = {"now": False}
+
+    def request_stop(signum, frame):
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    executor = EventsExecutor()
+    nodes = [AgentNode(settings, i, seeds[i], args.barrier_timeout) for i in indices]
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while not stop["now"] and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
+
+
+def entry_point() -> None:
+    run_main(main)
+
+
+if __name__ == "__main__":
+    entry_point()

@@ -1,0 +1,36 @@
+"""Shared command-line plumbing: trial arguments and clean failures for user errors."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+from .errors import EphemError
+
+
+def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", required=True, help="experiment YAML file, e.g. config/demo.yaml")
+    parser.add_argument("--condition", help="condition name in the file (default: its first)")
+    parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial")
+    parser.add_argument("--iterations", type=int, help="override the trial's iterations")
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Our own arguments, and the ``--ros-args ...`` tail that rclpy parses."""
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return argv[:i], argv[i:]
+    return argv, []
+
+
+def run_main(main: Callable[[list[str]], int], argv: list[str] | None = None) -> None:
+    """Run a CLI main; an ephem user error prints one line and exits 2, no traceback."""
+    try:
+        code = main(sys.argv[1:] if argv is None else argv)
+    except EphemError as error:
+        print(f"error: {error}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code)

@@ -1,0 +1,247 @@
+"""A knowledge query and its answer, between two processes, over DDS.
+
+``exchange_demo`` (``scripts/run exchange_demo``, or ``ros2 run ephem_agent
+exchange_demo`` on a ROS install) starts a responder process, a robot of kind
+M that knows every colour, and then asks it, as a robot of kind I, for the
+subtree that handles one colour: a ``KnowledgeQuery`` on ``/knowledge/query``,
+answered by a ``KnowledgeResponse`` on ``/knowledge/response`` that carries
+the subtree as its canonical string. The asker parses the string with the
+real codec and prints what was asked and answered. Both topics are reliable.
+
+It is the main job until the swarm exists. Exit status 0 when the answer came
+back and parsed, 1 otherwise; every wait is bounded by ``--timeout``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+QUERY_TOPIC = "/knowledge/query"
+RESPONSE_TOPIC = "/knowledge/response"
+# A topic that collects replies from N robots needs a history of at least N
+# (BRIEF section 4): 64 covers the study's 50 robots.
+KNOWLEDGE_DEPTH = 64
+COLOUR_NAMES = ("RED", "GREEN", "YELLOW", "BLUE")
+
+
+def knowledge_qos():
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=KNOWLEDGE_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def _say(who: str, text: str) -> None:
+    print(f"[{who}] {text}", flush=True)
+
+
+def _spin_until(executor, done, deadline: float) -> bool:
+    while not done():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.05)
+    return True
+
+
+def _example_subtree(colour: int) -> str:
+    """The canonical string of an M robot's subtree for ``colour``."""
+    from .arena import ArenaGeometry
+    from .codec import serialize
+    from .subtree import colour_handler
+
+    arena = ArenaGeometry(width=20.0, height=20.0, zone_size=2.0)
+    zone_x, zone_y = arena.zone_centre(colour)
+    return serialize(colour_handler(colour, zone_x, zone_y, radius=1.0, reach=0.25))
+
+
+def run_responder(name: str, asker: str, timeout: float) -> int:
+    """Answer every query of ``asker``; return once the asker has left."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse
+
+    rclpy.init()
+    node = rclpy.create_node(name)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    pending: list[KnowledgeQuery] = []
+    answered = 0
+    seq = 0
+    publisher = node.create_publisher(KnowledgeResponse, RESPONSE_TOPIC, knowledge_qos())
+
+    def on_query(query: KnowledgeQuery) -> None:
+        if query.asker == asker:
+            pending.append(query)
+
+    def answer(query: KnowledgeQuery) -> None:
+        nonlocal seq, answered
+        seq += 1
+        subtree = _example_subtree(query.colour)
+        if not answered:
+            _say(name, f"heard query {query.query_id} from {query.asker} for {COLOUR_NAMES[query.colour]}; answering with {subtree}")
+        publisher.publish(
+            KnowledgeResponse(
+                step=query.step,
+                seq=seq,
+                query_id=query.query_id,
+                responder=name,
+                asker=query.asker,
+                x=15.0,
+                y=4.5,
+                colour=query.colour,
+                subtree=subtree,
+            )
+        )
+        answered += 1
+
+    subscription = node.create_subscription(KnowledgeQuery, QUERY_TOPIC, on_query, knowledge_qos())
+    _say(name, f"robot of kind M, knows {' '.join(COLOUR_NAMES)}; listening on {QUERY_TOPIC}")
+    seen = False
+
+    def step_done() -> bool:
+        """Answer what is pending; True once the asker was seen and has gone again."""
+        nonlocal seen
+        # Answer only once the asker's response reader is matched, so the
+        # reliable writer has somebody to deliver to.
+        while pending and publisher.get_subscription_count() > 0:
+            answer(pending.pop(0))
+        count = subscription.get_publisher_count()
+        seen = seen or count > 0
+        return answered > 0 and seen and count == 0
+
+    try:
+        ok = _spin_until(executor, step_done, deadline)
+        if not answered:
+            _say(name, f"error: no query from {asker} within {timeout:.0f} s")
+            return 1
+        if not ok:
+            _say(name, f"the asker did not leave within {timeout:.0f} s; stopping anyway")
+        return 0
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
+    """Ask for ``colour`` until answered; parse and print the answer."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse
+
+    from .codec import parse
+    from .errors import SubtreeParseError
+    from .subtree import handled_colour, subtree_hash
+
+    rclpy.init()
+    node = rclpy.create_node(name)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    start = time.monotonic()
+    deadline = start + timeout
+    query_id = 1
+    responses: list[KnowledgeResponse] = []
+
+    def on_response(response: KnowledgeResponse) -> None:
+        if response.asker == name and response.query_id == query_id:
+            responses.append(response)
+
+    publisher = node.create_publisher(KnowledgeQuery, QUERY_TOPIC, knowledge_qos())
+    subscription = node.create_subscription(KnowledgeResponse, RESPONSE_TOPIC, on_response, knowledge_qos())
+    try:
+        _say(name, f"robot of kind I, knows no colour; waiting for {responder} to appear")
+        matched = lambda: publisher.get_subscription_count() > 0 and subscription.get_publisher_count() > 0  # noqa: E731
+        if not _spin_until(executor, matched, deadline):
+            _say(name, f"error: no robot on {QUERY_TOPIC} / {RESPONSE_TOPIC} within {timeout:.0f} s")
+            return 1
+        query = KnowledgeQuery(step=0, seq=1, query_id=query_id, asker=name, x=3.0, y=17.5, colour=colour)
+        _say(name, f"asks: query {query_id}, who knows {COLOUR_NAMES[colour]}? (at x={query.x} y={query.y}, step {query.step})")
+        # Reliable delivery needs both ends matched; until the answer comes,
+        # ask again every second (the responder answers each, we take the first).
+        while not responses:
+            publisher.publish(query)
+            if _spin_until(executor, lambda: bool(responses), min(deadline, time.monotonic() + 1.0)):
+                break
+            if time.monotonic() > deadline:
+                _say(name, f"error: no answer within {timeout:.0f} s")
+                return 1
+        response = responses[0]
+        _say(name, f"got an answer from {response.responder} (at x={response.x} y={response.y}): {response.subtree}")
+        try:
+            tree = parse(response.subtree)
+            learned = handled_colour(tree)
+        except SubtreeParseError as error:
+            _say(name, f"error: the subtree does not parse: {error}")
+            return 1
+        behaviours = sum(1 for _ in tree.walk())
+        _say(name, f"parsed: {behaviours} behaviours handling {COLOUR_NAMES[learned]}, hash {subtree_hash(response.subtree)}; it would graft it now")
+        topics = dict(node.get_topic_names_and_types())
+        for topic in (QUERY_TOPIC, RESPONSE_TOPIC):
+            _say(name, f"graph: {topic} [{', '.join(topics.get(topic, ['missing']))}]")
+        _say(name, f"exchange done in {time.monotonic() - start:.2f} s")
+        return 0 if learned == colour else 1
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="exchange_demo",
+        description="Two processes exchange a KnowledgeQuery and its KnowledgeResponse over DDS "
+        "(ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE apply as usual).",
+    )
+    parser.add_argument("--colour", choices=[c.lower() for c in COLOUR_NAMES], default="blue", help="colour to ask for (default: blue)")
+    parser.add_argument("--timeout", type=float, default=30.0, help="upper bound of every wait, in seconds (default: 30)")
+    parser.add_argument("--role", choices=("both", "asker", "responder"), default="both", help="both (default) starts the responder as a second process and asks it")
+    parser.add_argument("--asker-name", default="robot_7", help=argparse.SUPPRESS)
+    parser.add_argument("--responder-name", default="robot_1", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.timeout <= 0:
+        parser.error("--timeout must be positive")
+    colour = COLOUR_NAMES.index(args.colour.upper())
+
+    if args.role == "responder":
+        return run_responder(args.responder_name, args.asker_name, args.timeout)
+    if args.role == "asker":
+        return run_asker(args.asker_name, args.responder_name, colour, args.timeout)
+
+    child = subprocess.Popen(
+        [sys.executable, "-m", "ephem_agent.demo_exchange", "--role", "responder", "--timeout", str(args.timeout),
+         "--asker-name", args.asker_name, "--responder-name", args.responder_name],
+        env=os.environ.copy(),
+    )
+    try:
+        status = run_asker(args.asker_name, args.responder_name, colour, args.timeout)
+        try:
+            child_status = child.wait(timeout=args.timeout)
+        except subprocess.TimeoutExpired:
+            print("[exchange_demo] error: the responder did not stop; killing it", file=sys.stderr, flush=True)
+            child.kill()
+            child.wait()
+            child_status = 1
+    except KeyboardInterrupt:
+        child.terminate()
+        child.wait()
+        return 130
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    return status or child_status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

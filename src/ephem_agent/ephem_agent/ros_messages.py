@@ -1,0 +1,116 @@
+"""Conversion between the core's dataclasses and the generated ROS messages.
+
+The only module of ephem_agent's core boundary that imports ROS message
+classes. Field names are identical on both sides; what differs is the
+container types rclpy uses (``array.array`` for variable arrays, numpy
+arrays for fixed-size ones), so every value is turned back into a plain
+Python int or float here, and the brain sees exactly what the in-process
+engine would give it.
+"""
+
+from __future__ import annotations
+
+from ephem_interfaces import msg as ros
+
+from . import messages as core
+
+
+def query_to_ros(q: core.KnowledgeQuery) -> ros.KnowledgeQuery:
+    return ros.KnowledgeQuery(step=q.step, seq=q.seq, query_id=q.query_id, asker=q.asker, x=q.x, y=q.y, colour=q.colour)
+
+
+def query_from_ros(m: ros.KnowledgeQuery) -> core.KnowledgeQuery:
+    return core.KnowledgeQuery(m.step, m.seq, m.query_id, m.asker, m.x, m.y, m.colour)
+
+
+def response_to_ros(r: core.KnowledgeResponse) -> ros.KnowledgeResponse:
+    return ros.KnowledgeResponse(
+        step=r.step, seq=r.seq, query_id=r.query_id, responder=r.responder, asker=r.asker,
+        x=r.x, y=r.y, colour=r.colour, subtree=r.subtree,
+    )
+
+
+def response_from_ros(m: ros.KnowledgeResponse) -> core.KnowledgeResponse:
+    return core.KnowledgeResponse(m.step, m.seq, m.query_id, m.responder, m.asker, m.x, m.y, m.colour, m.subtree)
+
+
+def knowledge_to_ros(message: core.KnowledgeMessage):
+    if isinstance(message, core.KnowledgeQuery):
+        return query_to_ros(message)
+    return response_to_ros(message)
+
+
+def observation_to_ros(o: core.Observation) -> ros.Observation:
+    m = ros.Observation(
+        step=o.step, knowledge_expected=o.knowledge_expected, x=o.x, y=o.y, theta=o.theta,
+        carrying=o.carrying, carrying_colour=o.carrying_colour,
+    )
+    m.target_ids = o.target_ids
+    m.target_colours = o.target_colours
+    m.target_xy = o.target_xy
+    m.robot_xy = o.robot_xy
+    return m
+
+
+def observation_from_ros(m: ros.Observation) -> core.Observation:
+    return core.Observation(
+        step=m.step, knowledge_expected=m.knowledge_expected, x=m.x, y=m.y, theta=m.theta,
+        carrying=m.carrying, carrying_colour=m.carrying_colour,
+        target_ids=m.target_ids.tolist(), target_colours=list(m.target_colours),
+        target_xy=m.target_xy.tolist(), robot_xy=m.robot_xy.tolist(),
+    )
+
+
+def command_to_ros(c: core.Command) -> ros.Command:
+    m = ros.Command(step=c.step, action=c.action, target_id=c.target_id, knowledge_sent=c.knowledge_sent)
+    m.velocity.linear.x = c.linear
+    m.velocity.angular.z = c.angular
+    return m
+
+
+def command_from_ros(m: ros.Command) -> core.Command:
+    return core.Command(m.step, m.velocity.linear.x, m.velocity.angular.z, m.action, m.target_id, m.knowledge_sent)
+
+
+def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
+    return ros.KnowledgeState(
+        step=s.step, robot=s.robot, kind=s.kind, innate_mask=s.innate_mask, learned_mask=s.learned_mask,
+        learned_at=s.learned_at, event=s.event, event_colour=s.event_colour, reason=s.reason[:256],
+        queries_sent=s.queries_sent, responses_sent=s.responses_sent, grafted=s.grafted,
+        forgotten=s.forgotten, evicted=s.evicted, rejected=s.rejected, duplicates=s.duplicates,
+    )
+
+
+def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
+    return core.KnowledgeState(
+        step=m.step, robot=m.robot, kind=m.kind, innate_mask=m.innate_mask, learned_mask=m.learned_mask,
+        learned_at=[int(v) for v in m.learned_at], event=m.event, event_colour=m.event_colour, reason=m.reason,
+        queries_sent=m.queries_sent, responses_sent=m.responses_sent, grafted=m.grafted,
+        forgotten=m.forgotten, evicted=m.evicted, rejected=m.rejected, duplicates=m.duplicates,
+    )
+
+
+def event_to_ros(e: core.WorldEvent) -> ros.WorldEvent:
+    return ros.WorldEvent(step=e.step, kind=e.kind, robot=e.robot, other=e.other, target=e.target, colour=e.colour)
+
+
+def event_from_ros(m: ros.WorldEvent) -> core.WorldEvent:
+    return core.WorldEvent(m.step, m.kind, m.robot, m.other, m.target, m.colour)
+
+
+def world_state_to_ros(s: core.WorldState) -> ros.WorldState:
+    m = ros.WorldState(step=s.step, delivered=s.delivered)
+    m.robot_pose = s.robot_pose
+    m.carrying = s.carrying
+    m.target_xy = s.target_xy
+    m.target_colours = s.target_colours
+    m.target_status = s.target_status
+    return m
+
+
+def world_state_from_ros(m: ros.WorldState) -> core.WorldState:
+    return core.WorldState(
+        step=m.step, robot_pose=m.robot_pose.tolist(), carrying=m.carrying.tolist(),
+        target_xy=m.target_xy.tolist(), target_colours=list(m.target_colours),
+        target_status=list(m.target_status), delivered=[int(v) for v in m.delivered],
+    )

@@ -1,0 +1,28 @@
+from setuptools import find_packages, setup
+
+package_name = "ephem_agent"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="ephem maintainers",
+    maintainer_email="maintainers@ephem.example.com",
+    description="The robot brain of ephem: behaviours, behaviour-tree assembly per robot kind, the subtree codec, grafting, the ephemeral memory manager, and the agent node.",
+    license="Apache-2.0",
+    entry_points={
+        # Register only entry points whose module exists: colcon installs a
+        # script for each, and a missing module fails at run time, not here.
+        "console_scripts": [
+            "exchange_demo = ephem_agent.demo_exchange:main",
+            # The lead adds the agent node here once its module exists:
+            #   "agents = ephem_agent.<module>:main",   (BRIEF section 9)
+        ],
+    },
+)

@@ -1,0 +1,126 @@
+"""The study's metrics, computed from the message stream of a trial.
+
+One accumulator serves both paths: the ``inproc`` engine feeds it the
+messages as it produces them, and the offline analysis feeds it the same
+messages read back from a bag. So "live" and "from the bag" agree by
+construction, and a test checks the bag round trip.
+
+Row ``i`` (i = 0, 100, 200, ..., iterations) describes the swarm after
+``i`` iterations, i.e. after steps ``0 .. i-1``; row 0 is the initial state
+(innate knowledge only). A message stamped with step ``s`` counts in every
+row ``i > s``.
+
+Columns: per-colour and total deliveries, robots holding each colour,
+Knowledge% = (R_k + G_k + Y_k + B_k) / (4 N) * 100, robots knowing 0..4
+colours, and the swarm's protocol counters (summed over robots).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ephem_agent.messages import (
+    COLOUR_LETTERS,
+    DELIVERY,
+    KnowledgeMessage,
+    KnowledgeQuery,
+    KnowledgeState,
+    WorldEvent,
+    sender_of,
+)
+
+# Counted from the knowledge topics themselves (a robot's state is only
+# republished when its knowledge changes, so its send counters can be stale).
+TRAFFIC = ("queries_sent", "responses_sent")
+# Taken from each robot's latest KnowledgeState.
+COUNTERS = ("grafted", "forgotten", "evicted", "rejected", "duplicates")
+COLUMNS = (
+    ["iteration"]
+    + [f"delivered_{c}" for c in COLOUR_LETTERS]
+    + ["delivered"]
+    + [f"know_{c}" for c in COLOUR_LETTERS]
+    + ["knowledge_pct"]
+    + [f"robots_knowing_{n}" for n in range(5)]
+    + list(TRAFFIC)
+    + list(COUNTERS)
+)
+
+INNATE = {"I": 0b0000, "M": 0b1111, "R": 0b0001, "G": 0b0010, "Y": 0b0100, "B": 0b1000}
+
+
+def _event_total(state: KnowledgeState) -> int:
+    # Strictly increases with every knowledge event of one robot: orders a
+    # robot's states within one step whatever order a bag returns them in.
+    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+
+
+@dataclass
+class MetricsAccumulator:
+    kinds: list[str]  # kind of robot_0, robot_1, ...
+    iterations: int
+    sample_period: int = 100
+    rows: list[dict[str, float]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = len(self.kinds)
+        self.known = [INNATE[k] for k in self.kinds]
+        self.order = [-1] * n
+        self.counters = [[0] * len(COUNTERS) for _ in range(n)]
+        self.delivered = [0, 0, 0, 0]
+        self.traffic = [0, 0]
+        self.next_row = 0
+        self.index = {f"robot_{i}": i for i in range(n)}
+
+    def _rows_through(self, step: int) -> None:
+        """Emit every row i <= step (it excludes messages of step ``step`` and later)."""
+        while self.next_row <= min(step, self.iterations):
+            self.rows.append(self._row(self.next_row))
+            self.next_row += self.sample_period
+
+    def knowledge_state(self, state: KnowledgeState) -> None:
+        self._rows_through(state.step)
+        i = self.index.get(state.robot)
+        if i is None:
+            return  # not a robot of this trial (e.g. a rogue publisher)
+        total = _event_total(state)
+        if total < self.order[i]:
+            return  # an older state of the same step, read out of order
+        self.order[i] = total
+        self.known[i] = state.innate_mask | state.learned_mask
+        self.counters[i] = [getattr(state, name) for name in COUNTERS]
+
+    def knowledge_message(self, message: KnowledgeMessage) -> None:
+        self._rows_through(message.step)
+        if sender_of(message) in self.index:  # messages of rogue publishers do not count
+            self.traffic[0 if isinstance(message, KnowledgeQuery) else 1] += 1
+
+    def world_event(self, event: WorldEvent) -> None:
+        self._rows_through(event.step)
+        if event.kind == DELIVERY and 0 <= event.colour < 4:
+            self.delivered[event.colour] += 1
+
+    def finish(self) -> list[dict[str, float]]:
+        self._rows_through(self.iterations)
+        return self.rows
+
+    def _row(self, iteration: int) -> dict[str, float]:
+        n = len(self.kinds)
+        know = [sum(1 for mask in self.known if mask >> c & 1) for c in range(4)]
+        histogram = [0] * 5
+        for mask in self.known:
+            histogram[bin(mask & 0b1111).count("1")] += 1
+        totals = [sum(robot[j] for robot in self.counters) for j in range(len(COUNTERS))]
+        row: dict[str, float] = {"iteration": iteration}
+        for c, letter in enumerate(COLOUR_LETTERS):
+            row[f"delivered_{letter}"] = self.delivered[c]
+        row["delivered"] = sum(self.delivered)
+        for c, letter in enumerate(COLOUR_LETTERS):
+            row[f"know_{letter}"] = know[c]
+        row["knowledge_pct"] = 100.0 * sum(know) / (4 * n) if n else 0.0
+        for k in range(5):
+            row[f"robots_knowing_{k}"] = histogram[k]
+        for name, total in zip(TRAFFIC, self.traffic):
+            row[name] = total
+        for name, total in zip(COUNTERS, totals):
+            row[name] = total
+        return row

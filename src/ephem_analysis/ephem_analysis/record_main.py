@@ -1,0 +1,68 @@
+"""``record``: record one trial's topics to a rosbag2 bag (mcap by default).
+
+    record --config config/demo.yaml --condition demo --trial 0 --out runs/demo/bag
+
+The bag is finalised on SIGINT and SIGTERM; it is flushed every
+``--flush-every`` iterations, so a SIGKILL loses at most that much.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_agent.experiment import load_experiment_file
+
+
+def main(argv: list[str]) -> int:
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0])
+    add_trial_arguments(parser)
+    parser.add_argument("--out", required=True, help="bag folder to create (must not exist)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
+    args = parser.parse_args(own)
+    experiment = load_experiment_file(args.config)
+    condition = args.condition or experiment.condition_names()[0]
+    settings = experiment.trial_settings(condition, args.trial, args.iterations)
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from .bag_writer import BagWriter
+    from .record_node import RecordNode
+
+    writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
+    rclpy.init(args=["record", *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = {"now": False}
+
+    def request_stop(signum, frame):
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
+    executor = EventsExecutor()
+    executor.add_node(node)
+    print("recorder ready", file=sys.stderr, flush=True)
+    try:
+        while not stop["now"] and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+        writer.close()
+    print(f"recorded {node.messages} messages to {args.out}", file=sys.stderr, flush=True)
+    return 0
+
+
+def entry_point() -> None:
+    run_main(main)
+
+
+if __name__ == "__main__":
+    entry_point()

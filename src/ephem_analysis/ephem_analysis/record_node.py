@@ -1,0 +1,53 @@
+"""The recorder: an rclpy node that writes every recorded topic of a trial to a rosbag2 bag.
+
+It subscribes with the same reliable QoS and depth the publishers use, so in
+lockstep no message is lost, converts each message to the core dataclass
+and hands it to the same :class:`~ephem_analysis.bag_writer.BagWriter` the
+``inproc`` engine uses: both backends produce the same bag.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ephem_agent import ros_messages as convert
+from ephem_agent import ros_qos as qos
+from ephem_agent import topics
+from ephem_interfaces import msg as ros
+
+
+class RecordNode(Node):
+    def __init__(self, writer, robot_names: list[str], dt: float):
+        super().__init__("recorder")
+        self.writer = writer
+        self.dt_ns = int(round(dt * 1e9))
+        self.messages = 0
+        self.last_step = -1
+        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
+        self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self._make(topics.QUERY, convert.query_from_ros),
+                                 qos.KNOWLEDGE)
+        self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE,
+                                 self._make(topics.RESPONSE, convert.response_from_ros), qos.KNOWLEDGE)
+        self.create_subscription(ros.WorldEvent, topics.EVENTS, self._make(topics.EVENTS, convert.event_from_ros),
+                                 qos.RECORDED)
+        self.create_subscription(ros.WorldState, topics.STATE, self._make(topics.STATE, convert.world_state_from_ros),
+                                 qos.RECORDED)
+        for name in robot_names:
+            topic = topics.knowledge(name)
+            self.create_subscription(ros.KnowledgeState, topic, self._make(topic, convert.state_from_ros),
+                                     qos.RECORDED)
+
+    def _make(self, topic: str, from_ros):
+        def callback(message) -> None:
+            data = from_ros(message)
+            self.writer.write(topic, data.step, data)
+            self.messages += 1
+
+        return callback
+
+    def on_clock(self, message: Clock) -> None:
+        step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // self.dt_ns
+        self.last_step = max(self.last_step, step)
+        self.writer.write(topics.CLOCK, step, step)
+        self.messages += 1

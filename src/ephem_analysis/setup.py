@@ -1,0 +1,28 @@
+from setuptools import find_packages, setup
+
+package_name = "ephem_analysis"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="ephem maintainers",
+    maintainer_email="maintainers@ephem.example.com",
+    description="Recording and analysis of ephem runs: the rosbag2 recorder node, bag reading, metrics, plots and reports.",
+    license="Apache-2.0",
+    entry_points={
+        # Register only entry points whose module exists: colcon installs a
+        # script for each, and a missing module fails at run time, not here.
+        "console_scripts": [
+            # The lead adds these here once their modules exist (BRIEF section 9):
+            #   "record = ephem_analysis.<module>:main",
+            #   "analyze = ephem_analysis.<module>:main",
+        ],
+    },
+)

@@ -1,0 +1,101 @@
+"""The ``inproc`` backend: the world and every brain stepped in one process.
+
+An in-memory bus applies the lockstep rules of the ROS backend (BRIEF
+section 5): knowledge messages sent in step k are delivered to every robot
+at step k+1, in canonical order (by sender, then sequence); each brain
+applies the communication-range rule itself, exactly as in the agent node.
+Every message the ROS system would publish on a recorded topic is handed to
+the sinks under the same topic name, so a bag from either backend has the
+same content.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from typing import Any, Protocol
+
+from ephem_agent import topics
+from ephem_agent.brain import Brain
+from ephem_agent.messages import KnowledgeMessage, KnowledgeQuery, canonical_order
+from ephem_analysis.metrics import MetricsAccumulator
+
+from .experiment import TrialSpec
+from .lockstep import WorldRunner
+
+
+
+def message_topic(message: KnowledgeMessage) -> str:
+    return topics.QUERY if isinstance(message, KnowledgeQuery) else topics.RESPONSE
+
+
+class TrialSink(Protocol):
+    """Receives every recorded message of a trial, in step order."""
+
+    def write(self, topic: str, step: int, message: Any) -> None: ...
+
+
+Progress = Callable[[int, int], None]  # (steps done, steps total)
+
+
+def make_brains(spec: TrialSpec, robot_seeds: list[int]) -> list[Brain]:
+    return [
+        Brain(name, kind, spec.brain, spec.arena, seed)
+        for name, kind, seed in zip(spec.robot_names, spec.kinds, robot_seeds)
+    ]
+
+
+def run_trial(
+    spec: TrialSpec,
+    sinks: Iterable[TrialSink] = (),
+    progress: Progress | None = None,
+    progress_every: int = 1000,
+) -> list[dict[str, float]]:
+    """Run one trial; returns the metrics rows (every 100 iterations)."""
+    sinks = list(sinks)
+    runner = WorldRunner(spec.world, spec.seed)
+    brains = make_brains(spec, runner.robot_seeds)
+    metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
+
+    def emit(topic: str, step: int, message: Any) -> None:
+        for sink in sinks:
+            sink.write(topic, step, message)
+
+    inbox: list[KnowledgeMessage] = []
+    try:
+        for step in range(spec.iterations):
+            if sinks:
+                emit(topics.CLOCK, step, step)
+            observations = runner.begin(step, len(inbox))
+            inbox = canonical_order(inbox)
+            outbox: list[KnowledgeMessage] = []
+            commands = []
+            for brain, observation in zip(brains, observations):
+                command, sent, states = brain.step(observation, inbox)
+                commands.append(command)
+                for state in states:
+                    metrics.knowledge_state(state)
+                    emit(topics.knowledge(brain.name), step, state)
+                outbox += sent
+            for message in outbox:
+                metrics.knowledge_message(message)
+                emit(message_topic(message), step, message)
+            events, world_state = runner.end(step, commands)
+            for event in events:
+                metrics.world_event(event)
+                emit(topics.EVENTS, step, event)
+            if world_state is not None:
+                emit(topics.STATE, step, world_state)
+            inbox = outbox
+            if progress is not None and (step + 1) % progress_every == 0:
+                progress(step + 1, spec.iterations)
+    finally:
+        for brain in brains:
+            brain.close()
+    return metrics.finish()
+
+
+def timed_trial(spec: TrialSpec, **kwargs: Any) -> tuple[list[dict[str, float]], float]:
+    start = time.perf_counter()
+    rows = run_trial(spec, **kwargs)
+    return rows, time.perf_counter() - start

@@ -1,0 +1,174 @@
+"""``swarm``: one trial on the ROS backend, as separate processes.
+
+    swarm --config config/demo.yaml --condition demo --trial 0 --out runs/demo
+
+Starts the recorder, the agents (split into ``--agent-processes`` processes)
+and the world, relays the world's progress, and when the world is done
+stops the others with SIGINT (the recorder finalises its bag). Ctrl-C stops
+everything the same way. Exits non-zero if any part failed. Every process
+of the trial gets the same ``ROS_DOMAIN_ID`` (``--domain-id``), so trials on
+different domains never hear each other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ephem_agent.cli import add_trial_arguments, run_main
+from ephem_agent.errors import ConfigError, EphemError
+
+from .experiment import load_experiment
+
+
+class SwarmError(EphemError):
+    """A process of the trial failed."""
+
+
+@dataclass
+class Processes:
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+
+    def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
+        handle = open(log, "w")
+        proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL)
+        self.procs[name] = proc
+        return proc
+
+    def stop(self, names: list[str], timeout: float = 10.0) -> None:
+        for name in names:
+            proc = self.procs.get(name)
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for name in names:
+            proc = self.procs.get(name)
+            if proc is None:
+                continue
+            try:
+                proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def failures(self) -> list[str]:
+        return [f"{name} exited with {p.returncode}" for name, p in self.procs.items()
+                if p.returncode not in (0, None)]
+
+
+def split_robots(n: int, groups: int) -> list[str]:
+    """Contiguous robot ranges for ``groups`` processes, e.g. ['0-24', '25-49']."""
+    groups = max(1, min(groups, n))
+    bounds = [round(i * n / groups) for i in range(groups + 1)]
+    return [f"{a}-{b - 1}" for a, b in zip(bounds, bounds[1:]) if b > a]
+
+
+def run_trial_ros(
+    config: str | Path,
+    condition: str,
+    trial: int,
+    bag_path: str | Path | None,
+    domain_id: int,
+    iterations: int | None = None,
+    agent_processes: int = 1,
+    storage: str = "mcap",
+    command_timeout: float = 2.0,
+    log_dir: str | Path | None = None,
+    quiet: bool = False,
+) -> None:
+    """Run one ROS trial to completion; raises SwarmError if a part failed."""
+    experiment = load_experiment(config)
+    spec = experiment.spec(condition, trial, iterations)
+    if not 0 <= domain_id <= 232:
+        raise ConfigError(f"--domain-id: must be in 0..232, got {domain_id}")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
+    logs.mkdir(parents=True, exist_ok=True)
+    common = ["--config", str(config), "--condition", condition, "--trial", str(trial)]
+    if iterations is not None:
+        common += ["--iterations", str(iterations)]
+    processes = Processes()
+    interrupted = False
+    try:
+        if bag_path is not None:
+            processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
+                                         "--storage", storage], env, logs / "recorder.log")
+        for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
+            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots], env,
+                            logs / f"agents{i}.log")
+        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout)]
+        if bag_path is not None:
+            world_args.append("--wait-for-recorder")
+        world = subprocess.Popen([sys.executable, "-m", *world_args], env=env, stdout=subprocess.PIPE,
+                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True)
+        processes.procs["world"] = world
+        with open(logs / "world.log", "w") as world_log:
+            for line in world.stdout:
+                world_log.write(line)
+                if line.startswith("progress") and not quiet:
+                    print(f"\r{spec.name}: {line.strip()}", end="", file=sys.stderr, flush=True)
+                for name, proc in processes.procs.items():
+                    if name != "world" and proc.poll() not in (None, 0):
+                        world.send_signal(signal.SIGINT)
+        world.wait()
+        if not quiet:
+            print(file=sys.stderr)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        names = [n for n in processes.procs if n.startswith("agents")]
+        processes.stop(["world", *names])
+        time.sleep(0.5)  # let the recorder take the last messages off the wire
+        processes.stop(["recorder"])
+    if interrupted:
+        raise KeyboardInterrupt
+    failures = processes.failures()
+    if failures:
+        raise SwarmError(f"{spec.name}: " + "; ".join(failures) + f" (logs in {logs})")
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0])
+    add_trial_arguments(parser)
+    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs")
+    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into")
+    parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument("--command-timeout", type=float, default=2.0)
+    parser.add_argument("--no-record", action="store_true", help="run without a recorder")
+    args = parser.parse_args(argv)
+    if args.agent_processes < 1:
+        raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
+    experiment = load_experiment(args.config)
+    condition = args.condition or experiment.condition_names()[0]
+    spec = experiment.spec(condition, args.trial, args.iterations)
+    out = Path(args.out)
+    bag = None if args.no_record else out / spec.name
+    if bag is not None and bag.exists():
+        raise ConfigError(f"{bag}: already exists; choose another --out or remove it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"--out {out}: cannot create ({error.strerror})") from None
+    start = time.monotonic()
+    run_trial_ros(args.config, condition, args.trial, bag, args.domain_id, args.iterations,
+                  args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+    print(f"{spec.name}: {spec.iterations} iterations in {time.monotonic() - start:.1f} s; "
+          f"bag: {bag if bag else '(not recorded)'}; logs: {out}")
+    return 0
+
+
+def entry_point() -> None:
+    run_main(main)
+
+
+if __name__ == "__main__":
+    entry_point()

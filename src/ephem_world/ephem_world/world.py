@@ -1,0 +1,377 @@
+"""The arena, vectorised: targets, robots, sensing, pick/drop, deliveries.
+
+:class:`World` holds its whole state in numpy arrays (one entry per robot or
+per target) and steps it with array operations; the only per-robot Python is
+building the :class:`~ephem_agent.messages.Observation` objects and reading
+the :class:`~ephem_agent.messages.Command` objects. No rclpy here: the world
+node and the in-process engine both drive this class.
+
+State
+-----
+Robots ``i = 0 .. n-1``: ``robot_x``, ``robot_y`` [m], ``robot_theta`` [rad,
+in ``[-pi, pi)``], ``carrying`` (target id or -1).
+Targets ``t = 0 .. T-1``: ``target_x``, ``target_y`` [m], ``target_colour``,
+``target_status`` (``FREE`` 0, ``CARRIED`` 1, ``DELIVERED`` 2),
+``target_carrier`` (robot index or -1). Target ids are assigned by colour:
+the first ``target_counts[RED]`` ids are red, then green, yellow, blue.
+
+Initial placement (from the ``rng`` passed in, in this order)
+-------------------------------------------------------------
+1. target positions, 2. robot positions, 3. robot headings.
+Positions are uniform over ``[r, W - r] x [r, H - r]`` (``r`` = robot
+radius) outside every zone, by batched rejection sampling: each round draws
+``k`` x-coordinates, then ``k`` y-coordinates (``k`` = points still missing)
+and keeps, in draw order, those outside all zones. Headings are uniform in
+``[-pi, pi)``. Robots may start overlapping one another; pairs already in
+contact at the start are not reported as collisions.
+
+One step: :meth:`World.apply`
+-----------------------------
+Commands are read for all robots; ``None`` means the robot is missing this
+step (idle: zero velocity, no action). A non-finite velocity is taken as 0.
+The ``step`` field of a command is not checked here (matching commands to
+steps is the caller's job). The phases, in order:
+
+0. presence: ``ROBOT_MISSING`` when a robot's command turns ``None``,
+   ``ROBOT_REJOINED`` when it comes back (transitions only, not every step).
+1. drops: a carrying robot whose action is ``ACTION_DROP`` lets go of its
+   target (whatever ``target_id`` says). If the robot's centre is in the zone
+   of the target's colour it is a ``DELIVERY``: the target is delivered and
+   leaves play for good (never respawned). Elsewhere it is a ``DROP``: the
+   target is free again, at the robot's position.
+2. picks: a robot not carrying (after phase 1) whose action is
+   ``ACTION_PICK`` takes target ``target_id`` if it is free and its centre is
+   within ``reach`` of the robot's centre. When several robots pick the same
+   target in one step the lowest robot index wins; the others get nothing
+   (no event). A target dropped in phase 1 can be picked in phase 2.
+3. motion (unicycle): ``v = clip(linear, 0, max_speed)``,
+   ``w = clip(angular, -max_turn, max_turn)``; ``theta += w dt`` (wrapped to
+   ``[-pi, pi)``), then ``x += v cos(theta) dt``, ``y += v sin(theta) dt``;
+   ``x`` and ``y`` are clipped to ``[r, W - r]`` and ``[r, H - r]`` (walls
+   stop a robot without turning it). A carried target sits at its carrier's
+   centre.
+4. collisions: a ``COLLISION`` event (``robot`` < ``other``) for every pair
+   whose centres come within ``2 r`` after the motion and were not in
+   contact after the previous step. Robots are not blocked physically: they
+   pass through each other; collisions are only counted. (Avoidance is the
+   brain's business.)
+
+Events come in phase order, and within a phase by robot index (collision
+pairs by ``robot`` then ``other``). Phases 1 and 2 use the poses of the
+start of the step, the ones the robots observed.
+
+Sensing: :meth:`World.observations`
+-----------------------------------
+For each robot: its pose, its carried target and that target's colour, the
+FREE targets within ``sensing_range`` (centre to centre, ``<=``), nearest
+first, ties by target id, and the other robots within ``sensing_range``,
+nearest first, ties by index. All values are Python ints and floats.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ephem_agent.messages import (
+    ACTION_DROP,
+    ACTION_NONE,
+    ACTION_PICK,
+    COLLISION,
+    DELIVERY,
+    DROP,
+    NO_COLOUR,
+    NO_TARGET,
+    PICKUP,
+    ROBOT_MISSING,
+    ROBOT_REJOINED,
+    Command,
+    Observation,
+    WorldEvent,
+    WorldState,
+)
+
+from .config import WorldConfig
+from .grid import query_radius
+
+FREE, CARRIED, DELIVERED = 0, 1, 2
+
+_TWO_PI = 2.0 * math.pi
+_IDLE = (0.0, 0.0, float(ACTION_NONE), float(NO_TARGET))
+
+
+def wrap_angle(theta: np.ndarray) -> np.ndarray:
+    """Wrap angles to ``[-pi, pi)``."""
+    out = np.mod(theta + math.pi, _TWO_PI) - math.pi
+    # np.mod can round up to exactly 2 pi for tiny negative inputs.
+    return np.where(out >= math.pi, out - _TWO_PI, out)
+
+
+class World:
+    """The arena state and its step function (see the module docstring)."""
+
+    def __init__(self, config: WorldConfig, rng: np.random.Generator):
+        self.config = config
+        c = config
+        n, counts = c.n_robots, c.target_counts
+        self._zones = np.array([c.zone_bounds(k) for k in range(4)], dtype=np.float64)
+
+        self.target_colour = np.repeat(np.arange(4, dtype=np.int64), counts)
+        self.target_x, self.target_y = self._sample_outside_zones(rng, c.n_targets)
+        self.target_status = np.full(c.n_targets, FREE, dtype=np.int8)
+        self.target_carrier = np.full(c.n_targets, -1, dtype=np.int64)
+
+        self.robot_x, self.robot_y = self._sample_outside_zones(rng, n)
+        self.robot_theta = rng.uniform(-math.pi, math.pi, n)
+        self.carrying = np.full(n, NO_TARGET, dtype=np.int64)
+
+        self._delivered = np.zeros(4, dtype=np.int64)
+        self._present = np.ones(n, dtype=bool)
+        self._contacts = self._contact_keys()
+
+    # ----------------------------------------------------------- placement
+
+    def _sample_outside_zones(
+        self, rng: np.random.Generator, k: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config
+        r = c.robot_radius
+        xs: list[np.ndarray] = []
+        ys: list[np.ndarray] = []
+        missing = k
+        while missing > 0:
+            bx = rng.uniform(r, c.arena_width - r, missing)
+            by = rng.uniform(r, c.arena_height - r, missing)
+            ok = self.zone_of(bx, by) < 0
+            xs.append(bx[ok])
+            ys.append(by[ok])
+            missing -= int(ok.sum())
+        if not xs:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate(xs), np.concatenate(ys)
+
+    # ------------------------------------------------------------ geometry
+
+    def in_zone(self, colours: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Element-wise: is ``(x, y)`` in the closed zone of ``colours``?"""
+        b = self._zones[np.asarray(colours, dtype=np.int64)]
+        return (b[..., 0] <= x) & (x <= b[..., 2]) & (b[..., 1] <= y) & (y <= b[..., 3])
+
+    def zone_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Element-wise colour of the zone containing ``(x, y)``, -1 outside all zones.
+
+        Where two zones touch (``2 zone_size == arena side``) the lower colour wins.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+        out = np.full(x.shape, -1, dtype=np.int64)
+        for colour in (3, 2, 1, 0):
+            x0, y0, x1, y1 = self._zones[colour]
+            out[(x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)] = colour
+        return out
+
+    # ---------------------------------------------------------------- counts
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.robot_x.size)
+
+    @property
+    def n_targets(self) -> int:
+        return int(self.target_x.size)
+
+    @property
+    def n_free(self) -> int:
+        return int(np.count_nonzero(self.target_status == FREE))
+
+    @property
+    def n_carried(self) -> int:
+        return int(np.count_nonzero(self.target_status == CARRIED))
+
+    @property
+    def n_delivered(self) -> int:
+        return int(self._delivered.sum())
+
+    def delivered_counts(self) -> list[int]:
+        """Cumulative deliveries per colour (R, G, Y, B)."""
+        return self._delivered.tolist()
+
+    def all_delivered(self) -> bool:
+        return bool(np.all(self.target_status == DELIVERED))
+
+    # --------------------------------------------------------------- sensing
+
+    def observations(self, step: int, knowledge_expected: int) -> list[Observation]:
+        """One observation per robot, of the current state (see the module docstring)."""
+        c = self.config
+        rx, ry = self.robot_x, self.robot_y
+        n = self.n_robots
+
+        free = np.flatnonzero(self.target_status == FREE)
+        tn = query_radius(rx, ry, self.target_x[free], self.target_y[free], c.sensing_range)
+        tid = free[tn.item]
+        t_ids = tid.tolist()
+        t_col = self.target_colour[tid].tolist()
+        t_xy = np.column_stack((self.target_x[tid], self.target_y[tid])).ravel().tolist()
+        t_off = tn.offsets.tolist()
+
+        rn = query_radius(rx, ry, rx, ry, c.sensing_range, exclude_self=True)
+        r_xy = np.column_stack((rx[rn.item], ry[rn.item])).ravel().tolist()
+        r_off = rn.offsets.tolist()
+
+        carrying = self.carrying
+        held = carrying >= 0
+        colour_of_held = np.full(n, NO_COLOUR, dtype=np.int64)
+        colour_of_held[held] = self.target_colour[carrying[held]]
+        carried_colour = colour_of_held.tolist()
+        xs, ys, ths, car = rx.tolist(), ry.tolist(), self.robot_theta.tolist(), carrying.tolist()
+        step = int(step)
+        knowledge_expected = int(knowledge_expected)
+
+        out = []
+        for i in range(n):
+            a, b = t_off[i], t_off[i + 1]
+            ra, rb = r_off[i], r_off[i + 1]
+            out.append(
+                Observation(
+                    step,
+                    knowledge_expected,
+                    xs[i],
+                    ys[i],
+                    ths[i],
+                    car[i],
+                    carried_colour[i],
+                    t_ids[a:b],
+                    t_col[a:b],
+                    t_xy[2 * a : 2 * b],
+                    r_xy[2 * ra : 2 * rb],
+                )
+            )
+        return out
+
+    # ------------------------------------------------------------------ step
+
+    def apply(self, step: int, commands: Sequence[Command | None]) -> list[WorldEvent]:
+        """Apply one command per robot (``None`` = missing) and return the step's events."""
+        n = self.n_robots
+        if len(commands) != n:
+            raise ValueError(f"expected {n} commands (one per robot), got {len(commands)}")
+        c = self.config
+        step = int(step)
+        events: list[WorldEvent] = []
+
+        rows = [
+            _IDLE if cmd is None else (cmd.linear, cmd.angular, cmd.action, cmd.target_id)
+            for cmd in commands
+        ]
+        cmd = np.array(rows, dtype=np.float64).reshape(n, 4)
+        present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
+        lin = np.nan_to_num(cmd[:, 0], nan=0.0, posinf=0.0, neginf=0.0)
+        ang = np.nan_to_num(cmd[:, 1], nan=0.0, posinf=0.0, neginf=0.0)
+        action = cmd[:, 2]
+        want = cmd[:, 3]
+
+        # (0) presence transitions
+        changed = np.flatnonzero(present != self._present)
+        for i in changed.tolist():
+            kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
+            events.append(WorldEvent(step, kind, robot=i))
+        self._present = present
+
+        rx, ry = self.robot_x, self.robot_y
+        carrying = self.carrying
+        status = self.target_status
+
+        # (1) drops and deliveries
+        droppers = np.flatnonzero((action == ACTION_DROP) & (carrying >= 0))
+        if droppers.size:
+            tids = carrying[droppers]
+            cols = self.target_colour[tids]
+            delivered = self.in_zone(cols, rx[droppers], ry[droppers])
+            status[tids] = np.where(delivered, DELIVERED, FREE).astype(np.int8)
+            self.target_x[tids] = rx[droppers]
+            self.target_y[tids] = ry[droppers]
+            self.target_carrier[tids] = -1
+            carrying[droppers] = NO_TARGET
+            self._delivered += np.bincount(cols[delivered], minlength=4)
+            for i, t, col, d in zip(
+                droppers.tolist(), tids.tolist(), cols.tolist(), delivered.tolist()
+            ):
+                events.append(WorldEvent(step, DELIVERY if d else DROP, robot=i, target=t, colour=col))
+
+        # (2) picks, lowest robot index wins a contested target
+        nt = self.n_targets
+        pickers = np.flatnonzero(
+            (action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)
+        )
+        if pickers.size:
+            tg = want[pickers].astype(np.int64)
+            dx = rx[pickers] - self.target_x[tg]
+            dy = ry[pickers] - self.target_y[tg]
+            ok = (status[tg] == FREE) & (dx * dx + dy * dy <= c.reach * c.reach)
+            pickers, tg = pickers[ok], tg[ok]
+            _, first = np.unique(tg, return_index=True)  # pickers ascending: first = lowest index
+            first.sort()
+            pickers, tg = pickers[first], tg[first]
+            status[tg] = CARRIED
+            self.target_carrier[tg] = pickers
+            carrying[pickers] = tg
+            cols = self.target_colour[tg]
+            for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist()):
+                events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
+
+        # (3) motion
+        v = np.clip(lin, 0.0, c.max_speed)
+        w = np.clip(ang, -c.max_turn, c.max_turn)
+        theta = wrap_angle(self.robot_theta + w * c.dt)
+        r = c.robot_radius
+        self.robot_theta = theta
+        self.robot_x = rx = np.clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
+        self.robot_y = ry = np.clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        carriers = np.flatnonzero(carrying >= 0)
+        if carriers.size:
+            held = carrying[carriers]
+            self.target_x[held] = rx[carriers]
+            self.target_y[held] = ry[carriers]
+
+        # (4) collisions: contacts that are new since the previous step
+        keys = self._contact_keys()
+        prev = self._contacts
+        if keys.size:
+            if prev.size:
+                pos = np.minimum(np.searchsorted(prev, keys), prev.size - 1)
+                new = keys[prev[pos] != keys]
+            else:
+                new = keys
+            for i, j in zip((new // n).tolist(), (new % n).tolist()):
+                events.append(WorldEvent(step, COLLISION, robot=i, other=j))
+        self._contacts = keys
+        return events
+
+    def _contact_keys(self) -> np.ndarray:
+        """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""
+        n = self.n_robots
+        nb = query_radius(
+            self.robot_x, self.robot_y, self.robot_x, self.robot_y,
+            2.0 * self.config.robot_radius, exclude_self=True,
+        )
+        upper = nb.query < nb.item
+        return np.sort(nb.query[upper] * n + nb.item[upper])
+
+    # ---------------------------------------------------------------- state
+
+    def state(self, step: int) -> WorldState:
+        """A snapshot for ``/world/state`` (flat lists of Python numbers)."""
+        pose = np.column_stack((self.robot_x, self.robot_y, self.robot_theta)).ravel()
+        txy = np.column_stack((self.target_x, self.target_y)).ravel()
+        return WorldState(
+            step=int(step),
+            robot_pose=pose.tolist(),
+            carrying=self.carrying.tolist(),
+            target_xy=txy.tolist(),
+            target_colours=self.target_colour.tolist(),
+            target_status=self.target_status.tolist(),
+            delivered=self._delivered.tolist(),
+        )

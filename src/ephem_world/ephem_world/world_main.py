@@ -1,0 +1,73 @@
+"""``world``: the world node of one trial.
+
+    world --config config/demo.yaml --condition demo --trial 0
+
+Runs the trial in lockstep with the robots and exits when it is done
+(0), or when the robots never connected (1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+
+from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_agent.errors import ConfigError
+
+from .experiment import load_experiment
+
+
+def main(argv: list[str]) -> int:
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0])
+    add_trial_arguments(parser)
+    parser.add_argument("--command-timeout", type=float, default=2.0,
+                        help="seconds to wait for a robot's command before treating it as idle")
+    parser.add_argument("--start-timeout", type=float, default=60.0,
+                        help="seconds to wait for every robot to connect")
+    parser.add_argument("--wait-for-recorder", action="store_true",
+                        help="do not start until a recorder listens")
+    args = parser.parse_args(own)
+    for name in ("command_timeout", "start_timeout"):
+        if getattr(args, name) <= 0:
+            raise ConfigError(f"--{name.replace('_', '-')}: must be > 0, got {getattr(args, name)}")
+    experiment = load_experiment(args.config)
+    condition = args.condition or experiment.condition_names()[0]
+    spec = experiment.spec(condition, args.trial, args.iterations)
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from .world_node import WorldNode
+
+    rclpy.init(args=["world", *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    stop = {"now": False}
+
+    def request_stop(signum, frame):
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    node = WorldNode(spec, args.command_timeout, args.start_timeout, args.wait_for_recorder)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while not node.done and not stop["now"] and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    if node.failed:
+        print(f"error: {node.failed}")
+        return 1
+    return 0 if node.done else 130
+
+
+def entry_point() -> None:
+    run_main(main)
+
+
+if __name__ == "__main__":
+    entry_point()

@@ -1,0 +1,162 @@
+"""The ROS shell of the world: publishes each step, waits for every command, applies them.
+
+Lockstep (docs/lockstep.md), step k:
+1. publish ``/clock`` (k * dt) and every robot's observation for step k,
+   which states how many knowledge messages were sent in step k-1;
+2. collect the commands of step k; a robot that has not answered within
+   ``command_timeout`` seconds is logged (``ROBOT_MISSING`` event), treated as
+   idle and no longer waited for, until a command from it arrives again
+   (``ROBOT_REJOINED``);
+3. apply the commands through the same :class:`WorldRunner` as the engine,
+   publish events and, every ``state_period`` steps, the world state.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ephem_agent import ros_messages as convert
+from ephem_agent import ros_qos as qos
+from ephem_agent import topics
+from ephem_agent.messages import ROBOT_MISSING, ROBOT_REJOINED, Command, WorldEvent
+from ephem_interfaces import msg as ros
+
+from .experiment import TrialSpec
+from .lockstep import WorldRunner
+
+
+class WorldNode(Node):
+    def __init__(
+        self,
+        spec: TrialSpec,
+        command_timeout: float = 2.0,
+        start_timeout: float = 60.0,
+        wait_for_recorder: bool = False,
+        progress_every: int = 1000,
+    ):
+        super().__init__("world")
+        self.spec = spec
+        self.names = spec.robot_names
+        self.n = len(self.names)
+        self.runner = WorldRunner(spec.world, spec.seed)
+        self.command_timeout = command_timeout
+        self.start_timeout = start_timeout
+        self.wait_for_recorder = wait_for_recorder
+        self.progress_every = progress_every
+        self.dt_ns = int(round(spec.world.dt * 1e9))
+
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.RECORDED)
+        self.pub_events = self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED)
+        self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
+        self.pub_obs = [self.create_publisher(ros.Observation, topics.observation(n), qos.STEP) for n in self.names]
+        self.subs = [
+            self.create_subscription(ros.Command, topics.command(name), self._command_callback(i), qos.STEP)
+            for i, name in enumerate(self.names)
+        ]
+
+        self.step = -1
+        self.commands: list[Command | None] = [None] * self.n
+        self.waiting_for = 0
+        self.missing = [False] * self.n
+        self.step_started = 0.0
+        self.created = time.monotonic()
+        self.started_at = 0.0
+        self.done = False
+        self.failed = ""
+        self.create_timer(0.02, self.on_timer)
+
+    # -------------------------------------------------------------- start-up
+
+    def graph_ready(self) -> bool:
+        """Every robot is subscribed and publishing, and so is the recorder if expected."""
+        for pub, sub in zip(self.pub_obs, self.subs):
+            if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
+                return False
+        listeners = self.n + (1 if self.wait_for_recorder else 0)
+        if self.count_subscribers(topics.QUERY) < listeners or self.count_subscribers(topics.RESPONSE) < listeners:
+            return False
+        if self.wait_for_recorder and self.pub_events.get_subscription_count() < 1:
+            return False
+        return True
+
+    def on_timer(self) -> None:
+        now = time.monotonic()
+        if self.done:
+            return
+        if self.step < 0:
+            if self.graph_ready():
+                self.started_at = now
+                self.get_logger().info(f"{self.n} robots connected; starting {self.spec.iterations} iterations")
+                self.begin_step(0, 0)
+            elif now - self.created > self.start_timeout:
+                self.failed = f"robots did not connect within {self.start_timeout} s"
+                self.get_logger().error(self.failed)
+                self.done = True
+            return
+        if self.waiting_for and now - self.step_started > self.command_timeout:
+            self.end_step()
+
+    # -------------------------------------------------------------- lockstep
+
+    def _command_callback(self, index: int):
+        def callback(message: ros.Command) -> None:
+            self.on_command(index, message)
+
+        return callback
+
+    def begin_step(self, step: int, knowledge_expected: int) -> None:
+        self.step = step
+        self.commands = [None] * self.n
+        self.waiting_for = sum(1 for m in self.missing if not m)
+        self.step_started = time.monotonic()
+        clock = Clock()
+        stamp = step * self.dt_ns
+        clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
+        self.pub_clock.publish(clock)
+        for publisher, observation in zip(self.pub_obs, self.runner.begin(step, knowledge_expected)):
+            publisher.publish(convert.observation_to_ros(observation))
+        if self.waiting_for == 0:
+            self.end_step()
+
+    def on_command(self, index: int, message: ros.Command) -> None:
+        if message.step != self.step or self.commands[index] is not None or self.done:
+            return  # late, duplicate or after the end
+        self.commands[index] = convert.command_from_ros(message)
+        if self.missing[index]:
+            self.missing[index] = False
+            self.publish_event(WorldEvent(self.step, ROBOT_REJOINED, robot=index))
+            self.get_logger().info(f"{self.names[index]} rejoined at step {self.step}")
+        else:
+            self.waiting_for -= 1
+            if self.waiting_for == 0:
+                self.end_step()
+
+    def end_step(self) -> None:
+        step = self.step
+        for i, command in enumerate(self.commands):
+            if command is None and not self.missing[i]:
+                self.missing[i] = True
+                self.publish_event(WorldEvent(step, ROBOT_MISSING, robot=i))
+                self.get_logger().warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
+        self.waiting_for = 0
+        events, state = self.runner.end(step, self.commands)
+        for event in events:
+            self.publish_event(event)
+        if state is not None:
+            self.pub_state.publish(convert.world_state_to_ros(state))
+        expected = sum(c.knowledge_sent for c in self.commands if c is not None)
+        if (step + 1) % self.progress_every == 0:
+            rate = (step + 1) / max(1e-9, time.monotonic() - self.started_at)
+            print(f"progress {step + 1}/{self.spec.iterations} {rate:.0f} it/s", file=sys.stderr, flush=True)
+        if step + 1 >= self.spec.iterations:
+            self.done = True
+            self.get_logger().info(f"trial finished after {step + 1} iterations")
+            return
+        self.begin_step(step + 1, expected)
+
+    def publish_event(self, event: WorldEvent) -> None:
+        self.pub_events.publish(convert.event_to_ros(event))
