@@ -13,7 +13,8 @@ Two arena rules:
 * ``fixed``: the default 20 m x 20 m arena at every N, so neighbour counts
   (and observation sizes) grow with N.
 
-Prints a table and, per rule, the ratio of the cost per robot-step at
+Per-step costs are medians over batches of 10 steps, so other processes on
+the machine disturb them little. Prints a table and, per rule, the ratio of the cost per robot-step at
 N = 1000 to that at N = 50 (1.0 = perfectly linear; a brute-force O(N^2)
 neighbour search would approach 20).
 
@@ -73,41 +74,46 @@ def random_commands(obs, step: int, rng: np.random.Generator) -> list[Command]:
     return out
 
 
-def bench(n: int, rule: str, seconds: float, seed: int) -> dict:
+def bench(n: int, rule: str, seconds: float, seed: int, batch: int = 10) -> dict:
+    """Run for ``seconds``; per-step costs are the median over batches of ``batch`` steps
+    (robust to other processes sharing the cores)."""
     cfg = make_config(n, rule)
     world_rng, robot_seeds = trial_seeds(seed, n)
     world = World(cfg, world_rng)
     rng = np.random.default_rng(robot_seeds[0])
-    t_obs = t_apply = 0.0
-    steps = 0
-    seen = 0
+    obs_batches: list[float] = []
+    apply_batches: list[float] = []
+    seen = samples = steps = 0
     wall0 = time.perf_counter()
-    while True:
-        t0 = time.perf_counter()
-        obs = world.observations(steps, 0)
-        t1 = time.perf_counter()
-        cmds = random_commands(obs, steps, rng)
-        t2 = time.perf_counter()
-        world.apply(steps, cmds)
-        t3 = time.perf_counter()
-        t_obs += t1 - t0
-        t_apply += t3 - t2
-        seen += sum(len(o.target_ids) + len(o.robot_xy) // 2 for o in obs) if steps % 50 == 0 else 0
-        steps += 1
-        if steps >= 20 and time.perf_counter() - wall0 >= seconds:
-            break
-    total = t_obs + t_apply
+    while len(obs_batches) < 3 or time.perf_counter() - wall0 < seconds:
+        t_obs = t_apply = 0.0
+        for _ in range(batch):
+            t0 = time.perf_counter()
+            obs = world.observations(steps, 0)
+            t1 = time.perf_counter()
+            cmds = random_commands(obs, steps, rng)
+            t2 = time.perf_counter()
+            world.apply(steps, cmds)
+            t3 = time.perf_counter()
+            t_obs += t1 - t0
+            t_apply += t3 - t2
+            steps += 1
+        obs_batches.append(t_obs / batch)
+        apply_batches.append(t_apply / batch)
+        seen += sum(len(o.target_ids) + len(o.robot_xy) // 2 for o in obs)
+        samples += n
+    per_step = float(np.median(np.add(obs_batches, apply_batches)))
     return {
         "n": n,
         "targets": cfg.n_targets,
         "side": cfg.arena_width,
         "steps": steps,
-        "it_s": steps / total,
-        "us_step": 1e6 * total / steps,
-        "us_obs": 1e6 * t_obs / steps,
-        "us_apply": 1e6 * t_apply / steps,
-        "us_robot": 1e6 * total / (steps * n),
-        "seen": seen / (n * ((steps - 1) // 50 + 1)),
+        "it_s": 1.0 / per_step,
+        "us_step": 1e6 * per_step,
+        "us_obs": 1e6 * float(np.median(obs_batches)),
+        "us_apply": 1e6 * float(np.median(apply_batches)),
+        "us_robot": 1e6 * per_step / n,
+        "seen": seen / samples,
         "delivered": world.n_delivered,
     }
 

@@ -131,3 +131,12 @@ def test_auto_method_switches_and_agrees():
     assert 99 * 99 <= BRUTE_MAX_PAIRS < 101 * 101
     with pytest.raises(ValueError, match="unknown method"):
         query_radius(x, y, x, y, 1.0, method="kd")
+
+
+def test_many_exact_ties_in_a_large_lattice():
+    # > 2048 pairs with equal distances: the fast sort must fall back to break ties by index.
+    i, j = np.meshgrid(np.arange(30), np.arange(30))
+    x, y = (i.ravel() * 0.5).astype(float), (j.ravel() * 0.5).astype(float)
+    got = query_radius(x, y, x, y, 1.0, exclude_self=True, method="grid")
+    assert got.item.size > 2048
+    assert_same(got, reference(x, y, x, y, 1.0, exclude_self=True))

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import py_trees
 from py_trees.common import Access, Status
 
+from . import fast_tick
 from .arena import ArenaGeometry
 from .behaviours import CONTEXT_KEY, RobotContext
 from .codec import parse, serialize
@@ -94,6 +95,9 @@ class Brain:
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
         self.started = False
+        # True ticks through py_trees' own generators; the default, fast_tick,
+        # gives the same statuses and commands at a fraction of the cost.
+        self.py_trees_tick = False
         for colour in sorted(self.innate):
             self._graft(self.innate_subtree(colour), colour)
 
@@ -152,29 +156,36 @@ class Brain:
             self.started = True
             states.append(self.state(step, "spawn"))
 
-        for colour in [c for c, q in self.queries.items() if q.expires <= step]:
-            del self.queries[colour]
+        if self.queries:
+            for colour in [c for c, q in self.queries.items() if q.expires <= step]:
+                del self.queries[colour]
 
-        if self.config.sharing:
+        if inbox and self.config.sharing:
             for message in canonical_order(inbox):
                 if isinstance(message, KnowledgeQuery):
                     self._on_query(message, step, outbox)
                 else:
                     self._on_response(message, step, states)
 
-        for colour, _why in self.memory.due(step, self.in_use()):
-            self._prune(colour)
-            self.counts["forgotten"] += 1
-            states.append(self.state(step, "forget", colour))
+        memory = self.memory
+        if memory.held and (step % memory.check_period == 0 or memory.deferred):
+            for colour, _why in memory.due(step, self.in_use()):
+                self._prune(colour)
+                self.counts["forgotten"] += 1
+                states.append(self.state(step, "forget", colour))
 
         ctx.reset_command()
-        for _ in self.tree.root.tick():
-            pass
-        self.running = {c for c, h in self.handlers.items() if h.status == Status.RUNNING}
-        for colour in ctx.sensed:
-            self.memory.touch(colour, step)
+        if self.py_trees_tick:
+            for _ in self.tree.root.tick():
+                pass
+        else:
+            fast_tick.tick(self.tree.root)
+        if self.handlers:
+            self.running = {c for c, h in self.handlers.items() if h.status is Status.RUNNING}
+            for colour in ctx.sensed:
+                memory.touch(colour, step)
 
-        if self.config.sharing:
+        if ctx.asked and self.config.sharing:
             for colour in ctx.asked:
                 if colour not in self.queries:
                     self._ask(colour, step, outbox)

@@ -46,6 +46,7 @@ class EphemeralMemory:
     policy: str = "oldest"
     check_period: int = 100
     held: dict[int, LearnedSubtree] = field(default_factory=dict)
+    deferred: bool = False  # a due removal waits for its task to finish: check every step
 
     def decide_graft(self, colour: int, digest: str, innate: frozenset[int], in_use: set[int]) -> GraftDecision:
         """Whether a newly received subtree for ``colour`` may be grafted, and what to evict."""
@@ -97,4 +98,5 @@ class EphemeralMemory:
             for colour, learned in sorted(self.held.items())
             if learned.doomed and colour not in in_use
         ]
+        self.deferred = any(learned.doomed and colour in in_use for colour, learned in self.held.items())
         return ready

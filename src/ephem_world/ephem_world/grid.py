@@ -41,6 +41,7 @@ _DX = np.array([-1, 0, 1], dtype=np.int64)
 
 #: ``query_radius(method="auto")`` uses brute force up to this many (query, item) pairs.
 BRUTE_MAX_PAIRS = 10_000
+_SMALL_SORT = 2048
 
 
 class Neighbours(NamedTuple):
@@ -164,8 +165,8 @@ def _order_by_query_distance_item(
     the full three-key lexsort needed to break the tie by item index.
     ``lexsort`` on float keys is ~15 times slower than this on 50k pairs.
     """
-    if q.size < 2:
-        return np.arange(q.size)
+    if q.size < _SMALL_SORT:
+        return np.lexsort((it, dist, q))  # cheaper than three passes when small
     qdtype = np.uint16 if m <= 0xFFFF else np.int64
     srt = np.argsort(dist)
     srt = srt[np.argsort(q.astype(qdtype)[srt], kind="stable")]

@@ -268,8 +268,9 @@ class World:
         ]
         cmd = np.array(rows, dtype=np.float64).reshape(n, 4)
         present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
-        lin = np.nan_to_num(cmd[:, 0], nan=0.0, posinf=0.0, neginf=0.0)
-        ang = np.nan_to_num(cmd[:, 1], nan=0.0, posinf=0.0, neginf=0.0)
+        finite = np.isfinite(cmd[:, :2])
+        lin = np.where(finite[:, 0], cmd[:, 0], 0.0)
+        ang = np.where(finite[:, 1], cmd[:, 1], 0.0)
         action = cmd[:, 2]
         want = cmd[:, 3]
 

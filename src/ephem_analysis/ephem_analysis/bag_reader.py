@@ -1,0 +1,204 @@
+"""Read one ephem bag back: messages as dataclasses, and the trial's metrics rows.
+
+Reading uses ``rosbags``' ``AnyReader`` with the definitions stored in the
+bag, so no ``.msg`` files (and no ROS install) are needed. The metrics come
+from the same :class:`~ephem_analysis.metrics.MetricsAccumulator` that the
+``inproc`` engine feeds live, with the robot kinds and the iteration count
+taken from the bag's metadata: a complete bag gives exactly the rows that
+``run_trial`` returned.
+
+A bag cut short (a recovered bag of a killed recorder) gives rows only up to
+the last iteration it fully holds: it holds every message of step ``k - 1``
+once it holds the ``/clock`` message of step ``k`` (the writer writes in step
+order), so its rows end at ``last /clock step`` (rounded down to the sample
+period) and :attr:`TrialResult.complete` is False.
+
+Every problem (missing, truncated, corrupt, unfinished or foreign bag) raises
+:class:`~ephem_analysis.bag_writer.BagError` whose message starts with the
+bag's path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ephem_agent.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
+
+from .bag_writer import (
+    CLOCK_TYPE,
+    PARTIAL_FILE,
+    TYPE_DATACLASSES,
+    BagError,
+    decode_custom_data,
+    dt_ns_of,
+    is_unfinished,
+    from_ros,
+)
+from .metrics import MetricsAccumulator
+
+STATE_TOPIC = "/world/state"
+# Topics the metrics need (plus /clock and /world/state for length and carrying).
+_METRIC_TYPES = {
+    "ephem_interfaces/msg/KnowledgeQuery",
+    "ephem_interfaces/msg/KnowledgeResponse",
+    "ephem_interfaces/msg/KnowledgeState",
+    "ephem_interfaces/msg/WorldEvent",
+    "ephem_interfaces/msg/WorldState",
+    CLOCK_TYPE,
+}
+
+
+@dataclass
+class TrialResult:
+    path: Path
+    spec: dict[str, Any]  # TrialSpec.to_dict() of the trial
+    info: dict[str, Any]  # decoded custom_data: version, seed, condition, ...
+    rows: list[dict[str, float]]  # MetricsAccumulator rows, every sample_period iterations
+    steps: int  # steps recorded (last /clock step + 1)
+    complete: bool  # the bag holds every step of spec["iterations"]
+    message_count: int
+    # robots carrying a target, from /world/state: step -> count (state after that step)
+    carrying: dict[int, int] = field(default_factory=dict)
+
+    @property
+    def condition(self) -> str:
+        return str(self.spec.get("condition", "?"))
+
+    @property
+    def trial(self) -> int:
+        return int(self.spec.get("trial", 0))
+
+    @property
+    def name(self) -> str:
+        return f"{self.condition}_trial{self.trial:02d}"
+
+
+def _unfinished_error(path: Path) -> BagError:
+    return BagError(
+        f"{path}: bag was never closed (no metadata.yaml; its writer was killed or crashed); "
+        f"make it readable with `analyze --recover {path}`"
+    )
+
+
+def read_info(path: str | Path) -> dict[str, Any]:
+    """The bag's decoded ``custom_data`` (``spec``, ``version``, ...) from its ``metadata.yaml``, cheaply."""
+    path = Path(path)
+    meta = path / "metadata.yaml"
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if not meta.exists():
+        if is_unfinished(path):
+            raise _unfinished_error(path)
+        raise BagError(f"{path}: not a rosbag2 bag folder (no metadata.yaml)")
+    try:
+        data = yaml.safe_load(meta.read_text(encoding="utf-8"))
+        info = data["rosbag2_bagfile_information"]
+        decoded = decode_custom_data(info.get("custom_data"))
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as error:
+        raise BagError(f"{meta}: unreadable bag metadata ({type(error).__name__}: {error})") from None
+    if "spec" not in decoded or not isinstance(decoded["spec"], dict):
+        raise BagError(f"{path}: not an ephem bag (no ephem.spec in its custom_data)")
+    decoded["bag_version"] = info.get("version")
+    decoded["storage_identifier"] = info.get("storage_identifier")
+    return decoded
+
+
+def iter_messages(path: str | Path, topics: set[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, timestamp ns, dataclass or clock step) for every message, in time order."""
+    from rosbags.highlevel import AnyReader
+
+    path = Path(path)
+    info = read_info(path)
+    dt_ns = dt_ns_of(info["spec"])
+    try:
+        with AnyReader([path]) as reader:
+            connections = [
+                c for c in reader.connections
+                if (topics is None or c.topic in topics) and (c.msgtype in TYPE_DATACLASSES or c.msgtype == CLOCK_TYPE)
+            ]
+            if not connections:
+                return
+            for connection, timestamp, raw in reader.messages(connections=connections):
+                msg = reader.deserialize(raw, connection.msgtype)
+                yield connection.topic, timestamp, from_ros(connection.msgtype, msg, dt_ns)
+    except BagError:
+        raise
+    except Exception as error:  # noqa: BLE001  rosbags raises many types on broken files
+        raise _read_error(path, error) from None
+
+
+def _read_error(path: Path, error: BaseException) -> BagError:
+    text = str(error) or type(error).__name__
+    hint = ""
+    lowered = text.lower()
+    if "magic" in lowered or "truncated" in lowered or "footer" in lowered:
+        hint = " (the file is truncated or was not closed)"
+    return BagError(f"{path}: cannot read bag: {type(error).__name__}: {text}{hint}")
+
+
+def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
+    """Read a bag and compute its metrics rows (see the module doc)."""
+    from rosbags.highlevel import AnyReader
+
+    path = Path(path)
+    info = read_info(path)
+    spec = info["spec"]
+    try:
+        kinds = list(spec["kinds"])
+        iterations = int(spec["iterations"])
+    except (KeyError, TypeError, ValueError):
+        raise BagError(f"{path}: ephem.spec lacks kinds or iterations") from None
+    dt_ns = dt_ns_of(spec)
+    # The accumulator must know where the bag ends before it is fed (it
+    # emits a row as soon as a later step's message arrives), so collect the
+    # messages first and feed them once the last /clock step is known.
+    knowledge: list[Any] = []
+    carrying: dict[int, int] = {}
+    last_step = -1
+    count = 0
+    try:
+        with AnyReader([path]) as reader:
+            wanted = [c for c in reader.connections if c.msgtype in _METRIC_TYPES]
+            for connection, timestamp, raw in reader.messages(connections=wanted):
+                count += 1
+                if connection.msgtype == CLOCK_TYPE:
+                    last_step = max(last_step, from_ros(CLOCK_TYPE, reader.deserialize(raw, CLOCK_TYPE), dt_ns))
+                    continue
+                message = from_ros(connection.msgtype, reader.deserialize(raw, connection.msgtype), dt_ns)
+                if isinstance(message, WorldState):
+                    carrying[message.step] = sum(1 for c in message.carrying if c >= 0)
+                else:
+                    knowledge.append(message)
+    except BagError:
+        raise
+    except Exception as error:  # noqa: BLE001
+        raise _read_error(path, error) from None
+    if last_step < 0:
+        raise BagError(f"{path}: bag holds no /clock message, so no complete step")
+    steps = last_step + 1
+    complete = steps >= iterations
+    # A complete bag: rows through `iterations`. A cut one: through the last
+    # step whose messages all precede the last /clock (i.e. `last_step`).
+    horizon = iterations if complete else last_step
+    metrics = MetricsAccumulator(kinds, horizon, sample_period=sample_period)
+    for message in knowledge:
+        if message.step >= horizon:
+            continue
+        if isinstance(message, KnowledgeState):
+            metrics.knowledge_state(message)
+        elif isinstance(message, (KnowledgeQuery, KnowledgeResponse)):
+            metrics.knowledge_message(message)
+        elif isinstance(message, WorldEvent):
+            metrics.world_event(message)
+    rows = metrics.finish()
+    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying)
+
+
+def is_bag(path: Path) -> bool:
+    """A folder that is (or was meant to be) a rosbag2 bag."""
+    return path.is_dir() and ((path / "metadata.yaml").exists() or (path / PARTIAL_FILE).exists() or is_unfinished(path))

@@ -1,0 +1,58 @@
+"""The workspace itself: the entry point of the main job, installed where
+`ros2 run` looks, and the interface documentation matching the .msg files."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MSG_DIR = ROOT / "src" / "ephem_interfaces" / "msg"
+
+
+def msg_fields(path: Path) -> list[tuple[str, str]]:
+    """(type, name) of each field of a .msg file; constants left out."""
+    fields = []
+    for line in path.read_text().splitlines():
+        parts = line.split("#", 1)[0].split()
+        if len(parts) < 2 or "=" in parts[1]:  # blank, comment or constant
+            continue
+        fields.append((parts[0], parts[1]))
+    return fields
+
+
+def test_every_message_field_is_documented():
+    doc = (ROOT / "docs" / "interfaces.md").read_text()
+    sections = re.split(r"^### ", doc, flags=re.M)
+    by_title = {s.split("\n", 1)[0].strip().strip("`"): s for s in sections[1:]}
+    messages = sorted(MSG_DIR.glob("*.msg"))
+    assert len(messages) == 7
+    for msg in messages:
+        section = by_title.get(msg.stem)
+        assert section is not None, f"docs/interfaces.md has no '### {msg.stem}' section"
+        for field_type, name in msg_fields(msg):
+            row = re.compile(rf"^\|\s*`{re.escape(name)}`\s*\|\s*`{re.escape(field_type)}`\s*\|", re.M)
+            assert row.search(section), f"{msg.stem}.{name} ({field_type}) is not in its table in docs/interfaces.md"
+
+
+def test_main_job_entry_point_runs(ros_domain, processes):
+    script = ROOT / "install" / "ephem_agent" / "lib" / "ephem_agent" / "exchange_demo"
+    assert script.is_file(), "exchange_demo is not installed under lib/ephem_agent (ros2 run's place)"
+    demo = processes([str(ROOT / "scripts" / "run"), "exchange_demo", "--timeout", "20"], env=ros_domain.env)
+    out, err = demo.communicate(timeout=40)
+    assert demo.returncode == 0, f"stdout:\n{out}\nstderr:\n{err}"
+    assert "parsed: 5 behaviours handling BLUE" in out
+    assert "/knowledge/response [ephem_interfaces/msg/KnowledgeResponse]" in out
+
+
+def test_run_lists_entry_points():
+    listing = subprocess.run([str(ROOT / "scripts" / "run")], capture_output=True, text=True, timeout=60)
+    assert listing.returncode == 0, listing.stderr
+    assert "exchange_demo" in listing.stdout
+
+
+def test_run_rejects_unknown_entry_point():
+    result = subprocess.run([str(ROOT / "scripts" / "run"), "no_such_entry_point"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "no entry point 'no_such_entry_point'" in result.stderr
