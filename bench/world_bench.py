@@ -14,9 +14,10 @@ Two arena rules:
   (and observation sizes) grow with N.
 
 Per-step costs are medians over batches of 10 steps, so other processes on
-the machine disturb them little. Prints a table and, per rule, the ratio of the cost per robot-step at
-N = 1000 to that at N = 50 (1.0 = perfectly linear; a brute-force O(N^2)
-neighbour search would approach 20).
+the machine disturb them little. Prints a table and, per rule, the ratio of
+the cost per robot-step at N = 1000 to that at N = 50 (1.0 = perfectly
+linear; with the density rule a brute-force O(N^2) neighbour search would
+approach 20).
 
 Run: ``PYTHONPATH=src/ephem_agent:src/ephem_world python bench/world_bench.py``
 """
@@ -39,7 +40,7 @@ import numpy as np  # noqa: E402
 
 from ephem_agent.messages import ACTION_DROP, ACTION_PICK, NO_TARGET, Command  # noqa: E402
 from ephem_world.config import WorldConfig  # noqa: E402
-from ephem_world.seeding import trial_seeds  # noqa: E402
+from ephem_agent.seeding import trial_seeds  # noqa: E402
 from ephem_world.world import World  # noqa: E402
 
 

@@ -79,7 +79,9 @@ def _lock_domain(first_choice: int) -> tuple[int, int]:
 @pytest.fixture
 def ros_domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[RosDomain]:
     if importlib.util.find_spec("rclpy") is None or importlib.util.find_spec("ephem_interfaces") is None:
-        pytest.fail("rclpy or ephem_interfaces is not importable: run the tests with `make test` (or after `source scripts/env.sh`)")
+        pytest.fail(
+            "rclpy or ephem_interfaces is not importable: run the tests with `make test` (or after `source scripts/env.sh`)"
+        )
     span = DOMAIN_LAST - DOMAIN_FIRST + 1
     first_choice = DOMAIN_FIRST + (os.getpid() * 7 + next(_domains_taken)) % span
     domain, fd = _lock_domain(first_choice)

@@ -44,19 +44,41 @@ def result_of(process: subprocess.Popen, name: str) -> dict:
         out, err = process.communicate()
         raise AssertionError(f"{name} did not finish within {TIMEOUT + 10} s\nstdout:\n{out}\nstderr:\n{err}") from None
     lines = [line for line in out.splitlines() if line.startswith("RESULT ")]
-    assert process.returncode == 0 and lines, f"{name} failed (exit {process.returncode})\nstdout:\n{out}\nstderr:\n{err}"
-    return json.loads(lines[-1][len("RESULT "):])
+    assert process.returncode == 0 and lines, (
+        f"{name} failed (exit {process.returncode})\nstdout:\n{out}\nstderr:\n{err}"
+    )
+    return json.loads(lines[-1][len("RESULT ") :])
 
 
 def test_query_and_response_cross_processes(ros_domain, processes):
     responder = processes(
-        [sys.executable, PEER, "responder", "--response", json.dumps(RESPONSE),
-         "--node-name", "test_responder", "--timeout", str(TIMEOUT)],
+        [
+            sys.executable,
+            PEER,
+            "responder",
+            "--response",
+            json.dumps(RESPONSE),
+            "--node-name",
+            "test_responder",
+            "--timeout",
+            str(TIMEOUT),
+        ],
         env=ros_domain.env,
     )
     asker = processes(
-        [sys.executable, PEER, "asker", "--query", json.dumps(QUERY),
-         "--node-name", "test_asker", "--peer", "test_responder", "--timeout", str(TIMEOUT)],
+        [
+            sys.executable,
+            PEER,
+            "asker",
+            "--query",
+            json.dumps(QUERY),
+            "--node-name",
+            "test_asker",
+            "--peer",
+            "test_responder",
+            "--timeout",
+            str(TIMEOUT),
+        ],
         env=ros_domain.env,
     )
     asked = result_of(asker, "asker")
@@ -78,8 +100,12 @@ def test_query_and_response_cross_processes(ros_domain, processes):
     # ...and the other process's endpoints on them, reliable.
     remote_sub = [e for e in asked["query_subscribers"] if e["node"] == "test_responder"]
     remote_pub = [e for e in asked["response_publishers"] if e["node"] == "test_responder"]
-    assert remote_sub == [{"node": "test_responder", "type": "ephem_interfaces/msg/KnowledgeQuery", "reliability": "RELIABLE"}]
-    assert remote_pub == [{"node": "test_responder", "type": "ephem_interfaces/msg/KnowledgeResponse", "reliability": "RELIABLE"}]
+    assert remote_sub == [
+        {"node": "test_responder", "type": "ephem_interfaces/msg/KnowledgeQuery", "reliability": "RELIABLE"}
+    ]
+    assert remote_pub == [
+        {"node": "test_responder", "type": "ephem_interfaces/msg/KnowledgeResponse", "reliability": "RELIABLE"}
+    ]
     assert answered["asker_left"]
 
 

@@ -53,6 +53,8 @@ def test_run_lists_entry_points():
 
 
 def test_run_rejects_unknown_entry_point():
-    result = subprocess.run([str(ROOT / "scripts" / "run"), "no_such_entry_point"], capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "run"), "no_such_entry_point"], capture_output=True, text=True, timeout=60
+    )
     assert result.returncode == 2
     assert "no entry point 'no_such_entry_point'" in result.stderr

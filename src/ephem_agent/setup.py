@@ -21,8 +21,7 @@ setup(
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
             "exchange_demo = ephem_agent.demo_exchange:main",
-            # The lead adds the agent node here once its module exists:
-            #   "agents = ephem_agent.<module>:main",   (BRIEF section 9)
+            "agents = ephem_agent.agents_main:entry_point",
         ],
     },
 )

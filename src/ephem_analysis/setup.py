@@ -20,9 +20,7 @@ setup(
         # Register only entry points whose module exists: colcon installs a
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
-            # The lead adds these here once their modules exist (BRIEF section 9):
-            #   "record = ephem_analysis.<module>:main",
-            #   "analyze = ephem_analysis.<module>:main",
+            "record = ephem_analysis.record_main:entry_point",
         ],
     },
 )

@@ -26,10 +26,8 @@ setup(
         # Register only entry points whose module exists: colcon installs a
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
-            # The lead adds these here once their modules exist (BRIEF section 9):
-            #   "world = ephem_world.<module>:main",
-            #   "swarm = ephem_world.<module>:main",
-            #   "sweep = ephem_world.<module>:main",
+            "world = ephem_world.world_main:entry_point",
+            "swarm = ephem_world.swarm:entry_point",
         ],
     },
 )

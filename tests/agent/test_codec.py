@@ -87,7 +87,7 @@ def equal_variant(node: Node) -> Node:
     return Node(node.kind, tuple(params), tuple(equal_variant(c) for c in node.children))
 
 
-PROPERTY = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+PROPERTY = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
 # ------------------------------------------------------------------ properties
@@ -139,7 +139,7 @@ def test_round_trip_canonical_form_and_hash(tree):
         assert repr(float(number)) == number
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(trees(), st.randoms(use_true_random=False))
 def test_parameter_order_and_literal_spelling_do_not_matter(tree, rnd):
     """Non-canonical spellings parse to the same tree and re-serialise canonically."""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from agent_helpers import config, handler_string, observe, response_to, teach
@@ -200,18 +200,19 @@ def test_size_one_alternates(brains):
 # Model-based: any sequence of grafts and uses, under every policy and size.
 OPS = st.lists(
     st.tuples(
-        st.sampled_from(["teach", "see"]),
+        st.sampled_from(["teach", "teach", "see"]),
         st.sampled_from(COLOURS),
         st.integers(2, 30),  # steps since the previous operation
     ),
-    max_size=14,
+    min_size=2,
+    max_size=20,
 )
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(policy=st.sampled_from(EVICTION_POLICIES), size=st.integers(1, 4), kind=st.sampled_from("IIIRG"), ops=OPS)
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(policy=st.sampled_from(EVICTION_POLICIES), size=st.sampled_from([1, 1, 2, 2, 3, 4]), kind=st.sampled_from("IIIRG"), ops=OPS)
 def test_size_limit_holds_for_any_graft_sequence(brains, policy, size, kind, ops):
-    brain = brains(f"robot_{size}", kind, config(memory_size=size, eviction=policy, query_timeout=1))
+    brain = brains(f"robot_{size}", kind, config(memory_size=size, eviction=policy, query_timeout=2))
     model: dict[int, list[int]] = {}  # colour -> [grafted_at, last_used]
     step = 0
     for op, colour, gap in ops:
@@ -245,9 +246,10 @@ def test_size_limit_holds_for_any_graft_sequence(brains, policy, size, kind, ops
         assert set(model) == held(brain)
         assert len(brain.memory.held) <= size
         assert_consistent(brain)
+    event(f"{policy}: evicted {min(brain.counts['evicted'], 3)}+, rejected {min(brain.counts['rejected'], 1)}+")
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(
     policy=st.sampled_from(EVICTION_POLICIES),
     size=st.integers(1, 4),

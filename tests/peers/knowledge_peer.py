@@ -87,13 +87,15 @@ def responder(node, executor, template: dict, deadline: float) -> int:
         return answered > 0 and seen_asker and count == 0
 
     left = spin_until(executor, done, deadline)
-    report({
-        "query": fields_of(queries[0]) if queries else None,
-        "queries": len(queries),
-        "answered": answered,
-        "asker_left": left,
-        "fields": list(KnowledgeQuery.get_fields_and_field_types()),
-    })
+    report(
+        {
+            "query": fields_of(queries[0]) if queries else None,
+            "queries": len(queries),
+            "answered": answered,
+            "asker_left": left,
+            "fields": list(KnowledgeQuery.get_fields_and_field_types()),
+        }
+    )
     return 0 if answered else 1
 
 
@@ -117,6 +119,7 @@ def asker(node, executor, values: dict, peer: str | None, deadline: float) -> in
         publisher.publish(query)
         sent += 1
         spin_until(executor, lambda: bool(responses), min(deadline, time.monotonic() + 1.0))
+
     # Node names reach the graph through a discovery topic of their own,
     # a little after the endpoints: wait (bounded) until the peer's show up.
     def peer_named() -> bool:
@@ -125,15 +128,17 @@ def asker(node, executor, values: dict, peer: str | None, deadline: float) -> in
 
     if responses and peer:
         spin_until(executor, peer_named, deadline)
-    report({
-        "response": fields_of(responses[0]) if responses else None,
-        "matched": matched,
-        "sent": sent,
-        "fields": list(KnowledgeResponse.get_fields_and_field_types()),
-        "topics": {name: types for name, types in node.get_topic_names_and_types()},
-        "query_subscribers": endpoints(node.get_subscriptions_info_by_topic(QUERY_TOPIC)),
-        "response_publishers": endpoints(node.get_publishers_info_by_topic(RESPONSE_TOPIC)),
-    })
+    report(
+        {
+            "response": fields_of(responses[0]) if responses else None,
+            "matched": matched,
+            "sent": sent,
+            "fields": list(KnowledgeResponse.get_fields_and_field_types()),
+            "topics": {name: types for name, types in node.get_topic_names_and_types()},
+            "query_subscribers": endpoints(node.get_subscriptions_info_by_topic(QUERY_TOPIC)),
+            "response_publishers": endpoints(node.get_publishers_info_by_topic(RESPONSE_TOPIC)),
+        }
+    )
     return 0 if responses else 1
 
 

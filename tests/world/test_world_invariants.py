@@ -17,7 +17,7 @@ from ephem_agent.messages import (
     Command,
 )
 from ephem_world.config import WorldConfig
-from ephem_world.seeding import trial_seeds
+from ephem_agent.seeding import trial_seeds
 from ephem_world.world import CARRIED, DELIVERED, FREE, World
 
 SMALL = dict(

@@ -14,7 +14,7 @@ import signal
 from .cli import add_trial_arguments, run_main, split_ros_args
 from .errors import ConfigError
 from .experiment import load_experiment_file
-from .seeding import robot_seeds
+from ephem_agent.seeding import robot_seeds
 
 
 def parse_robots(text: str | None, n: int) -> list[int]:

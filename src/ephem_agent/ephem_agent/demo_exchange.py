@@ -88,7 +88,10 @@ def run_responder(name: str, asker: str, timeout: float) -> int:
         seq += 1
         subtree = _example_subtree(query.colour)
         if not answered:
-            _say(name, f"heard query {query.query_id} from {query.asker} for {COLOUR_NAMES[query.colour]}; answering with {subtree}")
+            _say(
+                name,
+                f"heard query {query.query_id} from {query.asker} for {COLOUR_NAMES[query.colour]}; answering with {subtree}",
+            )
         publisher.publish(
             KnowledgeResponse(
                 step=query.step,
@@ -161,12 +164,18 @@ def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
     subscription = node.create_subscription(KnowledgeResponse, RESPONSE_TOPIC, on_response, knowledge_qos())
     try:
         _say(name, f"robot of kind I, knows no colour; waiting for {responder} to appear")
-        matched = lambda: publisher.get_subscription_count() > 0 and subscription.get_publisher_count() > 0  # noqa: E731
+
+        def matched() -> bool:
+            return publisher.get_subscription_count() > 0 and subscription.get_publisher_count() > 0
+
         if not _spin_until(executor, matched, deadline):
             _say(name, f"error: no robot on {QUERY_TOPIC} / {RESPONSE_TOPIC} within {timeout:.0f} s")
             return 1
         query = KnowledgeQuery(step=0, seq=1, query_id=query_id, asker=name, x=3.0, y=17.5, colour=colour)
-        _say(name, f"asks: query {query_id}, who knows {COLOUR_NAMES[colour]}? (at x={query.x} y={query.y}, step {query.step})")
+        _say(
+            name,
+            f"asks: query {query_id}, who knows {COLOUR_NAMES[colour]}? (at x={query.x} y={query.y}, step {query.step})",
+        )
         # Reliable delivery needs both ends matched; until the answer comes,
         # ask again every second (the responder answers each, we take the first).
         while not responses:
@@ -185,7 +194,10 @@ def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
             _say(name, f"error: the subtree does not parse: {error}")
             return 1
         behaviours = sum(1 for _ in tree.walk())
-        _say(name, f"parsed: {behaviours} behaviours handling {COLOUR_NAMES[learned]}, hash {subtree_hash(response.subtree)}; it would graft it now")
+        _say(
+            name,
+            f"parsed: {behaviours} behaviours handling {COLOUR_NAMES[learned]}, hash {subtree_hash(response.subtree)}; it would graft it now",
+        )
         topics = dict(node.get_topic_names_and_types())
         for topic in (QUERY_TOPIC, RESPONSE_TOPIC):
             _say(name, f"graph: {topic} [{', '.join(topics.get(topic, ['missing']))}]")
@@ -203,9 +215,18 @@ def main(argv: list[str] | None = None) -> int:
         description="Two processes exchange a KnowledgeQuery and its KnowledgeResponse over DDS "
         "(ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE apply as usual).",
     )
-    parser.add_argument("--colour", choices=[c.lower() for c in COLOUR_NAMES], default="blue", help="colour to ask for (default: blue)")
-    parser.add_argument("--timeout", type=float, default=30.0, help="upper bound of every wait, in seconds (default: 30)")
-    parser.add_argument("--role", choices=("both", "asker", "responder"), default="both", help="both (default) starts the responder as a second process and asks it")
+    parser.add_argument(
+        "--colour", choices=[c.lower() for c in COLOUR_NAMES], default="blue", help="colour to ask for (default: blue)"
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=30.0, help="upper bound of every wait, in seconds (default: 30)"
+    )
+    parser.add_argument(
+        "--role",
+        choices=("both", "asker", "responder"),
+        default="both",
+        help="both (default) starts the responder as a second process and asks it",
+    )
     parser.add_argument("--asker-name", default="robot_7", help=argparse.SUPPRESS)
     parser.add_argument("--responder-name", default="robot_1", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -219,8 +240,19 @@ def main(argv: list[str] | None = None) -> int:
         return run_asker(args.asker_name, args.responder_name, colour, args.timeout)
 
     child = subprocess.Popen(
-        [sys.executable, "-m", "ephem_agent.demo_exchange", "--role", "responder", "--timeout", str(args.timeout),
-         "--asker-name", args.asker_name, "--responder-name", args.responder_name],
+        [
+            sys.executable,
+            "-m",
+            "ephem_agent.demo_exchange",
+            "--role",
+            "responder",
+            "--timeout",
+            str(args.timeout),
+            "--asker-name",
+            args.asker_name,
+            "--responder-name",
+            args.responder_name,
+        ],
         env=os.environ.copy(),
     )
     try:

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from ephem_agent.messages import Command, Observation, WorldEvent, WorldState
 
 from .config import WorldConfig
-from .seeding import trial_seeds
+from ephem_agent.seeding import trial_seeds
 from .world import World
 
 

@@ -300,7 +300,8 @@ class World:
             for i, t, col, d in zip(
                 droppers.tolist(), tids.tolist(), cols.tolist(), delivered.tolist()
             ):
-                events.append(WorldEvent(step, DELIVERY if d else DROP, robot=i, target=t, colour=col))
+                kind = DELIVERY if d else DROP
+                events.append(WorldEvent(step, kind, robot=i, target=t, colour=col))
 
         # (2) picks, lowest robot index wins a contested target
         nt = self.n_targets
@@ -354,10 +355,8 @@ class World:
     def _contact_keys(self) -> np.ndarray:
         """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""
         n = self.n_robots
-        nb = query_radius(
-            self.robot_x, self.robot_y, self.robot_x, self.robot_y,
-            2.0 * self.config.robot_radius, exclude_self=True,
-        )
+        x, y = self.robot_x, self.robot_y
+        nb = query_radius(x, y, x, y, 2.0 * self.config.robot_radius, exclude_self=True)
         upper = nb.query < nb.item
         return np.sort(nb.query[upper] * n + nb.item[upper])
 

@@ -4,9 +4,9 @@ Lockstep (docs/lockstep.md), step k:
 1. publish ``/clock`` (k * dt) and every robot's observation for step k,
    which states how many knowledge messages were sent in step k-1;
 2. collect the commands of step k; a robot that has not answered within
-   ``command_timeout`` seconds is logged (``ROBOT_MISSING`` event), treated as
-   idle and no longer waited for, until a command from it arrives again
-   (``ROBOT_REJOINED``);
+   ``command_timeout`` seconds is logged, treated as idle (the world core
+   records a ``ROBOT_MISSING`` event) and no longer waited for, until a
+   command from it arrives again (``ROBOT_REJOINED``);
 3. apply the commands through the same :class:`WorldRunner` as the engine,
    publish events and, every ``state_period`` steps, the world state.
 """
@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from ephem_agent import ros_messages as convert
 from ephem_agent import ros_qos as qos
 from ephem_agent import topics
-from ephem_agent.messages import ROBOT_MISSING, ROBOT_REJOINED, Command, WorldEvent
+from ephem_agent.messages import Command, WorldEvent
 from ephem_interfaces import msg as ros
 
 from .experiment import TrialSpec
@@ -127,8 +127,8 @@ class WorldNode(Node):
             return  # late, duplicate or after the end
         self.commands[index] = convert.command_from_ros(message)
         if self.missing[index]:
+            # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
-            self.publish_event(WorldEvent(self.step, ROBOT_REJOINED, robot=index))
             self.get_logger().info(f"{self.names[index]} rejoined at step {self.step}")
         else:
             self.waiting_for -= 1
@@ -139,8 +139,8 @@ class WorldNode(Node):
         step = self.step
         for i, command in enumerate(self.commands):
             if command is None and not self.missing[i]:
+                # The world core emits ROBOT_MISSING when it gets None for a robot.
                 self.missing[i] = True
-                self.publish_event(WorldEvent(step, ROBOT_MISSING, robot=i))
                 self.get_logger().warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
         self.waiting_for = 0
         events, state = self.runner.end(step, self.commands)

@@ -1,0 +1,135 @@
+"""Acceptance tests of issue 5 on real processes over DDS (each test on its own domain)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+
+from ephem_agent.messages import ROBOT_MISSING
+from ephem_analysis.bag_reader import iter_messages, read_bag
+from ephem_world.engine import run_trial
+from ephem_world.experiment import load_experiment
+
+from .swarm_helpers import DEMO, THREE, finish, module, wait_for_line
+
+
+def run_swarm(processes, config: str, condition: str, out, *extra: str, timeout: float = 90.0):
+    process = processes(module("ephem_world.swarm", "--config", config, "--condition", condition,
+                               "--out", str(out), *extra))
+    finish(process, "swarm", timeout)
+    spec = load_experiment(config).spec(condition, 0)
+    return spec, out / spec.name
+
+
+def test_three_robots_query_response_graft(ros_domain, processes, tmp_path):
+    spec, bag = run_swarm(processes, THREE, "in_range", tmp_path)
+    queries = [m for topic, _, m in iter_messages(bag, {"/knowledge/query"})]
+    responses = [m for topic, _, m in iter_messages(bag, {"/knowledge/response"})]
+    grafts = [m for topic, _, m in iter_messages(bag) if topic.endswith("/knowledge") and m.event == "graft"]
+    assert spec.kinds == ("I", "I", "M")
+    assert queries and all(q.asker in ("robot_0", "robot_1") for q in queries)
+    assert responses and all(r.responder == "robot_2" for r in responses)
+    first = responses[0]
+    graft = next(g for g in grafts if g.robot == first.asker)
+    # The asker grafts the colour it asked for, one step after the answer was sent.
+    assert graft.step == first.step + 1
+    assert graft.learned_mask >> first.colour & 1
+    assert graft.learned_at[first.colour] == graft.step
+    assert graft.innate_mask == 0
+
+
+def test_out_of_range_robot_gets_no_answer(ros_domain, processes, tmp_path):
+    _, bag = run_swarm(processes, THREE, "out_of_range", tmp_path)
+    result = read_bag(bag)
+    last = result.rows[-1]
+    assert last["queries_sent"] > 0
+    assert last["responses_sent"] == 0
+    assert last["grafted"] == 0
+
+
+@pytest.mark.timeout(180)
+def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path):
+    spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", timeout=150)
+    assert spec.iterations >= 2000 and len(spec.kinds) == 10
+    from_ros = read_bag(bag).rows
+    inproc = run_trial(spec)
+    assert len(from_ros) == spec.iterations // 100 + 1
+    assert from_ros == inproc
+    assert inproc[-1]["grafted"] > 0 and inproc[-1]["delivered"] > 0  # a run where things happen
+
+
+def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
+    trial = ["--config", DEMO, "--condition", "demo", "--iterations", "1500"]
+    bag = tmp_path / "bag"
+    recorder = processes(module("ephem_analysis.record_main", *trial, "--out", str(bag)))
+    first = processes(module("ephem_agent.agents_main", *trial, "--robots", "0-4"))
+    second = processes(module("ephem_agent.agents_main", *trial, "--robots", "5-9"))
+    world = processes(module("ephem_world.world_main", *trial, "--command-timeout", "0.5", "--wait-for-recorder"))
+    # The world waits for every robot (and the recorder) before step 0.
+    wait_for_line(world, "connected", 60, stream="stderr")
+    time.sleep(1.0)
+    os.killpg(second.pid, signal.SIGKILL)
+    finish(world, "world", 90)
+    for process in (first, recorder):
+        process.send_signal(signal.SIGINT)
+    finish(recorder, "recorder", 30)
+    finish(first, "agents", 30)
+    missing = sorted(m.robot for topic, _, m in iter_messages(bag, {"/world/events"}) if m.kind == ROBOT_MISSING)
+    assert missing == [5, 6, 7, 8, 9]
+    steps = [step for _, _, step in iter_messages(bag, {"/clock"})]
+    assert steps[-1] == 1499  # the world stepped to the end
+
+
+def test_graph_names_and_types(ros_domain, processes):
+    import rclpy
+
+    trial = ["--config", THREE, "--condition", "in_range", "--iterations", "100000"]
+    processes(module("ephem_agent.agents_main", *trial))
+    processes(module("ephem_world.world_main", *trial))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("graph_probe", context=context)
+        expected_nodes = {"world", "robot_0", "robot_1", "robot_2"}
+        expected_topics = {
+            "/clock": "rosgraph_msgs/msg/Clock",
+            "/knowledge/query": "ephem_interfaces/msg/KnowledgeQuery",
+            "/knowledge/response": "ephem_interfaces/msg/KnowledgeResponse",
+            "/world/events": "ephem_interfaces/msg/WorldEvent",
+            "/world/state": "ephem_interfaces/msg/WorldState",
+        }
+        for i in range(3):
+            expected_topics[f"/robot_{i}/observation"] = "ephem_interfaces/msg/Observation"
+            expected_topics[f"/robot_{i}/command"] = "ephem_interfaces/msg/Command"
+            expected_topics[f"/robot_{i}/knowledge"] = "ephem_interfaces/msg/KnowledgeState"
+            expected_topics[f"/robot_{i}/tree"] = "std_msgs/msg/String"
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            names = set(node.get_node_names())
+            topics = dict(node.get_topic_names_and_types())
+            if expected_nodes <= names and all(t in topics for t in expected_topics):
+                break
+            time.sleep(0.2)
+        assert expected_nodes <= names, names
+        for topic, type_name in expected_topics.items():
+            assert topics.get(topic) == [type_name], (topic, topics.get(topic))
+        # /robot_0/tree is latched: a late subscriber still gets the tree as text.
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import String
+
+        from ephem_agent.ros_qos import LATCHED
+
+        got: list[str] = []
+        node.create_subscription(String, "/robot_2/tree", lambda m: got.append(m.data), LATCHED)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 20
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert got and "handle_R" in got[-1] and "handle_B" in got[-1]
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
