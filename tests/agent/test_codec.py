@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, assume, event, example, given, settings
@@ -294,3 +295,72 @@ def test_a_tree_too_long_in_canonical_form_is_rejected():
 
 def test_codec_constants_are_documented_values():
     assert (codec.VERSION, MAX_LENGTH, MAX_DEPTH, MAX_NODES, MAX_NUMBER_LENGTH) == ("ephem/1", 4096, 8, 64, 32)
+
+
+# ------------------------------------------------------------------ docs/stringbt.md stays true
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "stringbt.md"
+
+
+def doc_table(heading: str, first_plain: bool = False) -> list[tuple[str, ...]]:
+    """Rows of the first table after ``heading`` whose cells are all in backticks (others skipped).
+
+    With ``first_plain`` the first cell need not be in backticks.
+    """
+    text = DOC.read_text(encoding="utf-8")
+    section = text.split(heading, 1)[1]
+    rows, started = [], False
+    for line in section.splitlines():
+        if line.startswith("|"):
+            started = True
+            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+            quoted = cells[1:] if first_plain else cells
+            if len(cells) >= 2 and all(len(c) >= 2 and c[0] == c[-1] == "`" for c in quoted):
+                rows.append(tuple(c.strip("`") for c in cells))
+        elif started:
+            break
+    return rows
+
+
+def test_doc_valid_examples_per_colour():
+    from ephem_agent.arena import ArenaGeometry
+    from ephem_agent.brain import Brain
+    from ephem_agent.config import BrainConfig
+
+    rows = doc_table("## Valid examples: one per colour", first_plain=True)
+    assert [r[0] for r in rows] == ["R", "G", "Y", "B"]
+    brain = Brain("robot_doc", "M", BrainConfig(), ArenaGeometry(), 0, BrainConfig().pick_reach)
+    try:
+        for letter, text, digest in rows:
+            colour = "RGYB".index(letter)
+            assert serialize(parse(text)) == text
+            assert handled_colour(parse(text)) == colour
+            assert subtree_hash(text) == digest
+            assert brain.strings[colour] == text  # the defaults still give these strings
+    finally:
+        brain.close()
+
+
+def test_doc_canonical_forms():
+    rows = doc_table("Other valid strings, with their canonical form:")
+    assert len(rows) >= 3
+    for text, canonical in rows:
+        assert serialize(parse(text)) == canonical
+
+
+def test_doc_rejected_examples_give_the_documented_messages():
+    rows = doc_table("## Rejected examples")
+    assert len(rows) >= 30
+    for text, message in rows:
+        with pytest.raises(SubtreeParseError) as error:
+            parse(text)
+        assert str(error.value) == message, text
+
+
+def test_doc_brain_level_rejections():
+    rows = doc_table("Rejected by the brain after a successful parse")
+    assert len(rows) == 3
+    for text, message in rows:
+        with pytest.raises(SubtreeParseError) as error:
+            handled_colour(parse(text))
+        assert str(error.value) == message

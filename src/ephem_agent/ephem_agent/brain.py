@@ -34,6 +34,7 @@ from .behaviours import CONTEXT_KEY, RobotContext
 from .codec import parse, serialize
 from .config import BrainConfig
 from .errors import SubtreeParseError
+from .link import LossyLink
 from .memory import EphemeralMemory
 from .messages import (
     COLOURS,
@@ -95,6 +96,8 @@ class Brain:
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
         self.started = False
+        lossy = config.link_loss > 0 or config.link_delay > 0
+        self.link = LossyLink(seed, config.link_loss, config.link_delay, config.link_max_delay) if lossy else None
         # True ticks through py_trees' own generators; the default, fast_tick,
         # gives the same statuses and commands at a fraction of the cost.
         self.py_trees_tick = False
@@ -160,6 +163,8 @@ class Brain:
             for colour in [c for c, q in self.queries.items() if q.expires <= step]:
                 del self.queries[colour]
 
+        if self.link is not None:
+            inbox = self.link.deliver(step, inbox)
         if inbox and self.config.sharing:
             for message in canonical_order(inbox):
                 if isinstance(message, KnowledgeQuery):

@@ -30,6 +30,11 @@ class BrainConfig:
     wall_margin: float = 0.5  # m, the walk turns back this far from a wall
     deliver_radius: float = 0.75  # m, drop once this close to the zone centre
     pick_reach: float = 0.25  # m, command a pick this close (kept below the world's reach)
+    # Fault injection (docs/robustness.md): fractions of heard knowledge
+    # messages each robot drops, or delays by 1..max_delay steps.
+    link_loss: float = 0.0
+    link_delay: float = 0.0
+    link_max_delay: int = 50  # iterations
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], prefix: str = "brain") -> BrainConfig:
@@ -43,6 +48,13 @@ def _check_brain(c: BrainConfig, prefix: str) -> None:
     for name in positive:
         if getattr(c, name) <= 0:
             raise ConfigError(f"{prefix}.{name}: must be > 0, got {getattr(c, name)!r}")
+    for name in ("link_loss", "link_delay"):
+        if not 0.0 <= getattr(c, name) <= 1.0:
+            raise ConfigError(f"{prefix}.{name}: must be a fraction in [0, 1], got {getattr(c, name)!r}")
+    if c.link_loss + c.link_delay > 1.0:
+        raise ConfigError(f"{prefix}.link_loss + link_delay: must be <= 1, got {c.link_loss + c.link_delay}")
+    if c.link_max_delay < 1:
+        raise ConfigError(f"{prefix}.link_max_delay: must be >= 1, got {c.link_max_delay}")
     for name in ("avoid_distance", "wall_margin"):
         if getattr(c, name) < 0:
             raise ConfigError(f"{prefix}.{name}: must be >= 0, got {getattr(c, name)!r}")

@@ -511,12 +511,11 @@ def _plot(path: Path, conditions: Sequence[Condition], panels: Sequence[tuple[st
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.6), squeeze=False)
-    colours = plt.get_cmap("tab20" if len(conditions) > 10 else "tab10")
     for ax, (column, label) in zip(axes[0], panels):
         for k, condition in enumerate(conditions):
             x, mean, half = condition.curve(column)
-            colour = colours(k % colours.N)
-            ax.plot(x, mean, color=colour, lw=1.6, label=f"{condition.name} (n={len(condition.trials)})")
+            colour, style = _style(condition.name, k)
+            ax.plot(x, mean, color=colour, ls=style, lw=1.6, label=f"{condition.name} (n={len(condition.trials)})")
             band = np.isfinite(half)
             if band.any():
                 ax.fill_between(x, mean - np.where(band, half, 0), mean + np.where(band, half, 0),
@@ -530,6 +529,21 @@ def _plot(path: Path, conditions: Sequence[Condition], panels: Sequence[tuple[st
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
+
+
+_STUDY_COLOURS = {
+    # duration: light to dark blue-green; size: oranges to reds; anchors dashed
+    "T1K": "#9ecae1", "T2K": "#6baed6", "T5K": "#3182bd", "T10K": "#08519c", "T20K": "#08306b",
+    "M1": "#fdae6b", "M2": "#fd8d3c", "M3": "#e6550d", "M4": "#a63603",
+    "BL": "#000000", "NL": "#7f7f7f",
+}
+_OTHER_COLOURS = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#d62728")
+
+
+def _style(name: str, index: int) -> tuple[str, str]:
+    if name in _STUDY_COLOURS:
+        return _STUDY_COLOURS[name], "--" if name in ("BL", "NL") else "-"
+    return _OTHER_COLOURS[index % len(_OTHER_COLOURS)], "-"
 
 
 def write_plots(out: Path, conditions: dict[str, Condition]) -> list[str]:
@@ -934,5 +948,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1 if analysis.failures else 0
 
 
+def entry_point() -> None:
+    """Console script ``analyze``."""
+    from ephem_agent.cli import run_main
+
+    run_main(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

@@ -64,6 +64,7 @@ import functools
 import json
 import os
 import shutil
+import signal
 import sqlite3
 import struct
 import sys
@@ -356,9 +357,13 @@ class BagWriter:
             since the last flush (None disables); for live recording.
 
     ``close()`` finalises the bag (index, ``metadata.yaml``). It is
-    idempotent and safe to call from a SIGINT/SIGTERM handler: if the signal
-    interrupted a ``write()`` of the same thread, the bag is closed as soon
-    as that write is complete; from another thread it waits for the write.
+    idempotent and safe to call from a SIGINT/SIGTERM handler, and a
+    KeyboardInterrupt never tears a record: SIGINT, SIGTERM and SIGHUP are
+    held back (``pthread_sigmask``) while a message, a flush or the close is
+    being written, so their Python handlers run between writes. Should a
+    handler still run inside a ``write()`` of its own thread, ``close()``
+    only marks the bag and the write closes it when done; from another
+    thread ``close()`` waits for the write in progress.
     Writing after close raises :class:`BagError`. Every failure raises
     :class:`BagError` naming the bag; after a failed write the bag is left
     as a killed writer would leave it (recover with :func:`recover_bag`).
@@ -441,12 +446,14 @@ class BagWriter:
 
     def write_serialized(self, topic: str, msgtype: str, step: int, data: bytes | memoryview) -> None:
         """Record an already CDR-serialised message (e.g. from an rclpy ``raw=True`` subscription)."""
+        blocked = _block_signals()
         self._local.depth = getattr(self._local, "depth", 0) + 1
         try:
             with self._lock:
                 self._write_locked(topic, msgtype, int(step), data)
         finally:
             self._local.depth -= 1
+            _restore_signals(blocked)
         if self._close_requested:
             self.close()
 
@@ -499,9 +506,13 @@ class BagWriter:
         """Make everything written so far survive a SIGKILL of this process."""
         if self._inside_write():
             return  # called from a signal handler during our own write: the lock is ours
-        with self._lock:
-            if not (self._closed or self._failed):
-                self._flush_locked()
+        blocked = _block_signals()
+        try:
+            with self._lock:
+                if not (self._closed or self._failed):
+                    self._flush_locked()
+        finally:
+            _restore_signals(blocked)
 
     def _flush_locked(self) -> None:
         storage = self._writer.storage
@@ -529,6 +540,13 @@ class BagWriter:
             # finish that write first, write_serialized() closes right after.
             self._close_requested = True
             return
+        blocked = _block_signals()
+        try:
+            self._close_locked()
+        finally:
+            _restore_signals(blocked)
+
+    def _close_locked(self) -> None:
         with self._lock:
             if self._closed or self._failed:
                 return
@@ -558,6 +576,26 @@ class BagWriter:
             self._writer.abort()
         except Exception:  # noqa: BLE001
             pass
+
+
+# SIGINT/SIGTERM/SIGHUP are held back while a message or the index is being
+# written: Python runs signal handlers between bytecodes, and a handler that
+# raises (KeyboardInterrupt) in the middle of rosbags' record writing would
+# leave a torn record in the chunk that close() then finalises. Held back,
+# the handler runs right after the write, when the bag is consistent.
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
+def _block_signals() -> Any:
+    try:
+        return signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    except (AttributeError, OSError, ValueError):  # no pthread_sigmask on this platform
+        return None
+
+
+def _restore_signals(previous: Any) -> None:
+    if previous is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _describe(error: BaseException) -> str:

@@ -202,10 +202,20 @@ def load_ros_runner() -> Callable[..., Any]:
 
 
 def _run_ros(job: dict[str, Any], spec: TrialSpec, partial: Path) -> None:
+    import inspect
+
     runner = load_ros_runner()
     domain_id = DOMAIN_BASE + _slot
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    runner(job["experiment"], spec.condition, spec.trial, str(partial), domain_id, job["iterations"])
+    options: dict[str, Any] = {}
+    accepted = inspect.signature(runner).parameters
+    if "storage" in accepted:
+        options["storage"] = job["storage"]
+    if "log_dir" in accepted:  # RUN_DIR/logs/<trial>: the processes' logs, kept for post-mortems
+        options["log_dir"] = str(Path(job["logs"]))
+    if "quiet" in accepted:
+        options["quiet"] = True
+    runner(job["experiment"], spec.condition, spec.trial, str(partial), domain_id, job["iterations"], **options)
 
 
 # --------------------------------------------------------------------------
@@ -334,6 +344,7 @@ def run_sweep(
                 "storage": storage,
                 "experiment": str(experiment_path.resolve()),
                 "iterations": s.iterations,
+                "logs": str(run_dir / "logs" / s.name),
             }
             for s in todo
         ]
@@ -491,5 +502,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     return status
 
 
+def entry_point() -> None:
+    """Console script ``sweep``."""
+    from ephem_agent.cli import run_main
+
+    run_main(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

@@ -1,0 +1,71 @@
+"""ROS backend against inproc, side by side in one run, on the study's 50-robot trial.
+
+    scripts/run python bench/backends_bench.py [--iterations 2000] [--processes 1,2]
+
+Prints iterations per second of: the inproc engine; the ROS backend with the
+agents in 1, 2, ... processes (world and recorder in their own processes);
+and each ROS figure's ratio to inproc (goal of issue 5: within 3x; issue 7:
+within 2x). Each ROS run is a full `swarm` trial with a recorder, timed
+from the world's first step to its last (start-up discovery excluded, and
+reported separately). Also checks that every ROS run's metrics equal inproc's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", default=str(ROOT / "config" / "study.yaml"))
+    parser.add_argument("--condition", default="T5K")
+    parser.add_argument("--iterations", type=int, default=2000)
+    parser.add_argument("--processes", default="1,2", help="agent process counts to try")
+    parser.add_argument("--domain-id", type=int, default=42)
+    args = parser.parse_args()
+
+    from ephem_analysis.bag_reader import read_bag
+    from ephem_world.engine import run_trial
+    from ephem_world.experiment import load_experiment
+
+    spec = load_experiment(args.config).spec(args.condition, 0, args.iterations)
+    start = time.perf_counter()
+    inproc_rows = run_trial(spec)
+    inproc = args.iterations / (time.perf_counter() - start)
+    print(f"trial: {spec.name}, {len(spec.kinds)} robots, {args.iterations} iterations")
+    print(f"{'backend':<28}{'it/s':>10}{'ratio to inproc':>18}{'start-up s':>12}{'metrics':>10}")
+    print(f"{'inproc':<28}{inproc:>10.0f}{1.0:>18.2f}{'':>12}{'':>10}")
+    for count in [int(c) for c in args.processes.split(",")]:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp)
+            began = time.perf_counter()
+            proc = subprocess.run(
+                [sys.executable, "-m", "ephem_world.swarm", "--config", args.config, "--condition", args.condition,
+                 "--iterations", str(args.iterations), "--out", str(out), "--agent-processes", str(count),
+                 "--domain-id", str(args.domain_id)],
+                capture_output=True, text=True, timeout=3600,
+            )
+            total = time.perf_counter() - began
+            if proc.returncode != 0:
+                print(proc.stdout, proc.stderr)
+                return 1
+            log = (out / "world.log").read_text()
+            rates = [float(r) for r in re.findall(r"progress \d+/\d+ (\d+) it/s", log)]
+            rate = rates[-1] if rates else args.iterations / total
+            startup = total - args.iterations / rate
+            same = read_bag(out / spec.name).rows == inproc_rows
+            label = f"ros, agents in {count} process{'es' if count > 1 else ''}"
+            print(f"{label:<28}{rate:>10.0f}{inproc / rate:>18.2f}{startup:>12.1f}{'equal' if same else 'DIFFER':>10}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
