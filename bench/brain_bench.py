@@ -3,8 +3,10 @@
 Each scenario steps one brain with a fixed, typical observation (only the
 step number advances) and an empty inbox, unless the scenario says
 otherwise. Timings are medians over batches of ``--batch`` steps after a
-warm-up, so other processes on the machine disturb them little; the spread
-column is the 10th-90th percentile of the batches.
+warm-up, taken in ``--rounds`` rounds of which the quietest counts, so other
+processes on the machine disturb them little; the spread column is the
+10th-90th percentile of all batches. The last column is the same step with
+py_trees' own tick (``Brain.py_trees_tick = True``) instead of fast_tick.
 
 Scenarios:
 
@@ -166,9 +168,10 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=20000, help="timed steps per scenario (default 20000)")
     parser.add_argument("--batch", type=int, default=100, help="steps per timed batch (default 100)")
     parser.add_argument("--grafts", type=int, default=300, help="fresh brains for the graft timing (default 300)")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds per scenario; the quietest counts (default 3)")
     args = parser.parse_args(argv)
-    if args.steps < args.batch or args.batch < 1 or args.grafts < 1:
-        parser.error("need --steps >= --batch >= 1 and --grafts >= 1")
+    if args.batch < 1 or args.rounds < 1 or args.steps < args.batch * args.rounds * 4 or args.grafts < 10:
+        parser.error("need --batch >= 1, --rounds >= 1, --steps >= 4 * --batch * --rounds and --grafts >= 10")
 
     from importlib.metadata import version
 
@@ -176,24 +179,29 @@ def main(argv=None) -> int:
           f"{args.steps} steps per scenario in batches of {args.batch}")
     print()
     has_switch = hasattr(new_brain("I"), "py_trees_tick")
-    print(f"| {'robot':5} | {'scenario':34} | {'µs/step (median)':>16} | {'p10-p90':>13} | {'py_trees tick':>13} |")
+    print(f"| {'robot':5} | {'scenario':34} | {'µs/step':>16} | {'p10-p90':>13} | {'py_trees tick':>13} |")
     print(f"|{'-' * 7}|{'-' * 36}|{'-' * 18}|{'-' * 15}|{'-' * 15}|")
     for robot, scenario, factory, (observation, inbox) in ((r, s, f, (o, i)) for r, s, f, o, i in scenarios()):
         brain = factory()
-        batches = sorted(time_steps(brain, observation, args.steps, args.batch, inbox))
+        rounds = [time_steps(brain, observation, args.steps // args.rounds, args.batch, inbox) for _ in range(args.rounds)]
+        batches = sorted(b for r in rounds for b in r)
+        best = min(statistics.median(r) for r in rounds)  # the quietest round: robust to other load
         p10, p90 = batches[len(batches) // 10], batches[(len(batches) * 9) // 10 - 1]
         slow = "n/a"
         if has_switch:  # the same scenario ticked by py_trees' own generators, for comparison
             reference = factory()
             reference.py_trees_tick = True
-            slow = f"{statistics.median(time_steps(reference, observation, args.steps // 4, args.batch, inbox)):.1f}"
+            slow = min(statistics.median(time_steps(reference, observation, args.steps // (4 * args.rounds), args.batch, inbox))
+                       for _ in range(args.rounds))
+            slow = f"{slow:.1f}"
             reference.close()
-        print(f"| {robot:5} | {scenario:34} | {statistics.median(batches):16.1f} | {p10:6.1f}-{p90:<6.1f} | {slow:>13} |")
+        print(f"| {robot:5} | {scenario:34} | {best:16.1f} | {p10:6.1f}-{p90:<6.1f} | {slow:>13} |")
         brain.close()
     grafts = sorted(time_grafts(args.grafts))
     p10, p90 = grafts[len(grafts) // 10], grafts[(len(grafts) * 9) // 10 - 1]
     print(f"| {'I':5} | {'grafts a response (one-off)':34} | {statistics.median(grafts):16.1f} | {p10:6.1f}-{p90:<6.1f} | {'':>13} |")
     print()
+    print("µs/step: median over batches of the quietest of --rounds rounds; p10-p90: over all batches.")
     print("I+R: an I robot after grafting the red subtree. Steps include the memory-manager check.")
     print("py_trees tick: the same step with Brain.py_trees_tick = True (py_trees' generators, not fast_tick).")
     return 0

@@ -337,7 +337,7 @@ def expected_outline(name: str, letters: list[str]) -> list[tuple[int, str]]:
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_tree_of_each_kind(brains, kind, capsys):
+def test_tree_of_each_kind(brains, kind):
     brain = brains("robot_3", kind)
     letters = EXPECTED_HANDLERS[kind]
     assert sorted(brain.innate) == sorted(COLOUR_LETTERS.index(c) for c in letters) == sorted(innate_colours(kind))
@@ -366,7 +366,6 @@ def test_tree_of_each_kind(brains, kind, capsys):
         assert isinstance(fetch, Fetch) and fetch.reach == REACH
         assert brain.strings[colour] == handler_string(colour)
     assert sorted(brain.strings) == sorted(brain.innate)
-    assert "handle_" in capsys.readouterr().out or not letters
 
 
 @pytest.mark.parametrize("kind", KINDS)

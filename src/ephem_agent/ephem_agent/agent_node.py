@@ -23,10 +23,10 @@ from . import ros_qos as qos
 from . import topics
 from .brain import Brain
 from .experiment import TrialSettings
-from .messages import KnowledgeMessage, Observation
+from .messages import KnowledgeMessage, KnowledgeQuery, Observation
 
-# Knowledge messages are accepted only for steps this close to the robot's
-# own: a flood stamped far in the past or future cannot grow the buffer.
+# Knowledge messages are kept only for steps this close to the robot's own:
+# a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
 
@@ -35,14 +35,14 @@ class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = 5.0):
         name = settings.robot_names[index]
         super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=True)])
-        self.robot_names = set(settings.robot_names)
+        self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)
         self.barrier_timeout = barrier_timeout
         self.pending: Observation | None = None
+        self.pending_sent: list[int] = []  # per robot: messages it sent in the pending step - 1
         self.pending_since = 0.0
         self.last_step = -1
         self.inbox: dict[int, dict[tuple[str, int], KnowledgeMessage]] = {}
-        self.dropped = 0
         self.barrier_timeouts = 0
         self.tree_text = ""
 
@@ -66,14 +66,20 @@ class AgentNode(Node):
         self.hold(convert.response_from_ros(message), message.responder)
 
     def hold(self, message: KnowledgeMessage, sender: str) -> None:
-        step = message.step
-        if sender not in self.robot_names or abs(step - self.last_step) > STEP_WINDOW:
-            self.dropped += 1
+        """Keep a heard message for the step after the one it was sent in."""
+        if sender not in self.index_of:
+            self.brain.refuse("transport: sender is not a robot of this trial")
             return
-        bucket = self.inbox.setdefault(step, {})
+        if abs(message.step - self.last_step) > STEP_WINDOW:
+            self.brain.refuse("transport: message stamped outside the current steps")
+            return
+        bucket = self.inbox.setdefault(message.step, {})
         key = (sender, message.seq)
-        if key in bucket or len(bucket) >= MAX_MESSAGES_PER_STEP:
-            self.dropped += 1
+        if key in bucket:
+            self.brain.refuse("transport: repeated sender and sequence number")
+            return
+        if len(bucket) >= MAX_MESSAGES_PER_STEP:
+            self.brain.refuse("transport: too many messages in one step")
             return
         bucket[key] = message
         self.try_step()
@@ -82,12 +88,13 @@ class AgentNode(Node):
         if message.step <= self.last_step:
             return  # a repeat of a step already done
         self.pending = convert.observation_from_ros(message)
+        self.pending_sent = message.knowledge_sent.tolist()
         self.pending_since = time.monotonic()
         self.try_step()
 
     def on_barrier_timer(self) -> None:
         if self.pending is not None and time.monotonic() - self.pending_since > self.barrier_timeout:
-            held = len(self.inbox.get(self.pending.step - 1, {}))
+            held = len(self.expected_messages()[0])
             self.get_logger().warning(
                 f"step {self.pending.step}: {held} of {self.pending.knowledge_expected} knowledge "
                 f"messages after {self.barrier_timeout} s; going on without the rest"
@@ -97,20 +104,41 @@ class AgentNode(Node):
 
     # -------------------------------------------------------------- the step
 
+    def expected_messages(self) -> tuple[list[KnowledgeMessage], int]:
+        """The messages of step k-1 the world announced, and how many others were heard.
+
+        Robot i's messages of a step are numbered 1..n_i and the world says
+        n_i; anything else stamped with that step (a rogue's, or a robot's
+        that the world gave up waiting for) is not part of the step.
+        """
+        sent = self.pending_sent
+        names = self.index_of
+        expected: list[KnowledgeMessage] = []
+        others = 0
+        for (sender, seq), message in self.inbox.get(self.pending.step - 1, {}).items():
+            i = names[sender]
+            if i < len(sent) and 1 <= seq <= sent[i]:
+                expected.append(message)
+            else:
+                others += 1
+        return expected, others
+
     def try_step(self, force: bool = False) -> None:
         obs = self.pending
         if obs is None:
             return
-        held = self.inbox.get(obs.step - 1, {})
-        if len(held) < obs.knowledge_expected and not force:
+        inbox, others = self.expected_messages()
+        if len(inbox) < obs.knowledge_expected and not force:
             return
+        if others:
+            self.brain.refuse("transport: not announced for its step (unknown sequence number)", others)
         self.pending = None
         self.last_step = obs.step
         for step in [s for s in self.inbox if s < obs.step]:
             del self.inbox[step]
-        command, outbox, states = self.brain.step(obs, list(held.values()))
+        command, outbox, states = self.brain.step(obs, inbox)
         for message in outbox:
-            publisher = self.pub_query if message.__class__.__name__ == "KnowledgeQuery" else self.pub_response
+            publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
             publisher.publish(convert.knowledge_to_ros(message))
         for state in states:
             self.pub_state.publish(convert.state_to_ros(state))

@@ -96,6 +96,7 @@ class Brain:
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
         self.started = False
+        self.refused: dict[str, int] = {}  # messages the ROS shell refused since the last step, by reason
         lossy = config.link_loss > 0 or config.link_delay > 0
         self.link = LossyLink(seed, config.link_loss, config.link_delay, config.link_max_delay) if lossy else None
         # True ticks through py_trees' own generators; the default, fast_tick,
@@ -153,11 +154,17 @@ class Brain:
         step = obs.step
         ctx = self.ctx
         ctx.obs = obs
+        self.seq = 0  # knowledge messages are numbered 1..n within each step
         outbox: list[KnowledgeMessage] = []
         states: list[KnowledgeState] = []
         if not self.started:
             self.started = True
             states.append(self.state(step, "spawn"))
+        if self.refused:
+            for reason, count in sorted(self.refused.items()):
+                self.counts["rejected"] += count
+                states.append(self.state(step, "reject", NO_COLOUR, reason))
+            self.refused.clear()
 
         if self.queries:
             for colour in [c for c, q in self.queries.items() if q.expires <= step]:
@@ -274,6 +281,10 @@ class Brain:
         self._graft(node, colour)
         self.counts["grafted"] += 1
         states.append(self.state(step, "graft", colour))
+
+    def refuse(self, reason: str, count: int = 1) -> None:
+        """Count messages the transport refused before the brain saw them (reported next step)."""
+        self.refused[reason] = self.refused.get(reason, 0) + count
 
     def _reject(self, step: int, colour: int, reason: str, states: list[KnowledgeState]) -> None:
         self.counts["rejected"] += 1

@@ -373,7 +373,8 @@ def group_conditions(results: Sequence[TrialResult]) -> tuple[dict[str, Conditio
                          "a recovered bag?): its per-trial CSV is written, it is left out of the condition statistics")
             continue
         grouped[result.condition].append(result)
-    conditions = {name: Condition(name, trials) for name, trials in sorted(grouped.items(), key=lambda kv: condition_sort_key(kv[0]))}
+    ordered = sorted(grouped.items(), key=lambda kv: condition_sort_key(kv[0]))
+    conditions = {name: Condition(name, trials) for name, trials in ordered}
     for name, condition in conditions.items():
         lengths = {int(t.spec.get("iterations", 0)) for t in condition.trials}
         if len(lengths) > 1:

@@ -31,7 +31,6 @@ from ephem_agent.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeSta
 
 from .bag_writer import (
     CLOCK_TYPE,
-    PARTIAL_FILE,
     TYPE_DATACLASSES,
     BagError,
     decode_custom_data,
@@ -119,7 +118,8 @@ def iter_messages(path: str | Path, topics: set[str] | None = None) -> Iterator[
         with AnyReader([path]) as reader:
             connections = [
                 c for c in reader.connections
-                if (topics is None or c.topic in topics) and (c.msgtype in TYPE_DATACLASSES or c.msgtype == CLOCK_TYPE)
+                if (topics is None or c.topic in topics)
+                and (c.msgtype in TYPE_DATACLASSES or c.msgtype == CLOCK_TYPE)
             ]
             if not connections:
                 return
@@ -164,7 +164,7 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
     try:
         with AnyReader([path]) as reader:
             wanted = [c for c in reader.connections if c.msgtype in _METRIC_TYPES]
-            for connection, timestamp, raw in reader.messages(connections=wanted):
+            for connection, _timestamp, raw in reader.messages(connections=wanted):
                 count += 1
                 if connection.msgtype == CLOCK_TYPE:
                     last_step = max(last_step, from_ros(CLOCK_TYPE, reader.deserialize(raw, CLOCK_TYPE), dt_ns))
@@ -197,8 +197,3 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
             metrics.world_event(message)
     rows = metrics.finish()
     return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying)
-
-
-def is_bag(path: Path) -> bool:
-    """A folder that is (or was meant to be) a rosbag2 bag."""
-    return path.is_dir() and ((path / "metadata.yaml").exists() or (path / PARTIAL_FILE).exists() or is_unfinished(path))

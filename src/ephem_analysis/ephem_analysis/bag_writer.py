@@ -179,7 +179,7 @@ def msgtype_of(message: Any) -> str:
         raise BagError(f"cannot record a {type(message).__name__}: not an ephem message") from None
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _field_plan(msgtype: str) -> list[tuple[str, str, Any]]:
     """(field, how, dtype) per field of an ephem message: 'base', 'array' or 'twist'."""
     from rosbags.typesys.base import Nodetype
@@ -468,7 +468,8 @@ class BagWriter:
         if self._next_flush is not None and step >= self._next_flush:
             self._flush_locked()
             self._next_flush = (step // self.flush_every_steps + 1) * self.flush_every_steps
-        elif self.flush_every_seconds is not None and time.monotonic() - self._last_flush_time >= self.flush_every_seconds:
+        elif (self.flush_every_seconds is not None
+              and time.monotonic() - self._last_flush_time >= self.flush_every_seconds):
             self._flush_locked()
         try:
             connection = self._connection(topic, msgtype)

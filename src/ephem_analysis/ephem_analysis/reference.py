@@ -15,6 +15,7 @@ calibration (to compare with the reference figures)::
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -123,11 +124,13 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
     for number, line in enumerate(lines[header_line + 1:], start=header_line + 2):
         if not line.strip():
             continue
-        cells = _cells(line)
+        cells = [cell.strip() for cell in line.rstrip().split(",")]
+        if len(cells) == len(columns) + 1 and cells[-1] == "":
+            cells.pop()  # the trailing comma
         if len(cells) != len(columns):
             raise ReferenceError(f"{path}:{number}: {len(cells)} values, expected {len(columns)}")
         try:
-            values = [float(cell) for cell in cells]
+            values = [float(cell) if cell else math.nan for cell in cells]  # empty: not measured
         except ValueError:
             raise ReferenceError(f"{path}:{number}: not a number in {line!r}") from None
         if values[0] in seen:
@@ -141,6 +144,7 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
 
 
 def _cells(line: str) -> list[str]:
+    """Header cells, without the trailing comma's empty cell."""
     cells = [cell.strip() for cell in line.rstrip().split(",")]
     if cells and cells[-1] == "":
         cells.pop()  # the trailing comma

@@ -3,6 +3,7 @@
 
 uint32 step
 uint32 knowledge_expected   # knowledge messages sent by all robots in step-1 (lockstep barrier)
+uint32[] knowledge_sent     # per robot (by index): messages it sent in step-1, numbered seq 1..n
 float64 x                   # own pose [m, m, rad]
 float64 y
 float64 theta

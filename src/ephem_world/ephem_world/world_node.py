@@ -91,7 +91,7 @@ class WorldNode(Node):
             if self.graph_ready():
                 self.started_at = now
                 self.get_logger().info(f"{self.n} robots connected; starting {self.spec.iterations} iterations")
-                self.begin_step(0, 0)
+                self.begin_step(0, [0] * self.n)
             elif now - self.created > self.start_timeout:
                 self.failed = f"robots did not connect within {self.start_timeout} s"
                 self.get_logger().error(self.failed)
@@ -108,7 +108,7 @@ class WorldNode(Node):
 
         return callback
 
-    def begin_step(self, step: int, knowledge_expected: int) -> None:
+    def begin_step(self, step: int, knowledge_sent: list[int]) -> None:
         self.step = step
         self.commands = [None] * self.n
         self.waiting_for = sum(1 for m in self.missing if not m)
@@ -117,8 +117,10 @@ class WorldNode(Node):
         stamp = step * self.dt_ns
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self.pub_clock.publish(clock)
-        for publisher, observation in zip(self.pub_obs, self.runner.begin(step, knowledge_expected)):
-            publisher.publish(convert.observation_to_ros(observation))
+        for publisher, observation in zip(self.pub_obs, self.runner.begin(step, sum(knowledge_sent))):
+            message = convert.observation_to_ros(observation)
+            message.knowledge_sent = knowledge_sent
+            publisher.publish(message)
         if self.waiting_for == 0:
             self.end_step()
 
@@ -148,7 +150,7 @@ class WorldNode(Node):
             self.publish_event(event)
         if state is not None:
             self.pub_state.publish(convert.world_state_to_ros(state))
-        expected = sum(c.knowledge_sent for c in self.commands if c is not None)
+        sent = [c.knowledge_sent if c is not None else 0 for c in self.commands]
         if (step + 1) % self.progress_every == 0:
             rate = (step + 1) / max(1e-9, time.monotonic() - self.started_at)
             print(f"progress {step + 1}/{self.spec.iterations} {rate:.0f} it/s", file=sys.stderr, flush=True)
@@ -156,7 +158,7 @@ class WorldNode(Node):
             self.done = True
             self.get_logger().info(f"trial finished after {step + 1} iterations")
             return
-        self.begin_step(step + 1, expected)
+        self.begin_step(step + 1, sent)
 
     def publish_event(self, event: WorldEvent) -> None:
         self.pub_events.publish(convert.event_to_ros(event))

@@ -1,0 +1,527 @@
+"""Calibrate ephem's world against the KT-BT reference simulator's logs.
+
+Runs ephem's versions of the two reference configurations of
+``config/calibration.yaml`` (``EL_25_25``: 25 I + 25 M, memory 20000 /
+size 2; ``NL``: 10 R, 10 G, 10 Y, 10 B robots, targets 45/18/19/18, no
+sharing) with the in-process engine, loads the reference logs of
+``../shared/reference/ktbt-simdata`` and prints, per figure, ours beside the
+reference with the +-25 % verdict:
+
+* iterations to 50 % and to 90 % of the targets collected (both configurations),
+* EL_25_25's Knowledge% at 0 (first logged row, 100), 1k, 5k and 10k iterations,
+* queries and responses per trial (informative, not a goal).
+
+It writes ``docs/calibration/calibration.png``: targets collected (%) vs
+iterations for both configurations, ours (mean, 95 % band) beside the
+reference (mean, 95 % band), and EL_25_25's Knowledge% vs iterations.
+
+Usage (after ``source scripts/env.sh``)::
+
+    python bench/calibrate.py                      # 10 trials each, 2 workers, table + plot
+    python bench/calibrate.py --trials 20 --jobs 2
+    python bench/calibrate.py --set world.arena_width=22 --set brain.comm_range=4 --no-plot
+    python bench/calibrate.py --search world.sensing_range=1.5,2,3 brain.comm_range=3,5
+
+``--set`` and ``--search`` override the defaults (as if written in
+``config/defaults.yaml``) through a temporary experiment file; they never
+edit a config file. ``--search`` runs the product of the listed values with
+early stopping (a trial ends once 90 % of the targets are collected and
+``--min-iterations`` have passed), prints one row per point with its
+verdicts, and a total error (sum of squared relative errors).
+
+A trial ends early once every target is collected (nothing changes after
+that in these two configurations: no target is left to see, so no query,
+and nothing learned can expire before 20000 iterations); its rows are then
+padded with the last one. Exit status 0 when every goal figure passes, 1
+otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+for _pkg in ("ephem_agent", "ephem_world", "ephem_analysis"):
+    _path = str(ROOT / "src" / _pkg)
+    if _path not in sys.path:
+        sys.path.insert(0, _path)
+
+from ephem_agent import topics  # noqa: E402
+from ephem_agent.messages import DELIVERY  # noqa: E402
+from ephem_analysis.metrics import MetricsAccumulator  # noqa: E402
+from ephem_world.engine import run_trial  # noqa: E402
+from ephem_world.experiment import load_experiment  # noqa: E402
+
+CONFIG = ROOT / "config" / "calibration.yaml"
+REFERENCE = ROOT.parent / "shared" / "reference" / "ktbt-simdata"
+PLOT = ROOT / "docs" / "calibration" / "calibration.png"
+REFERENCE_FOLDERS = {
+    "EL_25_25": "EL_25_25_0_0_0_0_N_25_25_25_25_200_20000",
+    "NL": "NL_0_0_10_10_10_10_N_45_18_19_18_200_-1",
+}
+TOLERANCE = 0.25
+FRACTIONS = (0.5, 0.9)
+KNOWLEDGE_AT = (1000, 5000, 10000)  # goal figures; "0" (first row, 100) is shown too
+KEEP = ("iteration", "delivered", "knowledge_pct", "queries_sent", "responses_sent", "grafted")
+# Iterations (per configuration) every report run covers at least, so every
+# figure and the plot's range exist: EL's knowledge at 10k and its traffic at
+# the shortest reference trial's end (12700); NL's reference 90 % + 25 %.
+REPORT_ITERATIONS = {"EL_25_25": 15000, "NL": 40000}
+TRAFFIC_AT = {"EL_25_25": 12700}  # every reference EL trial has reached this row
+
+
+# ---------------------------------------------------------------------------
+# reference logs
+
+
+def parse_reference(folder: Path) -> list[dict[str, np.ndarray]]:
+    """Trials of a reference data set as arrays (iteration, delivered, knowledge_pct, queries, responses)."""
+    try:
+        from ephem_analysis.reference import load_reference
+    except ImportError:  # pragma: no cover - the analysis package always has it
+        load_reference = None
+    out = []
+    if load_reference is not None:
+        for t in load_reference(folder):
+            out.append({
+                "iteration": t.iteration,
+                "delivered": t.delivered,
+                "knowledge_pct": t.knowledge_pct,
+                "queries_sent": t.column("Cum. Lrn. Req."),
+                "responses_sent": t.column("Cum. Teach. Resp."),
+            })
+    return out
+
+
+def reference_targets(folder: Path) -> int:
+    """The data set's target count, from its folder name (``…_<tR>_<tG>_<tY>_<tB>_<Range>_<Mem>``)."""
+    fields_ = folder.name.split("_")
+    return sum(int(x) for x in fields_[-6:-2])
+
+
+# ---------------------------------------------------------------------------
+# our trials
+
+
+class _Stop(Exception):
+    pass
+
+
+@dataclass
+class _StopSink:
+    """Feeds its own metrics accumulator and ends the trial early.
+
+    The engine hands every recorded message to its sinks; this sink rebuilds
+    the metrics rows from them (the same accumulator the engine uses) so the
+    trial can be cut short: at the start of step k (k a multiple of 100, all
+    messages of steps < k seen), once ``delivered >= stop_at`` and
+    ``k >= min_iterations``.
+    """
+
+    metrics: MetricsAccumulator
+    stop_at: int
+    min_iterations: int
+    delivered: int = 0
+
+    def write(self, topic: str, step: int, message: Any) -> None:
+        if topic == topics.CLOCK:
+            if step % 100 == 0 and step >= self.min_iterations and self.delivered >= self.stop_at:
+                self.metrics.iterations = step
+                raise _Stop
+        elif topic == topics.EVENTS:
+            self.metrics.world_event(message)
+            if message.kind == DELIVERY:
+                self.delivered += 1
+        elif topic in (topics.QUERY, topics.RESPONSE):
+            self.metrics.knowledge_message(message)
+        elif topic.endswith("/knowledge"):
+            self.metrics.knowledge_state(message)
+
+
+def run_one(job: tuple[str, str, int, int, int, float]) -> dict[str, list[float]]:
+    """One trial: (experiment path, condition, trial, iterations, min iterations, stop fraction)."""
+    path, condition, trial, iterations, min_iterations, stop_fraction = job
+    spec = load_experiment(path).spec(condition, trial, iterations=iterations)
+    n_targets = spec.world.n_targets
+    metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
+    sink = _StopSink(metrics, math.ceil(stop_fraction * n_targets - 1e-9), min_iterations)
+    try:
+        run_trial(spec, sinks=[sink])
+    except _Stop:
+        pass
+    rows = metrics.finish()
+    return {key: [row[key] for row in rows] for key in KEEP} | {"n_targets": n_targets}
+
+
+def experiment_file(base: Path, overrides: dict[str, Any], tmpdir: Path) -> Path:
+    """``base`` itself, or a temporary copy whose defaults carry ``overrides`` ({"world.x": v})."""
+    if not overrides:
+        return base
+    data = yaml.safe_load(base.read_text(encoding="utf-8"))
+    if "extends" in data:
+        data["extends"] = str((base.parent / data["extends"]).resolve())
+    for dotted, value in overrides.items():
+        section, key = dotted.split(".", 1)
+        data.setdefault(section, {})[key] = value
+    path = tmpdir / f"calibration_{abs(hash(tuple(sorted(overrides.items()))))}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
+
+
+@dataclass
+class Runs:
+    """Our trials of one configuration, on a common iteration grid (NaN past an early stop)."""
+
+    n_targets: int
+    iteration: np.ndarray
+    data: dict[str, np.ndarray] = field(default_factory=dict)  # key -> (trials, rows)
+
+
+def collect(results: list[dict[str, list[float]]], pad: bool) -> Runs:
+    length = max(len(r["iteration"]) for r in results)
+    step = 100
+    grid = np.arange(length) * step
+    data = {}
+    for key in KEEP[1:]:
+        table = np.full((len(results), length), np.nan)
+        for i, r in enumerate(results):
+            values = np.asarray(r[key], dtype=float)
+            table[i, : values.size] = values
+            if pad and values.size < length:
+                table[i, values.size:] = values[-1]
+        data[key] = table
+    return Runs(int(results[0]["n_targets"]), grid, data)
+
+
+def run_configurations(path: Path, conditions: list[str], trials: int, jobs: int,
+                       report: bool, min_iterations: int, spec_iterations: dict[str, int]) -> dict[str, Runs]:
+    """Run every trial (``jobs`` worker processes); ``report`` runs cover REPORT_ITERATIONS."""
+    work = []
+    for condition in conditions:
+        for t in range(trials):
+            if report:
+                # run to the report length, stopping only once all is collected
+                work.append((str(path), condition, t, spec_iterations[condition], 0, 1.0))
+            else:
+                need = min_iterations if condition == "EL_25_25" else 0
+                work.append((str(path), condition, t, spec_iterations[condition], need, 0.9))
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            results = list(pool.map(run_one, work))
+    else:
+        results = [run_one(job) for job in work]
+    out = {}
+    for condition in conditions:
+        mine = [r for job, r in zip(work, results) if job[1] == condition]
+        out[condition] = collect(mine, pad=report)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# figures
+
+
+def crossing(iteration: np.ndarray, delivered: np.ndarray, count: float) -> float:
+    """First logged iteration at which ``delivered >= count`` (NaN if never)."""
+    hit = np.flatnonzero(np.asarray(delivered) >= count - 1e-9)
+    return float(iteration[hit[0]]) if hit.size else math.nan
+
+
+def value_at(iteration: np.ndarray, values: np.ndarray, at: float) -> float:
+    """The value of the row at iteration ``at`` (the last row before it when not logged)."""
+    idx = np.searchsorted(iteration, at, side="right") - 1
+    return float(values[idx]) if idx >= 0 and not np.isnan(values[idx]) else math.nan
+
+
+@dataclass
+class Figure:
+    name: str
+    ours: list[float]
+    ref: list[float]
+    goal: bool = True
+
+    @staticmethod
+    def _mean(values: list[float]) -> float:
+        v = [x for x in values if not math.isnan(x)]
+        return float(np.mean(v)) if len(v) == len(values) and v else math.nan
+
+    @staticmethod
+    def _sd(values: list[float]) -> float:
+        v = [x for x in values if not math.isnan(x)]
+        return float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
+
+    @property
+    def ours_mean(self) -> float:
+        return self._mean(self.ours)
+
+    @property
+    def ref_mean(self) -> float:
+        return self._mean(self.ref)
+
+    @property
+    def error(self) -> float:
+        """Relative error of our mean, (ours - ref) / ref (NaN when a trial never got there)."""
+        return (self.ours_mean - self.ref_mean) / self.ref_mean
+
+    @property
+    def ok(self) -> bool:
+        return not math.isnan(self.error) and abs(self.error) <= TOLERANCE
+
+
+def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) -> list[Figure]:
+    out = []
+    for condition, runs in ours.items():
+        trials = ref.get(condition, [])
+        n_ref = reference_targets(REFERENCE / REFERENCE_FOLDERS[condition])
+        for frac in FRACTIONS:
+            o = [crossing(runs.iteration, d, frac * runs.n_targets) for d in runs.data["delivered"]]
+            r = [crossing(t["iteration"], t["delivered"], frac * n_ref) for t in trials]
+            out.append(Figure(f"{condition} {int(frac * 100)} % collected at", o, r))
+        if condition == "EL_25_25":
+            for at in (100, *KNOWLEDGE_AT):
+                o = [value_at(runs.iteration, k, at) for k in runs.data["knowledge_pct"]]
+                r = [value_at(t["iteration"], t["knowledge_pct"], at) for t in trials]
+                label = "0 (row 100)" if at == 100 else f"{at // 1000}k"
+                out.append(Figure(f"{condition} Knowledge% at {label}", o, r, goal=at != 100))
+        at = TRAFFIC_AT.get(condition)
+        if at is not None:
+            for key, label in (("queries_sent", "queries"), ("responses_sent", "responses")):
+                o = [value_at(runs.iteration, v, at) for v in runs.data[key]]
+                r = [value_at(t["iteration"], t[key], at) for t in trials]
+                out.append(Figure(f"{condition} {label} by {at}", o, r, goal=False))
+            o = [value_at(runs.iteration, v, at) for v in runs.data["grafted"]]
+            out.append(Figure(f"{condition} grafts by {at}", o, [value_at(t["iteration"], t["responses_sent"], at)
+                                                                   for t in trials], goal=False))
+    return out
+
+
+def fmt(mean: float, values: list[float]) -> str:
+    if math.isnan(mean):
+        done = sum(not math.isnan(v) for v in values)
+        return f"n/a ({done}/{len(values)} reached)"
+    sd = Figure._sd(values)
+    if mean >= 100:
+        return f"{mean:7.0f} ± {sd:5.0f}"
+    return f"{mean:7.1f} ± {sd:5.1f}"
+
+
+def print_table(figs: list[Figure], trials: dict[str, int], ref_trials: dict[str, int]) -> None:
+    head = f"{'figure':34s} {'ours (mean ± sd)':>20s} {'reference':>20s} {'error':>8s}  verdict"
+    print(head)
+    print("-" * len(head))
+    for f in figs:
+        err = f.error
+        e = "   n/a" if math.isnan(err) else f"{100 * err:+6.1f} %"
+        verdict = ("PASS" if f.ok else "FAIL") if f.goal else "(info)"
+        print(f"{f.name:34s} {fmt(f.ours_mean, f.ours):>20s} {fmt(f.ref_mean, f.ref):>20s} {e:>8s}  {verdict}")
+    print("trials: " + ", ".join(f"{c}: ours {trials[c]}, reference {ref_trials.get(c, 0)}" for c in trials))
+
+
+def markdown_table(figs: list[Figure]) -> str:
+    lines = ["| figure | ours (mean ± sd) | reference (mean ± sd) | error | verdict |",
+             "|---|---|---|---|---|"]
+    for f in figs:
+        err = f.error
+        e = "n/a" if math.isnan(err) else f"{100 * err:+.1f} %"
+        verdict = ("**pass**" if f.ok else "**FAIL**") if f.goal else "info"
+        lines.append(f"| {f.name} | {fmt(f.ours_mean, f.ours).strip()} | {fmt(f.ref_mean, f.ref).strip()} "
+                     f"| {e} | {verdict} |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
+# the plot
+
+
+# Student t quantiles t(0.975, df) for the 95 % band (no scipy needed).
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262,
+         10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110,
+         18: 2.101, 19: 2.093, 20: 2.086, 25: 2.060, 30: 2.042, 40: 2.021, 60: 2.000, 120: 1.980}
+
+
+def t975(df: int) -> float:
+    keys = sorted(_T975)
+    return _T975[max(k for k in keys if k <= df)] if df < keys[-1] else 1.96
+
+
+def band(table: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and 95 % confidence band of the mean (Student t) over the rows of ``table``."""
+    n = table.shape[0]
+    mean = np.nanmean(table, axis=0)
+    if n < 2:
+        return mean, mean, mean
+    half = t975(n - 1) * np.nanstd(table, axis=0, ddof=1) / math.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+def reference_grid(trials: list[dict[str, np.ndarray]], key: str, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Reference trials on the iterations every trial logged (100-iteration grid)."""
+    end = min(t["iteration"][-1] for t in trials)
+    grid = np.arange(100, end + 1, 100, dtype=float)
+    table = np.array([np.interp(grid, t["iteration"], t[key]) * scale for t in trials])
+    return grid, table
+
+
+def plot(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]], out: Path) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    panels = [(c, "delivered") for c in ours] + [("EL_25_25", "knowledge_pct")] * ("EL_25_25" in ours)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
+    for ax, (condition, key) in zip(axes[0], panels):
+        runs = ours[condition]
+        n_ref = reference_targets(REFERENCE / REFERENCE_FOLDERS[condition])
+        scale_ours = 100.0 / runs.n_targets if key == "delivered" else 1.0
+        scale_ref = 100.0 / n_ref if key == "delivered" else 1.0
+        m, lo, hi = band(runs.data[key] * scale_ours)
+        ax.plot(runs.iteration, m, color="tab:blue", label=f"ephem (mean, 95 % band, {runs.data[key].shape[0]} trials)")
+        ax.fill_between(runs.iteration, lo, hi, color="tab:blue", alpha=0.25, linewidth=0)
+        trials = ref.get(condition, [])
+        if trials:
+            grid, table = reference_grid(trials, key, scale_ref)
+            m, lo, hi = band(table)
+            ax.plot(grid, m, color="tab:red", label=f"KT-BT reference (mean, 95 % band, {len(trials)} trials)")
+            ax.fill_between(grid, lo, hi, color="tab:red", alpha=0.2, linewidth=0)
+        if key == "delivered":
+            for frac in FRACTIONS:
+                ax.axhline(100 * frac, color="grey", linewidth=0.6, linestyle=":")
+            ax.set_ylabel("targets collected (%)")
+            ax.set_ylim(0, 102)
+            ax.set_title(f"{condition}: targets collected")
+        else:
+            ax.axhline(50, color="grey", linewidth=0.6, linestyle=":")
+            ax.axhline(75, color="grey", linewidth=0.6, linestyle=":")
+            for at in KNOWLEDGE_AT:
+                ax.axvline(at, color="grey", linewidth=0.6, linestyle=":")
+            ax.set_ylabel("Knowledge% (innate floor 50, size-2 cap 75)")
+            ax.set_title(f"{condition}: Knowledge%")
+        ax.set_xlabel("iterations (0.01 s each)")
+        ax.set_xlim(0, REPORT_ITERATIONS.get(condition, runs.iteration[-1]))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------
+# main
+
+
+def parse_value(text: str) -> Any:
+    return yaml.safe_load(text)
+
+
+def parse_sets(items: list[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key or key.split(".", 1)[0] not in ("world", "brain"):
+            raise SystemExit(f"--set {item!r}: expected world.KEY=VALUE or brain.KEY=VALUE")
+        out[key] = parse_value(value)
+    return out
+
+
+def load_references(conditions: list[str]) -> dict[str, list[dict[str, np.ndarray]]]:
+    return {c: parse_reference(REFERENCE / REFERENCE_FOLDERS[c]) for c in conditions}
+
+
+def search(args: argparse.Namespace, base: dict[str, Any], refs: dict[str, Any], tmpdir: Path) -> int:
+    axes = []
+    for item in args.search:
+        key, sep, values = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--search {item!r}: expected section.KEY=V1,V2,...")
+        axes.append((key, [parse_value(v) for v in values.split(",")]))
+    points = list(itertools.product(*[values for _, values in axes]))
+    print(f"search: {len(points)} points x {args.trials} trials x {len(args.conditions)} configurations "
+          f"(base overrides: {base or 'none'})", flush=True)
+    best = None
+    for point in points:
+        overrides = dict(base) | {key: value for (key, _), value in zip(axes, point)}
+        path = experiment_file(CONFIG, overrides, tmpdir)
+        start = time.perf_counter()
+        try:
+            iters = {c: args.cap.get(c, 40000) for c in args.conditions}
+            ours = run_configurations(path, args.conditions, args.trials, args.jobs, False,
+                                      args.min_iterations, iters)
+        except Exception as error:  # a bad combination (e.g. a constraint): report and go on
+            print(f"{point}: {type(error).__name__}: {error}", flush=True)
+            continue
+        figs = [f for f in figures(ours, refs) if f.goal]
+        score = sum(min(f.error, 9.0) ** 2 if not math.isnan(f.error) else 9.0 for f in figs)
+        label = " ".join(f"{k.split('.', 1)[1]}={v}" for (k, _), v in zip(axes, point))
+        cells = " ".join(
+            f"{f.name.replace('EL_25_25 ', 'EL ').replace(' collected at', '').replace('Knowledge% at ', 'K')}="
+            f"{f.ours_mean:.0f}{'' if f.ok else '!'}" for f in figs
+        )
+        print(f"{label:40s} score={score:6.3f}  {cells}  [{time.perf_counter() - start:.0f} s]", flush=True)
+        if best is None or score < best[0]:
+            best = (score, label)
+    if best:
+        print(f"best: {best[1]} (score {best[0]:.3f})")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--trials", type=int, default=10, help="trials per configuration (default 10)")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                        help="worker processes (default 2)")
+    parser.add_argument("--conditions", default="EL_25_25,NL", help="comma-separated (default EL_25_25,NL)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override a default (world.* or brain.*), repeatable")
+    parser.add_argument("--search", nargs="+", metavar="SECTION.KEY=V1,V2",
+                        help="explore the product of these values (early-stopped trials)")
+    parser.add_argument("--min-iterations", type=int, default=10000,
+                        help="search: EL trials run at least this long (its knowledge at 10k)")
+    parser.add_argument("--out", type=Path, default=PLOT, help=f"plot path (default {PLOT.relative_to(ROOT)})")
+    parser.add_argument("--no-plot", action="store_true")
+    parser.add_argument("--markdown", action="store_true", help="also print the table as markdown")
+    args = parser.parse_args(argv)
+    args.conditions = [c for c in args.conditions.split(",") if c]
+    args.cap = {"EL_25_25": 20000, "NL": 40000}
+    for c in args.conditions:
+        if c not in REFERENCE_FOLDERS:
+            raise SystemExit(f"--conditions: {c!r} has no reference data (known: {', '.join(REFERENCE_FOLDERS)})")
+    base = parse_sets(args.set)
+    refs = load_references(args.conditions)
+    with tempfile.TemporaryDirectory(prefix="ephem_calibrate_") as tmp:
+        tmpdir = Path(tmp)
+        if args.search:
+            return search(args, base, refs, tmpdir)
+        path = experiment_file(CONFIG, base, tmpdir)
+        start = time.perf_counter()
+        ours = run_configurations(path, args.conditions, args.trials, args.jobs, True, 0,
+                                  {c: REPORT_ITERATIONS[c] for c in args.conditions})
+        elapsed = time.perf_counter() - start
+    figs = figures(ours, refs)
+    print(f"ephem vs KT-BT reference ({elapsed:.0f} s; overrides: {base or 'none, config/defaults.yaml'})")
+    print_table(figs, {c: args.trials for c in args.conditions}, {c: len(refs[c]) for c in args.conditions})
+    if args.markdown:
+        print()
+        print(markdown_table(figs))
+    if not args.no_plot:
+        plot(ours, refs, args.out)
+        print(f"plot: {args.out}")
+    return 0 if all(f.ok for f in figs if f.goal) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""sweep: layout, resume, parallel jobs, progress, argument and backend errors."""
+
+from __future__ import annotations
+
+import io
+import shutil
+import sys
+
+import pytest
+
+from ephem_world import sweep
+from ephem_world.sweep import Progress, SweepError, TrialOutcome, run_sweep
+
+
+def test_sweep_layout(study_run):
+    for condition in ("T1K", "T20K", "BL", "NL"):
+        for trial in (0, 1):
+            assert (study_run / condition / f"{condition}_trial{trial:02d}" / "metadata.yaml").exists()
+        assert not any((study_run / condition / ".partial").iterdir())
+    assert (study_run / "sweep.yaml").exists()
+
+
+def test_resume_reruns_only_missing_trials(study_run, study_like, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(study_run, run)
+    shutil.rmtree(run / "BL" / "BL_trial01")
+    stale = run / "NL" / ".partial" / "NL_trial01"  # what a killed sweep leaves: not a finished trial
+    stale.mkdir(parents=True)
+    (stale / "junk").write_text("half a bag")
+    before = {p: p.stat().st_mtime_ns for p in run.glob("*/*_trial*/metadata.yaml")}
+    out = io.StringIO()
+    outcomes = run_sweep(study_like, run, stream=out)
+    assert [(o.name, o.ok) for o in outcomes] == [("BL_trial01", True)]
+    assert "7 already done" in out.getvalue()
+    after = {p: p.stat().st_mtime_ns for p in run.glob("*/*_trial*/metadata.yaml")}
+    assert {p: t for p, t in after.items() if p in before} == before
+    assert (run / "BL" / "BL_trial01" / "metadata.yaml").exists()
+    assert run_sweep(study_like, run, stream=io.StringIO()) == []  # nothing left to do
+
+
+def test_resume_refuses_bags_made_with_other_settings(study_run, study_like, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(study_run, run)
+    with pytest.raises(SweepError, match="was made with other settings.*iterations: 300 in the bag, 200 now"):
+        run_sweep(study_like, run, iterations=200, stream=io.StringIO())
+
+
+def test_parallel_jobs_and_analysis(study_like, tmp_path, capsys):
+    run = tmp_path / "run"
+    code = sweep.main([str(study_like), "--out", str(run), "--conditions", "T1K,NL", "--trials", "1",
+                       "--iterations", "200", "--jobs", "2", "--storage", "sqlite3"])
+    assert code == 0
+    err = capsys.readouterr().err
+    assert "running 2 on 2 job(s)" in err and "2/2 trials" in err
+    assert (run / "T1K" / "T1K_trial00" / "T1K_trial00.db3").exists()
+    assert (run / "NL" / "NL_trial00" / "metadata.yaml").exists()
+    assert (run / "analysis" / "report.md").exists()
+
+
+def test_progress_shows_an_eta():
+    stream = io.StringIO()
+    progress = Progress(total_trials=4, total_steps=4000, skipped=1, stream=stream)
+    progress.start -= 10.0  # 10 s ago
+    progress.step("A", 500, 1000)
+    progress.finished(TrialOutcome("B", "X", True, 1.0, 1000), 1000)
+    line = progress.line()
+    assert "1/4 trials" in line and "1 already done" in line and "37.5 % of steps" in line and "ETA 0:00:1" in line
+
+
+def test_argument_errors(study_like, tmp_path, capsys):
+    assert sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--conditions", "T1K,XX"]) == 2
+    assert "unknown condition 'XX'" in capsys.readouterr().err
+    assert sweep.main([str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "r")]) == 2
+    assert "no such config file" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--jobs", "0"])
+    with pytest.raises(SystemExit) as exit_info:
+        sweep.main(["--help"])
+    assert exit_info.value.code == 0
+
+
+def test_ros_backend_without_the_launcher_fails_clearly(study_like, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ephem_world.swarm", None)  # as if the module were not installed
+    assert sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--backend", "ros"]) == 2
+    err = capsys.readouterr().err
+    assert "--backend ros needs ephem_world.swarm" in err
+    assert not (tmp_path / "r").exists()
