@@ -70,9 +70,12 @@ class AgentNode(Node):
         if sender not in self.index_of:
             self.brain.refuse("transport: sender is not a robot of this trial")
             return
-        if abs(message.step - self.last_step) > STEP_WINDOW:
+        now = self.pending.step if self.pending is not None else self.last_step
+        if now >= 0 and abs(message.step - now) > STEP_WINDOW:
             self.brain.refuse("transport: message stamped outside the current steps")
             return
+        if message.step not in self.inbox and len(self.inbox) > 2 * STEP_WINDOW:
+            del self.inbox[min(self.inbox)]  # before the first observation: keep the newest steps only
         bucket = self.inbox.setdefault(message.step, {})
         key = (sender, message.seq)
         if key in bucket:
@@ -87,9 +90,12 @@ class AgentNode(Node):
     def on_observation(self, message: ros.Observation) -> None:
         if message.step <= self.last_step:
             return  # a repeat of a step already done
+        if self.pending is None:
+            self.pending_since = time.monotonic()
+        # else: the world moved on without us (we were too slow or restarted);
+        # take the newer step, and keep the barrier clock running.
         self.pending = convert.observation_from_ros(message)
         self.pending_sent = message.knowledge_sent.tolist()
-        self.pending_since = time.monotonic()
         self.try_step()
 
     def on_barrier_timer(self) -> None:

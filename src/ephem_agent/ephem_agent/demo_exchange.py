@@ -227,8 +227,8 @@ def main(argv: list[str] | None = None) -> int:
         default="both",
         help="both (default) starts the responder as a second process and asks it",
     )
-    parser.add_argument("--asker-name", default="robot_7", help=argparse.SUPPRESS)
-    parser.add_argument("--responder-name", default="robot_1", help=argparse.SUPPRESS)
+    parser.add_argument("--asker-name", default="demo_asker", help=argparse.SUPPRESS)
+    parser.add_argument("--responder-name", default="demo_responder", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.timeout <= 0:
         parser.error("--timeout must be positive")

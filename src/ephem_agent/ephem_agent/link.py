@@ -4,7 +4,7 @@ Fault injection for the robustness study (docs/robustness.md): each robot
 drops a fraction ``loss`` of the knowledge messages it hears and holds back
 a fraction ``delay`` for 1..``max_delay`` extra steps. Whether a message is
 dropped or delayed is a pure function of the receiving robot's seed, the
-sender and the sender's sequence number, so both backends, which hand the
+sender, the step and the sender's sequence number, so both backends, which hand the
 brain the same messages, lose exactly the same ones.
 """
 
@@ -36,7 +36,8 @@ class LossyLink:
         self.delayed = 0
 
     def _uniform(self, message: KnowledgeMessage) -> tuple[float, float]:
-        key = zlib.crc32(f"{sender_of(message)}:{message.seq}".encode()) ^ self.seed
+        # The step is part of the key: seq alone repeats from step to step.
+        key = zlib.crc32(f"{sender_of(message)}:{message.step}:{message.seq}".encode()) ^ self.seed
         first = _mix(key)
         second = _mix(first)
         return first / 2.0**64, second / 2.0**64

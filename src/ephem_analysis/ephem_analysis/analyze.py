@@ -640,7 +640,7 @@ def finding_duration(conditions: dict[str, Condition]) -> Finding:
     header = TABLE_HEADER + ["memory duration"]
     if len(group) < 2:
         return Finding(1, claim, rule, "not tested",
-                       f"Not tested: needs at least two of {', '.join(DURATION_CONDITIONS)}, the run has "
+                       f"It needs at least two of {', '.join(DURATION_CONDITIONS)}, the run has "
                        f"{', '.join(c.name for c in group) or 'none'}.", rows, header)
     passed, details = [], []
     for figure, label in (("final_knowledge", "final Knowledge%"), ("mean_targets", "mean targets")):
@@ -676,7 +676,7 @@ def finding_size(conditions: dict[str, Condition]) -> Finding:
     names = {c.name for c in group}
     if "M1" not in names or "M2" not in names or len(group) < 3:
         return Finding(2, claim, rule, "not tested",
-                       f"Not tested: needs M1, M2 and at least one of M3, M4; the run has "
+                       f"It needs M1, M2 and at least one of M3, M4; the run has "
                        f"{', '.join(sorted(names)) or 'none'}.", rows, header)
     m1 = conditions["M1"]
     rest = [c for c in group if c.name != "M1"]
@@ -729,7 +729,7 @@ def finding_baseline(conditions: dict[str, Condition]) -> Finding:
         rows.append(_table_row(c, [know_closed, targets_closed]))
     if bl is None or not sharing:
         return Finding(3, claim, rule, "not tested",
-                       "Not tested: needs BL and at least one sharing condition.", rows, header)
+                       "It needs BL and at least one sharing condition.", rows, header)
     passed, details = [], []
     for c in sharing:
         rises = [f.final_knowledge - f.initial_knowledge for f in c.figures]

@@ -156,6 +156,10 @@ def run_one(job: dict[str, Any], progress: Callable[[str, int, int], None] | Non
         final.parent.mkdir(parents=True, exist_ok=True)
         os.rename(partial, final)
     except KeyboardInterrupt:
+        if _progress_queue is not None:
+            # In a pool worker: stop here (the bag is closed, under .partial)
+            # instead of letting the pool hand this worker the next trial.
+            os._exit(130)
         raise
     except EphemError as error:
         return TrialOutcome(spec.name, spec.condition, False, time.perf_counter() - start, 0, str(error))
@@ -393,9 +397,23 @@ def _run_pool(jobs_data: list[dict[str, Any]], jobs: int, outcomes: list[TrialOu
                 _record(outcome, job, outcomes, progress)
             progress.show()
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        _stop_pool(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the workers now (their trials stay under .partial)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public API for this
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + 10.0
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
 
 
 def _drain(progress_queue: Any, progress: Progress) -> None:
