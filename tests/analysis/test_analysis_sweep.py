@@ -16,7 +16,7 @@ def test_sweep_layout(study_run):
     for condition in ("T1K", "T20K", "BL", "NL"):
         for trial in (0, 1):
             assert (study_run / condition / f"{condition}_trial{trial:02d}" / "metadata.yaml").exists()
-        assert not any((study_run / condition / ".partial").iterdir())
+        assert not (study_run / condition / ".partial").exists()
     assert (study_run / "sweep.yaml").exists()
 
 

@@ -96,6 +96,7 @@ class Brain:
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
         self.started = False
+        self._closed = False
         self.refused: dict[str, int] = {}  # messages the ROS shell refused since the last step, by reason
         lossy = config.link_loss > 0 or config.link_delay > 0
         self.link = LossyLink(seed, config.link_loss, config.link_delay, config.link_max_delay) if lossy else None
@@ -279,6 +280,9 @@ class Brain:
             states.append(self.state(step, "evict", decision.evict))
         self.memory.add(colour, digest, step)
         self._graft(node, colour)
+        # Answered: the query closes, so the colour can be asked for again as
+        # soon as it is forgotten or evicted (late answers are recognised by id).
+        del self.queries[colour]
         self.counts["grafted"] += 1
         states.append(self.state(step, "graft", colour))
 
@@ -299,5 +303,11 @@ class Brain:
         )
 
     def close(self) -> None:
-        """Release the robot's blackboard entries (many trials may share a process)."""
+        """Release the robot's blackboard entries (many trials may share a process). Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        for behaviour in self.tree.root.iterate():
+            for client in behaviour.blackboards:
+                client.unregister(clear=False)
         self._blackboard.unregister(clear=True)

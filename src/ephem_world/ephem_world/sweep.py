@@ -10,6 +10,7 @@ Layout of ``RUN_DIR``::
     RUN_DIR/<condition>/<condition>_trialNN/     one finished bag per trial
     RUN_DIR/<condition>/.partial/<name>/         a trial being written
     RUN_DIR/analysis/                            the analysis (``analyze``), at the end
+    RUN_DIR/logs/<name>/                         process logs of ``--backend ros`` trials
     RUN_DIR/sweep.yaml                           how the run was made (last invocation)
 
 A trial is written under ``.partial`` and renamed into place only once its
@@ -272,7 +273,8 @@ class Progress:
 
     def show(self, force: bool = False) -> None:
         now = time.monotonic()
-        if not force and now - self.last_print < (0.5 if self.tty else 15.0):
+        if not force and (now - self.last_print < (0.5 if self.tty else 15.0)
+                          or not (self.done_trials or any(self.running.values()))):
             return
         self.last_print = now
         if self.tty:
@@ -360,6 +362,11 @@ def run_sweep(
         else:
             _run_pool(jobs_data, jobs, outcomes, progress)
         progress.close()
+        for spec in specs:  # tidy: drop .partial folders left empty
+            try:
+                partial_path(run_dir, spec).parent.rmdir()
+            except OSError:
+                pass
         return outcomes
     finally:
         lock.close()
