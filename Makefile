@@ -9,7 +9,7 @@ SHELL := /bin/bash
 PYTEST_ARGS ?=
 
 help:
-	@echo "make demo       run the main job (for now: a knowledge query/response between two processes)"
+	@echo "make demo       run the main job: a short swarm trial on ROS 2, recorded and analysed (scripts/demo)"
 	@echo "make test       run the test suite"
 	@echo "make shell      a bash shell with everything sourced (same as: source scripts/env.sh)"
 	@echo "make bootstrap  create .venv and build the workspace (done by the others when needed)"
@@ -21,7 +21,7 @@ bootstrap:
 	@scripts/bootstrap
 
 demo:
-	@scripts/run exchange_demo
+	@scripts/demo
 
 test:
 	@source scripts/env.sh && python -m pytest $(PYTEST_ARGS)

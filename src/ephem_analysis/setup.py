@@ -21,6 +21,7 @@ setup(
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
             "record = ephem_analysis.record_main:entry_point",
+            "analyze = ephem_analysis.analyze:main",
         ],
     },
 )

@@ -28,6 +28,7 @@ setup(
         "console_scripts": [
             "world = ephem_world.world_main:entry_point",
             "swarm = ephem_world.swarm:entry_point",
+            "sweep = ephem_world.sweep:main",
         ],
     },
 )

@@ -114,12 +114,15 @@ def run_trial_ros(
             for line in world.stdout:
                 world_log.write(line)
                 if line.startswith("progress") and not quiet:
-                    print(f"\r{spec.name}: {line.strip()}", end="", file=sys.stderr, flush=True)
+                    # One line rewritten in place on a terminal, a line each in a log.
+                    tty = sys.stderr.isatty()
+                    start, end = ("\r", "") if tty else ("", "\n")
+                    print(f"{start}{spec.name}: {line.strip()}", end=end, file=sys.stderr, flush=True)
                 for name, proc in processes.procs.items():
                     if name != "world" and proc.poll() not in (None, 0):
                         world.send_signal(signal.SIGINT)
         world.wait()
-        if not quiet:
+        if not quiet and sys.stderr.isatty():
             print(file=sys.stderr)
     except KeyboardInterrupt:
         interrupted = True
