@@ -34,7 +34,11 @@ MAX_MESSAGES_PER_STEP = 100_000
 class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = 5.0):
         name = settings.robot_names[index]
-        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=True)])
+        # No parameter services: they are 6 DDS services per node (12 endpoints),
+        # most of a robot node's memory and discovery traffic, and a robot's
+        # parameters are fixed by its trial anyway.
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=True)],
+                         start_parameter_services=False)
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)
         self.barrier_timeout = barrier_timeout

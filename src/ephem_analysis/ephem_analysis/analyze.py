@@ -894,7 +894,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="analyze",
         description="Analyse a run folder of ephem bags: per-trial and per-condition CSV (also in the KT-BT "
-        "reference logs' columns), plots of targets collected and Knowledge%% with 95%% bands, and report.md "
+        "reference logs' columns), plots of targets collected and Knowledge% with 95% bands, and report.md "
         "with a table and a verdict per finding of the study. Or, with --recover, make bags of killed "
         "writers readable.",
         epilog="Exit status: 0 all bags analysed, 1 some bags failed (named on stderr; the rest analysed), "

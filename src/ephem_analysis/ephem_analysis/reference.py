@@ -15,7 +15,6 @@ calibration (to compare with the reference figures)::
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -119,25 +118,31 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
     expected = tuple(name.strip() for name in REFERENCE_COLUMNS[: len(columns)])
     if tuple(columns) != expected:
         raise ReferenceError(f"{path}:{header_line + 1}: unexpected header (not the KT-BT log columns)")
-    rows: list[list[float]] = []
-    seen: set[float] = set()
+    width = len(columns)
+    cells_of_rows: list[list[str]] = []
+    numbers: list[int] = []
     for number, line in enumerate(lines[header_line + 1:], start=header_line + 2):
         if not line.strip():
             continue
-        cells = [cell.strip() for cell in line.rstrip().split(",")]
-        if len(cells) == len(columns) + 1 and cells[-1] == "":
+        cells = line.rstrip().split(",")
+        if len(cells) == width + 1 and not cells[-1].strip():
             cells.pop()  # the trailing comma
-        if len(cells) != len(columns):
-            raise ReferenceError(f"{path}:{number}: {len(cells)} values, expected {len(columns)}")
-        try:
-            values = [float(cell) if cell else math.nan for cell in cells]  # empty: not measured
-        except ValueError:
-            raise ReferenceError(f"{path}:{number}: not a number in {line!r}") from None
-        if values[0] in seen:
-            continue  # a repeated iteration (one exact duplicate row exists in the data)
-        seen.add(values[0])
-        rows.append(values)
-    table = np.array(rows, dtype=float).reshape(len(rows), len(columns))
+        if len(cells) != width:
+            raise ReferenceError(f"{path}:{number}: {len(cells)} values, expected {width}")
+        cells_of_rows.append([cell if cell.strip() else "nan" for cell in cells])  # empty: not measured
+        numbers.append(number)
+    try:
+        table = np.array(cells_of_rows, dtype=float).reshape(len(cells_of_rows), width)
+    except ValueError:
+        for cells, number in zip(cells_of_rows, numbers):  # find the culprit for the message
+            try:
+                [float(cell) for cell in cells]
+            except ValueError:
+                raise ReferenceError(f"{path}:{number}: not a number in {','.join(cells)!r}") from None
+        raise
+    # a repeated iteration (one exact duplicate row exists in the data): keep the first
+    _, first = np.unique(table[:, 0], return_index=True)
+    table = table[np.sort(first)]
     data = {name: table[:, j] for j, name in enumerate(columns)}
     match = re.search(r"_Tr_(\d+)\.csv$", path.name)
     return ReferenceTrial(path, int(match.group(1)) if match else 0, tuple(columns), data)

@@ -470,7 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--iterations", type=int, metavar="N", help="iterations per trial (default: the config's)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N", help="trials run in parallel (default 1)")
     parser.add_argument("--backend", choices=("inproc", "ros"), default="inproc",
-                        help="inproc: one process per trial (default); ros: nodes over DDS")
+                        help="inproc: world and robots stepped in one process (default); ros: ROS 2 nodes over DDS")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--no-analysis", action="store_true", help="do not run the analysis at the end")
     return parser
@@ -515,7 +515,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ephem_analysis.bag_writer import BagError
 
         try:
-            analysis = analyze_run(args.out, args.out / ANALYSIS_DIR)
+            analysis = analyze_run(args.out, args.out / ANALYSIS_DIR, jobs=args.jobs)
         except BagError as error:
             print(f"sweep: analysis: {error}", file=sys.stderr)
             return 1

@@ -1,0 +1,122 @@
+"""Cost against swarm size: iterations per second and cost per robot-step.
+
+    scripts/run python bench/scale_bench.py [--inproc 50,200,1000,5000] [--ros 50,200,500]
+
+The arena grows with N so that density stays that of the study (50 robots
+and 100 targets in 20 m x 20 m); targets = 2 N (5000 targets at N = 5000,
+as issue 7 asks, would be the same density rule at 2500 robots: we use 2 N
+throughout and say so). Every trial is the study's 45 I : 5 M mix.
+Prints, per backend and N: it/s, µs per robot-step, the ratio of that to
+N = 50 (goal: within 2x at the largest N), and resident memory per robot
+(inproc: growth of this process's RSS when the trial is built, divided by N;
+ros: RSS of the agents processes divided by N).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rss_kib(pid: int | str = "self") -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def scaled_yaml(n: int, path: Path, iterations: int) -> None:
+    side = 20.0 * math.sqrt(n / 50.0)
+    per = n * 2 // 4
+    i_count = n * 9 // 10
+    path.write_text(
+        f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"
+        f"world: {{arena_width: {side:.3f}, arena_height: {side:.3f}, target_counts: [{per}, {per}, {per}, {per}]}}\n"
+        f"trial: {{iterations: {iterations}, robots: {{I: {i_count}, M: {n - i_count}}}, trials: 1}}\n"
+        f"conditions: {{N{n}: {{}}}}\n"
+    )
+
+
+def inproc(n: int, tmp: Path) -> tuple[float, float]:
+    from ephem_world.engine import make_brains, run_trial
+    from ephem_world.experiment import load_experiment
+    from ephem_world.lockstep import WorldRunner
+
+    iterations = max(30, min(2000, 200_000 // n))
+    config = tmp / f"scale{n}.yaml"
+    scaled_yaml(n, config, iterations)
+    spec = load_experiment(config).spec(f"N{n}", 0)
+    before = rss_kib()
+    runner = WorldRunner(spec.world, spec.seed)
+    brains = make_brains(spec, runner.robot_seeds)
+    per_robot = (rss_kib() - before) / n
+    for brain in brains:
+        brain.close()
+    del brains, runner
+    start = time.perf_counter()
+    run_trial(spec)
+    return iterations / (time.perf_counter() - start), per_robot
+
+
+def ros(n: int, tmp: Path, domain: int) -> tuple[float, float]:
+    iterations = max(50, min(1000, 50_000 // n))
+    config = tmp / f"scale{n}.yaml"
+    scaled_yaml(n, config, iterations)
+    out = tmp / f"ros{n}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ephem_world.swarm", "--config", str(config), "--out", str(out), "--no-record",
+         "--agent-processes", "2", "--domain-id", str(domain), "--command-timeout", "30"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    peak = 0
+    while proc.poll() is None:
+        pids = subprocess.run(["pgrep", "-f", f"agents_main.*{config}"], capture_output=True, text=True).stdout.split()
+        try:
+            peak = max(peak, sum(rss_kib(p) for p in pids))
+        except FileNotFoundError:
+            pass
+        time.sleep(0.5)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stdout.read())
+    log = (out / "world.log").read_text()
+    rates = re.findall(r"progress \d+/\d+ (\d+) it/s", log)
+    rate = float(rates[-1]) if rates else float("nan")
+    return rate, peak / n
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--inproc", default="50,200,1000,5000")
+    parser.add_argument("--ros", default="50,200,500")
+    parser.add_argument("--domain-id", type=int, default=43)
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        for backend, sizes in (("inproc", args.inproc), ("ros", args.ros)):
+            base = None
+            for n in [int(s) for s in sizes.split(",") if s]:
+                rate, kib = inproc(n, tmp) if backend == "inproc" else ros(n, tmp, args.domain_id)
+                cost = 1e6 / (rate * n)
+                base = base or cost
+                rows.append((backend, n, rate, cost, cost / base, kib))
+                print(f"{backend:<7} N={n:<5} {rate:9.1f} it/s {cost:8.2f} us/robot-step "
+                      f"ratio {cost / base:5.2f}  {kib:8.0f} KiB/robot", flush=True)
+    print("\n| backend | N | it/s | µs per robot-step | ratio to N=50 | RSS per robot (KiB) |")
+    print("|---|---|---|---|---|---|")
+    for backend, n, rate, cost, ratio, kib in rows:
+        print(f"| {backend} | {n} | {rate:.1f} | {cost:.2f} | {ratio:.2f} | {kib:.0f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
