@@ -245,3 +245,18 @@ def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, sto
     # every row it has equals the live run's row (same spec and seed, rows only depend on the past)
     n = min(len(result.rows), len(live_rows))
     assert n >= 3 and result.rows[:n] == live_rows[:n]
+
+
+def test_type_hashes_match_the_ros_build(demo_bags):
+    """Where the interfaces are built, rosbags' RIHS01 equals rosidl's (so ros2 bag tools agree)."""
+    from analysis_helpers import ROOT
+
+    from ephem_analysis.bag_writer import typestore
+
+    share = ROOT / "install" / "ephem_interfaces" / "share" / "ephem_interfaces" / "msg"
+    described = sorted(share.glob("*.json"))
+    if not described:
+        pytest.skip("ephem_interfaces is not built (no install/.../msg/*.json)")
+    for path in described:
+        expected = json.loads(path.read_text())["type_hashes"][0]
+        assert typestore().hash_rihs01(expected["type_name"]) == expected["hash_string"], path.name

@@ -129,3 +129,43 @@ def test_reference_data_gives_the_briefs_figures():
     assert round(np.mean(t50)) == 5367 and round(np.std(t50, ddof=1)) == 306
     assert round(np.mean([t.iteration[np.argmax(t.delivered >= 50)] for t in nl])) == 7022
     assert {t.n_robots for t in nl} == {40} and set(np.unique(nl[0].knowledge_pct)) == {25.0}
+
+
+def _fake_condition(name, duration, size, knowledge, targets, sharing=True, trials=4):
+    from ephem_analysis.analyze import Condition
+    from ephem_analysis.bag_reader import TrialResult
+
+    results = []
+    for t in range(trials):
+        wobble = 0.5 * t
+        rows = []
+        for k, iteration in enumerate(range(0, 1001, 100)):
+            row = {c: 0.0 for c in COLUMNS}
+            row["iteration"] = iteration
+            row["knowledge_pct"] = 10 + (knowledge + wobble - 10) * k / 10
+            row["delivered"] = (targets + wobble) * k / 10
+            rows.append(row)
+        spec = {"condition": name, "trial": t, "iterations": 1000, "kinds": "I" * 9 + "M",
+                "world": {"target_counts": [25, 25, 25, 25]},
+                "brain": {"memory_duration": duration, "memory_size": size, "sharing": sharing}}
+        results.append(TrialResult(Path(f"/x/{name}{t}"), spec, {}, rows, 1000, True, 0))
+    return Condition(name, results)
+
+
+def test_finding_rules_on_synthetic_conditions():
+    from ephem_analysis.analyze import finding_baseline, finding_duration, finding_size
+
+    rising = {n: _fake_condition(n, d, 4, k, g) for n, d, k, g in
+              (("T1K", 1000, 30, 40), ("T2K", 2000, 40, 50), ("T5K", 5000, 50, 60), ("T20K", 20000, 70, 80))}
+    assert finding_duration(rising).verdict == "supported"
+    flat = {n: _fake_condition(n, d, 4, 50, 60) for n, d in (("T1K", 1000), ("T5K", 5000), ("T20K", 20000))}
+    assert finding_duration(flat).verdict == "not supported"
+    sizes = {n: _fake_condition(n, 20000, s, k, g) for n, s, k, g in
+             (("M1", 1, 30, 40), ("M2", 2, 60, 70), ("M3", 3, 61, 71), ("M4", 4, 62, 72))}
+    assert finding_size(sizes).verdict == "supported"
+    assert finding_size({"M1": sizes["M1"], "M4": sizes["M4"]}).verdict == "not tested"
+    world = {"BL": _fake_condition("BL", 20000, 4, 100, 90), "NL": _fake_condition("NL", 20000, 4, 10, 20, False),
+             "T20K": rising["T20K"], "T1K": rising["T1K"]}
+    found = finding_baseline(world)
+    assert found.verdict == "supported" and "gap" in found.rule
+    assert finding_baseline({"T1K": rising["T1K"]}).verdict == "not tested"

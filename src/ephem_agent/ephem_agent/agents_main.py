@@ -9,7 +9,6 @@ single-threaded executor's throughput here, BRIEF section 10).
 from __future__ import annotations
 
 import argparse
-import signal
 
 from .cli import add_trial_arguments, run_main, split_ros_args
 from .errors import ConfigError
@@ -54,33 +53,12 @@ def main(argv: list[str]) -> int:
     if args.barrier_timeout <= 0:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
 
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-
+    from . import ros_spin
     from .agent_node import AgentNode
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
-    rclpy.init(args=["agents", *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = {"now": False}
-
-    def request_stop(signum, frame):
-        stop["now"] = True
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    executor = EventsExecutor()
-    nodes = [AgentNode(settings, i, seeds[i], args.barrier_timeout) for i in indices]
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        while not stop["now"] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
+    ros_spin.init("agents", ros_args)
+    ros_spin.spin([AgentNode(settings, i, seeds[i], args.barrier_timeout) for i in indices])
     return 0
 
 

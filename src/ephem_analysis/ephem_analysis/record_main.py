@@ -9,7 +9,6 @@ The bag is finalised on SIGINT and SIGTERM; it is flushed every
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
@@ -28,33 +27,18 @@ def main(argv: list[str]) -> int:
     condition = args.condition or experiment.condition_names()[0]
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
 
-    import rclpy
-    from rclpy.experimental import EventsExecutor
+    from ephem_agent import ros_spin
 
     from .bag_writer import BagWriter
     from .record_node import RecordNode
 
     writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
-    rclpy.init(args=["record", *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = {"now": False}
-
-    def request_stop(signum, frame):
-        stop["now"] = True
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
-    executor = EventsExecutor()
-    executor.add_node(node)
-    print("recorder ready", file=sys.stderr, flush=True)
     try:
-        while not stop["now"] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+        ros_spin.init("record", ros_args)
+        node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
+        print("recorder ready", file=sys.stderr, flush=True)
+        ros_spin.spin([node])
     finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
         writer.close()
     print(f"recorded {node.messages} messages to {args.out}", file=sys.stderr, flush=True)
     return 0

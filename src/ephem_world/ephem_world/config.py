@@ -38,7 +38,6 @@ from typing import Any
 
 from ephem_agent.arena import ArenaGeometry
 from ephem_agent.errors import ConfigError
-from ephem_agent.messages import BLUE, COLOURS, GREEN, RED, YELLOW
 
 _FLOAT_KEYS = (
     "arena_width",
@@ -129,28 +128,19 @@ class WorldConfig:
     def n_targets(self) -> int:
         return sum(self.target_counts)
 
+    # Zone geometry has one definition, ephem_agent.arena.ArenaGeometry,
+    # shared with the brains (whose innate subtrees head for the zone centres).
     def zone_bounds(self, colour: int) -> tuple[float, float, float, float]:
         """``(x0, y0, x1, y1)`` of the colour's zone square [m]."""
-        w, h, z = self.arena_width, self.arena_height, self.zone_size
-        if colour == RED:
-            return (0.0, 0.0, z, z)
-        if colour == GREEN:
-            return (w - z, 0.0, w, z)
-        if colour == YELLOW:
-            return (w - z, h - z, w, h)
-        if colour == BLUE:
-            return (0.0, h - z, z, h)
-        raise ValueError(f"unknown colour {colour!r}, expected one of {COLOURS}")
+        return self.arena.zone_bounds(colour)
 
     def zone_centre(self, colour: int) -> tuple[float, float]:
         """Centre ``(x, y)`` of the colour's zone [m]."""
-        x0, y0, x1, y1 = self.zone_bounds(colour)
-        return ((x0 + x1) / 2.0, (y0 + y1) / 2.0)
+        return self.arena.zone_centre(colour)
 
     def in_zone(self, colour: int, x: float, y: float) -> bool:
         """True when ``(x, y)`` lies in the closed zone square of ``colour``."""
-        x0, y0, x1, y1 = self.zone_bounds(colour)
-        return x0 <= x <= x1 and y0 <= y <= y1
+        return self.arena.in_zone(colour, x, y)
 
     @property
     def arena(self) -> ArenaGeometry:

@@ -323,6 +323,7 @@ def run_sweep(
     backend: str = "inproc",
     storage: str = "mcap",
     stream: Any = None,
+    command: str | None = None,
 ) -> list[TrialOutcome]:
     """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped)."""
     experiment = load_experiment(experiment_path)
@@ -336,7 +337,7 @@ def run_sweep(
     lock = _lock(run_dir)
     try:
         todo = [s for s in specs if not is_finished(run_dir, s)]
-        _write_manifest(run_dir, experiment_path, specs, backend, storage)
+        _write_manifest(run_dir, experiment_path, specs, backend, storage, command)
         progress = Progress(len(todo), sum(s.iterations for s in todo), len(specs) - len(todo), stream)
         progress.say(f"[sweep] {experiment.name}: {len(specs)} trials, {len(specs) - len(todo)} already done, "
                      f"running {len(todo)} on {min(jobs, max(1, len(todo)))} job(s), backend {backend}, "
@@ -436,14 +437,14 @@ def _drain(progress_queue: Any, progress: Progress) -> None:
 
 
 def _write_manifest(run_dir: Path, experiment_path: Path, specs: Sequence[TrialSpec], backend: str,
-                    storage: str) -> None:
+                    storage: str, command: str | None) -> None:
     conditions: dict[str, dict[str, int]] = {}
     for s in specs:
         entry = conditions.setdefault(s.condition, {"trials": 0, "iterations": s.iterations})
         entry["trials"] += 1
     manifest = {
         "experiment": str(experiment_path.resolve()),
-        "command": " ".join(["sweep", *sys.argv[1:]]) if sys.argv else "sweep",
+        "command": command,
         "backend": backend,
         "storage": storage,
         "conditions": conditions,
@@ -493,8 +494,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not conditions:
             parser.error("--conditions: give at least one condition name")
     try:
+        command = " ".join(["sweep", *(sys.argv[1:] if argv is None else argv)])
         outcomes = run_sweep(args.experiment, args.out, conditions, args.trials, args.iterations, args.jobs,
-                             args.backend, args.storage)
+                             args.backend, args.storage, command=command)
     except KeyboardInterrupt:
         print("\n[sweep] interrupted; finished trials are kept, rerun the same command to resume",
               file=sys.stderr)

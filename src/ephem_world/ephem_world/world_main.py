@@ -9,7 +9,6 @@ Runs the trial in lockstep with the robots and exits when it is done
 from __future__ import annotations
 
 import argparse
-import signal
 
 from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
 from ephem_agent.errors import ConfigError
@@ -35,30 +34,13 @@ def main(argv: list[str]) -> int:
     condition = args.condition or experiment.condition_names()[0]
     spec = experiment.spec(condition, args.trial, args.iterations)
 
-    import rclpy
-    from rclpy.experimental import EventsExecutor
+    from ephem_agent import ros_spin
 
     from .world_node import WorldNode
 
-    rclpy.init(args=["world", *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = {"now": False}
-
-    def request_stop(signum, frame):
-        stop["now"] = True
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    ros_spin.init("world", ros_args)
     node = WorldNode(spec, args.command_timeout, args.start_timeout, args.wait_for_recorder)
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while not node.done and not stop["now"] and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        executor.remove_node(node)
-        node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown()
+    ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")
         return 1

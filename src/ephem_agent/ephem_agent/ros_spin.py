@@ -1,0 +1,50 @@
+"""How every ephem process runs its nodes: one EventsExecutor, a clean stop on SIGINT/SIGTERM.
+
+rclpy's own signal handling would shut the context down inside the signal
+handler, possibly in the middle of a callback (a recorder's write). Here a
+signal only sets a flag; the loop sees it between callbacks, and the nodes
+are destroyed and the context shut down in order, after which the caller
+finalises what it owns (the recorder's bag).
+"""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+
+def init(program: str, ros_args: Sequence[str]) -> None:
+    """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off."""
+    rclpy.init(args=[program, *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+
+
+def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False) -> bool:
+    """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns True if a signal stopped it.
+
+    Destroys the nodes and shuts rclpy down before returning.
+    """
+    stop = {"signal": False}
+
+    def request_stop(signum, frame) -> None:
+        stop["signal"] = True
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while not stop["signal"] and not done() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return stop["signal"]
