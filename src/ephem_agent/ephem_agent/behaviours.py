@@ -97,20 +97,21 @@ class RobotBehaviour(py_trees.behaviour.Behaviour):
         self.ctx = client.get(CONTEXT_KEY)
 
 
+def robot_too_close(obs: Observation, limit: float) -> bool:
+    """Whether the nearest robot seen (robot_xy is nearest first) is closer than ``limit``."""
+    xy = obs.robot_xy
+    return bool(xy) and math.hypot(xy[0] - obs.x, xy[1] - obs.y) < limit
+
+
 class Avoid(RobotBehaviour):
     """Steer away from the nearest robot closer than ``avoid_distance``."""
 
     def update(self) -> Status:
         ctx = self.ctx
-        limit = ctx.config.avoid_distance
-        xy = ctx.obs.robot_xy
-        if not xy:
-            return Status.FAILURE
-        # robot_xy is nearest first.
-        ox, oy = xy[0], xy[1]
         obs = ctx.obs
-        if math.hypot(ox - obs.x, oy - obs.y) >= limit:
+        if not robot_too_close(obs, ctx.config.avoid_distance):
             return Status.FAILURE
+        ox, oy = obs.robot_xy[0], obs.robot_xy[1]
         ctx.steer_to(2.0 * obs.x - ox, 2.0 * obs.y - oy)
         return Status.RUNNING
 

@@ -30,7 +30,7 @@ from py_trees.common import Access, Status
 
 from . import fast_tick
 from .arena import ArenaGeometry
-from .behaviours import CONTEXT_KEY, RobotContext
+from .behaviours import CONTEXT_KEY, RobotContext, robot_too_close
 from .codec import parse, serialize
 from .config import BrainConfig
 from .errors import SubtreeParseError
@@ -39,6 +39,7 @@ from .memory import EphemeralMemory
 from .messages import (
     COLOURS,
     NO_COLOUR,
+    NO_TARGET,
     Command,
     KnowledgeMessage,
     KnowledgeQuery,
@@ -86,6 +87,8 @@ class Brain:
         self._blackboard.set(CONTEXT_KEY, self.ctx, overwrite=True)
         self.tree, self.knowledge = robot_tree(name, namespace)
         self.tree.setup()
+        self.walk = self.tree.root.children[-1]
+        self.idle_ticked = False
         self.namespace = namespace
         self.handlers: dict[int, py_trees.behaviour.Behaviour] = {}
         self.strings: dict[int, str] = {}  # canonical subtree string per known colour
@@ -128,6 +131,7 @@ class Brain:
         py_trees.trees.setup(behaviour)
         index = sum(1 for c in self.handlers if (c in self.innate, -c) > (colour in self.innate, -colour))
         self.tree.insert_subtree(behaviour, self.knowledge.id, index)
+        self.idle_ticked = False  # the tree changed: the next tick is a full one
         self.handlers[colour] = behaviour
         self.strings[colour] = serialize(node)
         self.ctx.known.add(colour)
@@ -135,6 +139,7 @@ class Brain:
     def _prune(self, colour: int) -> None:
         behaviour = self.handlers.pop(colour)
         self.tree.prune_subtree(behaviour.id)
+        self.idle_ticked = False
         del self.strings[colour]
         self.ctx.known.discard(colour)
         self.memory.remove(colour)
@@ -188,11 +193,21 @@ class Brain:
                 states.append(self.state(step, "forget", colour))
 
         ctx.reset_command()
+        # An idle robot (free, no target in sight, nobody too close) whose last
+        # tick was idle too would see the same statuses come out of a tick as
+        # went in: avoid, every sense and ask fail, walk keeps running. Only
+        # walk's update has an effect, so only it runs ("tick what can change";
+        # tests/agent/test_fast_tick.py checks it against py_trees' tick).
+        idle = (obs.carrying == NO_TARGET and not obs.target_colours
+                and not robot_too_close(obs, self.config.avoid_distance))
         if self.py_trees_tick:
             for _ in self.tree.root.tick():
                 pass
+        elif idle and self.idle_ticked:
+            self.walk.update()
         else:
             fast_tick.tick(self.tree.root)
+        self.idle_ticked = idle
         if self.handlers:
             self.running = {c for c, h in self.handlers.items() if h.status is Status.RUNNING}
             for colour in ctx.sensed:
