@@ -65,8 +65,8 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     trial = ["--config", DEMO, "--condition", "demo", "--iterations", "1500"]
     bag = tmp_path / "bag"
     recorder = processes(module("ephem_analysis.record_main", *trial, "--out", str(bag)))
-    first = processes(module("ephem_agent.agents_main", *trial, "--robots", "0-4"))
-    second = processes(module("ephem_agent.agents_main", *trial, "--robots", "5-9"))
+    first = processes(module("ephem_agent.agents_main", *trial, "--robots", "0-4", "--wait-for-recorder"))
+    second = processes(module("ephem_agent.agents_main", *trial, "--robots", "5-9", "--wait-for-recorder"))
     world = processes(module("ephem_world.world_main", *trial, "--command-timeout", "0.5", "--wait-for-recorder"))
     # The world waits for every robot (and the recorder) before step 0.
     wait_for_line(world, "connected", 60, stream="stderr")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
@@ -22,6 +23,7 @@ from . import ros_messages as convert
 from . import ros_qos as qos
 from . import topics
 from .brain import Brain
+from .codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from .experiment import TrialSettings
 from .messages import KnowledgeMessage, KnowledgeQuery, Observation
 
@@ -29,10 +31,14 @@ from .messages import KnowledgeMessage, KnowledgeQuery, Observation
 # a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
+# A robot sends at most one query per colour and one response per query it
+# heard in a step, so its seq numbers within a step stay below 4 * robots.
+QUERIES_PER_STEP = 4
 
 
 class AgentNode(Node):
-    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = 5.0):
+    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = 5.0,
+                 recorder: bool = False):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -40,6 +46,7 @@ class AgentNode(Node):
         super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=True)],
                          start_parameter_services=False)
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
+        self.max_seq = QUERIES_PER_STEP * len(settings.robot_names)
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)
         self.barrier_timeout = barrier_timeout
         self.pending: Observation | None = None
@@ -55,11 +62,31 @@ class AgentNode(Node):
         self.pub_response = self.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
         self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        self.create_subscription(ros.Observation, topics.observation(name), self.on_observation, qos.STEP)
         self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
         self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response, qos.KNOWLEDGE)
-        self.create_timer(0.05, self.on_barrier_timer)
+        # Wall-clock timers: with use_sim_time a default timer runs on /clock,
+        # which stands still exactly when these are needed (before step 0,
+        # and while the world waits for this robot).
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self.on_barrier_timer, clock=steady)
         self.publish_tree()
+        # Ready = every reader of what this robot publishes is matched (all
+        # robots and the recorder on the knowledge topics, the recorder on
+        # its knowledge state). Only then does it subscribe to its
+        # observation, which is what the world waits for before step 0: no
+        # message of the trial is sent before its readers are connected.
+        self.listeners = len(settings.robot_names) + (1 if recorder else 0)
+        self.recorder = recorder
+        self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
+
+    def on_ready_check(self) -> None:
+        if (self.pub_query.get_subscription_count() >= self.listeners
+                and self.pub_response.get_subscription_count() >= self.listeners
+                and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
+                and self.pub_command.get_subscription_count() >= 1):
+            self.destroy_timer(self.ready_timer)
+            self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
+                                     qos.STEP)
 
     # -------------------------------------------------------------- callbacks
 
@@ -67,12 +94,19 @@ class AgentNode(Node):
         self.hold(convert.query_from_ros(message), message.asker)
 
     def on_response(self, message: ros.KnowledgeResponse) -> None:
+        if len(message.subtree) > MAX_SUBTREE_LENGTH:
+            # Refused before it is buffered: an oversized string never sits in the inbox.
+            self.brain.refuse("transport: subtree string longer than the codec's limit")
+            return
         self.hold(convert.response_from_ros(message), message.responder)
 
     def hold(self, message: KnowledgeMessage, sender: str) -> None:
         """Keep a heard message for the step after the one it was sent in."""
         if sender not in self.index_of:
             self.brain.refuse("transport: sender is not a robot of this trial")
+            return
+        if not 1 <= message.seq <= self.max_seq:
+            self.brain.refuse("transport: sequence number out of range")
             return
         now = self.pending.step if self.pending is not None else self.last_step
         if now >= 0 and abs(message.step - now) > STEP_WINDOW:

@@ -45,11 +45,19 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
     parser.add_argument("--barrier-timeout", type=float, default=5.0,
                         help="seconds to wait for a step's knowledge messages before going on")
+    parser.add_argument("--wait-for-recorder", action="store_true",
+                        help="do not start until a recorder listens to this robot's topics")
     args = parser.parse_args(own)
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
     indices = parse_robots(args.robots, len(settings.kinds))
+    try:  # the world's checks live in ephem_world; installed with ephem, they run here too
+        from ephem_world.experiment import trial_spec
+    except ImportError:  # an agents-only install: a bad world section shows in the world process
+        pass
+    else:
+        trial_spec(settings, experiment.path.name)
     if args.barrier_timeout <= 0:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
 
@@ -58,7 +66,8 @@ def main(argv: list[str]) -> int:
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
     ros_spin.init("agents", ros_args)
-    ros_spin.spin([AgentNode(settings, i, seeds[i], args.barrier_timeout) for i in indices])
+    ros_spin.spin([AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder)
+                   for i in indices])
     return 0
 
 

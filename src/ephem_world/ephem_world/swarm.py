@@ -31,6 +31,20 @@ class SwarmError(EphemError):
     """A process of the trial failed."""
 
 
+def _stop_with_parent() -> None:
+    """``preexec_fn`` of every child: SIGINT when swarm dies, even by SIGKILL (Linux).
+
+    So a killed swarm leaves no orphans running, and its recorder still
+    finalises the bag (it handles SIGINT like Ctrl-C).
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: children outlive a killed swarm
+        pass
+
+
 @dataclass
 class Processes:
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
@@ -38,7 +52,7 @@ class Processes:
     def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
         handle = open(log, "w")
         proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL)
+                                stdin=subprocess.DEVNULL, preexec_fn=_stop_with_parent)
         self.procs[name] = proc
         return proc
 
@@ -101,14 +115,16 @@ def run_trial_ros(
         if bag_path is not None:
             processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
                                          "--storage", storage], env, logs / "recorder.log")
+        recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
-            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots], env,
-                            logs / f"agents{i}.log")
+            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording],
+                            env, logs / f"agents{i}.log")
         world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout)]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
         world = subprocess.Popen([sys.executable, "-m", *world_args], env=env, stdout=subprocess.PIPE,
-                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True)
+                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+                                 preexec_fn=_stop_with_parent)
         processes.procs["world"] = world
         with open(logs / "world.log", "w") as world_log:
             for line in world.stdout:
@@ -162,8 +178,22 @@ def main(argv: list[str]) -> int:
     except OSError as error:
         raise ConfigError(f"--out {out}: cannot create ({error.strerror})") from None
     start = time.monotonic()
-    run_trial_ros(args.config, condition, args.trial, bag, args.domain_id, args.iterations,
-                  args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+    terminated: list[int] = []
+
+    def on_sigterm(signum, frame) -> None:
+        # SIGTERM stops the trial like Ctrl-C: children stopped, bag finalised.
+        terminated.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        run_trial_ros(args.config, condition, args.trial, bag, args.domain_id, args.iterations,
+                      args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+    except KeyboardInterrupt:
+        print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
+              f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
+              f"bag (finalised): {bag if bag else '(not recorded)'}; logs: {out}", file=sys.stderr)
+        return 128 + signal.SIGTERM if terminated else 130
     print(f"{spec.name}: {spec.iterations} iterations in {time.monotonic() - start:.1f} s; "
           f"bag: {bag if bag else '(not recorded)'}; logs: {out}")
     return 0

@@ -61,6 +61,7 @@ class WorldNode(Node):
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
         self.waiting_for = 0
+        self.nobody_present = False  # every robot is missing in this step
         self.missing = [False] * self.n
         self.step_started = 0.0
         self.created = time.monotonic()
@@ -79,7 +80,8 @@ class WorldNode(Node):
         listeners = self.n + (1 if self.wait_for_recorder else 0)
         if self.count_subscribers(topics.QUERY) < listeners or self.count_subscribers(topics.RESPONSE) < listeners:
             return False
-        if self.wait_for_recorder and self.pub_events.get_subscription_count() < 1:
+        if self.wait_for_recorder and min(p.get_subscription_count()
+                                          for p in (self.pub_events, self.pub_state, self.pub_clock)) < 1:
             return False
         return True
 
@@ -97,7 +99,7 @@ class WorldNode(Node):
                 self.get_logger().error(self.failed)
                 self.done = True
             return
-        if self.waiting_for and now - self.step_started > self.command_timeout:
+        if (self.waiting_for or self.nobody_present) and now - self.step_started > self.command_timeout:
             self.end_step()
 
     # -------------------------------------------------------------- lockstep
@@ -121,8 +123,10 @@ class WorldNode(Node):
             message = convert.observation_to_ros(observation)
             message.knowledge_sent = knowledge_sent
             publisher.publish(message)
-        if self.waiting_for == 0:
-            self.end_step()
+        # With every robot missing the step lasts command_timeout (ended by the
+        # timer): the world keeps stepping, slowly enough for robots to come
+        # back, and never recurses begin_step -> end_step -> begin_step.
+        self.nobody_present = self.waiting_for == 0
 
     def on_command(self, index: int, message: ros.Command) -> None:
         if message.step != self.step or self.commands[index] is not None or self.done:
@@ -132,6 +136,8 @@ class WorldNode(Node):
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
             self.get_logger().info(f"{self.names[index]} rejoined at step {self.step}")
+            if self.nobody_present:
+                self.end_step()
         else:
             self.waiting_for -= 1
             if self.waiting_for == 0:
@@ -145,6 +151,7 @@ class WorldNode(Node):
                 self.missing[i] = True
                 self.get_logger().warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
         self.waiting_for = 0
+        self.nobody_present = False
         events, state = self.runner.end(step, self.commands)
         for event in events:
             self.publish_event(event)

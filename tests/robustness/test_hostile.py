@@ -1,0 +1,147 @@
+"""Hostile knowledge (issue 8): a rogue peer floods the knowledge topics of a real ROS trial.
+
+Run with ``-s`` to see the measured numbers (they go to docs/robustness.md).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections import Counter
+
+import pytest
+
+from ephem_agent.codec import parse
+from ephem_agent.errors import SubtreeParseError
+from ephem_agent.subtree import handled_colour
+from ephem_analysis.bag_reader import read_bag
+
+from .helpers import (
+    DEMO,
+    ROGUE,
+    THREE,
+    RssSampler,
+    bag_messages,
+    events_of,
+    finish_trial,
+    inproc,
+    knowledge_messages,
+    rss_kb,
+    start,
+    start_trial,
+    stop,
+    without,
+)
+
+HONEST_STATE_FIELDS = ("robot", "step", "event", "event_colour", "innate_mask", "learned_mask", "learned_at",
+                       "grafted", "forgotten", "evicted", "duplicates", "queries_sent", "responses_sent")
+
+
+def honest_states(messages) -> list[tuple]:
+    """Every knowledge-state change except the rejections, without the rejection counter."""
+    return sorted(tuple(getattr(m, f) if f != "learned_at" else tuple(m.learned_at) for f in HONEST_STATE_FIELDS)
+                  for m in events_of(messages) if m.event != "reject")
+
+
+def rogue_result(output) -> dict:
+    text = stop(output, "rogue")
+    line = next(line for line in text.splitlines() if line.startswith("RESULT "))
+    return json.loads(line.removeprefix("RESULT "))
+
+
+def valid_for(subtree: str, colour: int) -> bool:
+    try:
+        return handled_colour(parse(subtree)) == colour
+    except SubtreeParseError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(200)
+def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_path):
+    spec, clean_rows, clean = inproc(DEMO, "demo")
+    bag = tmp_path / "bag"
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"])
+    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)), "--rate", "2000",
+                              "--big-every", "0.25"])
+    rogue.wait_for("rogue attacking", 60)
+    pids = [a.process.pid for a in trial.agents]
+    before = {pid: rss_kb(pid) for pid in pids}
+    with RssSampler(pids) as rss:
+        trial.world.finish("world", 150)
+    sent = rogue_result(rogue)
+    finish_trial(trial, 10)
+
+    messages = bag_messages(bag)
+    rows = read_bag(bag).rows
+    # 1. The honest results equal the clean inproc run: deliveries, knowledge, grafts, forgetting.
+    assert len(rows) == len(clean_rows)
+    assert without(rows) == without(clean_rows)
+    assert honest_states(messages) == honest_states(clean)
+    grafts = [(m.robot, m.step, m.event_colour) for m in events_of(messages, "graft")]
+    assert grafts == [(m.robot, m.step, m.event_colour) for m in events_of(clean, "graft")] and grafts
+    # Every genuine query and response is in the bag, unchanged (the rogue's are there too).
+    genuine = knowledge_messages(clean)
+    heard = knowledge_messages(messages)
+    assert genuine <= heard
+    # 2. Every refusal is counted, with its reason.
+    rejects = events_of(messages, "reject")
+    reasons = Counter(m.reason for m in rejects)
+    expected = {
+        "transport: sender is not a robot of this trial",
+        "transport: sequence number out of range",
+        "transport: message stamped outside the current steps",
+        "transport: repeated sender and sequence number",
+        "transport: not announced for its step (unknown sequence number)",
+        "transport: subtree string longer than the codec's limit",
+    }
+    assert expected <= set(reasons), reasons
+    assert not [r for r in reasons if not r.startswith("transport:")], reasons  # none reached a brain
+    final = {}
+    for m in events_of(messages):
+        final[m.robot] = max(final.get(m.robot, 0), m.rejected)
+    refused = sum(final.values())
+    # 3. Memory stays bounded under the flood.
+    growth = {pid: max(rss.samples[pid] or [before[pid]]) - before[pid] for pid in pids}
+    print(f"\nROGUE flood: sent {sent['total']} messages in {sent['seconds']} s ({sent['rate']} msg/s): "
+          f"{sent['sent']}; refused by the {len(spec.kinds)} robots: {refused}; reject events by reason: "
+          f"{dict(reasons)}; agents RSS before {before} kB, growth {growth} kB; "
+          f"genuine messages {len(genuine)}, all in the bag; grafts {len(grafts)}")
+    assert sent["total"] > 5000 and sent["sent"].get("oversized", 0) >= 5 and sent["sent"].get("echo", 0) > 0
+    assert refused >= sent["total"]  # each of 10 robots refuses what reaches it
+    assert all(g < 150_000 for g in growth.values()), growth
+
+
+@pytest.mark.timeout(120)
+def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
+    """The spoof the protocol cannot refuse (docs/robustness.md): first with a genuine (sender, seq).
+
+    The rogue answers every query at once, as the responder, with seq 1 of
+    the next step, before the responder has ticked. It displaces the genuine
+    answer (refused as a repeat), but its bad strings still reach only the
+    brain's checks: each is rejected with its reason, nothing invalid is
+    grafted, and every robot keeps working.
+    """
+    _, clean_rows, _ = inproc(THREE, "in_range")
+    bag = tmp_path / "bag"
+    trial = start_trial(processes, THREE, "in_range", bag, ["0-2"])
+    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", "3", "--mode", "race"])
+    trial.world.finish("world", 90)
+    sent = rogue_result(rogue)
+    finish_trial(trial, 10)
+    messages = bag_messages(bag)
+    rows = read_bag(bag).rows
+    reasons = Counter(m.reason for m in events_of(messages, "reject"))
+    brain = {r: n for r, n in reasons.items() if not r.startswith("transport:")}
+    # The brain's own checks caught what the transport could not.
+    assert any(r.startswith("bad subtree:") for r in brain), reasons
+    assert sum(brain.values()) > 0 and sent["total"] > 0
+    # Nothing invalid grafted: each graft follows a valid answer of that colour to that robot.
+    responses = [m for topic, _, m in messages if topic == "/knowledge/response"]
+    for graft in events_of(messages, "graft"):
+        assert any(r.step == graft.step - 1 and r.asker == graft.robot and r.colour == graft.event_colour
+                   and valid_for(r.subtree, graft.event_colour) for r in responses), graft
+    print(f"\nROGUE race: sent {sent['sent']}; reject events by reason {dict(reasons)}; "
+          f"grafts {rows[-1]['grafted']} (clean {clean_rows[-1]['grafted']}), Knowledge% at the end "
+          f"{rows[-1]['knowledge_pct']:.1f} (clean {clean_rows[-1]['knowledge_pct']:.1f}), deliveries "
+          f"{rows[-1]['delivered']} (clean {clean_rows[-1]['delivered']})")
