@@ -64,7 +64,10 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"])
     rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)), "--rate", "2000",
                               "--big-every", "0.25"])
-    rogue.wait_for("rogue attacking", 60)
+    try:
+        rogue.wait_for("rogue attacking", 60)
+    except AssertionError as error:
+        raise AssertionError(f"{error}\nworld:\n{trial.world.all()}\nagents:\n{trial.agents[0].all()}") from None
     pids = [a.process.pid for a in trial.agents]
     before = {pid: rss_kb(pid) for pid in pids}
     with RssSampler(pids) as rss:
