@@ -15,7 +15,6 @@ ros: RSS of the agents processes divided by N).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import re
 import subprocess

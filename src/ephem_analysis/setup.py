@@ -6,6 +6,8 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "tests"]),
+    # The viewer's page (no external assets), found next to view_server.py.
+    package_data={package_name: ["static/*.html", "static/*.js", "static/*.css"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -22,6 +24,7 @@ setup(
         "console_scripts": [
             "record = ephem_analysis.record_main:entry_point",
             "analyze = ephem_analysis.analyze:main",
+            "view = ephem_analysis.view_main:entry_point",
         ],
     },
 )

@@ -12,6 +12,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <!-- rosdep keys; pip-only dependencies (rosbags) are pinned in requirements.lock -->
   <exec_depend>py_trees</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -125,11 +125,33 @@ def stop(output: Output, name: str, timeout: float = 30, codes: tuple[int, ...] 
     return output.finish(name, timeout, codes)
 
 
+def cpu_ticks(pid: int) -> int:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])  # utime + stime
+
+
+def wait_idle(pid: int, quiet: float = 1.0, timeout: float = 30.0) -> None:
+    """Wait until a process has used no CPU for ``quiet`` seconds (a recorder drained its backlog)."""
+    deadline = time.monotonic() + timeout
+    last, since = cpu_ticks(pid), time.monotonic()
+    while time.monotonic() < deadline:
+        time.sleep(0.1)
+        now = cpu_ticks(pid)
+        if now - last > 1:  # more than 10 ms of CPU in 0.1 s: still working
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return
+
+
 def finish_trial(trial: Trial, world_timeout: float) -> None:
     """Wait for the world, then stop agents and recorder with SIGINT; all must exit 0."""
     assert trial.world is not None
     trial.world.finish("world", world_timeout)
     time.sleep(0.5)  # the recorder takes the last messages off the wire
+    if trial.recorder is not None:
+        # A recorder stopped with a backlog loses it (SIGINT stops it between
+        # two callbacks); after a flood it may be seconds behind.
+        wait_idle(trial.recorder.process.pid)
     for i, agents in enumerate(trial.agents):
         stop(agents, f"agents{i}")
     if trial.recorder is not None:

@@ -8,7 +8,7 @@ uint8 YELLOW=2
 uint8 BLUE=3
 
 uint32 step        # lockstep iteration in which the query was sent
-uint32 seq         # per-sender sequence number over all its knowledge messages
+uint32 seq         # sender's number for this message within its step: 1..n
 uint32 query_id    # per-asker query counter; (asker, query_id) is unique
 string asker       # asker's robot name, e.g. "robot_7"
 float64 x          # asker's position when asking [m]

@@ -3,7 +3,7 @@
 # grafts the first valid one in canonical order, others may eavesdrop.
 
 uint32 step        # lockstep iteration in which the response was sent
-uint32 seq         # per-sender sequence number over all its knowledge messages
+uint32 seq         # sender's number for this message within its step: 1..n
 uint32 query_id    # the query answered
 string responder   # responder's robot name
 string asker       # the asker named in the query

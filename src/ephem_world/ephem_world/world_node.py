@@ -27,6 +27,7 @@ from ephem_interfaces import msg as ros
 
 from .experiment import TrialSpec
 from .lockstep import WorldRunner
+from .markers import MarkerPublisher
 
 
 class WorldNode(Node):
@@ -52,6 +53,7 @@ class WorldNode(Node):
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.RECORDED)
         self.pub_events = self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED)
         self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
+        self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         self.pub_obs = [self.create_publisher(ros.Observation, topics.observation(n), qos.STEP) for n in self.names]
         self.subs = [
             self.create_subscription(ros.Command, topics.command(name), self._command_callback(i), qos.STEP)
@@ -157,6 +159,7 @@ class WorldNode(Node):
             self.publish_event(event)
         if state is not None:
             self.pub_state.publish(convert.world_state_to_ros(state))
+            self.markers.publish(state)
         sent = [c.knowledge_sent if c is not None else 0 for c in self.commands]
         if (step + 1) % self.progress_every == 0:
             rate = (step + 1) / max(1e-9, time.monotonic() - self.started_at)

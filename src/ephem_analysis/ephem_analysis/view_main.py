@@ -1,0 +1,146 @@
+"""``view``: watch a trial in the browser, live or from a bag (served on 127.0.0.1 only).
+
+    view --config config/demo.yaml --condition demo --trial 0    # live, on this ROS_DOMAIN_ID
+    view --bag runs/demo/demo_trial00                            # replay: play, pause, seek
+
+Prints the page's address (``http://127.0.0.1:8765/`` by default) and serves
+until Ctrl-C. The page draws the arena, the zones, the targets and the
+robots (colour: colours known; thick rim: innate knowledge; white dot: a
+learned subtree; ring: an open query), the Knowledge% and targets-collected
+curves, the step and the speed. See docs/viewer.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_agent.errors import ConfigError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="view", description=__doc__.split("\n\n")[0],
+                                     epilog="Live mode takes the trial arguments of world/agents/record (the viewer "
+                                     "needs the robot names and the arena); replay takes --bag only.")
+    add_trial_arguments(parser)
+    for action in parser._actions:  # --config is required for live mode only
+        if action.dest == "config":
+            action.required = False
+            action.help = "experiment YAML file of the live trial, e.g. config/demo.yaml (live mode)"
+    parser.add_argument("--bag", type=Path, help="replay this bag folder instead of watching a live run")
+    parser.add_argument("--port", type=int, default=8765, help="TCP port on 127.0.0.1 (default 8765; 0: any free)")
+    parser.add_argument("--open", action="store_true", help="also open the page in the default browser")
+    parser.add_argument("--verbose", action="store_true", help="log every HTTP request")
+    return parser
+
+
+def _serve_until_signal(server) -> None:
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    server.start()
+    try:
+        while not stop.wait(0.5):
+            pass
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _announce(server, what: str, open_browser: bool) -> None:
+    print(f"view: {server.url}  ({what}; Ctrl-C to stop)", flush=True)
+    if open_browser:
+        import webbrowser
+
+        webbrowser.open(server.url)
+
+
+def _make_server(store, port: int, verbose: bool):
+    from .view_server import ViewServer
+
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"--port: must be in 0..65535, got {port}")
+    try:
+        return ViewServer(store, port, verbose)
+    except OSError as error:
+        raise ConfigError(f"--port {port}: cannot listen on 127.0.0.1 ({error.strerror}); "
+                          "choose another port, or --port 0 for any free one") from None
+
+
+def replay(args: argparse.Namespace) -> int:
+    from .bag_writer import BagError
+    from .view_model import load_bag
+    from .view_server import FrameStore
+
+    print(f"view: reading {args.bag} ...", file=sys.stderr, flush=True)
+    try:
+        meta, frames, steps = load_bag(args.bag)
+    except BagError as error:
+        raise ConfigError(str(error)) from None
+    if not frames:
+        raise ConfigError(f"{args.bag}: the bag holds no /world/state message, nothing to show")
+    store = FrameStore(meta)
+    store.extend(frames)
+    server = _make_server(store, args.port, args.verbose)
+    _announce(server, f"replay of {meta['name']}: {len(frames)} frames, {steps} steps", args.open)
+    try:
+        _serve_until_signal(server)
+    finally:
+        server.shutdown()
+        server.server_close()
+    return 0
+
+
+def live(args: argparse.Namespace, ros_args: list[str]) -> int:
+    from ephem_world.experiment import load_experiment
+
+    from .view_model import ViewModel, trial_meta
+    from .view_server import FrameStore
+
+    experiment = load_experiment(args.config)
+    condition = args.condition or experiment.condition_names()[0]
+    spec = experiment.spec(condition, args.trial, args.iterations)
+    meta = trial_meta(spec.to_dict(), "live")
+    from ephem_agent import ros_spin
+
+    from .view_node import ViewNode
+
+    model = ViewModel(spec.kinds, spec.brain.query_timeout)
+    status_of: dict[str, object] = {}
+    store = FrameStore(meta, lambda: status_of["node"].status() if "node" in status_of else {"state": "waiting"})
+    server = _make_server(store, args.port, args.verbose)
+    ros_spin.init("view", ros_args)
+    node = ViewNode(spec.robot_names, model, store)
+    status_of["node"] = node
+    server.start()
+    _announce(server, f"live: {spec.name}, {len(spec.kinds)} robots", args.open)
+    try:
+        ros_spin.spin([node])
+    finally:
+        server.shutdown()
+        server.server_close()
+    return 0
+
+
+def main(argv: list[str]) -> int:
+    own, ros_args = split_ros_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(own)
+    if args.bag is not None:
+        if args.config is not None:
+            parser.error("--bag replays a bag; --config is for a live trial: give one of them")
+        return replay(args)
+    if args.config is None:
+        parser.error("give --config (and --condition, --trial) to watch a live trial, or --bag PATH to replay one")
+    return live(args, ros_args)
+
+
+def entry_point() -> None:
+    run_main(main)
+
+
+if __name__ == "__main__":
+    entry_point()

@@ -1,0 +1,196 @@
+"""What the viewer and the movie show, computed from a trial's messages (no ROS, no HTTP).
+
+One :class:`ViewModel` is fed the messages of a trial in order, live (the
+``view`` node's callbacks) or from a bag (:func:`load_bag`), and turns every
+``WorldState`` into a *frame*: a JSON-ready dict of everything drawn at that
+step. The page (``static/view.js``) and the movie (``movie.py``) draw frames
+and nothing else, so live, replay and movie agree.
+
+A frame (floats rounded to millimetres and milliradians)::
+
+    {"step": 300,
+     "robots": [[x, y, theta, known_mask, learned_mask, carried_colour, query_mask], ...],
+     "targets": [[x, y, colour], ...],            # free targets only
+     "knowledge_pct": 37.5, "delivered": 4, "delivered_by_colour": [1, 2, 1, 0],
+     "robots_knowing": [n0, n1, n2, n3, n4]}
+
+``carried_colour`` is 255 when the robot carries nothing; ``query_mask`` has
+bit c set while the robot's query for colour c is open (from the query's
+step until it grafts or gets a duplicate for c, or ``query_timeout``
+iterations pass, as in the brain). Knowledge% is the study's, over the
+robots' masks at the frame's step: the same number as the analysis' row
+``step + 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from ephem_agent.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
+from ephem_world.markers import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
+
+from .metrics import INNATE
+
+PALETTE = {
+    "targets": [hex_colour(c) for c in TARGET_RGB],
+    "knowledge": [hex_colour(c) for c in KNOWLEDGE_RGB],
+}
+
+
+def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
+    """The page's static description of a trial, from ``TrialSpec.to_dict()`` (also a bag's ``ephem.spec``)."""
+    from ephem_world.experiment import TrialSpec
+
+    trial = TrialSpec.from_dict(spec)
+    world = trial.world
+    return {
+        "mode": mode,
+        "name": trial.name,
+        "experiment": trial.experiment,
+        "condition": trial.condition,
+        "trial": trial.trial,
+        "seed": trial.seed,
+        "iterations": trial.iterations,
+        "robots": trial.robot_names,
+        "kinds": "".join(trial.kinds),
+        "arena": {"width": world.arena_width, "height": world.arena_height, "zone_size": world.zone_size},
+        "robot_radius": world.robot_radius,
+        "targets_total": int(sum(world.target_counts)),
+        "state_period": world.state_period,
+        "dt": world.dt,
+        "query_timeout": trial.brain.query_timeout,
+        "memory_duration": trial.brain.memory_duration,
+        "memory_size": trial.brain.memory_size,
+        "sharing": trial.brain.sharing,
+        "palette": PALETTE,
+    }
+
+
+def _event_total(state: KnowledgeState) -> int:
+    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+
+
+class ViewModel:
+    """Knowledge masks and open queries of every robot; frames from world states."""
+
+    def __init__(self, kinds: Sequence[str], query_timeout: int):
+        self.kinds = list(kinds)
+        self.n = len(self.kinds)
+        self.index = {f"robot_{i}": i for i in range(self.n)}
+        self.innate = [INNATE[k] for k in self.kinds]
+        self.learned = [0] * self.n
+        self.order = [-1] * self.n  # event total of the latest KnowledgeState seen, per robot
+        self.query_timeout = query_timeout
+        self.queries: list[dict[int, int]] = [{} for _ in range(self.n)]  # colour -> step it closes
+        self.frames: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------------ inputs
+
+    def knowledge_state(self, state: KnowledgeState) -> None:
+        i = self.index.get(state.robot)
+        if i is None:
+            return
+        total = _event_total(state)
+        if total < self.order[i]:
+            return  # an older state, read out of order
+        self.order[i] = total
+        self.innate[i] = state.innate_mask & 0b1111
+        self.learned[i] = state.learned_mask & 0b1111
+        if state.event in ("graft", "duplicate") and 0 <= state.event_colour < 4:
+            self.queries[i].pop(state.event_colour, None)
+
+    def tree(self, robot: str, text: str) -> None:
+        """A robot's tree text (latched ``/robot_<i>/tree``): its knowledge until its first KnowledgeState."""
+        i = self.index.get(robot)
+        if i is None or self.order[i] >= 0:
+            return
+        self.learned[i] = mask_from_tree(text) & ~self.innate[i] & 0b1111
+
+    def query(self, query: KnowledgeQuery) -> None:
+        i = self.index.get(query.asker)
+        if i is not None and 0 <= query.colour < 4:
+            self.queries[i][query.colour] = query.step + self.query_timeout
+
+    # ----------------------------------------------------------------- outputs
+
+    def known(self) -> list[int]:
+        return [a | b for a, b in zip(self.innate, self.learned)]
+
+    def frame(self, state: WorldState) -> dict[str, Any]:
+        """The frame of ``state`` (appended to :attr:`frames`)."""
+        step = state.step
+        known = self.known()
+        robots = []
+        for i in range(min(self.n, len(state.robot_pose) // 3)):
+            x, y, theta = state.robot_pose[3 * i: 3 * i + 3]
+            carried = state.carrying[i] if i < len(state.carrying) else -1
+            colour = state.target_colours[carried] if 0 <= carried < len(state.target_colours) else NO_COLOUR
+            open_queries = self.queries[i]
+            for c in [c for c, closes in open_queries.items() if closes <= step]:
+                del open_queries[c]
+            query_mask = sum(1 << c for c in open_queries)
+            robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask])
+        targets = [[round(state.target_xy[2 * t], 3), round(state.target_xy[2 * t + 1], 3), c]
+                   for t, (c, status) in enumerate(zip(state.target_colours, state.target_status)) if status == 0]
+        histogram = [0] * 5
+        for mask in known:
+            histogram[popcount(mask)] += 1
+        frame = {
+            "step": step,
+            "robots": robots,
+            "targets": targets,
+            "knowledge_pct": round(knowledge_pct(known), 3),
+            "delivered": int(sum(state.delivered)),
+            "delivered_by_colour": [int(v) for v in state.delivered],
+            "robots_knowing": histogram,
+        }
+        self.frames.append(frame)
+        return frame
+
+
+def frames_from_messages(model: ViewModel, messages: Iterable[tuple[str, Any]]) -> list[dict[str, Any]]:
+    """Feed ``(topic, message)`` pairs in step order (world states last within their step); the frames."""
+    for topic, message in messages:
+        if isinstance(message, WorldState):
+            model.frame(message)
+        elif isinstance(message, KnowledgeState):
+            model.knowledge_state(message)
+        elif isinstance(message, KnowledgeQuery):
+            model.query(message)
+    return model.frames
+
+
+def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], int]:
+    """(meta, frames, steps recorded) of a bag, for the replay and the movie."""
+    from .bag_reader import iter_messages, read_info
+
+    info = read_info(path)
+    meta = trial_meta(info["spec"], "replay")
+    meta["bag"] = str(path)
+    wanted = {"/world/state", "/knowledge/query", "/clock"} | {f"/{r}/knowledge" for r in meta["robots"]}
+    messages: list[tuple[int, int, str, Any]] = []
+    last_clock = -1
+    for number, (topic, _stamp, message) in enumerate(iter_messages(path, wanted)):
+        if topic == "/clock":
+            last_clock = max(last_clock, int(message))
+            continue
+        # Within a step, knowledge and queries first, then the world state of that step.
+        messages.append((message.step, 1 if isinstance(message, WorldState) else 0, number, message))
+    messages.sort(key=lambda m: m[:3])
+    model = ViewModel(meta["kinds"], meta["query_timeout"])
+    frames = frames_from_messages(model, ((type(m).__name__, m) for *_, m in messages))
+    steps = max(last_clock + 1, frames[-1]["step"] + 1 if frames else 0)
+    meta["steps_recorded"] = steps
+    return meta, frames, steps
+
+
+def frame_summary(frames: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Numbers a test or a caption wants: frames, last step, final Knowledge% and deliveries."""
+    if not frames:
+        return {"frames": 0, "last_step": math.nan, "knowledge_pct": math.nan, "delivered": math.nan}
+    last = frames[-1]
+    return {"frames": len(frames), "last_step": last["step"], "knowledge_pct": last["knowledge_pct"],
+            "delivered": last["delivered"]}

@@ -1,0 +1,209 @@
+"""``/world/markers``: the arena as ``visualization_msgs/MarkerArray``, for RViz2 and Foxglove.
+
+The pure part, :func:`build_markers`, turns a :class:`WorldState` (plus the
+robots' knowledge masks and the arena geometry) into plain dicts, one per
+marker, so it is tested without rclpy; :func:`to_marker_array` fills the ROS
+message from them, and :class:`MarkerPublisher` is the few lines the world
+node needs (docs/viewer.md). Neither imports a ROS module before it is
+called, so importing this module stays ROS-free.
+
+What is drawn (frame ``map``, z up, every marker in namespace ``ephem/...``):
+
+=================  ===============  ==============================================
+namespace          type             what
+=================  ===============  ==============================================
+``arena``          LINE_STRIP       the arena's outline
+``zones``          CUBE (flat)      the four corner zones, in their colours
+``targets``        SPHERE_LIST      free targets, one list per colour
+``robots``         CYLINDER         one per robot, coloured by how many colours it
+                                    knows (grey 0 .. dark purple 4, :data:`KNOWLEDGE_RGB`)
+``learned``        SPHERE_LIST      a white dot on robots holding a learned subtree
+``carried``        CUBE             the target a robot carries, on top of it
+``label``          TEXT_VIEW_FACING step, Knowledge% and targets delivered
+=================  ===============  ==============================================
+
+Every array starts with a ``DELETEALL`` marker, so delivered targets vanish.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from typing import Any
+
+from ephem_agent.arena import ArenaGeometry
+from ephem_agent.messages import COLOUR_LETTERS, WorldState
+
+TOPIC = "/world/markers"
+FRAME_ID = "map"  # RViz2's default fixed frame: markers show with no tf at all
+
+# RGB in 0..1. Target and zone colours, indexed by colour (R, G, Y, B).
+TARGET_RGB: tuple[tuple[float, float, float], ...] = (
+    (0.86, 0.15, 0.15),
+    (0.17, 0.63, 0.17),
+    (0.95, 0.77, 0.06),
+    (0.12, 0.47, 0.85),
+)
+# Robots by number of colours known, 0..4: grey, then purples of rising depth
+# (a scale that none of the four target colours is on).
+KNOWLEDGE_RGB: tuple[tuple[float, float, float], ...] = (
+    (0.72, 0.72, 0.72),
+    (0.80, 0.74, 0.88),
+    (0.62, 0.54, 0.78),
+    (0.46, 0.33, 0.65),
+    (0.25, 0.0, 0.49),
+)
+
+# Marker type and action codes of visualization_msgs/Marker.
+CUBE, SPHERE, CYLINDER, LINE_STRIP, SPHERE_LIST, TEXT_VIEW_FACING = 1, 2, 3, 4, 7, 9
+ADD, DELETEALL = 0, 3
+
+_HANDLER = re.compile(r"handle_([RGYB])\b")
+
+
+def hex_colour(rgb: Sequence[float]) -> str:
+    """``#rrggbb`` of an RGB triple in 0..1 (the web page and the movie use the same palette)."""
+    return "#" + "".join(f"{round(255 * v):02x}" for v in rgb)
+
+
+def popcount(mask: int) -> int:
+    return bin(mask & 0b1111).count("1")
+
+
+def innate_mask(kind: str) -> int:
+    """Bit mask of the colours a robot of ``kind`` knows from birth."""
+    from ephem_agent.trees import innate_colours
+
+    return sum(1 << c for c in innate_colours(kind))
+
+
+def mask_from_tree(text: str) -> int:
+    """Colours held in a robot's tree, from its ``/robot_<i>/tree`` text (``handle_R`` ... ``handle_B``)."""
+    return sum(1 << COLOUR_LETTERS.index(letter) for letter in set(_HANDLER.findall(text)))
+
+
+def _marker(ns: str, mid: int, mtype: int, pos: tuple[float, float, float], scale: tuple[float, float, float],
+            rgba: tuple[float, float, float, float], **extra: Any) -> dict[str, Any]:
+    return {"ns": f"ephem/{ns}", "id": mid, "type": mtype, "action": ADD, "position": pos, "scale": scale,
+            "color": rgba, **extra}
+
+
+def knowledge_pct(known_masks: Sequence[int]) -> float:
+    """Knowledge% = (R_k + G_k + Y_k + B_k) / (4 N) * 100 (BRIEF section 1)."""
+    return 100.0 * sum(popcount(m) for m in known_masks) / (4 * len(known_masks)) if known_masks else 0.0
+
+
+def build_markers(
+    state: WorldState,
+    arena: ArenaGeometry,
+    known_masks: Sequence[int] | None = None,
+    learned_masks: Sequence[int] | None = None,
+    robot_radius: float = 0.15,
+) -> list[dict[str, Any]]:
+    """The markers of one world state, as plain dicts (see the module doc); first a DELETEALL.
+
+    ``known_masks[i]`` / ``learned_masks[i]``: colour bit masks of robot i
+    (all colours held / the learned ones); missing means 0.
+    """
+    n = len(state.robot_pose) // 3
+    known = list(known_masks or []) + [0] * n
+    learned = list(learned_masks or []) + [0] * n
+    w, h, z = arena.width, arena.height, arena.zone_size
+    markers: list[dict[str, Any]] = [{"ns": "", "id": 0, "type": CUBE, "action": DELETEALL}]
+    outline = [(0.0, 0.0, 0.0), (w, 0.0, 0.0), (w, h, 0.0), (0.0, h, 0.0), (0.0, 0.0, 0.0)]
+    markers.append(_marker("arena", 0, LINE_STRIP, (0.0, 0.0, 0.0), (0.05, 0.0, 0.0), (0.1, 0.1, 0.1, 1.0),
+                           points=outline))
+    for colour in range(4):
+        x0, y0, x1, y1 = arena.zone_bounds(colour)
+        markers.append(_marker("zones", colour, CUBE, ((x0 + x1) / 2, (y0 + y1) / 2, -0.01), (x1 - x0, y1 - y0, 0.02),
+                               (*TARGET_RGB[colour], 0.3)))
+    target_size = max(0.12, 1.2 * robot_radius)
+    for colour in range(4):
+        points = [(state.target_xy[2 * t], state.target_xy[2 * t + 1], target_size / 2)
+                  for t, (c, status) in enumerate(zip(state.target_colours, state.target_status))
+                  if c == colour and status == 0]
+        markers.append(_marker("targets", colour, SPHERE_LIST, (0.0, 0.0, 0.0), (target_size,) * 3,
+                               (*TARGET_RGB[colour], 1.0), points=points))
+    height = 0.2
+    dots = []
+    for i in range(n):
+        x, y = state.robot_pose[3 * i], state.robot_pose[3 * i + 1]
+        count = popcount(known[i])
+        markers.append(_marker("robots", i, CYLINDER, (x, y, height / 2), (2 * robot_radius, 2 * robot_radius, height),
+                               (*KNOWLEDGE_RGB[count], 1.0), robot=i))
+        if learned[i] & 0b1111:
+            dots.append((x, y, height + 0.02))
+        carried = state.carrying[i] if i < len(state.carrying) else -1
+        if 0 <= carried < len(state.target_colours):
+            markers.append(_marker("carried", i, CUBE, (x, y, height + 0.1), (target_size,) * 3,
+                                   (*TARGET_RGB[state.target_colours[carried]], 1.0)))
+    markers.append(_marker("learned", 0, SPHERE_LIST, (0.0, 0.0, 0.0), (robot_radius,) * 3, (1.0, 1.0, 1.0, 1.0),
+                           points=dots))
+    label = (f"step {state.step}   Knowledge {knowledge_pct(known[:n]):.1f} %   "
+             f"delivered {sum(state.delivered)}/{len(state.target_colours)}")
+    markers.append(_marker("label", 0, TEXT_VIEW_FACING, (w / 2, h + 0.6, 0.5), (0.0, 0.0, max(0.3, h / 25)),
+                           (0.1, 0.1, 0.1, 1.0), text=label))
+    return markers
+
+
+def to_marker_array(markers: Sequence[dict[str, Any]], frame_id: str = FRAME_ID):
+    """A ``visualization_msgs/MarkerArray`` of :func:`build_markers`' dicts (stamp 0: "latest")."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    array = MarkerArray()
+    for spec in markers:
+        m = Marker()
+        m.header.frame_id = frame_id
+        m.ns = spec["ns"]
+        m.id = spec["id"]
+        m.type = spec["type"]
+        m.action = spec["action"]
+        if spec["action"] == ADD:
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in spec["position"])
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = (float(v) for v in spec["scale"])
+            m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in spec["color"])
+            if "points" in spec:
+                m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in spec["points"]]
+            if spec["type"] == TEXT_VIEW_FACING:
+                m.text = spec.get("text", "")
+        array.markers.append(m)
+    return array
+
+
+class MarkerPublisher:
+    """The world node's ``/world/markers``: built only while somebody subscribes.
+
+    Knowledge comes from the latched ``/robot_<i>/tree`` topics (innate from
+    the robot kinds): no reader of those is counted by any readiness check,
+    so watching a run cannot change when it starts.
+    """
+
+    def __init__(self, node, spec) -> None:
+        from std_msgs.msg import String
+        from visualization_msgs.msg import MarkerArray
+
+        from ephem_agent import ros_qos as qos
+        from ephem_agent import topics
+
+        self.arena = spec.world.arena
+        self.robot_radius = spec.world.robot_radius
+        self.innate = [innate_mask(k) for k in spec.kinds]
+        self.known = list(self.innate)
+        self.publisher = node.create_publisher(MarkerArray, TOPIC, qos.reliable(2))
+        for i, name in enumerate(spec.robot_names):
+            node.create_subscription(String, topics.tree(name), self._tree_callback(i), qos.LATCHED)
+
+    def _tree_callback(self, index: int):
+        def callback(message) -> None:
+            self.known[index] = mask_from_tree(message.data) | self.innate[index]
+
+        return callback
+
+    def publish(self, state: WorldState) -> None:
+        if self.publisher.get_subscription_count() == 0:
+            return
+        learned = [k & ~i for k, i in zip(self.known, self.innate)]
+        self.publisher.publish(to_marker_array(build_markers(state, self.arena, self.known, learned,
+                                                             self.robot_radius)))
