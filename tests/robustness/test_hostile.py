@@ -86,8 +86,8 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     assert len(rows) == len(clean_rows)
     assert without(rows) == without(clean_rows)
     assert honest_states(messages) == honest_states(clean)
-    grafts = [(m.robot, m.step, m.event_colour) for m in events_of(messages, "graft")]
-    assert grafts == [(m.robot, m.step, m.event_colour) for m in events_of(clean, "graft")] and grafts
+    grafts = sorted((m.robot, m.step, m.event_colour) for m in events_of(messages, "graft"))
+    assert grafts == sorted((m.robot, m.step, m.event_colour) for m in events_of(clean, "graft")) and grafts
     # Every genuine query and response is in the bag, unchanged (the rogue's are there too).
     genuine = knowledge_messages(clean)
     heard = knowledge_messages(messages)

@@ -1,5 +1,10 @@
 """Conversion between the core's dataclasses and the generated ROS messages.
 
+Outgoing messages are built with ``check_fields=False``: the generated
+setters otherwise check every element of every array in Python (about half
+of the world's cost per step at 50 robots), and the values here come from
+the core's dataclasses, which hold plain ints and floats by construction.
+
 The only module of ephem_agent's core boundary that imports ROS message
 classes. Field names are identical on both sides; what differs is the
 container types rclpy uses (``array.array`` for variable arrays, numpy
@@ -10,13 +15,17 @@ engine would give it.
 
 from __future__ import annotations
 
+from geometry_msgs.msg import Twist, Vector3
+
 from ephem_interfaces import msg as ros
 
 from . import messages as core
 
 
 def query_to_ros(q: core.KnowledgeQuery) -> ros.KnowledgeQuery:
-    return ros.KnowledgeQuery(step=q.step, seq=q.seq, query_id=q.query_id, asker=q.asker, x=q.x, y=q.y, colour=q.colour)
+    return ros.KnowledgeQuery(
+        check_fields=False, step=q.step, seq=q.seq, query_id=q.query_id, asker=q.asker, x=q.x, y=q.y, colour=q.colour
+    )
 
 
 def query_from_ros(m: ros.KnowledgeQuery) -> core.KnowledgeQuery:
@@ -25,8 +34,16 @@ def query_from_ros(m: ros.KnowledgeQuery) -> core.KnowledgeQuery:
 
 def response_to_ros(r: core.KnowledgeResponse) -> ros.KnowledgeResponse:
     return ros.KnowledgeResponse(
-        step=r.step, seq=r.seq, query_id=r.query_id, responder=r.responder, asker=r.asker,
-        x=r.x, y=r.y, colour=r.colour, subtree=r.subtree,
+        check_fields=False,
+        step=r.step,
+        seq=r.seq,
+        query_id=r.query_id,
+        responder=r.responder,
+        asker=r.asker,
+        x=r.x,
+        y=r.y,
+        colour=r.colour,
+        subtree=r.subtree,
     )
 
 
@@ -42,8 +59,14 @@ def knowledge_to_ros(message: core.KnowledgeMessage):
 
 def observation_to_ros(o: core.Observation) -> ros.Observation:
     m = ros.Observation(
-        step=o.step, knowledge_expected=o.knowledge_expected, x=o.x, y=o.y, theta=o.theta,
-        carrying=o.carrying, carrying_colour=o.carrying_colour,
+        check_fields=False,
+        step=o.step,
+        knowledge_expected=o.knowledge_expected,
+        x=o.x,
+        y=o.y,
+        theta=o.theta,
+        carrying=o.carrying,
+        carrying_colour=o.carrying_colour,
     )
     m.target_ids = o.target_ids
     m.target_colours = o.target_colours
@@ -54,18 +77,34 @@ def observation_to_ros(o: core.Observation) -> ros.Observation:
 
 def observation_from_ros(m: ros.Observation) -> core.Observation:
     return core.Observation(
-        step=m.step, knowledge_expected=m.knowledge_expected, x=m.x, y=m.y, theta=m.theta,
-        carrying=m.carrying, carrying_colour=m.carrying_colour,
-        target_ids=m.target_ids.tolist(), target_colours=list(m.target_colours),
-        target_xy=m.target_xy.tolist(), robot_xy=m.robot_xy.tolist(),
+        step=m.step,
+        knowledge_expected=m.knowledge_expected,
+        x=m.x,
+        y=m.y,
+        theta=m.theta,
+        carrying=m.carrying,
+        carrying_colour=m.carrying_colour,
+        target_ids=m.target_ids.tolist(),
+        target_colours=list(m.target_colours),
+        target_xy=m.target_xy.tolist(),
+        robot_xy=m.robot_xy.tolist(),
     )
 
 
 def command_to_ros(c: core.Command) -> ros.Command:
-    m = ros.Command(step=c.step, action=c.action, target_id=c.target_id, knowledge_sent=c.knowledge_sent)
-    m.velocity.linear.x = c.linear
-    m.velocity.angular.z = c.angular
-    return m
+    velocity = Twist(
+        check_fields=False,
+        linear=Vector3(check_fields=False, x=c.linear),
+        angular=Vector3(check_fields=False, z=c.angular),
+    )
+    return ros.Command(
+        check_fields=False,
+        step=c.step,
+        velocity=velocity,
+        action=c.action,
+        target_id=c.target_id,
+        knowledge_sent=c.knowledge_sent,
+    )
 
 
 def command_from_ros(m: ros.Command) -> core.Command:
@@ -74,24 +113,51 @@ def command_from_ros(m: ros.Command) -> core.Command:
 
 def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
     return ros.KnowledgeState(
-        step=s.step, robot=s.robot, kind=s.kind, innate_mask=s.innate_mask, learned_mask=s.learned_mask,
-        learned_at=s.learned_at, event=s.event, event_colour=s.event_colour, reason=s.reason[:256],
-        queries_sent=s.queries_sent, responses_sent=s.responses_sent, grafted=s.grafted,
-        forgotten=s.forgotten, evicted=s.evicted, rejected=s.rejected, duplicates=s.duplicates,
+        check_fields=False,
+        step=s.step,
+        robot=s.robot,
+        kind=s.kind,
+        innate_mask=s.innate_mask,
+        learned_mask=s.learned_mask,
+        learned_at=s.learned_at,
+        event=s.event,
+        event_colour=s.event_colour,
+        reason=s.reason[:256],
+        queries_sent=s.queries_sent,
+        responses_sent=s.responses_sent,
+        grafted=s.grafted,
+        forgotten=s.forgotten,
+        evicted=s.evicted,
+        rejected=s.rejected,
+        duplicates=s.duplicates,
     )
 
 
 def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
     return core.KnowledgeState(
-        step=m.step, robot=m.robot, kind=m.kind, innate_mask=m.innate_mask, learned_mask=m.learned_mask,
-        learned_at=[int(v) for v in m.learned_at], event=m.event, event_colour=m.event_colour, reason=m.reason,
-        queries_sent=m.queries_sent, responses_sent=m.responses_sent, grafted=m.grafted,
-        forgotten=m.forgotten, evicted=m.evicted, rejected=m.rejected, duplicates=m.duplicates,
+        step=m.step,
+        robot=m.robot,
+        kind=m.kind,
+        innate_mask=m.innate_mask,
+        learned_mask=m.learned_mask,
+        learned_at=[int(v) for v in m.learned_at],
+        event=m.event,
+        event_colour=m.event_colour,
+        reason=m.reason,
+        queries_sent=m.queries_sent,
+        responses_sent=m.responses_sent,
+        grafted=m.grafted,
+        forgotten=m.forgotten,
+        evicted=m.evicted,
+        rejected=m.rejected,
+        duplicates=m.duplicates,
     )
 
 
 def event_to_ros(e: core.WorldEvent) -> ros.WorldEvent:
-    return ros.WorldEvent(step=e.step, kind=e.kind, robot=e.robot, other=e.other, target=e.target, colour=e.colour)
+    return ros.WorldEvent(
+        check_fields=False, step=e.step, kind=e.kind, robot=e.robot, other=e.other, target=e.target, colour=e.colour
+    )
 
 
 def event_from_ros(m: ros.WorldEvent) -> core.WorldEvent:
@@ -99,7 +165,7 @@ def event_from_ros(m: ros.WorldEvent) -> core.WorldEvent:
 
 
 def world_state_to_ros(s: core.WorldState) -> ros.WorldState:
-    m = ros.WorldState(step=s.step, delivered=s.delivered)
+    m = ros.WorldState(check_fields=False, step=s.step, delivered=s.delivered)
     m.robot_pose = s.robot_pose
     m.carrying = s.carrying
     m.target_xy = s.target_xy
@@ -110,7 +176,11 @@ def world_state_to_ros(s: core.WorldState) -> ros.WorldState:
 
 def world_state_from_ros(m: ros.WorldState) -> core.WorldState:
     return core.WorldState(
-        step=m.step, robot_pose=m.robot_pose.tolist(), carrying=m.carrying.tolist(),
-        target_xy=m.target_xy.tolist(), target_colours=list(m.target_colours),
-        target_status=list(m.target_status), delivered=[int(v) for v in m.delivered],
+        step=m.step,
+        robot_pose=m.robot_pose.tolist(),
+        carrying=m.carrying.tolist(),
+        target_xy=m.target_xy.tolist(),
+        target_colours=list(m.target_colours),
+        target_status=list(m.target_status),
+        delivered=[int(v) for v in m.delivered],
     )

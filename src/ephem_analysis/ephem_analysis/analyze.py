@@ -4,6 +4,7 @@ Usage::
 
     analyze RUN_DIR [--out OUT_DIR] [--jobs N]     # default OUT_DIR: RUN_DIR/analysis
     analyze --recover BAG [BAG ...]                # make bags of killed writers readable
+    analyze --movie OUT.gif BAG                    # the trial as an animated GIF (MP4 with ffmpeg)
 
 Every bag below ``RUN_DIR`` is read (found recursively; folders whose name
 starts with a dot, such as the sweep's ``.partial``, are skipped), in any mix
@@ -907,7 +908,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--recover", nargs="+", type=Path, metavar="BAG",
                         help="rebuild each BAG left unfinished by a killed writer (keeps the original storage "
                         "file as <file>.killed) and exit")
+    parser.add_argument("--movie", type=Path, metavar="OUT.gif",
+                        help="instead of the analysis, render the bag RUN_DIR (or the one bag below it) to an "
+                        "animated GIF, or an MP4 when ffmpeg is installed: the arena with the curves beside it")
+    parser.add_argument("--movie-fps", type=float, default=10.0, help="frames per second of the movie (default 10)")
+    parser.add_argument("--movie-frames", type=int, default=None,
+                        help="at most this many frames, evenly spread (default: every /world/state)")
     return parser
+
+
+def movie_main(args: argparse.Namespace) -> int:
+    """``analyze --movie OUT BAG``: see :mod:`ephem_analysis.movie`."""
+    from .movie import MovieError, render_movie, stderr_progress
+
+    source = args.run_dir
+    bags = find_bags(source) if source.is_dir() else []
+    if len(bags) != 1:
+        found = f"{len(bags)} bags" if bags else "no bag"
+        print(f"analyze: --movie needs one bag, and {source} holds {found}; give the bag's folder", file=sys.stderr)
+        return 2
+    try:
+        result = render_movie(bags[0], args.movie, fps=args.movie_fps, max_frames=args.movie_frames,
+                              progress=None if args.quiet else stderr_progress("movie"))
+    except (MovieError, BagError) as error:
+        print(f"analyze: {error}", file=sys.stderr)
+        return 2
+    print(f"{result.path}: {result.frames} frames, {result.seconds:.1f} s, {result.bytes / 1e6:.2f} MB")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -930,6 +957,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return status
     if args.run_dir is None:
         parser.error("RUN_DIR is required (or --recover BAG)")
+    if args.movie is not None:
+        return movie_main(args)
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
     try:
