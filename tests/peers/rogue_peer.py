@@ -30,11 +30,16 @@ All of these arrive after the genuine message of the same (sender, step,
 seq) would (the step being collected was announced only after every robot
 had published it), so a correct robot refuses every one of them.
 
-``race`` is the perfectly timed spoof the protocol cannot refuse: for
-every genuine query heard, it answers at once, as another robot and with
-seq 1 of the next step, before the real responder has even ticked; the
-subtree cycles through malformed, another colour's valid tree, too deep
-and unknown behaviour. Plus a response to a query id nobody asked.
+``race`` is the perfectly timed spoof the protocol cannot refuse (run the
+responder in a process of its own, see test_hostile): for every genuine
+query it hears, it answers at once as the last robot (the M robot of the
+test configs, which answers every query), with the seq number that robot
+will use in the next step, before that robot has ticked; the subtree cycles
+through malformed, another colour's valid tree, too deep and unknown
+behaviour. At every ``/clock`` k it also pre-places, for steps k+1..k+4,
+seq 1 and 2 of that robot answering the last open query of an asker (seq 2
+with a query id nobody asked). Whatever arrives first takes the (sender,
+step, seq) slot, and the genuine message is refused as a repeat.
 """
 
 from __future__ import annotations
@@ -47,7 +52,7 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
 
 from ephem_agent import ros_qos as qos
@@ -74,13 +79,15 @@ MALFORMED = [
     "\x00\xff\ufffd ephem/1 seq()",
     "ephem/1 seq(sense(colour=R),fetch(colour=R,reach=0.25)) trailing",
 ]
-NESTED = "ephem/1 " + "seq(" * 990 + "sense(colour=R)" + ")" * 990  # < 4096 chars, depth 991
+NESTED = "ephem/1 " + "seq(" * 700 + "sense(colour=R)" + ")" * 700  # < 4096 chars, depth 701
 UNKNOWN = [
     "ephem/1 seq(sense(colour=R),exec(cmd=1))",
     "ephem/1 seq(sense(colour=R),import(name=os))",
     "ephem/1 seq(sense(colour=R),walk(speed=9))",  # robot-level behaviours are not shareable
 ]
 BIG = "ephem/1 seq(" + "x" * (1 << 20) + ")"
+RACE_AHEAD = 4  # steps ahead the race mode pre-places spoofs (the robots keep +-2 around their own)
+RACE_SENDERS = 1  # the last robot (the M robot of the test configs, which does the answering)
 
 
 class Rogue:
@@ -103,12 +110,17 @@ class Rogue:
         self.cycle = itertools.cycle(self.generators())
         self.counter = itertools.count(1)
         self.race_payloads = itertools.cycle(["malformed", "other_colour", "nested", "unknown"])
+        self.open_queries: dict[str, KnowledgeQuery] = {}  # race: last query of each asker, until answered
+        self.queries_in: dict[int, int] = {}  # race: queries heard per step (the latest step only)
+        self.raced = -1
 
     # ------------------------------------------------------------ listening
 
     def on_clock(self, message: Clock) -> None:
         ns = message.clock.sec * 1_000_000_000 + message.clock.nanosec
         self.step = max(self.step, round(ns / 10_000_000))
+        if self.mode == "race":
+            self.race(self.step)
         if not self.listening:
             # Subscribe only now: before step 0 the robots count the readers of
             # their topics, and a rogue must not stand in for the recorder.
@@ -139,6 +151,10 @@ class Rogue:
         if not self.genuine(message.responder) or message.x == -1234.5:
             return
         self.heard += 1
+        query = self.open_queries.get(message.asker)
+        if query is not None and query.query_id == message.query_id and message.subtree.startswith("ephem/1 seq(sense"):
+            if message.x != query.x or message.y != query.y:  # a genuine answer (not one of ours) closed it
+                del self.open_queries[message.asker]
         if self.mode != "race":
             echo = KnowledgeResponse(step=message.step, seq=message.seq, query_id=message.query_id,
                                      responder=message.responder, asker=message.asker, x=-1234.5, y=0.0,
@@ -216,27 +232,63 @@ class Rogue:
         return [foreign, malformed, nested, unknown, unsolicited, not_announced, window]
 
     def race_answer(self, query: KnowledgeQuery) -> None:
-        """Answer as another robot, seq 1 of the next step: before the real responder can."""
-        asker = self.names.index(query.asker)
-        responder = self.names[(asker + 1) % self.robots] if self.robots > 1 else query.asker
-        for other in reversed(self.names):  # prefer an M robot: the one that will really answer
-            if other != query.asker:
-                responder = other
-                break
+        """Answer at once as the robot that will answer, seq 1 of the next step; remember the query."""
+        self.open_queries[query.asker] = query
+        sender = self.names[-1]  # the M robot of the test configs: it answers every query
+        if sender == query.asker:
+            return
+        # It answers the queries of a step in the order it heard them: the
+        # k-th query of step s (as heard here) gets its seq k in step s + 1.
+        seq = self.queries_in.get(query.step, 0) + 1
+        self.queries_in = {query.step: seq}
         payload = next(self.race_payloads)
-        subtree = {
+        self.publish(f"race_{payload}", self.spoof(query.step + 1, seq, sender, self.payload(payload, query.colour),
+                                                   query, query.query_id))
+
+    def spoof(self, step: int, seq: int, responder: str, subtree: str, query: KnowledgeQuery,
+              query_id: int) -> KnowledgeResponse:
+        """A response placed where the asker hears it (its own position: within communication range)."""
+        return KnowledgeResponse(step=step, seq=seq, query_id=query_id, responder=responder, asker=query.asker,
+                                 x=query.x, y=query.y, colour=query.colour, subtree=subtree)
+
+    @staticmethod
+    def payload(kind: str, colour: int) -> str:
+        return {
             "malformed": MALFORMED[3],
-            "other_colour": valid_subtree(query.colour + 1),
+            "other_colour": valid_subtree(colour + 1),
             "nested": NESTED,
             "unknown": UNKNOWN[0],
-        }[payload]
-        self.publish(f"race_{payload}", self.response(query.step + 1, 1, responder, subtree, query.asker,
-                                                      query.colour, query.query_id))
-        self.publish("race_unsolicited", self.response(query.step + 1, 2, responder, valid_subtree(query.colour),
-                                                       query.asker, query.colour, query.query_id + 5000))
+        }[kind]
+
+    def race(self, step: int) -> None:
+        """Pre-place, for step + 2 (inside the robots' step window), seq 1 and 2 of every robot.
+
+        A robot's genuine first message of that step then arrives second and
+        is refused as a repeat; if the robot really sends one, the world
+        announces it and the spoof takes its place in the step's inbox.
+        """
+        for target in range(step + 1, step + 1 + RACE_AHEAD):
+            if target > self.raced:
+                self.raced = target
+                self.race_step(target)
+
+    def race_step(self, target: int) -> None:
+        for sender in self.names[-RACE_SENDERS:]:
+            asked = [q for a, q in sorted(self.open_queries.items()) if a != sender]
+            if not asked:
+                continue
+            query = asked[target % len(asked)]
+            payload = next(self.race_payloads)
+            self.publish(f"race_{payload}", self.spoof(target, 1, sender, self.payload(payload, query.colour),
+                                                       query, query.query_id))
+            self.publish("race_unsolicited", self.spoof(target, 2, sender, valid_subtree(query.colour), query,
+                                                        query.query_id + 5000))
 
     def tick(self, now: float) -> None:
-        if self.step < 0 or self.mode != "flood":
+        # From step 1 on: the flood stamps most messages with the step being
+        # collected (the last /clock - 1); at step 0 that would be the current
+        # step, whose genuine messages are not sent yet (the race mode's spoof).
+        if self.step < 1 or self.mode != "flood":
             return
         category, message = next(self.cycle)()
         self.publish(category, message)
@@ -259,7 +311,7 @@ def main() -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     node = rclpy.create_node("rogue")
     rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every)
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     executor.add_node(node)
     start = time.monotonic()
     deadline = start + args.duration

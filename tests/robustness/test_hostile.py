@@ -65,10 +65,11 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     # The flood costs every robot a Python callback per message; on this 2-core
     # machine (shared with other jobs) the timeouts must cover that backlog, or
     # the world would count slow robots as missing (a result the test would see).
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30"),
-                        agents_extra=("--barrier-timeout", "30"))
+    # The rogue starts first and attacks from the first /clock on.
     rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)), "--rate", str(RATE),
                               "--big-every", "1.0"])
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30"),
+                        agents_extra=("--barrier-timeout", "30"))
     try:
         rogue.wait_for("rogue attacking", 60)
     except AssertionError as error:
@@ -111,9 +112,11 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     refused = sum(final.values())
     # 3. Memory stays bounded under the flood.
     growth = {pid: max(rss.samples[pid] or [before[pid]]) - before[pid] for pid in pids}
+    halves = {pid: (max(rss.samples[pid][: len(rss.samples[pid]) // 2]), max(rss.samples[pid])) for pid in pids}
     print(f"\nROGUE flood: sent {sent['total']} messages in {sent['seconds']} s ({sent['rate']} msg/s): "
           f"{sent['sent']}; refused by the {len(spec.kinds)} robots: {refused}; reject events by reason: "
-          f"{dict(reasons)}; agents RSS before {before} kB, growth {growth} kB; "
+          f"{dict(reasons)}; agents RSS before {before} kB, growth {growth} kB, peak in the first half / "
+          f"overall {halves} kB; "
           f"genuine messages {len(genuine)}, all in the bag; grafts {len(grafts)}")
     assert sent["total"] > 5000 and sent["sent"].get("oversized", 0) >= 3 and sent["sent"].get("echo", 0) > 0
     assert refused >= sent["total"]  # each of 10 robots refuses what reaches it
@@ -132,9 +135,11 @@ def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
     """
     _, clean_rows, _ = inproc(THREE, "in_range")
     bag = tmp_path / "bag"
-    trial = start_trial(processes, THREE, "in_range", bag, ["0-2"], world_extra=("--command-timeout", "30"),
-                        agents_extra=("--barrier-timeout", "30"))
     rogue = start(processes, [sys.executable, str(ROGUE), "--robots", "3", "--mode", "race"])
+    # The responder (robot_2, the M robot) in a process of its own: in its own
+    # process its messages reach its neighbours at once, and no spoof can win.
+    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"], world_extra=("--command-timeout", "30"),
+                        agents_extra=("--barrier-timeout", "30"))
     trial.world.finish("world", 90)
     sent = rogue_result(rogue)
     finish_trial(trial, 10)

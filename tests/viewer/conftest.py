@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-FIVE = str(ROOT / "tests" / "data" / "five_robots.yaml")
+from .helpers import FIVE, ROOT
+
 ARTIFACTS = ROOT / "test-artifacts"
 INSTALL = ROOT / "scripts" / "install-chromium"
 
@@ -20,19 +20,42 @@ def chromium_path() -> str:
     return os.environ.get("EPHEM_CHROMIUM", "/usr/bin/chromium")
 
 
+_install: dict[str, str] = {}  # "reason" once an install was tried and failed
+
+
+def ensure_chromium(say=None) -> str:
+    """'' when the browser is there (installing it first if needed), else why it is not."""
+    binary = chromium_path()
+    if os.access(binary, os.X_OK):
+        return ""
+    if "reason" not in _install:
+        if say is not None:
+            say(f"tests/viewer: {binary} is missing; running scripts/install-chromium (apt-get, once)")
+        try:
+            result = subprocess.run(["bash", str(INSTALL)], capture_output=True, text=True, timeout=900,
+                                    env={**os.environ, "EPHEM_CHROMIUM": binary})
+            detail = (result.stderr or result.stdout).strip()[-400:]
+            failed = result.returncode != 0 or not os.access(binary, os.X_OK)
+        except subprocess.TimeoutExpired:
+            detail, failed = "took over 900 s", True
+        _install["reason"] = f"{binary} is missing and scripts/install-chromium failed: {detail}" if failed else ""
+    return _install["reason"]
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    # Install before the first test runs, so apt's minutes do not count against a test's timeout.
+    if any("chromium_binary" in getattr(item, "fixturenames", ()) for item in session.items):
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        ensure_chromium(reporter.write_line if reporter is not None else None)
+
+
 @pytest.fixture(scope="session")
 def chromium_binary() -> str:
     """Debian's chromium; scripts/install-chromium runs first when it is missing (CI runs as root)."""
-    binary = chromium_path()
-    if not os.access(binary, os.X_OK):
-        try:
-            result = subprocess.run(["bash", str(INSTALL)], capture_output=True, text=True, timeout=900)
-        except subprocess.TimeoutExpired:
-            pytest.skip(f"{binary} is missing and scripts/install-chromium took over 900 s")
-        if result.returncode != 0 or not os.access(binary, os.X_OK):
-            pytest.skip(f"{binary} is missing and scripts/install-chromium failed (apt): "
-                        f"{(result.stderr or result.stdout).strip()[-400:]}")
-    return binary
+    reason = ensure_chromium()
+    if reason:
+        pytest.skip(reason)
+    return chromium_path()
 
 
 @pytest.fixture

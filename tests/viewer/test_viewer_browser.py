@@ -9,28 +9,22 @@ test artefact (the test's tmp dir, copied to ``test-artifacts/``).
 from __future__ import annotations
 
 import json
-import re
 import time
 
 import pytest
 
-from ..ros.swarm_helpers import module, wait_for_line
-from .conftest import FIVE
+from .helpers import FIVE, module, view_url, wait_for_line
 
-STATE = "JSON.stringify(Object.assign({}, document.getElementById('ephem-state').dataset))"
+STATE = ("JSON.stringify({data: Object.assign({}, document.getElementById('ephem-state').dataset),"
+         " js: window.ephemState})")
 
 
 def page_state(chrome) -> dict:
-    data = json.loads(chrome.evaluate(STATE))
-    js = chrome.evaluate("window.ephemState")
+    both = json.loads(chrome.evaluate(STATE))  # one evaluation: the page cannot change in between
+    data, js = both["data"], both["js"]
     # The data attributes and window.ephemState say the same.
     assert int(data["robots"]) == js["robots"] and int(data["step"]) == js["step"], (data, js)
     return {**data, "js": js}
-
-
-def view_url(process, timeout: float = 30.0) -> str:
-    lines = wait_for_line(process, "view: http://", timeout)
-    return re.search(r"http://127\.0\.0\.1:\d+/", lines[-1]).group(0)
 
 
 @pytest.mark.timeout(90)

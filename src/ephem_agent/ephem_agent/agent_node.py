@@ -23,6 +23,7 @@ from . import ros_messages as convert
 from . import ros_qos as qos
 from . import topics
 from .brain import Brain
+from .cli import BARRIER_TIMEOUT
 from .codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from .experiment import TrialSettings
 from .messages import KnowledgeMessage, KnowledgeQuery, Observation
@@ -37,7 +38,7 @@ QUERIES_PER_STEP = 4
 
 
 class AgentNode(Node):
-    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = 5.0,
+    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: bool = False):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
@@ -179,6 +180,8 @@ class AgentNode(Node):
         self.pending = None
         self.last_step = obs.step
         for step in [s for s in self.inbox if s < obs.step]:
+            if step < obs.step - 1:  # arrived after its step had been processed
+                self.brain.refuse("transport: arrived after its step", len(self.inbox[step]))
             del self.inbox[step]
         command, outbox, states = self.brain.step(obs, inbox)
         for message in outbox:

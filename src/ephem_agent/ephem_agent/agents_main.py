@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from .cli import add_trial_arguments, run_main, split_ros_args
+from .cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
 from .errors import ConfigError
 from .experiment import load_experiment_file
 from ephem_agent.seeding import robot_seeds
@@ -43,7 +43,7 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0])
     add_trial_arguments(parser)
     parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
-    parser.add_argument("--barrier-timeout", type=float, default=5.0,
+    parser.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,
                         help="seconds to wait for a step's knowledge messages before going on")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics")

@@ -8,6 +8,13 @@ from collections.abc import Callable
 
 from .errors import EphemError
 
+# Lockstep timeouts, in wall-clock seconds. Either one firing makes a run
+# depart from the deterministic protocol (a robot treated as idle, or a step
+# ticked without all its messages), so they are for dead robots and links,
+# not for a slow machine: generous by default, logged when they fire.
+COMMAND_TIMEOUT = 10.0  # world: wait this long for a robot's command
+BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
+
 
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", required=True, help="experiment YAML file, e.g. config/demo.yaml")

@@ -3,7 +3,7 @@
     view --config config/demo.yaml --condition demo --trial 0    # live, on this ROS_DOMAIN_ID
     view --bag runs/demo/demo_trial00                            # replay: play, pause, seek
 
-Prints the page's address (``http://127.0.0.1:8765/`` by default) and serves
+Prints the page's address (``http://127.0.0.1:8780/`` by default) and serves
 until Ctrl-C. The page draws the arena, the zones, the targets and the
 robots (colour: colours known; thick rim: innate knowledge; white dot: a
 learned subtree; ring: an open query), the Knowledge% and targets-collected
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
             action.required = False
             action.help = "experiment YAML file of the live trial, e.g. config/demo.yaml (live mode)"
     parser.add_argument("--bag", type=Path, help="replay this bag folder instead of watching a live run")
-    parser.add_argument("--port", type=int, default=8765, help="TCP port on 127.0.0.1 (default 8765; 0: any free)")
+    parser.add_argument("--port", type=int, default=8780, help="TCP port on 127.0.0.1 (default 8780; 0: any free)")
     parser.add_argument("--open", action="store_true", help="also open the page in the default browser")
     parser.add_argument("--verbose", action="store_true", help="log every HTTP request")
     return parser

@@ -10,7 +10,7 @@ when the viewer joins a run midway), and subscribes to ``/clock``,
 once the trial is under way: every robot reads its observation topic (an
 agent does that only when it is ready) and, if a recorder is in the graph,
 the recorder reads ``/clock``, ``/world/state`` and ``/world/events``; and
-that has held for half a second. A viewer started first therefore misses
+that has held for 0.2 s. A viewer started first therefore misses
 the first few steps of a trial, never the other way round.
 """
 
@@ -38,7 +38,7 @@ from .view_server import FrameStore
 
 SPEED_WINDOW = 2.0  # s of /clock arrivals the speed is measured over
 STALE_AFTER = 2.0  # s without /clock: the run is not moving
-SETTLE = 0.5  # s the graph must look started before the viewer subscribes
+SETTLE = 0.2  # s the graph must look started before the viewer subscribes (a recorder may lag)
 
 # /clock comes every step: best effort, so a slow viewer never holds the world back.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -59,7 +59,7 @@ class ViewNode(Node):
         for name in robot_names:
             self.create_subscription(String, topics.tree(name), self._tree_callback(name), qos.LATCHED)
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
-        self.graph_timer = self.create_timer(0.1, self.on_graph_timer, clock=steady)
+        self.graph_timer = self.create_timer(0.05, self.on_graph_timer, clock=steady)
 
     # --------------------------------------------------------------- joining
 

@@ -47,11 +47,11 @@ TARGET_RGB: tuple[tuple[float, float, float], ...] = (
 # Robots by number of colours known, 0..4: grey, then purples of rising depth
 # (a scale that none of the four target colours is on).
 KNOWLEDGE_RGB: tuple[tuple[float, float, float], ...] = (
-    (0.72, 0.72, 0.72),
-    (0.80, 0.74, 0.88),
-    (0.62, 0.54, 0.78),
-    (0.46, 0.33, 0.65),
-    (0.25, 0.0, 0.49),
+    (0.74, 0.74, 0.74),
+    (0.78, 0.66, 0.93),
+    (0.60, 0.45, 0.85),
+    (0.42, 0.24, 0.70),
+    (0.24, 0.0, 0.45),
 )
 
 # Marker type and action codes of visualization_msgs/Marker.
@@ -108,7 +108,7 @@ def build_markers(
     n = len(state.robot_pose) // 3
     known = list(known_masks or []) + [0] * n
     learned = list(learned_masks or []) + [0] * n
-    w, h, z = arena.width, arena.height, arena.zone_size
+    w, h = arena.width, arena.height
     markers: list[dict[str, Any]] = [{"ns": "", "id": 0, "type": CUBE, "action": DELETEALL}]
     outline = [(0.0, 0.0, 0.0), (w, 0.0, 0.0), (w, h, 0.0), (0.0, h, 0.0), (0.0, 0.0, 0.0)]
     markers.append(_marker("arena", 0, LINE_STRIP, (0.0, 0.0, 0.0), (0.05, 0.0, 0.0), (0.1, 0.1, 0.1, 1.0),

@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ephem_agent.cli import add_trial_arguments, run_main
+from ephem_agent.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
 from ephem_agent.errors import ConfigError, EphemError
 
 from .experiment import load_experiment
@@ -93,7 +93,7 @@ def run_trial_ros(
     iterations: int | None = None,
     agent_processes: int = 1,
     storage: str = "mcap",
-    command_timeout: float = 2.0,
+    command_timeout: float = COMMAND_TIMEOUT,
     log_dir: str | Path | None = None,
     quiet: bool = False,
 ) -> None:
@@ -161,7 +161,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    parser.add_argument("--command-timeout", type=float, default=2.0)
+    parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
+                        help="seconds the world waits for a robot's command before treating it as idle")
     parser.add_argument("--no-record", action="store_true", help="run without a recorder")
     args = parser.parse_args(argv)
     if args.agent_processes < 1:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_agent.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
 from ephem_agent.errors import ConfigError
 
 from .experiment import load_experiment
@@ -20,7 +20,7 @@ def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0])
     add_trial_arguments(parser)
-    parser.add_argument("--command-timeout", type=float, default=2.0,
+    parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help="seconds to wait for a robot's command before treating it as idle")
     parser.add_argument("--start-timeout", type=float, default=60.0,
                         help="seconds to wait for every robot to connect")

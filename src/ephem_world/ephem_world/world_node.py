@@ -20,6 +20,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from ephem_agent import ros_messages as convert
+from ephem_agent.cli import COMMAND_TIMEOUT
 from ephem_agent import ros_qos as qos
 from ephem_agent import topics
 from ephem_agent.messages import Command, WorldEvent
@@ -34,7 +35,7 @@ class WorldNode(Node):
     def __init__(
         self,
         spec: TrialSpec,
-        command_timeout: float = 2.0,
+        command_timeout: float = COMMAND_TIMEOUT,
         start_timeout: float = 60.0,
         wait_for_recorder: bool = False,
         progress_every: int = 1000,
@@ -69,6 +70,7 @@ class WorldNode(Node):
         self.created = time.monotonic()
         self.started_at = 0.0
         self.done = False
+        self.timeouts = 0  # robots declared missing: each makes the run depart from lockstep
         self.failed = ""
         self.create_timer(0.02, self.on_timer)
 
@@ -151,6 +153,7 @@ class WorldNode(Node):
             if command is None and not self.missing[i]:
                 # The world core emits ROBOT_MISSING when it gets None for a robot.
                 self.missing[i] = True
+                self.timeouts += 1
                 self.get_logger().warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
         self.waiting_for = 0
         self.nobody_present = False
@@ -166,7 +169,8 @@ class WorldNode(Node):
             print(f"progress {step + 1}/{self.spec.iterations} {rate:.0f} it/s", file=sys.stderr, flush=True)
         if step + 1 >= self.spec.iterations:
             self.done = True
-            self.get_logger().info(f"trial finished after {step + 1} iterations")
+            note = "" if not self.timeouts else f"; {self.timeouts} command timeouts: not a deterministic run"
+            self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             return
         self.begin_step(step + 1, sent)
 

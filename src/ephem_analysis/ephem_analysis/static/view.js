@@ -91,10 +91,30 @@
 
   // ----------------------------------------------------------------- charts
 
+  function niceCeil(v) {  // the next 1, 2, 5 x 10^k at or above v
+    const p = Math.pow(10, Math.floor(Math.log10(Math.max(1, v))));
+    for (const m of [1, 2, 5, 10]) if (m * p >= v) return m * p;
+    return 10 * p;
+  }
+
+  function formatCount(v) {
+    if (v >= 1e6) return +(v / 1e6).toFixed(2) + "M";
+    if (v >= 1e4) return +(v / 1e3).toFixed(1) + "k";
+    return String(Math.round(v));
+  }
+
+  function chartRange() {
+    // Replay: the whole trial. Live: grows with the run (a long trial would squash the curves).
+    const all = Math.max(1, state.meta.iterations);
+    if (state.meta.mode !== "live") return all;
+    const last = state.frames.length ? state.frames[state.frames.length - 1].step + 1 : 0;
+    return Math.min(all, niceCeil(Math.max(1000, 1.2 * Math.max(last, state.status.clock_step || 0))));
+  }
+
   function drawChart(canvas, label, key, ymax, colour, upto) {
     const ctx = canvas.getContext("2d"), W = canvas.width, H = canvas.height;
-    const L = 44, R = 10, T = 20, B = 28;
-    const xmax = Math.max(1, state.meta.iterations);
+    const L = 44, R = 22, T = 20, B = 28;
+    const xmax = chartRange();
     const X = (v) => L + ((W - L - R) * v) / xmax, Y = (v) => H - B - ((H - T - B) * v) / ymax;
     ctx.clearRect(0, 0, W, H);
     ctx.fillStyle = "#222"; ctx.font = "12px sans-serif"; ctx.textAlign = "left";
@@ -108,7 +128,7 @@
     ctx.textAlign = "center";
     for (let k = 0; k <= 4; k++) {
       const v = (xmax * k) / 4;
-      ctx.fillText(String(Math.round(v)), X(v), H - B + 15);
+      ctx.fillText(formatCount(v), X(v), H - B + 15);
     }
     ctx.fillText("iterations", (L + W - R) / 2, H - 2);
     if (upto < 0) return;

@@ -1,0 +1,78 @@
+"""Dead and restarted robots (issue 8): kill an agents process mid-trial, restart it, the robots rejoin."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+
+from ephem_agent.messages import ROBOT_MISSING, ROBOT_REJOINED
+from ephem_agent.trees import innate_colours
+from ephem_analysis.bag_reader import iter_messages, read_bag
+
+from .helpers import DEMO, events_of, bag_messages, finish_trial, module, start, start_trial, stop, trial_args
+
+ITERATIONS = 4000
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_path):
+    bag = tmp_path / "bag"
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
+                        world_extra=("--command-timeout", "0.5"))
+    trial.world.wait_for("progress 1000/", 90)
+    os.killpg(trial.agents[1].process.pid, signal.SIGKILL)
+    trial.world.wait_for("robot_9 sent no command", 30)
+    killed_at = time.monotonic()
+    time.sleep(1.0)  # the world steps on with robots 5-9 idle
+    restarted = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo", ITERATIONS),
+                                        "--robots", "5-9", "--wait-for-recorder", "--barrier-timeout", "1"))
+    trial.world.wait_for("rejoined", 60)
+    rejoin_delay = time.monotonic() - killed_at
+    trial.agents[1] = restarted
+    finish_trial(trial, 150)
+    log = trial.world.all()
+
+    events = [m for _, _, m in iter_messages(bag, {"/world/events"})]
+    missing = {m.robot: m.step for m in events if m.kind == ROBOT_MISSING}
+    rejoined = {m.robot: m.step for m in events if m.kind == ROBOT_REJOINED}
+    # The world logged the dead robots, treated them as idle and kept stepping to the end.
+    assert sorted(missing) == [5, 6, 7, 8, 9], events
+    assert all(f"robot_{i} sent no command for step" in log for i in range(5, 10))
+    steps = [step for _, _, step in iter_messages(bag, {"/clock"})]
+    assert steps == list(range(ITERATIONS))
+    assert read_bag(bag).complete
+    # Restarted with the same names, they rejoined, after they went missing, and stayed.
+    assert sorted(rejoined) == [5, 6, 7, 8, 9], events
+    assert all(rejoined[i] > missing[i] for i in rejoined)
+    last = {}
+    for m in events:
+        if m.kind in (ROBOT_MISSING, ROBOT_REJOINED):
+            last[m.robot] = m.kind
+    assert all(last[i] == ROBOT_REJOINED for i in range(5, 10)), last
+    assert 0 not in missing and not any(i in missing for i in range(5))
+    # Each restarted robot began again with its innate knowledge only ("spawn" after the restart).
+    spawns = {}
+    for m in events_of(bag_messages(bag), "spawn"):
+        spawns.setdefault(m.robot, []).append(m)
+    kinds = read_bag(bag).spec["kinds"]
+    for i in range(5, 10):
+        first, again = spawns[f"robot_{i}"]
+        assert first.step == 0 and again.step >= missing[i]
+        assert again.innate_mask == sum(1 << c for c in innate_colours(kinds[i]))
+        assert again.learned_mask == 0 and list(again.learned_at) == [-1, -1, -1, -1]
+    for i in range(5):
+        assert len(spawns[f"robot_{i}"]) == 1
+    print(f"\nDEAD: robots 5-9 missing at step {min(missing.values())}, restarted process rejoined at steps "
+          f"{sorted(rejoined.values())} ({rejoin_delay:.1f} s after the kill was noticed); "
+          f"{len(steps)} steps recorded")
+
+
+def test_restarted_robot_stops_cleanly(ros_domain, processes, tmp_path):
+    """An agents process with no world to talk to waits, and exits 0 on SIGINT (nothing to clean up)."""
+    agents = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo"), "--robots", "0-1"))
+    time.sleep(2.0)
+    stop(agents, "agents", 20)
