@@ -116,6 +116,18 @@ def test_view_model_queries_knowledge_and_trees():
     assert model.known()[0] == 0b0100
 
 
+def test_view_model_survives_a_malformed_world_state():
+    from ephem_analysis.view_model import ViewModel
+
+    model = ViewModel(["I", "M"], query_timeout=50)
+    bad = WorldState(step=5, robot_pose=[1.0, 1.0], carrying=[7], target_xy=[1.0, 2.0, 3.0],
+                     target_colours=[0, 9, 1], target_status=[0, 0], delivered=[0, 0, 0, 0])
+    frame = model.frame(bad)
+    assert frame["robots"] == [] and frame["targets"] == [[1.0, 2.0, 0]]
+    model.knowledge_state(KnowledgeState(6, "robot_99", "I", 1, 1, [-1] * 4, "graft", 0, "", 0, 0, 0, 0, 0, 0, 0))
+    assert model.known() == [0, 0b1111]
+
+
 def test_bag_frames_agree_with_the_analysis(five_robot_bag):
     from ephem_analysis.bag_reader import read_bag
     from ephem_analysis.view_model import load_bag

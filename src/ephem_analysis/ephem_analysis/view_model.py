@@ -128,13 +128,17 @@ class ViewModel:
             x, y, theta = state.robot_pose[3 * i: 3 * i + 3]
             carried = state.carrying[i] if i < len(state.carrying) else -1
             colour = state.target_colours[carried] if 0 <= carried < len(state.target_colours) else NO_COLOUR
+            colour = colour if 0 <= colour < 4 else NO_COLOUR
             open_queries = self.queries[i]
             for c in [c for c, closes in open_queries.items() if closes <= step]:
                 del open_queries[c]
             query_mask = sum(1 << c for c in open_queries)
             robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask])
-        targets = [[round(state.target_xy[2 * t], 3), round(state.target_xy[2 * t + 1], 3), c]
-                   for t, (c, status) in enumerate(zip(state.target_colours, state.target_status)) if status == 0]
+        # zip() and the length bound keep a malformed state (a rogue publisher's) from raising.
+        xy = state.target_xy[: 2 * (len(state.target_xy) // 2)]
+        targets = [[round(x, 3), round(y, 3), c]
+                   for x, y, c, status in zip(xy[0::2], xy[1::2], state.target_colours, state.target_status)
+                   if status == 0 and 0 <= c < 4]
         histogram = [0] * 5
         for mask in known:
             histogram[popcount(mask)] += 1

@@ -107,6 +107,8 @@ class ViewNode(Node):
         dt_ns = max(1, int(round(self.store.meta.get("dt", 0.01) * 1e9)))
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // dt_ns
         now = time.monotonic()
+        if self.clock_step < 0:
+            self.get_logger().info(f"first /clock: step {step}")
         if step < self.clock_step:  # a new trial on this domain: start the speed over
             self.samples.clear()
         self.clock_step = step
