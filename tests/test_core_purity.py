@@ -34,3 +34,28 @@ def test_core_modules_import_without_rclpy():
         timeout=60,
     )
     assert out.stdout.strip() == ""
+
+
+def test_packages_are_layered():
+    """ephem_agent <- ephem_analysis <- ephem_world: no import goes up the stack.
+
+    The world's engine and sweep use the analysis (metrics, bag writer), as
+    BRIEF section 3 places them; so the analysis, recorder and viewer must not
+    need the world package, or the packages would depend on each other.
+    """
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "src"
+    forbidden = {"ephem_agent": ("ephem_world", "ephem_analysis"), "ephem_analysis": ("ephem_world",)}
+    offenders = []
+    for package, banned in forbidden.items():
+        for path in sorted((root / package / package).glob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                    [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                offenders += [f"{path.name}: {n}" for n in names if n.split(".")[0] in banned]
+    # The one exception: `agents` runs the world's config checks when the
+    # world package is installed (guarded by ImportError), so a bad world
+    # section fails every process at start, not only the world.
+    assert offenders == ["agents_main.py: ephem_world.experiment"]

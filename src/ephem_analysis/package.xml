@@ -9,7 +9,7 @@
 
   <exec_depend>ephem_interfaces</exec_depend>
   <exec_depend>ephem_agent</exec_depend>
-  <exec_depend>ephem_world</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -9,6 +9,7 @@
 
   <exec_depend>ephem_interfaces</exec_depend>
   <exec_depend>ephem_agent</exec_depend>
+  <exec_depend>ephem_analysis</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

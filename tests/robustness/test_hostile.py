@@ -120,7 +120,9 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
           f"genuine messages {len(genuine)}, all in the bag; grafts {len(grafts)}")
     assert sent["total"] > 5000 and sent["sent"].get("oversized", 0) >= 3 and sent["sent"].get("echo", 0) > 0
     assert refused >= sent["total"]  # each of 10 robots refuses what reaches it
-    assert all(g < 150_000 for g in growth.values()), growth
+    # Bounded, but only by the readers' history depth times the message size: 1 MB strings
+    # sitting in a backlog of 4096-deep DDS histories (docs/robustness.md, "Memory").
+    assert all(g < 600_000 for g in growth.values()), growth
 
 
 @pytest.mark.timeout(120)

@@ -21,14 +21,18 @@ FLUSH = 200  # --flush-every of the recorders: a SIGKILL loses at most this many
 LONG = 100_000  # iterations: the trials are stopped long before their end
 
 
-def content(bag, before_step: int) -> list:
-    """Every message stamped before ``before_step`` (clock steps as ints), in a stable order."""
+def content(bag, first_step: int, before_step: int) -> list:
+    """Every message stamped in [first_step, before_step) (clock steps as ints), in a stable order."""
     out = []
     for topic, _, m in iter_messages(bag):
         step = m if isinstance(m, int) else m.step
-        if step < before_step:
+        if first_step <= step < before_step:
             out.append((topic, step, repr(m)))
     return sorted(out)
+
+
+def first_clock(bag) -> int:
+    return next(step for _, _, step in iter_messages(bag, {"/clock"}))
 
 
 def read_all(bag) -> int:
@@ -52,9 +56,9 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
     for output in recorders.values():
         output.wait_for("recorder ready", 60)
     agents = start(processes, module("ephem_agent.agents_main", *trial, "--wait-for-recorder"))
+    time.sleep(3.0)  # every recorder discovered (the world waits for one)
     world = start(processes, module("ephem_world.world_main", *trial, "--wait-for-recorder",
                                     "--command-timeout", "30"))
-    time.sleep(2.0)  # every recorder discovered (the world waits for one)
     world.wait_for("progress 1000/", 60)
     # SIGTERM mid-run: the bag is finalised and valid.
     stop_term = recorders["term"]
@@ -93,7 +97,10 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
         # At most the last flush interval is lost ...
         assert 0 <= lost[name] <= FLUSH + 1, (name, result.steps, frozen)
         # ... and everything before it is exactly what the SIGINT'd recorder holds.
-        assert content(bag, result.steps - 1) == content(tmp_path / "int", result.steps - 1)
+        # (from the first step both heard: a recorder discovered late misses the start)
+        first = max(first_clock(bag), first_clock(tmp_path / "int"))
+        assert first < result.steps - 1000
+        assert content(bag, first, result.steps - 1) == content(tmp_path / "int", first, result.steps - 1)
     print(f"\nRECORDER: SIGTERM at step ~{term.steps}: valid bag of {term.message_count} messages; SIGINT at step "
           f"{frozen}: valid, {reference.message_count} messages; SIGKILL (flush every {FLUSH}): steps lost "
           f"{lost} after `analyze --recover`")

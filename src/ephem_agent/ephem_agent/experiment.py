@@ -58,6 +58,11 @@ class TrialSettings:
     def robot_names(self) -> list[str]:
         return [f"robot_{i}" for i in range(len(self.kinds))]
 
+    @property
+    def name(self) -> str:
+        """The trial's name, e.g. ``T1K_trial03``: its bag's folder name."""
+        return f"{self.condition}_trial{self.trial:02d}"
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data that recreates this trial (bag metadata); :meth:`from_dict` inverts it."""
         return {

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ephem_agent.errors import EphemError
-from ephem_world.markers import KNOWLEDGE_RGB, TARGET_RGB, popcount
+from .palette import KNOWLEDGE_RGB, TARGET_RGB, popcount
 
 
 class MovieError(EphemError):

@@ -12,7 +12,7 @@ import argparse
 import sys
 
 from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
-from ephem_world.experiment import load_experiment
+from ephem_agent.experiment import load_experiment_file
 
 
 def main(argv: list[str]) -> int:
@@ -24,9 +24,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
     args = parser.parse_args(own)
     # The world's checks too (a world that does not fit fails here, not by waiting forever).
-    experiment = load_experiment(args.config)
+    experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
-    settings = experiment.spec(condition, args.trial, args.iterations).settings
+    settings = experiment.trial_settings(condition, args.trial, args.iterations)
 
     from ephem_agent import ros_spin
 

@@ -95,14 +95,14 @@ def replay(args: argparse.Namespace) -> int:
 
 
 def live(args: argparse.Namespace, ros_args: list[str]) -> int:
-    from ephem_world.experiment import load_experiment
+    from ephem_agent.experiment import load_experiment_file
 
     from .view_model import ViewModel, trial_meta
     from .view_server import FrameStore
 
-    experiment = load_experiment(args.config)
+    experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.spec(condition, args.trial, args.iterations)
+    spec = experiment.trial_settings(condition, args.trial, args.iterations)
     meta = trial_meta(spec.to_dict(), "live")
     from ephem_agent import ros_spin
 

@@ -24,13 +24,17 @@ robots' masks at the frame's step: the same number as the analysis' row
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 from ephem_agent.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
-from ephem_world.markers import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
+from ephem_agent.experiment import TrialSettings
+
+from .palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
 
 from .metrics import INNATE
 
@@ -40,12 +44,18 @@ PALETTE = {
 }
 
 
+VIEW_WORLD_DEFAULTS = {"robot_radius": 0.15, "target_counts": [25, 25, 25, 25], "state_period": 100, "dt": 0.01}
+
+
 def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
     """The page's static description of a trial, from ``TrialSpec.to_dict()`` (also a bag's ``ephem.spec``)."""
-    from ephem_world.experiment import TrialSpec
-
-    trial = TrialSpec.from_dict(spec)
-    world = trial.world
+    trial = TrialSettings.from_dict(spec)
+    # The display needs a few world values; a bag's spec holds the trial's
+    # world section, which extends config/defaults.yaml, and these fall back
+    # to the WorldConfig defaults where a file left them out.
+    values = {**VIEW_WORLD_DEFAULTS, **trial.world_values}
+    world = SimpleNamespace(arena_width=trial.arena.width, arena_height=trial.arena.height,
+                            zone_size=trial.arena.zone_size, **{k: values[k] for k in VIEW_WORLD_DEFAULTS})
     return {
         "mode": mode,
         "name": trial.name,

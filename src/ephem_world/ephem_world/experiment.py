@@ -36,9 +36,7 @@ class TrialSpec:
     arena = property(lambda self: self.settings.arena)
     robot_names = property(lambda self: self.settings.robot_names)
 
-    @property
-    def name(self) -> str:
-        return f"{self.condition}_trial{self.trial:02d}"
+    name = property(lambda self: self.settings.name)
 
     def to_dict(self) -> dict[str, Any]:
         """The bag metadata of this trial; identical to what the ROS recorder stores."""

@@ -27,70 +27,24 @@ Every array starts with a ``DELETEALL`` marker, so delivered targets vanish.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from typing import Any
 
 from ephem_agent.arena import ArenaGeometry
-from ephem_agent.messages import COLOUR_LETTERS, WorldState
+from ephem_agent.messages import WorldState
+from ephem_analysis.palette import KNOWLEDGE_RGB, TARGET_RGB, knowledge_pct, mask_from_tree, popcount, innate_mask
 
 TOPIC = "/world/markers"
 FRAME_ID = "map"  # RViz2's default fixed frame: markers show with no tf at all
-
-# RGB in 0..1. Target and zone colours, indexed by colour (R, G, Y, B).
-TARGET_RGB: tuple[tuple[float, float, float], ...] = (
-    (0.86, 0.15, 0.15),
-    (0.17, 0.63, 0.17),
-    (0.95, 0.77, 0.06),
-    (0.12, 0.47, 0.85),
-)
-# Robots by number of colours known, 0..4: grey, then purples of rising depth
-# (a scale that none of the four target colours is on).
-KNOWLEDGE_RGB: tuple[tuple[float, float, float], ...] = (
-    (0.74, 0.74, 0.74),
-    (0.78, 0.66, 0.93),
-    (0.60, 0.45, 0.85),
-    (0.42, 0.24, 0.70),
-    (0.24, 0.0, 0.45),
-)
 
 # Marker type and action codes of visualization_msgs/Marker.
 CUBE, SPHERE, CYLINDER, LINE_STRIP, SPHERE_LIST, TEXT_VIEW_FACING = 1, 2, 3, 4, 7, 9
 ADD, DELETEALL = 0, 3
 
-_HANDLER = re.compile(r"handle_([RGYB])\b")
-
-
-def hex_colour(rgb: Sequence[float]) -> str:
-    """``#rrggbb`` of an RGB triple in 0..1 (the web page and the movie use the same palette)."""
-    return "#" + "".join(f"{round(255 * v):02x}" for v in rgb)
-
-
-def popcount(mask: int) -> int:
-    return bin(mask & 0b1111).count("1")
-
-
-def innate_mask(kind: str) -> int:
-    """Bit mask of the colours a robot of ``kind`` knows from birth."""
-    from ephem_agent.trees import innate_colours
-
-    return sum(1 << c for c in innate_colours(kind))
-
-
-def mask_from_tree(text: str) -> int:
-    """Colours held in a robot's tree, from its ``/robot_<i>/tree`` text (``handle_R`` ... ``handle_B``)."""
-    return sum(1 << COLOUR_LETTERS.index(letter) for letter in set(_HANDLER.findall(text)))
-
-
 def _marker(ns: str, mid: int, mtype: int, pos: tuple[float, float, float], scale: tuple[float, float, float],
             rgba: tuple[float, float, float, float], **extra: Any) -> dict[str, Any]:
     return {"ns": f"ephem/{ns}", "id": mid, "type": mtype, "action": ADD, "position": pos, "scale": scale,
             "color": rgba, **extra}
-
-
-def knowledge_pct(known_masks: Sequence[int]) -> float:
-    """Knowledge% = (R_k + G_k + Y_k + B_k) / (4 N) * 100 (BRIEF section 1)."""
-    return 100.0 * sum(popcount(m) for m in known_masks) / (4 * len(known_masks)) if known_masks else 0.0
 
 
 def build_markers(
