@@ -59,12 +59,14 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
     time.sleep(3.0)  # every recorder discovered (the world waits for one)
     world = start(processes, module("ephem_world.world_main", *trial, "--wait-for-recorder",
                                     "--command-timeout", "30"))
-    world.wait_for("progress 1000/", 60)
+    # (A recorder can be discovered late and miss the first ~1000 steps: the world
+    # waits for one recorder, not for all four; each bag is checked on what it holds.)
+    world.wait_for("progress 3000/", 60)
     # SIGTERM mid-run: the bag is finalised and valid.
     stop_term = recorders["term"]
     stop_term.process.send_signal(signal.SIGTERM)
     stop_term.finish("recorder (SIGTERM)", 30)
-    world.wait_for("progress 3000/", 60)
+    world.wait_for("progress 5000/", 60)
     # Freeze the world so the recorders catch up and hold the same steps, then SIGKILL two, SIGINT one.
     os.kill(world.process.pid, signal.SIGSTOP)
     time.sleep(1.5)
@@ -80,7 +82,7 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
     assert not term.complete and term.steps >= 1000 and read_all(tmp_path / "term") == term.message_count
     reference = read_bag(tmp_path / "int")
     frozen = reference.steps  # the step the world was frozen in (+1)
-    assert not reference.complete and frozen >= 3000
+    assert not reference.complete and frozen >= 5000
     assert read_all(tmp_path / "int") == reference.message_count
     lost = {}
     for name in ("kill_mcap", "kill_sqlite3"):
@@ -94,12 +96,12 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
         assert "recovered" in recovered.stdout
         result = read_bag(bag)
         lost[name] = frozen - result.steps
-        # At most the last flush interval is lost ...
-        assert 0 <= lost[name] <= FLUSH + 1, (name, result.steps, frozen)
+        # At most the last flush interval is lost (and the step being written) ...
+        assert 0 <= lost[name] <= FLUSH + 2, (name, result.steps, frozen)
         # ... and everything before it is exactly what the SIGINT'd recorder holds.
         # (from the first step both heard: a recorder discovered late misses the start)
         first = max(first_clock(bag), first_clock(tmp_path / "int"))
-        assert first < result.steps - 1000
+        assert first < result.steps - 2000
         assert content(bag, first, result.steps - 1) == content(tmp_path / "int", first, result.steps - 1)
     print(f"\nRECORDER: SIGTERM at step ~{term.steps}: valid bag of {term.message_count} messages; SIGINT at step "
           f"{frozen}: valid, {reference.message_count} messages; SIGKILL (flush every {FLUSH}): steps lost "

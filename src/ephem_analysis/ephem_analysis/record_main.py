@@ -23,7 +23,6 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
     args = parser.parse_args(own)
-    # The world's checks too (a world that does not fit fails here, not by waiting forever).
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
@@ -38,9 +37,11 @@ def main(argv: list[str]) -> int:
         ros_spin.init("record", ros_args)
         node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
         print("recorder ready", file=sys.stderr, flush=True)
-        ros_spin.spin([node])
+        ros_spin.spin([node], done=lambda: node.failed is not None)
     finally:
         writer.close()
+    if node.failed is not None:
+        raise node.failed
     print(f"recorded {node.messages} messages to {args.out}", file=sys.stderr, flush=True)
     return 0
 

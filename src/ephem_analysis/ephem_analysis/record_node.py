@@ -16,6 +16,8 @@ from ephem_agent import ros_qos as qos
 from ephem_agent import topics
 from ephem_interfaces import msg as ros
 
+from .bag_writer import BagError
+
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float):
@@ -23,6 +25,7 @@ class RecordNode(Node):
         self.writer = writer
         self.dt_ns = int(round(dt * 1e9))
         self.messages = 0
+        self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self._make(topics.QUERY, convert.query_from_ros),
@@ -41,13 +44,24 @@ class RecordNode(Node):
     def _make(self, topic: str, from_ros):
         def callback(message) -> None:
             data = from_ros(message)
-            self.writer.write(topic, data.step, data)
-            self.messages += 1
+            self.write(topic, data.step, data)
 
         return callback
 
     def on_clock(self, message: Clock) -> None:
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // self.dt_ns
         self.last_step = max(self.last_step, step)
-        self.writer.write(topics.CLOCK, step, step)
+        self.write(topics.CLOCK, step, step)
+
+    def write(self, topic: str, step: int, data) -> None:
+        # A failed write (disk full, ...) stops the recorder: kept here, not
+        # raised into rclpy (which would log it with a traceback), and
+        # reported by `record` as one error line.
+        if self.failed is not None:
+            return
+        try:
+            self.writer.write(topic, step, data)
+        except BagError as error:
+            self.failed = error
+            return
         self.messages += 1

@@ -111,6 +111,7 @@ def run_trial_ros(
         common += ["--iterations", str(iterations)]
     processes = Processes()
     interrupted = False
+    log_error = ""
     try:
         if bag_path is not None:
             processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
@@ -142,6 +143,8 @@ def run_trial_ros(
             print(file=sys.stderr)
     except KeyboardInterrupt:
         interrupted = True
+    except OSError as error:  # our own log files (e.g. a full disk); the children are stopped below
+        log_error = f"cannot write the logs in {logs} ({error.strerror or error})"
     finally:
         names = [n for n in processes.procs if n.startswith("agents")]
         processes.stop(["world", *names])
@@ -149,7 +152,7 @@ def run_trial_ros(
         processes.stop(["recorder"])
     if interrupted:
         raise KeyboardInterrupt
-    failures = processes.failures()
+    failures = processes.failures() + ([log_error] if log_error else [])
     if failures:
         raise SwarmError(f"{spec.name}: " + "; ".join(failures) + f" (logs in {logs})")
 

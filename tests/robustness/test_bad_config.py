@@ -1,0 +1,205 @@
+"""Bad configuration and arguments (issue 8): one clear error line, no traceback, non-zero exit, nothing damaged."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from ephem_analysis.bag_reader import read_bag
+
+from .helpers import DEMO, THREE, module
+
+DEFAULTS = Path(__file__).resolve().parents[2] / "config" / "defaults.yaml"
+CONFIGS = {
+    "wrong_type": ("trial: {iterations: many, robots: {I: 2, M: 1}}", "trial.iterations"),
+    "wrong_brain_type": ("brain: {comm_range: far}\ntrial: {iterations: 100, robots: {I: 2, M: 1}}",
+                         "brain.comm_range"),
+    "negative_count": ("trial: {iterations: 100, robots: {I: -3, M: 1}}", "trial.robots.I"),
+    "zero_robots": ("trial: {iterations: 100, robots: {I: 0, M: 0}}", "needs at least one robot"),
+    "too_crowded": ("world: {arena_width: 2.0, arena_height: 2.0, zone_size: 0.5, target_counts: [1, 1, 1, 1]}\n"
+                    "trial: {iterations: 100, robots: {I: 200, M: 1}}", "n_robots"),
+    "bad_yaml": ("trial: {iterations: [", "not valid YAML"),
+    "unknown_section": ("robots: 3", "unknown section 'robots'"),
+}
+ENTRY_POINTS = ("swarm", "world", "agents", "record", "sweep")
+PREFIX = {"swarm": "error:", "world": "error:", "agents": "error:", "record": "error:",
+          "sweep": "sweep:", "analyze": "analyze:"}
+# record needs no world package (packages are layered: ephem_analysis does not
+# import ephem_world), so it cannot check the world's geometry: it waits for a
+# world, which refuses such a config at start (as swarm and sweep do).
+NOT_CHECKED = {("record", "too_crowded")}
+
+
+def command(entry: str, config, tmp: Path, *extra: str) -> list[str]:
+    if entry == "sweep":
+        return module("ephem_world.sweep", config, "--out", tmp / "sweep", "--no-analysis", *extra)
+    name = {"swarm": "ephem_world.swarm", "world": "ephem_world.world_main", "agents": "ephem_agent.agents_main",
+            "record": "ephem_analysis.record_main"}[entry]
+    out = {"swarm": ("--out", tmp / "swarm"), "record": ("--out", tmp / "bag")}.get(entry, ())
+    return module(name, "--config", config, *out, *extra)
+
+
+def check(entry: str, args: list, keyword: str, timeout: float = 30) -> str:
+    """Run ``args``; it must fail at once with one line naming ``keyword`` and no traceback."""
+    try:
+        done = subprocess.run([str(a) for a in args], capture_output=True, text=True, timeout=timeout,
+                              stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        return f"{entry} {args[2:]}: did not fail within {timeout} s (it waits instead of refusing)"
+    text = done.stdout + done.stderr
+    lines = [line for line in text.splitlines() if line.startswith(PREFIX[entry]) or " error: " in line]
+    problems = []
+    if done.returncode == 0:
+        problems.append("exit 0")
+    if "Traceback" in text:
+        problems.append("traceback")
+    if len(lines) != 1:
+        problems.append(f"{len(lines)} error lines")
+    elif keyword not in lines[0]:
+        problems.append(f"error line does not name {keyword!r}")
+    return f"{entry} {[str(a) for a in args[2:]]}: {', '.join(problems)}\n{text}" if problems else ""
+
+
+def run_all(cases: list[tuple[str, list, str]]) -> list[str]:
+    with ThreadPoolExecutor(4) as pool:
+        return [p for p in pool.map(lambda case: check(*case), cases) if p]
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize("entry", ENTRY_POINTS)
+def test_bad_configs_fail_with_one_clear_line(entry, tmp_path):
+    cases = []
+    for name, (text, keyword) in CONFIGS.items():
+        if (entry, name) in NOT_CHECKED:
+            continue
+        config = tmp_path / f"{name}.yaml"
+        config.write_text(f"extends: {DEFAULTS}\n{text}\n")
+        cases.append((entry, command(entry, config, tmp_path / name), keyword))
+    cases.append((entry, command(entry, tmp_path / "missing.yaml", tmp_path / "missing"), "no such config file"))
+    condition = ("--conditions", "nope") if entry == "sweep" else ("--condition", "nope")
+    cases.append((entry, command(entry, DEMO, tmp_path / "cond", *condition), "unknown condition 'nope'"))
+    if entry != "sweep":
+        cases.append((entry, command(entry, DEMO, tmp_path / "it", "--iterations", "-5"), "--iterations"))
+        cases.append((entry, command(entry, DEMO, tmp_path / "tr", "--trial", "-1"), "--trial"))
+    else:
+        cases.append((entry, command(entry, DEMO, tmp_path / "it", "--iterations", "-5"), "--iterations"))
+        cases.append((entry, command(entry, DEMO, tmp_path / "tr", "--trials", "0"), "--trials"))
+        cases.append((entry, command(entry, DEMO, tmp_path / "jobs", "--jobs", "0"), "--jobs"))
+    specific = {
+        "swarm": [("--agent-processes", "0"), "--agent-processes"],
+        "world": [("--command-timeout", "-1"), "--command-timeout"],
+        "agents": [("--robots", "3-99"), "--robots"],
+        "record": [("--flush-every", "x"), "--flush-every"],
+    }
+    if entry in specific:
+        extra, keyword = specific[entry]
+        cases.append((entry, command(entry, DEMO, tmp_path / "extra", *extra), keyword))
+    problems = run_all(cases)
+    assert not problems, "\n\n".join(problems)
+
+
+def small_bag(path: Path) -> list:
+    """A complete bag of the three-robot trial (inproc, 0.2 s); its rows."""
+    from ephem_analysis.bag_writer import BagWriter
+    from ephem_world.engine import run_trial
+    from ephem_world.experiment import load_experiment
+
+    spec = load_experiment(THREE).spec("in_range", 0)
+    with BagWriter(path, spec.to_dict()) as writer:
+        return run_trial(spec, sinks=[writer])
+
+
+def test_unwritable_output_folders(tmp_path):
+    a_file = tmp_path / "file"
+    a_file.write_text("not a folder")
+    run = tmp_path / "run"
+    small_bag(run / "in_range_trial00")
+    cases = [
+        ("swarm", module("ephem_world.swarm", "--config", THREE, "--out", a_file / "out"), "--out"),
+        ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", a_file / "bag"), "cannot create"),
+        ("sweep", module("ephem_world.sweep", THREE, "--out", a_file / "sweep"), "cannot create"),
+        ("analyze", module("ephem_analysis.analyze", tmp_path / "nothing"), "no such run folder"),
+        # A bag is never overwritten.
+        ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", run / "in_range_trial00"),
+         "exists"),
+        ("swarm", module("ephem_world.swarm", "--config", THREE, "--out", run), "already exists"),
+    ]
+    readonly = tmp_path / "readonly"
+    readonly.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(readonly)],
+                             capture_output=True).returncode == 0
+    try:
+        if mounted:
+            cases += [
+                ("swarm", module("ephem_world.swarm", "--config", THREE, "--out", readonly / "out"), "Read-only"),
+                ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", readonly / "bag"),
+                 "Read-only"),
+                ("sweep", module("ephem_world.sweep", THREE, "--out", readonly / "sweep"), "Read-only"),
+            ]
+        problems = run_all(cases)
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(readonly)], check=False)
+    assert not problems, "\n\n".join(problems)
+    assert read_bag(run / "in_range_trial00").complete  # the existing bag is untouched
+    if not mounted:
+        pytest.skip("read-only mount not permitted here (the other cases passed)")
+
+
+@pytest.mark.xfail(reason="analyze_run's out.mkdir raises NotADirectoryError with a traceback "
+                          "(ephem_analysis/analyze.py, reported to its owner)", strict=False)
+def test_analyze_unwritable_output_folder(tmp_path):
+    a_file = tmp_path / "file"
+    a_file.write_text("not a folder")
+    run = tmp_path / "run"
+    small_bag(run / "in_range_trial00")
+    problems = run_all([("analyze", module("ephem_analysis.analyze", run, "--out", a_file / "analysis"), "file")])
+    assert not problems, "\n\n".join(problems)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(disk)], capture_output=True,
+                          text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here ({done.stderr.strip()})")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+@pytest.mark.timeout(120)
+def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk):
+    first = small_disk / "run" / "first"
+    rows = small_bag(first)
+    out = small_disk / "run"
+    swarm = subprocess.run([str(a) for a in module("ephem_world.swarm", "--config", THREE, "--condition", "in_range",
+                                                   "--iterations", "200000", "--out", out)],
+                           capture_output=True, text=True, timeout=100)
+    text = swarm.stdout + swarm.stderr
+    assert swarm.returncode != 0 and "Traceback" not in text, text
+    errors = [line for line in text.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "recorder exited with 2" in errors[0], text
+    log = (out / "recorder.log").read_text()
+    assert "Traceback" not in log and "Error occurred" not in log, log
+    recorder_errors = [line for line in log.splitlines() if line.startswith("error:")]
+    assert len(recorder_errors) == 1 and "disk full" in recorder_errors[0], log
+    # What was recorded before is intact.
+    assert read_bag(first).rows == rows
+    # The cut bag reads up to its last flush after the documented recovery (here, off the full disk).
+    copy = tmp_path / "in_range_trial00"
+    shutil.copytree(out / "in_range_trial00", copy)
+    recovered = subprocess.run([str(a) for a in module("ephem_analysis.analyze", "--recover", copy)],
+                               capture_output=True, text=True, timeout=60)
+    assert recovered.returncode == 0, recovered.stderr
+    result = read_bag(copy)
+    assert not result.complete and result.steps > 200
+    print(f"\nFULL DISK: swarm exit {swarm.returncode}: {errors[0]!r}; recorder: {recorder_errors[0]!r}; "
+          f"recovered {result.steps} steps ({result.message_count} messages); earlier bag intact")
+    assert re.search(r"recover", recorder_errors[0])
