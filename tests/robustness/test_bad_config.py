@@ -151,8 +151,6 @@ def test_unwritable_output_folders(tmp_path):
         pytest.skip("read-only mount not permitted here (the other cases passed)")
 
 
-@pytest.mark.xfail(reason="analyze_run's out.mkdir raises NotADirectoryError with a traceback "
-                          "(ephem_analysis/analyze.py, reported to its owner)", strict=False)
 def test_analyze_unwritable_output_folder(tmp_path):
     a_file = tmp_path / "file"
     a_file.write_text("not a folder")

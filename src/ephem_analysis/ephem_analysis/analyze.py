@@ -864,6 +864,10 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
     out = Path(out_dir) if out_dir is not None else run_dir / "analysis"
     if not run_dir.is_dir():
         raise BagError(f"{run_dir}: no such run folder")
+    try:  # before reading anything: an unusable output folder is a user error, said at once
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BagError(f"{out}: cannot create the output folder ({error.strerror or error})") from None
     bags = find_bags(run_dir, exclude=[out])
     if not bags:
         raise BagError(f"{run_dir}: no bags found (looked for folders with metadata.yaml, .mcap or .db3)")
@@ -873,7 +877,6 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
     if not results:
         raise BagError(f"{run_dir}: none of the {len(bags)} bag(s) could be read:\n  "
                        + "\n  ".join(f.message for f in failures))
-    out.mkdir(parents=True, exist_ok=True)
     duplicate_paths = {f.path for f in duplicates}
     for result in results:
         if result.path not in duplicate_paths:
