@@ -9,7 +9,9 @@ reference with the +-25 % verdict:
 
 * iterations to 50 % and to 90 % of the targets collected (both configurations),
 * EL_25_25's Knowledge% at 0 (first logged row, 100), 1k, 5k and 10k iterations,
-* queries and responses per trial (informative, not a goal).
+* information only: EL_25_25's Knowledge% above the innate floor (the +-25 %
+  window on Knowledge% itself is wide), queries, responses and grafts by
+  iteration 12700 (the shortest reference trial).
 
 It writes ``docs/calibration/calibration.png``: targets collected (%) vs
 iterations for both configurations, ours (mean, 95 % band) beside the
@@ -62,6 +64,7 @@ for _pkg in ("ephem_agent", "ephem_world", "ephem_analysis"):
 from ephem_agent import topics  # noqa: E402
 from ephem_agent.messages import DELIVERY  # noqa: E402
 from ephem_analysis.metrics import MetricsAccumulator  # noqa: E402
+from ephem_analysis.reference import load_reference  # noqa: E402
 from ephem_world.engine import run_trial  # noqa: E402
 from ephem_world.experiment import load_experiment  # noqa: E402
 
@@ -88,22 +91,22 @@ TRAFFIC_AT = {"EL_25_25": 12700}  # every reference EL trial has reached this ro
 
 
 def parse_reference(folder: Path) -> list[dict[str, np.ndarray]]:
-    """Trials of a reference data set as arrays (iteration, delivered, knowledge_pct, queries, responses)."""
-    try:
-        from ephem_analysis.reference import load_reference
-    except ImportError:  # pragma: no cover - the analysis package always has it
-        load_reference = None
-    out = []
-    if load_reference is not None:
-        for t in load_reference(folder):
-            out.append({
-                "iteration": t.iteration,
-                "delivered": t.delivered,
-                "knowledge_pct": t.knowledge_pct,
-                "queries_sent": t.column("Cum. Lrn. Req."),
-                "responses_sent": t.column("Cum. Teach. Resp."),
-            })
-    return out
+    """Trials of a reference data set as arrays, through ``ephem_analysis.reference``.
+
+    Keys: iteration, delivered (all colours), knowledge_pct (from the ``Cur.
+    Known St.`` columns), queries_sent (``Cum. Lrn. Req.``), responses_sent
+    (``Cum. Teach. Resp.``).
+    """
+    return [
+        {
+            "iteration": t.iteration,
+            "delivered": t.delivered,
+            "knowledge_pct": t.knowledge_pct,
+            "queries_sent": t.column("Cum. Lrn. Req."),
+            "responses_sent": t.column("Cum. Teach. Resp."),
+        }
+        for t in load_reference(folder)
+    ]
 
 
 def reference_targets(folder: Path) -> int:
@@ -176,7 +179,7 @@ def experiment_file(base: Path, overrides: dict[str, Any], tmpdir: Path) -> Path
     for dotted, value in overrides.items():
         section, key = dotted.split(".", 1)
         data.setdefault(section, {})[key] = value
-    path = tmpdir / f"calibration_{abs(hash(tuple(sorted(overrides.items()))))}.yaml"
+    path = tmpdir / f"calibration_{len(list(tmpdir.glob('*.yaml')))}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     return path
 
@@ -296,6 +299,13 @@ def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) 
                 r = [value_at(t["iteration"], t["knowledge_pct"], at) for t in trials]
                 label = "0 (row 100)" if at == 100 else f"{at // 1000}k"
                 out.append(Figure(f"{condition} Knowledge% at {label}", o, r, goal=at != 100))
+            # The +-25 % window on Knowledge% is wide (the innate floor is 50):
+            # show the learned part above the floor too (information only).
+            floor = float(runs.data["knowledge_pct"][0, 0])
+            for at in KNOWLEDGE_AT:
+                o = [value_at(runs.iteration, k, at) - floor for k in runs.data["knowledge_pct"]]
+                r = [value_at(t["iteration"], t["knowledge_pct"], at) - floor for t in trials]
+                out.append(Figure(f"{condition} Knowledge% - floor at {at // 1000}k", o, r, goal=False))
         at = TRAFFIC_AT.get(condition)
         if at is not None:
             for key, label in (("queries_sent", "queries"), ("responses_sent", "responses")):

@@ -1,5 +1,6 @@
 # The two reference configurations of ../shared/reference/ktbt-simdata,
 # used to calibrate the world's defaults (docs/calibration.md).
+# Run: python bench/calibrate.py (table ours vs reference, docs/calibration/calibration.png).
 description: calibration against the KT-BT reference simulator
 extends: defaults.yaml
 conditions:
