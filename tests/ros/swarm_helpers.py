@@ -46,4 +46,7 @@ def wait_for_line(process: subprocess.Popen, needle: str, timeout: float, stream
         lines.append(line)
         if needle in line:
             return lines
-    raise AssertionError(f"no line with {needle!r} within {timeout} s; read:\n{''.join(lines)}")
+    rest = ""
+    if process.poll() is not None:
+        rest = f"\n(exited {process.returncode}) stderr:\n{process.stderr.read() if process.stderr else ''}"
+    raise AssertionError(f"no line with {needle!r} within {timeout} s; read:\n{''.join(lines)}{rest}")
