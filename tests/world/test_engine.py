@@ -82,3 +82,31 @@ def test_lossy_links_lose_messages_deterministically():
     clean_rows, lossy_rows, again = run_trial(spec), run_trial(lossy), run_trial(lossy)
     assert lossy_rows == again
     assert lossy_rows[-1]["grafted"] < clean_rows[-1]["grafted"]
+
+
+def test_range_bus_changes_nothing(tmp_path, monkeypatch):
+    """Handing brains only the messages in range gives the same trial as handing them all."""
+    from ephem_world import engine
+
+    config = tmp_path / "crowd.yaml"
+    config.write_text(
+        f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"
+        "world: {arena_width: 40.0, arena_height: 40.0, target_counts: [100, 100, 100, 100]}\n"
+        "brain: {comm_range: 3.0}\n"
+        "trial: {iterations: 400, robots: {I: 180, M: 20}}\nconditions: {crowd: {}}\n"
+    )
+    spec = load_experiment(config).spec("crowd", 0)
+    calls = []
+    cut = engine.RangeBus.heard_by
+
+    def counted(self, observations, inbox):
+        heard = cut(self, observations, inbox)
+        calls.append(sum(map(len, heard)) < len(inbox) * len(observations))
+        return heard
+
+    monkeypatch.setattr(engine.RangeBus, "heard_by", counted)
+    with_cut = run_trial(spec)
+    assert any(calls)  # the cut was active and dropped far-away messages
+    monkeypatch.setattr(engine.RangeBus, "heard_by", lambda self, observations, inbox: [inbox] * len(observations))
+    assert run_trial(spec) == with_cut
+    assert with_cut[-1]["grafted"] > 0

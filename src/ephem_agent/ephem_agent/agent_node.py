@@ -39,13 +39,19 @@ QUERIES_PER_STEP = 4
 
 class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
-                 recorder: bool = False):
+                 recorder: bool = False, clock_of: Node | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
         # parameters are fixed by its trial anyway.
-        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=True)],
+        # Simulated time: the node's clock follows /clock. Nodes sharing a
+        # process share one /clock subscription (``clock_of``, the first
+        # node's time source drives every clock attached to it): 50
+        # subscriptions would cost 50 Python callbacks per step.
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None)],
                          start_parameter_services=False)
+        if clock_of is not None:
+            clock_of._time_source.attach_clock(self.get_clock())
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
         self.max_seq = QUERIES_PER_STEP * len(settings.robot_names)
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)

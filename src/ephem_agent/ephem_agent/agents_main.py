@@ -66,8 +66,10 @@ def main(argv: list[str]) -> int:
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
     ros_spin.init("agents", ros_args)
-    ros_spin.spin([AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder)
-                   for i in indices])
+    first = AgentNode(settings, indices[0], seeds[indices[0]], args.barrier_timeout, args.wait_for_recorder)
+    nodes = [first] + [AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=first)
+                       for i in indices[1:]]
+    ros_spin.spin(nodes)
     return 0
 
 

@@ -15,12 +15,16 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
+import numpy as np
+
 from ephem_agent import topics
 from ephem_agent.brain import Brain
-from ephem_agent.messages import KnowledgeMessage, KnowledgeQuery, canonical_order
+from ephem_agent.config import BrainConfig
+from ephem_agent.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order
 from ephem_analysis.metrics import MetricsAccumulator
 
 from .experiment import TrialSpec
+from .grid import query_radius
 from .lockstep import WorldRunner
 
 
@@ -36,6 +40,40 @@ class TrialSink(Protocol):
 
 
 Progress = Callable[[int, int], None]  # (steps done, steps total)
+
+
+class RangeBus:
+    """Which of a step's messages each robot can hear: a cut that scales, not a rule of its own.
+
+    Every brain applies the communication-range rule itself (the same code
+    as in the agent node), and a message out of its range has no effect at
+    all on it. So handing each brain only the messages from senders within
+    range, found with the world's uniform grid, changes nothing, and turns
+    N brains x M messages into N x (messages nearby). The cut is a hair
+    wider than the range, so that rounding can never drop a message the
+    brain's own check would keep. With delayed links it is off: a delayed
+    message is judged by the range at its delivery, not at its sending.
+    """
+
+    MARGIN = 1e-9
+
+    def __init__(self, brain: BrainConfig):
+        self.radius = brain.comm_range * (1.0 + self.MARGIN)
+        self.enabled = brain.link_delay == 0.0
+
+    def heard_by(self, observations: list[Observation], inbox: list[KnowledgeMessage]) -> list[list[KnowledgeMessage]]:
+        if not inbox or not self.enabled or len(inbox) * len(observations) < 2000:
+            return [inbox] * len(observations)
+        near = query_radius(
+            np.fromiter((o.x for o in observations), float, len(observations)),
+            np.fromiter((o.y for o in observations), float, len(observations)),
+            np.fromiter((m.x for m in inbox), float, len(inbox)),
+            np.fromiter((m.y for m in inbox), float, len(inbox)),
+            self.radius,
+        )
+        offsets, items = near.offsets.tolist(), near.item.tolist()
+        # Keep the canonical order of the inbox: indices ascending.
+        return [[inbox[j] for j in sorted(items[a:b])] for a, b in zip(offsets, offsets[1:])]
 
 
 def make_brains(spec: TrialSpec, robot_seeds: list[int]) -> list[Brain]:
@@ -61,6 +99,7 @@ def run_trial(
         for sink in sinks:
             sink.write(topic, step, message)
 
+    bus = RangeBus(spec.brain)
     inbox: list[KnowledgeMessage] = []
     try:
         for step in range(spec.iterations):
@@ -68,10 +107,11 @@ def run_trial(
                 emit(topics.CLOCK, step, step)
             observations = runner.begin(step, len(inbox))
             inbox = canonical_order(inbox)
+            heard = bus.heard_by(observations, inbox)
             outbox: list[KnowledgeMessage] = []
             commands = []
-            for brain, observation in zip(brains, observations):
-                command, sent, states = brain.step(observation, inbox)
+            for brain, observation, messages in zip(brains, observations, heard):
+                command, sent, states = brain.step(observation, messages)
                 commands.append(command)
                 for state in states:
                     metrics.knowledge_state(state)
