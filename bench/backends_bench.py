@@ -58,7 +58,7 @@ def main() -> int:
                 print(proc.stdout, proc.stderr)
                 return 1
             log = (out / "world.log").read_text()
-            rates = [float(r) for r in re.findall(r"progress \d+/\d+ (\d+) it/s", log)]
+            rates = [float(r) for r in re.findall(r"finished \d+ iterations in [\d.]+ s, ([\d.]+) it/s", log)]
             rate = rates[-1] if rates else args.iterations / total
             startup = total - args.iterations / rate
             same = read_bag(out / spec.name).rows == inproc_rows

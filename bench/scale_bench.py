@@ -87,7 +87,7 @@ def ros(n: int, tmp: Path, domain: int) -> tuple[float, float]:
     if proc.returncode != 0:
         raise RuntimeError(proc.stdout.read())
     log = (out / "world.log").read_text()
-    rates = re.findall(r"progress \d+/\d+ (\d+) it/s", log)
+    rates = re.findall(r"finished \d+ iterations in [\d.]+ s, ([\d.]+) it/s", log)
     rate = float(rates[-1]) if rates else float("nan")
     return rate, peak / n
 

@@ -22,13 +22,14 @@ def main(argv: list[str]) -> int:
     add_trial_arguments(parser)
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help="seconds to wait for a robot's command before treating it as idle")
-    parser.add_argument("--start-timeout", type=float, default=60.0,
-                        help="seconds to wait for every robot to connect")
+    parser.add_argument("--start-timeout", type=float, default=None,
+                        help="seconds to wait for every robot to connect (default: 60 + 0.5 per robot; "
+                             "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens")
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
-        if getattr(args, name) <= 0:
+        if getattr(args, name) is not None and getattr(args, name) <= 0:
             raise ConfigError(f"--{name.replace('_', '-')}: must be > 0, got {getattr(args, name)}")
     experiment = load_experiment(args.config)
     condition = args.condition or experiment.condition_names()[0]
@@ -39,7 +40,8 @@ def main(argv: list[str]) -> int:
     from .world_node import WorldNode
 
     ros_spin.init("world", ros_args)
-    node = WorldNode(spec, args.command_timeout, args.start_timeout, args.wait_for_recorder)
+    start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
+    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")

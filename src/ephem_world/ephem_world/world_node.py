@@ -170,7 +170,10 @@ class WorldNode(Node):
         if step + 1 >= self.spec.iterations:
             self.done = True
             note = "" if not self.timeouts else f"; {self.timeouts} command timeouts: not a deterministic run"
+            seconds = time.monotonic() - self.started_at
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
+            print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",
+                  file=sys.stderr, flush=True)
             return
         self.begin_step(step + 1, sent)
 
