@@ -150,7 +150,9 @@ def run_trial_ros(
         processes.stop(["world", *names])
         time.sleep(0.5)  # let the recorder take the last messages off the wire
         processes.stop(["recorder"])
-    if interrupted:
+    # Ctrl-C reaches the whole process group: a child that ended by SIGINT
+    # before we saw ours is the same interruption, not a failure.
+    if interrupted or any(p.returncode in (130, -signal.SIGINT) for p in processes.procs.values()):
         raise KeyboardInterrupt
     failures = processes.failures() + ([log_error] if log_error else [])
     if failures:
