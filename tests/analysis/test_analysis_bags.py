@@ -220,9 +220,9 @@ TRIAL = textwrap.dedent("""
         signal.signal(signal.SIGTERM, on_term)
     def progress(done, total):
         print(done, flush=True)
-        if done >= 300:  # leave the test time to signal us before the trial ends
+        if done == 300:  # wait here for the test's signal (bounded), so the trial cannot end first
             import time
-            time.sleep(0.05)
+            time.sleep(30)
     with writer:  # SIGINT: KeyboardInterrupt leaves the with block, which closes the bag
         run_trial(spec, sinks=[writer], progress=progress, progress_every=100)
 """)

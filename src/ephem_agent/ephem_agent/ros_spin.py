@@ -10,6 +10,7 @@ finalises what it owns (the recorder's bag).
 from __future__ import annotations
 
 import signal
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -22,10 +23,15 @@ def init(program: str, ros_args: Sequence[str]) -> None:
     rclpy.init(args=[program, *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 
 
-def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False) -> bool:
+def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
+         activity: Callable[[], int] | None = None, drain_idle: float = 0.5, drain_max: float = 10.0) -> bool:
     """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns True if a signal stopped it.
 
-    Destroys the nodes and shuts rclpy down before returning.
+    With ``activity`` (a count that grows with every message handled), a
+    signal does not stop at once: spinning goes on until nothing new has
+    arrived for ``drain_idle`` seconds (at most ``drain_max``), so a recorder
+    stopped right after the trial still takes the messages already on the
+    wire. Destroys the nodes and shuts rclpy down before returning.
     """
     stop = {"signal": False}
 
@@ -39,6 +45,13 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False) -> boo
     try:
         while not stop["signal"] and not done() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+        if stop["signal"] and activity is not None:
+            deadline = time.monotonic() + drain_max
+            seen, quiet_since = activity(), time.monotonic()
+            while rclpy.ok() and time.monotonic() < deadline and time.monotonic() - quiet_since < drain_idle:
+                executor.spin_once(timeout_sec=0.05)
+                if activity() != seen:
+                    seen, quiet_since = activity(), time.monotonic()
     finally:
         for node in nodes:
             executor.remove_node(node)

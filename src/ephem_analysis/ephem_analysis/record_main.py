@@ -37,7 +37,8 @@ def main(argv: list[str]) -> int:
         ros_spin.init("record", ros_args)
         node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
         print("recorder ready", file=sys.stderr, flush=True)
-        ros_spin.spin([node], done=lambda: node.failed is not None)
+        # On SIGINT/SIGTERM, take what is still on the wire before closing the bag.
+        ros_spin.spin([node], done=lambda: node.failed is not None, activity=lambda: node.messages)
     finally:
         writer.close()
     if node.failed is not None:

@@ -48,6 +48,7 @@ def _stop_with_parent() -> None:
 @dataclass
 class Processes:
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+    signalled: set[str] = field(default_factory=set)
 
     def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
         handle = open(log, "w")
@@ -56,11 +57,21 @@ class Processes:
         self.procs[name] = proc
         return proc
 
+    def interrupt(self, name: str) -> None:
+        """SIGINT to one child; remembered, so its exit 130 is not taken for the user's Ctrl-C."""
+        proc = self.procs.get(name)
+        if proc is not None and proc.poll() is None:
+            self.signalled.add(name)
+            proc.send_signal(signal.SIGINT)
+
+    def interrupted_by_user(self) -> bool:
+        """A child ended by a SIGINT we did not send: Ctrl-C reached the whole process group."""
+        return any(p.returncode in (130, -signal.SIGINT) for name, p in self.procs.items()
+                   if name not in self.signalled)
+
     def stop(self, names: list[str], timeout: float = 10.0) -> None:
         for name in names:
-            proc = self.procs.get(name)
-            if proc is not None and proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
+            self.interrupt(name)
         deadline = time.monotonic() + timeout
         for name in names:
             proc = self.procs.get(name)
@@ -137,7 +148,7 @@ def run_trial_ros(
                     print(f"{start}{spec.name}: {line.strip()}", end=end, file=sys.stderr, flush=True)
                 for name, proc in processes.procs.items():
                     if name != "world" and proc.poll() not in (None, 0):
-                        world.send_signal(signal.SIGINT)
+                        processes.interrupt("world")
         world.wait()
         if not quiet and sys.stderr.isatty():
             print(file=sys.stderr)
@@ -152,7 +163,7 @@ def run_trial_ros(
         processes.stop(["recorder"])
     # Ctrl-C reaches the whole process group: a child that ended by SIGINT
     # before we saw ours is the same interruption, not a failure.
-    if interrupted or any(p.returncode in (130, -signal.SIGINT) for p in processes.procs.values()):
+    if interrupted or processes.interrupted_by_user():
         raise KeyboardInterrupt
     failures = processes.failures() + ([log_error] if log_error else [])
     if failures:
