@@ -213,6 +213,8 @@ TRIAL = textwrap.dedent("""
     config, bag, storage, mode = sys.argv[1:5]
     spec = load_experiment(config).spec("demo", 0, 4000)
     writer = BagWriter(bag, spec.to_dict(), storage=storage)
+    # A shell's background job inherits SIGINT ignored; this child must see it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     if mode == "term":  # what the record node does: close in the handler, then leave
         def on_term(signum, frame):
             writer.close()
