@@ -138,7 +138,8 @@ def run_trial_ros(
                                  stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
                                  preexec_fn=_stop_with_parent)
         processes.procs["world"] = world
-        with open(logs / "world.log", "w") as world_log:
+        # Line-buffered: the log shows the trial as it goes (tail -f world.log).
+        with open(logs / "world.log", "w", buffering=1) as world_log:
             for line in world.stdout:
                 world_log.write(line)
                 if line.startswith("progress") and not quiet:
