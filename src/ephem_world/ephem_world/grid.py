@@ -68,6 +68,18 @@ def _empty(m: int) -> Neighbours:
     return Neighbours(np.zeros(m + 1, dtype=np.int64), empty_i, empty_i.copy(), np.zeros(0))
 
 
+def _checked(qx, qy, px, py, radius):
+    """The inputs as float64 arrays, or ValueError naming what is wrong."""
+    radius = float(radius)
+    if not (radius > 0.0 and np.isfinite(radius)):
+        raise ValueError(f"radius must be finite and > 0, got {radius}")
+    qx, qy = np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
+    px, py = np.asarray(px, dtype=np.float64), np.asarray(py, dtype=np.float64)
+    if qx.shape != qy.shape or px.shape != py.shape or qx.ndim != 1 or px.ndim != 1:
+        raise ValueError("qx, qy and px, py must be 1-D arrays of matching lengths")
+    return qx, qy, px, py, radius
+
+
 def query_radius(
     qx: np.ndarray,
     qy: np.ndarray,
@@ -94,15 +106,7 @@ def query_radius(
         return query_radius_brute(qx, qy, px, py, radius, exclude_self=exclude_self)
     if method != "grid":
         raise ValueError(f"unknown method {method!r}, expected 'auto', 'grid' or 'brute'")
-    radius = float(radius)
-    if not (radius > 0.0 and np.isfinite(radius)):
-        raise ValueError(f"radius must be finite and > 0, got {radius}")
-    qx = np.asarray(qx, dtype=np.float64)
-    qy = np.asarray(qy, dtype=np.float64)
-    px = np.asarray(px, dtype=np.float64)
-    py = np.asarray(py, dtype=np.float64)
-    if qx.shape != qy.shape or px.shape != py.shape or qx.ndim != 1 or px.ndim != 1:
-        raise ValueError("qx, qy and px, py must be 1-D arrays of matching lengths")
+    qx, qy, px, py, radius = _checked(qx, qy, px, py, radius)
     m, n = qx.size, px.size
     if m == 0 or n == 0:
         return _empty(m)
@@ -189,13 +193,7 @@ def query_radius_brute(
 
     Faster than the grid for small inputs; the reference in tests.
     """
-    radius = float(radius)
-    if not (radius > 0.0 and np.isfinite(radius)):
-        raise ValueError(f"radius must be finite and > 0, got {radius}")
-    qx, qy = np.asarray(qx, dtype=np.float64), np.asarray(qy, dtype=np.float64)
-    px, py = np.asarray(px, dtype=np.float64), np.asarray(py, dtype=np.float64)
-    if qx.shape != qy.shape or px.shape != py.shape or qx.ndim != 1 or px.ndim != 1:
-        raise ValueError("qx, qy and px, py must be 1-D arrays of matching lengths")
+    qx, qy, px, py, radius = _checked(qx, qy, px, py, radius)
     m, n = qx.size, px.size
     if m == 0 or n == 0:
         return _empty(m)
