@@ -20,10 +20,6 @@ class ArenaGeometry:
     height: float = 20.0
     zone_size: float = 3.0
 
-    @classmethod
-    def default(cls) -> ArenaGeometry:
-        return cls()
-
     def zone_bounds(self, colour: int) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of the zone of ``colour``."""
         s, w, h = self.zone_size, self.width, self.height

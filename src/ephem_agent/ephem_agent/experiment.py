@@ -80,7 +80,7 @@ class TrialSettings:
     def from_dict(cls, data: dict[str, Any]) -> TrialSettings:
         try:
             world_values = {k: v for k, v in dict(data["world"]).items() if k != "n_robots"}
-            defaults = ArenaGeometry.default()
+            defaults = ArenaGeometry()
             arena = ArenaGeometry(
                 float(world_values.get("arena_width", defaults.width)),
                 float(world_values.get("arena_height", defaults.height)),
@@ -126,7 +126,7 @@ class ExperimentFile:
         brain = BrainConfig.from_dict(settings.get("brain", {}), prefix=f"{prefix}: brain")
         world_values = dict(settings.get("world", {}))
         arena_values = {k: world_values[k] for k in ARENA_KEYS if k in world_values}
-        defaults = ArenaGeometry.default()
+        defaults = ArenaGeometry()
         try:
             arena = ArenaGeometry(
                 float(arena_values.get("arena_width", defaults.width)),

@@ -20,10 +20,6 @@ NO_TARGET = -1
 ACTION_NONE, ACTION_PICK, ACTION_DROP = 0, 1, 2
 
 
-def colour_letter(colour: int) -> str:
-    return COLOUR_LETTERS[colour]
-
-
 def colour_from_letter(letter: str) -> int:
     index = COLOUR_LETTERS.find(letter)
     if index < 0 or len(letter) != 1:

@@ -11,7 +11,6 @@ same content.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
@@ -133,9 +132,3 @@ def run_trial(
         for brain in brains:
             brain.close()
     return metrics.finish()
-
-
-def timed_trial(spec: TrialSpec, **kwargs: Any) -> tuple[list[dict[str, float]], float]:
-    start = time.perf_counter()
-    rows = run_trial(spec, **kwargs)
-    return rows, time.perf_counter() - start
