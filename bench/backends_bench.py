@@ -33,8 +33,8 @@ def main() -> int:
     args = parser.parse_args()
 
     from ephem_analysis.bag_reader import read_bag
-    from ephem_world.engine import run_trial
-    from ephem_world.experiment import load_experiment
+    from ephem_bringup.engine import run_trial
+    from ephem_core.config.trial import load_experiment
 
     spec = load_experiment(args.config).spec(args.condition, 0, args.iterations)
     start = time.perf_counter()
@@ -48,7 +48,7 @@ def main() -> int:
             out = Path(tmp)
             began = time.perf_counter()
             proc = subprocess.run(
-                [sys.executable, "-m", "ephem_world.swarm", "--config", args.config, "--condition", args.condition,
+                [sys.executable, "-m", "ephem_bringup.swarm", "--config", args.config, "--condition", args.condition,
                  "--iterations", str(args.iterations), "--out", str(out), "--agent-processes", str(count),
                  "--domain-id", str(args.domain_id)],
                 capture_output=True, text=True, timeout=3600,

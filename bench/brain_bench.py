@@ -38,10 +38,10 @@ _path = str(_ROOT / "src" / "ephem_agent")
 if _path not in sys.path:
     sys.path.insert(0, _path)
 
-from ephem_agent.arena import ArenaGeometry  # noqa: E402
+from ephem_core.arena import ArenaGeometry  # noqa: E402
 from ephem_agent.brain import Brain  # noqa: E402
-from ephem_agent.config import BrainConfig  # noqa: E402
-from ephem_agent.messages import (  # noqa: E402
+from ephem_core.config.brain import BrainConfig  # noqa: E402
+from ephem_core.messages import (  # noqa: E402
     BLUE,
     GREEN,
     NO_COLOUR,

@@ -62,11 +62,11 @@ for _pkg in ("ephem_agent", "ephem_world", "ephem_analysis"):
         sys.path.insert(0, _path)
 
 from ephem_agent import topics  # noqa: E402
-from ephem_agent.messages import DELIVERY  # noqa: E402
+from ephem_core.messages import DELIVERY  # noqa: E402
 from ephem_analysis.metrics import MetricsAccumulator  # noqa: E402
 from ephem_analysis.reference import load_reference  # noqa: E402
-from ephem_world.engine import run_trial  # noqa: E402
-from ephem_world.experiment import load_experiment  # noqa: E402
+from ephem_bringup.engine import run_trial  # noqa: E402
+from ephem_core.config.trial import load_experiment  # noqa: E402
 
 CONFIG = ROOT / "config" / "calibration.yaml"
 REFERENCE = ROOT.parent / "shared" / "reference" / "ktbt-simdata"

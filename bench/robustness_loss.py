@@ -29,8 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def run_one(job: tuple[str, str, int, int, float, float]) -> tuple[float, int, list[dict]]:
     config, condition, trial, iterations, loss, delay = job
-    from ephem_world.engine import run_trial
-    from ephem_world.experiment import load_experiment
+    from ephem_bringup.engine import run_trial
+    from ephem_core.config.trial import load_experiment
 
     spec = load_experiment(config).spec(condition, trial, iterations)
     brain = dataclasses.replace(spec.brain, link_loss=loss, link_delay=delay)

@@ -46,8 +46,8 @@ def scaled_yaml(n: int, path: Path, iterations: int) -> None:
 
 
 def inproc(n: int, tmp: Path) -> tuple[float, float]:
-    from ephem_world.engine import make_brains, run_trial
-    from ephem_world.experiment import load_experiment
+    from ephem_bringup.engine import make_brains, run_trial
+    from ephem_core.config.trial import load_experiment
     from ephem_world.lockstep import WorldRunner
 
     iterations = max(30, min(2000, 200_000 // n))
@@ -72,7 +72,7 @@ def ros(n: int, tmp: Path, domain: int) -> tuple[float, float]:
     scaled_yaml(n, config, iterations)
     out = tmp / f"ros{n}"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ephem_world.swarm", "--config", str(config), "--out", str(out), "--no-record",
+        [sys.executable, "-m", "ephem_bringup.swarm", "--config", str(config), "--out", str(out), "--no-record",
          "--agent-processes", "2", "--domain-id", str(domain), "--command-timeout", "30"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )

@@ -38,9 +38,9 @@ for _pkg in ("ephem_agent", "ephem_world"):
 
 import numpy as np  # noqa: E402
 
-from ephem_agent.messages import ACTION_DROP, ACTION_PICK, NO_TARGET, Command  # noqa: E402
-from ephem_world.config import WorldConfig  # noqa: E402
-from ephem_agent.seeding import trial_seeds  # noqa: E402
+from ephem_core.messages import ACTION_DROP, ACTION_PICK, NO_TARGET, Command  # noqa: E402
+from ephem_core.config.world import WorldConfig  # noqa: E402
+from ephem_core.seeding import trial_seeds  # noqa: E402
 from ephem_world.world import World  # noqa: E402
 
 

@@ -6,7 +6,7 @@
 # colcon build; silent when up to date), then activates .venv, puts the
 # ROS 2 Jazzy wheels (or a sourced /opt/ros/jazzy) and install/ on the paths,
 # and puts every package's entry points (install/<pkg>/lib/<pkg>) on PATH,
-# so `python -m ephem_world...`, `pytest`, `exchange_demo --help` work.
+# so `python -m ephem_bringup.sweep ...`, `pytest`, `exchange_demo --help` work.
 # Discovery is kept on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
 # unless you set it yourself.
 

@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Pure-Python tests also run without the colcon install (a bare `pytest`):
 # fall back to the package sources, after whatever is installed.
-for _package in ("ephem_agent", "ephem_world", "ephem_analysis"):
+for _package in ("ephem_core", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_bringup"):
     _path = str(ROOT / "src" / _package)
     if _path not in sys.path:
         sys.path.append(_path)

@@ -1,7 +1,7 @@
 """The functional core imports no ROS client library: it runs in-process and in unit tests.
 
-Only the ROS shell (``*_node``, ``*_main``, ``ros_*`` modules) may import
-rclpy or the generated messages.
+Only the ROS shell (``*_node``, ``*_main`` modules and ``ephem_core.ros``) may
+import rclpy or the generated messages.
 """
 
 import os
@@ -10,10 +10,11 @@ import sys
 
 CORE = [
     "ephem_agent.brain", "ephem_agent.codec", "ephem_agent.memory", "ephem_agent.trees",
-    "ephem_agent.behaviours", "ephem_agent.fast_tick", "ephem_agent.experiment", "ephem_agent.seeding",
-    "ephem_world.config", "ephem_world.grid", "ephem_world.world", "ephem_world.lockstep",
-    "ephem_world.engine", "ephem_world.experiment",
-    "ephem_analysis.metrics",
+    "ephem_agent.behaviours", "ephem_agent.fast_tick", "ephem_core.config.experiment", "ephem_core.seeding",
+    "ephem_core.config.world", "ephem_world.grid", "ephem_world.world", "ephem_world.lockstep",
+    "ephem_bringup.engine", "ephem_core.config.trial",
+    "ephem_analysis.metrics", "ephem_core.domain", "ephem_core.messages", "ephem_core.arena",
+    "ephem_core.palette", "ephem_core.errors", "ephem_core.topics", "ephem_core.cli", "ephem_core.config.brain",
 ]
 
 
@@ -37,25 +38,27 @@ def test_core_modules_import_without_rclpy():
 
 
 def test_packages_are_layered():
-    """ephem_agent <- ephem_analysis <- ephem_world: no import goes up the stack.
+    """core <- agent, world, analysis <- bringup: no import goes sideways or up, with no exception.
 
-    The world's engine and sweep use the analysis (metrics, bag writer), as
-    BRIEF section 3 places them; so the analysis, recorder and viewer must not
-    need the world package, or the packages would depend on each other.
+    ``ephem_core`` imports no other ephem package; agent, world and analysis
+    import only core (and the generated messages); bringup may import all.
     """
     import ast
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "src"
-    forbidden = {"ephem_agent": ("ephem_world", "ephem_analysis"), "ephem_analysis": ("ephem_world",)}
+    allowed = {
+        "ephem_core": {"ephem_core", "ephem_interfaces"},
+        "ephem_agent": {"ephem_agent", "ephem_core", "ephem_interfaces"},
+        "ephem_world": {"ephem_world", "ephem_core", "ephem_interfaces"},
+        "ephem_analysis": {"ephem_analysis", "ephem_core", "ephem_interfaces"},
+    }
     offenders = []
-    for package, banned in forbidden.items():
-        for path in sorted((root / package / package).glob("*.py")):
+    for package, ok in allowed.items():
+        for path in sorted((root / package / package).rglob("*.py")):
             for node in ast.walk(ast.parse(path.read_text())):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
-                    [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-                offenders += [f"{path.name}: {n}" for n in names if n.split(".")[0] in banned]
-    # The one exception: `agents` runs the world's config checks when the
-    # world package is installed (guarded by ImportError), so a bad world
-    # section fails every process at start, not only the world.
-    assert offenders == ["agents_main.py: ephem_world.experiment"]
+                    [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+                offenders += [f"{path.relative_to(root)}: {n}" for n in names
+                              if n.startswith("ephem_") and n.split(".")[0] not in ok]
+    assert offenders == []

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ephem_interfaces</exec_depend>
+  <exec_depend>ephem_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <!-- rosdep keys; pip-only dependencies (rosbags) are pinned in requirements.lock -->

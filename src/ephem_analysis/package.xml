@@ -8,7 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ephem_interfaces</exec_depend>
-  <exec_depend>ephem_agent</exec_depend>
+  <exec_depend>ephem_core</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -3,13 +3,12 @@
 <package format="3">
   <name>ephem_world</name>
   <version>0.1.0</version>
-  <description>The arena of ephem: zones, targets, kinematics, sensing, pick/drop and deliveries; the world node, the in-process engine, the swarm launcher and the sweep runner.</description>
+  <description>The arena of ephem: zones, targets, kinematics, sensing, pick/drop and deliveries; the world node and its RViz markers.</description>
   <maintainer email="maintainers@ephem.example.com">ephem maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>ephem_interfaces</exec_depend>
-  <exec_depend>ephem_agent</exec_depend>
-  <exec_depend>ephem_analysis</exec_depend>
+  <exec_depend>ephem_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

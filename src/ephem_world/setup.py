@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "ephem_world"
@@ -11,24 +9,18 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        # The study's YAML files: config/ here is a symlink to the workspace's
-        # config/, installed to share/ephem_world/config so that an installed
-        # ephem finds them with ament_index_python.get_package_share_directory.
-        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="ephem maintainers",
     maintainer_email="maintainers@ephem.example.com",
-    description="The arena of ephem: zones, targets, kinematics, sensing, pick/drop and deliveries; the world node, the in-process engine, the swarm launcher and the sweep runner.",
+    description="The arena of ephem: zones, targets, kinematics, sensing, pick/drop and deliveries; the world node and its RViz markers.",
     license="Apache-2.0",
     entry_points={
         # Register only entry points whose module exists: colcon installs a
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
             "world = ephem_world.world_main:entry_point",
-            "swarm = ephem_world.swarm:entry_point",
-            "sweep = ephem_world.sweep:main",
         ],
     },
 )

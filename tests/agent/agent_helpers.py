@@ -8,11 +8,11 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable, Iterable
 
-from ephem_agent.arena import ArenaGeometry
+from ephem_core.arena import ArenaGeometry
 from ephem_agent.brain import Brain
 from ephem_agent.codec import serialize
-from ephem_agent.config import BrainConfig
-from ephem_agent.messages import (
+from ephem_core.config.brain import BrainConfig
+from ephem_core.messages import (
     NO_COLOUR,
     NO_TARGET,
     KnowledgeMessage,

@@ -24,7 +24,7 @@ from ephem_agent.behaviours import (
     Sense,
     Walk,
 )
-from ephem_agent.messages import (
+from ephem_core.messages import (
     ACTION_DROP,
     ACTION_NONE,
     ACTION_PICK,

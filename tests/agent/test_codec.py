@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from agent_helpers import handler_string
 from ephem_agent import codec
 from ephem_agent.codec import MAX_DEPTH, MAX_LENGTH, MAX_NODES, MAX_NUMBER_LENGTH, VERSION, parse, serialize
-from ephem_agent.errors import SubtreeParseError
-from ephem_agent.messages import BLUE, COLOURS, GREEN, RED, YELLOW
+from ephem_core.errors import SubtreeParseError
+from ephem_core.messages import BLUE, COLOURS, GREEN, RED, YELLOW
 from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, colour_handler, composite, handled_colour, leaf, subtree_hash
 
 # ------------------------------------------------------------------ strategies
@@ -323,9 +323,9 @@ def doc_table(heading: str, first_plain: bool = False) -> list[tuple[str, ...]]:
 
 
 def test_doc_valid_examples_per_colour():
-    from ephem_agent.arena import ArenaGeometry
+    from ephem_core.arena import ArenaGeometry
     from ephem_agent.brain import Brain
-    from ephem_agent.config import BrainConfig
+    from ephem_core.config.brain import BrainConfig
 
     rows = doc_table("## Valid examples: one per colour", first_plain=True)
     assert [r[0] for r in rows] == ["R", "G", "Y", "B"]

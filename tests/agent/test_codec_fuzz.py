@@ -22,8 +22,8 @@ import pytest
 
 from agent_helpers import handler_string
 from ephem_agent.codec import MAX_DEPTH, MAX_LENGTH, MAX_NODES, MAX_NUMBER_LENGTH, VERSION, parse, serialize
-from ephem_agent.errors import SubtreeParseError
-from ephem_agent.messages import COLOURS
+from ephem_core.errors import SubtreeParseError
+from ephem_core.messages import COLOURS
 from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, composite, leaf
 
 # Every message the parser may give, as documented in docs/stringbt.md.

@@ -11,7 +11,7 @@ import pytest
 
 from agent_helpers import Bus, config, handler_string, observe, response_to
 from ephem_agent.codec import parse
-from ephem_agent.messages import (
+from ephem_core.messages import (
     ACTION_PICK,
     BLUE,
     GREEN,

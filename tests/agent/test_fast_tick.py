@@ -8,10 +8,10 @@ import py_trees
 import pytest
 
 from ephem_agent import fast_tick
-from ephem_agent.arena import ArenaGeometry
+from ephem_core.arena import ArenaGeometry
 from ephem_agent.brain import Brain
-from ephem_agent.config import BrainConfig
-from ephem_agent.messages import NO_COLOUR, NO_TARGET, KnowledgeResponse, Observation
+from ephem_core.config.brain import BrainConfig
+from ephem_core.messages import NO_COLOUR, NO_TARGET, KnowledgeResponse, Observation
 from ephem_agent.subtree import colour_handler
 from ephem_agent.codec import serialize
 

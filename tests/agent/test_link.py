@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ephem_agent.link import LossyLink
-from ephem_agent.messages import KnowledgeQuery
+from ephem_core.messages import KnowledgeQuery
 
 
 def query(step: int, asker: str = "robot_3", seq: int = 1) -> KnowledgeQuery:

@@ -8,9 +8,9 @@ from hypothesis import strategies as st
 
 from agent_helpers import config, handler_string, observe, response_to, teach
 from ephem_agent.codec import serialize
-from ephem_agent.config import EVICTION_POLICIES
+from ephem_core.config.brain import EVICTION_POLICIES
 from ephem_agent.memory import EphemeralMemory
-from ephem_agent.messages import ACTION_DROP, BLUE, COLOURS, GREEN, RED, YELLOW
+from ephem_core.messages import ACTION_DROP, BLUE, COLOURS, GREEN, RED, YELLOW
 from ephem_agent.subtree import composite, leaf, subtree_hash
 
 

@@ -14,7 +14,7 @@ from analysis_helpers import DEMO, ITERATIONS, STUDY_LIKE, Capture
 
 @pytest.fixture(scope="session")
 def demo_spec():
-    from ephem_world.experiment import load_experiment
+    from ephem_core.config.trial import load_experiment
 
     return load_experiment(DEMO).spec("demo", 0, ITERATIONS)
 
@@ -23,7 +23,7 @@ def demo_spec():
 def demo_bags(tmp_path_factory, demo_spec):
     """One trial run once, written to an mcap and a sqlite3 bag; (live rows, captured messages, bags)."""
     from ephem_analysis.bag_writer import BagWriter
-    from ephem_world.engine import run_trial
+    from ephem_bringup.engine import run_trial
 
     folder = tmp_path_factory.mktemp("bags")
     capture = Capture()
@@ -46,7 +46,7 @@ def study_run(tmp_path_factory, study_like) -> Path:
     """A sweep of the study-like experiment (4 conditions x 2 trials x 300 iterations), not analysed."""
     import io
 
-    from ephem_world.sweep import run_sweep
+    from ephem_bringup.sweep import run_sweep
 
     run_dir = tmp_path_factory.mktemp("run") / "run"
     outcomes = run_sweep(study_like, run_dir, stream=io.StringIO())

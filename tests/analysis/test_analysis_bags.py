@@ -117,7 +117,7 @@ def test_reader_errors_name_the_path(tmp_path, demo_bags):
 WRITER = textwrap.dedent("""
     import sys, time
     from ephem_analysis.bag_writer import BagWriter, BagError
-    from ephem_agent.messages import KnowledgeState
+    from ephem_core.messages import KnowledgeState
     path, storage, mode = sys.argv[1:4]
     spec = {"world": {"dt": 0.01}, "condition": "kill", "trial": 0, "kinds": "I", "iterations": 10**6}
     writer = BagWriter(path, spec, storage=storage, flush_every_steps=100)
@@ -141,7 +141,7 @@ WRITER = textwrap.dedent("""
 
 
 def expected_messages(steps: int) -> list[tuple[str, object]]:
-    from ephem_agent.messages import KnowledgeState
+    from ephem_core.messages import KnowledgeState
 
     out: list[tuple[str, object]] = []
     for step in range(steps):
@@ -208,8 +208,8 @@ def test_disk_full_raises_and_keeps_the_flushed_data(tmp_path, storage):
 TRIAL = textwrap.dedent("""
     import os, signal, sys
     from ephem_analysis.bag_writer import BagWriter
-    from ephem_world.engine import run_trial
-    from ephem_world.experiment import load_experiment
+    from ephem_bringup.engine import run_trial
+    from ephem_core.config.trial import load_experiment
     config, bag, storage, mode = sys.argv[1:5]
     spec = load_experiment(config).spec("demo", 0, 4000)
     writer = BagWriter(bag, spec.to_dict(), storage=storage)

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from ephem_world import sweep
-from ephem_world.sweep import Progress, SweepError, TrialOutcome, run_sweep
+from ephem_bringup import sweep
+from ephem_bringup.sweep import Progress, SweepError, TrialOutcome, run_sweep
 
 
 def test_sweep_layout(study_run):
@@ -80,8 +80,8 @@ def test_argument_errors(study_like, tmp_path, capsys):
 
 
 def test_ros_backend_without_the_launcher_fails_clearly(study_like, tmp_path, capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "ephem_world.swarm", None)  # as if the module were not installed
+    monkeypatch.setitem(sys.modules, "ephem_bringup.swarm", None)  # as if the module were not installed
     assert sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--backend", "ros"]) == 2
     err = capsys.readouterr().err
-    assert "--backend ros needs ephem_world.swarm" in err
+    assert "--backend ros needs ephem_bringup.swarm" in err
     assert not (tmp_path / "r").exists()

@@ -55,7 +55,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
 
-from ephem_agent import ros_qos as qos
+from ephem_core.ros import qos
 from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse, Observation
 
 LETTERS = "RGYB"

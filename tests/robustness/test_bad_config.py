@@ -37,8 +37,8 @@ NOT_CHECKED = {("record", "too_crowded")}
 
 def command(entry: str, config, tmp: Path, *extra: str) -> list[str]:
     if entry == "sweep":
-        return module("ephem_world.sweep", config, "--out", tmp / "sweep", "--no-analysis", *extra)
-    name = {"swarm": "ephem_world.swarm", "world": "ephem_world.world_main", "agents": "ephem_agent.agents_main",
+        return module("ephem_bringup.sweep", config, "--out", tmp / "sweep", "--no-analysis", *extra)
+    name = {"swarm": "ephem_bringup.swarm", "world": "ephem_world.world_main", "agents": "ephem_agent.agents_main",
             "record": "ephem_analysis.record_main"}[entry]
     out = {"swarm": ("--out", tmp / "swarm"), "record": ("--out", tmp / "bag")}.get(entry, ())
     return module(name, "--config", config, *out, *extra)
@@ -106,8 +106,8 @@ def test_bad_configs_fail_with_one_clear_line(entry, tmp_path):
 def small_bag(path: Path) -> list:
     """A complete bag of the three-robot trial (inproc, 0.2 s); its rows."""
     from ephem_analysis.bag_writer import BagWriter
-    from ephem_world.engine import run_trial
-    from ephem_world.experiment import load_experiment
+    from ephem_bringup.engine import run_trial
+    from ephem_core.config.trial import load_experiment
 
     spec = load_experiment(THREE).spec("in_range", 0)
     with BagWriter(path, spec.to_dict()) as writer:
@@ -120,14 +120,14 @@ def test_unwritable_output_folders(tmp_path):
     run = tmp_path / "run"
     small_bag(run / "in_range_trial00")
     cases = [
-        ("swarm", module("ephem_world.swarm", "--config", THREE, "--out", a_file / "out"), "--out"),
+        ("swarm", module("ephem_bringup.swarm", "--config", THREE, "--out", a_file / "out"), "--out"),
         ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", a_file / "bag"), "cannot create"),
-        ("sweep", module("ephem_world.sweep", THREE, "--out", a_file / "sweep"), "cannot create"),
+        ("sweep", module("ephem_bringup.sweep", THREE, "--out", a_file / "sweep"), "cannot create"),
         ("analyze", module("ephem_analysis.analyze", tmp_path / "nothing"), "no such run folder"),
         # A bag is never overwritten.
         ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", run / "in_range_trial00"),
          "exists"),
-        ("swarm", module("ephem_world.swarm", "--config", THREE, "--out", run), "already exists"),
+        ("swarm", module("ephem_bringup.swarm", "--config", THREE, "--out", run), "already exists"),
     ]
     readonly = tmp_path / "readonly"
     readonly.mkdir()
@@ -136,10 +136,10 @@ def test_unwritable_output_folders(tmp_path):
     try:
         if mounted:
             cases += [
-                ("swarm", module("ephem_world.swarm", "--config", THREE, "--out", readonly / "out"), "Read-only"),
+                ("swarm", module("ephem_bringup.swarm", "--config", THREE, "--out", readonly / "out"), "Read-only"),
                 ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", readonly / "bag"),
                  "Read-only"),
-                ("sweep", module("ephem_world.sweep", THREE, "--out", readonly / "sweep"), "Read-only"),
+                ("sweep", module("ephem_bringup.sweep", THREE, "--out", readonly / "sweep"), "Read-only"),
             ]
         problems = run_all(cases)
     finally:
@@ -177,7 +177,7 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
     first = small_disk / "run" / "first"
     rows = small_bag(first)
     out = small_disk / "run"
-    swarm = subprocess.run([str(a) for a in module("ephem_world.swarm", "--config", THREE, "--condition", "in_range",
+    swarm = subprocess.run([str(a) for a in module("ephem_bringup.swarm", "--config", THREE, "--condition", "in_range",
                                                    "--iterations", "200000", "--out", out)],
                            capture_output=True, text=True, timeout=100)
     text = swarm.stdout + swarm.stderr

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from ephem_agent.messages import ROBOT_MISSING, ROBOT_REJOINED
+from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
 from ephem_agent.trees import innate_colours
 from ephem_analysis.bag_reader import iter_messages, read_bag
 

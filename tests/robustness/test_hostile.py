@@ -12,7 +12,7 @@ from collections import Counter
 import pytest
 
 from ephem_agent.codec import parse
-from ephem_agent.errors import SubtreeParseError
+from ephem_core.errors import SubtreeParseError
 from ephem_agent.subtree import handled_colour
 from ephem_analysis.bag_reader import read_bag
 

@@ -23,7 +23,7 @@ def test_lossy_link_ros_equals_inproc_and_queries_retry(ros_domain, processes, t
     spec, lossy_rows, _ = inproc(config, "lossy")
     _, clean_rows, _ = inproc(config, "clean")
     out = tmp_path / "run"
-    swarm = start(processes, module("ephem_world.swarm", "--config", config, "--condition", "lossy", "--out", out,
+    swarm = start(processes, module("ephem_bringup.swarm", "--config", config, "--condition", "lossy", "--out", out,
                                     "--agent-processes", "2"))
     swarm.finish("swarm", 130)
     bag = out / spec.name

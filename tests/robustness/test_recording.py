@@ -120,7 +120,7 @@ SWARM_CASES = {
 def test_swarm_interrupted_leaves_a_valid_bag(ros_domain, processes, tmp_path, case):
     sig, group, code = SWARM_CASES[case]
     out = tmp_path / "run"
-    swarm = start(processes, module("ephem_world.swarm", *trial_args(THREE, "in_range", LONG), "--out", out))
+    swarm = start(processes, module("ephem_bringup.swarm", *trial_args(THREE, "in_range", LONG), "--out", out))
     swarm.wait_for("progress 1000/", 60)
     children = children_of(swarm.process.pid)
     assert len(children) == 3  # recorder, agents, world

@@ -8,16 +8,16 @@ import time
 
 import pytest
 
-from ephem_agent.messages import ROBOT_MISSING
+from ephem_core.messages import ROBOT_MISSING
 from ephem_analysis.bag_reader import iter_messages, read_bag
-from ephem_world.engine import run_trial
-from ephem_world.experiment import load_experiment
+from ephem_bringup.engine import run_trial
+from ephem_core.config.trial import load_experiment
 
 from .swarm_helpers import DEMO, THREE, finish, module, wait_for_line
 
 
 def run_swarm(processes, config: str, condition: str, out, *extra: str, timeout: float = 90.0):
-    process = processes(module("ephem_world.swarm", "--config", config, "--condition", condition,
+    process = processes(module("ephem_bringup.swarm", "--config", config, "--condition", condition,
                                "--out", str(out), *extra))
     finish(process, "swarm", timeout)
     spec = load_experiment(config).spec(condition, 0)
@@ -120,7 +120,7 @@ def test_graph_names_and_types(ros_domain, processes):
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import String
 
-        from ephem_agent.ros_qos import LATCHED
+        from ephem_core.ros.qos import LATCHED
 
         got: list[str] = []
         node.create_subscription(String, "/robot_2/tree", lambda m: got.append(m.data), LATCHED)

@@ -58,7 +58,7 @@ def test_live_page_draws_five_robots_and_the_step_advances(ros_domain, processes
     from rclpy.executors import SingleThreadedExecutor
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from ephem_agent.ros_qos import reliable
+    from ephem_core.ros.qos import reliable
 
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from ephem_agent.arena import ArenaGeometry
-from ephem_agent.messages import KnowledgeQuery, KnowledgeState, WorldState
+from ephem_core.arena import ArenaGeometry
+from ephem_core.messages import KnowledgeQuery, KnowledgeState, WorldState
 from ephem_world import markers as mk
 
 from .helpers import ROOT, module

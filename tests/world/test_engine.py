@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from ephem_agent.messages import KnowledgeQuery
-from ephem_world.engine import run_trial
-from ephem_world.experiment import load_experiment
+from ephem_core.messages import KnowledgeQuery
+from ephem_bringup.engine import run_trial
+from ephem_core.config.trial import load_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "config" / "study.yaml"
@@ -86,8 +86,7 @@ def test_lossy_links_lose_messages_deterministically():
 
 def test_range_bus_changes_nothing(tmp_path, monkeypatch):
     """Handing brains only the messages in range gives the same trial as handing them all."""
-    from ephem_world import engine
-
+    from ephem_bringup import engine
     config = tmp_path / "crowd.yaml"
     config.write_text(
         f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from ephem_agent.errors import ConfigError
-from ephem_agent.messages import BLUE, GREEN, RED, YELLOW
-from ephem_world.config import WorldConfig
+from ephem_core.errors import ConfigError
+from ephem_core.messages import BLUE, GREEN, RED, YELLOW
+from ephem_core.config.world import WorldConfig
 
 
 def test_defaults_are_the_documented_ones():

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ephem_agent.messages import (
+from ephem_core.messages import (
     ACTION_DROP,
     ACTION_NONE,
     ACTION_PICK,
@@ -16,8 +16,8 @@ from ephem_agent.messages import (
     PICKUP,
     Command,
 )
-from ephem_world.config import WorldConfig
-from ephem_agent.seeding import trial_seeds
+from ephem_core.config.world import WorldConfig
+from ephem_core.seeding import trial_seeds
 from ephem_world.world import CARRIED, DELIVERED, FREE, World
 
 SMALL = dict(

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ephem_agent.messages import (
+from ephem_core.messages import (
     ACTION_DROP,
     ACTION_PICK,
     BLUE,
@@ -23,7 +23,7 @@ from ephem_agent.messages import (
     Command,
     WorldEvent,
 )
-from ephem_world.config import WorldConfig
+from ephem_core.config.world import WorldConfig
 from ephem_world.world import CARRIED, DELIVERED, FREE, World, wrap_angle
 
 def make_world(n_robots=3, target_counts=(2, 2, 2, 2), seed=0, **kw):

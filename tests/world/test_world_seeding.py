@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ephem_agent.seeding import trial_seeds
+from ephem_core.seeding import trial_seeds
 
 
 def test_same_seed_same_streams():

@@ -19,14 +19,14 @@ from std_msgs.msg import String
 
 from ephem_interfaces import msg as ros
 
-from . import ros_messages as convert
-from . import ros_qos as qos
-from . import topics
-from .brain import Brain
-from .cli import BARRIER_TIMEOUT
-from .codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
-from .experiment import TrialSettings
-from .messages import KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core.ros import convert
+from ephem_core.ros import qos
+from ephem_core import topics
+from ephem_agent.brain import Brain
+from ephem_core.cli import BARRIER_TIMEOUT
+from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
+from ephem_core.config.experiment import TrialSettings
+from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
 
 # Knowledge messages are kept only for steps this close to the robot's own:
 # a flood stamped far in the past or future cannot grow the buffer.

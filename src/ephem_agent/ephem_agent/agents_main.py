@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import argparse
 
-from .cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
-from .errors import ConfigError
-from .experiment import load_experiment_file
-from ephem_agent.seeding import robot_seeds
+from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.errors import ConfigError
+from ephem_core.config.experiment import load_experiment_file
+from ephem_core.seeding import robot_seeds
 
 
 def parse_robots(text: str | None, n: int) -> list[int]:
@@ -53,7 +53,7 @@ def main(argv: list[str]) -> int:
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
     indices = parse_robots(args.robots, len(settings.kinds))
     try:  # the world's checks live in ephem_world; installed with ephem, they run here too
-        from ephem_world.experiment import trial_spec
+        from ephem_core.config.trial import trial_spec
     except ImportError:  # an agents-only install: a bad world section shows in the world process
         pass
     else:
@@ -61,8 +61,8 @@ def main(argv: list[str]) -> int:
     if args.barrier_timeout <= 0:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
 
-    from . import ros_spin
-    from .agent_node import AgentNode
+    from ephem_core.ros import spin as ros_spin
+    from ephem_agent.agent_node import AgentNode
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
     ros_spin.init("agents", ros_args)

@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 import py_trees
 from py_trees.common import Access, Status
 
-from .arena import ArenaGeometry
-from .config import BrainConfig
-from .messages import ACTION_DROP, ACTION_NONE, ACTION_PICK, NO_TARGET, Observation
+from ephem_core.arena import ArenaGeometry
+from ephem_core.config.brain import BrainConfig
+from ephem_core.messages import ACTION_DROP, ACTION_NONE, ACTION_PICK, NO_TARGET, Observation
 
 CONTEXT_KEY = "context"
 

@@ -28,15 +28,15 @@ from dataclasses import dataclass
 import py_trees
 from py_trees.common import Access, Status
 
-from . import fast_tick
-from .arena import ArenaGeometry
-from .behaviours import CONTEXT_KEY, RobotContext, robot_too_close
-from .codec import parse, serialize
-from .config import BrainConfig
-from .errors import SubtreeParseError
-from .link import LossyLink
-from .memory import EphemeralMemory
-from .messages import (
+from ephem_agent import fast_tick
+from ephem_core.arena import ArenaGeometry
+from ephem_agent.behaviours import CONTEXT_KEY, RobotContext, robot_too_close
+from ephem_agent.codec import parse, serialize
+from ephem_core.config.brain import BrainConfig
+from ephem_core.errors import SubtreeParseError
+from ephem_agent.link import LossyLink
+from ephem_agent.memory import EphemeralMemory
+from ephem_core.messages import (
     COLOURS,
     NO_COLOUR,
     NO_TARGET,
@@ -48,8 +48,8 @@ from .messages import (
     Observation,
     canonical_order,
 )
-from .subtree import Node, colour_handler, handled_colour, subtree_hash
-from .trees import build, handler_name, innate_colours, robot_tree
+from ephem_agent.subtree import Node, colour_handler, handled_colour, subtree_hash
+from ephem_agent.trees import build, handler_name, innate_colours, robot_tree
 
 MAX_REMEMBERED_QUERIES = 64  # query ids kept to tell late answers from unsolicited ones
 

@@ -25,9 +25,9 @@ from __future__ import annotations
 import math
 import re
 
-from .errors import SubtreeParseError
-from .messages import COLOUR_LETTERS
-from .subtree import COMPOSITES, SCHEMA, Node, ParamValue
+from ephem_core.errors import SubtreeParseError
+from ephem_core.messages import COLOUR_LETTERS
+from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, ParamValue
 
 VERSION = "ephem/1"
 MAX_LENGTH = 4096  # characters in a subtree string

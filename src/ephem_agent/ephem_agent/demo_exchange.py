@@ -53,9 +53,9 @@ def _spin_until(executor, done, deadline: float) -> bool:
 
 def _example_subtree(colour: int) -> str:
     """The canonical string of an M robot's subtree for ``colour``."""
-    from .arena import ArenaGeometry
-    from .codec import serialize
-    from .subtree import colour_handler
+    from ephem_core.arena import ArenaGeometry
+    from ephem_agent.codec import serialize
+    from ephem_agent.subtree import colour_handler
 
     arena = ArenaGeometry(width=20.0, height=20.0, zone_size=2.0)
     zone_x, zone_y = arena.zone_centre(colour)
@@ -143,9 +143,9 @@ def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
 
     from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse
 
-    from .codec import parse
-    from .errors import SubtreeParseError
-    from .subtree import handled_colour, subtree_hash
+    from ephem_agent.codec import parse
+    from ephem_core.errors import SubtreeParseError
+    from ephem_agent.subtree import handled_colour, subtree_hash
 
     rclpy.init()
     node = rclpy.create_node(name)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import zlib
 
-from .messages import KnowledgeMessage, sender_of
+from ephem_core.messages import KnowledgeMessage, sender_of
 
 _MASK = (1 << 64) - 1
 

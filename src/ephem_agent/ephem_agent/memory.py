@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .messages import COLOUR_LETTERS
+from ephem_core.messages import COLOUR_LETTERS
 
 
 @dataclass(slots=True)

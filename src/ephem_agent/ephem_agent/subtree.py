@@ -17,8 +17,8 @@ import hashlib
 from dataclasses import dataclass
 from typing import Union
 
-from .errors import SubtreeParseError
-from .messages import COLOUR_LETTERS
+from ephem_core.errors import SubtreeParseError
+from ephem_core.messages import COLOUR_LETTERS
 
 ParamValue = Union[int, float]  # colours are ints 0..3, distances floats
 

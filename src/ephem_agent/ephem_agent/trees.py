@@ -19,23 +19,12 @@ from __future__ import annotations
 
 import py_trees
 
-from .behaviours import Ask, Avoid, Deliver, Fetch, Sense, Walk
-from .messages import COLOUR_LETTERS, colour_from_letter
-from .subtree import Node
+from ephem_agent.behaviours import Ask, Avoid, Deliver, Fetch, Sense, Walk
+from ephem_core.domain import KINDS, innate_colours
+from ephem_core.messages import COLOUR_LETTERS
+from ephem_agent.subtree import Node
 
-KINDS = ("I", "M", "R", "G", "Y", "B")
-
-
-def innate_colours(kind: str) -> frozenset[int]:
-    """The colours a robot of ``kind`` knows from birth."""
-    if kind == "I":
-        return frozenset()
-    if kind == "M":
-        return frozenset(range(4))
-    if kind in KINDS:
-        return frozenset({colour_from_letter(kind)})
-    raise ValueError(f"unknown robot kind {kind!r}, expected one of {', '.join(KINDS)}")
-
+__all__ = ["KINDS", "build", "handler_name", "innate_colours", "robot_tree"]
 
 def build(node: Node, namespace: str, name: str | None = None) -> py_trees.behaviour.Behaviour:
     """Live py_trees behaviours for a subtree description."""

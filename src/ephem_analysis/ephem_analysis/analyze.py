@@ -51,10 +51,10 @@ from typing import Any
 
 import numpy as np
 
-from .bag_reader import TrialResult, read_bag
-from .bag_writer import PARTIAL_FILE, BagError, recover_bag
-from .metrics import COLUMNS
-from .reference import REFERENCE_COLUMNS
+from ephem_analysis.bag_reader import TrialResult, read_bag
+from ephem_analysis.bag_writer import PARTIAL_FILE, BagError, recover_bag
+from ephem_analysis.metrics import COLUMNS
+from ephem_analysis.reference import REFERENCE_COLUMNS
 
 DURATION_CONDITIONS = ("T1K", "T2K", "T5K", "T10K", "T20K")
 SIZE_CONDITIONS = ("M1", "M2", "M3", "M4")
@@ -922,7 +922,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def movie_main(args: argparse.Namespace) -> int:
     """``analyze --movie OUT BAG``: see :mod:`ephem_analysis.movie`."""
-    from .movie import MovieError, render_movie, stderr_progress
+    from ephem_analysis.movie import MovieError, render_movie, stderr_progress
 
     source = args.run_dir
     bags = find_bags(source) if source.is_dir() else []
@@ -983,7 +983,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def entry_point() -> None:
     """Console script ``analyze``."""
-    from ephem_agent.cli import run_main
+    from ephem_core.cli import run_main
 
     run_main(main)
 

@@ -27,9 +27,9 @@ from typing import Any
 
 import yaml
 
-from ephem_agent.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
+from ephem_core.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
-from .bag_writer import (
+from ephem_analysis.bag_writer import (
     CLOCK_TYPE,
     TYPE_DATACLASSES,
     BagError,
@@ -38,7 +38,7 @@ from .bag_writer import (
     is_unfinished,
     from_ros,
 )
-from .metrics import MetricsAccumulator
+from ephem_analysis.metrics import MetricsAccumulator
 
 STATE_TOPIC = "/world/state"
 # Topics the metrics need (plus /clock and /world/state for length and carrying).

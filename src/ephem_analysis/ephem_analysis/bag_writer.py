@@ -78,8 +78,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ephem_agent.errors import EphemError
-from ephem_agent.messages import (
+from ephem_core.errors import EphemError
+from ephem_core.messages import (
     Command,
     KnowledgeQuery,
     KnowledgeResponse,

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ephem_agent.messages import (
+from ephem_core.messages import (
     COLOUR_LETTERS,
     DELIVERY,
     KnowledgeMessage,

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ephem_agent.errors import EphemError
-from .palette import KNOWLEDGE_RGB, TARGET_RGB, popcount
+from ephem_core.errors import EphemError
+from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, popcount
 
 
 class MovieError(EphemError):
@@ -75,7 +75,7 @@ def render_movie(
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from .view_model import load_bag
+    from ephem_analysis.view_model import load_bag
 
     meta, all_frames, _steps = load_bag(bag)
     frames = pick_frames(all_frames, max_frames)

@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
-from ephem_agent.experiment import load_experiment_file
+from ephem_core.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_core.config.experiment import load_experiment_file
 
 
 def main(argv: list[str]) -> int:
@@ -27,10 +27,9 @@ def main(argv: list[str]) -> int:
     condition = args.condition or experiment.condition_names()[0]
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
 
-    from ephem_agent import ros_spin
-
-    from .bag_writer import BagWriter
-    from .record_node import RecordNode
+    from ephem_core.ros import spin as ros_spin
+    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.record_node import RecordNode
 
     writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
     try:

@@ -11,12 +11,12 @@ from __future__ import annotations
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ephem_agent import ros_messages as convert
-from ephem_agent import ros_qos as qos
-from ephem_agent import topics
+from ephem_core.ros import convert
+from ephem_core.ros import qos
+from ephem_core import topics
 from ephem_interfaces import msg as ros
 
-from .bag_writer import BagError
+from ephem_analysis.bag_writer import BagError
 
 
 class RecordNode(Node):

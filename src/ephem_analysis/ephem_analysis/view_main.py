@@ -18,8 +18,8 @@ import sys
 import threading
 from pathlib import Path
 
-from ephem_agent.cli import add_trial_arguments, run_main, split_ros_args
-from ephem_agent.errors import ConfigError
+from ephem_core.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_core.errors import ConfigError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,7 +59,7 @@ def _announce(server, what: str, open_browser: bool) -> None:
 
 
 def _make_server(store, port: int, verbose: bool):
-    from .view_server import ViewServer
+    from ephem_analysis.view_server import ViewServer
 
     if not 0 <= port <= 65535:
         raise ConfigError(f"--port: must be in 0..65535, got {port}")
@@ -71,9 +71,9 @@ def _make_server(store, port: int, verbose: bool):
 
 
 def replay(args: argparse.Namespace) -> int:
-    from .bag_writer import BagError
-    from .view_model import load_bag
-    from .view_server import FrameStore
+    from ephem_analysis.bag_writer import BagError
+    from ephem_analysis.view_model import load_bag
+    from ephem_analysis.view_server import FrameStore
 
     print(f"view: reading {args.bag} ...", file=sys.stderr, flush=True)
     try:
@@ -95,18 +95,17 @@ def replay(args: argparse.Namespace) -> int:
 
 
 def live(args: argparse.Namespace, ros_args: list[str]) -> int:
-    from ephem_agent.experiment import load_experiment_file
+    from ephem_core.config.experiment import load_experiment_file
 
-    from .view_model import ViewModel, trial_meta
-    from .view_server import FrameStore
+    from ephem_analysis.view_model import ViewModel, trial_meta
+    from ephem_analysis.view_server import FrameStore
 
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
     spec = experiment.trial_settings(condition, args.trial, args.iterations)
     meta = trial_meta(spec.to_dict(), "live")
-    from ephem_agent import ros_spin
-
-    from .view_node import ViewNode
+    from ephem_core.ros import spin as ros_spin
+    from ephem_analysis.view_node import ViewNode
 
     model = ViewModel(spec.kinds, spec.brain.query_timeout)
     status_of: dict[str, object] = {}

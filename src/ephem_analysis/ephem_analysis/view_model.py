@@ -31,12 +31,12 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ephem_agent.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
-from ephem_agent.experiment import TrialSettings
+from ephem_core.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
+from ephem_core.config.experiment import TrialSettings
 
-from .palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
+from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
 
-from .metrics import INNATE
+from ephem_analysis.metrics import INNATE
 
 PALETTE = {
     "targets": [hex_colour(c) for c in TARGET_RGB],
@@ -179,7 +179,7 @@ def frames_from_messages(model: ViewModel, messages: Iterable[tuple[str, Any]]) 
 
 def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], int]:
     """(meta, frames, steps recorded) of a bag, for the replay and the movie."""
-    from .bag_reader import iter_messages, read_info
+    from ephem_analysis.bag_reader import iter_messages, read_info
 
     info = read_info(path)
     meta = trial_meta(info["spec"], "replay")

@@ -28,13 +28,13 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from ephem_agent import ros_messages as convert
-from ephem_agent import ros_qos as qos
-from ephem_agent import topics
+from ephem_core.ros import convert
+from ephem_core.ros import qos
+from ephem_core import topics
 from ephem_interfaces import msg as ros
 
-from .view_model import ViewModel
-from .view_server import FrameStore
+from ephem_analysis.view_model import ViewModel
+from ephem_analysis.view_server import FrameStore
 
 SPEED_WINDOW = 2.0  # s of /clock arrivals the speed is measured over
 STALE_AFTER = 2.0  # s without /clock: the run is not moving

@@ -1,4 +1,4 @@
-"""ephem_world: the arena (pure numpy core: config, seeding, grid, world) and its ROS shell.
+"""ephem_world: the arena (pure numpy core: grid, world, lockstep runner) and its ROS shell (world node, markers).
 
 The core modules import neither rclpy nor any ROS package.
 """

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from ephem_agent.messages import Command, Observation, WorldEvent, WorldState
+from ephem_core.messages import Command, Observation, WorldEvent, WorldState
 
-from .config import WorldConfig
-from ephem_agent.seeding import trial_seeds
-from .world import World
+from ephem_core.config.world import WorldConfig
+from ephem_core.seeding import trial_seeds
+from ephem_world.world import World
 
 
 class WorldRunner:

@@ -30,9 +30,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from ephem_agent.arena import ArenaGeometry
-from ephem_agent.messages import WorldState
-from ephem_analysis.palette import KNOWLEDGE_RGB, TARGET_RGB, knowledge_pct, mask_from_tree, popcount, innate_mask
+from ephem_core.arena import ArenaGeometry
+from ephem_core.messages import WorldState
+from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, knowledge_pct, mask_from_tree, popcount, innate_mask
 
 TOPIC = "/world/markers"
 FRAME_ID = "map"  # RViz2's default fixed frame: markers show with no tf at all
@@ -138,9 +138,8 @@ class MarkerPublisher:
         from std_msgs.msg import String
         from visualization_msgs.msg import MarkerArray
 
-        from ephem_agent import ros_qos as qos
-        from ephem_agent import topics
-
+        from ephem_core.ros import qos
+        from ephem_core import topics
         self.arena = spec.world.arena
         self.robot_radius = spec.world.robot_radius
         self.innate = [innate_mask(k) for k in spec.kinds]

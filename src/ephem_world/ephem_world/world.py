@@ -2,8 +2,8 @@
 
 :class:`World` holds its whole state in numpy arrays (one entry per robot or
 per target) and steps it with array operations; the only per-robot Python is
-building the :class:`~ephem_agent.messages.Observation` objects and reading
-the :class:`~ephem_agent.messages.Command` objects. No rclpy here: the world
+building the :class:`~ephem_core.messages.Observation` objects and reading
+the :class:`~ephem_core.messages.Command` objects. No rclpy here: the world
 node and the in-process engine both drive this class.
 
 State
@@ -75,7 +75,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ephem_agent.messages import (
+from ephem_core.messages import (
     ACTION_DROP,
     ACTION_NONE,
     ACTION_PICK,
@@ -93,8 +93,8 @@ from ephem_agent.messages import (
     WorldState,
 )
 
-from .config import WorldConfig
-from .grid import query_radius
+from ephem_core.config.world import WorldConfig
+from ephem_world.grid import query_radius
 
 FREE, CARRIED, DELIVERED = 0, 1, 2
 

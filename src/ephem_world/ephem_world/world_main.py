@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_agent.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
-from ephem_agent.errors import ConfigError
+from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.errors import ConfigError
 
-from .experiment import load_experiment
+from ephem_core.config.trial import load_experiment
 
 
 def main(argv: list[str]) -> int:
@@ -35,9 +35,8 @@ def main(argv: list[str]) -> int:
     condition = args.condition or experiment.condition_names()[0]
     spec = experiment.spec(condition, args.trial, args.iterations)
 
-    from ephem_agent import ros_spin
-
-    from .world_node import WorldNode
+    from ephem_core.ros import spin as ros_spin
+    from ephem_world.world_node import WorldNode
 
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)

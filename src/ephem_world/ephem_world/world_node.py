@@ -19,16 +19,16 @@ import time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ephem_agent import ros_messages as convert
-from ephem_agent.cli import COMMAND_TIMEOUT
-from ephem_agent import ros_qos as qos
-from ephem_agent import topics
-from ephem_agent.messages import Command, WorldEvent
+from ephem_core.ros import convert
+from ephem_core.cli import COMMAND_TIMEOUT
+from ephem_core.ros import qos
+from ephem_core import topics
+from ephem_core.messages import Command, WorldEvent
 from ephem_interfaces import msg as ros
 
-from .experiment import TrialSpec
-from .lockstep import WorldRunner
-from .markers import MarkerPublisher
+from ephem_core.config.trial import TrialSpec
+from ephem_world.lockstep import WorldRunner
+from ephem_world.markers import MarkerPublisher
 
 
 class WorldNode(Node):

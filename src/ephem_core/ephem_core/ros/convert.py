@@ -19,9 +19,7 @@ from geometry_msgs.msg import Twist, Vector3
 
 from ephem_interfaces import msg as ros
 
-from . import messages as core
-
-
+from ephem_core import messages as core
 def query_to_ros(q: core.KnowledgeQuery) -> ros.KnowledgeQuery:
     return ros.KnowledgeQuery(
         check_fields=False, step=q.step, seq=q.seq, query_id=q.query_id, asker=q.asker, x=q.x, y=q.y, colour=q.colour

@@ -9,7 +9,10 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from ephem_agent.messages import COLOUR_LETTERS
+from ephem_core.domain import innate_mask
+from ephem_core.messages import COLOUR_LETTERS
+
+__all__ = ["KNOWLEDGE_RGB", "TARGET_RGB", "hex_colour", "innate_mask", "knowledge_pct", "mask_from_tree", "popcount"]
 
 # RGB in 0..1. Target and zone colours, indexed by colour (R, G, Y, B).
 TARGET_RGB: tuple[tuple[float, float, float], ...] = (
@@ -38,13 +41,6 @@ def hex_colour(rgb: Sequence[float]) -> str:
 
 def popcount(mask: int) -> int:
     return bin(mask & 0b1111).count("1")
-
-
-def innate_mask(kind: str) -> int:
-    """Bit mask of the colours a robot of ``kind`` knows from birth."""
-    from ephem_agent.trees import innate_colours
-
-    return sum(1 << c for c in innate_colours(kind))
 
 
 def mask_from_tree(text: str) -> int:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Callable
 
-from .errors import EphemError
+from ephem_core.errors import EphemError
 
 # Lockstep timeouts, in wall-clock seconds. Either one firing makes a run
 # depart from the deterministic protocol (a robot treated as idle, or a step

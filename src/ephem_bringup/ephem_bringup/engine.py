@@ -16,15 +16,15 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ephem_agent import topics
+from ephem_core import topics
 from ephem_agent.brain import Brain
-from ephem_agent.config import BrainConfig
-from ephem_agent.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order
+from ephem_core.config.brain import BrainConfig
+from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order
 from ephem_analysis.metrics import MetricsAccumulator
 
-from .experiment import TrialSpec
-from .grid import query_radius
-from .lockstep import WorldRunner
+from ephem_core.config.trial import TrialSpec
+from ephem_world.grid import query_radius
+from ephem_world.lockstep import WorldRunner
 
 
 

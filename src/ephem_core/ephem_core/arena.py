@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .messages import BLUE, GREEN, RED, YELLOW
+from ephem_core.messages import BLUE, GREEN, RED, YELLOW
 
 
 @dataclass(frozen=True, slots=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from .errors import ConfigError
+from ephem_core.errors import ConfigError
 
 EVICTION_POLICIES = ("oldest", "lru", "reject")
 

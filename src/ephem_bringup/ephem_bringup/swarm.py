@@ -21,10 +21,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ephem_agent.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
-from ephem_agent.errors import ConfigError, EphemError
+from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.errors import ConfigError, EphemError
 
-from .experiment import load_experiment
+from ephem_core.config.trial import load_experiment
 
 
 class SwarmError(EphemError):

@@ -10,7 +10,7 @@ conditions; each condition overrides any part of the merged settings::
       BL:  {trial: {robots: {I: 0, M: 50}}}
 
 Sections: ``world`` (validated by ephem_world's WorldConfig), ``brain``
-(:class:`~ephem_agent.config.BrainConfig`) and ``trial`` (iterations,
+(:class:`~ephem_core.config.brain.BrainConfig`) and ``trial`` (iterations,
 robots per kind, trials, base_seed). Trial ``t`` of every condition uses
 seed ``base_seed + t``: conditions share initial layouts (common random
 numbers), which sharpens comparisons between them.
@@ -29,10 +29,10 @@ from typing import Any
 
 import yaml
 
-from .arena import ArenaGeometry
-from .config import BrainConfig
-from .errors import ConfigError
-from .trees import KINDS
+from ephem_core.arena import ArenaGeometry
+from ephem_core.config.brain import BrainConfig
+from ephem_core.errors import ConfigError
+from ephem_core.domain import KINDS
 
 SECTIONS = ("extends", "description", "world", "brain", "trial", "conditions")
 SETTINGS = ("world", "brain", "trial")

@@ -45,9 +45,9 @@ from typing import Any
 
 import yaml
 
-from ephem_agent.errors import ConfigError, EphemError
+from ephem_core.errors import ConfigError, EphemError
 
-from .experiment import TrialSpec, load_experiment
+from ephem_core.config.trial import TrialSpec, load_experiment
 
 PARTIAL_DIR = ".partial"
 ANALYSIS_DIR = "analysis"
@@ -177,7 +177,7 @@ def _run_inproc(spec: TrialSpec, partial: Path, storage: str,
                 report: Callable[[str, int, int], None] | None) -> None:
     from ephem_analysis.bag_writer import BagWriter
 
-    from .engine import run_trial
+    from ephem_bringup.engine import run_trial
 
     def progress(done: int, total: int) -> None:
         if report is not None:
@@ -188,20 +188,20 @@ def _run_inproc(spec: TrialSpec, partial: Path, storage: str,
 
 
 def load_ros_runner() -> Callable[..., Any]:
-    """``ephem_world.swarm.run_trial_ros``, or a SweepError saying why it is not available."""
+    """``ephem_bringup.swarm.run_trial_ros``, or a SweepError saying why it is not available."""
     try:
-        module = importlib.import_module("ephem_world.swarm")
+        module = importlib.import_module("ephem_bringup.swarm")
     except ModuleNotFoundError as error:
-        if error.name in ("ephem_world.swarm",):
-            raise SweepError("--backend ros needs ephem_world.swarm (the ROS launcher), which this build "
+        if error.name in ("ephem_bringup.swarm",):
+            raise SweepError("--backend ros needs ephem_bringup.swarm (the ROS launcher), which this build "
                              "does not have; use --backend inproc") from None
-        raise SweepError(f"--backend ros: cannot import ephem_world.swarm: {error} "
+        raise SweepError(f"--backend ros: cannot import ephem_bringup.swarm: {error} "
                          "(is the ROS 2 environment sourced?)") from None
     except ImportError as error:
-        raise SweepError(f"--backend ros: cannot import ephem_world.swarm: {error}") from None
+        raise SweepError(f"--backend ros: cannot import ephem_bringup.swarm: {error}") from None
     runner = getattr(module, "run_trial_ros", None)
     if not callable(runner):
-        raise SweepError("--backend ros: ephem_world.swarm has no run_trial_ros(spec_yaml_path, condition, "
+        raise SweepError("--backend ros: ephem_bringup.swarm has no run_trial_ros(spec_yaml_path, condition, "
                          "trial, bag_path, domain_id, iterations)")
     return runner
 
@@ -531,7 +531,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def entry_point() -> None:
     """Console script ``sweep``."""
-    from ephem_agent.cli import run_main
+    from ephem_core.cli import run_main
 
     run_main(main)
 

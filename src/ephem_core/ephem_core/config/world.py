@@ -24,7 +24,7 @@ Validation
 ``world:`` section of a YAML file): unknown keys, wrong types, non-positive
 or non-finite values, overlapping zones, zones too small for a robot to
 enter, too many robots for the free area, negative target counts. Every
-error is a :class:`~ephem_agent.errors.ConfigError` whose message starts with
+error is a :class:`~ephem_core.errors.ConfigError` whose message starts with
 the dotted key, e.g. ``world.sensing_range: must be > 0, got -1``. Direct
 construction runs the same value checks.
 """
@@ -36,8 +36,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from ephem_agent.arena import ArenaGeometry
-from ephem_agent.errors import ConfigError
+from ephem_core.arena import ArenaGeometry
+from ephem_core.errors import ConfigError
 
 _FLOAT_KEYS = (
     "arena_width",
@@ -128,7 +128,7 @@ class WorldConfig:
     def n_targets(self) -> int:
         return sum(self.target_counts)
 
-    # Zone geometry has one definition, ephem_agent.arena.ArenaGeometry,
+    # Zone geometry has one definition, ephem_core.arena.ArenaGeometry,
     # shared with the brains (whose innate subtrees head for the zone centres).
     def zone_bounds(self, colour: int) -> tuple[float, float, float, float]:
         """``(x0, y0, x1, y1)`` of the colour's zone square [m]."""

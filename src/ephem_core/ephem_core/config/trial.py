@@ -1,7 +1,7 @@
 """Trial specs: an experiment file's settings plus the validated world.
 
 The generic part (YAML merging, conditions, robots, seeds, brain settings)
-is :mod:`ephem_agent.experiment`, shared with the agent processes; this
+is :mod:`ephem_core.config.experiment`, shared with the agent processes; this
 module adds the world's configuration and the checks that relate the
 brain to the world.
 """
@@ -12,11 +12,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ephem_agent.arena import ArenaGeometry
-from ephem_agent.errors import ConfigError
-from ephem_agent.experiment import ExperimentFile, TrialSettings, load_experiment_file
+from ephem_core.arena import ArenaGeometry
+from ephem_core.errors import ConfigError
+from ephem_core.config.experiment import ExperimentFile, TrialSettings, load_experiment_file
 
-from .config import WorldConfig
+from ephem_core.config.world import WorldConfig
 
 
 @dataclass(frozen=True)

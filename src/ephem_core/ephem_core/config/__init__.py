@@ -1,0 +1,1 @@
+"""The configuration model: brain, world, trial and experiment settings, validated once."""
