@@ -91,25 +91,54 @@ def test_avoid_fails_with_nobody_near(robot):
     assert robot.tick(avoid, observe(0, robots=[(10.0 + CONFIG.avoid_distance, 10.0)])) == Status.FAILURE
 
 
-def test_avoid_turns_away_from_a_robot_ahead(robot):
+def test_avoid_sidesteps_a_robot_dead_ahead_to_the_right(robot):
     avoid = robot.make(Avoid)
     status = robot.tick(avoid, observe(0, theta=0.0, robots=[(10.2, 10.0), (15.0, 15.0)]))
     assert status == Status.RUNNING
-    # The escape point is straight behind: turn at the limit, do not drive into it.
+    # The escape point is a right angle to the right: turn at the limit, no speed yet.
     assert_command(robot.ctx, 0.0, -MAX_TURN)
 
 
-def test_avoid_drives_on_from_a_robot_behind(robot):
+def test_avoid_ignores_a_robot_behind_or_abeam(robot):
     avoid = robot.make(Avoid)
-    assert robot.tick(avoid, observe(0, theta=0.0, robots=[(9.8, 10.0)])) == Status.RUNNING
-    assert_command(robot.ctx, CRUISE, 0.0)
+    assert robot.tick(avoid, observe(0, theta=0.0, robots=[(9.8, 10.0)])) == Status.FAILURE
+    assert robot.tick(avoid, observe(1, theta=0.0, robots=[(10.0, 10.3)])) == Status.FAILURE
+    # The nearest robot is behind, the next one ahead and too close: that one is avoided.
+    assert robot.tick(avoid, observe(2, theta=0.0, robots=[(9.9, 10.0), (10.25, 10.0)])) == Status.RUNNING
 
 
-def test_avoid_turns_right_from_a_robot_on_the_left(robot):
+def test_avoid_steps_right_of_a_robot_ahead_on_the_left_and_left_of_one_on_the_right(robot):
     avoid = robot.make(Avoid)
-    assert robot.tick(avoid, observe(0, theta=0.0, robots=[(10.0, 10.3)])) == Status.RUNNING
-    assert robot.ctx.angular == -MAX_TURN
-    assert robot.ctx.linear == pytest.approx(0.0, abs=1e-9)
+    assert robot.tick(avoid, observe(0, theta=0.0, robots=[(10.1, 10.3)])) == Status.RUNNING
+    assert robot.ctx.angular == -MAX_TURN and robot.ctx.linear > 0.9 * CRUISE
+    assert robot.tick(avoid, observe(1, theta=0.0, robots=[(10.1, 9.7)])) == Status.RUNNING
+    assert robot.ctx.angular == MAX_TURN and robot.ctx.linear > 0.9 * CRUISE
+
+
+def test_avoid_never_sidesteps_into_a_wall(robot):
+    # Heading along the bottom wall (y = 0.2) with a robot dead ahead: right is the wall, so left.
+    avoid = robot.make(Avoid)
+    assert robot.tick(avoid, observe(0, 10.0, 0.2, theta=0.0, robots=[(10.2, 0.2)])) == Status.RUNNING
+    assert robot.ctx.angular == MAX_TURN
+    # Facing the wall with a robot ahead on its left: stepping right would go into the wall,
+    # so it steps left, which from -1.5 rad (down) is a turn counter-clockwise, up and away.
+    assert robot.tick(avoid, observe(1, 10.0, 0.2, theta=-1.5, robots=[(10.1, 0.05)])) == Status.RUNNING
+    assert robot.ctx.angular == MAX_TURN
+
+
+def test_avoid_gives_way_after_its_patience_for_as_long(robot):
+    avoid = robot.make(Avoid)
+    patience = CONFIG.avoid_patience
+    blocked = dict(theta=0.0, robots=[(10.2, 10.0)])
+    statuses = [robot.tick(avoid, observe(k, **blocked)) for k in range(3 * patience + 2)]
+    running = [k for k, s in enumerate(statuses) if s == Status.RUNNING]
+    assert running == list(range(patience)) + list(range(2 * patience + 1, 3 * patience + 1))
+    # Nobody ahead resets the count.
+    robot.ctx.avoid_run = robot.ctx.avoid_rest = 0
+    for k in range(patience):
+        robot.tick(avoid, observe(k, **blocked))
+    robot.tick(avoid, observe(patience, theta=0.0))
+    assert robot.tick(avoid, observe(patience + 1, **blocked)) == Status.RUNNING
 
 
 # ------------------------------------------------------------------ Sense
@@ -330,10 +359,10 @@ def tree_outline(text: str) -> list[tuple[int, str]]:
 
 
 def expected_outline(name: str, letters: list[str]) -> list[tuple[int, str]]:
-    rows = [(0, name), (4, "avoid"), (4, "knowledge")]
+    rows = [(0, name), (4, "ask"), (4, "avoid"), (4, "knowledge")]
     for letter in letters:
         rows += [(8, f"handle_{letter}"), (12, f"sense_{letter}"), (12, "sel"), (16, f"deliver_{letter}"), (16, f"fetch_{letter}")]
-    return rows + [(4, "ask"), (4, "walk")]
+    return rows + [(4, "walk")]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -349,8 +378,8 @@ def test_tree_of_each_kind(brains, kind):
 
     root = brain.tree.root
     assert isinstance(root, py_trees.composites.Selector) and root.memory is False
-    assert [type(c) for c in root.children] == [Avoid, py_trees.composites.Selector, Ask, Walk]
-    assert root.children[1] is brain.knowledge and brain.knowledge.memory is False
+    assert [type(c) for c in root.children] == [Ask, Avoid, py_trees.composites.Selector, Walk]
+    assert root.children[2] is brain.knowledge and brain.knowledge.memory is False
     for composite in root.iterate():
         if isinstance(composite, py_trees.composites.Composite):
             assert composite.memory is False, composite.name

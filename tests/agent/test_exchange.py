@@ -153,22 +153,6 @@ def test_an_answer_from_out_of_range_is_not_heard(brains):
 # ------------------------------------------------------------------ query timing
 
 
-def test_a_query_is_not_repeated_while_open_and_is_resent_after_the_timeout(brains):
-    timeout = 50
-    i = brains("robot_1", "I", config(query_timeout=timeout))
-    sent = []
-    for k in range(0, 3 * timeout + 1):
-        _, outbox, _ = i.step(observe(k, targets=[(3, RED, 10.0, 14.0), (4, BLUE, 13.0, 14.0)]), [])
-        sent.extend((k, m.colour, m.query_id) for m in outbox)
-    assert sent == [
-        (0, RED, 1), (0, BLUE, 2),
-        (timeout, RED, 3), (timeout, BLUE, 4),
-        (2 * timeout, RED, 5), (2 * timeout, BLUE, 6),
-        (3 * timeout, RED, 7), (3 * timeout, BLUE, 8),
-    ]
-    assert i.counts["queries_sent"] == 8
-
-
 def test_a_query_is_sent_only_when_an_unknown_colour_is_seen(brains):
     i = brains("robot_1", "I", config(query_timeout=10))
     _, outbox, _ = i.step(observe(0), [])
@@ -177,13 +161,6 @@ def test_a_query_is_sent_only_when_an_unknown_colour_is_seen(brains):
     assert [(q.colour, q.step) for q in outbox] == [(GREEN, 20)]
     _, outbox, _ = i.step(observe(25), [])
     assert outbox == []
-
-
-def test_the_default_timeout_is_the_reference_500(brains):
-    i = brains("robot_1", "I")
-    steps = [k for k in range(0, 1001, 10)
-             if i.step(observe(k, targets=[(3, RED, 10.0, 14.0)]), [])[1]]
-    assert steps == [0, 500, 1000]
 
 
 def test_a_late_answer_is_ignored(brains):

@@ -125,7 +125,7 @@ def test_learned_forgotten_innate_kept(brains):
     assert_consistent(brain)
 
 
-def test_innate_colours_are_never_counted_against_size(brains):
+def test_innate_colours_are_never_learned_again(brains):
     brain = brains("robot_2", "M", config(memory_size=1))
     assert brain.memory.held == {}
     decision = brain.memory.decide_graft(RED, subtree_hash(handler_string(RED)), brain.innate, set())
@@ -136,7 +136,7 @@ def test_innate_colours_are_never_counted_against_size(brains):
 
 
 def test_oldest_evicts_the_earliest_graft(brains):
-    brain = brains("robot_1", "I", config(memory_size=2, eviction="oldest"))
+    brain = brains("robot_1", "I", config(memory_size=2, eviction="oldest", ask_when_full=True))
     teach(brain, BLUE, 10)
     teach(brain, RED, 20)
     brain.step(observe(25, targets=[(1, BLUE, 11.0, 10.0)]), [])  # using BLUE does not save it
@@ -148,7 +148,7 @@ def test_oldest_evicts_the_earliest_graft(brains):
 
 
 def test_lru_evicts_the_least_recently_used(brains):
-    brain = brains("robot_1", "I", config(memory_size=2, eviction="lru"))
+    brain = brains("robot_1", "I", config(memory_size=2, eviction="lru", ask_when_full=True))
     teach(brain, BLUE, 10)
     teach(brain, RED, 20)
     brain.step(observe(25, targets=[(1, BLUE, 11.0, 10.0)]), [])  # BLUE's condition held at 25
@@ -160,7 +160,7 @@ def test_lru_evicts_the_least_recently_used(brains):
 
 
 def test_reject_keeps_what_is_held(brains):
-    brain = brains("robot_1", "I", config(memory_size=2, eviction="reject"))
+    brain = brains("robot_1", "I", config(memory_size=2, eviction="reject", ask_when_full=True))
     teach(brain, BLUE, 10)
     teach(brain, RED, 20)
     tree = brain.tree_text()
@@ -173,7 +173,7 @@ def test_reject_keeps_what_is_held(brains):
 
 @pytest.mark.parametrize("policy", ["oldest", "lru"])
 def test_a_subtree_in_use_is_never_evicted(brains, policy):
-    brain = brains("robot_1", "I", config(memory_size=1, eviction=policy))
+    brain = brains("robot_1", "I", config(memory_size=1, eviction=policy, ask_when_full=True))
     teach(brain, RED, 10)
     _, outbox, _ = brain.step(observe(20, targets=[(1, GREEN, 11.0, 10.0)]), [])
     (query,) = outbox
@@ -186,7 +186,7 @@ def test_a_subtree_in_use_is_never_evicted(brains, policy):
 
 
 def test_size_one_alternates(brains):
-    brain = brains("robot_1", "I", config(memory_size=1, query_timeout=5))
+    brain = brains("robot_1", "I", config(memory_size=1, query_timeout=5, ask_when_full=True))
     colours = [RED, GREEN, RED, BLUE, YELLOW, RED]
     for i, colour in enumerate(colours):
         states = teach(brain, colour, 100 * i)
@@ -212,11 +212,19 @@ OPS = st.lists(
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(policy=st.sampled_from(EVICTION_POLICIES), size=st.sampled_from([1, 1, 2, 2, 3, 4]), kind=st.sampled_from("IIIRG"), ops=OPS)
 def test_size_limit_holds_for_any_graft_sequence(brains, policy, size, kind, ops):
-    brain = brains(f"robot_{size}", kind, config(memory_size=size, eviction=policy, query_timeout=2))
+    brain = brains(f"robot_{size}", kind, config(memory_size=size, eviction=policy, query_timeout=2, ask_when_full=True))
+    memory_size, size = size, size - len(brain.innate)  # memory_size counts innate colours too
     model: dict[int, list[int]] = {}  # colour -> [grafted_at, last_used]
     step = 0
     for op, colour, gap in ops:
         step += gap
+        if size <= 0 and colour not in brain.known:
+            _, outbox, _ = brain.step(observe(step, targets=[(1, colour, 11.0, 10.0)]), [])
+            assert outbox == []  # no room for anything learned: it never asks
+            continue
+        if op == "see" and colour not in brain.known:
+            brain.step(observe(step), [])  # seeing it would make it ask: see nothing instead
+            continue
         if op == "see" or colour in brain.known:
             _, outbox, _ = brain.step(observe(step, targets=[(1, colour, 11.0, 10.0)]), [])
             if colour in brain.known:
@@ -244,7 +252,7 @@ def test_size_limit_holds_for_any_graft_sequence(brains, policy, size, kind, ops
         if accepted:
             model[colour] = [step, step]
         assert set(model) == held(brain)
-        assert len(brain.memory.held) <= size
+        assert len(brain.known) <= memory_size
         assert_consistent(brain)
     event(f"{policy}: evicted {min(brain.counts['evicted'], 3)}+, rejected {min(brain.counts['rejected'], 1)}+")
 

@@ -33,17 +33,16 @@ def test_lossy_link_ros_equals_inproc_and_queries_retry(ros_domain, processes, t
     # The barrier never waited for a lost message (the loss is inside the brain, after delivery).
     logs = "".join((out / name).read_text() for name in ("agents0.log", "agents1.log"))
     assert "going on without the rest" not in logs
-    # Lost answers: queries time out and are asked again; more queries than without loss.
-    assert lossy_rows[-1]["queries_sent"] > clean_rows[-1]["queries_sent"]
+    # Lost answers: the query stays open, is announced again and another knower answers it,
+    # so it takes more responses per graft than without loss.
+    lossy, clean = lossy_rows[-1], clean_rows[-1]
+    assert lossy["responses_sent"] / lossy["grafted"] > clean["responses_sent"] / clean["grafted"]
     queries = [m for _, _, m in iter_messages(bag, {"/knowledge/query"})]
-    timeout = spec.brain.query_timeout
-    asked: dict[tuple[str, int], list[int]] = {}
+    announced: dict[tuple[str, int], int] = {}
     for q in queries:
-        asked.setdefault((q.asker, q.colour), []).append(q.step)
-    retried = [key for key, steps in asked.items() if any(b - a >= timeout for a, b in zip(steps, steps[1:]))]
-    assert retried, asked
-    print(f"\nLOSSY: loss 0.3, delay 0.1: queries {lossy_rows[-1]['queries_sent']} (clean "
-          f"{clean_rows[-1]['queries_sent']}), grafts {lossy_rows[-1]['grafted']} (clean "
-          f"{clean_rows[-1]['grafted']}), Knowledge% {lossy_rows[-1]['knowledge_pct']:.1f} (clean "
-          f"{clean_rows[-1]['knowledge_pct']:.1f}); {len(retried)} (robot, colour) pairs asked again after a "
-          f"timeout; ROS rows == inproc rows ({len(rows)} rows)")
+        announced[(q.asker, q.query_id)] = announced.get((q.asker, q.query_id), 0) + 1
+    assert len(announced) == lossy["queries_sent"] and max(announced.values()) > 1
+    print(f"\nLOSSY: loss 0.3, delay 0.1: queries {lossy['queries_sent']} (clean {clean['queries_sent']}), "
+          f"responses {lossy['responses_sent']} (clean {clean['responses_sent']}), grafts {lossy['grafted']} "
+          f"(clean {clean['grafted']}), Knowledge% {lossy['knowledge_pct']:.1f} (clean "
+          f"{clean['knowledge_pct']:.1f}); ROS rows == inproc rows ({len(rows)} rows)")

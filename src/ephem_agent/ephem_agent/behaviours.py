@@ -11,13 +11,17 @@ Statuses, per behaviour:
 ========== ========================= ======================= ==========================
 behaviour  SUCCESS                   RUNNING                 FAILURE
 ========== ========================= ======================= ==========================
-Avoid      never                     steering away           no robot too close
+Ask        never                     never                   always (asks as a side effect)
+Avoid      never                     sidestepping            no robot too close ahead, or resting
 Sense      carrying / seeing colour  never                   otherwise
 Deliver    drop commanded at zone    steering to the zone    not carrying that colour
 Fetch      never                     steering / picking      carrying, or none seen
-Ask        never                     never                   always (asks as a side effect)
 Walk       never                     always                  never
 ========== ========================= ======================= ==========================
+
+Ask comes first in the tree, so a robot notes every unknown colour it sees
+whatever else it does (KT-BT: "an agent facing an unknown set of conditions
+broadcasts a question"); the brain decides which of them become queries.
 """
 
 from __future__ import annotations
@@ -57,6 +61,10 @@ class RobotContext:
     # Random-walk state.
     walk_countdown: int = 0
     walk_turn: float = 0.0
+    # Avoid state: consecutive steps spent sidestepping, and steps left in
+    # which robots ahead are ignored after sidestepping too long.
+    avoid_run: int = 0
+    avoid_rest: int = 0
 
     def reset_command(self) -> None:
         self.linear = 0.0
@@ -103,17 +111,65 @@ def robot_too_close(obs: Observation, limit: float) -> bool:
     return bool(xy) and math.hypot(xy[0] - obs.x, xy[1] - obs.y) < limit
 
 
+def robot_ahead(obs: Observation, limit: float) -> tuple[float, float] | None:
+    """The nearest robot closer than ``limit`` in front of the robot (its half-plane ahead), if any."""
+    xy = obs.robot_xy
+    cos_t, sin_t = math.cos(obs.theta), math.sin(obs.theta)
+    for i in range(0, len(xy), 2):
+        dx, dy = xy[i] - obs.x, xy[i + 1] - obs.y
+        if math.hypot(dx, dy) >= limit:
+            return None  # nearest first: every later one is farther
+        if dx * cos_t + dy * sin_t > 0.0:
+            return xy[i], xy[i + 1]
+    return None
+
+
 class Avoid(RobotBehaviour):
-    """Steer away from the nearest robot closer than ``avoid_distance``."""
+    """Sidestep the nearest robot ahead closer than ``avoid_distance``.
+
+    Only robots ahead count: a robot behind is its own business, so a carrier
+    is never pushed back by a follower. The sidestep is a right angle to the
+    line towards the other robot, on the side away from it (to the right when
+    dead ahead), and the side that leads away from a wall when the other one
+    would run into it: a wall stops a robot without turning it. After
+    ``avoid_patience`` steps of sidestepping in a row, robots ahead are
+    ignored for as long (robots do not block each other physically), which
+    bounds the time any task can be held up: no livelock.
+    """
 
     def update(self) -> Status:
         ctx = self.ctx
-        obs = ctx.obs
-        if not robot_too_close(obs, ctx.config.avoid_distance):
+        cfg, obs = ctx.config, ctx.obs
+        if ctx.avoid_rest > 0:
+            ctx.avoid_rest -= 1
             return Status.FAILURE
-        ox, oy = obs.robot_xy[0], obs.robot_xy[1]
-        ctx.steer_to(2.0 * obs.x - ox, 2.0 * obs.y - oy)
+        other = robot_ahead(obs, cfg.avoid_distance)
+        if other is None:
+            ctx.avoid_run = 0
+            return Status.FAILURE
+        ctx.avoid_run += 1
+        if ctx.avoid_run > cfg.avoid_patience:
+            ctx.avoid_run = 0
+            ctx.avoid_rest = cfg.avoid_patience
+            return Status.FAILURE
+        dx, dy = other[0] - obs.x, other[1] - obs.y
+        # Other one on the left of the heading (or dead ahead): step right, else left.
+        side = -1.0 if math.cos(obs.theta) * dy - math.sin(obs.theta) * dx >= 0.0 else 1.0
+        tx, ty = self._aside(obs.x, obs.y, dx, dy, side)
+        if not self._inside(tx, ty):
+            tx, ty = self._aside(obs.x, obs.y, dx, dy, -side)
+        ctx.steer_to(tx, ty)
         return Status.RUNNING
+
+    @staticmethod
+    def _aside(x: float, y: float, dx: float, dy: float, side: float) -> tuple[float, float]:
+        """A point one metre away at a right angle to (dx, dy): side +1 to its left, -1 to its right."""
+        norm = math.hypot(dx, dy) or 1.0
+        return x - side * dy / norm, y + side * dx / norm
+
+    def _inside(self, x: float, y: float) -> bool:
+        arena = self.ctx.arena
+        return 0.0 <= x <= arena.width and 0.0 <= y <= arena.height
 
 
 class Sense(RobotBehaviour):

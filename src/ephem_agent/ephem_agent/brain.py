@@ -10,13 +10,31 @@ broadcast this step. ``states`` holds one :class:`KnowledgeState` per change
 of knowledge in this step (empty when nothing changed).
 
 Within a step the order is fixed, and it is what makes both backends equal:
-1. close queries whose timeout has passed;
-2. handle the inbox: answer queries for known colours from robots in range;
-   graft the first valid response to each of our open queries;
+1. close queries whose lifetime has passed;
+2. handle the inbox: answer queries for known colours from robots in range,
+   each query once; graft the first valid response to each of our open
+   queries, which closes it (later answers to it are counted and dropped);
 3. the memory manager forgets expired subtrees (deferred while in use);
 4. tick the tree;
-5. turn unknown colours seen into queries.
+5. turn unknown colours seen into queries, and announce open ones again.
 Grafting and pruning therefore always happen between ticks.
+
+The exchange (KT-BT's semantics, docs/brain.md):
+
+- **Asking.** A robot asks about a colour when it sees a target of that
+  colour it does not know, whatever else it sees or does (Ask is the tree's
+  first child), provided it has room to learn it (``memory_size`` counts
+  innate colours too; ``ask_when_full`` lifts this). It does not ask again
+  while that query is open, nor during the same sighting after the query
+  expired: only when it meets the colour again (a sighting is the run of
+  steps the colour stays in view).
+- **Open window.** A query is open for ``query_timeout`` iterations. While it
+  is open and unanswered the asker announces it again (same id) every
+  ``query_repeat_period`` iterations, so any knower that comes within
+  ``comm_range`` during its lifetime hears it. Each robot answers a query
+  (asker, id) at most once.
+- **One answer.** The asker grafts the first valid answer and closes the
+  query: one learning event per answered query.
 """
 
 from __future__ import annotations
@@ -56,10 +74,12 @@ MAX_REMEMBERED_QUERIES = 64  # query ids kept to tell late answers from unsolici
 
 @dataclass(slots=True)
 class OpenQuery:
+    """One of our questions, from its first announcement until answered or expired."""
+
     query_id: int
     colour: int
-    expires: int  # first step at which the query is closed
-    answered: bool = False
+    expires: int  # first step at which the query is closed unanswered
+    next_announce: int  # step of its next repeat
 
 
 class Brain:
@@ -79,7 +99,9 @@ class Brain:
         self.config = config
         self.innate = innate_colours(kind)
         self.reach = config.pick_reach if reach is None else reach
-        self.memory = EphemeralMemory(config.memory_duration, config.memory_size, config.eviction, config.check_period)
+        # memory_size counts every colour known: k innate colours leave size - k learned slots.
+        self.capacity = None if config.memory_size is None else max(0, config.memory_size - len(self.innate))
+        self.memory = EphemeralMemory(config.memory_duration, self.capacity, config.eviction, config.check_period)
         self.ctx = RobotContext(name=name, config=config, arena=arena, rng=random.Random(seed))
         namespace = "/" + name
         self._blackboard = py_trees.blackboard.Client(name=name, namespace=namespace)
@@ -94,6 +116,10 @@ class Brain:
         self.strings: dict[int, str] = {}  # canonical subtree string per known colour
         self.queries: dict[int, OpenQuery] = {}  # open queries by colour
         self.asked: OrderedDict[int, int] = OrderedDict()  # query id -> colour, recent ones
+        self.sighted: set[int] = set()  # colours asked about during their current sighting
+        self.answered: dict[tuple[str, int], int] = {}  # (asker, query id) we answered -> step to forget it
+        self.late_answers = 0  # answers to our queries after the first (or after expiry): dropped
+        self.repeats_sent = 0  # announcements of open queries after their first
         self.seq = 0
         self.query_counter = 0
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
@@ -175,6 +201,8 @@ class Brain:
         if self.queries:
             for colour in [c for c, q in self.queries.items() if q.expires <= step]:
                 del self.queries[colour]
+        if self.answered and step % self.config.check_period == 0:
+            self.answered = {key: until for key, until in self.answered.items() if until > step}
 
         if self.link is not None:
             inbox = self.link.deliver(step, inbox)
@@ -198,7 +226,7 @@ class Brain:
         # went in: avoid, every sense and ask fail, walk keeps running. Only
         # walk's update has an effect, so only it runs ("tick what can change";
         # tests/agent/test_fast_tick.py checks it against py_trees' tick).
-        idle = (obs.carrying == NO_TARGET and not obs.target_colours
+        idle = (obs.carrying == NO_TARGET and not obs.target_colours and ctx.avoid_rest == 0
                 and not robot_too_close(obs, self.config.avoid_distance))
         if self.py_trees_tick:
             for _ in self.tree.root.tick():
@@ -213,10 +241,16 @@ class Brain:
             for colour in ctx.sensed:
                 memory.touch(colour, step)
 
-        if ctx.asked and self.config.sharing:
-            for colour in ctx.asked:
-                if colour not in self.queries:
-                    self._ask(colour, step, outbox)
+        if self.config.sharing:
+            if self.sighted:
+                # A colour out of view: its next sighting is a new meeting.
+                self.sighted.intersection_update(obs.target_colours)
+            if ctx.asked and self.may_learn():
+                for colour in ctx.asked:
+                    if colour not in self.queries and colour not in self.sighted:
+                        self._ask(colour, step, outbox)
+            if self.queries:
+                self._announce_open(step, outbox)
 
         command = Command(step, ctx.linear, ctx.angular, ctx.action, ctx.target_id, len(outbox))
         return command, outbox, states
@@ -233,10 +267,18 @@ class Brain:
         self.seq += 1
         return self.seq
 
+    def may_learn(self) -> bool:
+        """Whether asking could end in a graft: room in memory (or ``ask_when_full`` and any room at all)."""
+        if self.memory.has_room():
+            return True
+        return self.config.ask_when_full and self.capacity != 0
+
     def _ask(self, colour: int, step: int, outbox: list[KnowledgeMessage]) -> None:
         self.query_counter += 1
         qid = self.query_counter
-        self.queries[colour] = OpenQuery(qid, colour, step + self.config.query_timeout)
+        config = self.config
+        self.queries[colour] = OpenQuery(qid, colour, step + config.query_timeout, step + config.query_repeat_period)
+        self.sighted.add(colour)
         self.asked[qid] = colour
         while len(self.asked) > MAX_REMEMBERED_QUERIES:
             self.asked.popitem(last=False)
@@ -244,11 +286,27 @@ class Brain:
         outbox.append(KnowledgeQuery(step, self._next_seq(), qid, self.name, obs.x, obs.y, colour))
         self.counts["queries_sent"] += 1
 
+    def _announce_open(self, step: int, outbox: list[KnowledgeMessage]) -> None:
+        """Repeat every open query whose repeat is due (same id, where the asker is now)."""
+        obs = self.ctx.obs
+        for query in self.queries.values():
+            if query.next_announce <= step:
+                query.next_announce = step + self.config.query_repeat_period
+                outbox.append(KnowledgeQuery(step, self._next_seq(), query.query_id, self.name, obs.x, obs.y,
+                                             query.colour))
+                self.repeats_sent += 1
+
     def _on_query(self, query: KnowledgeQuery, step: int, outbox: list[KnowledgeMessage]) -> None:
         if query.asker == self.name or query.colour not in self.strings:
             return
         if not self._in_range(query.x, query.y):
             return
+        key = (query.asker, query.query_id)
+        if key in self.answered:
+            return  # each robot answers a query once, however often it is announced
+        # A query is open query_timeout iterations from its first announcement,
+        # which was at or before this one: forgetting it this long after is safe.
+        self.answered[key] = step + self.config.query_timeout
         obs = self.ctx.obs
         outbox.append(
             KnowledgeResponse(
@@ -267,11 +325,10 @@ class Brain:
         open_query = self.queries.get(colour) if 0 <= colour < 4 else None
         if open_query is None or open_query.query_id != response.query_id:
             if self.asked.get(response.query_id) == colour:
-                return  # a late answer to a query we already closed
+                self.late_answers += 1  # the query is closed (answered or expired): counted, dropped
+                return
             self._reject(step, colour, "unsolicited: no open query with this id and colour", states)
             return
-        if open_query.answered:
-            return  # the first answer in canonical order won
         try:
             node = parse(response.subtree)
             if handled_colour(node) != colour:
@@ -281,7 +338,10 @@ class Brain:
             return
         digest = subtree_hash(serialize(node))
         decision = self.memory.decide_graft(colour, digest, self.innate, self.in_use())
-        open_query.answered = True
+        # The first valid answer closes the query, whatever becomes of it; so
+        # the colour can be asked for again once forgotten or evicted.
+        del self.queries[colour]
+        self.sighted.discard(colour)  # answered: if it is forgotten in view, the robot asks again
         if not decision.accept:
             if decision.reason.startswith("duplicate"):
                 self.counts["duplicates"] += 1
@@ -295,9 +355,6 @@ class Brain:
             states.append(self.state(step, "evict", decision.evict))
         self.memory.add(colour, digest, step)
         self._graft(node, colour)
-        # Answered: the query closes, so the colour can be asked for again as
-        # soon as it is forgotten or evicted (late answers are recognised by id).
-        del self.queries[colour]
         self.counts["grafted"] += 1
         states.append(self.state(step, "graft", colour))
 

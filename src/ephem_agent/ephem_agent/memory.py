@@ -6,8 +6,10 @@ never in here, so they can never be forgotten.
 
 Rules (BRIEF section 7):
 - A learned subtree older than ``duration`` iterations is forgotten at the
-  next check (every ``check_period`` iterations).
-- At most ``size`` learned subtrees are held; a new one beyond that evicts by
+  next check (every ``check_period`` iterations); ``duration`` None: never.
+- At most ``size`` learned subtrees are held (the brain passes the robot's
+  memory size minus its innate colours: the paper's size counts every colour
+  known); ``size`` None: no limit. A new one beyond that evicts by
   policy: ``oldest`` (earliest graft), ``lru`` (least recently used), or
   ``reject`` (keep what is held, refuse the new one).
 - A subtree in use (its colour is being carried or its branch is RUNNING) is
@@ -41,8 +43,8 @@ class GraftDecision:
 
 @dataclass(slots=True)
 class EphemeralMemory:
-    duration: int
-    size: int
+    duration: int | None  # None: learned subtrees are kept for ever
+    size: int | None  # learned subtrees held at most; None: no limit
     policy: str = "oldest"
     check_period: int = 100
     held: dict[int, LearnedSubtree] = field(default_factory=dict)
@@ -59,7 +61,7 @@ class EphemeralMemory:
                 return GraftDecision(False, reason=f"duplicate: {letter} already held")
             # Another version of a colour already held: keep the one we have.
             return GraftDecision(False, reason=f"duplicate: {letter} already held (other version)")
-        if len(self.held) < self.size:
+        if self.has_room():
             return GraftDecision(True)
         if self.policy == "reject":
             return GraftDecision(False, reason=f"memory full ({self.size}), policy reject")
@@ -71,6 +73,10 @@ class EphemeralMemory:
         else:
             victim = min(candidates, key=lambda s: (s.grafted_at, s.colour))
         return GraftDecision(True, evict=victim.colour)
+
+    def has_room(self) -> bool:
+        """Whether one more learned subtree fits without evicting one."""
+        return self.size is None or len(self.held) < self.size
 
     def add(self, colour: int, digest: str, step: int) -> None:
         self.held[colour] = LearnedSubtree(colour, digest, step, step)
@@ -89,7 +95,7 @@ class EphemeralMemory:
         Expiry is checked every ``check_period`` iterations; a removal that
         had to wait for its task to finish is released at any step.
         """
-        if step % self.check_period == 0:
+        if step % self.check_period == 0 and self.duration is not None:
             for learned in self.held.values():
                 if not learned.doomed and step - learned.grafted_at > self.duration:
                     learned.doomed = "forget"

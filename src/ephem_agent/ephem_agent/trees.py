@@ -3,11 +3,11 @@
 ::
 
     robot_<i>            Selector (memory=False)
+    ├── ask              Ask: notes unknown colours in sight, always fails
     ├── avoid            Avoid
     ├── knowledge        Selector (memory=False): one subtree per colour known
     │   ├── handle_R     seq(sense, sel(deliver, fetch))   innate, then learned,
     │   └── ...                                            each in colour order
-    ├── ask              Ask
     └── walk             Walk
 
 Learned subtrees are grafted into and pruned from ``knowledge`` by the brain,
@@ -53,5 +53,5 @@ def robot_tree(name: str, namespace: str) -> tuple[py_trees.trees.BehaviourTree,
     """The tree of a robot with no colour subtrees yet, and its knowledge selector."""
     knowledge = py_trees.composites.Selector("knowledge", memory=False)
     root = py_trees.composites.Selector(name, memory=False)
-    root.add_children([Avoid("avoid", namespace), knowledge, Ask("ask", namespace), Walk("walk", namespace)])
+    root.add_children([Ask("ask", namespace), Avoid("avoid", namespace), knowledge, Walk("walk", namespace)])
     return py_trees.trees.BehaviourTree(root), knowledge

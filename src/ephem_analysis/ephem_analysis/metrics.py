@@ -68,6 +68,7 @@ class MetricsAccumulator:
         self.counters = [[0] * len(COUNTERS) for _ in range(n)]
         self.delivered = [0, 0, 0, 0]
         self.traffic = [0, 0]
+        self.query_ids: list[set[int]] = [set() for _ in range(n)]  # query ids counted, per robot
         self.next_row = 0
         self.index = {f"robot_{i}": i for i in range(n)}
 
@@ -91,8 +92,18 @@ class MetricsAccumulator:
 
     def knowledge_message(self, message: KnowledgeMessage) -> None:
         self._rows_through(message.step)
-        if sender_of(message) in self.index:  # messages of rogue publishers do not count
-            self.traffic[0 if isinstance(message, KnowledgeQuery) else 1] += 1
+        i = self.index.get(sender_of(message))
+        if i is None:
+            return  # messages of rogue publishers do not count
+        if isinstance(message, KnowledgeQuery):
+            # An open query is announced again under the same id: a query
+            # counts once, at its first announcement.
+            if message.query_id in self.query_ids[i]:
+                return
+            self.query_ids[i].add(message.query_id)
+            self.traffic[0] += 1
+        else:
+            self.traffic[1] += 1
 
     def world_event(self, event: WorldEvent) -> None:
         self._rows_through(event.step)

@@ -19,14 +19,27 @@ class BrainConfig:
     sharing: bool = True  # answer and send queries at all (False gives the NL floor)
     comm_range: float = 5.0  # m, a message is heard only within this distance
     query_timeout: int = 500  # iterations a query stays open (reference logs: ~500)
-    memory_duration: int = 20000  # iterations a learned subtree is kept
-    memory_size: int = 4  # learned subtrees held at most
+    # An open, unanswered query is announced again every this many iterations,
+    # so a knower that comes within range during its lifetime hears it: the
+    # time resolution of "comes within range" (20 iterations: <= 11 cm moved).
+    query_repeat_period: int = 20
+    memory_duration: int | None = 20000  # iterations a learned subtree is kept; None: for ever
+    # Colours a robot knows at most, innate included (the paper's MX): a robot
+    # with k innate colours holds at most memory_size - k learned subtrees; None: no limit.
+    memory_size: int | None = 4
+    # Ask also when the learned memory is full (a graft then evicts by
+    # `eviction`). False, as in the reference: its logs never show a learned
+    # subtree replaced (learned colours == responses on every row).
+    ask_when_full: bool = False
     eviction: str = "oldest"  # oldest | lru | reject, when memory is full
     check_period: int = 100  # iterations between memory-manager checks
     cruise_speed: float = 1.0  # m/s, forward speed when walking or approaching
     max_turn: float = 3.0  # rad/s, turn-rate limit used when steering
     walk_turn_period: int = 100  # iterations between random-walk heading changes
-    avoid_distance: float = 0.4  # m, another robot closer than this is avoided
+    avoid_distance: float = 0.4  # m, another robot closer than this ahead is sidestepped
+    # Steps of sidestepping in a row after which robots ahead are ignored for
+    # as many steps (robots pass through each other): bounds any hold-up.
+    avoid_patience: int = 200
     wall_margin: float = 0.5  # m, the walk turns back this far from a wall
     deliver_radius: float = 0.75  # m, drop once this close to the zone centre
     pick_reach: float = 0.25  # m, command a pick this close (kept below the world's reach)
@@ -42,12 +55,16 @@ class BrainConfig:
 
 
 def _check_brain(c: BrainConfig, prefix: str) -> None:
-    positive = ("comm_range", "query_timeout", "memory_duration", "memory_size",
-                "check_period", "cruise_speed", "max_turn", "walk_turn_period",
+    positive = ("comm_range", "query_timeout", "query_repeat_period",
+                "check_period", "avoid_patience", "cruise_speed", "max_turn", "walk_turn_period",
                 "deliver_radius", "pick_reach")
     for name in positive:
         if getattr(c, name) <= 0:
             raise ConfigError(f"{prefix}.{name}: must be > 0, got {getattr(c, name)!r}")
+    for name in ("memory_duration", "memory_size"):
+        value = getattr(c, name)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value <= 0):
+            raise ConfigError(f"{prefix}.{name}: must be an integer > 0 or null (no limit), got {value!r}")
     for name in ("link_loss", "link_delay"):
         if not 0.0 <= getattr(c, name) <= 1.0:
             raise ConfigError(f"{prefix}.{name}: must be a fraction in [0, 1], got {getattr(c, name)!r}")
