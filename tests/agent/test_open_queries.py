@@ -257,3 +257,15 @@ def test_a_repeated_announcement_counts_as_one_query():
     metrics.knowledge_message(KnowledgeResponse(62, 1, 2, "robot_1", "robot_0", 1.0, 1.0, GREEN, "x"))
     row = metrics.finish()[1]
     assert row["queries_sent"] == 2 and row["responses_sent"] == 1
+
+
+def test_open_queries_hold_their_slot(brains):
+    i = brains("robot_1", "I", config(memory_size=2))
+    # Three unknown colours in view, two learned slots: it asks about the two nearest.
+    seen = [(1, BLUE, 10.5, 10.0), (2, RED, 11.0, 10.0), (3, GREEN, 12.0, 10.0)]
+    _, outbox, _ = i.step(observe(0, targets=seen), [])
+    assert [q.colour for q in queries(outbox)] == [BLUE, RED]
+    # Blue answered: one learned, one open: still no room for green.
+    blue = queries(outbox)[0]
+    _, outbox, _ = i.step(observe(1, targets=seen), [response_to(blue, handler_string(BLUE))])
+    assert queries(outbox) == [] and i.known == {BLUE}

@@ -245,9 +245,9 @@ class Brain:
             if self.sighted:
                 # A colour out of view: its next sighting is a new meeting.
                 self.sighted.intersection_update(obs.target_colours)
-            if ctx.asked and self.may_learn():
+            if ctx.asked:
                 for colour in ctx.asked:
-                    if colour not in self.queries and colour not in self.sighted:
+                    if colour not in self.queries and colour not in self.sighted and self.may_learn():
                         self._ask(colour, step, outbox)
             if self.queries:
                 self._announce_open(step, outbox)
@@ -268,10 +268,17 @@ class Brain:
         return self.seq
 
     def may_learn(self) -> bool:
-        """Whether asking could end in a graft: room in memory (or ``ask_when_full`` and any room at all)."""
-        if self.memory.has_room():
+        """Whether one more query could end in a graft without evicting.
+
+        Open queries hold their slot: a robot with one free slot that sees
+        two unknown colours asks about the nearer one only. With
+        ``ask_when_full`` any learned slot at all is enough.
+        """
+        if self.capacity is None:
             return True
-        return self.config.ask_when_full and self.capacity != 0
+        if self.config.ask_when_full:
+            return self.capacity > 0
+        return len(self.memory.held) + len(self.queries) < self.capacity
 
     def _ask(self, colour: int, step: int, outbox: list[KnowledgeMessage]) -> None:
         self.query_counter += 1
