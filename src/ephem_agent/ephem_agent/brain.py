@@ -31,9 +31,11 @@ from py_trees.common import Access, Status
 from ephem_agent import fast_tick
 from ephem_core.arena import ArenaGeometry
 from ephem_agent.behaviours import CONTEXT_KEY, RobotContext, robot_too_close
-from ephem_agent.codec import parse, serialize
+from ephem_agent.codec import serialize
 from ephem_core.config.brain import BrainConfig
 from ephem_core.errors import SubtreeParseError
+from ephem_agent.learning import COUNTERS as LEARNING_COUNTERS
+from ephem_agent.learning import Learning, parse_answer
 from ephem_agent.link import LossyLink
 from ephem_agent.memory import EphemeralMemory
 from ephem_core.messages import (
@@ -48,7 +50,7 @@ from ephem_core.messages import (
     Observation,
     canonical_order,
 )
-from ephem_agent.subtree import Node, colour_handler, handled_colour, subtree_hash
+from ephem_agent.subtree import Node, colour_handler
 from ephem_agent.trees import build, handler_name, innate_colours, robot_tree
 
 MAX_REMEMBERED_QUERIES = 64  # query ids kept to tell late answers from unsolicited ones
@@ -97,6 +99,8 @@ class Brain:
         self.seq = 0
         self.query_counter = 0
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
+        self.counts.update(dict.fromkeys(LEARNING_COUNTERS, 0))
+        self.learning = Learning(config)  # the learning mode's rules, ebu buffer, qra borrowings
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
         self.started = False
         self._closed = False
@@ -142,7 +146,8 @@ class Brain:
         self.idle_ticked = False
         del self.strings[colour]
         self.ctx.known.discard(colour)
-        self.memory.remove(colour)
+        if colour in self.memory.held:  # a qra borrowing never was
+            self.memory.remove(colour)
 
     def in_use(self) -> set[int]:
         obs = self.ctx.obs
@@ -178,7 +183,8 @@ class Brain:
 
         if self.link is not None:
             inbox = self.link.deliver(step, inbox)
-        if inbox and self.config.sharing:
+        learning = self.learning
+        if inbox and learning.rules.interacts:
             for message in canonical_order(inbox):
                 if isinstance(message, KnowledgeQuery):
                     self._on_query(message, step, outbox)
@@ -191,6 +197,8 @@ class Brain:
                 self._prune(colour)
                 self.counts["forgotten"] += 1
                 states.append(self.state(step, "forget", colour))
+        learning.expire(self, step, states)
+        learning.release_finished(self, step, states)
 
         ctx.reset_command()
         # An idle robot (free, no target in sight, nobody too close) whose last
@@ -213,8 +221,8 @@ class Brain:
             for colour in ctx.sensed:
                 memory.touch(colour, step)
 
-        if ctx.asked and self.config.sharing:
-            for colour in ctx.asked:
+        if ctx.asked and learning.rules.interacts:
+            for colour in learning.to_ask(self, ctx.asked, step, states):
                 if colour not in self.queries:
                     self._ask(colour, step, outbox)
 
@@ -245,7 +253,7 @@ class Brain:
         self.counts["queries_sent"] += 1
 
     def _on_query(self, query: KnowledgeQuery, step: int, outbox: list[KnowledgeMessage]) -> None:
-        if query.asker == self.name or query.colour not in self.strings:
+        if query.asker == self.name or query.colour not in self.strings or not self.learning.shareable(query.colour):
             return
         if not self._in_range(query.x, query.y):
             return
@@ -259,10 +267,13 @@ class Brain:
         self.counts["responses_sent"] += 1
 
     def _on_response(self, response: KnowledgeResponse, step: int, states: list[KnowledgeState]) -> None:
-        if response.asker != self.name or response.responder == self.name:
-            return  # not for us (eavesdropping is not modelled)
+        if response.responder == self.name:
+            return
         if not self._in_range(response.x, response.y):
             return  # out of communication range: never heard
+        if response.asker != self.name:
+            self.learning.overheard(self, response, step, states)  # eu and ebu eavesdrop; others ignore it
+            return
         colour = response.colour
         open_query = self.queries.get(colour) if 0 <= colour < 4 else None
         if open_query is None or open_query.query_id != response.query_id:
@@ -273,33 +284,14 @@ class Brain:
         if open_query.answered:
             return  # the first answer in canonical order won
         try:
-            node = parse(response.subtree)
-            if handled_colour(node) != colour:
-                raise SubtreeParseError("subtree handles another colour than asked", 0)
+            node = parse_answer(response)
         except SubtreeParseError as error:
             self._reject(step, colour, f"bad subtree: {error}", states)
             return
-        digest = subtree_hash(serialize(node))
-        decision = self.memory.decide_graft(colour, digest, self.innate, self.in_use())
         open_query.answered = True
-        if not decision.accept:
-            if decision.reason.startswith("duplicate"):
-                self.counts["duplicates"] += 1
-                states.append(self.state(step, "duplicate", colour, decision.reason))
-            else:
-                self._reject(step, colour, decision.reason, states)
-            return
-        if decision.evict is not None:
-            self._prune(decision.evict)
-            self.counts["evicted"] += 1
-            states.append(self.state(step, "evict", decision.evict))
-        self.memory.add(colour, digest, step)
-        self._graft(node, colour)
-        # Answered: the query closes, so the colour can be asked for again as
-        # soon as it is forgotten or evicted (late answers are recognised by id).
-        del self.queries[colour]
-        self.counts["grafted"] += 1
-        states.append(self.state(step, "graft", colour))
+        # Grafted (qru, eu, ebu) or borrowed (qra); a graft closes the query, so the colour can be
+        # asked for again as soon as it is forgotten or evicted (late answers are recognised by id).
+        self.learning.answered(self, node, colour, step, states)
 
     def refuse(self, reason: str, count: int = 1) -> None:
         """Count messages the transport refused before the brain saw them (reported next step)."""
@@ -314,7 +306,7 @@ class Brain:
         return KnowledgeState(
             step=step, robot=self.name, kind=self.kind,
             innate_mask=self.innate_mask(), learned_mask=self.learned_mask(), learned_at=learned_at,
-            event=event, event_colour=colour, reason=reason, **self.counts,
+            event=event, event_colour=colour, reason=reason, buffer_mask=self.learning.buffer_mask, **self.counts,
         )
 
     def close(self) -> None:

@@ -436,9 +436,9 @@ REFERENCE_MAPPING: dict[str, str | None] = {
     "Cur. Target Carry States": "carrying",
     "Cum. Lrn. Req.": "queries_sent",
     "Cum. Teach. Resp.": "responses_sent",  # every response sent (several robots may answer one query)
-    "Direct Learn Cum": "grafted",
-    "Buf Learn Cum.": None,  # no buffered learning in ephem
-    "Cum. Pass Learn": None,  # no passive (eavesdropping) learning counted
+    "Direct Learn Cum": "direct",  # grafted - buffered - passive: also right for bags older than the modes
+    "Buf Learn Cum.": "learned_buffered",  # ebu: grafts from the buffer
+    "Cum. Pass Learn": "learned_passive",  # eu: grafts of overheard answers
     "Cum Targets Carried": "delivered",  # the reference's column equals its deliveries
     "Cur. Known St. Red": "know_R",
     "Cur. Known St. Green": "know_G",
@@ -463,6 +463,8 @@ def reference_rows(result: TrialResult) -> list[list[float | None]]:
             source = REFERENCE_MAPPING[name.strip()]
             if source is None:
                 values.append(None)
+            elif source == "direct":
+                values.append(float(row["grafted"] - row.get("learned_buffered", 0) - row.get("learned_passive", 0)))
             elif source == "carrying":
                 # /world/state of step i (the state after i + 1 iterations): the nearest sample to row i
                 carrying = result.carrying.get(int(row["iteration"]))
@@ -819,7 +821,7 @@ def write_report(
         "- `conditions/<condition>.csv`: per iteration, `n` and `<column>_mean`, `<column>_ci95` of every column.",
         "- `reference_format/`: the same data in the KT-BT reference logs' 35 columns (per trial and condition "
         "mean); columns ephem does not measure are empty (`Cur. Lrn Req.`, `Cur. Teach Resp.`, "
-        "`Cur. RandomWalk States`, `Buf Learn Cum.`, `Cum. Pass Learn`, the `Known St.` combinations); "
+        "`Cur. RandomWalk States`, the `Known St.` combinations); "
         "`Cur. Target Carry States` comes from `/world/state` (the state after iteration i + 1); "
         "`Cum. Teach. Resp.` counts every response sent.",
         "- `summary.csv`: the per-trial figures above, mean, CI and n per condition.",

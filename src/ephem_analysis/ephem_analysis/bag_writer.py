@@ -233,6 +233,8 @@ def from_ros(msgtype: str, msg: Any, dt_ns: int = round(DEFAULT_DT * 1e9)) -> An
         if cls is Command and name in ("linear", "angular"):
             values[name] = float(msg.velocity.linear.x if name == "linear" else msg.velocity.angular.z)
             continue
+        if not hasattr(msg, name) and cls is KnowledgeState:
+            continue  # a bag recorded before the learning modes' fields: their defaults (0)
         value = getattr(msg, name)
         values[name] = value.tolist() if isinstance(value, np.ndarray) else value
     return cls(**values)

@@ -12,7 +12,9 @@ row ``i > s``.
 
 Columns: per-colour and total deliveries, robots holding each colour,
 Knowledge% = (R_k + G_k + Y_k + B_k) / (4 N) * 100, robots knowing 0..4
-colours, and the swarm's protocol counters (summed over robots).
+colours, the swarm's protocol counters (summed over robots), the learning
+modes' counters (direct, buffered and passive learning, qra borrowings, the
+ebu buffer's traffic) and ``buffer_occupancy``, the subtrees in all buffers.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from ephem_core.messages import (
 TRAFFIC = ("queries_sent", "responses_sent")
 # Taken from each robot's latest KnowledgeState.
 COUNTERS = ("grafted", "forgotten", "evicted", "rejected", "duplicates")
+# The learning modes' counters (docs/brain.md), also from each robot's latest state.
+LEARNING = ("learned_direct", "learned_buffered", "learned_passive", "borrowed", "released", "overheard",
+            "buffer_dropped")
 COLUMNS = (
     ["iteration"]
     + [f"delivered_{c}" for c in COLOUR_LETTERS]
@@ -43,6 +48,8 @@ COLUMNS = (
     + [f"robots_knowing_{n}" for n in range(5)]
     + list(TRAFFIC)
     + list(COUNTERS)
+    + list(LEARNING)
+    + ["buffer_occupancy"]
 )
 
 INNATE = {"I": 0b0000, "M": 0b1111, "R": 0b0001, "G": 0b0010, "Y": 0b0100, "B": 0b1000}
@@ -51,7 +58,9 @@ INNATE = {"I": 0b0000, "M": 0b1111, "R": 0b0001, "G": 0b0010, "Y": 0b0100, "B": 
 def _event_total(state: KnowledgeState) -> int:
     # Strictly increases with every knowledge event of one robot: orders a
     # robot's states within one step whatever order a bag returns them in.
-    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+    # (the learned_* counters only split ``grafted``; the others are events of their own)
+    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
 
 
 @dataclass
@@ -65,7 +74,8 @@ class MetricsAccumulator:
         n = len(self.kinds)
         self.known = [INNATE[k] for k in self.kinds]
         self.order = [-1] * n
-        self.counters = [[0] * len(COUNTERS) for _ in range(n)]
+        self.counters = [[0] * len(COUNTERS + LEARNING) for _ in range(n)]
+        self.buffers = [0] * n  # buffer_mask per robot
         self.delivered = [0, 0, 0, 0]
         self.traffic = [0, 0]
         self.next_row = 0
@@ -87,7 +97,8 @@ class MetricsAccumulator:
             return  # an older state of the same step, read out of order
         self.order[i] = total
         self.known[i] = state.innate_mask | state.learned_mask
-        self.counters[i] = [getattr(state, name) for name in COUNTERS]
+        self.counters[i] = [getattr(state, name) for name in COUNTERS + LEARNING]
+        self.buffers[i] = state.buffer_mask
 
     def knowledge_message(self, message: KnowledgeMessage) -> None:
         self._rows_through(message.step)
@@ -109,7 +120,7 @@ class MetricsAccumulator:
         histogram = [0] * 5
         for mask in self.known:
             histogram[bin(mask & 0b1111).count("1")] += 1
-        totals = [sum(robot[j] for robot in self.counters) for j in range(len(COUNTERS))]
+        totals = [sum(robot[j] for robot in self.counters) for j in range(len(COUNTERS + LEARNING))]
         row: dict[str, float] = {"iteration": iteration}
         for c, letter in enumerate(COLOUR_LETTERS):
             row[f"delivered_{letter}"] = self.delivered[c]
@@ -121,6 +132,7 @@ class MetricsAccumulator:
             row[f"robots_knowing_{k}"] = histogram[k]
         for name, total in zip(TRAFFIC, self.traffic):
             row[name] = total
-        for name, total in zip(COUNTERS, totals):
+        for name, total in zip(COUNTERS + LEARNING, totals):
             row[name] = total
+        row["buffer_occupancy"] = sum(bin(mask & 0b1111).count("1") for mask in self.buffers)
         return row

@@ -80,7 +80,8 @@ def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
 
 
 def _event_total(state: KnowledgeState) -> int:
-    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
 
 
 class ViewModel:

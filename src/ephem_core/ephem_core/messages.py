@@ -115,6 +115,15 @@ class KnowledgeState:
     evicted: int
     rejected: int
     duplicates: int
+    # Learning modes (docs/brain.md); defaults let bags recorded before them be read.
+    learned_direct: int = 0
+    learned_buffered: int = 0
+    learned_passive: int = 0
+    borrowed: int = 0
+    released: int = 0
+    overheard: int = 0
+    buffer_dropped: int = 0
+    buffer_mask: int = 0
 
     @property
     def known_mask(self) -> int:

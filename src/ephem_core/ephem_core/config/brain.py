@@ -12,11 +12,21 @@ from typing import Any
 from ephem_core.errors import ConfigError
 
 EVICTION_POLICIES = ("oldest", "lru", "reject")
+# How robots learn from each other (docs/brain.md, "Learning modes"):
+# none  no interaction (the NL floor; ``sharing: false`` is its old name)
+# qra   query-response-action: a received subtree serves one encounter, then is dropped
+# qru   query-response-update: the asker grafts the answer (KT-BT)
+# eu    eavesdrop-update: qru, and a robot that does not know a colour grafts overheard answers too
+# ebu   eavesdrop-buffer-update: qru, and overheard answers go to a buffer, grafted on meeting the colour
+LEARNING_MODES = ("none", "qra", "qru", "eu", "ebu")
 
 
 @dataclass(frozen=True, slots=True)
 class BrainConfig:
-    sharing: bool = True  # answer and send queries at all (False gives the NL floor)
+    sharing: bool = True  # False = learning_mode none (the old key; kept consistent with learning_mode)
+    learning_mode: str = "qru"  # none | qra | qru | eu | ebu (LEARNING_MODES)
+    buffer_duration: int = 2000  # iterations an overheard subtree stays in the ebu buffer
+    buffer_size: int = 2  # overheard subtrees (one per colour) the ebu buffer holds at most
     comm_range: float = 5.0  # m, a message is heard only within this distance
     query_timeout: int = 500  # iterations a query stays open (reference logs: ~500)
     memory_duration: int = 20000  # iterations a learned subtree is kept
@@ -36,14 +46,26 @@ class BrainConfig:
     link_delay: float = 0.0
     link_max_delay: int = 50  # iterations
 
+    def __post_init__(self) -> None:
+        # One fact, two names: sharing false is learning mode none, and back.
+        if not self.sharing:
+            object.__setattr__(self, "learning_mode", "none")
+        elif self.learning_mode == "none":
+            object.__setattr__(self, "sharing", False)
+
     @classmethod
     def from_dict(cls, values: dict[str, Any], prefix: str = "brain") -> BrainConfig:
+        if isinstance(values, dict) and values.get("sharing") is False and values.get("learning_mode", "none") != "none":
+            raise ConfigError(
+                f"{prefix}.sharing: false means learning_mode none, but learning_mode is "
+                f"{values['learning_mode']!r}; drop sharing (learning_mode replaces it)"
+            )
         return build_config(cls, values, prefix, _check_brain)
 
 
 def _check_brain(c: BrainConfig, prefix: str) -> None:
     positive = ("comm_range", "query_timeout", "memory_duration", "memory_size",
-                "check_period", "cruise_speed", "max_turn", "walk_turn_period",
+                "check_period", "buffer_duration", "buffer_size", "cruise_speed", "max_turn", "walk_turn_period",
                 "deliver_radius", "pick_reach")
     for name in positive:
         if getattr(c, name) <= 0:
@@ -58,6 +80,10 @@ def _check_brain(c: BrainConfig, prefix: str) -> None:
     for name in ("avoid_distance", "wall_margin"):
         if getattr(c, name) < 0:
             raise ConfigError(f"{prefix}.{name}: must be >= 0, got {getattr(c, name)!r}")
+    if c.learning_mode not in LEARNING_MODES:
+        raise ConfigError(
+            f"{prefix}.learning_mode: must be one of {', '.join(LEARNING_MODES)}, got {c.learning_mode!r}"
+        )
     if c.eviction not in EVICTION_POLICIES:
         raise ConfigError(
             f"{prefix}.eviction: must be one of {', '.join(EVICTION_POLICIES)}, got {c.eviction!r}"

@@ -128,6 +128,14 @@ def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
         evicted=s.evicted,
         rejected=s.rejected,
         duplicates=s.duplicates,
+        learned_direct=s.learned_direct,
+        learned_buffered=s.learned_buffered,
+        learned_passive=s.learned_passive,
+        borrowed=s.borrowed,
+        released=s.released,
+        overheard=s.overheard,
+        buffer_dropped=s.buffer_dropped,
+        buffer_mask=s.buffer_mask,
     )
 
 
@@ -149,6 +157,14 @@ def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
         evicted=m.evicted,
         rejected=m.rejected,
         duplicates=m.duplicates,
+        learned_direct=m.learned_direct,
+        learned_buffered=m.learned_buffered,
+        learned_passive=m.learned_passive,
+        borrowed=m.borrowed,
+        released=m.released,
+        overheard=m.overheard,
+        buffer_dropped=m.buffer_dropped,
+        buffer_mask=m.buffer_mask,
     )
 
 

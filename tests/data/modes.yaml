@@ -1,0 +1,26 @@
+# One short trial per learning mode (brain.learning_mode), for the ROS = inproc
+# tests (tests/ros/test_modes_ros.py): 6 robots in a small arena, short memory
+# and buffer durations, so that each mode's own events happen within the trial.
+description: one short trial per learning mode (tests)
+extends: ../../config/defaults.yaml
+world:
+  arena_width: 6.0
+  arena_height: 6.0
+  zone_size: 2.0
+  target_counts: [4, 4, 4, 4]
+brain:
+  comm_range: 2.5
+  memory_duration: 400
+  memory_size: 2
+  buffer_duration: 300
+  buffer_size: 2
+trial:
+  iterations: 1000
+  robots: {I: 5, M: 1}
+  trials: 1
+conditions:
+  none: {brain: {learning_mode: none}}
+  qra:  {brain: {learning_mode: qra}}
+  qru:  {brain: {learning_mode: qru}}
+  eu:   {brain: {learning_mode: eu}}
+  ebu:  {brain: {learning_mode: ebu}}
