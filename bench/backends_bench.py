@@ -32,7 +32,7 @@ def main() -> int:
     parser.add_argument("--domain-id", type=int, default=42)
     args = parser.parse_args()
 
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
     from ephem_bringup.engine import run_trial
     from ephem_core.config.trial import load_experiment
 

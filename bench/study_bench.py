@@ -25,7 +25,7 @@ STUDY_STEPS = 110 * 20000
 
 def one_trial(args: tuple[int, int, str]) -> float:
     iterations, trial, folder = args
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
     from ephem_core.config.trial import load_experiment
 

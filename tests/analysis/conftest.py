@@ -22,7 +22,7 @@ def demo_spec():
 @pytest.fixture(scope="session")
 def demo_bags(tmp_path_factory, demo_spec):
     """One trial run once, written to an mcap and a sqlite3 bag; (live rows, captured messages, bags)."""
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
 
     folder = tmp_path_factory.mktemp("bags")

@@ -14,8 +14,8 @@ import pytest
 import yaml
 from analysis_helpers import DEMO, ITERATIONS, child_env
 
-from ephem_analysis.bag_reader import iter_messages, read_bag, read_info
-from ephem_analysis.bag_writer import PARTIAL_FILE, BagError, BagWriter, recover_bag
+from ephem_analysis.bags import iter_messages, read_bag, read_info
+from ephem_analysis.bags import PARTIAL_FILE, BagError, BagWriter, recover_bag
 
 STORAGES = ("mcap", "sqlite3")
 
@@ -116,7 +116,7 @@ def test_reader_errors_name_the_path(tmp_path, demo_bags):
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from ephem_analysis.bag_writer import BagWriter, BagError
+    from ephem_analysis.bags import BagWriter, BagError
     from ephem_core.messages import KnowledgeState
     path, storage, mode = sys.argv[1:4]
     spec = {"world": {"dt": 0.01}, "condition": "kill", "trial": 0, "kinds": "I", "iterations": 10**6}
@@ -207,7 +207,7 @@ def test_disk_full_raises_and_keeps_the_flushed_data(tmp_path, storage):
 
 TRIAL = textwrap.dedent("""
     import os, signal, sys
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
     from ephem_core.config.trial import load_experiment
     config, bag, storage, mode = sys.argv[1:5]
@@ -256,7 +256,7 @@ def test_type_hashes_match_the_ros_build(demo_bags):
     """Where the interfaces are built, rosbags' RIHS01 equals rosidl's (so ros2 bag tools agree)."""
     from analysis_helpers import ROOT
 
-    from ephem_analysis.bag_writer import typestore
+    from ephem_analysis.bags import typestore
 
     share = ROOT / "install" / "ephem_interfaces" / "share" / "ephem_interfaces" / "msg"
     described = sorted(share.glob("*.json"))

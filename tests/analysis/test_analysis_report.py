@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from analysis_helpers import ROOT
 
-from ephem_analysis import analyze
-from ephem_analysis.analyze import mean_ci, spearman, t_quantile, welch
+from ephem_analysis import analyze_main as analyze
+from ephem_analysis.stats import mean_ci, spearman, t_quantile, welch
 from ephem_analysis.metrics import COLUMNS
 from ephem_analysis.reference import REFERENCE_COLUMNS, load_reference, parse_reference_csv
 
@@ -132,8 +132,8 @@ def test_reference_data_gives_the_briefs_figures():
 
 
 def _fake_condition(name, duration, size, knowledge, targets, sharing=True, trials=4):
-    from ephem_analysis.analyze import Condition
-    from ephem_analysis.bag_reader import TrialResult
+    from ephem_analysis.aggregate import Condition
+    from ephem_analysis.bags import TrialResult
 
     results = []
     for t in range(trials):
@@ -153,7 +153,7 @@ def _fake_condition(name, duration, size, knowledge, targets, sharing=True, tria
 
 
 def test_finding_rules_on_synthetic_conditions():
-    from ephem_analysis.analyze import finding_baseline, finding_duration, finding_size
+    from ephem_analysis.report import finding_baseline, finding_duration, finding_size
 
     rising = {n: _fake_condition(n, d, 4, k, g) for n, d, k, g in
               (("T1K", 1000, 30, 40), ("T2K", 2000, 40, 50), ("T5K", 5000, 50, 60), ("T20K", 20000, 70, 80))}

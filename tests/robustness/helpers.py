@@ -237,7 +237,7 @@ def events_of(messages, kind: str | None = None) -> list:
 
 
 def bag_messages(bag: Path) -> list[tuple[str, int, Any]]:
-    from ephem_analysis.bag_reader import iter_messages
+    from ephem_analysis.bags import iter_messages
 
     return [(topic, 0, m) for topic, _, m in iter_messages(bag)]
 

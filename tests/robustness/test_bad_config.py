@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from ephem_analysis.bag_reader import read_bag
+from ephem_analysis.bags import read_bag
 
 from .helpers import DEMO, THREE, module
 
@@ -105,7 +105,7 @@ def test_bad_configs_fail_with_one_clear_line(entry, tmp_path):
 
 def small_bag(path: Path) -> list:
     """A complete bag of the three-robot trial (inproc, 0.2 s); its rows."""
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
     from ephem_core.config.trial import load_experiment
 
@@ -123,7 +123,7 @@ def test_unwritable_output_folders(tmp_path):
         ("swarm", module("ephem_bringup.swarm", "--config", THREE, "--out", a_file / "out"), "--out"),
         ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", a_file / "bag"), "cannot create"),
         ("sweep", module("ephem_bringup.sweep", THREE, "--out", a_file / "sweep"), "cannot create"),
-        ("analyze", module("ephem_analysis.analyze", tmp_path / "nothing"), "no such run folder"),
+        ("analyze", module("ephem_analysis.analyze_main", tmp_path / "nothing"), "no such run folder"),
         # A bag is never overwritten.
         ("record", module("ephem_analysis.record_main", "--config", THREE, "--out", run / "in_range_trial00"),
          "exists"),
@@ -156,7 +156,7 @@ def test_analyze_unwritable_output_folder(tmp_path):
     a_file.write_text("not a folder")
     run = tmp_path / "run"
     small_bag(run / "in_range_trial00")
-    problems = run_all([("analyze", module("ephem_analysis.analyze", run, "--out", a_file / "analysis"), "file")])
+    problems = run_all([("analyze", module("ephem_analysis.analyze_main", run, "--out", a_file / "analysis"), "file")])
     assert not problems, "\n\n".join(problems)
 
 
@@ -193,7 +193,7 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
     # The cut bag reads up to its last flush after the documented recovery (here, off the full disk).
     copy = tmp_path / "in_range_trial00"
     shutil.copytree(out / "in_range_trial00", copy)
-    recovered = subprocess.run([str(a) for a in module("ephem_analysis.analyze", "--recover", copy)],
+    recovered = subprocess.run([str(a) for a in module("ephem_analysis.analyze_main", "--recover", copy)],
                                capture_output=True, text=True, timeout=60)
     assert recovered.returncode == 0, recovered.stderr
     result = read_bag(copy)

@@ -10,7 +10,7 @@ import pytest
 
 from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
 from ephem_agent.trees import innate_colours
-from ephem_analysis.bag_reader import iter_messages, read_bag
+from ephem_analysis.bags import iter_messages, read_bag
 
 from .helpers import DEMO, events_of, bag_messages, finish_trial, module, start, start_trial, stop, trial_args
 

@@ -14,7 +14,7 @@ import pytest
 from ephem_agent.codec import parse
 from ephem_core.errors import SubtreeParseError
 from ephem_agent.subtree import handled_colour
-from ephem_analysis.bag_reader import read_bag
+from ephem_analysis.bags import read_bag
 
 from .helpers import (
     DEMO,

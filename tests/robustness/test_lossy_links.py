@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ephem_analysis.bag_reader import iter_messages, read_bag
+from ephem_analysis.bags import iter_messages, read_bag
 
 from .helpers import DEMO, inproc, module, start
 

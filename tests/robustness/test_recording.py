@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from ephem_analysis.bag_reader import iter_messages, read_bag
-from ephem_analysis.bag_writer import BagError
+from ephem_analysis.bags import iter_messages, read_bag
+from ephem_analysis.bags import BagError
 
 from .helpers import THREE, alive, children_of, module, start, stop, trial_args, wait_until
 
@@ -90,7 +90,7 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
         with pytest.raises(BagError, match="never closed"):
             read_bag(bag)
         # The documented recovery: `analyze --recover BAG`.
-        recovered = subprocess.run(module("ephem_analysis.analyze", "--recover", bag), capture_output=True,
+        recovered = subprocess.run(module("ephem_analysis.analyze_main", "--recover", bag), capture_output=True,
                                    text=True, timeout=60)
         assert recovered.returncode == 0, recovered.stderr
         assert "recovered" in recovered.stdout

@@ -15,7 +15,7 @@ import time
 import pytest
 
 from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
-from ephem_analysis.bag_reader import iter_messages, read_bag
+from ephem_analysis.bags import iter_messages, read_bag
 
 from .helpers import DEMO, ROOT, finish_trial, inproc, start_trial
 

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from ephem_core.messages import ROBOT_MISSING
-from ephem_analysis.bag_reader import iter_messages, read_bag
+from ephem_analysis.bags import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
 from ephem_core.config.trial import load_experiment
 

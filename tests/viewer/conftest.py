@@ -93,7 +93,7 @@ def artifact() -> Callable[[Path, str], Path]:
 @pytest.fixture(scope="session")
 def five_robot_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A bag of the 5-robot trial (1500 iterations, a world state every 10), made in-process."""
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
     from ephem_core.config.trial import load_experiment
 

@@ -106,7 +106,7 @@ def test_replay_page_plays_pauses_and_seeks(processes, browser, five_robot_bag, 
     sought = page_state(chrome)
     assert sought["frameIndex"] == "120" and sought["step"] == "1200" and sought["robots"] == "5"
     # The numbers the analysis gives for the bag: the frame of step 1200 is its row 1201.
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
 
     row = read_bag(five_robot_bag, sample_period=1).rows[1201]
     assert float(sought["knowledge"]) == pytest.approx(row["knowledge_pct"])

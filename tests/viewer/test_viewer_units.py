@@ -129,7 +129,7 @@ def test_view_model_survives_a_malformed_world_state():
 
 
 def test_bag_frames_agree_with_the_analysis(five_robot_bag):
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
     from ephem_analysis.view_model import load_bag
 
     meta, frames, steps = load_bag(five_robot_bag)
@@ -212,7 +212,7 @@ def test_view_cli_errors(args, message):
 def test_analyze_movie_writes_a_gif(five_robot_bag, tmp_path, artifact):
     from PIL import Image
 
-    from ephem_analysis.analyze import main
+    from ephem_analysis.analyze_main import main
 
     out = tmp_path / "movie.gif"
     assert main(["--movie", str(out), "--movie-frames", "6", "--quiet", str(five_robot_bag)]) == 0

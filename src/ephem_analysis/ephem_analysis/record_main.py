@@ -28,7 +28,7 @@ def main(argv: list[str]) -> int:
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
 
     from ephem_core.ros import spin as ros_spin
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_analysis.record_node import RecordNode
 
     writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)

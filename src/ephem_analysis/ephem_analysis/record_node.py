@@ -2,7 +2,7 @@
 
 It subscribes with the same reliable QoS and depth the publishers use, so in
 lockstep no message is lost, converts each message to the core dataclass
-and hands it to the same :class:`~ephem_analysis.bag_writer.BagWriter` the
+and hands it to the same :class:`~ephem_analysis.bags.BagWriter` the
 ``inproc`` engine uses: both backends produce the same bag.
 """
 
@@ -16,7 +16,7 @@ from ephem_core.ros import qos
 from ephem_core import topics
 from ephem_interfaces import msg as ros
 
-from ephem_analysis.bag_writer import BagError
+from ephem_analysis.bags import BagError
 
 
 class RecordNode(Node):

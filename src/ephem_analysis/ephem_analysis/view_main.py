@@ -71,7 +71,7 @@ def _make_server(store, port: int, verbose: bool):
 
 
 def replay(args: argparse.Namespace) -> int:
-    from ephem_analysis.bag_writer import BagError
+    from ephem_analysis.bags import BagError
     from ephem_analysis.view_model import load_bag
     from ephem_analysis.view_server import FrameStore
 

@@ -179,7 +179,7 @@ def frames_from_messages(model: ViewModel, messages: Iterable[tuple[str, Any]]) 
 
 def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], int]:
     """(meta, frames, steps recorded) of a bag, for the replay and the movie."""
-    from ephem_analysis.bag_reader import iter_messages, read_info
+    from ephem_analysis.bags import iter_messages, read_info
 
     info = read_info(path)
     meta = trial_meta(info["spec"], "replay")

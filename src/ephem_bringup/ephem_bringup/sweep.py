@@ -89,8 +89,8 @@ def _differences(stored: dict[str, Any], wanted: dict[str, Any], prefix: str = "
 
 def is_finished(run_dir: Path, spec: TrialSpec) -> bool:
     """True if the trial's bag is in place and was made with these settings (else SweepError)."""
-    from ephem_analysis.bag_reader import read_info
-    from ephem_analysis.bag_writer import BagError
+    from ephem_analysis.bags import read_info
+    from ephem_analysis.bags import BagError
 
     path = bag_path(run_dir, spec)
     if not path.exists():
@@ -175,7 +175,7 @@ def run_one(job: dict[str, Any], progress: Callable[[str, int, int], None] | Non
 
 def _run_inproc(spec: TrialSpec, partial: Path, storage: str,
                 report: Callable[[str, int, int], None] | None) -> None:
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
 
     from ephem_bringup.engine import run_trial
 
@@ -514,7 +514,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               "rerun the same command to retry them", file=sys.stderr)
     if not args.no_analysis:
         from ephem_analysis.analyze import analyze_run
-        from ephem_analysis.bag_writer import BagError
+        from ephem_analysis.bags import BagError
 
         try:
             analysis = analyze_run(args.out, args.out / ANALYSIS_DIR, jobs=args.jobs)

@@ -19,3 +19,7 @@ class SubtreeParseError(EphemError):
         super().__init__(f"{message} (at position {position})")
         self.reason = message
         self.position = position
+
+
+class BagError(EphemError):
+    """A bag cannot be written, read or recovered; the message starts with the bag's path."""

@@ -14,7 +14,7 @@ order), so its rows end at ``last /clock step`` (rounded down to the sample
 period) and :attr:`TrialResult.complete` is False.
 
 Every problem (missing, truncated, corrupt, unfinished or foreign bag) raises
-:class:`~ephem_analysis.bag_writer.BagError` whose message starts with the
+:class:`~ephem_core.errors.BagError` whose message starts with the
 bag's path.
 """
 
@@ -27,18 +27,15 @@ from typing import Any
 
 import yaml
 
+from ephem_core.errors import BagError
 from ephem_core.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
-from ephem_analysis.bag_writer import (
-    CLOCK_TYPE,
-    TYPE_DATACLASSES,
-    BagError,
-    decode_custom_data,
-    dt_ns_of,
-    is_unfinished,
-    from_ros,
-)
+from ephem_analysis.bags.provenance import decode_custom_data
+from ephem_analysis.bags.recovery import is_unfinished
+from ephem_analysis.bags.types import CLOCK_TYPE, TYPE_DATACLASSES, dt_ns_of, from_ros
 from ephem_analysis.metrics import MetricsAccumulator
+
+__all__ = ["STATE_TOPIC", "TrialResult", "iter_messages", "read_bag", "read_info"]
 
 STATE_TOPIC = "/world/state"
 # Topics the metrics need (plus /clock and /world/state for length and carrying).

@@ -1,0 +1,123 @@
+"""``analyze``: the command line of the analysis, of bag recovery and of the movie.
+
+Usage::
+
+    analyze RUN_DIR [--out OUT_DIR] [--jobs N]     # default OUT_DIR: RUN_DIR/analysis
+    analyze --recover BAG [BAG ...]                # make bags of killed writers readable
+    analyze --movie OUT.gif BAG                    # the trial as an animated GIF (MP4 with ffmpeg)
+
+What ``analyze RUN_DIR`` writes: :mod:`ephem_analysis.analyze`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ephem_core.errors import BagError
+
+from ephem_analysis.analyze import analyze_run
+from ephem_analysis.bags import recover_bag
+from ephem_analysis.discover import find_bags
+
+__all__ = ["build_parser", "entry_point", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="analyze",
+        description="Analyse a run folder of ephem bags: per-trial and per-condition CSV (also in the KT-BT "
+        "reference logs' columns), plots of targets collected and Knowledge% with 95% bands, and report.md "
+        "with a table and a verdict per finding of the study. Or, with --recover, make bags of killed "
+        "writers readable.",
+        epilog="Exit status: 0 all bags analysed, 1 some bags failed (named on stderr; the rest analysed), "
+        "2 nothing to analyse or bad arguments.",
+    )
+    parser.add_argument("run_dir", nargs="?", type=Path, help="folder holding the bags (searched recursively)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: RUN_DIR/analysis)")
+    parser.add_argument("--jobs", type=int, default=1, help="bags read in parallel (default 1)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--recover", nargs="+", type=Path, metavar="BAG",
+                        help="rebuild each BAG left unfinished by a killed writer (keeps the original storage "
+                        "file as <file>.killed) and exit")
+    parser.add_argument("--movie", type=Path, metavar="OUT.gif",
+                        help="instead of the analysis, render the bag RUN_DIR (or the one bag below it) to an "
+                        "animated GIF, or an MP4 when ffmpeg is installed: the arena with the curves beside it")
+    parser.add_argument("--movie-fps", type=float, default=10.0, help="frames per second of the movie (default 10)")
+    parser.add_argument("--movie-frames", type=int, default=None,
+                        help="at most this many frames, evenly spread (default: every /world/state)")
+    return parser
+
+
+def movie_main(args: argparse.Namespace) -> int:
+    """``analyze --movie OUT BAG``: see :mod:`ephem_analysis.movie`."""
+    from ephem_analysis.movie import MovieError, render_movie, stderr_progress
+
+    source = args.run_dir
+    bags = find_bags(source) if source.is_dir() else []
+    if len(bags) != 1:
+        found = f"{len(bags)} bags" if bags else "no bag"
+        print(f"analyze: --movie needs one bag, and {source} holds {found}; give the bag's folder", file=sys.stderr)
+        return 2
+    try:
+        result = render_movie(bags[0], args.movie, fps=args.movie_fps, max_frames=args.movie_frames,
+                              progress=None if args.quiet else stderr_progress("movie"))
+    except (MovieError, BagError) as error:
+        print(f"analyze: {error}", file=sys.stderr)
+        return 2
+    print(f"{result.path}: {result.frames} frames, {result.seconds:.1f} s, {result.bytes / 1e6:.2f} MB")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.recover:
+        status = 0
+        for bag in args.recover:
+            try:
+                result = recover_bag(bag)
+            except BagError as error:
+                print(f"analyze: {error}", file=sys.stderr)
+                status = 1
+                continue
+            if result.recovered:
+                print(f"{bag}: recovered {result.message_count} messages through step {result.last_step} "
+                      f"(original kept as {result.backup.name if result.backup else '-'})")
+            else:
+                print(f"{bag}: already complete, left as it is")
+        return status
+    if args.run_dir is None:
+        parser.error("RUN_DIR is required (or --recover BAG)")
+    if args.movie is not None:
+        return movie_main(args)
+    if args.jobs < 1:
+        parser.error("--jobs must be >= 1")
+    try:
+        analysis = analyze_run(args.run_dir, args.out, jobs=args.jobs, quiet=args.quiet)
+    except BagError as error:
+        print(f"analyze: {error}", file=sys.stderr)
+        return 2
+    for failure in analysis.failures:
+        print(f"analyze: FAILED {failure.message}", file=sys.stderr)
+    for note in analysis.notes:
+        print(f"analyze: note: {note}", file=sys.stderr)
+    if not args.quiet:
+        print(f"[analyze] {len(analysis.results)} bag(s) analysed, {len(analysis.failures)} failed; "
+              f"report: {analysis.out_dir / 'report.md'}", file=sys.stderr)
+        for finding in analysis.findings:
+            print(f"[analyze] finding {finding.number}: {finding.verdict}", file=sys.stderr)
+    return 1 if analysis.failures else 0
+
+
+def entry_point() -> None:
+    """Console script ``analyze``."""
+    from ephem_core.cli import run_main
+
+    run_main(main)
+
+
+if __name__ == "__main__":
+    entry_point()
