@@ -1,14 +1,19 @@
 """A hostile peer: floods /knowledge/query and /knowledge/response with bad and spoofed messages.
 
-    rogue_peer.py --robots N [--mode flood|race] [--rate MSGS_PER_S] [--big-every S]
-                  [--duration S]
+    rogue_peer.py --robots N [--mode flood|race] [--per-step K] [--big-every-steps B]
+                  [--rate MSGS_PER_S] [--big-every S] [--duration S]
 
 It waits for the trial's first ``/clock`` (so it never counts as one of the
 readers the robots wait for before step 0), then attacks until SIGINT,
 SIGTERM or ``--duration`` and prints ``RESULT {"sent": {category: count},
 ...}`` on stdout.
 
-``flood`` (the default) sends, round robin, at ``--rate`` messages/s:
+``flood`` (the default) sends, round robin, ``--per-step`` messages for
+every ``/clock`` step it hears from step 1 on (and a 1 MB string every
+``--big-every-steps`` steps), so the flood's size is a function of the
+trial's length, not of the machine's speed; or, with ``--per-step 0``, at
+``--rate`` messages/s of wall-clock time (a 1 MB string every
+``--big-every`` seconds), for benches:
 
 * ``foreign_sender``: responses and queries from names that are no robot
   of the trial (``rogue_7``, ``""``, a 10 kB name);
@@ -24,7 +29,8 @@ SIGTERM or ``--duration`` and prints ``RESULT {"sent": {category: count},
 * ``echo``: every genuine message heard, replayed at once with the same
   (sender, step, seq) and a poisoned content;
 * ``window``: stamps far in the past and the future;
-* ``oversized``: every ``--big-every`` seconds a 1 MB subtree string.
+* ``oversized``: a 1 MB subtree string (every ``--big-every-steps`` steps,
+  or every ``--big-every`` seconds).
 
 All of these arrive after the genuine message of the same (sender, step,
 seq) would (the step being collected was announced only after every robot
@@ -91,8 +97,12 @@ RACE_SENDERS = 1  # the last robot (the M robot of the test configs, which does 
 
 
 class Rogue:
-    def __init__(self, node, robots: int, mode: str, rate: float, big_every: float):
+    def __init__(self, node, robots: int, mode: str, rate: float, big_every: float, per_step: int = 0,
+                 big_every_steps: int = 0):
         self.node = node
+        self.per_step = per_step
+        self.big_every_steps = big_every_steps
+        self.flooded = 0  # steps flooded (per-step mode)
         self.robots = robots
         self.names = [f"robot_{i}" for i in range(robots)]
         self.mode = mode
@@ -118,9 +128,13 @@ class Rogue:
 
     def on_clock(self, message: Clock) -> None:
         ns = message.clock.sec * 1_000_000_000 + message.clock.nanosec
-        self.step = max(self.step, round(ns / 10_000_000))
+        step = round(ns / 10_000_000)
+        fresh = step > self.step
+        self.step = max(self.step, step)
         if self.mode == "race":
             self.race(self.step)
+        elif fresh and self.per_step > 0:
+            self.flood_step()
         if not self.listening:
             # Subscribe only now: before step 0 the robots count the readers of
             # their topics, and a rogue must not stand in for the recorder.
@@ -284,11 +298,21 @@ class Rogue:
             self.publish("race_unsolicited", self.spoof(target, 2, sender, valid_subtree(query.colour), query,
                                                         query.query_id + 5000))
 
+    def flood_step(self) -> None:
+        """Per-step mode: the quota for the step just announced (from step 1 on, see ``tick``)."""
+        if self.step < 1:
+            return
+        self.flooded += 1
+        for _ in range(self.per_step):
+            self.publish(*next(self.cycle)())
+        if self.big_every_steps > 0 and self.step % self.big_every_steps == 0:
+            self.publish("oversized", self.response(self.step - 1, 1, self.names[0], BIG, self.names[-1], 0))
+
     def tick(self, now: float) -> None:
         # From step 1 on: the flood stamps most messages with the step being
         # collected (the last /clock - 1); at step 0 that would be the current
         # step, whose genuine messages are not sent yet (the race mode's spoof).
-        if self.step < 1 or self.mode != "flood":
+        if self.step < 1 or self.mode != "flood" or self.per_step > 0:
             return
         category, message = next(self.cycle)()
         self.publish(category, message)
@@ -301,6 +325,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robots", type=int, required=True, help="robots in the trial (names to spoof)")
     parser.add_argument("--mode", choices=("flood", "race"), default="flood")
+    parser.add_argument("--per-step", type=int, default=0,
+                        help="flood messages per /clock step heard (0: flood at --rate per second instead)")
+    parser.add_argument("--big-every-steps", type=int, default=0,
+                        help="steps between 1 MB strings in per-step mode (0: none)")
     parser.add_argument("--rate", type=float, default=2000.0, help="flood messages per second")
     parser.add_argument("--big-every", type=float, default=0.5, help="seconds between 1 MB strings (0: none)")
     parser.add_argument("--duration", type=float, default=600.0, help="seconds at most")
@@ -310,7 +338,7 @@ def main() -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     node = rclpy.create_node("rogue")
-    rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every)
+    rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every, args.per_step, args.big_every_steps)
     executor = EventsExecutor()
     executor.add_node(node)
     start = time.monotonic()
@@ -319,7 +347,8 @@ def main() -> int:
     next_send = time.monotonic()
     attack_started = None
     while not stop["now"] and time.monotonic() < deadline:
-        wait = 0.05 if rogue.step < 0 or args.mode == "race" else max(0.0, min(0.005, next_send - time.monotonic()))
+        clocked = rogue.step < 0 or args.mode == "race" or args.per_step > 0  # nothing to send on a timer
+        wait = 0.05 if clocked else max(0.0, min(0.005, next_send - time.monotonic()))
         executor.spin_once(timeout_sec=wait)
         now = time.monotonic()
         if rogue.step >= 0 and attack_started is None:
@@ -335,7 +364,8 @@ def main() -> int:
     total = sum(rogue.sent.values())
     print("RESULT " + json.dumps({"sent": rogue.sent, "total": total, "seconds": round(elapsed, 2),
                                   "rate": round(total / elapsed, 1) if elapsed > 0 else 0.0,
-                                  "heard": rogue.heard, "last_step": rogue.step}), flush=True)
+                                  "heard": rogue.heard, "last_step": rogue.step, "flooded_steps": rogue.flooded,
+                                  "per_step": rogue.per_step}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -33,7 +33,11 @@ from .helpers import (
     without,
 )
 
-RATE = 1000  # rogue messages per second (plus a 1 MB string per second and an echo of every genuine one)
+# The flood's size is counted per step, so it does not depend on how fast the
+# machine runs the trial: PER_STEP rogue messages for every step from 1 on,
+# a 1 MB string every BIG_EVERY steps, and an echo of every genuine message.
+PER_STEP = 8
+BIG_EVERY = 100
 HONEST_STATE_FIELDS = ("robot", "step", "event", "event_colour", "innate_mask", "learned_mask", "learned_at",
                        "grafted", "forgotten", "evicted", "duplicates", "queries_sent", "responses_sent")
 
@@ -66,8 +70,8 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     # machine (shared with other jobs) the timeouts must cover that backlog, or
     # the world would count slow robots as missing (a result the test would see).
     # The rogue starts first and attacks from the first /clock on.
-    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)), "--rate", str(RATE),
-                              "--big-every", "1.0"])
+    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)),
+                              "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)])
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30"),
                         agents_extra=("--barrier-timeout", "30"))
     try:
@@ -118,7 +122,11 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
           f"{dict(reasons)}; agents RSS before {before} kB, growth {growth} kB, peak in the first half / "
           f"overall {halves} kB; "
           f"genuine messages {len(genuine)}, all in the bag; grafts {len(grafts)}")
-    assert sent["total"] > 5000 and sent["sent"].get("oversized", 0) >= 3 and sent["sent"].get("echo", 0) > 0
+    # The rogue heard every step and sent its quota for each: the flood's size is fixed by the trial.
+    steps = spec.iterations - 1  # steps 1 .. N-1
+    assert sent["last_step"] == spec.iterations - 1 and sent["flooded_steps"] == steps, sent
+    assert sent["total"] - sent["sent"].get("echo", 0) == (PER_STEP * steps + steps // BIG_EVERY), sent
+    assert sent["sent"]["oversized"] == steps // BIG_EVERY and sent["sent"].get("echo", 0) > 0, sent
     assert refused >= sent["total"]  # each of 10 robots refuses what reaches it
     # Bounded, but only by the readers' history depth times the message size: 1 MB strings
     # sitting in a backlog of 4096-deep DDS histories (docs/robustness.md, "Memory").

@@ -15,7 +15,7 @@ import pytest
 from ephem_analysis.bag_reader import iter_messages, read_bag
 from ephem_analysis.bag_writer import BagError
 
-from .helpers import THREE, alive, children_of, module, start, stop, trial_args, wait_until
+from .helpers import THREE, alive, children_of, module, start, stop, trial_args, wait_idle, wait_until
 
 FLUSH = 200  # --flush-every of the recorders: a SIGKILL loses at most this many iterations
 LONG = 100_000  # iterations: the trials are stopped long before their end
@@ -69,7 +69,8 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
     world.wait_for("progress 5000/", 60)
     # Freeze the world so the recorders catch up and hold the same steps, then SIGKILL two, SIGINT one.
     os.kill(world.process.pid, signal.SIGSTOP)
-    time.sleep(1.5)
+    for name in ("int", "kill_mcap", "kill_sqlite3"):  # each has taken everything off the wire
+        wait_idle(recorders[name].process.pid)
     for name in ("kill_mcap", "kill_sqlite3"):
         os.kill(recorders[name].process.pid, signal.SIGKILL)
         recorders[name].finish(name, 10, codes=(-signal.SIGKILL,))
