@@ -16,14 +16,12 @@ Tests that use ``ros_domain`` are marked ``ros`` automatically
 
 from __future__ import annotations
 
-import fcntl
 import importlib.util
 import itertools
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -40,11 +38,12 @@ for _package in ("ephem_core", "ephem_agent", "ephem_world", "ephem_analysis", "
     if _path not in sys.path:
         sys.path.append(_path)
 
-# Valid ROS domain ids are 0..232 with Fast DDS's default ports (0..101 on
-# every platform); 0 is everybody's default, so tests stay in 1..101.
-DOMAIN_FIRST, DOMAIN_LAST = 1, 101
+from ephem_core.domain_ids import HIGHEST, PRIVATE_FIRST, try_lock  # noqa: E402  (after the path fallback)
+
+# The project's one rule (ephem_core.domain_ids): 0..101, and 0 is everybody's
+# default, so tests stay in 1..101.
+DOMAIN_FIRST, DOMAIN_LAST = PRIVATE_FIRST, HIGHEST
 _domains_taken = itertools.count()
-LOCK_DIR = Path(tempfile.gettempdir())
 
 
 @dataclass
@@ -64,13 +63,9 @@ def _lock_domain(first_choice: int) -> tuple[int, int]:
     while True:
         for offset in range(span):
             domain = DOMAIN_FIRST + (first_choice - DOMAIN_FIRST + offset) % span
-            fd = os.open(LOCK_DIR / f"ephem-ros-domain-{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                os.close(fd)
-                continue
-            return domain, fd
+            fd = try_lock(domain)
+            if fd is not None:
+                return domain, fd
         if time.monotonic() > deadline:
             raise RuntimeError(f"all ROS domain ids {DOMAIN_FIRST}..{DOMAIN_LAST} are held by other test processes")
         time.sleep(0.2)

@@ -14,17 +14,24 @@ from __future__ import annotations
 
 import argparse
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO
 
 from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_core.config.trial import load_experiment
+
+
+POLL = 0.2  # s between looks at the children while the world is quiet
 
 
 class SwarmError(EphemError):
@@ -51,11 +58,27 @@ class Processes:
     signalled: set[str] = field(default_factory=set)
 
     def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
-        handle = open(log, "w")
-        proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, preexec_fn=_stop_with_parent)
+        """``python -m args`` with stdout and stderr to ``log`` (the child holds the file; we close our copy)."""
+        with open(log, "w") as handle:
+            proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, preexec_fn=_stop_with_parent)
         self.procs[name] = proc
         return proc
+
+    def start_piped(self, name: str, args: list[str], env: dict[str, str]) -> subprocess.Popen:
+        """``python -m args`` with its output (text) on a pipe to us: the world, whose progress we relay."""
+        proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+                                preexec_fn=_stop_with_parent)
+        self.procs[name] = proc
+        return proc
+
+    def dead_helper(self, main: str) -> str | None:
+        """A child other than ``main`` that has exited non-zero, if any."""
+        for name, proc in self.procs.items():
+            if name != main and proc.poll() not in (None, 0):
+                return name
+        return None
 
     def interrupt(self, name: str) -> None:
         """SIGINT to one child; remembered, so its exit 130 is not taken for the user's Ctrl-C."""
@@ -88,6 +111,45 @@ class Processes:
                 if p.returncode not in (0, None)]
 
 
+def _read_lines(stream: IO[str], lines: queue.Queue[str | None]) -> None:
+    for line in stream:
+        lines.put(line)
+    lines.put(None)  # end of file: the world has exited (or closed its output)
+
+
+def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, quiet: bool) -> None:
+    """Copy the world's output to ``log`` and its progress to stderr until it exits.
+
+    Every ``POLL`` seconds, whether or not the world printed anything, the
+    other children are looked at: when one has died (an agents process that
+    crashed at start-up, say) the world is stopped at once instead of waiting
+    for its start-up timeout.
+    """
+    lines: queue.Queue[str | None] = queue.Queue()
+    threading.Thread(target=_read_lines, args=(world.stdout, lines), daemon=True).start()
+    stopping = False
+    # Line-buffered: the log shows the trial as it goes (tail -f world.log).
+    with open(log, "w", buffering=1) as world_log:
+        while True:
+            try:
+                line = lines.get(timeout=POLL)
+            except queue.Empty:
+                line = ""
+            if line is None:
+                break
+            if line:
+                world_log.write(line)
+                if line.startswith("progress") and not quiet:
+                    # One line rewritten in place on a terminal, a line each in a log.
+                    tty = sys.stderr.isatty()
+                    start, end = ("\r", "") if tty else ("", "\n")
+                    print(f"{start}{label}: {line.strip()}", end=end, file=sys.stderr, flush=True)
+            if not stopping and processes.dead_helper("world") is not None:
+                stopping = True
+                processes.interrupt("world")
+    world.wait()
+
+
 def split_robots(n: int, groups: int) -> list[str]:
     """Contiguous robot ranges for ``groups`` processes, e.g. ['0-24', '25-49']."""
     groups = max(1, min(groups, n))
@@ -111,8 +173,7 @@ def run_trial_ros(
     """Run one ROS trial to completion; raises SwarmError if a part failed."""
     experiment = load_experiment(config)
     spec = experiment.spec(condition, trial, iterations)
-    if not 0 <= domain_id <= 232:
-        raise ConfigError(f"--domain-id: must be in 0..232, got {domain_id}")
+    check_domain_id(domain_id)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
@@ -134,23 +195,8 @@ def run_trial_ros(
         world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout)]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
-        world = subprocess.Popen([sys.executable, "-m", *world_args], env=env, stdout=subprocess.PIPE,
-                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-                                 preexec_fn=_stop_with_parent)
-        processes.procs["world"] = world
-        # Line-buffered: the log shows the trial as it goes (tail -f world.log).
-        with open(logs / "world.log", "w", buffering=1) as world_log:
-            for line in world.stdout:
-                world_log.write(line)
-                if line.startswith("progress") and not quiet:
-                    # One line rewritten in place on a terminal, a line each in a log.
-                    tty = sys.stderr.isatty()
-                    start, end = ("\r", "") if tty else ("", "\n")
-                    print(f"{start}{spec.name}: {line.strip()}", end=end, file=sys.stderr, flush=True)
-                for name, proc in processes.procs.items():
-                    if name != "world" and proc.poll() not in (None, 0):
-                        processes.interrupt("world")
-        world.wait()
+        world = processes.start_piped("world", world_args, env)
+        relay(world, processes, logs / "world.log", spec.name, quiet)
         if not quiet and sys.stderr.isatty():
             print(file=sys.stderr)
     except KeyboardInterrupt:
@@ -176,12 +222,14 @@ def main(argv: list[str]) -> int:
     add_trial_arguments(parser)
     parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs")
     parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into")
-    parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID of every process of the trial, 0..101 (default: $ROS_DOMAIN_ID or 0)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help="seconds the world waits for a robot's command before treating it as idle")
     parser.add_argument("--no-record", action="store_true", help="run without a recorder")
     args = parser.parse_args(argv)
+    domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
     experiment = load_experiment(args.config)
@@ -205,7 +253,7 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        run_trial_ros(args.config, condition, args.trial, bag, args.domain_id, args.iterations,
+        run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
                       args.agent_processes, args.storage, args.command_timeout, log_dir=out)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "

@@ -45,6 +45,7 @@ from typing import Any
 
 import yaml
 
+from ephem_core.domain_ids import HIGHEST as MAX_DOMAIN
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_core.config.trial import TrialSpec, load_experiment
@@ -52,7 +53,6 @@ from ephem_core.config.trial import TrialSpec, load_experiment
 PARTIAL_DIR = ".partial"
 ANALYSIS_DIR = "analysis"
 DOMAIN_BASE = 10
-MAX_DOMAIN = 101  # highest ROS_DOMAIN_ID that is safe on every platform
 LOCK_FILE = ".sweep.lock"
 
 

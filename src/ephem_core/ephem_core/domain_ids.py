@@ -1,0 +1,79 @@
+"""``ROS_DOMAIN_ID``: the one rule that swarm, sweep, ``scripts/demo`` and the tests apply.
+
+Fast DDS puts domain ``d`` on UDP ports from ``7400 + 250 d``. From ``d = 102``
+on, those ports fall into Linux's ephemeral range (32768-60999), where the
+kernel may have handed them to another socket already; above 232 they pass
+65535. So ephem accepts 0..101, the range the ROS 2 documentation calls safe
+on every platform. 0 is everybody's default; a run that wants a domain of its
+own picks one in 1..101 (:func:`pick_free`), and the tests lock theirs with
+the same lock files (:func:`try_lock`), so a demo never lands on a domain a
+test holds.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import sys
+import tempfile
+from pathlib import Path
+
+from ephem_core.errors import ConfigError
+
+__all__ = ["DEFAULT", "HIGHEST", "LOWEST", "PRIVATE_FIRST", "check_domain_id", "domain_id_from_env", "pick_free",
+           "try_lock"]
+
+LOWEST = 0
+HIGHEST = 101
+DEFAULT = 0
+PRIVATE_FIRST = 1  # the lowest id a run takes for itself (0 is the shared default)
+LOCK_DIR = Path(tempfile.gettempdir())
+
+
+def check_domain_id(value: int, what: str = "--domain-id") -> int:
+    """``value`` if it is a usable ROS_DOMAIN_ID, else a ConfigError naming ``what``."""
+    if not LOWEST <= value <= HIGHEST:
+        raise ConfigError(f"{what}: must be in {LOWEST}..{HIGHEST} (safe on every platform), got {value}")
+    return value
+
+
+def domain_id_from_env(environ: dict[str, str] | None = None) -> int:
+    """``ROS_DOMAIN_ID`` of the environment (DEFAULT when unset), checked."""
+    text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return DEFAULT
+    try:
+        value = int(text)
+    except ValueError:
+        raise ConfigError(f"ROS_DOMAIN_ID: not an integer: {text!r}") from None
+    return check_domain_id(value, "ROS_DOMAIN_ID")
+
+
+def try_lock(domain: int) -> int | None:
+    """Take the lock file of ``domain``: its fd (held until closed), or None if another process holds it."""
+    fd = os.open(LOCK_DIR / f"ephem-ros-domain-{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def pick_free(rng: random.Random | None = None) -> int:
+    """A random id in PRIVATE_FIRST..HIGHEST whose lock no process holds now (any id if all are held)."""
+    ids = list(range(PRIVATE_FIRST, HIGHEST + 1))
+    (rng or random.Random()).shuffle(ids)
+    for domain in ids:
+        fd = try_lock(domain)
+        if fd is not None:
+            os.close(fd)
+            return domain
+    return ids[0]
+
+
+if __name__ == "__main__":
+    # `python -m ephem_core.domain_ids`: print a free private id (scripts/demo).
+    print(pick_free())
+    sys.exit(0)

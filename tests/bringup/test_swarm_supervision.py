@@ -1,0 +1,109 @@
+"""How swarm looks after its children (issue 12, bugs 4 and 5) and the one ROS_DOMAIN_ID rule (bug 6).
+
+No DDS here: the children are plain Python processes standing in for the
+world and the agents.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ephem_bringup import swarm, sweep
+from ephem_core import domain_ids
+from ephem_core.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+THREE = str(ROOT / "tests" / "data" / "three_robots.yaml")
+
+
+def open_paths() -> set[str]:
+    fds = Path("/proc/self/fd")
+    paths = set()
+    for fd in fds.iterdir():
+        try:
+            paths.add(os.readlink(fd))
+        except OSError:
+            pass
+    return paths
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc (Linux)")
+def test_swarm_keeps_no_log_file_open(tmp_path):
+    processes = swarm.Processes()
+    log = tmp_path / "agents0.log"
+    proc = processes.start("agents0", ["json.tool", "--help"], dict(os.environ), log)
+    assert str(log) not in open_paths()  # the child holds it, we do not
+    assert proc.wait(timeout=60) == 0
+    assert "usage" in log.read_text()
+
+
+def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tmp_path):
+    processes = swarm.Processes()
+    # A world that says nothing for a minute (as one waiting for its robots does)...
+    world = processes.start_piped("world", ["timeit", "-n", "1", "import time; time.sleep(60)"], dict(os.environ))
+    # ...and an agents process that dies at start-up (json.tool on a missing file exits 2).
+    processes.start("agents0", ["json.tool", str(tmp_path / "missing.json")], dict(os.environ),
+                    tmp_path / "agents0.log")
+    swarm.relay(world, processes, tmp_path / "world.log", "t", quiet=True)
+    # relay returns only once the world has exited: it was stopped by us,
+    # not by the end of its minute (which would exit 0 and leave it unsignalled).
+    assert processes.signalled == {"world"}
+    assert world.returncode != 0
+    assert "agents0 exited with 2" in processes.failures()
+
+
+def test_domain_id_rule_is_one_range():
+    assert (domain_ids.LOWEST, domain_ids.HIGHEST) == (0, 101)
+    assert domain_ids.check_domain_id(101) == 101
+    for bad in (-1, 102, 232):
+        with pytest.raises(ConfigError, match=r"--domain-id: must be in 0\.\.101"):
+            domain_ids.check_domain_id(bad)
+    assert sweep.MAX_DOMAIN == domain_ids.HIGHEST
+    assert domain_ids.domain_id_from_env({}) == 0
+    assert domain_ids.domain_id_from_env({"ROS_DOMAIN_ID": " 7 "}) == 7
+    with pytest.raises(ConfigError, match="ROS_DOMAIN_ID: not an integer"):
+        domain_ids.domain_id_from_env({"ROS_DOMAIN_ID": "seven"})
+    with pytest.raises(ConfigError, match="ROS_DOMAIN_ID: must be in"):
+        domain_ids.domain_id_from_env({"ROS_DOMAIN_ID": "150"})
+
+
+@pytest.mark.parametrize("args, env, needle", [
+    (["--domain-id", "150"], {}, "--domain-id: must be in 0..101"),
+    ([], {"ROS_DOMAIN_ID": "200"}, "ROS_DOMAIN_ID: must be in 0..101"),
+])
+def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
+    out = subprocess.run([sys.executable, "-m", "ephem_bringup.swarm", "--config", THREE, "--out",
+                          str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, **env}, stdin=subprocess.DEVNULL)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.startswith("error: ") and needle in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_demo_picks_a_private_domain_no_test_holds():
+    assert "python -m ephem_core.domain_ids" in (ROOT / "scripts" / "demo").read_text()
+    keep = 57
+    held = []
+    try:
+        for domain in range(domain_ids.PRIVATE_FIRST, domain_ids.HIGHEST + 1):
+            if domain != keep:
+                fd = domain_ids.try_lock(domain)
+                if fd is not None:
+                    held.append(fd)
+        probe = domain_ids.try_lock(keep)
+        if probe is None:
+            pytest.skip(f"domain {keep} is held by another test process")
+        os.close(probe)
+        assert domain_ids.pick_free(random.Random(1)) == keep
+        out = subprocess.run([sys.executable, "-m", "ephem_core.domain_ids"], capture_output=True, text=True,
+                             timeout=60, check=True)
+        assert out.stdout.strip() == str(keep)
+    finally:
+        for fd in held:
+            os.close(fd)
