@@ -85,3 +85,71 @@ def test_ros_backend_without_the_launcher_fails_clearly(study_like, tmp_path, ca
     err = capsys.readouterr().err
     assert "--backend ros needs ephem_bringup.swarm" in err
     assert not (tmp_path / "r").exists()
+
+
+def test_a_line_per_finished_trial_without_a_terminal(study_run):
+    from ephem_analysis.bag_reader import read_bag
+
+    from ephem_bringup.sweep.jobs import TrialOutcome as Outcome
+    from ephem_bringup.sweep.progress import trial_line
+
+    last = read_bag(study_run / "T1K" / "T1K_trial01").rows[-1]
+    outcome = Outcome("T1K_trial01", "T1K", True, 2.345, 300, trial=1, targets=int(last["delivered"]),
+                      knowledge_pct=last["knowledge_pct"])
+    stream = io.StringIO()
+    progress = Progress(total_trials=2, total_steps=600, skipped=0, stream=stream)
+    progress.finished(outcome, 300)
+    assert stream.getvalue() == (f"[sweep] T1K trial 1: 2.3 s, {int(last['delivered'])} targets, "
+                                 f"Knowledge% {last['knowledge_pct']:.1f} [1/2 trials]\n")
+
+
+def test_sweep_prints_each_trial_with_its_final_figures(study_like, study_run, tmp_path):
+    from ephem_analysis.bag_reader import read_bag
+
+    run = tmp_path / "run"
+    out = io.StringIO()
+    outcomes = run_sweep(study_like, run, conditions=["T1K", "NL"], stream=out)
+    assert len(outcomes) == 4 and all(o.ok for o in outcomes)
+    lines = out.getvalue().splitlines()
+    for condition in ("T1K", "NL"):
+        for trial in (0, 1):
+            last = read_bag(study_run / condition / f"{condition}_trial{trial:02d}").rows[-1]
+            wanted = (f"[sweep] {condition} trial {trial}: ", f" s, {int(last['delivered'])} targets, "
+                      f"Knowledge% {last['knowledge_pct']:.1f} [")
+            assert [line for line in lines if line.startswith(wanted[0]) and wanted[1] in line], (wanted, lines)
+
+
+def test_every_option_has_help_showing_its_default_and_no_markup():
+    parser = sweep.build_parser()
+    for action in parser._actions:
+        if action.dest in ("help", "experiment"):
+            continue
+        assert action.help and ("(default: " in action.help or "(required)" in action.help), action.dest
+    text = parser.format_help()
+    assert "``" not in text and ":mod:" not in text and "::" not in text
+
+
+def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
+    """--domain-base N: a serial ros sweep's trials run on domain N (the pool's slot k on N + k)."""
+    from ephem_analysis.bag_writer import BagWriter
+
+    from ephem_bringup.engine import run_trial
+    from ephem_bringup.sweep import trial as sweep_trial
+    from ephem_core.config.trial import load_experiment
+
+    domains = []
+
+    def launcher(config, condition, trial, bag, domain_id, iterations):  # records what sweep asked for
+        domains.append(domain_id)
+        spec = load_experiment(config).spec(condition, trial, iterations)
+        with BagWriter(bag, spec.to_dict()) as writer:
+            run_trial(spec, sinks=[writer])
+
+    monkeypatch.setattr(sweep_trial, "load_ros_runner", lambda: launcher)
+    monkeypatch.setattr("ephem_bringup.sweep.run.load_ros_runner", lambda: launcher)
+    code = sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--conditions", "NL", "--trials", "2",
+                       "--iterations", "100", "--backend", "ros", "--domain-base", "42", "--no-analysis"])
+    assert code == 0 and domains == [42, 42]
+    with pytest.raises(SystemExit):
+        sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--backend", "ros", "--domain-base", "100",
+                    "--jobs", "3"])

@@ -1,0 +1,44 @@
+"""``sweep``: run an experiment's conditions x trials, one bag per trial, then analyse the run.
+
+Usage (``sweep --help`` has every option)::
+
+    sweep EXPERIMENT.yaml --out RUN_DIR [--conditions A,B] [--trials N] [--iterations N]
+          [--jobs N] [--backend inproc|ros] [--domain-base N] [--storage mcap|sqlite3] [--no-analysis]
+
+Layout of ``RUN_DIR``::
+
+    RUN_DIR/<condition>/<condition>_trialNN/     one finished bag per trial
+    RUN_DIR/<condition>/.partial/<name>/         a trial being written
+    RUN_DIR/analysis/                            the analysis (``analyze``), at the end
+    RUN_DIR/logs/<name>/                         process logs of ``--backend ros`` trials
+    RUN_DIR/sweep.yaml                           how the run was made (last invocation)
+
+A trial is written under ``.partial`` and renamed into place only once its
+bag is closed, so a finished-looking bag is always complete. Rerunning the
+same command resumes: finished trials are skipped (after checking that
+their bag was made with the same settings), unfinished ones start over.
+``--jobs N`` runs N trials at a time in worker processes (``spawn``); with
+``--backend ros`` each worker has its own ``ROS_DOMAIN_ID`` (``--domain-base``
++ slot), so parallel trials never hear each other. Progress and an ETA go
+to stderr, and a line per finished trial.
+
+The modules: :mod:`.layout` (RUN_DIR, resume, lock, manifest), :mod:`.jobs`
+(the typed plan), :mod:`.trial` (one trial), :mod:`.local_pool` (this
+machine's runner), :mod:`.progress`, :mod:`.run` (the sweep) and
+:mod:`.cli`.
+
+Exit status: 0 done, 1 some trials (or bags in the analysis) failed,
+2 bad arguments or config, 130 interrupted (rerun to resume).
+"""
+
+from ephem_bringup.sweep.cli import build_parser, entry_point, main
+from ephem_bringup.sweep.jobs import Backend, Storage, TrialJob, TrialOutcome, plan_jobs
+from ephem_bringup.sweep.layout import SweepError, bag_path, is_finished, partial_path
+from ephem_bringup.sweep.progress import Progress
+from ephem_bringup.sweep.run import run_sweep
+from ephem_bringup.sweep.trial import load_ros_runner
+
+__all__ = [
+    "Backend", "Progress", "Storage", "SweepError", "TrialJob", "TrialOutcome", "bag_path", "build_parser",
+    "entry_point", "is_finished", "load_ros_runner", "main", "partial_path", "plan_jobs", "run_sweep",
+]

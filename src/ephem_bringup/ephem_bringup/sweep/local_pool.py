@@ -1,0 +1,109 @@
+"""The default runner: trials in this process (``--jobs 1``) or in a pool of N local worker processes.
+
+Pool workers are started with ``spawn``; each takes a slot 0..N-1 for its
+life, and with ``--backend ros`` runs its trials on ROS domain
+``domain_base + slot``, so parallel trials never hear each other.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import queue as queue_module
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any
+
+from ephem_bringup.sweep.jobs import TrialJob, TrialOutcome
+from ephem_bringup.sweep.progress import Progress
+from ephem_bringup.sweep.trial import run_in_place
+
+# The worker process's state, set once by _init_worker.
+_progress_queue: Any = None
+_slot = 0
+
+Record = Callable[[TrialOutcome, TrialJob], None]
+
+
+def run_serial(jobs: Sequence[TrialJob], progress: Progress, record: Record) -> None:
+    for job in jobs:
+        record(run_in_place(job, job.domain_base, progress.step), job)
+
+
+def run_pool(jobs: Sequence[TrialJob], workers: int, progress: Progress, record: Record) -> None:
+    context = multiprocessing.get_context("spawn")
+    progress_queue = context.Queue()
+    slots = context.Queue()
+    for slot in range(workers):
+        slots.put(slot)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
+                               initargs=(progress_queue, slots))
+    try:
+        futures = {pool.submit(_pool_trial, job): job for job in jobs}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            _drain(progress_queue, progress)
+            for future in done:
+                job = futures[future]
+                try:
+                    outcome = future.result()
+                except Exception as error:  # noqa: BLE001  a worker died
+                    outcome = TrialOutcome(job.name, job.spec.condition, False, 0.0, 0,
+                                           f"{job.name}: worker failed: {type(error).__name__}: {error}",
+                                           trial=job.spec.trial)
+                record(outcome, job)
+            progress.show()
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _init_worker(progress_queue: Any, slots: Any) -> None:
+    global _progress_queue, _slot
+    _progress_queue = progress_queue
+    _slot = slots.get()
+
+
+def _report(name: str, done: int, total: int) -> None:
+    try:
+        _progress_queue.put_nowait((name, done, total))
+    except Exception:  # noqa: BLE001  progress is best effort
+        pass
+
+
+def _pool_trial(job: TrialJob) -> TrialOutcome:
+    try:
+        return run_in_place(job, job.domain_base + _slot, _report)
+    except KeyboardInterrupt:
+        # Stop here (the bag is closed, under .partial) instead of letting
+        # the pool hand this worker the next trial.
+        os._exit(130)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the workers now (their trials stay under .partial)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public API for this
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + 10.0
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+
+
+def _drain(progress_queue: Any, progress: Progress) -> None:
+    while True:
+        try:
+            name, done, total = progress_queue.get_nowait()
+        except queue_module.Empty:
+            return
+        except (EOFError, OSError):
+            return
+        if done < total:
+            progress.running[name] = done

@@ -1,0 +1,66 @@
+"""The sweep itself: plan the trials not yet finished, run them on the chosen runner, tidy up."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ephem_core.config.trial import load_experiment
+
+from ephem_bringup.sweep.jobs import DOMAIN_BASE, Backend, Storage, TrialJob, TrialOutcome, plan_jobs
+from ephem_bringup.sweep.layout import SweepError, is_finished, lock_run_dir, tidy_partials, write_manifest
+from ephem_bringup.sweep.local_pool import run_pool, run_serial
+from ephem_bringup.sweep.progress import Progress
+from ephem_bringup.sweep.trial import load_ros_runner
+
+
+def run_sweep(
+    experiment_path: Path,
+    run_dir: Path,
+    conditions: list[str] | None = None,
+    trials: int | None = None,
+    iterations: int | None = None,
+    jobs: int = 1,
+    backend: Backend | str = Backend.INPROC,
+    storage: Storage | str = Storage.MCAP,
+    stream: Any = None,
+    command: str | None = None,
+    domain_base: int = DOMAIN_BASE,
+) -> list[TrialOutcome]:
+    """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped)."""
+    backend, storage = Backend(backend), Storage(storage)
+    experiment = load_experiment(experiment_path)
+    specs = experiment.all_specs(conditions, trials, iterations)
+    if backend is Backend.ROS:
+        load_ros_runner()  # fail now, not in every worker
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SweepError(f"{run_dir}: cannot create run folder ({error.strerror or error})") from None
+    run_dir = run_dir.resolve()
+    lock = lock_run_dir(run_dir)
+    try:
+        todo = [s for s in specs if not is_finished(run_dir, s)]
+        write_manifest(run_dir, experiment_path, specs, backend.value, storage.value, command, "local")
+        work = plan_jobs(todo, run_dir, experiment_path, backend, storage, domain_base)
+        progress = Progress(len(todo), sum(s.iterations for s in todo), len(specs) - len(todo), stream)
+        outcomes: list[TrialOutcome] = []
+
+        def record(outcome: TrialOutcome, job: TrialJob) -> None:
+            outcomes.append(outcome)
+            progress.finished(outcome, job.spec.iterations)
+
+        where = f"on {min(jobs, max(1, len(todo)))} job(s)"
+        progress.say(f"[sweep] {experiment.name}: {len(specs)} trials, {len(specs) - len(todo)} already done, "
+                     f"running {len(todo)} {where}, backend {backend.value}, storage {storage.value}")
+        if not work:
+            pass
+        elif jobs <= 1 or len(work) <= 1:
+            run_serial(work, progress, record)
+        else:
+            run_pool(work, jobs, progress, record)
+        progress.close()
+        tidy_partials(run_dir, specs)
+        return outcomes
+    finally:
+        lock.close()
