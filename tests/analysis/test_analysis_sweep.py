@@ -91,7 +91,6 @@ def test_a_line_per_finished_trial_without_a_terminal(study_run):
     from ephem_analysis.bag_reader import read_bag
 
     from ephem_bringup.sweep.jobs import TrialOutcome as Outcome
-    from ephem_bringup.sweep.progress import trial_line
 
     last = read_bag(study_run / "T1K" / "T1K_trial01").rows[-1]
     outcome = Outcome("T1K_trial01", "T1K", True, 2.345, 300, trial=1, targets=int(last["delivered"]),
