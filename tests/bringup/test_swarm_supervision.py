@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from ephem_bringup import swarm, sweep
+from ephem_bringup import swarm
+from ephem_bringup.sweep import jobs as sweep_jobs
 from ephem_core import domain_ids
 from ephem_core.errors import ConfigError
 
@@ -64,7 +65,7 @@ def test_domain_id_rule_is_one_range():
     for bad in (-1, 102, 232):
         with pytest.raises(ConfigError, match=r"--domain-id: must be in 0\.\.101"):
             domain_ids.check_domain_id(bad)
-    assert sweep.MAX_DOMAIN == domain_ids.HIGHEST
+    assert sweep_jobs.MAX_DOMAIN == domain_ids.HIGHEST
     assert domain_ids.domain_id_from_env({}) == 0
     assert domain_ids.domain_id_from_env({"ROS_DOMAIN_ID": " 7 "}) == 7
     with pytest.raises(ConfigError, match="ROS_DOMAIN_ID: not an integer"):
