@@ -13,7 +13,7 @@ help:
 	@echo "make test       run the test suite"
 	@echo "make shell      a bash shell with everything sourced (same as: source scripts/env.sh)"
 	@echo "make bootstrap  create .venv and build the workspace (done by the others when needed)"
-	@echo "make lint       ruff over src/ and tests/"
+	@echo "make lint       ruff over the repository, mypy --strict over ephem_core (mypy.ini)"
 	@echo "make clean      remove build/ install/ log/ (keeps .venv); make distclean also removes .venv"
 	@echo "scripts/run <entry_point> [args]   run any entry point (like ros2 run)"
 
@@ -29,8 +29,10 @@ test:
 shell:
 	@source scripts/env.sh && exec bash --rcfile <(echo '[ -f ~/.bashrc ] && source ~/.bashrc; source "$$EPHEM_ROOT/scripts/env.sh"; PS1="(ephem) $${PS1:-\$$ }"') -i
 
+# ruff over every Python file of the repository (ruff.toml), mypy --strict over
+# the typed core (mypy.ini); .ci/run runs it before the tests.
 lint:
-	@source scripts/env.sh && ruff check src tests
+	@source scripts/env.sh && ruff check . && mypy --strict -p ephem_core
 
 clean:
 	rm -rf build install log

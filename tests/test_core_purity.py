@@ -1,29 +1,51 @@
 """The functional core imports no ROS client library: it runs in-process and in unit tests.
 
-Only the ROS shell (``*_node``, ``*_main`` modules and ``ephem_core.ros``) may
-import rclpy or the generated messages.
+Only the ROS shell may import rclpy or the generated messages when imported:
+``*_node`` modules and ``ephem_core.ros``. Every other module of src/ (the
+brain, the world, the analysis, the engine, the ``*_main`` entry points, which
+import their node only once the arguments are checked) is found on disk and
+must import without them.
 """
 
 import os
 import subprocess
 import sys
+from pathlib import Path
 
-CORE = [
-    "ephem_agent.brain", "ephem_agent.codec", "ephem_agent.memory", "ephem_agent.trees",
-    "ephem_agent.behaviours", "ephem_agent.fast_tick", "ephem_core.config.experiment", "ephem_core.seeding",
-    "ephem_core.config.world", "ephem_world.grid", "ephem_world.world", "ephem_world.lockstep",
-    "ephem_bringup.engine", "ephem_core.config.trial",
-    "ephem_analysis.metrics", "ephem_core.domain", "ephem_core.messages", "ephem_core.arena",
-    "ephem_core.palette", "ephem_core.errors", "ephem_core.topics", "ephem_core.cli", "ephem_core.config.brain",
-]
+SRC = Path(__file__).resolve().parents[1] / "src"
+ROS_MODULES = ("rclpy", "rosidl_runtime_py", "ephem_interfaces", "geometry_msgs", "std_msgs", "rosgraph_msgs",
+               "visualization_msgs")
+
+
+def is_ros_shell(module: str) -> bool:
+    return module.startswith("ephem_core.ros.") or module.rsplit(".", 1)[-1].endswith("_node")
+
+
+def all_modules() -> list[str]:
+    modules = []
+    for path in sorted(SRC.glob("ephem_*/ephem_*/**/*.py")):
+        parts = path.relative_to(SRC).with_suffix("").parts[1:]
+        if parts[-1] == "__main__":
+            continue  # runs the program when imported
+        modules.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return modules
+
+
+def test_the_rule_finds_the_shell_and_the_core():
+    modules = all_modules()
+    shell = [m for m in modules if is_ros_shell(m)]
+    assert {"ephem_agent.agent_node", "ephem_world.world_node", "ephem_core.ros.qos"} <= set(shell)
+    assert {"ephem_agent.brain", "ephem_world.world", "ephem_bringup.engine", "ephem_core.messages",
+            "ephem_agent.agents_main"} <= set(modules) - set(shell)
 
 
 def test_core_modules_import_without_rclpy():
+    core = [m for m in all_modules() if not is_ros_shell(m)]
     code = (
         "import importlib, sys\n"
-        f"for name in {CORE!r}: importlib.import_module(name)\n"
+        f"for name in {core!r}: importlib.import_module(name)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('rclpy', 'rosidl_runtime_py', 'ephem_interfaces'))\n"
+        f"{ROS_MODULES!r})\n"
         "print(','.join(bad))\n"
     )
     out = subprocess.run(
@@ -32,7 +54,7 @@ def test_core_modules_import_without_rclpy():
         text=True,
         check=True,
         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
-        timeout=60,
+        timeout=120,
     )
     assert out.stdout.strip() == ""
 
@@ -44,9 +66,8 @@ def test_packages_are_layered():
     import only core (and the generated messages); bringup may import all.
     """
     import ast
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "src"
+    root = SRC
     allowed = {
         "ephem_core": {"ephem_core", "ephem_interfaces"},
         "ephem_agent": {"ephem_agent", "ephem_core", "ephem_interfaces"},

@@ -49,7 +49,7 @@ def response_from_ros(m: ros.KnowledgeResponse) -> core.KnowledgeResponse:
     return core.KnowledgeResponse(m.step, m.seq, m.query_id, m.responder, m.asker, m.x, m.y, m.colour, m.subtree)
 
 
-def knowledge_to_ros(message: core.KnowledgeMessage):
+def knowledge_to_ros(message: core.KnowledgeMessage) -> ros.KnowledgeQuery | ros.KnowledgeResponse:
     if isinstance(message, core.KnowledgeQuery):
         return query_to_ros(message)
     return response_to_ros(message)

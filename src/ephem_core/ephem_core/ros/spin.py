@@ -12,10 +12,12 @@ from __future__ import annotations
 import signal
 import time
 from collections.abc import Callable, Sequence
+from types import FrameType
 
 import rclpy
-from rclpy.experimental import EventsExecutor
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
+from rclpy.utilities import ok, try_shutdown
 
 
 def init(program: str, ros_args: Sequence[str]) -> None:
@@ -35,7 +37,7 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     """
     stop = {"signal": False}
 
-    def request_stop(signum, frame) -> None:
+    def request_stop(signum: int, frame: FrameType | None) -> None:
         stop["signal"] = True
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -43,12 +45,12 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     for node in nodes:
         executor.add_node(node)
     try:
-        while not stop["signal"] and not done() and rclpy.ok():
+        while not stop["signal"] and not done() and ok():
             executor.spin_once(timeout_sec=0.1)
         if stop["signal"] and activity is not None:
             deadline = time.monotonic() + drain_max
             seen, quiet_since = activity(), time.monotonic()
-            while rclpy.ok() and time.monotonic() < deadline and time.monotonic() - quiet_since < drain_idle:
+            while ok() and time.monotonic() < deadline and time.monotonic() - quiet_since < drain_idle:
                 executor.spin_once(timeout_sec=0.05)
                 if activity() != seen:
                     seen, quiet_since = activity(), time.monotonic()
@@ -57,7 +59,7 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown()
-        rclpy.try_shutdown()
+        try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return stop["signal"]

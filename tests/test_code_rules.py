@@ -1,0 +1,86 @@
+"""Rules of the code base that no single feature test would notice breaking (issue 12).
+
+- ephem_core passes ``mypy --strict`` (mypy.ini), and CI lints before it tests;
+- no module under src/ is longer than 400 lines (static web assets aside).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MAX_LINES = 400
+# Known offenders, each being split by its owner in this round of work; the
+# lead removes an entry once its split has landed (then the file must pass).
+KNOWN_LONG = {
+    "ephem_analysis/ephem_analysis/analyze.py": "analysis",
+    "ephem_analysis/ephem_analysis/bag_writer.py": "analysis",
+}
+
+
+def test_ci_lints_then_tests():
+    lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()
+             if line.strip() and not line.lstrip().startswith("#")]
+    commands = [line for line in lines if "make " in line]
+    assert commands == ["make lint", "exec make test"]
+    lint = (ROOT / "Makefile").read_text().split("\nlint:\n", 1)[1].split("\n\n", 1)[0]
+    assert "ruff check ." in lint and "mypy --strict -p ephem_core" in lint
+
+
+@pytest.mark.slow
+def test_core_passes_mypy_strict():
+    out = subprocess.run([sys.executable, "-m", "mypy", "--strict", "-p", "ephem_core"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_no_module_over_400_lines():
+    long = {}
+    for path in sorted((ROOT / "src").rglob("*.py")):
+        relative = path.relative_to(ROOT / "src").as_posix()
+        if any(part in ("build", "install", "static") for part in path.parts):
+            continue
+        lines = len(path.read_text().splitlines())
+        if lines > MAX_LINES and relative not in KNOWN_LONG:
+            long[relative] = lines
+    assert long == {}, f"split these (at most {MAX_LINES} lines each): {long}"
+
+
+def test_known_long_modules_still_exist():
+    """An offender that was split or removed leaves the list (so the list cannot go stale)."""
+    gone = [name for name in KNOWN_LONG if not (ROOT / "src" / name).exists()
+            or len((ROOT / "src" / name).read_text().splitlines()) <= MAX_LINES]
+    assert gone == [], f"remove from KNOWN_LONG: {gone}"
+
+
+# Every package's __init__ names its public API. (ephem_analysis and
+# ephem_core.config join once their owners' rewrites have landed.)
+PACKAGES = ["ephem_core", "ephem_core.ros", "ephem_agent", "ephem_world", "ephem_bringup"]
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_package_exports_its_public_api(package):
+    import importlib
+
+    module = importlib.import_module(package)
+    names = getattr(module, "__all__", None)
+    assert names, f"{package}/__init__.py has no __all__"
+    assert list(names) == sorted(set(names))
+    for name in names:
+        try:
+            value = getattr(module, name)
+        except AttributeError:
+            value = importlib.import_module(f"{package}.{name}")  # a submodule
+        assert value is not None
+
+
+def test_importing_a_package_imports_none_of_its_modules():
+    """``import ephem_agent.codec`` must not pay for the brain: the exports resolve on first use."""
+    code = ("import sys, ephem_agent, ephem_world, ephem_bringup\n"
+            "print(sorted(m for m in sys.modules if m.startswith(('ephem_agent.', 'ephem_world.', 'ephem_bringup.'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    assert out.stdout.strip() == "[]"
