@@ -37,7 +37,7 @@ def test_metrics_sum_the_learning_counters_and_the_buffer_occupancy():
 
 @pytest.fixture(scope="module")
 def ebu_and_qra_bags(tmp_path_factory):
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
     from ephem_core.config.trial import load_experiment
 
@@ -51,7 +51,7 @@ def ebu_and_qra_bags(tmp_path_factory):
 
 
 def test_the_counters_survive_the_bag_round_trip(ebu_and_qra_bags):
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
 
     _, out = ebu_and_qra_bags
     for mode, (rows, bag) in out.items():
@@ -65,8 +65,8 @@ def test_the_counters_survive_the_bag_round_trip(ebu_and_qra_bags):
 
 
 def test_reference_format_fills_direct_buffered_and_passive(ebu_and_qra_bags):
-    from ephem_analysis.analyze import REFERENCE_MAPPING, reference_rows
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.reference_format import REFERENCE_MAPPING, reference_rows
+    from ephem_analysis.bags import read_bag
     from ephem_analysis.reference import REFERENCE_COLUMNS
 
     _, out = ebu_and_qra_bags
@@ -85,7 +85,7 @@ def test_bags_recorded_before_the_modes_read_with_zero_counters():
     """A KnowledgeState without the new fields (an older bag) reads with them 0."""
     from types import SimpleNamespace
 
-    from ephem_analysis.bag_writer import from_ros
+    from ephem_analysis.bags.types import from_ros
 
     old = SimpleNamespace(step=3, robot="robot_0", kind="I", innate_mask=0, learned_mask=1,
                           learned_at=[3, -1, -1, -1], event="graft", event_colour=0, reason="",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ephem_analysis.bag_reader import read_bag
+from ephem_analysis.bags import read_bag
 from ephem_bringup.engine import run_trial
 from ephem_core.config.trial import load_experiment
 
