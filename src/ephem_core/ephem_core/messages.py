@@ -85,6 +85,10 @@ class Observation:
     target_colours: list[int] = field(default_factory=list)
     target_xy: list[float] = field(default_factory=list)  # flat x0, y0, x1, y1, ...
     robot_xy: list[float] = field(default_factory=list)  # flat, other robots in range
+    # Per robot, by index: knowledge messages it sent in step - 1 (the lockstep
+    # barrier). Last, not third as in the .msg, so positional construction
+    # (the world's) stays as it was; the world node fills it, inproc has no use for it.
+    knowledge_sent: list[int] = field(default_factory=list)
 
 
 @dataclass(slots=True)

@@ -124,9 +124,8 @@ class WorldNode(Node):
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self.pub_clock.publish(clock)
         for publisher, observation in zip(self.pub_obs, self.runner.begin(step, sum(knowledge_sent))):
-            message = convert.observation_to_ros(observation)
-            message.knowledge_sent = knowledge_sent
-            publisher.publish(message)
+            observation.knowledge_sent = knowledge_sent
+            publisher.publish(convert.observation_to_ros(observation))
         # With every robot missing the step lasts command_timeout (ended by the
         # timer): the world keeps stepping, slowly enough for robots to come
         # back, and never recurses begin_step -> end_step -> begin_step.

@@ -70,6 +70,7 @@ def observation_to_ros(o: core.Observation) -> ros.Observation:
     m.target_colours = o.target_colours
     m.target_xy = o.target_xy
     m.robot_xy = o.robot_xy
+    m.knowledge_sent = o.knowledge_sent
     return m
 
 
@@ -86,6 +87,7 @@ def observation_from_ros(m: ros.Observation) -> core.Observation:
         target_colours=list(m.target_colours),
         target_xy=m.target_xy.tolist(),
         robot_xy=m.robot_xy.tolist(),
+        knowledge_sent=m.knowledge_sent.tolist(),
     )
 
 
@@ -120,7 +122,7 @@ def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
         learned_at=s.learned_at,
         event=s.event,
         event_colour=s.event_colour,
-        reason=s.reason[:256],
+        reason=s.reason,
         queries_sent=s.queries_sent,
         responses_sent=s.responses_sent,
         grafted=s.grafted,
