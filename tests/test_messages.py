@@ -71,3 +71,37 @@ def test_ros_conversion_is_lossless(message):
         core.WorldState: (convert.world_state_to_ros, convert.world_state_from_ros),
     }[type(message)]
     assert from_ros(to_ros(message)) == message
+
+
+def test_an_observation_is_recorded_and_read_back(tmp_path):
+    from ephem_analysis.bags import BagWriter, iter_messages
+
+    observation = SAMPLES[0]
+    with BagWriter(tmp_path / "bag", {}) as writer:
+        writer.write("/robot_0/observation", observation.step, observation)
+    read = [(topic, message) for topic, _, message in iter_messages(tmp_path / "bag")]
+    assert read == [("/robot_0/observation", observation)]
+
+
+def test_a_dataclass_out_of_step_with_its_msg_is_a_bag_error(monkeypatch):
+    """Not an AttributeError from deep inside the writer: a BagError naming the type and the field."""
+    from ephem_analysis.bags import types
+    from ephem_core.errors import BagError
+
+    @dataclasses.dataclass
+    class OldObservation:  # the Observation of before the fix, without knowledge_sent
+        step: int = 0
+        knowledge_expected: int = 0
+        x: float = 0.0
+        y: float = 0.0
+        theta: float = 0.0
+        carrying: int = -1
+        carrying_colour: int = 255
+        target_ids: list[int] = dataclasses.field(default_factory=list)
+        target_colours: list[int] = dataclasses.field(default_factory=list)
+        target_xy: list[float] = dataclasses.field(default_factory=list)
+        robot_xy: list[float] = dataclasses.field(default_factory=list)
+
+    monkeypatch.setitem(types.DATACLASS_TYPES, OldObservation, types.DATACLASS_TYPES[core.Observation])
+    with pytest.raises(BagError, match="cannot record a OldObservation as .*Observation: it has no field 'knowledge_sent'"):
+        types.to_ros(OldObservation(), 10_000_000)

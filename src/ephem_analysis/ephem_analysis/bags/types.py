@@ -148,17 +148,21 @@ def to_ros(message: Any, dt_ns: int) -> tuple[str, Any]:
         time_ = store.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
         return msgtype, store.types[CLOCK_TYPE](clock=time_)
     values: dict[str, Any] = {}
-    for name, how, dtype in _field_plan(msgtype):
-        if how == "base":
-            values[name] = getattr(message, name)
-        elif how == "array":
-            values[name] = np.asarray(getattr(message, name), dtype=dtype)
-        else:  # Command.velocity: the unicycle's linear.x and angular.z
-            vector = store.types["geometry_msgs/msg/Vector3"]
-            values[name] = store.types["geometry_msgs/msg/Twist"](
-                linear=vector(x=float(message.linear), y=0.0, z=0.0),
-                angular=vector(x=0.0, y=0.0, z=float(message.angular)),
-            )
+    try:
+        for name, how, dtype in _field_plan(msgtype):
+            if how == "base":
+                values[name] = getattr(message, name)
+            elif how == "array":
+                values[name] = np.asarray(getattr(message, name), dtype=dtype)
+            else:  # Command.velocity: the unicycle's linear.x and angular.z
+                vector = store.types["geometry_msgs/msg/Vector3"]
+                values[name] = store.types["geometry_msgs/msg/Twist"](
+                    linear=vector(x=float(message.linear), y=0.0, z=0.0),
+                    angular=vector(x=0.0, y=0.0, z=float(message.angular)),
+                )
+    except AttributeError:
+        # A dataclass out of step with its .msg (tests/test_messages.py guards ours).
+        raise BagError(f"cannot record a {type(message).__name__} as {msgtype}: it has no field {name!r}") from None
     return msgtype, store.types[msgtype](**values)
 
 
