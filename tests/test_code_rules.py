@@ -16,10 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 400
 # Known offenders, each being split by its owner in this round of work; the
 # lead removes an entry once its split has landed (then the file must pass).
-KNOWN_LONG = {
-    "ephem_analysis/ephem_analysis/analyze.py": "analysis",
-    "ephem_analysis/ephem_analysis/bag_writer.py": "analysis",
-}
+KNOWN_LONG: dict[str, str] = {}
 
 
 def test_ci_lints_then_tests():
