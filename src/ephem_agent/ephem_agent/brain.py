@@ -49,9 +49,11 @@ from py_trees.common import Access, Status
 from ephem_agent import fast_tick
 from ephem_core.arena import ArenaGeometry
 from ephem_agent.behaviours import CONTEXT_KEY, RobotContext, robot_too_close
-from ephem_agent.codec import parse, serialize
+from ephem_agent.codec import serialize
 from ephem_core.config.brain import BrainConfig
 from ephem_core.errors import SubtreeParseError
+from ephem_agent.learning import COUNTERS as LEARNING_COUNTERS
+from ephem_agent.learning import Learning, parse_answer
 from ephem_agent.link import LossyLink
 from ephem_agent.memory import EphemeralMemory
 from ephem_core.messages import (
@@ -66,7 +68,7 @@ from ephem_core.messages import (
     Observation,
     canonical_order,
 )
-from ephem_agent.subtree import Node, colour_handler, handled_colour, subtree_hash
+from ephem_agent.subtree import Node, colour_handler
 from ephem_agent.trees import build, handler_name, innate_colours, robot_tree
 
 MAX_REMEMBERED_QUERIES = 64  # query ids kept to tell late answers from unsolicited ones
@@ -117,12 +119,14 @@ class Brain:
         self.queries: dict[int, OpenQuery] = {}  # open queries by colour
         self.asked: OrderedDict[int, int] = OrderedDict()  # query id -> colour, recent ones
         self.sighted: set[int] = set()  # colours asked about during their current sighting
-        self.answered: dict[tuple[str, int], int] = {}  # (asker, query id) we answered -> step to forget it
+        self.answered_queries: dict[tuple[str, int], int] = {}  # (asker, query id) we answered -> step to forget it
         self.late_answers = 0  # answers to our queries after the first (or after expiry): dropped
         self.repeats_sent = 0  # announcements of open queries after their first
         self.seq = 0
         self.query_counter = 0
         self.counts = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
+        self.counts.update(dict.fromkeys(LEARNING_COUNTERS, 0))
+        self.learning = Learning(config)  # the learning mode's rules, ebu buffer, qra borrowings
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
         self.started = False
         self._closed = False
@@ -168,7 +172,8 @@ class Brain:
         self.idle_ticked = False
         del self.strings[colour]
         self.ctx.known.discard(colour)
-        self.memory.remove(colour)
+        if colour in self.memory.held:  # a qra borrowing never was
+            self.memory.remove(colour)
 
     def in_use(self) -> set[int]:
         obs = self.ctx.obs
@@ -201,12 +206,13 @@ class Brain:
         if self.queries:
             for colour in [c for c, q in self.queries.items() if q.expires <= step]:
                 del self.queries[colour]
-        if self.answered and step % self.config.check_period == 0:
-            self.answered = {key: until for key, until in self.answered.items() if until > step}
+        if self.answered_queries and step % self.config.check_period == 0:
+            self.answered_queries = {key: until for key, until in self.answered_queries.items() if until > step}
 
         if self.link is not None:
             inbox = self.link.deliver(step, inbox)
-        if inbox and self.config.sharing:
+        learning = self.learning
+        if inbox and learning.rules.interacts:
             for message in canonical_order(inbox):
                 if isinstance(message, KnowledgeQuery):
                     self._on_query(message, step, outbox)
@@ -219,6 +225,8 @@ class Brain:
                 self._prune(colour)
                 self.counts["forgotten"] += 1
                 states.append(self.state(step, "forget", colour))
+        learning.expire(self, step, states)
+        learning.release_finished(self, step, states)
 
         ctx.reset_command()
         # An idle robot (free, no target in sight, nobody too close) whose last
@@ -241,12 +249,12 @@ class Brain:
             for colour in ctx.sensed:
                 memory.touch(colour, step)
 
-        if self.config.sharing:
+        if learning.rules.interacts:
             if self.sighted:
                 # A colour out of view: its next sighting is a new meeting.
                 self.sighted.intersection_update(obs.target_colours)
             if ctx.asked:
-                for colour in ctx.asked:
+                for colour in learning.to_ask(self, ctx.asked, step, states):
                     if colour not in self.queries and colour not in self.sighted and self.may_learn():
                         self._ask(colour, step, outbox)
             if self.queries:
@@ -304,16 +312,16 @@ class Brain:
                 self.repeats_sent += 1
 
     def _on_query(self, query: KnowledgeQuery, step: int, outbox: list[KnowledgeMessage]) -> None:
-        if query.asker == self.name or query.colour not in self.strings:
+        if query.asker == self.name or query.colour not in self.strings or not self.learning.shareable(query.colour):
             return
         if not self._in_range(query.x, query.y):
             return
         key = (query.asker, query.query_id)
-        if key in self.answered:
+        if key in self.answered_queries:
             return  # each robot answers a query once, however often it is announced
         # A query is open query_timeout iterations from its first announcement,
         # which was at or before this one: forgetting it this long after is safe.
-        self.answered[key] = step + self.config.query_timeout
+        self.answered_queries[key] = step + self.config.query_timeout
         obs = self.ctx.obs
         outbox.append(
             KnowledgeResponse(
@@ -324,10 +332,13 @@ class Brain:
         self.counts["responses_sent"] += 1
 
     def _on_response(self, response: KnowledgeResponse, step: int, states: list[KnowledgeState]) -> None:
-        if response.asker != self.name or response.responder == self.name:
-            return  # not for us (eavesdropping is not modelled)
+        if response.responder == self.name:
+            return
         if not self._in_range(response.x, response.y):
             return  # out of communication range: never heard
+        if response.asker != self.name:
+            self.learning.overheard(self, response, step, states)  # eu and ebu eavesdrop; others ignore it
+            return
         colour = response.colour
         open_query = self.queries.get(colour) if 0 <= colour < 4 else None
         if open_query is None or open_query.query_id != response.query_id:
@@ -337,33 +348,17 @@ class Brain:
             self._reject(step, colour, "unsolicited: no open query with this id and colour", states)
             return
         try:
-            node = parse(response.subtree)
-            if handled_colour(node) != colour:
-                raise SubtreeParseError("subtree handles another colour than asked", 0)
+            node = parse_answer(response)
         except SubtreeParseError as error:
             self._reject(step, colour, f"bad subtree: {error}", states)
             return
-        digest = subtree_hash(serialize(node))
-        decision = self.memory.decide_graft(colour, digest, self.innate, self.in_use())
-        # The first valid answer closes the query, whatever becomes of it; so
-        # the colour can be asked for again once forgotten or evicted.
+        # The first valid answer closes the query, whatever becomes of it (grafted, borrowed,
+        # a duplicate or refused): one learning event per answered query; later answers are
+        # late answers, and the colour can be asked for again once forgotten or evicted.
         del self.queries[colour]
         self.sighted.discard(colour)  # answered: if it is forgotten in view, the robot asks again
-        if not decision.accept:
-            if decision.reason.startswith("duplicate"):
-                self.counts["duplicates"] += 1
-                states.append(self.state(step, "duplicate", colour, decision.reason))
-            else:
-                self._reject(step, colour, decision.reason, states)
-            return
-        if decision.evict is not None:
-            self._prune(decision.evict)
-            self.counts["evicted"] += 1
-            states.append(self.state(step, "evict", decision.evict))
-        self.memory.add(colour, digest, step)
-        self._graft(node, colour)
-        self.counts["grafted"] += 1
-        states.append(self.state(step, "graft", colour))
+        # Grafted (qru, eu, ebu) or borrowed (qra).
+        self.learning.answered(self, node, colour, step, states)
 
     def refuse(self, reason: str, count: int = 1) -> None:
         """Count messages the transport refused before the brain saw them (reported next step)."""
@@ -378,7 +373,7 @@ class Brain:
         return KnowledgeState(
             step=step, robot=self.name, kind=self.kind,
             innate_mask=self.innate_mask(), learned_mask=self.learned_mask(), learned_at=learned_at,
-            event=event, event_colour=colour, reason=reason, **self.counts,
+            event=event, event_colour=colour, reason=reason, buffer_mask=self.learning.buffer_mask, **self.counts,
         )
 
     def close(self) -> None:

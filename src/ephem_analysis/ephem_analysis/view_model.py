@@ -80,7 +80,8 @@ def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
 
 
 def _event_total(state: KnowledgeState) -> int:
-    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
 
 
 class ViewModel:
@@ -179,7 +180,7 @@ def frames_from_messages(model: ViewModel, messages: Iterable[tuple[str, Any]]) 
 
 def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], int]:
     """(meta, frames, steps recorded) of a bag, for the replay and the movie."""
-    from ephem_analysis.bag_reader import iter_messages, read_info
+    from ephem_analysis.bags import iter_messages, read_info
 
     info = read_info(path)
     meta = trial_meta(info["spec"], "replay")
