@@ -73,3 +73,27 @@ def test_importing_a_package_imports_none_of_its_modules():
             "                                                        'ephem_bringup.'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
     assert out.stdout.strip() == "[]"
+
+
+def test_no_name_shadows_a_builtin():
+    """A module-level class or function named like a builtin (``ReferenceError`` was one) hides it."""
+    import ast
+    import builtins
+
+    shadowing = []
+    for path in sorted((ROOT / "src").rglob("*.py")):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, (ast.ClassDef, ast.FunctionDef)) and hasattr(builtins, node.name):
+                shadowing.append(f"{path.relative_to(ROOT)}: {node.name}")
+    assert shadowing == []
+
+
+def test_a_bad_reference_log_is_an_ephem_error(tmp_path):
+    from ephem_analysis.reference import parse_reference_csv
+    from ephem_core.errors import EphemError, ReferenceDataError
+
+    bad = tmp_path / "X_Tr_1.csv"
+    bad.write_text("Step,Something\n1,2\n")
+    with pytest.raises(ReferenceDataError, match="X_Tr_1.csv:1: header must start with 'Iteration'") as caught:
+        parse_reference_csv(bad)
+    assert isinstance(caught.value, EphemError)

@@ -58,3 +58,13 @@ def test_run_rejects_unknown_entry_point():
     )
     assert result.returncode == 2
     assert "no entry point 'no_such_entry_point'" in result.stderr
+
+
+def test_run_python_is_the_workspace_interpreter():
+    """docs/performance.md and the benches say ``scripts/run python bench/<script>.py``."""
+    result = subprocess.run(
+        [str(ROOT / "scripts" / "run"), "python", "-c", "import sys, ephem_core, ephem_bringup; print(sys.prefix)"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert result.returncode == 0, result.stderr
+    assert Path(result.stdout.strip()).resolve() == (ROOT / ".venv").resolve()

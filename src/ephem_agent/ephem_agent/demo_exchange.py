@@ -6,10 +6,12 @@ M that knows every colour, and then asks it, as a robot of kind I, for the
 subtree that handles one colour: a ``KnowledgeQuery`` on ``/knowledge/query``,
 answered by a ``KnowledgeResponse`` on ``/knowledge/response`` that carries
 the subtree as its canonical string. The asker parses the string with the
-real codec and prints what was asked and answered. Both topics are reliable.
+real codec and prints what was asked and answered. Topics and QoS are the
+swarm's own (``ephem_core.topics``, ``ephem_core.ros.qos.KNOWLEDGE``).
 
-It is the main job until the swarm exists. Exit status 0 when the answer came
-back and parsed, 1 otherwise; every wait is bounded by ``--timeout``.
+The smallest check that two processes can speak the knowledge protocol over
+DDS (tests/test_knowledge_exchange.py runs it). Exit status 0 when the answer
+came back and parsed, 1 otherwise; every wait is bounded by ``--timeout``.
 """
 
 from __future__ import annotations
@@ -20,23 +22,10 @@ import subprocess
 import sys
 import time
 
-QUERY_TOPIC = "/knowledge/query"
-RESPONSE_TOPIC = "/knowledge/response"
-# A topic that collects replies from N robots needs a history of at least N
-# (BRIEF section 4): 64 covers the study's 50 robots.
-KNOWLEDGE_DEPTH = 64
-COLOUR_NAMES = ("RED", "GREEN", "YELLOW", "BLUE")
+from ephem_core.topics import QUERY as QUERY_TOPIC
+from ephem_core.topics import RESPONSE as RESPONSE_TOPIC
 
-
-def knowledge_qos():
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=KNOWLEDGE_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+COLOUR_NAMES = ("RED", "GREEN", "YELLOW", "BLUE")  # KnowledgeQuery.RED..BLUE, for the printout
 
 
 def _say(who: str, text: str) -> None:
@@ -69,6 +58,8 @@ def run_responder(name: str, asker: str, timeout: float) -> int:
 
     from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse
 
+    from ephem_core.ros import qos
+
     rclpy.init()
     node = rclpy.create_node(name)
     executor = SingleThreadedExecutor()
@@ -77,7 +68,7 @@ def run_responder(name: str, asker: str, timeout: float) -> int:
     pending: list[KnowledgeQuery] = []
     answered = 0
     seq = 0
-    publisher = node.create_publisher(KnowledgeResponse, RESPONSE_TOPIC, knowledge_qos())
+    publisher = node.create_publisher(KnowledgeResponse, RESPONSE_TOPIC, qos.KNOWLEDGE)
 
     def on_query(query: KnowledgeQuery) -> None:
         if query.asker == asker:
@@ -107,7 +98,7 @@ def run_responder(name: str, asker: str, timeout: float) -> int:
         )
         answered += 1
 
-    subscription = node.create_subscription(KnowledgeQuery, QUERY_TOPIC, on_query, knowledge_qos())
+    subscription = node.create_subscription(KnowledgeQuery, QUERY_TOPIC, on_query, qos.KNOWLEDGE)
     _say(name, f"robot of kind M, knows {' '.join(COLOUR_NAMES)}; listening on {QUERY_TOPIC}")
     seen = False
 
@@ -144,8 +135,9 @@ def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
     from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse
 
     from ephem_agent.codec import parse
-    from ephem_core.errors import SubtreeParseError
     from ephem_agent.subtree import handled_colour, subtree_hash
+    from ephem_core.errors import SubtreeParseError
+    from ephem_core.ros import qos
 
     rclpy.init()
     node = rclpy.create_node(name)
@@ -160,8 +152,8 @@ def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
         if response.asker == name and response.query_id == query_id:
             responses.append(response)
 
-    publisher = node.create_publisher(KnowledgeQuery, QUERY_TOPIC, knowledge_qos())
-    subscription = node.create_subscription(KnowledgeResponse, RESPONSE_TOPIC, on_response, knowledge_qos())
+    publisher = node.create_publisher(KnowledgeQuery, QUERY_TOPIC, qos.KNOWLEDGE)
+    subscription = node.create_subscription(KnowledgeResponse, RESPONSE_TOPIC, on_response, qos.KNOWLEDGE)
     try:
         _say(name, f"robot of kind I, knows no colour; waiting for {responder} to appear")
 

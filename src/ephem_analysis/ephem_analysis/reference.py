@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ephem_core.errors import ReferenceDataError
 
 # The 2022 header, verbatim (the 2021 one is its first 24 names).
 REFERENCE_COLUMNS: tuple[str, ...] = (
@@ -67,10 +68,6 @@ KNOWN = REFERENCE_COLUMNS[15:19]
 COND_KNOWN = REFERENCE_COLUMNS[19:24]
 
 
-class ReferenceError(ValueError):
-    """A reference CSV cannot be parsed; the message names the file and line."""
-
-
 @dataclass
 class ReferenceTrial:
     path: Path
@@ -108,16 +105,16 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
     try:
         lines = path.read_text(encoding="utf-8-sig").splitlines()
     except OSError as error:
-        raise ReferenceError(f"{path}: cannot read ({error.strerror or error})") from None
+        raise ReferenceDataError(f"{path}: cannot read ({error.strerror or error})") from None
     header_line = next((i for i, line in enumerate(lines) if line.strip()), None)
     if header_line is None:
-        raise ReferenceError(f"{path}: empty file")
+        raise ReferenceDataError(f"{path}: empty file")
     columns = _cells(lines[header_line])
     if not columns or columns[0] != "Iteration":
-        raise ReferenceError(f"{path}:{header_line + 1}: header must start with 'Iteration', got {columns[:1]}")
+        raise ReferenceDataError(f"{path}:{header_line + 1}: header must start with 'Iteration', got {columns[:1]}")
     expected = tuple(name.strip() for name in REFERENCE_COLUMNS[: len(columns)])
     if tuple(columns) != expected:
-        raise ReferenceError(f"{path}:{header_line + 1}: unexpected header (not the KT-BT log columns)")
+        raise ReferenceDataError(f"{path}:{header_line + 1}: unexpected header (not the KT-BT log columns)")
     width = len(columns)
     cells_of_rows: list[list[str]] = []
     numbers: list[int] = []
@@ -128,7 +125,7 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
         if len(cells) == width + 1 and not cells[-1].strip():
             cells.pop()  # the trailing comma
         if len(cells) != width:
-            raise ReferenceError(f"{path}:{number}: {len(cells)} values, expected {width}")
+            raise ReferenceDataError(f"{path}:{number}: {len(cells)} values, expected {width}")
         cells_of_rows.append([cell if cell.strip() else "nan" for cell in cells])  # empty: not measured
         numbers.append(number)
     try:
@@ -138,7 +135,7 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
             try:
                 [float(cell) for cell in cells]
             except ValueError:
-                raise ReferenceError(f"{path}:{number}: not a number in {','.join(cells)!r}") from None
+                raise ReferenceDataError(f"{path}:{number}: not a number in {','.join(cells)!r}") from None
         raise
     # a repeated iteration (one exact duplicate row exists in the data): keep the first
     _, first = np.unique(table[:, 0], return_index=True)
@@ -160,22 +157,9 @@ def load_reference(folder: str | Path) -> list[ReferenceTrial]:
     """Every trial log (``*_Tr_N.csv`` with rows) of one reference data set, by trial number."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise ReferenceError(f"{folder}: no such reference folder")
+        raise ReferenceDataError(f"{folder}: no such reference folder")
     trials = [parse_reference_csv(path) for path in folder.glob("*_Tr_*.csv")]
     trials = [t for t in trials if len(t.iteration)]
     if not trials:
-        raise ReferenceError(f"{folder}: no trial logs (*_Tr_N.csv) with rows")
+        raise ReferenceDataError(f"{folder}: no trial logs (*_Tr_N.csv) with rows")
     return sorted(trials, key=lambda t: t.trial)
-
-
-def read_sim_config(folder: str | Path) -> dict[str, str]:
-    """``SimConfig.txt`` of a data set as ``{setting: value}`` (empty if absent)."""
-    path = Path(folder) / "SimConfig.txt"
-    if not path.exists():
-        return {}
-    out: dict[str, str] = {}
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
-        key, sep, value = line.partition(":")
-        if sep:
-            out[key.strip()] = value.strip()
-    return out

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -199,12 +198,3 @@ def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], in
     steps = max(last_clock + 1, frames[-1]["step"] + 1 if frames else 0)
     meta["steps_recorded"] = steps
     return meta, frames, steps
-
-
-def frame_summary(frames: Sequence[dict[str, Any]]) -> dict[str, float]:
-    """Numbers a test or a caption wants: frames, last step, final Knowledge% and deliveries."""
-    if not frames:
-        return {"frames": 0, "last_step": math.nan, "knowledge_pct": math.nan, "delivered": math.nan}
-    last = frames[-1]
-    return {"frames": len(frames), "last_step": last["step"], "knowledge_pct": last["knowledge_pct"],
-            "delivered": last["delivered"]}

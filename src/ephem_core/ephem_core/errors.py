@@ -23,3 +23,7 @@ class SubtreeParseError(EphemError):
 
 class BagError(EphemError):
     """A bag cannot be written, read or recovered; the message starts with the bag's path."""
+
+
+class ReferenceDataError(EphemError):
+    """A KT-BT reference log cannot be parsed; the message names the file and line."""
