@@ -236,3 +236,31 @@ def test_setup_installs_the_page_and_the_entry_point():
     setup = (ROOT / "src" / "ephem_analysis" / "setup.py").read_text()
     assert "view = ephem_analysis.view_main:entry_point" in setup and "static/*.js" in setup
     assert Path(ROOT / "scripts" / "install-chromium").stat().st_mode & 0o111
+
+
+def test_view_model_tells_direct_passive_and_buffered_learning_apart():
+    from ephem_analysis.view_model import ViewModel
+
+    def knowledge(step, event, colour, reason, learned, **counters):
+        base = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
+        base.update(counters)
+        return KnowledgeState(step, "robot_0", "I", 0, learned, [-1] * 4, event, colour, reason, **base)
+
+    model = ViewModel(["I", "I", "M"], query_timeout=50)
+    model.knowledge_state(knowledge(10, "graft", 0, "direct", 0b0001, grafted=1, learned_direct=1))
+    model.knowledge_state(knowledge(11, "graft", 1, "passive", 0b0011, grafted=2, learned_direct=1,
+                                    learned_passive=1))
+    model.knowledge_state(knowledge(12, "buffer", 2, "", 0b0011, grafted=2, learned_direct=1, learned_passive=1,
+                                    overheard=1, buffer_mask=0b1100))
+    model.knowledge_state(knowledge(13, "graft", 3, "buffered", 0b1011, grafted=3, learned_direct=1,
+                                    learned_passive=1, learned_buffered=1, overheard=1, buffer_mask=0b0100))
+    frame = model.frame(small_state())
+    learned, passive, buffered, buffer = frame["robots"][0][4], *frame["robots"][0][7:10]
+    assert (learned, passive, buffered, buffer) == (0b1011, 0b0010, 0b1000, 0b0100)
+    assert frame["learned_by"] == [1, 1, 1]
+    # Forgetting the passive colour clears its mark.
+    model.knowledge_state(knowledge(300, "forget", 1, "", 0b1001, grafted=3, forgotten=1, learned_direct=1,
+                                    learned_passive=1, learned_buffered=1, overheard=1, buffer_mask=0b0100))
+    later = small_state()
+    later.step = 301
+    assert model.frame(later)["robots"][0][7] == 0

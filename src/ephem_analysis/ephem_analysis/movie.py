@@ -6,7 +6,9 @@ One frame per ``/world/state`` of the bag (every ``state_period``
 iterations), drawn from the same frames as the web viewer
 (:mod:`ephem_analysis.view_model`): zones, free targets, robots coloured by
 the number of colours they know (thick rim: innate knowledge, white dot: a
-learned subtree, ring: an open query, square: the carried target), and
+subtree learned by asking, white ring: learned by eavesdropping (eu), white
+square: grafted from the buffer (ebu), ring: an open query, square: the
+carried target), and
 Knowledge% and targets collected against iterations, growing as the movie
 plays. Uses matplotlib's animation writers (``PillowWriter`` for GIF,
 ``FFMpegWriter`` for MP4) on a plain Agg figure, so no display is needed.
@@ -120,6 +122,9 @@ def render_movie(
     rings = ax.scatter([], [], s=robot_size * 2.6, facecolors="none", linewidths=1.6)
     robots = ax.scatter([], [], s=robot_size, marker="o", zorder=3)
     learned = ax.scatter([], [], s=robot_size * 0.18, c="white", edgecolors="#333333", linewidths=0.6, zorder=4)
+    passive = ax.scatter([], [], s=robot_size * 0.4, facecolors="none", edgecolors="white", linewidths=1.4, zorder=4)
+    buffered = ax.scatter([], [], s=robot_size * 0.2, marker="s", c="white", edgecolors="#333333", linewidths=0.6,
+                          zorder=4)
     carried = ax.scatter([], [], s=target_size, marker="s", edgecolors="#111111", linewidths=0.6, zorder=5)
     title = fig.text(0.02, 0.95, "", fontsize=11, ha="left", va="center")
     fig.text(0.98, 0.95, f"{meta['name']}  ({len(meta['robots'])} robots {meta['kinds']}, seed {meta['seed']})",
@@ -140,6 +145,10 @@ def render_movie(
         curves.append((key, line, dot))
 
     index_of = {id(f): i for i, f in enumerate(all_frames)}
+
+    def how(r: list[Any], k: int) -> int:
+        """r[7], r[8]: held colours learned by eavesdropping, from the buffer (absent in older frames)."""
+        return int(r[k]) if len(r) > k else 0
     import numpy as np
 
     def draw(frame: dict[str, Any]) -> None:
@@ -152,7 +161,9 @@ def render_movie(
         robots.set_facecolor([KNOWLEDGE_RGB[popcount(r[3])] for r in pose])
         robots.set_edgecolor(["#111111" if r[3] & ~r[4] else "#777777" for r in pose])
         robots.set_linewidth([2.0 if r[3] & ~r[4] else 0.8 for r in pose])
-        learned.set_offsets(np.array([[r[0], r[1]] for r in pose if r[4]]).reshape(-1, 2))
+        learned.set_offsets(np.array([[r[0], r[1]] for r in pose if r[4] & ~how(r, 7) & ~how(r, 8)]).reshape(-1, 2))
+        passive.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 7)]).reshape(-1, 2))
+        buffered.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 8)]).reshape(-1, 2))
         asking = [r for r in pose if r[6]]
         rings.set_offsets(np.array([[r[0], r[1]] for r in asking]).reshape(-1, 2))
         rings.set_edgecolor([TARGET_RGB[(r[6] & -r[6]).bit_length() - 1] for r in asking] or "none")

@@ -75,6 +75,7 @@ def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
         "memory_duration": trial.brain.memory_duration,
         "memory_size": trial.brain.memory_size,
         "sharing": trial.brain.sharing,
+        "learning_mode": trial.brain.learning_mode,
         "palette": PALETTE,
     }
 
@@ -93,6 +94,12 @@ class ViewModel:
         self.index = {f"robot_{i}": i for i in range(self.n)}
         self.innate = [INNATE[k] for k in self.kinds]
         self.learned = [0] * self.n
+        # How each held learned colour was learned (the graft state's reason), and the ebu buffers:
+        # the viewer draws passive and buffered learning distinctly from direct learning.
+        self.passive = [0] * self.n  # mask of held colours learned by eavesdropping (eu)
+        self.buffered = [0] * self.n  # mask of held colours grafted from the buffer (ebu)
+        self.buffer = [0] * self.n  # buffer_mask: overheard subtrees waiting in the buffer
+        self.learned_by = [[0, 0, 0] for _ in range(self.n)]  # cumulative direct, passive, buffered
         self.order = [-1] * self.n  # event total of the latest KnowledgeState seen, per robot
         self.query_timeout = query_timeout
         self.queries: list[dict[int, int]] = [{} for _ in range(self.n)]  # colour -> step it closes
@@ -110,6 +117,14 @@ class ViewModel:
         self.order[i] = total
         self.innate[i] = state.innate_mask & 0b1111
         self.learned[i] = state.learned_mask & 0b1111
+        self.buffer[i] = state.buffer_mask & 0b1111
+        self.learned_by[i] = [state.learned_direct, state.learned_passive, state.learned_buffered]
+        if state.event == "graft" and 0 <= state.event_colour < 4:
+            bit = 1 << state.event_colour
+            self.passive[i] = self.passive[i] & ~bit | (bit if state.reason == "passive" else 0)
+            self.buffered[i] = self.buffered[i] & ~bit | (bit if state.reason == "buffered" else 0)
+        self.passive[i] &= self.learned[i]
+        self.buffered[i] &= self.learned[i]
         if state.event in ("graft", "duplicate") and 0 <= state.event_colour < 4:
             self.queries[i].pop(state.event_colour, None)
 
@@ -144,7 +159,8 @@ class ViewModel:
             for c in [c for c, closes in open_queries.items() if closes <= step]:
                 del open_queries[c]
             query_mask = sum(1 << c for c in open_queries)
-            robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask])
+            robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask,
+                           self.passive[i], self.buffered[i], self.buffer[i]])
         # zip() and the length bound keep a malformed state (a rogue publisher's) from raising.
         xy = state.target_xy[: 2 * (len(state.target_xy) // 2)]
         targets = [[round(x, 3), round(y, 3), c]
@@ -161,6 +177,8 @@ class ViewModel:
             "delivered": int(sum(state.delivered)),
             "delivered_by_colour": [int(v) for v in state.delivered],
             "robots_knowing": histogram,
+            # cumulative subtrees learned by asking, by eavesdropping (eu) and from the buffer (ebu)
+            "learned_by": [sum(robot[k] for robot in self.learned_by) for k in range(3)],
         }
         self.frames.append(frame)
         return frame

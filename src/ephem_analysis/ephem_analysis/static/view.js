@@ -59,7 +59,7 @@
     }
     // robots
     const r = Math.max(6, t.s * meta.robot_radius);
-    for (const [x, y, theta, known, learned, carried, queries] of frame.robots) {
+    for (const [x, y, theta, known, learned, carried, queries, passive, buffered, buffer] of frame.robots) {
       const px = t.x(x), py = t.y(y), innate = known & ~learned;
       if (queries) {  // open query: a ring, one arc per colour asked for
         const asked = [0, 1, 2, 3].filter((c) => (queries >> c) & 1);
@@ -76,8 +76,22 @@
       ctx.beginPath(); ctx.moveTo(px, py);  // heading
       ctx.lineTo(px + r * Math.cos(theta), py - r * Math.sin(theta));
       ctx.strokeStyle = "#333"; ctx.lineWidth = 1.2; ctx.stroke();
-      if (learned) {  // learned subtree held: a white dot
-        ctx.beginPath(); ctx.arc(px, py, Math.max(2.5, r * 0.35), 0, 2 * Math.PI);
+      if (buffer) {  // ebu: overheard subtrees waiting in the buffer: a dashed grey ring
+        ctx.beginPath(); ctx.setLineDash([3, 3]); ctx.arc(px, py, r + 2.5, 0, 2 * Math.PI);
+        ctx.strokeStyle = "#555"; ctx.lineWidth = 1.5; ctx.stroke(); ctx.setLineDash([]);
+      }
+      const direct = learned & ~(passive || 0) & ~(buffered || 0);
+      if (passive) {  // learned by eavesdropping (eu): a white ring
+        ctx.beginPath(); ctx.arc(px, py, Math.max(3.5, r * 0.62), 0, 2 * Math.PI);
+        ctx.strokeStyle = "#fff"; ctx.lineWidth = 2.5; ctx.stroke();
+      }
+      if (buffered) {  // grafted from the buffer (ebu): a white square
+        const q = Math.max(2.5, r * 0.32);
+        ctx.fillStyle = "#fff"; ctx.strokeStyle = "#333"; ctx.lineWidth = 1;
+        ctx.fillRect(px - q, py - q, 2 * q, 2 * q); ctx.strokeRect(px - q, py - q, 2 * q, 2 * q);
+      }
+      if (direct) {  // learned by asking: a white dot
+        ctx.beginPath(); ctx.arc(px, py, Math.max(2.5, r * (buffered ? 0.2 : 0.35)), 0, 2 * Math.PI);
         ctx.fillStyle = "#fff"; ctx.fill(); ctx.lineWidth = 1; ctx.strokeStyle = "#333"; ctx.stroke();
       }
       if (carried !== 255) {  // carried target, in front of the robot
@@ -162,6 +176,8 @@
     $("of").textContent = " / " + state.meta.iterations;
     $("knowledge").textContent = frame ? frame.knowledge_pct.toFixed(1) + " %" : "–";
     $("delivered").textContent = frame ? frame.delivered + " / " + state.meta.targets_total : "–";
+    const by = frame && frame.learned_by ? frame.learned_by : null;
+    $("learned").textContent = by ? `${by[0]} asked · ${by[1]} overheard · ${by[2]} from buffer` : "–";
     let speed;
     if (state.meta.mode === "live") speed = state.status.speed;
     else speed = state.playing ? state.rate * state.meta.state_period : 0;
@@ -236,12 +252,12 @@
     const pal = state.meta.palette, names = ["red", "green", "yellow", "blue"];
     let html = "<div><b>robots</b> by colours known:";
     for (let k = 0; k <= 4; k++) html += `<span class="sw" style="background:${pal.knowledge[k]}"></span>${k}`;
-    html += "</div><div>thick black rim: innate knowledge · white dot: a learned subtree · coloured ring: open query for that colour · square in front: carried target</div>";
+    html += "</div><div>thick black rim: innate knowledge · white dot: a subtree learned by asking · white ring: learned by eavesdropping (eu, passive) · white square: grafted from the buffer (ebu) · dashed grey ring: overheard subtrees in the buffer · coloured ring: open query for that colour · square in front: carried target</div>";
     html += "<div><b>targets</b> and zones:";
     for (let c = 0; c < 4; c++) html += `<span class="sw sq" style="background:${pal.targets[c]}"></span>${names[c]}`;
     html += "</div>";
     const m = state.meta;
-    html += `<div>${m.robots.length} robots (${m.kinds}), memory ${m.memory_duration} it × ${m.memory_size}, sharing ${m.sharing ? "on" : "off"}, seed ${m.seed}</div>`;
+    html += `<div>${m.robots.length} robots (${m.kinds}), memory ${m.memory_duration} it × ${m.memory_size}, learning ${m.learning_mode || (m.sharing ? "qru" : "none")}, seed ${m.seed}</div>`;
     $("legend").innerHTML = html;
   }
 
