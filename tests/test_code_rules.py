@@ -97,3 +97,10 @@ def test_a_bad_reference_log_is_an_ephem_error(tmp_path):
     with pytest.raises(ReferenceDataError, match="X_Tr_1.csv:1: header must start with 'Iteration'") as caught:
         parse_reference_csv(bad)
     assert isinstance(caught.value, EphemError)
+
+
+def test_only_the_agent_node_names_the_tree_topic():
+    """The tree's display text is for people: knowledge is read from KnowledgeState, never parsed from text."""
+    users = sorted(path.relative_to(ROOT / "src").as_posix() for path in (ROOT / "src").rglob("*.py")
+                   if "topics.tree(" in path.read_text())
+    assert users == ["ephem_agent/ephem_agent/agent_node.py"]

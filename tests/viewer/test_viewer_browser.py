@@ -76,6 +76,23 @@ def test_live_page_draws_five_robots_and_the_step_advances(ros_domain, processes
         assert markers[0].action == Marker.DELETEALL
         cylinders = [m for m in markers if m.ns == "ephem/robots" and m.type == Marker.CYLINDER]
         assert len(cylinders) == 5 and all(m.header.frame_id == "map" for m in cylinders)
+        # Joining midway, as the markers and the viewer do: every robot's latest
+        # KnowledgeState, latched, comes at once (the knowledge the markers draw).
+        from ephem_core import topics
+        from ephem_core.domain import innate_mask
+        from ephem_core.ros import qos
+        from ephem_interfaces.msg import KnowledgeState
+
+        latest: dict[str, KnowledgeState] = {}
+        names = [f"robot_{i}" for i in range(5)]
+        for name in names:
+            node.create_subscription(KnowledgeState, topics.knowledge_latest(name),
+                                     lambda m: latest.__setitem__(m.robot, m), qos.LATCHED)
+        deadline = time.monotonic() + 20
+        while len(latest) < 5 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert sorted(latest) == names, "not every robot's latched knowledge came"
+        assert all(latest[n].innate_mask == innate_mask(latest[n].kind) for n in names)
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)

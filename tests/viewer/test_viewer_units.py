@@ -58,7 +58,7 @@ def test_markers_of_a_world_state():
     assert "Knowledge 41.7 %" in by_ns["ephem/label"][0]["text"] and "delivered 1/5" in by_ns["ephem/label"][0]["text"]
 
 
-def test_marker_array_message_and_tree_masks():
+def test_marker_array_message_and_innate_masks():
     pytest.importorskip("visualization_msgs")
     from visualization_msgs.msg import Marker
 
@@ -69,9 +69,58 @@ def test_marker_array_message_and_tree_masks():
     cylinders = [m for m in array.markers if m.type == Marker.CYLINDER]
     assert len(cylinders) == 3 and {m.header.frame_id for m in cylinders} == {"map"}
     assert cylinders[1].pose.position.x == 4.0 and cylinders[1].color.a == 1.0
-    text = "robot_3\n├── knowledge\n│   ├── handle_R\n│   └── handle_Y [o]\n"
-    assert mk.mask_from_tree(text) == 0b0101
     assert mk.innate_mask("M") == 0b1111 and mk.innate_mask("G") == 0b0010 and mk.innate_mask("I") == 0
+
+
+class FakeNode:
+    """What MarkerPublisher asks of the world node: a publisher and its subscriptions."""
+
+    def __init__(self):
+        self.subscriptions = {}
+        self.published = []
+
+    def create_publisher(self, msg_type, topic, qos):
+        node = self
+
+        class Publisher:
+            def get_subscription_count(self):
+                return 1
+
+            def publish(self, message):
+                node.published.append(message)
+
+        return Publisher()
+
+    def create_subscription(self, msg_type, topic, callback, qos):
+        self.subscriptions[topic] = (msg_type, callback, qos)
+
+
+def test_markers_know_what_the_brains_state_says():
+    """The markers' knowledge is the brain's own KnowledgeState (latched), never the tree's display text."""
+    pytest.importorskip("visualization_msgs")
+    from types import SimpleNamespace
+
+    from ephem_core.ros import convert, qos
+    from ephem_interfaces.msg import KnowledgeState as RosKnowledgeState
+
+    spec = SimpleNamespace(world=SimpleNamespace(arena=ArenaGeometry(8.0, 8.0, 2.0), robot_radius=0.15),
+                           kinds=("I", "G", "M"), robot_names=("robot_0", "robot_1", "robot_2"))
+    node = FakeNode()
+    publisher = mk.MarkerPublisher(node, spec)
+    assert sorted(node.subscriptions) == ["/robot_0/knowledge/latest", "/robot_1/knowledge/latest",
+                                          "/robot_2/knowledge/latest"]
+    msg_type, callback, profile = node.subscriptions["/robot_1/knowledge/latest"]
+    assert msg_type is RosKnowledgeState and profile == qos.LATCHED
+    assert publisher.known == [0, 0b0010, 0b1111]  # innate, before any state
+    state = KnowledgeState(step=40, robot="robot_1", kind="G", innate_mask=0b0010, learned_mask=0b1001,
+                           learned_at=[40, -1, -1, 12], event="graft", event_colour=0, reason="",
+                           queries_sent=2, responses_sent=0, grafted=2, forgotten=0, evicted=0, rejected=0,
+                           duplicates=0)
+    callback(convert.state_to_ros(state))
+    assert publisher.known == [0, 0b1011, 0b1111]
+    publisher.publish(small_state())
+    cylinders = [m for m in node.published[-1].markers if m.ns == "ephem/robots"]
+    assert [round(m.color.r, 2) for m in cylinders] == [round(mk.KNOWLEDGE_RGB[n][0], 2) for n in (0, 3, 4)]
 
 
 def test_markers_and_view_model_import_without_rclpy():
@@ -87,11 +136,13 @@ def test_markers_and_view_model_import_without_rclpy():
 # ------------------------------------------------------------- view model
 
 
-def test_view_model_queries_knowledge_and_trees():
+def test_view_model_queries_and_knowledge():
     from ephem_analysis.view_model import ViewModel
 
     model = ViewModel(["I", "I", "M"], query_timeout=50)
-    model.tree("robot_1", "robot_1\n└── knowledge\n    └── handle_B\n")  # joined midway: tree only
+    # Joined midway: robot 1's latched latest state is all we have of it.
+    model.knowledge_state(KnowledgeState(150, "robot_1", "I", 0, 0b1000, [-1, -1, -1, 120], "graft", 3, "",
+                                         1, 0, 1, 0, 0, 0, 0))
     model.query(KnowledgeQuery(10, 1, 0, "robot_0", 1.0, 1.0, 2))
     model.query(KnowledgeQuery(10, 2, 1, "robot_0", 1.0, 1.0, 0))
     frame = model.frame(small_state())  # step 200 is past both timeouts
@@ -105,14 +156,14 @@ def test_view_model_queries_knowledge_and_trees():
     frame = model.frame(later)
     robots = frame["robots"]
     assert robots[0][3:5] == [0b0100, 0b0100] and robots[0][6] == 0b0001  # yellow grafted: only red still asked
-    assert robots[1][3:5] == [0b1000, 0b1000]  # from the tree
+    assert robots[1][3:5] == [0b1000, 0b1000]  # from its latched state
     assert robots[2][3:5] == [0b1111, 0]  # innate
     assert robots[1][5] == 1 and robots[0][5] == 255  # robot 1 carries a green target
     assert frame["knowledge_pct"] == pytest.approx(100 * 6 / 12)
     assert frame["robots_knowing"] == [0, 2, 0, 0, 1]
     assert [t[2] for t in frame["targets"]] == [0, 0, 3]
-    # A KnowledgeState wins over later tree texts.
-    model.tree("robot_0", "handle_R handle_G")
+    # The latched copy of an older state, read late, changes nothing.
+    model.knowledge_state(KnowledgeState(12, "robot_0", "I", 0, 0, [-1] * 4, "spawn", 255, "", 0, 0, 0, 0, 0, 0, 0))
     assert model.known()[0] == 0b0100
 
 

@@ -68,6 +68,7 @@ class AgentNode(Node):
         self.pub_query = self.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
         self.pub_response = self.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
         self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
+        self.pub_latest = self.create_publisher(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
         self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
         self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response, qos.KNOWLEDGE)
@@ -193,9 +194,11 @@ class AgentNode(Node):
         for message in outbox:
             publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
             publisher.publish(convert.knowledge_to_ros(message))
-        for state in states:
-            self.pub_state.publish(convert.state_to_ros(state))
         if states:
+            messages = [convert.state_to_ros(state) for state in states]
+            for message in messages:
+                self.pub_state.publish(message)
+            self.pub_latest.publish(messages[-1])
             self.publish_tree()
         self.pub_command.publish(convert.command_to_ros(command))
 

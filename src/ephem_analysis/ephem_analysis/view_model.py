@@ -33,7 +33,7 @@ from typing import Any
 from ephem_core.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
 from ephem_core.config.experiment import TrialSettings
 
-from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
+from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, popcount
 
 from ephem_analysis.metrics import INNATE
 
@@ -126,13 +126,6 @@ class ViewModel:
         self.buffered[i] &= self.learned[i]
         if state.event in ("graft", "duplicate") and 0 <= state.event_colour < 4:
             self.queries[i].pop(state.event_colour, None)
-
-    def tree(self, robot: str, text: str) -> None:
-        """A robot's tree text (latched ``/robot_<i>/tree``): its knowledge until its first KnowledgeState."""
-        i = self.index.get(robot)
-        if i is None or self.order[i] >= 0:
-            return
-        self.learned[i] = mask_from_tree(text) & ~self.innate[i] & 0b1111
 
     def query(self, query: KnowledgeQuery) -> None:
         i = self.index.get(query.asker)

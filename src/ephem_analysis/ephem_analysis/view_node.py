@@ -3,9 +3,10 @@
 It never changes when or how a trial runs. The world and the agents start
 step 0 once they count enough readers on their topics (docs/lockstep.md),
 so a reader that is not part of the trial must not be counted before then.
-The node therefore reads at once only the latched ``/robot_<i>/tree``
-topics (which no readiness check counts; they give every robot's knowledge
-when the viewer joins a run midway), and subscribes to ``/clock``,
+The node therefore reads at once only the latched
+``/robot_<i>/knowledge/latest`` topics (which no readiness check counts;
+they give every robot's latest KnowledgeState when the viewer joins a run
+midway), and subscribes to ``/clock``,
 ``/world/state``, ``/robot_<i>/knowledge`` and ``/knowledge/query`` only
 once the trial is under way: every robot reads its observation topic (an
 agent does that only when it is ready) and, if a recorder is in the graph,
@@ -26,7 +27,6 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from ephem_core.ros import convert
 from ephem_core.ros import qos
@@ -57,7 +57,9 @@ class ViewNode(Node):
         self.speed = 0.0
         self.looked_started_at: float | None = None
         for name in robot_names:
-            self.create_subscription(String, topics.tree(name), self._tree_callback(name), qos.LATCHED)
+            # Each robot's latest state (latched): the knowledge of a trial joined midway.
+            self.create_subscription(ros.KnowledgeState, topics.knowledge_latest(name), self.on_knowledge,
+                                     qos.LATCHED)
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
         self.graph_timer = self.create_timer(0.05, self.on_graph_timer, clock=steady)
 
@@ -96,12 +98,6 @@ class ViewNode(Node):
         self.get_logger().info("trial under way: listening")
 
     # ------------------------------------------------------------- callbacks
-
-    def _tree_callback(self, name: str):
-        def callback(message: String) -> None:
-            self.model.tree(name, message.data)
-
-        return callback
 
     def on_clock(self, message: Clock) -> None:
         dt_ns = max(1, int(round(self.store.meta.get("dt", 0.01) * 1e9)))

@@ -6,13 +6,11 @@ robot has the same colour everywhere.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 
 from ephem_core.domain import innate_mask
-from ephem_core.messages import COLOUR_LETTERS
 
-__all__ = ["KNOWLEDGE_RGB", "TARGET_RGB", "hex_colour", "innate_mask", "knowledge_pct", "mask_from_tree", "popcount"]
+__all__ = ["KNOWLEDGE_RGB", "TARGET_RGB", "hex_colour", "innate_mask", "knowledge_pct", "popcount"]
 
 # RGB in 0..1. Target and zone colours, indexed by colour (R, G, Y, B).
 TARGET_RGB: tuple[tuple[float, float, float], ...] = (
@@ -31,8 +29,6 @@ KNOWLEDGE_RGB: tuple[tuple[float, float, float], ...] = (
     (0.24, 0.0, 0.45),
 )
 
-_HANDLER = re.compile(r"handle_([RGYB])\b")
-
 
 def hex_colour(rgb: Sequence[float]) -> str:
     """``#rrggbb`` of an RGB triple in 0..1 (the web page and the movie use the same palette)."""
@@ -41,11 +37,6 @@ def hex_colour(rgb: Sequence[float]) -> str:
 
 def popcount(mask: int) -> int:
     return bin(mask & 0b1111).count("1")
-
-
-def mask_from_tree(text: str) -> int:
-    """Colours held in a robot's tree, from its ``/robot_<i>/tree`` text (``handle_R`` ... ``handle_B``)."""
-    return sum(1 << COLOUR_LETTERS.index(letter) for letter in set(_HANDLER.findall(text)))
 
 
 def knowledge_pct(known_masks: Sequence[int]) -> float:

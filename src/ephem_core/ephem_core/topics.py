@@ -21,5 +21,11 @@ def knowledge(robot: str) -> str:
     return f"/{robot}/knowledge"
 
 
+def knowledge_latest(robot: str) -> str:
+    """The robot's latest KnowledgeState, latched: what a late reader (markers, the viewer) starts from."""
+    return f"/{robot}/knowledge/latest"
+
+
 def tree(robot: str) -> str:
+    """The robot's behaviour tree as display text, latched: for people (``ros2 topic echo``), not for programs."""
     return f"/{robot}/tree"

@@ -32,7 +32,7 @@ from typing import Any
 
 from ephem_core.arena import ArenaGeometry
 from ephem_core.messages import WorldState
-from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, knowledge_pct, mask_from_tree, popcount, innate_mask
+from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, innate_mask, knowledge_pct, popcount
 
 TOPIC = "/world/markers"
 FRAME_ID = "map"  # RViz2's default fixed frame: markers show with no tf at all
@@ -129,14 +129,16 @@ def to_marker_array(markers: Sequence[dict[str, Any]], frame_id: str = FRAME_ID)
 class MarkerPublisher:
     """The world node's ``/world/markers``: built only while somebody subscribes.
 
-    Knowledge comes from the latched ``/robot_<i>/tree`` topics (innate from
-    the robot kinds): no reader of those is counted by any readiness check,
-    so watching a run cannot change when it starts.
+    Knowledge comes from the brains' own state, the latched
+    ``/robot_<i>/knowledge/latest`` (innate from the robot kinds until a
+    robot's first state): no reader of those is counted by any readiness
+    check, so watching a run cannot change when it starts.
     """
 
     def __init__(self, node, spec) -> None:
-        from std_msgs.msg import String
         from visualization_msgs.msg import MarkerArray
+
+        from ephem_interfaces.msg import KnowledgeState
 
         from ephem_core.ros import qos
         from ephem_core import topics
@@ -146,11 +148,12 @@ class MarkerPublisher:
         self.known = list(self.innate)
         self.publisher = node.create_publisher(MarkerArray, TOPIC, qos.reliable(2))
         for i, name in enumerate(spec.robot_names):
-            node.create_subscription(String, topics.tree(name), self._tree_callback(i), qos.LATCHED)
+            node.create_subscription(KnowledgeState, topics.knowledge_latest(name), self._state_callback(i),
+                                     qos.LATCHED)
 
-    def _tree_callback(self, index: int):
-        def callback(message) -> None:
-            self.known[index] = mask_from_tree(message.data) | self.innate[index]
+    def _state_callback(self, index: int):
+        def callback(message) -> None:  # an ephem_interfaces KnowledgeState
+            self.known[index] = (message.innate_mask | message.learned_mask) & 0b1111
 
         return callback
 
