@@ -34,6 +34,9 @@ others are analysed and the exit status is 1. Outputs in ``OUT_DIR``:
 ``report.md``
     one table per finding of the study (BRIEF section 1) with a sentence
     saying whether the data supports it, and the rule used.
+``modes/``
+    when the conditions use several ``brain.learning_mode`` values: the
+    learning-modes report (:mod:`ephem_analysis.modes_report`).
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ from ephem_core.errors import BagError
 from ephem_analysis.aggregate import Condition, group_conditions
 from ephem_analysis.bags import TrialResult
 from ephem_analysis.discover import Failure, find_bags, read_bags
+from ephem_analysis.modes_report import modes_compared, write_modes_report
 from ephem_analysis.reference_format import write_reference_format
 from ephem_analysis.report import Finding, finding_baseline, finding_duration, finding_size, write_plots, write_report
 from ephem_analysis.tables import write_condition_csv, write_summary_csv, write_trial_csv
@@ -115,6 +119,8 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
         plots = write_plots(out, conditions)
         findings = [finding_duration(conditions), finding_size(conditions), finding_baseline(conditions)]
     write_report(out / "report.md", run_dir, conditions, results, failures, notes, plots, findings)
+    if conditions and modes_compared(conditions):  # several learning modes: their own report (modes/)
+        write_modes_report(out / "modes", conditions)
     return Analysis(out, results, failures, notes, conditions, findings)
 
 

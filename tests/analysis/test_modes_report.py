@@ -1,0 +1,77 @@
+"""The learning-modes report on synthetic conditions: grouping, the efficiency figures, the finding rules."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ephem_analysis.metrics import COLUMNS
+
+
+def _condition(name, mode, knowledge, targets, per_trial_messages, duration=None, size=None, trials=4,
+               learned=("learned_direct",), kinds="I" * 9 + "M"):
+    from ephem_analysis.aggregate import Condition
+    from ephem_analysis.bags import TrialResult
+
+    results = []
+    for t in range(trials):
+        wobble = 0.5 * t
+        rows = []
+        for k, iteration in enumerate(range(0, 1001, 100)):
+            row = {c: 0.0 for c in COLUMNS}
+            row["iteration"] = iteration
+            row["knowledge_pct"] = 10 + (knowledge + wobble - 10) * k / 10
+            row["delivered"] = (targets + wobble) * k / 10
+            row["queries_sent"] = per_trial_messages * k / 10
+            for column in learned:
+                row[column] = 10 * k / 10
+            rows.append(row)
+        spec = {"condition": name, "trial": t, "iterations": 1000, "kinds": kinds,
+                "world": {"target_counts": [25, 25, 25, 25]},
+                "brain": {"memory_duration": duration, "memory_size": size, "learning_mode": mode,
+                          "sharing": mode != "none"}}
+        results.append(TrialResult(Path(f"/x/{name}{t}"), spec, {}, rows, 1000, True, 0))
+    return Condition(name, results)
+
+
+def test_groups_table_and_findings(tmp_path):
+    from ephem_analysis.modes_report import groups_of, table_rows, write_modes_report
+
+    conditions = {c.name: c for c in (
+        _condition("none_U", "none", 10, 20, 0, learned=()),
+        _condition("qra_U", "qra", 10, 30, 100, learned=("borrowed",)),
+        _condition("qru_U", "qru", 40, 50, 100),
+        _condition("eu_U", "eu", 60, 55, 100, learned=("learned_direct", "learned_passive")),
+        _condition("ebu_U", "ebu", 50, 52, 100, learned=("learned_direct", "learned_buffered")),
+        _condition("qru_T5K", "qru", 30, 45, 100, duration=5000, size=4),
+    )}
+    groups = groups_of(conditions)
+    assert [g.memory for g in groups] == ["T5K, size 4", "unlimited"] or \
+        [g.memory for g in groups] == ["unlimited", "T5K, size 4"]
+    unlimited = next(g for g in groups if g.memory == "unlimited")
+    assert list(unlimited.by_mode) == ["none", "qra", "qru", "eu", "ebu"]
+    rows = {r[0]: r for r in table_rows(unlimited)}
+    # 100 messages per trial over 10 subtrees (qru), 20 (eu: direct + passive), 10 borrowed (qra)
+    assert rows["qru_U"][8].startswith("10.00") and rows["eu_U"][8].startswith("5.00")
+    assert rows["qra_U"][8].startswith("10.00") and rows["none_U"][8] == "–"
+    assert rows["qru_U"][9].startswith("1.9")  # 100 messages / ~51 targets
+    report = write_modes_report(tmp_path / "modes", conditions).read_text()
+    assert "### 1. Acting on an answer without keeping it (qra)" in report
+    finding = report.split("### 3.")[1].split("### 4.")[0]
+    assert "**Holds** (1 of 1 groups)" in finding  # eu: more knowledge, fewer messages per subtree
+    memory = report.split("### 7.")[1].split("###")[0]
+    assert "qru: unlimited minus T5K, size 4 = +10.0" in memory and "(holds)" in memory
+    # The synthetic qra trials 1..3 rise above innate (their wobble): the rule catches it.
+    assert "**Does not hold** in qra_U." in report
+    flat = {"none_U": conditions["none_U"], "qra_U": _condition("qra_U", "qra", 10, 30, 100, trials=1,
+                                                                learned=("borrowed",))}
+    assert "**Holds** in every qra trial." in write_modes_report(tmp_path / "flat", flat).read_text()
+    for name in ("knowledge.png", "targets.png", "learning.png", "modes_table.csv"):
+        assert (tmp_path / "modes" / name).stat().st_size > 0
+
+
+def test_a_run_with_one_mode_gets_no_modes_report():
+    from ephem_analysis.modes_report import modes_compared
+
+    one = {"T1K": _condition("T1K", "qru", 10, 20, 5, duration=1000, size=4)}
+    assert not modes_compared(one)
+    assert modes_compared({**one, "NL": _condition("NL", "none", 10, 5, 0, learned=())})
