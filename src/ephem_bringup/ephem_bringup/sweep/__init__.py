@@ -3,7 +3,8 @@
 Usage (``sweep --help`` has every option)::
 
     sweep EXPERIMENT.yaml --out RUN_DIR [--conditions A,B] [--trials N] [--iterations N]
-          [--jobs N] [--backend inproc|ros] [--domain-base N] [--storage mcap|sqlite3] [--no-analysis]
+          [--jobs N | --dask ADDRESS|local:N] [--backend inproc|ros] [--domain-base N]
+          [--storage mcap|sqlite3] [--no-analysis]
 
 Layout of ``RUN_DIR``::
 
@@ -19,13 +20,15 @@ same command resumes: finished trials are skipped (after checking that
 their bag was made with the same settings), unfinished ones start over.
 ``--jobs N`` runs N trials at a time in worker processes (``spawn``); with
 ``--backend ros`` each worker has its own ``ROS_DOMAIN_ID`` (``--domain-base``
-+ slot), so parallel trials never hear each other. Progress and an ETA go
-to stderr, and a line per finished trial.
++ slot), so parallel trials never hear each other. ``--dask`` runs the
+trials on a Dask cluster instead (``docs/cluster.md``). Progress and an ETA
+go to stderr, and a line per finished trial.
 
 The modules: :mod:`.layout` (RUN_DIR, resume, lock, manifest), :mod:`.jobs`
 (the typed plan), :mod:`.trial` (one trial), :mod:`.local_pool` (this
-machine's runner), :mod:`.progress`, :mod:`.run` (the sweep) and
-:mod:`.cli`.
+machine's runner), :mod:`.dask_runner` and :mod:`.dask_task` (the Dask
+client's side and the workers'), :mod:`.progress`, :mod:`.run` (the sweep)
+and :mod:`.cli`.
 
 Exit status: 0 done, 1 some trials (or bags in the analysis) failed,
 2 bad arguments or config, 130 interrupted (rerun to resume).

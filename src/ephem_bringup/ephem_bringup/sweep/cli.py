@@ -20,7 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run an experiment's conditions x trials, one rosbag2 bag per trial in "
         "RUN_DIR/<condition>/<condition>_trialNN, resuming where a previous run stopped, then analyse RUN_DIR.",
         epilog="Exit status: 0 done, 1 some trials or bags failed, 2 bad arguments or config, 130 interrupted "
-        "(rerun the same command to resume).",
+        "(rerun the same command to resume). Trials on a Dask cluster: docs/cluster.md.",
     )
     parser.add_argument("experiment", type=Path, help="experiment YAML file, e.g. config/study.yaml")
     parser.add_argument("--out", type=Path, required=True, metavar="RUN_DIR",
@@ -37,8 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--storage", choices=[s.value for s in Storage], default=Storage.MCAP.value,
                         help="bag storage (default: mcap)")
     parser.add_argument("--domain-base", type=int, default=DOMAIN_BASE, metavar="N",
-                        help="with --backend ros: the parallel trials use ROS_DOMAIN_ID N, N+1, ... (one per job) "
+                        help="with --backend ros: the parallel trials use ROS_DOMAIN_ID N, N+1, ... (one per job; a "
+                        f"Dask worker takes the first one from N up to {MAX_DOMAIN} that its host has free) "
                         f"(default: {DOMAIN_BASE})")
+    parser.add_argument("--dask", metavar="ADDRESS",
+                        help="run the trials on the Dask scheduler at ADDRESS (e.g. tcp://10.0.0.1:8786), or on "
+                        "a cluster of N workers started here with local:N; --jobs then sets only the analysis's "
+                        "jobs; see docs/cluster.md (default: no Dask, trials run here)")
     parser.add_argument("--no-analysis", action="store_true",
                         help="do not analyse RUN_DIR at the end (default: analyse)")
     return parser
@@ -50,7 +55,7 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[st
         parser.error("--jobs must be >= 1")
     if not 0 <= args.domain_base <= MAX_DOMAIN:
         parser.error(f"--domain-base: must be in 0..{MAX_DOMAIN}, got {args.domain_base}")
-    if args.backend == Backend.ROS.value and args.domain_base + args.jobs - 1 > MAX_DOMAIN:
+    if args.backend == Backend.ROS.value and args.dask is None and args.domain_base + args.jobs - 1 > MAX_DOMAIN:
         parser.error(f"--jobs: at most {MAX_DOMAIN - args.domain_base + 1} with --backend ros and --domain-base "
                      f"{args.domain_base} (one ROS_DOMAIN_ID each, up to {MAX_DOMAIN})")
     if args.trials is not None and args.trials < 1:
@@ -73,7 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         command = " ".join(["sweep", *(sys.argv[1:] if argv is None else argv)])
         outcomes = run_sweep(args.experiment, args.out, conditions, args.trials, args.iterations, args.jobs,
                              args.backend, args.storage, command=command, domain_base=args.domain_base,
-                             )
+                             dask=args.dask)
     except KeyboardInterrupt:
         print("\n[sweep] interrupted; finished trials are kept, rerun the same command to resume",
               file=sys.stderr)

@@ -26,6 +26,7 @@ PARTIAL_DIR = ".partial"
 ANALYSIS_DIR = "analysis"
 LOCK_FILE = ".sweep.lock"
 MANIFEST_FILE = "sweep.yaml"
+SHARE_FILE = ".sweep-share"  # a token from the client: a Dask worker that reads it back shares RUN_DIR
 
 
 class SweepError(EphemError):
@@ -37,8 +38,12 @@ def bag_path(run_dir: Path, spec: TrialSpec) -> Path:
 
 
 def partial_path(run_dir: Path, spec: TrialSpec, attempt: str = "") -> Path:
-    """Where a trial is written before it is renamed into place; ``attempt`` makes the name unique."""
-    return run_dir / spec.condition / PARTIAL_DIR / (f"{spec.name}.{attempt}" if attempt else spec.name)
+    """Where a trial is written before it is renamed into place; ``attempt`` makes the place unique.
+
+    The bag folder keeps the trial's name (the bag's files are named after it).
+    """
+    partial = run_dir / spec.condition / PARTIAL_DIR
+    return (partial / attempt / spec.name) if attempt else partial / spec.name
 
 
 def is_complete_bag(path: Path) -> bool:

@@ -26,13 +26,23 @@ def run_sweep(
     stream: Any = None,
     command: str | None = None,
     domain_base: int = DOMAIN_BASE,
+    dask: str | None = None,
 ) -> list[TrialOutcome]:
-    """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped)."""
+    """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped).
+
+    ``dask`` is a scheduler address (``tcp://host:8786``) or ``local:N``;
+    without it the trials run here, ``jobs`` at a time.
+    """
     backend, storage = Backend(backend), Storage(storage)
     experiment = load_experiment(experiment_path)
     specs = experiment.all_specs(conditions, trials, iterations)
     if backend is Backend.ROS:
         load_ros_runner()  # fail now, not in every worker
+    target = None
+    if dask is not None:
+        from ephem_bringup.sweep.dask_runner import DaskTarget
+
+        target = DaskTarget.parse(dask)  # a bad address fails before anything is written
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -41,7 +51,8 @@ def run_sweep(
     lock = lock_run_dir(run_dir)
     try:
         todo = [s for s in specs if not is_finished(run_dir, s)]
-        write_manifest(run_dir, experiment_path, specs, backend.value, storage.value, command, "local")
+        write_manifest(run_dir, experiment_path, specs, backend.value, storage.value, command,
+                       "local" if target is None else f"dask {target}")
         work = plan_jobs(todo, run_dir, experiment_path, backend, storage, domain_base)
         progress = Progress(len(todo), sum(s.iterations for s in todo), len(specs) - len(todo), stream)
         outcomes: list[TrialOutcome] = []
@@ -50,11 +61,15 @@ def run_sweep(
             outcomes.append(outcome)
             progress.finished(outcome, job.spec.iterations)
 
-        where = f"on {min(jobs, max(1, len(todo)))} job(s)"
+        where = f"on {min(jobs, max(1, len(todo)))} job(s)" if target is None else f"on Dask ({target})"
         progress.say(f"[sweep] {experiment.name}: {len(specs)} trials, {len(specs) - len(todo)} already done, "
                      f"running {len(todo)} {where}, backend {backend.value}, storage {storage.value}")
         if not work:
             pass
+        elif target is not None:
+            from ephem_bringup.sweep.dask_runner import run_dask
+
+            run_dask(work, target, progress, record)
         elif jobs <= 1 or len(work) <= 1:
             run_serial(work, progress, record)
         else:
