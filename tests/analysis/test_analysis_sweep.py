@@ -88,7 +88,7 @@ def test_ros_backend_without_the_launcher_fails_clearly(study_like, tmp_path, ca
 
 
 def test_a_line_per_finished_trial_without_a_terminal(study_run):
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
 
     from ephem_bringup.sweep.jobs import TrialOutcome as Outcome
 
@@ -103,7 +103,7 @@ def test_a_line_per_finished_trial_without_a_terminal(study_run):
 
 
 def test_sweep_prints_each_trial_with_its_final_figures(study_like, study_run, tmp_path):
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
 
     run = tmp_path / "run"
     out = io.StringIO()
@@ -130,7 +130,7 @@ def test_every_option_has_help_showing_its_default_and_no_markup():
 
 def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
     """--domain-base N: a serial ros sweep's trials run on domain N (the pool's slot k on N + k)."""
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
 
     from ephem_bringup.engine import run_trial
     from ephem_bringup.sweep import trial as sweep_trial

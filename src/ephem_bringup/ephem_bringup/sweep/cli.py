@@ -103,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def analyse(run_dir: Path, jobs: int) -> int:
     """Analyse RUN_DIR into RUN_DIR/analysis; 1 if a bag could not be analysed, else 0."""
     from ephem_analysis.analyze import analyze_run
-    from ephem_analysis.bag_writer import BagError
+    from ephem_analysis.bags import BagError
 
     try:
         analysis = analyze_run(run_dir, run_dir / ANALYSIS_DIR, jobs=jobs)

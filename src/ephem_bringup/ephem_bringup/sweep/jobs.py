@@ -8,12 +8,13 @@ from enum import Enum
 from pathlib import Path
 
 from ephem_core.config.trial import TrialSpec
+from ephem_core import domain_ids
 
 from ephem_bringup.sweep.layout import bag_path
 
 # ROS domains of parallel trials: DOMAIN_BASE + slot by default (--domain-base).
 DOMAIN_BASE = 10
-MAX_DOMAIN = 101  # highest ROS_DOMAIN_ID that is safe on every platform
+MAX_DOMAIN = domain_ids.HIGHEST  # the project's one rule (ephem_core.domain_ids): 0..101
 
 
 class Backend(str, Enum):

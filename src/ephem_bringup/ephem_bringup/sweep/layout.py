@@ -91,8 +91,8 @@ def spec_differences(stored: dict[str, Any], wanted: dict[str, Any]) -> list[str
 
 def is_finished(run_dir: Path, spec: TrialSpec) -> bool:
     """True if the trial's bag is in place and was made with these settings (else SweepError)."""
-    from ephem_analysis.bag_reader import read_info
-    from ephem_analysis.bag_writer import BagError
+    from ephem_analysis.bags import read_info
+    from ephem_analysis.bags import BagError
 
     path = bag_path(run_dir, spec)
     if not path.exists():

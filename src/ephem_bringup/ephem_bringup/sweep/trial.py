@@ -89,7 +89,7 @@ def _failed(job: TrialJob, start: float, message: str) -> TrialOutcome:
 
 
 def _run_inproc(job: TrialJob, into: Path, report: StepReport | None) -> list[dict[str, float]]:
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
 
     from ephem_bringup.engine import run_trial
 
@@ -105,7 +105,7 @@ def _run_inproc(job: TrialJob, into: Path, report: StepReport | None) -> list[di
 
 
 def _run_ros(job: TrialJob, into: Path, domain_id: int, logs: Path) -> list[dict[str, float]]:
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
 
     runner = load_ros_runner()
     spec = job.spec

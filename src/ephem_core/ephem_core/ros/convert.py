@@ -49,7 +49,7 @@ def response_from_ros(m: ros.KnowledgeResponse) -> core.KnowledgeResponse:
     return core.KnowledgeResponse(m.step, m.seq, m.query_id, m.responder, m.asker, m.x, m.y, m.colour, m.subtree)
 
 
-def knowledge_to_ros(message: core.KnowledgeMessage):
+def knowledge_to_ros(message: core.KnowledgeMessage) -> ros.KnowledgeQuery | ros.KnowledgeResponse:
     if isinstance(message, core.KnowledgeQuery):
         return query_to_ros(message)
     return response_to_ros(message)
@@ -70,6 +70,7 @@ def observation_to_ros(o: core.Observation) -> ros.Observation:
     m.target_colours = o.target_colours
     m.target_xy = o.target_xy
     m.robot_xy = o.robot_xy
+    m.knowledge_sent = o.knowledge_sent
     return m
 
 
@@ -86,6 +87,7 @@ def observation_from_ros(m: ros.Observation) -> core.Observation:
         target_colours=list(m.target_colours),
         target_xy=m.target_xy.tolist(),
         robot_xy=m.robot_xy.tolist(),
+        knowledge_sent=m.knowledge_sent.tolist(),
     )
 
 
@@ -120,7 +122,7 @@ def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
         learned_at=s.learned_at,
         event=s.event,
         event_colour=s.event_colour,
-        reason=s.reason[:256],
+        reason=s.reason,
         queries_sent=s.queries_sent,
         responses_sent=s.responses_sent,
         grafted=s.grafted,
@@ -128,6 +130,14 @@ def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
         evicted=s.evicted,
         rejected=s.rejected,
         duplicates=s.duplicates,
+        learned_direct=s.learned_direct,
+        learned_buffered=s.learned_buffered,
+        learned_passive=s.learned_passive,
+        borrowed=s.borrowed,
+        released=s.released,
+        overheard=s.overheard,
+        buffer_dropped=s.buffer_dropped,
+        buffer_mask=s.buffer_mask,
     )
 
 
@@ -149,6 +159,14 @@ def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
         evicted=m.evicted,
         rejected=m.rejected,
         duplicates=m.duplicates,
+        learned_direct=m.learned_direct,
+        learned_buffered=m.learned_buffered,
+        learned_passive=m.learned_passive,
+        borrowed=m.borrowed,
+        released=m.released,
+        overheard=m.overheard,
+        buffer_dropped=m.buffer_dropped,
+        buffer_mask=m.buffer_mask,
     )
 
 
