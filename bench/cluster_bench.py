@@ -38,7 +38,7 @@ def sweep(out: Path, runner: list[str], trials: int | None, iterations: int | No
 
 
 def same_rows(a: Path, b: Path) -> bool:
-    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bags import read_bag
 
     bags = sorted(p.parent.relative_to(a) for p in a.glob("*/*_trial*/metadata.yaml"))
     return bool(bags) and all(read_bag(a / bag).rows == read_bag(b / bag).rows for bag in bags)
