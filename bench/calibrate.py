@@ -56,12 +56,12 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-for _pkg in ("ephem_agent", "ephem_world", "ephem_analysis"):
+for _pkg in ("ephem_core", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_bringup"):
     _path = str(ROOT / "src" / _pkg)
     if _path not in sys.path:
         sys.path.insert(0, _path)
 
-from ephem_agent import topics  # noqa: E402
+from ephem_core import topics  # noqa: E402
 from ephem_core.messages import DELIVERY  # noqa: E402
 from ephem_analysis.metrics import MetricsAccumulator  # noqa: E402
 from ephem_analysis.reference import load_reference  # noqa: E402
@@ -69,20 +69,24 @@ from ephem_bringup.engine import run_trial  # noqa: E402
 from ephem_core.config.trial import load_experiment  # noqa: E402
 
 CONFIG = ROOT / "config" / "calibration.yaml"
-REFERENCE = ROOT.parent / "shared" / "reference" / "ktbt-simdata"
+# ../shared next to the repository (a worktree under wt/ looks one level further up).
+REFERENCE = next((base / "shared" / "reference" / "ktbt-simdata" for base in (ROOT.parent, ROOT.parent.parent)
+                  if (base / "shared" / "reference" / "ktbt-simdata").is_dir()),
+                 ROOT.parent / "shared" / "reference" / "ktbt-simdata")
 PLOT = ROOT / "docs" / "calibration" / "calibration.png"
 REFERENCE_FOLDERS = {
     "EL_25_25": "EL_25_25_0_0_0_0_N_25_25_25_25_200_20000",
     "NL": "NL_0_0_10_10_10_10_N_45_18_19_18_200_-1",
 }
 TOLERANCE = 0.25
-FRACTIONS = (0.5, 0.9)
-KNOWLEDGE_AT = (1000, 5000, 10000)  # goal figures; "0" (first row, 100) is shown too
+# Fractions of the targets whose collection time is a goal figure, per configuration.
+FRACTIONS = {"EL_25_25": (0.5, 0.9), "NL": (0.5, 0.9, 1.0)}
+KNOWLEDGE_AT = (1000, 5000, 10000)  # goal figures, with "0" (the first logged row, 100)
 KEEP = ("iteration", "delivered", "knowledge_pct", "queries_sent", "responses_sent", "grafted")
 # Iterations (per configuration) every report run covers at least, so every
 # figure and the plot's range exist: EL's knowledge at 10k and its traffic at
 # the shortest reference trial's end (12700); NL's reference 90 % + 25 %.
-REPORT_ITERATIONS = {"EL_25_25": 15000, "NL": 40000}
+REPORT_ITERATIONS = {"EL_25_25": 15000, "NL": 100000}
 TRAFFIC_AT = {"EL_25_25": 12700}  # every reference EL trial has reached this row
 
 
@@ -220,7 +224,7 @@ def run_configurations(path: Path, conditions: list[str], trials: int, jobs: int
                 work.append((str(path), condition, t, spec_iterations[condition], 0, 1.0))
             else:
                 need = min_iterations if condition == "EL_25_25" else 0
-                work.append((str(path), condition, t, spec_iterations[condition], need, 0.9))
+                work.append((str(path), condition, t, spec_iterations[condition], need, max(FRACTIONS[condition])))
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             results = list(pool.map(run_one, work))
@@ -289,7 +293,7 @@ def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) 
     for condition, runs in ours.items():
         trials = ref.get(condition, [])
         n_ref = reference_targets(REFERENCE / REFERENCE_FOLDERS[condition])
-        for frac in FRACTIONS:
+        for frac in FRACTIONS[condition]:
             o = [crossing(runs.iteration, d, frac * runs.n_targets) for d in runs.data["delivered"]]
             r = [crossing(t["iteration"], t["delivered"], frac * n_ref) for t in trials]
             out.append(Figure(f"{condition} {int(frac * 100)} % collected at", o, r))
@@ -298,7 +302,7 @@ def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) 
                 o = [value_at(runs.iteration, k, at) for k in runs.data["knowledge_pct"]]
                 r = [value_at(t["iteration"], t["knowledge_pct"], at) for t in trials]
                 label = "0 (row 100)" if at == 100 else f"{at // 1000}k"
-                out.append(Figure(f"{condition} Knowledge% at {label}", o, r, goal=at != 100))
+                out.append(Figure(f"{condition} Knowledge% at {label}", o, r))
             # The +-25 % window on Knowledge% is wide (the innate floor is 50):
             # show the learned part above the floor too (information only).
             floor = float(runs.data["knowledge_pct"][0, 0])
@@ -311,7 +315,7 @@ def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) 
             for key, label in (("queries_sent", "queries"), ("responses_sent", "responses")):
                 o = [value_at(runs.iteration, v, at) for v in runs.data[key]]
                 r = [value_at(t["iteration"], t[key], at) for t in trials]
-                out.append(Figure(f"{condition} {label} by {at}", o, r, goal=False))
+                out.append(Figure(f"{condition} {label} by {at}", o, r))
             o = [value_at(runs.iteration, v, at) for v in runs.data["grafted"]]
             out.append(Figure(f"{condition} grafts by {at}", o, [value_at(t["iteration"], t["responses_sent"], at)
                                                                    for t in trials], goal=False))
@@ -408,7 +412,7 @@ def plot(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]], out
             ax.plot(grid, m, color="tab:red", label=f"KT-BT reference (mean, 95 % band, {len(trials)} trials)")
             ax.fill_between(grid, lo, hi, color="tab:red", alpha=0.2, linewidth=0)
         if key == "delivered":
-            for frac in FRACTIONS:
+            for frac in FRACTIONS[condition]:
                 ax.axhline(100 * frac, color="grey", linewidth=0.6, linestyle=":")
             ax.set_ylabel("targets collected (%)")
             ax.set_ylim(0, 102)
@@ -506,7 +510,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--markdown", action="store_true", help="also print the table as markdown")
     args = parser.parse_args(argv)
     args.conditions = [c for c in args.conditions.split(",") if c]
-    args.cap = {"EL_25_25": 20000, "NL": 40000}
+    args.cap = {"EL_25_25": 20000, "NL": 100000}
     for c in args.conditions:
         if c not in REFERENCE_FOLDERS:
             raise SystemExit(f"--conditions: {c!r} has no reference data (known: {', '.join(REFERENCE_FOLDERS)})")

@@ -96,8 +96,9 @@ class Condition:
     def __post_init__(self) -> None:
         self.figures = [trial_figures(t) for t in self.trials]
         by_iteration: dict[int, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+        end = max((int(t.rows[-1]["iteration"]) for t in self.trials if t.rows), default=0)
         for trial in self.trials:
-            for row in trial.rows:
+            for row in held_to(trial.rows, end):
                 cell = by_iteration[int(row["iteration"])]
                 for column in METRIC_COLUMNS:
                     cell[column].append(float(row[column]))
@@ -124,6 +125,16 @@ class Condition:
         )
 
 
+def held_to(rows: list[dict[str, float]], end: int) -> list[dict[str, float]]:
+    """A trial's rows through iteration ``end``: one stopped early holds its last row's values."""
+    if not rows or int(rows[-1]["iteration"]) >= end:
+        return rows
+    last = rows[-1]
+    period = int(rows[1]["iteration"] - rows[0]["iteration"]) if len(rows) > 1 else 100
+    held = [dict(last, iteration=float(i)) for i in range(int(last["iteration"]) + period, end + 1, period)]
+    return rows + held
+
+
 def group_conditions(results: Sequence[TrialResult]) -> tuple[dict[str, Condition], list[Failure], list[str]]:
     """Conditions of the complete, distinct trials; duplicates fail, incomplete trials are noted."""
     seen: dict[tuple[str, int], TrialResult] = {}
@@ -148,4 +159,10 @@ def group_conditions(results: Sequence[TrialResult]) -> tuple[dict[str, Conditio
         lengths = {int(t.spec.get("iterations", 0)) for t in condition.trials}
         if len(lengths) > 1:
             notes.append(f"condition {name} mixes trials of different lengths ({sorted(lengths)} iterations)")
+        stopped = [t for t in condition.trials if t.stopped_early]
+        if stopped:
+            percent = stopped[0].spec.get("stop_at_delivered")
+            notes.append(f"condition {name}: {len(stopped)} of {len(condition.trials)} trials stopped early "
+                         f"({percent:g} % of the targets delivered, after "
+                         f"{', '.join(str(t.steps) for t in stopped)} iterations); their curves hold their last value")
     return conditions, failures, notes

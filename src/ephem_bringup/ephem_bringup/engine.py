@@ -88,9 +88,14 @@ def run_trial(
     progress: Progress | None = None,
     progress_every: int = 1000,
 ) -> list[dict[str, float]]:
-    """Run one trial; returns the metrics rows (every 100 iterations)."""
+    """Run one trial; returns the metrics rows (every 100 iterations).
+
+    The trial runs ``spec.iterations`` steps, or fewer when its stop
+    condition (``trial.stop_at_delivered``) is met: the rows then end at
+    that step.
+    """
     sinks = list(sinks)
-    runner = WorldRunner(spec.world, spec.seed)
+    runner = WorldRunner(spec.world, spec.seed, spec.settings.stop_at_delivered)
     brains = make_brains(spec, runner.robot_seeds)
     metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
 
@@ -128,6 +133,9 @@ def run_trial(
             inbox = outbox
             if progress is not None and (step + 1) % progress_every == 0:
                 progress(step + 1, spec.iterations)
+            if runner.finished(step):
+                metrics.iterations = step + 1  # stopped early by its stop condition: the rows end here
+                break
     finally:
         for brain in brains:
             brain.close()

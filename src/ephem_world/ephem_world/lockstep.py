@@ -10,6 +10,7 @@ a step, and what it publishes, cannot differ between them::
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from ephem_core.messages import Command, Observation, WorldEvent, WorldState
@@ -20,10 +21,23 @@ from ephem_world.world import World
 
 
 class WorldRunner:
-    def __init__(self, config: WorldConfig, seed: int):
+    def __init__(self, config: WorldConfig, seed: int, stop_at_delivered: float | None = None):
         world_rng, self.robot_seeds = trial_seeds(seed, config.n_robots)
         self.world = World(config, world_rng)
         self.state_period = config.state_period
+        # KT-BT's "Target % Stop": delivered targets that end the trial (None: never).
+        self.stop_count = (None if stop_at_delivered is None
+                           else math.ceil(stop_at_delivered / 100.0 * self.world.n_targets - 1e-9))
+
+    def finished(self, step: int) -> bool:
+        """Whether the trial ends after ``step`` by its stop condition.
+
+        Checked at the end of every step that completes a multiple of 100
+        iterations, so a stopped trial's length is a whole number of metric
+        rows (its last row holds every delivery).
+        """
+        return (self.stop_count is not None and (step + 1) % 100 == 0
+                and self.world.n_delivered >= self.stop_count)
 
     def begin(self, step: int, knowledge_expected: int) -> list[Observation]:
         return self.world.observations(step, knowledge_expected)

@@ -44,7 +44,7 @@ class WorldNode(Node):
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
-        self.runner = WorldRunner(spec.world, spec.seed)
+        self.runner = WorldRunner(spec.world, spec.seed, spec.settings.stop_at_delivered)
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.wait_for_recorder = wait_for_recorder
@@ -166,9 +166,12 @@ class WorldNode(Node):
         if (step + 1) % self.progress_every == 0:
             rate = (step + 1) / max(1e-9, time.monotonic() - self.started_at)
             print(f"progress {step + 1}/{self.spec.iterations} {rate:.0f} it/s", file=sys.stderr, flush=True)
-        if step + 1 >= self.spec.iterations:
+        stopped = self.runner.finished(step)  # the trial's stop condition: it ends early
+        if step + 1 >= self.spec.iterations or stopped:
             self.done = True
             note = "" if not self.timeouts else f"; {self.timeouts} command timeouts: not a deterministic run"
+            if stopped:
+                note += f"; stopped: {self.spec.settings.stop_at_delivered:g} % of the targets delivered"
             seconds = time.monotonic() - self.started_at
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",

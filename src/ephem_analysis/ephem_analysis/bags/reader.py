@@ -20,6 +20,7 @@ bag's path.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +29,7 @@ from typing import Any
 import yaml
 
 from ephem_core.errors import BagError
-from ephem_core.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
+from ephem_core.messages import DELIVERY, KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
 from ephem_analysis.bags.provenance import decode_custom_data
 from ephem_analysis.bags.recovery import is_unfinished
@@ -56,10 +57,11 @@ class TrialResult:
     info: dict[str, Any]  # decoded custom_data: version, seed, condition, ...
     rows: list[dict[str, float]]  # MetricsAccumulator rows, every sample_period iterations
     steps: int  # steps recorded (last /clock step + 1)
-    complete: bool  # the bag holds every step of spec["iterations"]
+    complete: bool  # the bag holds every step of spec["iterations"], or every step until its stop condition
     message_count: int
     # robots carrying a target, from /world/state: step -> count (state after that step)
     carrying: dict[int, int] = field(default_factory=dict)
+    stopped_early: bool = False  # ended before spec["iterations"] by trial.stop_at_delivered
 
     @property
     def condition(self) -> str:
@@ -178,10 +180,12 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
     if last_step < 0:
         raise BagError(f"{path}: bag holds no /clock message, so no complete step")
     steps = last_step + 1
-    complete = steps >= iterations
-    # A complete bag: rows through `iterations`. A cut one: through the last
-    # step whose messages all precede the last /clock (i.e. `last_step`).
-    horizon = iterations if complete else last_step
+    stopped = steps < iterations and stopped_by_condition(spec, steps, knowledge)
+    complete = steps >= iterations or stopped
+    # A complete bag: rows through `iterations`, or through the step its stop
+    # condition ended it. A cut one: through the last step whose messages all
+    # precede the last /clock (i.e. `last_step`).
+    horizon = (steps if stopped else iterations) if complete else last_step
     metrics = MetricsAccumulator(kinds, horizon, sample_period=sample_period)
     for message in knowledge:
         if message.step >= horizon:
@@ -193,4 +197,21 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         elif isinstance(message, WorldEvent):
             metrics.world_event(message)
     rows = metrics.finish()
-    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying)
+    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, stopped)
+
+
+def stopped_by_condition(spec: dict[str, Any], steps: int, messages: list[Any]) -> bool:
+    """Whether a bag shorter than its iterations ended by the trial's stop condition.
+
+    The world checks ``trial.stop_at_delivered`` at every multiple of 100
+    iterations and ends the trial at the first one it holds; so a bag of
+    ``steps`` steps stopped early exactly when ``steps`` is such a multiple
+    and the deliveries recorded before it reach the percentage.
+    """
+    percent = spec.get("stop_at_delivered")
+    counts = (spec.get("world") or {}).get("target_counts") or []
+    if percent is None or not counts or steps % 100:
+        return False
+    need = math.ceil(float(percent) / 100.0 * sum(int(c) for c in counts) - 1e-9)
+    delivered = sum(1 for m in messages if isinstance(m, WorldEvent) and m.kind == DELIVERY and m.step < steps)
+    return delivered >= need

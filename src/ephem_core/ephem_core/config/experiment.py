@@ -36,7 +36,7 @@ from ephem_core.domain import KINDS
 
 SECTIONS = ("extends", "description", "world", "brain", "trial", "conditions")
 SETTINGS = ("world", "brain", "trial")
-TRIAL_KEYS = ("iterations", "robots", "trials", "base_seed")
+TRIAL_KEYS = ("iterations", "stop_at_delivered", "robots", "trials", "base_seed")
 ARENA_KEYS = ("arena_width", "arena_height", "zone_size")
 
 
@@ -53,6 +53,10 @@ class TrialSettings:
     brain: BrainConfig
     arena: ArenaGeometry
     world_values: dict[str, Any]  # the raw world section, validated by ephem_world
+    # KT-BT's "Target % Stop": the trial ends at the first multiple of 100
+    # iterations at which this percentage of the targets is delivered
+    # (`iterations` stays the maximum); None: it runs all `iterations`.
+    stop_at_delivered: float | None = None
 
     @property
     def robot_names(self) -> list[str]:
@@ -74,6 +78,7 @@ class TrialSettings:
             "kinds": "".join(self.kinds),
             "world": {**self.world_values, "n_robots": len(self.kinds)},
             "brain": asdict(self.brain),
+            "stop_at_delivered": self.stop_at_delivered,
         }
 
     @classmethod
@@ -93,6 +98,7 @@ class TrialSettings:
             return cls(
                 str(data["experiment"]), str(data["condition"]), int(data["trial"]), int(data["seed"]),
                 int(data["iterations"]), kinds, BrainConfig.from_dict(dict(data["brain"])), arena, world_values,
+                stop_percentage(data.get("stop_at_delivered"), "trial metadata: stop_at_delivered"),
             )
         except (KeyError, TypeError, ValueError) as error:
             raise ConfigError(f"trial metadata: missing or bad field ({error})") from None
@@ -143,7 +149,18 @@ class ExperimentFile:
             raise ConfigError(f"{prefix}: trial.base_seed: must be an integer >= 0, got {base_seed!r}")
         if isinstance(trial, bool) or not isinstance(trial, int) or trial < 0:
             raise ConfigError(f"--trial: must be an integer >= 0, got {trial!r}")
-        return TrialSettings(self.name, condition, trial, base_seed + trial, n_iter, kinds, brain, arena, world_values)
+        stop = stop_percentage(t.get("stop_at_delivered"), f"{prefix}: trial.stop_at_delivered")
+        return TrialSettings(self.name, condition, trial, base_seed + trial, n_iter, kinds, brain, arena, world_values,
+                             stop)
+
+
+def stop_percentage(value: Any, name: str) -> float | None:
+    """A percentage in (0, 100], or None (no stop condition)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 100:
+        raise ConfigError(f"{name}: must be a percentage in (0, 100] or null, got {value!r}")
+    return float(value)
 
 
 def positive_int(value: Any, name: str) -> int:

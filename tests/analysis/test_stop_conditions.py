@@ -1,0 +1,82 @@
+"""Stop conditions (issue 13): a maximum iteration count and/or KT-BT's "Target % Stop".
+
+A trial with ``trial.stop_at_delivered: X`` ends at the first multiple of 100
+iterations at which X % of its targets are delivered; the bag reader knows it
+ended by its condition (a complete trial, not a cut one), and the analysis
+holds its curves at their last value and says how many trials stopped early.
+"""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+from analysis_helpers import DEMO
+
+from ephem_core.config.trial import load_experiment
+from ephem_core.errors import ConfigError
+
+STOPPING = """\
+extends: {demo}
+trial: {{iterations: 3000, trials: 2}}
+conditions:
+  full: {{}}
+  quarter: {{trial: {{stop_at_delivered: 25}}}}
+"""
+
+
+@pytest.fixture(scope="module")
+def stopping(tmp_path_factory):
+    path = tmp_path_factory.mktemp("stop") / "stopping.yaml"
+    path.write_text(STOPPING.format(demo=DEMO), encoding="utf-8")
+    return path
+
+
+def test_a_trial_stops_at_the_first_hundred_past_its_percentage(stopping):
+    from ephem_bringup.engine import run_trial
+
+    experiment = load_experiment(stopping)
+    stopped = run_trial(experiment.spec("quarter", 0))
+    full = run_trial(experiment.spec("full", 0))
+    need = 0.25 * 32
+    end = stopped[-1]["iteration"]
+    assert end % 100 == 0 and end < 3000
+    assert stopped[-1]["delivered"] >= need and stopped[-2]["delivered"] < need
+    assert stopped == full[: len(stopped)]  # the same trial, only shorter
+    assert len(full) == 31 and full[-1]["iteration"] == 3000
+
+
+def test_the_stop_condition_is_validated(stopping, tmp_path):
+    for bad in (0, -5, 101, "half", True):
+        path = tmp_path / "bad.yaml"
+        path.write_text(f"extends: {DEMO}\ntrial: {{stop_at_delivered: {bad!r}}}\nconditions: {{c: {{}}}}\n")
+        with pytest.raises(ConfigError, match="trial.stop_at_delivered: must be a percentage in \\(0, 100\\]"):
+            load_experiment(path)
+    spec = load_experiment(stopping).spec("quarter", 1)
+    assert spec.settings.stop_at_delivered == 25.0
+    assert type(spec).from_dict(spec.to_dict()).settings.stop_at_delivered == 25.0
+
+
+def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_path):
+    from ephem_analysis.analyze import analyze_run
+    from ephem_analysis.bags import read_bag
+    from ephem_bringup.sweep import run_sweep
+
+    run = tmp_path / "run"
+    run_sweep(stopping, run, stream=io.StringIO())
+    bags = sorted((run / "quarter").glob("quarter_trial*"))
+    assert len(bags) == 2
+    for bag in bags:
+        result = read_bag(bag)
+        assert result.complete and result.stopped_early and result.steps < 3000
+        assert result.rows[-1]["iteration"] == result.steps
+    assert not read_bag(run / "full" / "full_trial00").stopped_early
+    analysis = analyze_run(run)
+    quarter = analysis.conditions["quarter"]
+    # Both trials count, and the curves run to the longer one, the shorter holding its last value.
+    assert len(quarter.trials) == 2
+    lengths = sorted(read_bag(b).steps for b in bags)
+    assert quarter.iterations[-1] == lengths[-1]
+    report = (analysis.out_dir / "report.md").read_text()
+    assert "quarter: 2 of 2 trials stopped early (25 % of the targets delivered" in report
+    assert "their curves hold their last value" in report
