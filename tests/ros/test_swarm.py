@@ -61,6 +61,44 @@ def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path):
     assert inproc[-1]["grafted"] > 0 and inproc[-1]["delivered"] > 0  # a run where things happen
 
 
+OPEN_WINDOW = """\
+extends: {demo}
+# A short comm range: most answers come while a query is open, from knowers that
+# came within range after it was first announced; and a stop condition.
+brain: {{comm_range: 1.0}}
+trial: {{iterations: 3000, stop_at_delivered: 20}}
+conditions:
+  window: {{}}
+"""
+
+
+@pytest.mark.timeout(180)
+def test_ros_equals_inproc_with_the_open_window_and_a_stop_condition(ros_domain, processes, tmp_path):
+    config = tmp_path / "window.yaml"
+    config.write_text(OPEN_WINDOW.format(demo=DEMO))
+    spec, bag = run_swarm(processes, str(config), "window", tmp_path, "--agent-processes", "2", timeout=150)
+    sink = Recorder()
+    inproc = run_trial(spec, sinks=[sink])
+    result = read_bag(bag)
+    assert result.stopped_early and result.rows == inproc
+    assert inproc[-1]["iteration"] < spec.iterations and inproc[-1]["delivered"] >= 0.2 * spec.world.n_targets
+    first_announced: dict[tuple[str, int], int] = {}
+    for topic, step, message in sink.messages:
+        if topic == "/knowledge/query":
+            first_announced.setdefault((message.asker, message.query_id), step)
+    late = [m for topic, step, m in sink.messages if topic == "/knowledge/response"
+            and step > first_announced[(m.asker, m.query_id)] + 1]
+    assert late  # answers to repeats: the window is what made them possible
+
+
+class Recorder:
+    def __init__(self):
+        self.messages = []
+
+    def write(self, topic, step, message):
+        self.messages.append((topic, step, message))
+
+
 def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     trial = ["--config", DEMO, "--condition", "demo", "--iterations", "1500"]
     bag = tmp_path / "bag"
