@@ -48,11 +48,25 @@ def test_analyze_writes_csv_plots_and_report(analysed):
     for png in ("targets.png", "knowledge.png", "finding1.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     report = (out / "report.md").read_text()
-    for heading in ("## Finding 1", "## Finding 2", "## Finding 3"):
+    for heading in ("## Summary", "## Finding 1", "## Finding 3", "## Findings not tested by this run"):
         assert heading in report
+    assert "## Finding 2" not in report  # no M conditions in this run: one line says what it needs
+    assert "- Finding 2 (" in report and "It needs M1, M2" in report
+    assert report.index("## Summary") < report.index("![targets.png]") < report.index("## Finding 1")
     assert "Rule:" in report and "| T1K | 2 |" in report
-    assert "Not tested" in report  # finding 2: no M conditions in this run
     assert {r["condition"] for r in read_csv(out / "summary.csv")} == set(CONDITIONS)
+
+
+def test_a_single_condition_report_shows_its_own_curves_and_no_empty_findings(study_run, tmp_path):
+    run = tmp_path / "one"
+    run.mkdir()
+    (run / "T1K").symlink_to(study_run / "T1K", target_is_directory=True)
+    assert analyze.main([str(run), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## Summary" in report and "| T1K | 2 |" in report and "![targets.png](targets.png)" in report
+    assert "## Finding " not in report and "Not tested" not in report
+    assert [line[:11] for line in report.splitlines() if line.startswith("- Finding")] == [
+        "- Finding 1", "- Finding 2", "- Finding 3"]
 
 
 def test_reference_format_is_readable_by_the_reference_loader(analysed):

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,10 +17,12 @@ from ephem_analysis.metrics import COLUMNS
 from ephem_analysis.stats import mean_ci
 from ephem_analysis.study import condition_sort_key
 
-__all__ = ["FIGURES", "METRIC_COLUMNS", "Condition", "TrialFigures", "group_conditions", "total_targets",
-           "trial_figures"]
+__all__ = ["FIGURES", "IDENTITY_KEYS", "METRIC_COLUMNS", "Condition", "TrialFigures", "group_conditions",
+           "identical_settings", "settings_of", "total_targets", "trial_figures"]
 
 METRIC_COLUMNS = [c for c in COLUMNS if c != "iteration"]
+# A trial's identity, not a setting: left out when settings are compared.
+IDENTITY_KEYS = ("condition", "trial", "seed", "experiment")
 
 
 @dataclass
@@ -122,6 +125,43 @@ class Condition:
             np.asarray([s[0] for s in stats]),
             np.asarray([s[1] for s in stats]),
         )
+
+
+def settings_of(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """A trial's settings as flat ``{dotted key: scalar}`` (lists as JSON, kinds as ``robots_<kind>`` counts)."""
+    flat: dict[str, Any] = {}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, Mapping):
+            for key in sorted(value):
+                walk(f"{prefix}.{key}" if prefix else str(key), value[key])
+        elif isinstance(value, (list, tuple)):
+            flat[prefix] = json.dumps(list(value))
+        else:
+            flat[prefix] = value
+
+    for key, value in spec.items():
+        if key in IDENTITY_KEYS:
+            continue
+        if key == "kinds" and isinstance(value, str):
+            for kind in sorted(set(value)):
+                flat[f"robots_{kind}"] = value.count(kind)
+            continue
+        walk(str(key), value)
+    return flat
+
+
+def identical_settings(conditions: Sequence[Condition]) -> dict[str, str]:
+    """Condition name -> the first earlier condition with the very same settings (e.g. M4 -> T20K)."""
+    first: dict[str, str] = {}
+    twins: dict[str, str] = {}
+    for condition in conditions:
+        key = json.dumps(settings_of(condition.spec), sort_keys=True, default=str)
+        if key in first:
+            twins[condition.name] = first[key]
+        else:
+            first[key] = condition.name
+    return twins
 
 
 def group_conditions(results: Sequence[TrialResult]) -> tuple[dict[str, Condition], list[Failure], list[str]]:

@@ -14,6 +14,11 @@ of conditions and trials: a bag's condition and trial come from its
 metadata. A bag that cannot be read is reported by name and skipped; the
 others are analysed and the exit status is 1. Outputs in ``OUT_DIR``:
 
+``steps.parquet`` / ``steps.csv``, ``trials.parquet`` / ``trials.csv``
+    the tidy tables (:mod:`~ephem_analysis.tidy`): a row per trial and
+    sampled iteration, and a row per trial, keyed by condition, trial, seed
+    and the parameters that differ between conditions;
+    ``pd.read_parquet("runs/x/analysis/steps.parquet")`` loads every trial.
 ``trials/<condition>/<condition>_trialNN.csv``
     the trial's metrics rows (every 100 iterations; columns of
     :data:`ephem_analysis.metrics.COLUMNS`).
@@ -52,6 +57,7 @@ from ephem_analysis.discover import Failure, find_bags, read_bags
 from ephem_analysis.reference_format import write_reference_format
 from ephem_analysis.report import Finding, finding_baseline, finding_duration, finding_size, write_plots, write_report
 from ephem_analysis.tables import write_condition_csv, write_summary_csv, write_trial_csv
+from ephem_analysis.tidy import write_tidy
 
 __all__ = ["Analysis", "analyze_run"]
 
@@ -102,9 +108,10 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
         raise BagError(f"{run_dir}: none of the {len(bags)} bag(s) could be read:\n  "
                        + "\n  ".join(f.message for f in failures))
     duplicate_paths = {f.path for f in duplicates}
-    for result in results:
-        if result.path not in duplicate_paths:
-            write_trial_csv(out / "trials" / result.condition / f"{result.name}.csv", result)
+    distinct = [r for r in results if r.path not in duplicate_paths]
+    for result in distinct:
+        write_trial_csv(out / "trials" / result.condition / f"{result.name}.csv", result)
+    write_tidy(out, distinct)
     for condition in conditions.values():
         write_condition_csv(out / "conditions" / f"{condition.name}.csv", condition)
         write_reference_format(out / "reference_format", condition)

@@ -10,7 +10,7 @@ from ephem_analysis.aggregate import Condition
 from ephem_analysis.stats import mean_ci, spearman, welch
 from ephem_analysis.study import DURATION_CONDITIONS, SIZE_CONDITIONS
 
-__all__ = ["TABLE_HEADER", "Finding", "finding_baseline", "finding_duration", "finding_size"]
+__all__ = ["TABLE_HEADER", "Finding", "table_row", "finding_baseline", "finding_duration", "finding_size"]
 
 
 @dataclass
@@ -45,7 +45,7 @@ TABLE_HEADER = ["condition", "trials", "Knowledge% at 0", "final Knowledge%", "f
                 "mean targets", "50 % of targets at", "90 % of targets at", "queries / responses"]
 
 
-def _table_row(condition: Condition, extra: Sequence[str] = ()) -> list[str]:
+def table_row(condition: Condition, extra: Sequence[str] = ()) -> list[str]:
     return [
         condition.name,
         str(len(condition.trials)),
@@ -79,7 +79,7 @@ def finding_duration(conditions: dict[str, Condition]) -> Finding:
             "partly if one does.")
     group = sorted((conditions[n] for n in DURATION_CONDITIONS if n in conditions),
                    key=lambda c: c.spec["brain"]["memory_duration"])
-    rows = [_table_row(c, [str(c.spec["brain"]["memory_duration"])]) for c in group]
+    rows = [table_row(c, [str(c.spec["brain"]["memory_duration"])]) for c in group]
     header = TABLE_HEADER + ["memory duration"]
     if len(group) < 2:
         return Finding(1, claim, rule, "not tested",
@@ -114,7 +114,7 @@ def finding_size(conditions: dict[str, Condition]) -> Finding:
             "metrics, partly if they hold for one.")
     group = sorted((conditions[n] for n in SIZE_CONDITIONS if n in conditions),
                    key=lambda c: c.spec["brain"]["memory_size"])
-    rows = [_table_row(c, [str(c.spec["brain"]["memory_size"])]) for c in group]
+    rows = [table_row(c, [str(c.spec["brain"]["memory_size"])]) for c in group]
     header = TABLE_HEADER + ["memory size"]
     names = {c.name for c in group}
     if "M1" not in names or "M2" not in names or len(group) < 3:
@@ -169,7 +169,7 @@ def finding_baseline(conditions: dict[str, Condition]) -> Finding:
         span = bl_targets - nl_targets
         targets_closed = (f"{100 * (c.stat('mean_targets')[0] - nl_targets) / span:.0f} %"
                           if bl and nl and c not in (bl, nl) and span > 0 else "–")
-        rows.append(_table_row(c, [know_closed, targets_closed]))
+        rows.append(table_row(c, [know_closed, targets_closed]))
     if bl is None or not sharing:
         return Finding(3, claim, rule, "not tested",
                        "It needs BL and at least one sharing condition.", rows, header)

@@ -1,4 +1,10 @@
-"""``report.md``: the run's conditions, its figures, and a section per finding of the study."""
+"""``report.md``: the run's conditions, its summary and curves, then a section per finding it can test.
+
+A run of one condition (the demo) shows its own figures and curves; each of
+the study's findings gets its section only when the run holds the
+conditions it compares, and the others are named in one line with what
+they need.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +12,10 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ephem_analysis.aggregate import Condition
+from ephem_analysis.aggregate import Condition, identical_settings
 from ephem_analysis.bags import TrialResult
 from ephem_analysis.discover import Failure
-from ephem_analysis.report.findings import Finding
+from ephem_analysis.report.findings import TABLE_HEADER, Finding, table_row
 
 __all__ = ["write_report"]
 
@@ -55,20 +61,34 @@ def write_report(
         rows.append([c.name, str(len(c.trials)), str(c.spec.get("iterations")), robots,
                      str(brain.get("memory_duration")), str(brain.get("memory_size")), str(brain.get("sharing"))])
     lines += _md_table(header, rows) + [""]
+    twins = identical_settings(list(conditions.values()))
+    for name, twin in twins.items():
+        seeds = [sorted(str(t.spec.get("seed")) for t in conditions[n].trials) for n in (name, twin)]
+        also = ", and the same seeds: the same trials" if seeds[0] == seeds[1] else " (other seeds)"
+        lines += [f"{name} has the same settings as {twin}{also}; the plots draw it dotted over {twin}.", ""]
+    if conditions:
+        lines += ["## Summary", ""] + _md_table(TABLE_HEADER, [table_row(c) for c in conditions.values()]) + [""]
     if plots:
         lines += [f"![{name}]({name})" for name in plots] + [""]
-    for finding in findings:
+    untested = [f for f in findings if f.verdict == "not tested"]
+    for finding in (f for f in findings if f.verdict != "not tested"):
         lines += [f"## Finding {finding.number}: {finding.claim}", ""]
         lines += _md_table(finding.header, finding.table) + [""]
         lines += [f"**{finding.verdict.capitalize()}.** {finding.sentence}", ""]
         lines += [f"Rule: {finding.rule}", ""]
         lines += [f"- {d}" for d in finding.details] + ([""] if finding.details else [])
+    if untested:
+        lines += ["## Findings not tested by this run", ""]
+        lines += [f"- Finding {f.number} ({f.claim}): {f.sentence}" for f in untested] + [""]
     if failures or notes:
         lines += ["## Bags not used", ""]
         lines += [f"- {f.message}" for f in failures] + [f"- {n}" for n in notes] + [""]
     lines += [
         "## Outputs",
         "",
+        "- `steps.parquet` / `steps.csv`: the tidy table, one row per trial and sampled iteration, keyed by "
+        "condition, trial, seed and the parameters that differ between conditions "
+        "(`pd.read_parquet(\"steps.parquet\")`); `trials.parquet` / `trials.csv`: one row per trial.",
         "- `trials/<condition>/<condition>_trialNN.csv`: each trial's metrics every 100 iterations.",
         "- `conditions/<condition>.csv`: per iteration, `n` and `<column>_mean`, `<column>_ci95` of every column.",
         "- `reference_format/`: the same data in the KT-BT reference logs' 35 columns (per trial and condition "

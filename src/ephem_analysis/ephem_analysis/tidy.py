@@ -1,0 +1,148 @@
+"""Tidy tables of a run: one row per trial and sampled iteration (``steps``), one row per trial (``trials``).
+
+Both carry the same keys: ``condition``, ``trial``, ``seed`` and the
+parameters that differ between the run's conditions (dotted keys of the
+trial's settings, e.g. ``brain.memory_duration``; the robot kinds as
+``robots_<kind>`` counts), so every trial of a run loads into pandas at once::
+
+    import pandas as pd
+    steps = pd.read_parquet("runs/x/analysis/steps.parquet")
+
+``steps`` columns after the keys: ``iteration``, ``time_s`` (iteration x the
+trial's ``world.dt``), ``targets`` and ``targets_<colour>`` (delivered),
+``knowledge_pct``, ``knowing_<colour>`` (robots holding that colour),
+``robots_knowing_<k>`` (robots knowing k colours), ``queries``,
+``responses``, ``grafts``, ``evictions``, ``forgets``, ``rejected``,
+``duplicates`` (cumulative, swarm totals). ``trials`` columns after the keys:
+``bag``, ``complete``, ``steps``, and the per-trial figures of the report.
+Each table is written as Parquet (pyarrow) and as CSV.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ephem_core.messages import COLOUR_LETTERS
+
+from ephem_analysis.aggregate import settings_of, trial_figures
+from ephem_analysis.bags import TrialResult, dt_ns_of
+
+__all__ = ["KEY_COLUMNS", "STEP_COLUMNS", "TRIAL_FIGURES", "differing_parameters", "steps_frame", "trials_frame",
+           "write_tidy"]
+
+KEY_COLUMNS = ["condition", "trial", "seed"]
+
+# steps column <- metrics column
+_RENAMED = {
+    "delivered": "targets",
+    **{f"delivered_{c}": f"targets_{c}" for c in COLOUR_LETTERS},
+    "knowledge_pct": "knowledge_pct",
+    **{f"know_{c}": f"knowing_{c}" for c in COLOUR_LETTERS},
+    **{f"robots_knowing_{k}": f"robots_knowing_{k}" for k in range(5)},
+    "queries_sent": "queries",
+    "responses_sent": "responses",
+    "grafted": "grafts",
+    "evicted": "evictions",
+    "forgotten": "forgets",
+    "rejected": "rejected",
+    "duplicates": "duplicates",
+}
+STEP_COLUMNS = ["iteration", "time_s", *_RENAMED.values()]
+TRIAL_FIGURES = ["initial_knowledge_pct", "final_knowledge_pct", "final_targets", "mean_targets", "t50_iteration",
+                 "t90_iteration", "t50_s", "t90_s", "queries", "responses", "grafts", "forgets", "evictions"]
+
+
+def differing_parameters(results: Sequence[TrialResult]) -> list[str]:
+    """The setting keys whose value is not the same for every trial (absent counts as a value)."""
+    settings = [settings_of(r.spec) for r in results]
+    keys = sorted({k for s in settings for k in s})
+    missing = object()
+    return [k for k in keys if len({json.dumps(s.get(k, missing), default=str) for s in settings}) > 1]
+
+
+def _uniform(frame: Any, parameters: Sequence[str]) -> Any:
+    """Parameter columns whose values are of mixed kinds (e.g. a number and a string) become strings."""
+    for key in parameters:
+        kinds = {"number" if isinstance(v, (int, float)) and not isinstance(v, bool) else type(v).__name__
+                 for v in frame[key] if v is not None}
+        if len(kinds) > 1:
+            frame[key] = [None if v is None else str(v) for v in frame[key]]
+    return frame
+
+
+def _keys(result: TrialResult, parameters: Sequence[str], settings: Mapping[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {"condition": result.condition, "trial": result.trial, "seed": result.spec.get("seed")}
+    for key in parameters:
+        value = settings.get(key)
+        if key.startswith("robots_") and value is None:
+            value = 0  # a kind this trial has none of
+        row[key] = value
+    return row
+
+
+def steps_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None) -> Any:
+    """The ``steps`` table (a pandas DataFrame) of the trials."""
+    import pandas as pd
+
+    parameters = differing_parameters(results) if parameters is None else list(parameters)
+    records = []
+    for result in results:
+        keys = _keys(result, parameters, settings_of(result.spec))
+        dt = dt_ns_of(result.spec) / 1e9
+        for row in result.rows:
+            record = dict(keys)
+            record["iteration"] = int(row["iteration"])
+            record["time_s"] = round(int(row["iteration"]) * dt, 9)
+            for source, column in _RENAMED.items():
+                record[column] = row[source]
+            records.append(record)
+    return _uniform(pd.DataFrame.from_records(records, columns=[*KEY_COLUMNS, *parameters, *STEP_COLUMNS]),
+                    parameters)
+
+
+def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None) -> Any:
+    """The ``trials`` table (a pandas DataFrame): one row per trial, the report's per-trial figures."""
+    import pandas as pd
+
+    parameters = differing_parameters(results) if parameters is None else list(parameters)
+    records = []
+    for result in results:
+        figures = trial_figures(result)
+        dt = dt_ns_of(result.spec) / 1e9
+        record = _keys(result, parameters, settings_of(result.spec))
+        record.update({
+            "bag": str(result.path),
+            "complete": bool(result.complete),
+            "steps": int(result.steps),
+            "initial_knowledge_pct": figures.initial_knowledge,
+            "final_knowledge_pct": figures.final_knowledge,
+            "final_targets": int(figures.final_targets),
+            "mean_targets": figures.mean_targets,
+            "t50_iteration": figures.t50,
+            "t90_iteration": figures.t90,
+            "t50_s": figures.t50 * dt if math.isfinite(figures.t50) else math.nan,
+            "t90_s": figures.t90 * dt if math.isfinite(figures.t90) else math.nan,
+            "queries": int(figures.queries),
+            "responses": int(figures.responses),
+            "grafts": int(figures.grafted),
+            "forgets": int(figures.forgotten),
+            "evictions": int(figures.evicted),
+        })
+        records.append(record)
+    columns = [*KEY_COLUMNS, *parameters, "bag", "complete", "steps", *TRIAL_FIGURES]
+    return _uniform(pd.DataFrame.from_records(records, columns=columns), parameters)
+
+
+def write_tidy(out: Path, results: Sequence[TrialResult]) -> list[Path]:
+    """Write ``steps`` and ``trials`` as ``.parquet`` and ``.csv`` into ``out``; the paths written."""
+    parameters = differing_parameters(results)
+    written = []
+    for name, frame in (("steps", steps_frame(results, parameters)), ("trials", trials_frame(results, parameters))):
+        frame.to_parquet(out / f"{name}.parquet", index=False)
+        frame.to_csv(out / f"{name}.csv", index=False)
+        written += [out / f"{name}.parquet", out / f"{name}.csv"]
+    return written
