@@ -85,6 +85,10 @@ class Observation:
     target_colours: list[int] = field(default_factory=list)
     target_xy: list[float] = field(default_factory=list)  # flat x0, y0, x1, y1, ...
     robot_xy: list[float] = field(default_factory=list)  # flat, other robots in range
+    # Per robot, by index: knowledge messages it sent in step - 1 (the lockstep
+    # barrier). Last, not third as in the .msg, so positional construction
+    # (the world's) stays as it was; the world node fills it, inproc has no use for it.
+    knowledge_sent: list[int] = field(default_factory=list)
 
 
 @dataclass(slots=True)
@@ -115,6 +119,15 @@ class KnowledgeState:
     evicted: int
     rejected: int
     duplicates: int
+    # Learning modes (docs/brain.md); defaults let bags recorded before them be read.
+    learned_direct: int = 0
+    learned_buffered: int = 0
+    learned_passive: int = 0
+    borrowed: int = 0
+    released: int = 0
+    overheard: int = 0
+    buffer_dropped: int = 0
+    buffer_mask: int = 0
 
     @property
     def known_mask(self) -> int:

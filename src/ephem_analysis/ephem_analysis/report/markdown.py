@@ -93,7 +93,7 @@ def write_report(
         "- `conditions/<condition>.csv`: per iteration, `n` and `<column>_mean`, `<column>_ci95` of every column.",
         "- `reference_format/`: the same data in the KT-BT reference logs' 35 columns (per trial and condition "
         "mean); columns ephem does not measure are empty (`Cur. Lrn Req.`, `Cur. Teach Resp.`, "
-        "`Cur. RandomWalk States`, `Buf Learn Cum.`, `Cum. Pass Learn`, the `Known St.` combinations); "
+        "`Cur. RandomWalk States`, the `Known St.` combinations); "
         "`Cur. Target Carry States` comes from `/world/state` (the state after iteration i + 1); "
         "`Cum. Teach. Resp.` counts every response sent.",
         "- `summary.csv`: the per-trial figures above, mean, CI and n per condition.",
