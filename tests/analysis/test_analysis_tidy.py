@@ -23,9 +23,12 @@ def analysed(study_run, tmp_path_factory):
 
 def test_steps_table_has_every_trial_and_iteration(analysed):
     steps = pd.read_parquet(analysed / "steps.parquet")
+    columns = list(steps.columns)
+    parameters = columns[len(KEY_COLUMNS):columns.index("iteration")]
+    assert columns == [*KEY_COLUMNS, *parameters, *STEP_COLUMNS]
     # The parameters that differ between the study-like conditions, and only those.
-    parameters = ["brain.memory_duration", "brain.sharing", "robots_I", "robots_M"]
-    assert list(steps.columns) == [*KEY_COLUMNS, *parameters, *STEP_COLUMNS]
+    assert {"brain.memory_duration", "brain.sharing", "robots_I", "robots_M"} <= set(parameters)
+    assert all(steps.groupby("condition")[p].first().nunique() > 1 for p in parameters)
     required = {"time_s", "targets", "targets_R", "targets_G", "targets_Y", "targets_B", "knowledge_pct",
                 "knowing_R", "knowing_G", "knowing_Y", "knowing_B", "queries", "responses", "grafts",
                 "evictions", "forgets"}

@@ -13,7 +13,8 @@ trial's ``world.dt``), ``targets`` and ``targets_<colour>`` (delivered),
 ``knowledge_pct``, ``knowing_<colour>`` (robots holding that colour),
 ``robots_knowing_<k>`` (robots knowing k colours), ``queries``,
 ``responses``, ``grafts``, ``evictions``, ``forgets``, ``rejected``,
-``duplicates`` (cumulative, swarm totals). ``trials`` columns after the keys:
+``duplicates`` (cumulative, swarm totals), then every other metrics column
+under its own name (:data:`ephem_analysis.metrics.COLUMNS`). ``trials`` columns after the keys:
 ``bag``, ``complete``, ``steps``, and the per-trial figures of the report.
 Each table is written as Parquet (pyarrow) and as CSV.
 """
@@ -30,6 +31,7 @@ from ephem_core.messages import COLOUR_LETTERS
 
 from ephem_analysis.aggregate import settings_of, trial_figures
 from ephem_analysis.bags import TrialResult, dt_ns_of
+from ephem_analysis.metrics import COLUMNS
 
 __all__ = ["KEY_COLUMNS", "STEP_COLUMNS", "TRIAL_FIGURES", "differing_parameters", "steps_frame", "trials_frame",
            "write_tidy"]
@@ -37,7 +39,7 @@ __all__ = ["KEY_COLUMNS", "STEP_COLUMNS", "TRIAL_FIGURES", "differing_parameters
 KEY_COLUMNS = ["condition", "trial", "seed"]
 
 # steps column <- metrics column
-_RENAMED = {
+_NAMED = {
     "delivered": "targets",
     **{f"delivered_{c}": f"targets_{c}" for c in COLOUR_LETTERS},
     "knowledge_pct": "knowledge_pct",
@@ -51,6 +53,8 @@ _RENAMED = {
     "rejected": "rejected",
     "duplicates": "duplicates",
 }
+# Every other metrics column (e.g. the learning modes' counters) keeps its own name.
+_RENAMED = {**_NAMED, **{c: c for c in COLUMNS if c != "iteration" and c not in _NAMED}}
 STEP_COLUMNS = ["iteration", "time_s", *_RENAMED.values()]
 TRIAL_FIGURES = ["initial_knowledge_pct", "final_knowledge_pct", "final_targets", "mean_targets", "t50_iteration",
                  "t90_iteration", "t50_s", "t90_s", "queries", "responses", "grafts", "forgets", "evictions"]
