@@ -54,6 +54,7 @@ def test_trials_table_matches_the_per_trial_csvs(analysed):
     assert len(trials) == len(CONDITIONS) * TRIALS
     assert list(trials.columns)[:3] == KEY_COLUMNS and set(TRIAL_FIGURES) <= set(trials.columns)
     assert trials["complete"].all() and (trials["steps"] == 300).all()
+    assert sorted(trials["bag"]) == sorted(f"{c}/{c}_trial{t:02d}" for c in CONDITIONS for t in range(TRIALS))
     steps = pd.read_parquet(analysed / "steps.parquet")
     last = steps[steps["iteration"] == 300].set_index(["condition", "trial"])
     for row in trials.itertuples():

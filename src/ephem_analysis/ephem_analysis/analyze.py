@@ -115,7 +115,7 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
     distinct = [r for r in results if r.path not in duplicate_paths]
     for result in distinct:
         write_trial_csv(out / "trials" / result.condition / f"{result.name}.csv", result)
-    write_tidy(out, distinct)
+    write_tidy(out, distinct, run_dir)
     for condition in conditions.values():
         write_condition_csv(out / "conditions" / f"{condition.name}.csv", condition)
         write_reference_format(out / "reference_format", condition)

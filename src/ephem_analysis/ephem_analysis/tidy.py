@@ -108,8 +108,22 @@ def steps_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None
                     parameters)
 
 
-def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None) -> Any:
-    """The ``trials`` table (a pandas DataFrame): one row per trial, the report's per-trial figures."""
+def _relative(path: Path, run_dir: Path | None) -> str:
+    if run_dir is not None:
+        try:
+            return str(path.relative_to(run_dir))
+        except ValueError:
+            pass
+    return str(path)
+
+
+def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None,
+                 run_dir: Path | None = None) -> Any:
+    """The ``trials`` table (a pandas DataFrame): one row per trial, the report's per-trial figures.
+
+    ``bag`` is the bag's folder relative to ``run_dir`` when below it (so two
+    runs of the same trials give the same table wherever they are).
+    """
     import pandas as pd
 
     parameters = differing_parameters(results) if parameters is None else list(parameters)
@@ -119,7 +133,7 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
         dt = dt_ns_of(result.spec) / 1e9
         record = _keys(result, parameters, settings_of(result.spec))
         record.update({
-            "bag": str(result.path),
+            "bag": _relative(result.path, run_dir),
             "complete": bool(result.complete),
             "steps": int(result.steps),
             "initial_knowledge_pct": figures.initial_knowledge,
@@ -141,11 +155,12 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
     return _uniform(pd.DataFrame.from_records(records, columns=columns), parameters)
 
 
-def write_tidy(out: Path, results: Sequence[TrialResult]) -> list[Path]:
+def write_tidy(out: Path, results: Sequence[TrialResult], run_dir: Path | None = None) -> list[Path]:
     """Write ``steps`` and ``trials`` as ``.parquet`` and ``.csv`` into ``out``; the paths written."""
     parameters = differing_parameters(results)
     written = []
-    for name, frame in (("steps", steps_frame(results, parameters)), ("trials", trials_frame(results, parameters))):
+    for name, frame in (("steps", steps_frame(results, parameters)),
+                        ("trials", trials_frame(results, parameters, run_dir))):
         frame.to_parquet(out / f"{name}.parquet", index=False)
         frame.to_csv(out / f"{name}.csv", index=False)
         written += [out / f"{name}.parquet", out / f"{name}.csv"]
