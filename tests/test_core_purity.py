@@ -15,6 +15,7 @@ CORE = [
     "ephem_bringup.engine", "ephem_core.config.trial",
     "ephem_analysis.metrics", "ephem_core.domain", "ephem_core.messages", "ephem_core.arena",
     "ephem_core.palette", "ephem_core.errors", "ephem_core.topics", "ephem_core.cli", "ephem_core.config.brain",
+    "ephem_core.batch", "ephem_world.sensing",
 ]
 
 

@@ -14,6 +14,8 @@ set(msg_files
   "msg/KnowledgeResponse.msg"
   "msg/Observation.msg"
   "msg/Command.msg"
+  "msg/ObservationBatch.msg"
+  "msg/CommandBatch.msg"
   "msg/KnowledgeState.msg"
   "msg/WorldEvent.msg"
   "msg/WorldState.msg"

@@ -51,8 +51,10 @@ def test_out_of_range_robot_gets_no_answer(ros_domain, processes, tmp_path):
 
 
 @pytest.mark.timeout(180)
-def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path):
-    spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", timeout=150)
+@pytest.mark.parametrize("transport", ["batch", "per-robot"])
+def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, transport):
+    spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", "--transport", transport,
+                          timeout=150)
     assert spec.iterations >= 2000 and len(spec.kinds) == 10
     from_ros = read_bag(bag).rows
     inproc = run_trial(spec)
@@ -83,10 +85,11 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     assert steps[-1] == 1499  # the world stepped to the end
 
 
-def test_graph_names_and_types(ros_domain, processes):
+@pytest.mark.parametrize("transport", ["batch", "per-robot"])
+def test_graph_names_and_types(ros_domain, processes, transport):
     import rclpy
 
-    trial = ["--config", THREE, "--condition", "in_range", "--iterations", "100000"]
+    trial = ["--config", THREE, "--condition", "in_range", "--iterations", "100000", "--transport", transport]
     processes(module("ephem_agent.agents_main", *trial))
     processes(module("ephem_world.world_main", *trial))
     context = rclpy.Context()
@@ -94,6 +97,8 @@ def test_graph_names_and_types(ros_domain, processes):
     try:
         node = rclpy.create_node("graph_probe", context=context)
         expected_nodes = {"world", "robot_0", "robot_1", "robot_2"}
+        if transport == "batch":
+            expected_nodes.add("agents_0_2")
         expected_topics = {
             "/clock": "rosgraph_msgs/msg/Clock",
             "/knowledge/query": "ephem_interfaces/msg/KnowledgeQuery",
@@ -101,9 +106,13 @@ def test_graph_names_and_types(ros_domain, processes):
             "/world/events": "ephem_interfaces/msg/WorldEvent",
             "/world/state": "ephem_interfaces/msg/WorldState",
         }
+        if transport == "batch":
+            expected_topics["/world/observations"] = "ephem_interfaces/msg/ObservationBatch"
+            expected_topics["/world/commands"] = "ephem_interfaces/msg/CommandBatch"
         for i in range(3):
-            expected_topics[f"/robot_{i}/observation"] = "ephem_interfaces/msg/Observation"
-            expected_topics[f"/robot_{i}/command"] = "ephem_interfaces/msg/Command"
+            if transport == "per-robot":
+                expected_topics[f"/robot_{i}/observation"] = "ephem_interfaces/msg/Observation"
+                expected_topics[f"/robot_{i}/command"] = "ephem_interfaces/msg/Command"
             expected_topics[f"/robot_{i}/knowledge"] = "ephem_interfaces/msg/KnowledgeState"
             expected_topics[f"/robot_{i}/tree"] = "std_msgs/msg/String"
         deadline = time.monotonic() + 30

@@ -11,6 +11,7 @@ sorts the inbox canonically, so the arrival order over DDS cannot matter.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -26,7 +27,7 @@ from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.experiment import TrialSettings
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 
 # Knowledge messages are kept only for steps this close to the robot's own:
 # a flood stamped far in the past or future cannot grow the buffer.
@@ -39,7 +40,8 @@ QUERIES_PER_STEP = 4
 
 class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
-                 recorder: bool = False, clock_of: Node | None = None):
+                 recorder: bool = False, clock_of: Node | None = None,
+                 send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -64,7 +66,13 @@ class AgentNode(Node):
         self.barrier_timeouts = 0
         self.tree_text = ""
 
-        self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
+        # The batch transport (docs/lockstep.md): the agents process's host node
+        # hands this robot its observation and sends its command with the others'.
+        self.index = index
+        self.send_command = send_command
+        self.pub_command = None
+        if send_command is None:  # --transport per-robot
+            self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
         self.pub_query = self.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
         self.pub_response = self.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
         self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
@@ -84,16 +92,23 @@ class AgentNode(Node):
         # message of the trial is sent before its readers are connected.
         self.listeners = len(settings.robot_names) + (1 if recorder else 0)
         self.recorder = recorder
+        self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
-    def on_ready_check(self) -> None:
-        if (self.pub_query.get_subscription_count() >= self.listeners
+    def connected(self) -> bool:
+        """Every reader of what this robot publishes is matched."""
+        return (self.pub_query.get_subscription_count() >= self.listeners
                 and self.pub_response.get_subscription_count() >= self.listeners
                 and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
-                and self.pub_command.get_subscription_count() >= 1):
+                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1))
+
+    def on_ready_check(self) -> None:
+        if self.connected():
             self.destroy_timer(self.ready_timer)
-            self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
-                                     qos.STEP)
+            self.ready = True
+            if self.pub_command is not None:
+                self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
+                                         qos.STEP)
 
     # -------------------------------------------------------------- callbacks
 
@@ -133,14 +148,18 @@ class AgentNode(Node):
         self.try_step()
 
     def on_observation(self, message: ros.Observation) -> None:
-        if message.step <= self.last_step:
+        self.observe(convert.observation_from_ros(message), message.knowledge_sent.tolist())
+
+    def observe(self, observation: Observation, knowledge_sent: list[int]) -> None:
+        """The world's observation for a step, and what every robot sent in the step before."""
+        if observation.step <= self.last_step:
             return  # a repeat of a step already done
         if self.pending is None:
             self.pending_since = time.monotonic()
         # else: the world moved on without us (we were too slow or restarted);
         # take the newer step, and keep the barrier clock running.
-        self.pending = convert.observation_from_ros(message)
-        self.pending_sent = message.knowledge_sent.tolist()
+        self.pending = observation
+        self.pending_sent = knowledge_sent
         self.try_step()
 
     def on_barrier_timer(self) -> None:
@@ -197,7 +216,10 @@ class AgentNode(Node):
             self.pub_state.publish(convert.state_to_ros(state))
         if states:
             self.publish_tree()
-        self.pub_command.publish(convert.command_to_ros(command))
+        if self.pub_command is None:
+            self.send_command(self.index, command)
+        else:
+            self.pub_command.publish(convert.command_to_ros(command))
 
     def publish_tree(self) -> None:
         text = self.brain.tree_text()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, run_main, split_ros_args
 from ephem_core.errors import ConfigError
 from ephem_core.config.experiment import load_experiment_file
 from ephem_core.seeding import robot_seeds
@@ -47,6 +47,7 @@ def main(argv: list[str]) -> int:
                         help="seconds to wait for a step's knowledge messages before going on")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics")
+    add_transport_argument(parser)
     args = parser.parse_args(own)
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
@@ -63,13 +64,22 @@ def main(argv: list[str]) -> int:
 
     from ephem_core.ros import spin as ros_spin
     from ephem_agent.agent_node import AgentNode
+    from ephem_agent.agents_host import AgentsHost
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
     ros_spin.init("agents", ros_args)
-    first = AgentNode(settings, indices[0], seeds[indices[0]], args.barrier_timeout, args.wait_for_recorder)
-    nodes = [first] + [AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=first)
-                       for i in indices[1:]]
-    ros_spin.spin(nodes)
+    host = AgentsHost(indices, len(settings.kinds)) if args.transport == "batch" else None
+    send = host.send_command if host is not None else None
+
+    def robot(i: int, clock_of=None) -> AgentNode:
+        return AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=clock_of,
+                         send_command=send)
+
+    first = robot(indices[0])
+    nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
+    if host is not None:
+        host.attach(nodes)
+    ros_spin.spin(nodes + ([host] if host is not None else []))
     return 0
 
 

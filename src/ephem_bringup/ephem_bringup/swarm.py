@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS, add_transport_argument, add_trial_arguments, run_main
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_core.config.trial import load_experiment
@@ -107,6 +107,7 @@ def run_trial_ros(
     command_timeout: float = COMMAND_TIMEOUT,
     log_dir: str | Path | None = None,
     quiet: bool = False,
+    transport: str = TRANSPORTS[0],
 ) -> None:
     """Run one ROS trial to completion; raises SwarmError if a part failed."""
     experiment = load_experiment(config)
@@ -129,9 +130,11 @@ def run_trial_ros(
                                          "--storage", storage], env, logs / "recorder.log")
         recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
-            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording],
+            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
+                                                "--transport", transport],
                             env, logs / f"agents{i}.log")
-        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout)]
+        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
+                      "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
         world = subprocess.Popen([sys.executable, "-m", *world_args], env=env, stdout=subprocess.PIPE,
@@ -181,6 +184,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help="seconds the world waits for a robot's command before treating it as idle")
     parser.add_argument("--no-record", action="store_true", help="run without a recorder")
+    add_transport_argument(parser)
     args = parser.parse_args(argv)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
@@ -206,7 +210,8 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
         run_trial_ros(args.config, condition, args.trial, bag, args.domain_id, args.iterations,
-                      args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+                      args.agent_processes, args.storage, args.command_timeout, log_dir=out,
+                      transport=args.transport)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

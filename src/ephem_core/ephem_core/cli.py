@@ -23,6 +23,19 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, help="override the trial's iterations")
 
 
+# How observations and commands travel between the world and the robots
+# (docs/lockstep.md): one message per agents process and step each way
+# ("batch"), or one per robot ("per-robot", the original per-robot topics).
+TRANSPORTS = ("batch", "per-robot")
+
+
+def add_transport_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--transport", choices=TRANSPORTS, default=TRANSPORTS[0],
+                        help="observations and commands: one message per agents process and step (batch, "
+                             "the default) or one per robot on /robot_<i>/observation and /command (per-robot); "
+                             "every process of a trial must use the same")
+
+
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     """Our own arguments, and the ``--ros-args ...`` tail that rclpy parses."""
     if "--ros-args" in argv:

@@ -7,6 +7,10 @@ RESPONSE = "/knowledge/response"
 EVENTS = "/world/events"
 STATE = "/world/state"
 CLOCK = "/clock"
+# The batch transport (the default, docs/lockstep.md): one observation message per step
+# for every agents process, one command message back from each.
+OBSERVATIONS = "/world/observations"
+COMMANDS = "/world/commands"
 
 
 def observation(robot: str) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from ephem_core.batch import ObservationBatch
 from ephem_core.messages import Command, Observation, WorldEvent, WorldState
 
 from ephem_core.config.world import WorldConfig
@@ -26,7 +27,11 @@ class WorldRunner:
         self.state_period = config.state_period
 
     def begin(self, step: int, knowledge_expected: int) -> list[Observation]:
-        return self.world.observations(step, knowledge_expected)
+        return self.sense(step, knowledge_expected).observations()
+
+    def sense(self, step: int, knowledge_expected: int) -> ObservationBatch:
+        """The observations of ``begin`` as flat arrays, for the batch transport."""
+        return self.world.sense(step, knowledge_expected)
 
     def end(self, step: int, commands: Sequence[Command | None]) -> tuple[list[WorldEvent], WorldState | None]:
         events = self.world.apply(step, commands)

@@ -82,7 +82,6 @@ from ephem_core.messages import (
     COLLISION,
     DELIVERY,
     DROP,
-    NO_COLOUR,
     NO_TARGET,
     PICKUP,
     ROBOT_MISSING,
@@ -93,8 +92,10 @@ from ephem_core.messages import (
     WorldState,
 )
 
+from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
 from ephem_world.grid import query_radius
+from ephem_world.sensing import sense
 
 FREE, CARRIED, DELIVERED = 0, 1, 2
 
@@ -205,51 +206,11 @@ class World:
 
     def observations(self, step: int, knowledge_expected: int) -> list[Observation]:
         """One observation per robot, of the current state (see the module docstring)."""
-        c = self.config
-        rx, ry = self.robot_x, self.robot_y
-        n = self.n_robots
+        return self.sense(step, knowledge_expected).observations()
 
-        free = np.flatnonzero(self.target_status == FREE)
-        tn = query_radius(rx, ry, self.target_x[free], self.target_y[free], c.sensing_range)
-        tid = free[tn.item]
-        t_ids = tid.tolist()
-        t_col = self.target_colour[tid].tolist()
-        t_xy = np.column_stack((self.target_x[tid], self.target_y[tid])).ravel().tolist()
-        t_off = tn.offsets.tolist()
-
-        rn = query_radius(rx, ry, rx, ry, c.sensing_range, exclude_self=True)
-        r_xy = np.column_stack((rx[rn.item], ry[rn.item])).ravel().tolist()
-        r_off = rn.offsets.tolist()
-
-        carrying = self.carrying
-        held = carrying >= 0
-        colour_of_held = np.full(n, NO_COLOUR, dtype=np.int64)
-        colour_of_held[held] = self.target_colour[carrying[held]]
-        carried_colour = colour_of_held.tolist()
-        xs, ys, ths, car = rx.tolist(), ry.tolist(), self.robot_theta.tolist(), carrying.tolist()
-        step = int(step)
-        knowledge_expected = int(knowledge_expected)
-
-        out = []
-        for i in range(n):
-            a, b = t_off[i], t_off[i + 1]
-            ra, rb = r_off[i], r_off[i + 1]
-            out.append(
-                Observation(
-                    step,
-                    knowledge_expected,
-                    xs[i],
-                    ys[i],
-                    ths[i],
-                    car[i],
-                    carried_colour[i],
-                    t_ids[a:b],
-                    t_col[a:b],
-                    t_xy[2 * a : 2 * b],
-                    r_xy[2 * ra : 2 * rb],
-                )
-            )
-        return out
+    def sense(self, step: int, knowledge_expected: int) -> ObservationBatch:
+        """Every robot's observation as flat arrays (``ephem_world.sensing``), for the batch transport."""
+        return sense(self, step, knowledge_expected)
 
     # ------------------------------------------------------------------ step
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, run_main, split_ros_args
 from ephem_core.errors import ConfigError
 
 from ephem_core.config.trial import load_experiment
@@ -27,6 +27,7 @@ def main(argv: list[str]) -> int:
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens")
+    add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
         if getattr(args, name) is not None and getattr(args, name) <= 0:
@@ -40,7 +41,7 @@ def main(argv: list[str]) -> int:
 
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
-    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder)
+    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, transport=args.transport)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")

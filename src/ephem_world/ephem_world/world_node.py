@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from ephem_core.ros import convert
-from ephem_core.cli import COMMAND_TIMEOUT
+from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS
 from ephem_core.ros import qos
 from ephem_core import topics
 from ephem_core.messages import Command, WorldEvent
@@ -29,6 +29,7 @@ from ephem_interfaces import msg as ros
 from ephem_core.config.trial import TrialSpec
 from ephem_world.lockstep import WorldRunner
 from ephem_world.markers import MarkerPublisher
+from ephem_world.world_transport import make_transport
 
 
 class WorldNode(Node):
@@ -39,6 +40,7 @@ class WorldNode(Node):
         start_timeout: float = 60.0,
         wait_for_recorder: bool = False,
         progress_every: int = 1000,
+        transport: str = TRANSPORTS[0],
     ):
         super().__init__("world")
         self.spec = spec
@@ -55,11 +57,8 @@ class WorldNode(Node):
         self.pub_events = self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED)
         self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
-        self.pub_obs = [self.create_publisher(ros.Observation, topics.observation(n), qos.STEP) for n in self.names]
-        self.subs = [
-            self.create_subscription(ros.Command, topics.command(name), self._command_callback(i), qos.STEP)
-            for i, name in enumerate(self.names)
-        ]
+        listeners = self.n + (1 if wait_for_recorder else 0)
+        self.transport = make_transport(transport, self, self.names, self.on_command, listeners)
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
@@ -78,11 +77,7 @@ class WorldNode(Node):
 
     def graph_ready(self) -> bool:
         """Every robot is subscribed and publishing, and so is the recorder if expected."""
-        for pub, sub in zip(self.pub_obs, self.subs):
-            if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
-                return False
-        listeners = self.n + (1 if self.wait_for_recorder else 0)
-        if self.count_subscribers(topics.QUERY) < listeners or self.count_subscribers(topics.RESPONSE) < listeners:
+        if not self.transport.ready():
             return False
         if self.wait_for_recorder and min(p.get_subscription_count()
                                           for p in (self.pub_events, self.pub_state, self.pub_clock)) < 1:
@@ -108,12 +103,6 @@ class WorldNode(Node):
 
     # -------------------------------------------------------------- lockstep
 
-    def _command_callback(self, index: int):
-        def callback(message: ros.Command) -> None:
-            self.on_command(index, message)
-
-        return callback
-
     def begin_step(self, step: int, knowledge_sent: list[int]) -> None:
         self.step = step
         self.commands = [None] * self.n
@@ -123,19 +112,18 @@ class WorldNode(Node):
         stamp = step * self.dt_ns
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self.pub_clock.publish(clock)
-        for publisher, observation in zip(self.pub_obs, self.runner.begin(step, sum(knowledge_sent))):
-            message = convert.observation_to_ros(observation)
-            message.knowledge_sent = knowledge_sent
-            publisher.publish(message)
+        batch = self.runner.sense(step, sum(knowledge_sent))
+        batch.knowledge_sent = knowledge_sent
+        self.transport.publish(batch)
         # With every robot missing the step lasts command_timeout (ended by the
         # timer): the world keeps stepping, slowly enough for robots to come
         # back, and never recurses begin_step -> end_step -> begin_step.
         self.nobody_present = self.waiting_for == 0
 
-    def on_command(self, index: int, message: ros.Command) -> None:
-        if message.step != self.step or self.commands[index] is not None or self.done:
+    def on_command(self, index: int, command: Command) -> None:
+        if command.step != self.step or self.commands[index] is not None or self.done:
             return  # late, duplicate or after the end
-        self.commands[index] = convert.command_from_ros(message)
+        self.commands[index] = command
         if self.missing[index]:
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False

@@ -19,6 +19,9 @@ def reliable(depth: int) -> QoSProfile:
 
 
 STEP = reliable(16)  # observation, command: one message per step and robot
+# The world reads every agents process's command batch on one topic: a reader's
+# history is shared by its writers, so it holds a step of every process.
+BATCH = reliable(256)
 KNOWLEDGE = reliable(KNOWLEDGE_DEPTH)  # queries and responses of every robot
 RECORDED = reliable(1024)  # knowledge states, events, world state, clock
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,

@@ -1,0 +1,85 @@
+"""The batch transport's end in an agents process: one node that talks to the world for all its robots.
+
+Each step it takes the one ``ObservationBatch`` on ``/world/observations``,
+hands every robot of this process its own observation (the robots are
+still their own nodes: each waits for its step's knowledge messages on its
+own subscriptions and publishes its knowledge, state and tree on its own
+publishers), collects their commands and sends them to the world as one
+``CommandBatch`` on ``/world/commands``. Before step 0 it repeats a hello
+(``READY``) naming its robots, once every one of them is connected
+(docs/lockstep.md, "Transports").
+"""
+
+from __future__ import annotations
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from ephem_core import topics
+from ephem_core.batch import CommandBatch
+from ephem_core.messages import Command
+from ephem_core.ros import batch_convert, qos
+from ephem_interfaces import msg as ros
+
+__all__ = ["AgentsHost", "host_name"]
+
+HELLO_PERIOD = 0.1  # s
+
+
+def host_name(indices: list[int]) -> str:
+    return f"agents_{indices[0]}_{indices[-1]}"
+
+
+class AgentsHost(Node):
+    def __init__(self, indices: list[int], n_robots: int):
+        super().__init__(host_name(indices), start_parameter_services=False)
+        self.indices = list(indices)
+        self.n_robots = n_robots
+        self.robots: list = []  # AgentNode, in the order of indices; set by attach()
+        self.started = False
+        self.step = -1
+        self.commands: dict[int, Command] = {}
+        self.pub = self.create_publisher(ros.CommandBatch, topics.COMMANDS, qos.BATCH)
+        self.create_subscription(ros.ObservationBatch, topics.OBSERVATIONS, self.on_batch, qos.BATCH)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.hello_timer = self.create_timer(HELLO_PERIOD, self.on_hello_timer, clock=steady)
+        self.rejected = 0
+
+    def attach(self, robots: list) -> None:
+        self.robots = list(robots)
+
+    def send_command(self, index: int, command: Command) -> None:
+        """A robot's command; the batch goes out once every robot of this process has given its own."""
+        if command.step != self.step:
+            return  # for a step the world has left
+        self.commands[index] = command
+        if len(self.commands) == len(self.robots):
+            robots = self.indices
+            self.pub.publish(batch_convert.command_batch_to_ros(
+                CommandBatch(self.step, self.get_name(), robots, [self.commands[i] for i in robots])))
+            self.commands = {}
+
+    def on_hello_timer(self) -> None:
+        if self.started:
+            self.destroy_timer(self.hello_timer)
+        elif self.robots and all(robot.ready for robot in self.robots):
+            self.pub.publish(batch_convert.command_batch_to_ros(CommandBatch.hello(self.get_name(), self.indices)))
+
+    def on_batch(self, message: ros.ObservationBatch) -> None:
+        if not self.robots or not all(robot.ready for robot in self.robots):
+            return  # not connected yet (a restarted process): as if not subscribed
+        batch = batch_convert.observation_batch_from_ros(message)
+        problem = batch.check(self.n_robots)
+        if problem:
+            self.rejected += 1
+            if self.rejected == 1:
+                self.get_logger().warning(f"observation batch for step {batch.step}: {problem}; ignored")
+            return
+        if batch.step <= self.step:
+            return  # a repeat
+        self.started = True
+        self.step = batch.step
+        self.commands = {}
+        sent = batch.knowledge_sent.tolist()
+        for robot, observation in zip(self.robots, batch.observations(self.indices)):
+            robot.observe(observation, sent)

@@ -1,0 +1,75 @@
+"""Conversion between the batch dataclasses (``ephem_core.batch``) and their ROS messages.
+
+Arrays go into the messages as ``array.array`` built from the numpy arrays'
+bytes: rclpy copies those with one memcpy, where a list or a numpy array
+costs a Python-level loop or a type check per element (50 robots: 13 µs to
+build the message against 36 µs from lists and 74 µs from numpy arrays).
+Received arrays stay ``array.array``; :meth:`ObservationBatch.observations`
+reads them with ``tolist()``.
+"""
+
+from __future__ import annotations
+
+from array import array
+
+import numpy as np
+
+from ephem_interfaces import msg as ros
+
+from ephem_core.batch import READY, CommandBatch, ObservationBatch
+from ephem_core.messages import Command
+
+__all__ = ["observation_batch_to_ros", "observation_batch_from_ros", "command_batch_to_ros",
+           "command_batch_from_ros"]
+
+
+def _array(code: str, values, dtype) -> array:
+    out = array(code)
+    out.frombytes(np.ascontiguousarray(values, dtype=dtype).tobytes())
+    return out
+
+
+def observation_batch_to_ros(b: ObservationBatch) -> ros.ObservationBatch:
+    m = ros.ObservationBatch(check_fields=False, step=b.step, knowledge_expected=b.knowledge_expected)
+    m.knowledge_sent = _array("I", b.knowledge_sent, np.uint32)
+    m.pose = _array("d", b.pose, np.float64)
+    m.carrying = _array("i", b.carrying, np.int32)
+    m.carrying_colour = _array("B", b.carrying_colour, np.uint8)
+    m.target_offsets = _array("I", b.target_offsets, np.uint32)
+    m.target_ids = _array("i", b.target_ids, np.int32)
+    m.target_colours = _array("B", b.target_colours, np.uint8)
+    m.target_xy = _array("d", b.target_xy, np.float64)
+    m.robot_offsets = _array("I", b.robot_offsets, np.uint32)
+    m.robot_xy = _array("d", b.robot_xy, np.float64)
+    return m
+
+
+def observation_batch_from_ros(m: ros.ObservationBatch) -> ObservationBatch:
+    return ObservationBatch(m.step, m.knowledge_expected, m.pose, m.carrying, m.carrying_colour, m.target_offsets,
+                            m.target_ids, m.target_colours, m.target_xy, m.robot_offsets, m.robot_xy,
+                            m.knowledge_sent)
+
+
+def command_batch_to_ros(b: CommandBatch) -> ros.CommandBatch:
+    m = ros.CommandBatch(check_fields=False, step=b.step, host=b.host)
+    c = b.commands
+    m.robots = array("I", b.robots)
+    m.linear = array("d", [x.linear for x in c])
+    m.angular = array("d", [x.angular for x in c])
+    m.action = array("B", [x.action for x in c])
+    m.target_id = array("i", [x.target_id for x in c])
+    m.knowledge_sent = array("I", [x.knowledge_sent for x in c])
+    return m
+
+
+def command_batch_from_ros(m: ros.CommandBatch) -> CommandBatch | str:
+    """The batch, or what is wrong with it (arrays of different lengths)."""
+    robots = m.robots.tolist()
+    columns = (m.linear, m.angular, m.action, m.target_id, m.knowledge_sent)
+    if m.step == READY:
+        return CommandBatch(m.step, m.host, robots, [])
+    if any(len(column) != len(robots) for column in columns):
+        return f"command batch from {m.host or '?'}: arrays differ in length"
+    step = m.step
+    commands = [Command(step, *values) for values in zip(*(column.tolist() for column in columns))]
+    return CommandBatch(step, m.host, robots, commands)

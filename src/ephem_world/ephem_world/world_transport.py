@@ -1,0 +1,107 @@
+"""How the world node sends observations and takes commands (docs/lockstep.md, "Transports").
+
+- :class:`BatchTransport` (the default): one ``ObservationBatch`` per step on
+  ``/world/observations``, read by every agents process, and one
+  ``CommandBatch`` per agents process and step back on ``/world/commands``.
+  An agents process says hello (a ``CommandBatch`` stamped ``READY``)
+  until step 0, once each of its robots is connected to every reader of
+  what it publishes; the world starts when every robot has been announced
+  and every announcing process reads the observations.
+- :class:`PerRobotTransport`: ``/robot_<i>/observation`` and
+  ``/robot_<i>/command`` for every robot, two messages per robot and step;
+  the world starts when every one of them is matched and the knowledge
+  topics have a reader per robot (graph introspection, which needs simple
+  discovery or a super client).
+
+Both hand each command to ``on_command(robot index, Command)``.
+"""
+
+from __future__ import annotations
+
+from array import array
+from collections.abc import Callable
+
+from rclpy.node import Node
+
+from ephem_core import topics
+from ephem_core.batch import ObservationBatch
+from ephem_core.messages import Command
+from ephem_core.ros import batch_convert, convert, qos
+from ephem_interfaces import msg as ros
+
+__all__ = ["BatchTransport", "PerRobotTransport", "make_transport"]
+
+OnCommand = Callable[[int, Command], None]
+
+
+class BatchTransport:
+    def __init__(self, node: Node, names: list[str], on_command: OnCommand, listeners: int):
+        self.node = node
+        self.n = len(names)
+        self.on_command = on_command
+        self.pub = node.create_publisher(ros.ObservationBatch, topics.OBSERVATIONS, qos.BATCH)
+        node.create_subscription(ros.CommandBatch, topics.COMMANDS, self.on_batch, qos.BATCH)
+        self.announced: set[int] = set()
+        self.hosts: set[str] = set()
+        self.complaints: set[str] = set()
+
+    def on_batch(self, message: ros.CommandBatch) -> None:
+        batch = batch_convert.command_batch_from_ros(message)
+        if isinstance(batch, str):
+            self.complain(batch)
+            return
+        robots = batch.robots
+        if any(not 0 <= index < self.n for index in robots):
+            self.complain(f"command batch from {batch.host or '?'}: robot index out of range")
+            return
+        if batch.is_hello:
+            self.announced.update(robots)
+            self.hosts.add(batch.host)
+            return
+        for index, command in zip(robots, batch.commands):
+            self.on_command(index, command)
+
+    def complain(self, what: str) -> None:
+        if what not in self.complaints:  # once each: a flood must not flood the log
+            self.complaints.add(what)
+            self.node.get_logger().warning(f"{what}; ignored")
+
+    def ready(self) -> bool:
+        return len(self.announced) == self.n and self.pub.get_subscription_count() >= len(self.hosts)
+
+    def publish(self, batch: ObservationBatch) -> None:
+        self.pub.publish(batch_convert.observation_batch_to_ros(batch))
+
+
+class PerRobotTransport:
+    def __init__(self, node: Node, names: list[str], on_command: OnCommand, listeners: int):
+        self.node = node
+        self.listeners = listeners
+        self.pubs = [node.create_publisher(ros.Observation, topics.observation(name), qos.STEP) for name in names]
+        self.subs = [node.create_subscription(ros.Command, topics.command(name), self._callback(i, on_command),
+                                              qos.STEP) for i, name in enumerate(names)]
+
+    @staticmethod
+    def _callback(index: int, on_command: OnCommand):
+        def callback(message: ros.Command) -> None:
+            on_command(index, convert.command_from_ros(message))
+
+        return callback
+
+    def ready(self) -> bool:
+        for pub, sub in zip(self.pubs, self.subs):
+            if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
+                return False
+        return (self.node.count_subscribers(topics.QUERY) >= self.listeners
+                and self.node.count_subscribers(topics.RESPONSE) >= self.listeners)
+
+    def publish(self, batch: ObservationBatch) -> None:
+        sent = array("I", batch.knowledge_sent)  # one copy for all robots' messages
+        for publisher, observation in zip(self.pubs, batch.observations()):
+            message = convert.observation_to_ros(observation)
+            message.knowledge_sent = sent
+            publisher.publish(message)
+
+
+def make_transport(kind: str, node: Node, names: list[str], on_command: OnCommand, listeners: int):
+    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_command, listeners)

@@ -1,0 +1,66 @@
+"""The batch transport's messages: what the world senses reaches the brains bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+
+from ephem_core.batch import CommandBatch
+from ephem_core.config.trial import load_experiment
+from ephem_core.messages import Command
+from ephem_core.ros import batch_convert
+from ephem_interfaces import msg as ros
+from ephem_world.lockstep import WorldRunner
+
+from .swarm_helpers import DEMO
+
+
+def walked_world(steps: int = 300) -> WorldRunner:
+    spec = load_experiment(DEMO).spec("demo", 0)
+    runner = WorldRunner(spec.world, spec.seed)
+    rng = np.random.default_rng(1)
+    for step in range(steps):
+        runner.end(step, [Command(step, 0.5, float(rng.uniform(-1, 1))) for _ in spec.kinds])
+    return runner
+
+
+def test_observation_batch_crosses_dds_bit_for_bit():
+    runner = walked_world()
+    batch = runner.sense(300, 7)
+    batch.knowledge_sent = [i % 3 for i in range(batch.n_robots)]
+    expected = runner.begin(300, 7)
+    assert any(o.target_ids for o in expected) and any(o.robot_xy for o in expected)  # something is sensed
+    wire = serialize_message(batch_convert.observation_batch_to_ros(batch))
+    back = batch_convert.observation_batch_from_ros(deserialize_message(wire, ros.ObservationBatch))
+    assert back.check(batch.n_robots) == ""
+    assert back.knowledge_sent.tolist() == batch.knowledge_sent
+    got = back.observations()
+    assert got == expected
+    assert all(type(v) is float for o in got for v in (o.x, *o.target_xy, *o.robot_xy))
+    assert back.observations([3, 1]) == [expected[3], expected[1]]
+
+
+def test_a_batch_whose_arrays_do_not_fit_is_named():
+    runner = walked_world(10)
+    batch = runner.sense(10, 0)
+    n = batch.n_robots
+    assert batch.check(n) == ""
+    assert "per-robot" in batch.check(n + 1)
+    batch.target_offsets = batch.target_offsets[:-1]
+    assert "target_offsets" in batch.check(n)
+
+
+def test_command_batch_round_trip_and_hello():
+    commands = [Command(12, 0.25 * i, -math.pi / (i + 1), i % 3, i - 1, i) for i in range(4)]
+    batch = CommandBatch(12, "agents_3_6", [3, 4, 5, 6], commands)
+    wire = serialize_message(batch_convert.command_batch_to_ros(batch))
+    assert batch_convert.command_batch_from_ros(deserialize_message(wire, ros.CommandBatch)) == batch
+    hello = CommandBatch.hello("agents_0_2", [0, 1, 2])
+    back = batch_convert.command_batch_from_ros(
+        deserialize_message(serialize_message(batch_convert.command_batch_to_ros(hello)), ros.CommandBatch))
+    assert back.is_hello and back.robots == [0, 1, 2] and back.host == "agents_0_2"
+    short = batch_convert.command_batch_to_ros(batch)
+    short.linear = short.linear[:2]
+    assert "differ in length" in batch_convert.command_batch_from_ros(short)
