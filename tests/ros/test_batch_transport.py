@@ -31,6 +31,8 @@ def test_observation_batch_crosses_dds_bit_for_bit():
     batch = runner.sense(300, 7)
     batch.knowledge_sent = [i % 3 for i in range(batch.n_robots)]
     expected = runner.begin(300, 7)
+    for observation in expected:
+        observation.knowledge_sent = batch.knowledge_sent
     assert any(o.target_ids for o in expected) and any(o.robot_xy for o in expected)  # something is sensed
     wire = serialize_message(batch_convert.observation_batch_to_ros(batch))
     back = batch_convert.observation_batch_from_ros(deserialize_message(wire, ros.ObservationBatch))
@@ -54,13 +56,17 @@ def test_a_batch_whose_arrays_do_not_fit_is_named():
 
 def test_command_batch_round_trip_and_hello():
     commands = [Command(12, 0.25 * i, -math.pi / (i + 1), i % 3, i - 1, i) for i in range(4)]
-    batch = CommandBatch(12, "agents_3_6", [3, 4, 5, 6], commands)
-    wire = serialize_message(batch_convert.command_batch_to_ros(batch))
-    assert batch_convert.command_batch_from_ros(deserialize_message(wire, ros.CommandBatch)) == batch
-    hello = CommandBatch.hello("agents_0_2", [0, 1, 2])
-    back = batch_convert.command_batch_from_ros(
-        deserialize_message(serialize_message(batch_convert.command_batch_to_ros(hello)), ros.CommandBatch))
-    assert back.is_hello and back.robots == [0, 1, 2] and back.host == "agents_0_2"
-    short = batch_convert.command_batch_to_ros(batch)
+    batch = CommandBatch.of(12, "agents_3_6", [3, 4, 5, 6], commands)
+
+    def crossed(b: CommandBatch) -> CommandBatch:
+        wire = serialize_message(batch_convert.command_batch_to_ros(b))
+        return batch_convert.command_batch_from_ros(deserialize_message(wire, ros.CommandBatch))
+
+    back = crossed(batch)
+    assert back.check() == "" and back.robots == [3, 4, 5, 6] and back.host == "agents_3_6"
+    assert back.commands() == commands
+    hello = crossed(CommandBatch.hello("agents_0_2", [0, 1, 2]))
+    assert hello.is_hello and hello.check() == "" and hello.robots == [0, 1, 2] and hello.commands() == []
+    short = crossed(batch)
     short.linear = short.linear[:2]
-    assert "differ in length" in batch_convert.command_batch_from_ros(short)
+    assert "differ in length" in short.check()

@@ -148,10 +148,10 @@ class AgentNode(Node):
         self.try_step()
 
     def on_observation(self, message: ros.Observation) -> None:
-        self.observe(convert.observation_from_ros(message), message.knowledge_sent.tolist())
+        self.observe(convert.observation_from_ros(message))
 
-    def observe(self, observation: Observation, knowledge_sent: list[int]) -> None:
-        """The world's observation for a step, and what every robot sent in the step before."""
+    def observe(self, observation: Observation) -> None:
+        """The world's observation for a step (its ``knowledge_sent``: what every robot sent in the one before)."""
         if observation.step <= self.last_step:
             return  # a repeat of a step already done
         if self.pending is None:
@@ -159,7 +159,7 @@ class AgentNode(Node):
         # else: the world moved on without us (we were too slow or restarted);
         # take the newer step, and keep the barrier clock running.
         self.pending = observation
-        self.pending_sent = knowledge_sent
+        self.pending_sent = observation.knowledge_sent
         self.try_step()
 
     def on_barrier_timer(self) -> None:

@@ -64,7 +64,7 @@ def main(argv: list[str]) -> int:
 
     from ephem_core.ros import spin as ros_spin
     from ephem_agent.agent_node import AgentNode
-    from ephem_agent.agents_host import AgentsHost
+    from ephem_agent.host_node import AgentsHost
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
     ros_spin.init("agents", ros_args)

@@ -76,12 +76,13 @@ class ObservationBatch:
         t_ids, t_col, t_xy = _plain(self.target_ids), _plain(self.target_colours), _plain(self.target_xy)
         r_xy = _plain(self.robot_xy)
         step, expected = int(self.step), int(self.knowledge_expected)
+        sent = _plain(self.knowledge_sent)  # one list, shared: no brain changes it
         out = []
         for i in range(n) if indices is None else indices:
             a, b = t_off[i], t_off[i + 1]
             ra, rb = r_off[i], r_off[i + 1]
             out.append(Observation(step, expected, pose[3 * i], pose[3 * i + 1], pose[3 * i + 2], carrying[i],
-                                   colour[i], t_ids[a:b], t_col[a:b], t_xy[2 * a:2 * b], r_xy[2 * ra:2 * rb]))
+                                   colour[i], t_ids[a:b], t_col[a:b], t_xy[2 * a:2 * b], r_xy[2 * ra:2 * rb], sent))
         return out
 
 
@@ -91,18 +92,40 @@ def _plain(values: Any) -> list:
 
 @dataclass(slots=True)
 class CommandBatch:
-    """Field for field ``ephem_interfaces/CommandBatch``: ``commands[j]`` is robot ``robots[j]``'s."""
+    """Field for field ``ephem_interfaces/CommandBatch``: entry j of each array is robot ``robots[j]``'s."""
 
     step: int
     host: str
-    robots: list[int]
-    commands: list[Command]
+    robots: Any
+    linear: Any
+    angular: Any
+    action: Any
+    target_id: Any
+    knowledge_sent: Any
 
     @classmethod
-    def hello(cls, host: str, robots: list[int]) -> CommandBatch:
+    def of(cls, step: int, host: str, robots: Sequence[int], commands: Sequence[Command]) -> CommandBatch:
+        return cls(step, host, list(robots), [c.linear for c in commands], [c.angular for c in commands],
+                   [c.action for c in commands], [c.target_id for c in commands],
+                   [c.knowledge_sent for c in commands])
+
+    @classmethod
+    def hello(cls, host: str, robots: Sequence[int]) -> CommandBatch:
         """What an agents process repeats until step 0: these robots are connected and ready."""
-        return cls(READY, host, list(robots), [])
+        return cls.of(READY, host, robots, [])
 
     @property
     def is_hello(self) -> bool:
         return self.step == READY
+
+    def check(self) -> str:
+        """'' when every array has an entry per robot (or, in a hello, none), else what is wrong."""
+        lengths = {len(a) for a in (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent)}
+        if lengths != {0 if self.is_hello else len(self.robots)} and (self.robots or lengths != {0}):
+            return f"command batch from {self.host or '?'}: arrays differ in length"
+        return ""
+
+    def commands(self) -> list[Command]:
+        step = int(self.step)
+        columns = (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent)
+        return [Command(step, *values) for values in zip(*(_plain(column) for column in columns))]

@@ -29,7 +29,7 @@ from ephem_interfaces import msg as ros
 from ephem_core.config.trial import TrialSpec
 from ephem_world.lockstep import WorldRunner
 from ephem_world.markers import MarkerPublisher
-from ephem_world.world_transport import make_transport
+from ephem_world.transport_node import make_transport
 
 
 class WorldNode(Node):

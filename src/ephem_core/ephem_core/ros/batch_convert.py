@@ -16,8 +16,7 @@ import numpy as np
 
 from ephem_interfaces import msg as ros
 
-from ephem_core.batch import READY, CommandBatch, ObservationBatch
-from ephem_core.messages import Command
+from ephem_core.batch import CommandBatch, ObservationBatch
 
 __all__ = ["observation_batch_to_ros", "observation_batch_from_ros", "command_batch_to_ros",
            "command_batch_from_ros"]
@@ -52,24 +51,15 @@ def observation_batch_from_ros(m: ros.ObservationBatch) -> ObservationBatch:
 
 def command_batch_to_ros(b: CommandBatch) -> ros.CommandBatch:
     m = ros.CommandBatch(check_fields=False, step=b.step, host=b.host)
-    c = b.commands
     m.robots = array("I", b.robots)
-    m.linear = array("d", [x.linear for x in c])
-    m.angular = array("d", [x.angular for x in c])
-    m.action = array("B", [x.action for x in c])
-    m.target_id = array("i", [x.target_id for x in c])
-    m.knowledge_sent = array("I", [x.knowledge_sent for x in c])
+    m.linear = array("d", b.linear)
+    m.angular = array("d", b.angular)
+    m.action = array("B", b.action)
+    m.target_id = array("i", b.target_id)
+    m.knowledge_sent = array("I", b.knowledge_sent)
     return m
 
 
-def command_batch_from_ros(m: ros.CommandBatch) -> CommandBatch | str:
-    """The batch, or what is wrong with it (arrays of different lengths)."""
-    robots = m.robots.tolist()
-    columns = (m.linear, m.angular, m.action, m.target_id, m.knowledge_sent)
-    if m.step == READY:
-        return CommandBatch(m.step, m.host, robots, [])
-    if any(len(column) != len(robots) for column in columns):
-        return f"command batch from {m.host or '?'}: arrays differ in length"
-    step = m.step
-    commands = [Command(step, *values) for values in zip(*(column.tolist() for column in columns))]
-    return CommandBatch(step, m.host, robots, commands)
+def command_batch_from_ros(m: ros.CommandBatch) -> CommandBatch:
+    return CommandBatch(m.step, m.host, m.robots.tolist(), m.linear, m.angular, m.action, m.target_id,
+                        m.knowledge_sent)

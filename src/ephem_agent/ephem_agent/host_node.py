@@ -56,7 +56,7 @@ class AgentsHost(Node):
         if len(self.commands) == len(self.robots):
             robots = self.indices
             self.pub.publish(batch_convert.command_batch_to_ros(
-                CommandBatch(self.step, self.get_name(), robots, [self.commands[i] for i in robots])))
+                CommandBatch.of(self.step, self.get_name(), robots, [self.commands[i] for i in robots])))
             self.commands = {}
 
     def on_hello_timer(self) -> None:
@@ -80,6 +80,5 @@ class AgentsHost(Node):
         self.started = True
         self.step = batch.step
         self.commands = {}
-        sent = batch.knowledge_sent.tolist()
         for robot, observation in zip(self.robots, batch.observations(self.indices)):
-            robot.observe(observation, sent)
+            robot.observe(observation)

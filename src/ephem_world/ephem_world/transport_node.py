@@ -47,8 +47,9 @@ class BatchTransport:
 
     def on_batch(self, message: ros.CommandBatch) -> None:
         batch = batch_convert.command_batch_from_ros(message)
-        if isinstance(batch, str):
-            self.complain(batch)
+        problem = batch.check()
+        if problem:
+            self.complain(problem)
             return
         robots = batch.robots
         if any(not 0 <= index < self.n for index in robots):
@@ -58,7 +59,7 @@ class BatchTransport:
             self.announced.update(robots)
             self.hosts.add(batch.host)
             return
-        for index, command in zip(robots, batch.commands):
+        for index, command in zip(robots, batch.commands()):
             self.on_command(index, command)
 
     def complain(self, what: str) -> None:
@@ -98,9 +99,8 @@ class PerRobotTransport:
     def publish(self, batch: ObservationBatch) -> None:
         sent = array("I", batch.knowledge_sent)  # one copy for all robots' messages
         for publisher, observation in zip(self.pubs, batch.observations()):
-            message = convert.observation_to_ros(observation)
-            message.knowledge_sent = sent
-            publisher.publish(message)
+            observation.knowledge_sent = sent
+            publisher.publish(convert.observation_to_ros(observation))
 
 
 def make_transport(kind: str, node: Node, names: list[str], on_command: OnCommand, listeners: int):
