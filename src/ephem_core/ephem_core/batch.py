@@ -86,7 +86,7 @@ class ObservationBatch:
         return out
 
 
-def _plain(values: Any) -> list:
+def _plain(values: Any) -> list[Any]:
     return values.tolist() if hasattr(values, "tolist") else list(values)
 
 
