@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import shutil
-import sys
 
 import pytest
 
@@ -79,14 +78,6 @@ def test_argument_errors(study_like, tmp_path, capsys):
     assert exit_info.value.code == 0
 
 
-def test_ros_backend_without_the_launcher_fails_clearly(study_like, tmp_path, capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "ephem_bringup.swarm", None)  # as if the module were not installed
-    assert sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--backend", "ros"]) == 2
-    err = capsys.readouterr().err
-    assert "--backend ros needs ephem_bringup.swarm" in err
-    assert not (tmp_path / "r").exists()
-
-
 def test_a_line_per_finished_trial_without_a_terminal(study_run):
     from ephem_analysis.bags import read_bag
 
@@ -138,14 +129,13 @@ def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
 
     domains = []
 
-    def launcher(config, condition, trial, bag, domain_id, iterations):  # records what sweep asked for
+    def launcher(config, condition, trial, bag, domain_id, iterations, storage, log_dir, quiet):  # records what sweep asked for
         domains.append(domain_id)
         spec = load_experiment(config).spec(condition, trial, iterations)
         with BagWriter(bag, spec.to_dict()) as writer:
             run_trial(spec, sinks=[writer])
 
-    monkeypatch.setattr(sweep_trial, "load_ros_runner", lambda: launcher)
-    monkeypatch.setattr("ephem_bringup.sweep.run.load_ros_runner", lambda: launcher)
+    monkeypatch.setattr(sweep_trial, "run_trial_ros", launcher)
     code = sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--conditions", "NL", "--trials", "2",
                        "--iterations", "100", "--backend", "ros", "--domain-base", "42", "--no-analysis"])
     assert code == 0 and domains == [42, 42]

@@ -39,9 +39,8 @@ from ephem_bringup.sweep.jobs import Backend, Storage, TrialJob, TrialOutcome, p
 from ephem_bringup.sweep.layout import SweepError, bag_path, is_finished, partial_path
 from ephem_bringup.sweep.progress import Progress
 from ephem_bringup.sweep.run import run_sweep
-from ephem_bringup.sweep.trial import load_ros_runner
 
 __all__ = [
     "Backend", "Progress", "Storage", "SweepError", "TrialJob", "TrialOutcome", "bag_path", "build_parser",
-    "entry_point", "is_finished", "load_ros_runner", "main", "partial_path", "plan_jobs", "run_sweep",
+    "entry_point", "is_finished", "main", "partial_path", "plan_jobs", "run_sweep",
 ]

@@ -11,7 +11,6 @@ from ephem_bringup.sweep.jobs import DOMAIN_BASE, Backend, Storage, TrialJob, Tr
 from ephem_bringup.sweep.layout import SweepError, is_finished, lock_run_dir, tidy_partials, write_manifest
 from ephem_bringup.sweep.local_pool import run_pool, run_serial
 from ephem_bringup.sweep.progress import Progress
-from ephem_bringup.sweep.trial import load_ros_runner
 
 
 def run_sweep(
@@ -36,8 +35,6 @@ def run_sweep(
     backend, storage = Backend(backend), Storage(storage)
     experiment = load_experiment(experiment_path)
     specs = experiment.all_specs(conditions, trials, iterations)
-    if backend is Backend.ROS:
-        load_ros_runner()  # fail now, not in every worker
     target = None
     if dask is not None:
         from ephem_bringup.sweep.dask_runner import DaskTarget

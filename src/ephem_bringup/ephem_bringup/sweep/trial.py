@@ -2,41 +2,20 @@
 
 from __future__ import annotations
 
-import importlib
-import inspect
 import shutil
 import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from ephem_core.errors import EphemError
 
+from ephem_bringup.swarm import run_trial_ros
 from ephem_bringup.sweep.jobs import Backend, TrialJob, TrialOutcome
 from ephem_bringup.sweep.layout import SweepError, partial_path, publish
 
 # (trial name, steps done, steps in the trial)
 StepReport = Callable[[str, int, int], None]
-
-
-def load_ros_runner() -> Callable[..., Any]:
-    """``ephem_bringup.swarm.run_trial_ros``, or a SweepError saying why it is not available."""
-    try:
-        module = importlib.import_module("ephem_bringup.swarm")
-    except ModuleNotFoundError as error:
-        if error.name in ("ephem_bringup.swarm",):
-            raise SweepError("--backend ros needs ephem_bringup.swarm (the ROS launcher), which this build "
-                             "does not have; use --backend inproc") from None
-        raise SweepError(f"--backend ros: cannot import ephem_bringup.swarm: {error} "
-                         "(is the ROS 2 environment sourced?)") from None
-    except ImportError as error:
-        raise SweepError(f"--backend ros: cannot import ephem_bringup.swarm: {error}") from None
-    runner = getattr(module, "run_trial_ros", None)
-    if not callable(runner):
-        raise SweepError("--backend ros: ephem_bringup.swarm has no run_trial_ros(spec_yaml_path, condition, "
-                         "trial, bag_path, domain_id, iterations)")
-    return runner
 
 
 def execute(job: TrialJob, into: Path, domain_id: int, report: StepReport | None = None,
@@ -107,17 +86,9 @@ def _run_inproc(job: TrialJob, into: Path, report: StepReport | None) -> list[di
 def _run_ros(job: TrialJob, into: Path, domain_id: int, logs: Path) -> list[dict[str, float]]:
     from ephem_analysis.bags import read_bag
 
-    runner = load_ros_runner()
     spec = job.spec
-    options: dict[str, Any] = {}
-    accepted = inspect.signature(runner).parameters
-    if "storage" in accepted:
-        options["storage"] = job.storage.value
-    if "log_dir" in accepted:
-        options["log_dir"] = str(logs)
-    if "quiet" in accepted:
-        options["quiet"] = True
     # The launcher gives ROS_DOMAIN_ID to its child processes only: this
     # process (perhaps a Dask worker running other trials) keeps its own.
-    runner(str(job.experiment), spec.condition, spec.trial, str(into), domain_id, spec.iterations, **options)
+    run_trial_ros(str(job.experiment), spec.condition, spec.trial, str(into), domain_id, spec.iterations,
+                  storage=job.storage.value, log_dir=str(logs), quiet=True)
     return read_bag(into).rows
