@@ -191,7 +191,7 @@ def test_eu_out_of_range_or_knowing_the_colour_learns_nothing(brains):
 
 
 def test_eu_memory_size_applies_to_passive_learning_without_a_reject(brains):
-    (m, i, bystander), bus = scene(brains, "eu", memory_size=1, eviction="reject")
+    (m, i, bystander), bus = scene(brains, "eu", memory_size=1, eviction="reject", ask_when_full=True)
     bystander_first = still({"robot_1": [RED_TARGET]})
     run(bus, range(4), bystander_first)
     assert bystander.known == {RED}
