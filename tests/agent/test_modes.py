@@ -25,7 +25,8 @@ from ephem_core.messages import (
     KnowledgeResponse,
 )
 
-POSITIONS = {"robot_0": (12.0, 10.0), "robot_1": (10.0, 10.0), "robot_2": (11.0, 11.0), "robot_3": (3.0, 3.0)}
+POSITIONS = {"robot_0": (12.0, 10.0), "robot_1": (10.0, 10.0), "robot_2": (11.0, 11.0), "robot_3": (3.0, 3.0),
+             "robot_4": (11.5, 9.0)}
 RED_TARGET = (7, RED, 10.0, 13.0)  # 3 m from robot_1, in sight (sensing is the world's; the brain sees the list)
 
 
@@ -321,3 +322,41 @@ def test_buffer_size_and_policy(policy, victim):
     buffer.put(GREEN, parse(handler_string(GREEN)), 3)
     offer = buffer.decide(BLUE)
     assert offer.stored == (victim is not None) and offer.evicted == victim
+
+
+def _second_asker_scene(brains, mode, **changes):
+    """robot_1 asks red at 0; robot_4 (knows red) asks green at 4; robot_2 overhears both answers.
+
+    With memory_size 2, robot_2 (a B robot: blue innate) has one learned slot.
+    """
+    cfg = config(learning_mode=mode, memory_size=2, **changes)
+    made = [brains("robot_0", "M", cfg), brains("robot_1", "I", cfg), brains("robot_2", "B", cfg),
+            brains("robot_4", "R", cfg)]
+    places = dict(POSITIONS, robot_4=(11.5, 9.0))
+
+    def observations(brain, k):
+        x, y = places[brain.name]
+        seen = {"robot_1": [RED_TARGET] if k < 4 else [], "robot_4": [(8, GREEN, 11.5, 12.0)] if k >= 4 else []}
+        return observe(k, x, y, targets=seen.get(brain.name, []))
+
+    return made, Bus(made), observations
+
+
+def test_eu_a_full_memory_takes_no_overheard_subtree_it_would_have_to_evict_for(brains):
+    (m, i, bystander, other), bus, observations = _second_asker_scene(brains, "eu")
+    run(bus, range(8), observations)
+    assert events(bus, "robot_2") == [(2, "graft", RED, "passive")]  # green overheard at 6: no room
+    assert events(bus, "robot_4") == [(6, "graft", GREEN, "direct")]
+    assert bystander.counts["evicted"] == 0 and bystander.known == {RED, BLUE}
+
+
+def test_ebu_a_full_memory_keeps_the_entry_buffered_and_does_not_ask(brains):
+    (m, i, bystander, other), bus, observations = _second_asker_scene(brains, "ebu")
+    run(bus, range(8), observations)
+    assert [e[1:3] for e in events(bus, "robot_2")] == [("buffer", RED), ("buffer", GREEN)]
+    # Red met: grafted from the buffer (a free slot). Green met: memory full, so it stays buffered, unasked.
+    sent = bus.step(8, still({"robot_2": [(9, RED, 11.0, 12.0)]}))
+    assert events(bus, "robot_2")[-1] == (8, "graft", RED, "buffered")
+    sent = bus.step(9, still({"robot_2": [(10, GREEN, 11.0, 12.0)]}))
+    assert not [q for q in sent if isinstance(q, KnowledgeQuery) and q.asker == "robot_2"]
+    assert bus.states["robot_2"][-1].buffer_mask == 1 << GREEN and bystander.known == {RED, BLUE}

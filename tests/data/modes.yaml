@@ -11,7 +11,7 @@ world:
 brain:
   comm_range: 2.5
   memory_duration: 400
-  memory_size: 2
+  memory_size: 4
   buffer_duration: 300
   buffer_size: 2
 trial:

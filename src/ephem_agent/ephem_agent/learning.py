@@ -105,12 +105,28 @@ class Learning:
         # Known now: an open query for the colour is done (late answers are recognised by id),
         # and a buffered copy is superseded.
         brain.queries.pop(colour, None)
+        brain.sighted.discard(colour)  # known now: if it is forgotten in view, the robot asks again
         if self.buffer is not None:
             self.buffer.take(colour)
         brain.counts["grafted"] += 1
         brain.counts[HOW[how]] += 1
         states.append(brain.state(step, "graft", colour, how))
         return True
+
+    @staticmethod
+    def has_room_unasked(brain: Brain, colour: int) -> bool:
+        """Whether a subtree the robot did not ask for (overheard, buffered) may be grafted now.
+
+        The rule a query obeys (``Brain.may_learn``): a free learned slot, open
+        queries for other colours holding theirs, or with ``ask_when_full`` any
+        learned slot (then the graft evicts by policy).
+        """
+        if brain.capacity is None:
+            return True
+        if brain.config.ask_when_full:
+            return brain.capacity > 0
+        asked_others = sum(1 for c in brain.queries if c != colour)
+        return len(brain.memory.held) + asked_others < brain.capacity
 
     def answered(self, brain: Brain, node: Node, colour: int, step: int, states: list[KnowledgeState]) -> None:
         """The accepted answer to this robot's own open query for ``colour``."""
@@ -138,7 +154,8 @@ class Learning:
             brain._reject(step, colour, f"bad subtree (overheard): {error}", states)
             return
         if self.buffer is None:
-            self.learn(brain, node, colour, step, states, "passive", quiet=True)
+            if self.has_room_unasked(brain, colour):
+                self.learn(brain, node, colour, step, states, "passive", quiet=True)
             return
         offer = self.buffer.decide(colour)
         if not offer.stored:
@@ -188,11 +205,12 @@ class Learning:
             return colours
         left = []
         for colour in colours:
+            if colour not in self.buffer or not self.has_room_unasked(brain, colour):
+                left.append(colour)  # no room: it stays buffered (and the brain will not ask either)
+                continue
             entry = self.buffer.take(colour)
-            if entry is None:
-                left.append(colour)
-            else:
-                self.learn(brain, entry.node, colour, step, states, "buffered")
+            assert entry is not None
+            self.learn(brain, entry.node, colour, step, states, "buffered")
         return left
 
     def shareable(self, colour: int) -> bool:
