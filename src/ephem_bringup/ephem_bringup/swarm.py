@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS, add_transport_argument, add_trial_arguments, run_main
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 
@@ -169,6 +169,7 @@ def run_trial_ros(
     command_timeout: float = COMMAND_TIMEOUT,
     log_dir: str | Path | None = None,
     quiet: bool = False,
+    transport: str = TRANSPORTS[0],
 ) -> None:
     """Run one ROS trial to completion; raises SwarmError if a part failed."""
     experiment = load_experiment(config)
@@ -190,9 +191,11 @@ def run_trial_ros(
                                          "--storage", storage], env, logs / "recorder.log")
         recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
-            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording],
+            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
+                                                "--transport", transport],
                             env, logs / f"agents{i}.log")
-        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout)]
+        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
+                      "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
         world = processes.start_piped("world", world_args, env)
@@ -228,6 +231,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help="seconds the world waits for a robot's command before treating it as idle")
     parser.add_argument("--no-record", action="store_true", help="run without a recorder")
+    add_transport_argument(parser)
     args = parser.parse_args(argv)
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
@@ -254,7 +258,8 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
         run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
-                      args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+                      args.agent_processes, args.storage, args.command_timeout, log_dir=out,
+                      transport=args.transport)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
