@@ -277,7 +277,7 @@ def test_memory_decisions_for_any_sequence(policy, size, ops):
         digest = f"{colour}:{version}"
         decision = memory.decide_graft(colour, digest, frozenset(), set(in_use))
         if colour in snapshot:
-            assert not decision.accept and decision.reason.startswith("duplicate")
+            assert not decision.accept and decision.duplicate
             same = snapshot[colour][2] == digest
             assert decision.reason == ("duplicate: %s already held" % "RGYB"[colour]) + ("" if same else " (other version)")
         elif len(snapshot) < size:
@@ -370,7 +370,7 @@ def test_memory_refuses_the_same_hash_twice():
     assert memory.decide_graft(RED, digest, frozenset(), set()).accept
     memory.add(RED, digest, 3)
     again = memory.decide_graft(RED, digest, frozenset(), set())
-    assert (again.accept, again.reason) == (False, "duplicate: R already held")
+    assert (again.accept, again.duplicate, again.reason) == (False, True, "duplicate: R already held")
     other = memory.decide_graft(RED, subtree_hash(handler_string(RED, reach=0.5)), frozenset(), set())
     assert (other.accept, other.reason) == (False, "duplicate: R already held (other version)")
     assert memory.held[RED].grafted_at == 3

@@ -51,7 +51,6 @@ from ephem_core.arena import ArenaGeometry
 from ephem_agent.behaviours import CONTEXT_KEY, RobotContext, robot_too_close
 from ephem_agent.codec import serialize
 from ephem_core.config.brain import BrainConfig
-from ephem_core.errors import SubtreeParseError
 from ephem_agent.learning import COUNTERS as LEARNING_COUNTERS
 from ephem_agent.learning import Learning, parse_answer
 from ephem_agent.link import LossyLink
@@ -347,10 +346,9 @@ class Brain:
                 return
             self._reject(step, colour, "unsolicited: no open query with this id and colour", states)
             return
-        try:
-            node = parse_answer(response)
-        except SubtreeParseError as error:
-            self._reject(step, colour, f"bad subtree: {error}", states)
+        node, why = parse_answer(response)
+        if node is None:
+            self._reject(step, colour, f"bad subtree: {why}", states)
             return
         # The first valid answer closes the query, whatever becomes of it (grafted, borrowed,
         # a duplicate or refused): one learning event per answered query; later answers are

@@ -52,12 +52,20 @@ RULES = {
 }
 
 
-def parse_answer(response: KnowledgeResponse) -> Node:
-    """The subtree of a response, checked to handle the colour it claims (raises SubtreeParseError)."""
-    node = parse(response.subtree)
-    if handled_colour(node) != response.colour:
-        raise SubtreeParseError("subtree handles another colour than asked", 0)
-    return node
+# Why an answer whose subtree handles another colour is refused (the text a parse error would give).
+WRONG_COLOUR = "subtree handles another colour than asked (at position 0)"
+
+
+def parse_answer(response: KnowledgeResponse) -> tuple[Node | None, str]:
+    """(subtree, "") of a response that handles the colour it claims, else (None, why not)."""
+    try:
+        node = parse(response.subtree)
+        colour = handled_colour(node)  # raises for a tree that is no knowledge subtree
+    except SubtreeParseError as error:
+        return None, str(error)
+    if colour != response.colour:
+        return None, WRONG_COLOUR
+    return node, ""
 
 
 class Learning:
@@ -90,7 +98,7 @@ class Learning:
         if not decision.accept:
             if quiet:
                 return False
-            if decision.reason.startswith("duplicate"):
+            if decision.duplicate:
                 brain.counts["duplicates"] += 1
                 states.append(brain.state(step, "duplicate", colour, decision.reason))
             else:
@@ -148,10 +156,9 @@ class Learning:
             return
         if self.buffer is not None and colour in self.buffer:
             return
-        try:
-            node = parse_answer(response)
-        except SubtreeParseError as error:
-            brain._reject(step, colour, f"bad subtree (overheard): {error}", states)
+        node, why = parse_answer(response)
+        if node is None:
+            brain._reject(step, colour, f"bad subtree (overheard): {why}", states)
             return
         if self.buffer is None:
             if self.has_room_unasked(brain, colour):

@@ -39,6 +39,7 @@ class GraftDecision:
     accept: bool
     evict: int | None = None  # colour to evict first, if any
     reason: str = ""  # why a graft was refused
+    duplicate: bool = False  # refused because the colour is known already (innate or held)
 
 
 @dataclass(slots=True)
@@ -54,13 +55,13 @@ class EphemeralMemory:
         """Whether a newly received subtree for ``colour`` may be grafted, and what to evict."""
         letter = COLOUR_LETTERS[colour]
         if colour in innate:
-            return GraftDecision(False, reason=f"duplicate: {letter} is innate")
+            return GraftDecision(False, reason=f"duplicate: {letter} is innate", duplicate=True)
         current = self.held.get(colour)
         if current is not None:
             if current.digest == digest:
-                return GraftDecision(False, reason=f"duplicate: {letter} already held")
+                return GraftDecision(False, reason=f"duplicate: {letter} already held", duplicate=True)
             # Another version of a colour already held: keep the one we have.
-            return GraftDecision(False, reason=f"duplicate: {letter} already held (other version)")
+            return GraftDecision(False, reason=f"duplicate: {letter} already held (other version)", duplicate=True)
         if self.has_room():
             return GraftDecision(True)
         if self.policy == "reject":
