@@ -6,10 +6,13 @@ so a reader that is not part of the trial must not be counted before then.
 The node therefore reads at once only the latched
 ``/robot_<i>/knowledge/latest`` topics (which no readiness check counts;
 they give every robot's latest KnowledgeState when the viewer joins a run
-midway), and subscribes to ``/clock``,
+midway) and, best effort, ``/world/commands`` (read by the world only, and
+counted by nobody: the batch transport's hellos say which robots are ready,
+its command batches that the trial is stepping), and subscribes to ``/clock``,
 ``/world/state``, ``/robot_<i>/knowledge`` and ``/knowledge/query`` only
-once the trial is under way: every robot reads its observation topic (an
-agent does that only when it is ready) and, if a recorder is in the graph,
+once the trial is under way: every robot is ready (per-robot transport:
+it reads its observation topic, which an agent does only once ready; batch
+transport: its agents process has said hello for it, or commands flow) and, if a recorder is in the graph,
 the recorder reads ``/clock``, ``/world/state`` and ``/world/events``; and
 that has held for 0.2 s. A viewer started first therefore misses
 the first few steps of a trial, never the other way round.
@@ -28,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from ephem_core.batch import READY
 from ephem_core.ros import convert
 from ephem_core.ros import qos
 from ephem_core import topics
@@ -42,6 +46,8 @@ SETTLE = 0.2  # s the graph must look started before the viewer subscribes (a re
 
 # /clock comes every step: best effort, so a slow viewer never holds the world back.
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+# /world/commands, only to learn that the trial started: best effort too (hellos repeat).
+COMMANDS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class ViewNode(Node):
@@ -60,15 +66,29 @@ class ViewNode(Node):
             # Each robot's latest state (latched): the knowledge of a trial joined midway.
             self.create_subscription(ros.KnowledgeState, topics.knowledge_latest(name), self.on_knowledge,
                                      qos.LATCHED)
+        self.announced: set[int] = set()  # robots whose agents process said hello (batch transport)
+        self.stepping = False  # a command batch of a step was heard: the trial runs
+        self.commands_sub = self.create_subscription(ros.CommandBatch, topics.COMMANDS, self.on_command_batch,
+                                                     COMMANDS_QOS)
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
         self.graph_timer = self.create_timer(0.05, self.on_graph_timer, clock=steady)
 
     # --------------------------------------------------------------- joining
 
+    def on_command_batch(self, message: ros.CommandBatch) -> None:
+        if message.step == READY:
+            self.announced.update(int(i) for i in message.robots)
+        else:
+            self.stepping = True
+
+    def robots_ready(self) -> bool:
+        if self.stepping or len(self.announced & set(range(len(self.names)))) == len(self.names):
+            return True  # batch transport
+        return all(self.count_subscribers(topics.observation(name)) >= 1 for name in self.names)
+
     def trial_started(self) -> bool:
-        for name in self.names:
-            if self.count_subscribers(topics.observation(name)) < 1:
-                return False
+        if not self.robots_ready():
+            return False
         if "recorder" in self.get_node_names():
             for topic in (topics.CLOCK, topics.STATE, topics.EVENTS):
                 if not any(info.node_name == "recorder" for info in self.get_subscriptions_info_by_topic(topic)):
@@ -85,6 +105,7 @@ class ViewNode(Node):
         if now - self.looked_started_at < SETTLE:
             return
         self.destroy_timer(self.graph_timer)
+        self.destroy_subscription(self.commands_sub)
         self.subscribe()
 
     def subscribe(self) -> None:
