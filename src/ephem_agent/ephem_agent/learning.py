@@ -52,12 +52,20 @@ RULES = {
 }
 
 
-def parse_answer(response: KnowledgeResponse) -> Node:
-    """The subtree of a response, checked to handle the colour it claims (raises SubtreeParseError)."""
-    node = parse(response.subtree)
-    if handled_colour(node) != response.colour:
-        raise SubtreeParseError("subtree handles another colour than asked", 0)
-    return node
+# Why an answer whose subtree handles another colour is refused (the text a parse error would give).
+WRONG_COLOUR = "subtree handles another colour than asked (at position 0)"
+
+
+def parse_answer(response: KnowledgeResponse) -> tuple[Node | None, str]:
+    """(subtree, "") of a response that handles the colour it claims, else (None, why not)."""
+    try:
+        node = parse(response.subtree)
+        colour = handled_colour(node)  # raises for a tree that is no knowledge subtree
+    except SubtreeParseError as error:
+        return None, str(error)
+    if colour != response.colour:
+        return None, WRONG_COLOUR
+    return node, ""
 
 
 class Learning:
@@ -90,7 +98,7 @@ class Learning:
         if not decision.accept:
             if quiet:
                 return False
-            if decision.reason.startswith("duplicate"):
+            if decision.duplicate:
                 brain.counts["duplicates"] += 1
                 states.append(brain.state(step, "duplicate", colour, decision.reason))
             else:
@@ -105,12 +113,28 @@ class Learning:
         # Known now: an open query for the colour is done (late answers are recognised by id),
         # and a buffered copy is superseded.
         brain.queries.pop(colour, None)
+        brain.sighted.discard(colour)  # known now: if it is forgotten in view, the robot asks again
         if self.buffer is not None:
             self.buffer.take(colour)
         brain.counts["grafted"] += 1
         brain.counts[HOW[how]] += 1
         states.append(brain.state(step, "graft", colour, how))
         return True
+
+    @staticmethod
+    def has_room_unasked(brain: Brain, colour: int) -> bool:
+        """Whether a subtree the robot did not ask for (overheard, buffered) may be grafted now.
+
+        The rule a query obeys (``Brain.may_learn``): a free learned slot, open
+        queries for other colours holding theirs, or with ``ask_when_full`` any
+        learned slot (then the graft evicts by policy).
+        """
+        if brain.capacity is None:
+            return True
+        if brain.config.ask_when_full:
+            return brain.capacity > 0
+        asked_others = sum(1 for c in brain.queries if c != colour)
+        return len(brain.memory.held) + asked_others < brain.capacity
 
     def answered(self, brain: Brain, node: Node, colour: int, step: int, states: list[KnowledgeState]) -> None:
         """The accepted answer to this robot's own open query for ``colour``."""
@@ -132,13 +156,13 @@ class Learning:
             return
         if self.buffer is not None and colour in self.buffer:
             return
-        try:
-            node = parse_answer(response)
-        except SubtreeParseError as error:
-            brain._reject(step, colour, f"bad subtree (overheard): {error}", states)
+        node, why = parse_answer(response)
+        if node is None:
+            brain._reject(step, colour, f"bad subtree (overheard): {why}", states)
             return
         if self.buffer is None:
-            self.learn(brain, node, colour, step, states, "passive", quiet=True)
+            if self.has_room_unasked(brain, colour):
+                self.learn(brain, node, colour, step, states, "passive", quiet=True)
             return
         offer = self.buffer.decide(colour)
         if not offer.stored:
@@ -188,11 +212,12 @@ class Learning:
             return colours
         left = []
         for colour in colours:
+            if colour not in self.buffer or not self.has_room_unasked(brain, colour):
+                left.append(colour)  # no room: it stays buffered (and the brain will not ask either)
+                continue
             entry = self.buffer.take(colour)
-            if entry is None:
-                left.append(colour)
-            else:
-                self.learn(brain, entry.node, colour, step, states, "buffered")
+            assert entry is not None
+            self.learn(brain, entry.node, colour, step, states, "buffered")
         return left
 
     def shareable(self, colour: int) -> bool:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from ephem_core.batch import ObservationBatch
 from ephem_core.messages import Command, Observation, WorldEvent, WorldState
 
 from ephem_core.config.world import WorldConfig
@@ -40,7 +41,11 @@ class WorldRunner:
                 and self.world.n_delivered >= self.stop_count)
 
     def begin(self, step: int, knowledge_expected: int) -> list[Observation]:
-        return self.world.observations(step, knowledge_expected)
+        return self.sense(step, knowledge_expected).observations()
+
+    def sense(self, step: int, knowledge_expected: int) -> ObservationBatch:
+        """The observations of ``begin`` as flat arrays, for the batch transport."""
+        return self.world.sense(step, knowledge_expected)
 
     def end(self, step: int, commands: Sequence[Command | None]) -> tuple[list[WorldEvent], WorldState | None]:
         events = self.world.apply(step, commands)
