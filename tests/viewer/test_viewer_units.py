@@ -268,10 +268,32 @@ def test_analyze_movie_writes_a_gif(five_robot_bag, tmp_path, artifact):
     out = tmp_path / "movie.gif"
     assert main(["--movie", str(out), "--movie-frames", "6", "--quiet", str(five_robot_bag)]) == 0
     with Image.open(out) as gif:
-        assert gif.n_frames == 6 and gif.size == (768, 384)
+        assert gif.n_frames == 6 and gif.size == (768, 464)  # 9.6 x 5.8 in at 80 dpi: the legend below
     artifact(out, "viewer-movie.gif")
     assert main(["--movie", str(tmp_path / "movie.avi"), str(five_robot_bag)]) == 2
     assert main(["--movie", str(out), str(tmp_path)]) == 2  # no bag there
+
+
+def test_movie_draws_the_web_views_legend(five_robot_bag):
+    """One legend text (ephem_analysis.legend) for both: the page gets it in its metadata, the movie draws it."""
+    from matplotlib.figure import Figure
+
+    from ephem_analysis.legend import LEGEND
+    from ephem_analysis.movie import add_legend
+    from ephem_analysis.view_model import load_bag
+
+    meta, _, _ = load_bag(five_robot_bag)
+    assert meta["legend"] == LEGEND
+    page = (ROOT / "src" / "ephem_analysis" / "ephem_analysis" / "static" / "view.js").read_text()
+    assert "lg.marks.join" in page and "thick black rim" not in page  # the page holds no legend text of its own
+    fig = Figure()
+    add_legend(fig)
+    drawn = [t.get_text() for t in fig.texts] + [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+    drawn += [lg.get_title().get_text() for lg in fig.legends]
+    flat = " ".join(" ".join(drawn).split())
+    for text in [LEGEND["robots"], LEGEND["targets"], *LEGEND["target_names"], *LEGEND["marks"]]:
+        assert text in flat, text
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["0", "1", "2", "3", "4"]
 
 
 def test_pick_frames_keeps_ends():

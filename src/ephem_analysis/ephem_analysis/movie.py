@@ -7,10 +7,10 @@ iterations), drawn from the same frames as the web viewer
 (:mod:`ephem_analysis.view_model`): zones, free targets, robots coloured by
 the number of colours they know (thick rim: innate knowledge, white dot: a
 subtree learned by asking, white ring: learned by eavesdropping (eu), white
-square: grafted from the buffer (ebu), ring: an open query, square: the
-carried target), and
-Knowledge% and targets collected against iterations, growing as the movie
-plays. Uses matplotlib's animation writers (``PillowWriter`` for GIF,
+square: grafted from the buffer (ebu), dashed grey ring: subtrees in the
+buffer, ring: an open query, square: the carried target), and Knowledge% and
+targets collected against iterations, growing as the movie plays. Under them
+the web view's legend (:mod:`ephem_analysis.legend`, the same text). Uses matplotlib's animation writers (``PillowWriter`` for GIF,
 ``FFMpegWriter`` for MP4) on a plain Agg figure, so no display is needed.
 """
 
@@ -26,6 +26,8 @@ from typing import Any
 
 from ephem_core.errors import EphemError
 from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, popcount
+
+from ephem_analysis.legend import LEGEND
 
 
 class MovieError(EphemError):
@@ -90,9 +92,10 @@ def render_movie(
     iterations = max(1, int(meta["iterations"]))
     total = max(1, int(meta["targets_total"]))
 
-    fig = Figure(figsize=(9.6, 4.8), dpi=dpi)
+    fig_height, top, bottom = 5.8, 0.91, 0.25  # the bottom quarter holds the legend
+    fig = Figure(figsize=(9.6, fig_height), dpi=dpi)
     fig.patch.set_facecolor("white")
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.05), left=0.02, right=0.98, top=0.9, bottom=0.1,
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.05), left=0.02, right=0.98, top=top, bottom=bottom,
                             wspace=0.18, hspace=0.45)
     ax = fig.add_subplot(grid[:, 0])
     ax_k = fig.add_subplot(grid[0, 1])
@@ -114,7 +117,7 @@ def render_movie(
     ax.add_patch(Rectangle((0, 0), w, h, fill=False, edgecolor="#222222", linewidth=1.6))
 
     # Marker sizes in points^2, scaled to the arena's size on the figure.
-    axis_points = 4.8 * 0.8 * 72 * (w / (w + 2 * pad))
+    axis_points = fig_height * (top - bottom) * 72 * (w / (w + 2 * pad))
     per_metre = axis_points / max(w, h)
     robot_size = max(30.0, (2 * max(meta["robot_radius"], 0.15) * per_metre) ** 2 * 2.0)
     target_size = max(10.0, robot_size * 0.3)
@@ -126,6 +129,9 @@ def render_movie(
     buffered = ax.scatter([], [], s=robot_size * 0.2, marker="s", c="white", edgecolors="#333333", linewidths=0.6,
                           zorder=4)
     carried = ax.scatter([], [], s=target_size, marker="s", edgecolors="#111111", linewidths=0.6, zorder=5)
+    in_buffer = ax.scatter([], [], s=robot_size * 1.9, facecolors="none", edgecolors="#888888", linewidths=1.0,
+                           linestyles="--", zorder=2)
+    add_legend(fig)
     title = fig.text(0.02, 0.95, "", fontsize=11, ha="left", va="center")
     fig.text(0.98, 0.95, f"{meta['name']}  ({len(meta['robots'])} robots {meta['kinds']}, seed {meta['seed']})",
              fontsize=9, ha="right", va="center", color="#555555")
@@ -147,7 +153,8 @@ def render_movie(
     index_of = {id(f): i for i, f in enumerate(all_frames)}
 
     def how(r: list[Any], k: int) -> int:
-        """r[7], r[8]: held colours learned by eavesdropping, from the buffer (absent in older frames)."""
+        """r[7], r[8], r[9]: held colours learned by eavesdropping, from the buffer; the buffer (absent in older
+        frames)."""
         return int(r[k]) if len(r) > k else 0
     import numpy as np
 
@@ -164,6 +171,7 @@ def render_movie(
         learned.set_offsets(np.array([[r[0], r[1]] for r in pose if r[4] & ~how(r, 7) & ~how(r, 8)]).reshape(-1, 2))
         passive.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 7)]).reshape(-1, 2))
         buffered.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 8)]).reshape(-1, 2))
+        in_buffer.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 9)]).reshape(-1, 2))
         asking = [r for r in pose if r[6]]
         rings.set_offsets(np.array([[r[0], r[1]] for r in asking]).reshape(-1, 2))
         rings.set_edgecolor([TARGET_RGB[(r[6] & -r[6]).bit_length() - 1] for r in asking] or "none")
@@ -191,6 +199,23 @@ def render_movie(
     if suffix == ".gif":
         _shrink_gif(out, fps)
     return MovieResult(out, len(frames), len(frames) / fps, out.stat().st_size)
+
+
+def add_legend(fig: Any) -> list[str]:
+    """Draw the web view's legend at the bottom of ``fig``; the texts drawn (for the tests)."""
+    import textwrap
+
+    from matplotlib.lines import Line2D
+
+    robots = [Line2D([], [], ls="", marker="o", ms=7, mfc=KNOWLEDGE_RGB[k], mec="#777777") for k in range(5)]
+    zones = [Line2D([], [], ls="", marker="s", ms=7, mfc=TARGET_RGB[c], mec="none") for c in range(4)]
+    fig.legend(robots, [str(k) for k in range(5)], title=LEGEND["robots"], loc="lower left", ncol=5,
+               bbox_to_anchor=(0.02, 0.075), fontsize=7, title_fontsize=8, frameon=False, handletextpad=0.2)
+    fig.legend(zones, LEGEND["target_names"], title=LEGEND["targets"], loc="lower right", ncol=4,
+               bbox_to_anchor=(0.98, 0.075), fontsize=7, title_fontsize=8, frameon=False, handletextpad=0.2)
+    marks = "\n".join(textwrap.wrap(" · ".join(LEGEND["marks"]), width=150))
+    fig.text(0.02, 0.015, marks, fontsize=7, ha="left", va="bottom", color="#333333")
+    return [LEGEND["robots"], LEGEND["targets"], *LEGEND["target_names"], marks]
 
 
 def _shrink_gif(path: Path, fps: float) -> None:

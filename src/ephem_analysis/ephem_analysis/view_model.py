@@ -35,6 +35,7 @@ from ephem_core.config.experiment import TrialSettings
 
 from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, popcount
 
+from ephem_analysis.legend import LEGEND
 from ephem_analysis.metrics import INNATE
 
 PALETTE = {
@@ -76,6 +77,7 @@ def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
         "sharing": trial.brain.sharing,
         "learning_mode": trial.brain.learning_mode,
         "palette": PALETTE,
+        "legend": LEGEND,
     }
 
 

@@ -249,12 +249,13 @@
   }
 
   function legend() {
-    const pal = state.meta.palette, names = ["red", "green", "yellow", "blue"];
-    let html = "<div><b>robots</b> by colours known:";
+    // The text is the movie's too (ephem_analysis/legend.py, sent in the metadata).
+    const pal = state.meta.palette, lg = state.meta.legend;
+    let html = `<div><b>${lg.robots}</b>:`;
     for (let k = 0; k <= 4; k++) html += `<span class="sw" style="background:${pal.knowledge[k]}"></span>${k}`;
-    html += "</div><div>thick black rim: innate knowledge · white dot: a subtree learned by asking · white ring: learned by eavesdropping (eu, passive) · white square: grafted from the buffer (ebu) · dashed grey ring: overheard subtrees in the buffer · coloured ring: open query for that colour · square in front: carried target</div>";
-    html += "<div><b>targets</b> and zones:";
-    for (let c = 0; c < 4; c++) html += `<span class="sw sq" style="background:${pal.targets[c]}"></span>${names[c]}`;
+    html += `</div><div>${lg.marks.join(" · ")}</div>`;
+    html += `<div><b>${lg.targets}</b>:`;
+    for (let c = 0; c < 4; c++) html += `<span class="sw sq" style="background:${pal.targets[c]}"></span>${lg.target_names[c]}`;
     html += "</div>";
     const m = state.meta;
     html += `<div>${m.robots.length} robots (${m.kinds}), memory ${m.memory_duration} it × ${m.memory_size}, learning ${m.learning_mode || (m.sharing ? "qru" : "none")}, seed ${m.seed}</div>`;
