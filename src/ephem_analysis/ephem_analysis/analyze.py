@@ -33,12 +33,16 @@ others are analysed and the exit status is 1. Outputs in ``OUT_DIR``:
 ``summary.csv``
     per condition, mean and CI of the per-trial figures of the report.
 ``targets.png``, ``knowledge.png``
-    targets collected and Knowledge% against iterations, one line per
-    condition (mean) with its 95 % band; ``finding1.png`` / ``finding2.png``
-    show the duration and size conditions with BL and NL.
+    targets collected and Knowledge% against iterations (seconds on top), one
+    line per condition (mean) with its band: 95 % CI, or min–max below 3
+    trials, clipped to the quantity's range (:mod:`ephem_analysis.report.plots`);
+    ``finding1.png`` / ``finding2.png`` show the duration and size conditions
+    with BL and NL.
 ``report.md``
-    one table per finding of the study (BRIEF section 1) with a sentence
-    saying whether the data supports it, and the rule used.
+    the conditions, a summary row per condition and the plots, then one
+    section per finding of the study (BRIEF section 1) that the run can test:
+    a table, a sentence saying whether the data supports it, and the rule
+    used; the findings it cannot test get a line saying what they need.
 ``modes/``
     when the conditions use several ``brain.learning_mode`` values: the
     learning-modes report (:mod:`ephem_analysis.modes_report`).
