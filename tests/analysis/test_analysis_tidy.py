@@ -59,6 +59,12 @@ def test_trials_table_matches_the_per_trial_csvs(analysed):
     for row in trials.itertuples():
         assert row.final_targets == last.loc[(row.condition, row.trial), "targets"]
         assert row.final_knowledge_pct == last.loc[(row.condition, row.trial), "knowledge_pct"]
+        # the learning modes' figures: these trials learn by asking only (qru) or not at all (NL)
+        at_end = last.loc[(row.condition, row.trial)]
+        assert row.learned_direct == at_end["grafts"] and row.learned_passive == row.learned_buffered == 0
+        messages = at_end["queries"] + at_end["responses"]
+        if row.learned_direct:
+            assert row.messages_per_subtree == pytest.approx(messages / row.learned_direct)
     assert len(pd.read_csv(analysed / "trials.csv")) == len(trials)
 
 

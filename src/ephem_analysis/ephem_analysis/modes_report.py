@@ -27,7 +27,7 @@ import numpy as np
 from ephem_analysis.aggregate import Condition
 from ephem_analysis.stats import mean_ci, welch
 
-__all__ = ["MODE_ORDER", "learning_mode", "modes_compared", "write_modes_report"]
+__all__ = ["EFFICIENCY", "MODE_ORDER", "learning_mode", "modes_compared", "write_modes_report"]
 
 MODE_ORDER = ("none", "qra", "qru", "eu", "ebu")
 MODE_COLOURS = {"none": "#7f7f7f", "qra": "#ff7f0e", "qru": "#1f77b4", "eu": "#2ca02c", "ebu": "#d62728"}

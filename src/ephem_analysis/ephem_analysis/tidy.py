@@ -15,7 +15,9 @@ trial's ``world.dt``), ``targets`` and ``targets_<colour>`` (delivered),
 ``responses``, ``grafts``, ``evictions``, ``forgets``, ``rejected``,
 ``duplicates`` (cumulative, swarm totals), then every other metrics column
 under its own name (:data:`ephem_analysis.metrics.COLUMNS`). ``trials`` columns after the keys:
-``bag``, ``complete``, ``steps``, and the per-trial figures of the report.
+``bag``, ``complete``, ``steps``, the per-trial figures of the report, and the learning
+modes' ``learned_direct``, ``learned_passive``, ``learned_buffered``, ``borrowed``,
+``messages_per_subtree`` and ``messages_per_target`` (:mod:`ephem_analysis.modes_report`).
 Each table is written as Parquet (pyarrow) and as CSV.
 """
 
@@ -32,6 +34,7 @@ from ephem_core.messages import COLOUR_LETTERS
 from ephem_analysis.aggregate import settings_of, trial_figures
 from ephem_analysis.bags import TrialResult, dt_ns_of
 from ephem_analysis.metrics import COLUMNS
+from ephem_analysis.modes_report import EFFICIENCY
 
 __all__ = ["KEY_COLUMNS", "STEP_COLUMNS", "TRIAL_FIGURES", "differing_parameters", "steps_frame", "trials_frame",
            "write_tidy"]
@@ -57,7 +60,10 @@ _NAMED = {
 _RENAMED = {**_NAMED, **{c: c for c in COLUMNS if c != "iteration" and c not in _NAMED}}
 STEP_COLUMNS = ["iteration", "time_s", *_RENAMED.values()]
 TRIAL_FIGURES = ["initial_knowledge_pct", "final_knowledge_pct", "final_targets", "mean_targets", "t50_iteration",
-                 "t90_iteration", "t50_s", "t90_s", "queries", "responses", "grafts", "forgets", "evictions"]
+                 "t90_iteration", "t50_s", "t90_s", "queries", "responses", "grafts", "forgets", "evictions",
+                 # the learning modes (ephem_analysis.modes_report): how subtrees were learned, and what they cost
+                 "learned_direct", "learned_passive", "learned_buffered", "borrowed", "messages_per_subtree",
+                 "messages_per_target"]
 
 
 def differing_parameters(results: Sequence[TrialResult]) -> list[str]:
@@ -135,6 +141,12 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
             "grafts": int(figures.grafted),
             "forgets": int(figures.forgotten),
             "evictions": int(figures.evicted),
+            "learned_direct": int(EFFICIENCY["direct"](result)),
+            "learned_passive": int(EFFICIENCY["passive"](result)),
+            "learned_buffered": int(EFFICIENCY["buffered"](result)),
+            "borrowed": int(EFFICIENCY["borrowed"](result)),
+            "messages_per_subtree": EFFICIENCY["per_subtree"](result),
+            "messages_per_target": EFFICIENCY["per_target"](result),
         })
         records.append(record)
     columns = [*KEY_COLUMNS, *parameters, "bag", "complete", "steps", *TRIAL_FIGURES]
