@@ -28,25 +28,28 @@ __all__ = ["build_parser", "entry_point", "main"]
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="analyze",
-        description="Analyse a run folder of ephem bags: per-trial and per-condition CSV (also in the KT-BT "
-        "reference logs' columns), plots of targets collected and Knowledge% with 95% bands, and report.md "
-        "with a table and a verdict per finding of the study. Or, with --recover, make bags of killed "
-        "writers readable.",
+        description="Analyse a run folder of ephem bags: tidy tables (steps and trials, .parquet and .csv: "
+        "pd.read_parquet('RUN_DIR/analysis/steps.parquet')), per-trial and per-condition CSV (also in the KT-BT "
+        "reference logs' columns), plots of targets collected and Knowledge% with 95% bands (min-max below 3 "
+        "trials), and report.md with a summary and a verdict per finding of the study the run can test. Or, "
+        "with --recover, make bags of killed writers readable; with --movie, render a bag.",
         epilog="Exit status: 0 all bags analysed, 1 some bags failed (named on stderr; the rest analysed), "
         "2 nothing to analyse or bad arguments.",
     )
     parser.add_argument("run_dir", nargs="?", type=Path, help="folder holding the bags (searched recursively)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default: RUN_DIR/analysis)")
-    parser.add_argument("--jobs", type=int, default=1, help="bags read in parallel (default 1)")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--out", type=Path, default=None, metavar="OUT_DIR",
+                        help="output folder (default: RUN_DIR/analysis)")
+    parser.add_argument("--jobs", type=int, default=1, metavar="N", help="bags read in parallel (default 1)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr (default: progress shown)")
     parser.add_argument("--recover", nargs="+", type=Path, metavar="BAG",
                         help="rebuild each BAG left unfinished by a killed writer (keeps the original storage "
                         "file as <file>.killed) and exit")
     parser.add_argument("--movie", type=Path, metavar="OUT.gif",
                         help="instead of the analysis, render the bag RUN_DIR (or the one bag below it) to an "
                         "animated GIF, or an MP4 when ffmpeg is installed: the arena with the curves beside it")
-    parser.add_argument("--movie-fps", type=float, default=10.0, help="frames per second of the movie (default 10)")
-    parser.add_argument("--movie-frames", type=int, default=None,
+    parser.add_argument("--movie-fps", type=float, default=10.0, metavar="FPS",
+                        help="frames per second of the movie (default 10)")
+    parser.add_argument("--movie-frames", type=int, default=None, metavar="N",
                         help="at most this many frames, evenly spread (default: every /world/state)")
     return parser
 
