@@ -1,11 +1,13 @@
 """ROS backend against inproc, side by side in one run, on the study's 50-robot trial.
 
-    scripts/run python bench/backends_bench.py [--iterations 2000] [--processes 1,2]
+    scripts/run python bench/backends_bench.py [--iterations 2000] [--processes 1,2] [--robots 50]
+        [--transports batch,per-robot] [--discovery-server]
 
 Prints iterations per second of: the inproc engine; the ROS backend with the
 agents in 1, 2, ... processes (world and recorder in their own processes);
-and each ROS figure's ratio to inproc (goal of issue 5: within 3x; issue 7:
-within 2x). Each ROS run is a full `swarm` trial with a recorder, timed
+and each ROS figure's ratio to inproc (goal of issue 14: within 2x at
+N = 50, 3x at N = 200), for each transport. ``--robots N`` scales the
+study's arena with N (the density rule of bench/scale_bench.py). Each ROS run is a full `swarm` trial with a recorder, timed
 from the world's first step to its last (start-up discovery excluded, and
 reported separately). Also checks that every ROS run's metrics equal inproc's.
 """
@@ -30,7 +32,18 @@ def main() -> int:
     parser.add_argument("--iterations", type=int, default=2000)
     parser.add_argument("--processes", default="1,2", help="agent process counts to try")
     parser.add_argument("--domain-id", type=int, default=42)
+    parser.add_argument("--robots", type=int, default=50, help="swarm size; other than 50, the arena is scaled")
+    parser.add_argument("--transports", default="batch", help="ROS transports to try, e.g. batch,per-robot")
+    parser.add_argument("--discovery-server", action="store_true", help="swarm --discovery-server")
     args = parser.parse_args()
+    tmp_config = tempfile.TemporaryDirectory()
+    if args.robots != 50:
+        sys.path.insert(0, str(ROOT / "bench"))
+        from scale_bench import scaled_yaml
+
+        args.config = str(Path(tmp_config.name) / f"scale{args.robots}.yaml")
+        scaled_yaml(args.robots, Path(args.config), args.iterations)
+        args.condition = f"N{args.robots}"
 
     from ephem_analysis.bags import read_bag
     from ephem_bringup.engine import run_trial
@@ -41,16 +54,18 @@ def main() -> int:
     inproc_rows = run_trial(spec)
     inproc = args.iterations / (time.perf_counter() - start)
     print(f"trial: {spec.name}, {len(spec.kinds)} robots, {args.iterations} iterations")
-    print(f"{'backend':<28}{'it/s':>10}{'ratio to inproc':>18}{'start-up s':>12}{'metrics':>10}")
-    print(f"{'inproc':<28}{inproc:>10.0f}{1.0:>18.2f}{'':>12}{'':>10}")
-    for count in [int(c) for c in args.processes.split(",")]:
+    print(f"{'backend':<40}{'it/s':>10}{'ratio to inproc':>18}{'start-up s':>12}{'metrics':>10}")
+    print(f"{'inproc':<40}{inproc:>10.0f}{1.0:>18.2f}{'':>12}{'':>10}")
+    runs = [(t, int(c)) for t in args.transports.split(",") for c in args.processes.split(",")]
+    for transport, count in runs:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp)
             began = time.perf_counter()
             proc = subprocess.run(
                 [sys.executable, "-m", "ephem_bringup.swarm", "--config", args.config, "--condition", args.condition,
                  "--iterations", str(args.iterations), "--out", str(out), "--agent-processes", str(count),
-                 "--domain-id", str(args.domain_id)],
+                 "--domain-id", str(args.domain_id), "--transport", transport,
+                 *(["--discovery-server"] if args.discovery_server else [])],
                 capture_output=True, text=True, timeout=3600,
             )
             total = time.perf_counter() - began
@@ -62,8 +77,9 @@ def main() -> int:
             rate = rates[-1] if rates else args.iterations / total
             startup = total - args.iterations / rate
             same = read_bag(out / spec.name).rows == inproc_rows
-            label = f"ros, agents in {count} process{'es' if count > 1 else ''}"
-            print(f"{label:<28}{rate:>10.0f}{inproc / rate:>18.2f}{startup:>12.1f}{'equal' if same else 'DIFFER':>10}")
+            label = f"ros {transport}, agents in {count} process{'es' if count > 1 else ''}"
+            print(f"{label:<40}{rate:>10.0f}{inproc / rate:>18.2f}{startup:>12.1f}{'equal' if same else 'DIFFER':>10}",
+                  flush=True)
     return 0
 
 

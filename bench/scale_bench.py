@@ -1,6 +1,7 @@
 """Cost against swarm size: iterations per second and cost per robot-step.
 
-    scripts/run python bench/scale_bench.py [--inproc 50,200,1000,5000] [--ros 50,200,500]
+    scripts/run python bench/scale_bench.py [--inproc 50,200,1000,5000] [--ros 50,200,500,1000]
+        [--discovery simple,server] [--agent-processes 2]
 
 The arena grows with N so that density stays that of the study (50 robots
 and 100 targets in 20 m x 20 m); targets = 2 N (5000 targets at N = 5000,
@@ -9,7 +10,11 @@ throughout and say so). Every trial is the study's 45 I : 5 M mix.
 Prints, per backend and N: it/s, µs per robot-step, the ratio of that to
 N = 50 (goal: within 2x at the largest N), and resident memory per robot
 (inproc: growth of this process's RSS when the trial is built, divided by N;
-ros: RSS of the agents processes divided by N).
+ros: peak RSS of the agents processes divided by N, i.e. per robot node).
+On ros, also the start-up time (from launching ``swarm`` to the world's
+first step: process start, node creation and DDS discovery), with simple
+discovery and with a Fast DDS discovery server (``swarm
+--discovery-server``).
 """
 
 from __future__ import annotations
@@ -66,14 +71,17 @@ def inproc(n: int, tmp: Path) -> tuple[float, float]:
     return iterations / (time.perf_counter() - start), per_robot
 
 
-def ros(n: int, tmp: Path, domain: int) -> tuple[float, float]:
+def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: int = 2) -> tuple[float, float, float]:
+    """(it/s, KiB per robot node, start-up seconds) of a ROS trial of N robots."""
     iterations = max(50, min(1000, 50_000 // n))
     config = tmp / f"scale{n}.yaml"
     scaled_yaml(n, config, iterations)
-    out = tmp / f"ros{n}"
+    out = tmp / f"ros{n}{discovery}"
+    began = time.monotonic()
     proc = subprocess.Popen(
         [sys.executable, "-m", "ephem_bringup.swarm", "--config", str(config), "--out", str(out), "--no-record",
-         "--agent-processes", "2", "--domain-id", str(domain), "--command-timeout", "30"],
+         "--agent-processes", str(processes), "--domain-id", str(domain), "--command-timeout", "60",
+         *(["--discovery-server"] if discovery == "server" else [])],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     peak = 0
@@ -84,36 +92,50 @@ def ros(n: int, tmp: Path, domain: int) -> tuple[float, float]:
         except FileNotFoundError:
             pass
         time.sleep(0.5)
+    total = time.monotonic() - began
     if proc.returncode != 0:
         raise RuntimeError(proc.stdout.read())
     log = (out / "world.log").read_text()
-    rates = re.findall(r"finished \d+ iterations in [\d.]+ s, ([\d.]+) it/s", log)
-    rate = float(rates[-1]) if rates else float("nan")
-    return rate, peak / n
+    found = re.findall(r"finished \d+ iterations in ([\d.]+) s, ([\d.]+) it/s", log)
+    seconds, rate = (float(found[-1][0]), float(found[-1][1])) if found else (float("nan"), float("nan"))
+    return rate, peak / n, total - seconds
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--inproc", default="50,200,1000,5000")
-    parser.add_argument("--ros", default="50,200,500")
+    parser.add_argument("--ros", default="50,200,500,1000")
+    parser.add_argument("--discovery", default="simple,server", help="ROS discovery modes: simple, server")
+    parser.add_argument("--agent-processes", type=int, default=2)
     parser.add_argument("--domain-id", type=int, default=43)
     args = parser.parse_args()
     rows = []
+    runs = [("inproc", "", n) for n in args.inproc.split(",") if n]
+    runs += [("ros", mode, n) for mode in args.discovery.split(",") for n in args.ros.split(",") if n]
+    base: dict[tuple[str, str], float] = {}
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        for backend, sizes in (("inproc", args.inproc), ("ros", args.ros)):
-            base = None
-            for n in [int(s) for s in sizes.split(",") if s]:
-                rate, kib = inproc(n, tmp) if backend == "inproc" else ros(n, tmp, args.domain_id)
-                cost = 1e6 / (rate * n)
-                base = base or cost
-                rows.append((backend, n, rate, cost, cost / base, kib))
-                print(f"{backend:<7} N={n:<5} {rate:9.1f} it/s {cost:8.2f} us/robot-step "
-                      f"ratio {cost / base:5.2f}  {kib:8.0f} KiB/robot", flush=True)
-    print("\n| backend | N | it/s | µs per robot-step | ratio to N=50 | RSS per robot (KiB) |")
-    print("|---|---|---|---|---|---|")
-    for backend, n, rate, cost, ratio, kib in rows:
-        print(f"| {backend} | {n} | {rate:.1f} | {cost:.2f} | {ratio:.2f} | {kib:.0f} |")
+        for backend, mode, size in runs:
+            n = int(size)
+            if backend == "inproc":
+                (rate, kib), startup = inproc(n, tmp), float("nan")
+            else:
+                try:
+                    rate, kib, startup = ros(n, tmp, args.domain_id, mode, args.agent_processes)
+                except RuntimeError as error:
+                    print(f"ros {mode} N={n}: failed\n{str(error)[-2000:]}", flush=True)
+                    continue
+            cost = 1e6 / (rate * n)
+            first = base.setdefault((backend, mode), cost)
+            rows.append((backend, mode, n, startup, rate, cost, cost / first, kib))
+            print(f"{backend:<7} {mode:<7} N={n:<5} start-up {startup:6.1f} s {rate:9.1f} it/s {cost:8.2f} "
+                  f"us/robot-step ratio {cost / first:5.2f}  {kib:8.0f} KiB/robot", flush=True)
+    print("\n| backend | discovery | N | start-up (s) | it/s | µs per robot-step | ratio to smallest N "
+          "| RSS per robot (KiB) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for backend, mode, n, startup, rate, cost, ratio, kib in rows:
+        start = "–" if startup != startup else f"{startup:.1f}"
+        print(f"| {backend} | {mode or '–'} | {n} | {start} | {rate:.1f} | {cost:.2f} | {ratio:.2f} | {kib:.0f} |")
     return 0
 
 

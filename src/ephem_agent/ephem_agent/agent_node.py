@@ -46,13 +46,18 @@ class AgentNode(Node):
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
         # parameters are fixed by its trial anyway.
-        # Simulated time: the node's clock follows /clock. Nodes sharing a
-        # process share one /clock subscription (``clock_of``, the first
-        # node's time source drives every clock attached to it): 50
-        # subscriptions would cost 50 Python callbacks per step.
-        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None)],
+        # Simulated time (per-robot transport): the node's clock follows
+        # /clock. Nodes sharing a process share one /clock subscription
+        # (``clock_of``, the first node's time source drives every clock
+        # attached to it): 50 subscriptions would cost 50 Python callbacks per
+        # step. With the batch transport (``send_command``, a host node drives
+        # the robot) the step of each observation is the robot's time and
+        # nothing reads the node's clock: no /clock at all, which saves the
+        # process a DDS wake-up and a loop over its robots' clocks every step.
+        hosted = send_command is not None
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None and not hosted)],
                          start_parameter_services=False)
-        if clock_of is not None:
+        if clock_of is not None and not hosted:
             clock_of._time_source.attach_clock(self.get_clock())
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
         self.max_seq = QUERIES_PER_STEP * len(settings.robot_names)
@@ -78,13 +83,15 @@ class AgentNode(Node):
         self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_latest = self.create_publisher(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
-        self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response, qos.KNOWLEDGE)
+        self.sub_query = self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
+        self.sub_response = self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
+                                                     qos.KNOWLEDGE)
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.05, self.on_barrier_timer, clock=steady)
+        if not hosted:  # the host runs one barrier timer for all its robots
+            self.create_timer(0.05, self.on_barrier_timer, clock=steady)
         self.publish_tree()
         # Ready = every reader of what this robot publishes is matched (all
         # robots and the recorder on the knowledge topics, the recorder on
@@ -97,8 +104,18 @@ class AgentNode(Node):
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
     def connected(self) -> bool:
-        """Every reader of what this robot publishes is matched."""
+        """Every reader of what this robot publishes is matched, and so is every robot's writer it reads.
+
+        Both ends: DDS matches a pair on each side separately, and a message
+        that reaches a reader before the reader has matched its writer is
+        lost to a volatile reader (seen with 200 robots: the barrier then
+        waits for a message that never comes).
+        """
+        robots = len(self.index_of)
         return (self.pub_query.get_subscription_count() >= self.listeners
+                and self.pub_response.get_subscription_count() >= self.listeners
+                and self.sub_query.get_publisher_count() >= robots
+                and self.sub_response.get_publisher_count() >= robots
                 and self.pub_response.get_subscription_count() >= self.listeners
                 and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
                 and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1))

@@ -24,6 +24,7 @@ from ephem_interfaces import msg as ros
 __all__ = ["AgentsHost", "host_name"]
 
 HELLO_PERIOD = 0.1  # s
+BARRIER_CHECK_PERIOD = 0.05  # s
 
 
 def host_name(indices: list[int]) -> str:
@@ -40,9 +41,12 @@ class AgentsHost(Node):
         self.step = -1
         self.commands: dict[int, Command] = {}
         self.pub = self.create_publisher(ros.CommandBatch, topics.COMMANDS, qos.BATCH)
-        self.create_subscription(ros.ObservationBatch, topics.OBSERVATIONS, self.on_batch, qos.BATCH)
+        self.sub = self.create_subscription(ros.ObservationBatch, topics.OBSERVATIONS, self.on_batch, qos.BATCH)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.hello_timer = self.create_timer(HELLO_PERIOD, self.on_hello_timer, clock=steady)
+        # One barrier timer for all robots of the process, not one each: 50
+        # timers at 20 Hz would wake the process a thousand times a second.
+        self.create_timer(BARRIER_CHECK_PERIOD, self.on_barrier_timer, clock=steady)
         self.rejected = 0
 
     def attach(self, robots: list) -> None:
@@ -59,11 +63,25 @@ class AgentsHost(Node):
                 CommandBatch.of(self.step, self.get_name(), robots, [self.commands[i] for i in robots])))
             self.commands = {}
 
+    def connected(self) -> bool:
+        """Every robot is ready, and this process's reader has matched the world's observations.
+
+        The world checks its own end (a reader per announcing process);
+        this is the other: a batch that reached a reader not yet matched to
+        its writer would be lost.
+        """
+        return bool(self.robots) and all(robot.ready for robot in self.robots) and self.sub.get_publisher_count() >= 1
+
     def on_hello_timer(self) -> None:
         if self.started:
             self.destroy_timer(self.hello_timer)
-        elif self.robots and all(robot.ready for robot in self.robots):
+        elif self.connected():
             self.pub.publish(batch_convert.command_batch_to_ros(CommandBatch.hello(self.get_name(), self.indices)))
+
+    def on_barrier_timer(self) -> None:
+        for robot in self.robots:
+            if robot.pending is not None:
+                robot.on_barrier_timer()
 
     def on_batch(self, message: ros.ObservationBatch) -> None:
         if not self.robots or not all(robot.ready for robot in self.robots):

@@ -29,6 +29,7 @@ from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_core.config.trial import load_experiment
+from ephem_bringup.discovery import DiscoveryServer
 
 
 POLL = 0.2  # s between looks at the children while the world is quiet
@@ -170,8 +171,13 @@ def run_trial_ros(
     log_dir: str | Path | None = None,
     quiet: bool = False,
     transport: str = TRANSPORTS[0],
+    discovery_server: str | None = None,
 ) -> None:
-    """Run one ROS trial to completion; raises SwarmError if a part failed."""
+    """Run one ROS trial to completion; raises SwarmError if a part failed.
+
+    ``discovery_server``: an address to run a Fast DDS discovery server on
+    for this trial (``ephem_bringup.discovery``), every process its client.
+    """
     experiment = load_experiment(config)
     spec = experiment.spec(condition, trial, iterations)
     check_domain_id(domain_id)
@@ -185,6 +191,13 @@ def run_trial_ros(
     processes = Processes()
     interrupted = False
     log_error = ""
+    server = None
+    world_env = env
+    if discovery_server is not None:
+        server = DiscoveryServer(discovery_server, logs / "discovery.log").__enter__()
+        env.update(server.environment)
+        # per-robot: the world reads the knowledge topics' readers off the graph
+        world_env = dict(env, ROS_SUPER_CLIENT="TRUE") if transport == "per-robot" else env
     try:
         if bag_path is not None:
             processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
@@ -198,7 +211,7 @@ def run_trial_ros(
                       "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
-        world = processes.start_piped("world", world_args, env)
+        world = processes.start_piped("world", world_args, world_env)
         relay(world, processes, logs / "world.log", spec.name, quiet)
         if not quiet and sys.stderr.isatty():
             print(file=sys.stderr)
@@ -211,6 +224,8 @@ def run_trial_ros(
         processes.stop(["world", *names])
         time.sleep(0.5)  # let the recorder take the last messages off the wire
         processes.stop(["recorder"])
+        if server is not None:
+            server.stop()
     # Ctrl-C reaches the whole process group: a child that ended by SIGINT
     # before we saw ours is the same interruption, not a failure.
     if interrupted or processes.interrupted_by_user():
@@ -232,6 +247,9 @@ def main(argv: list[str]) -> int:
                         help="seconds the world waits for a robot's command before treating it as idle")
     parser.add_argument("--no-record", action="store_true", help="run without a recorder")
     add_transport_argument(parser)
+    parser.add_argument("--discovery-server", nargs="?", const="127.0.0.1", metavar="ADDRESS",
+                        help="run a Fast DDS discovery server for the trial (on ADDRESS, default 127.0.0.1) and "
+                             "make every process its client: start-up of large swarms (docs/performance.md)")
     args = parser.parse_args(argv)
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
@@ -259,7 +277,7 @@ def main(argv: list[str]) -> int:
     try:
         run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
                       args.agent_processes, args.storage, args.command_timeout, log_dir=out,
-                      transport=args.transport)
+                      transport=args.transport, discovery_server=args.discovery_server)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

@@ -108,13 +108,15 @@ class WorldNode(Node):
         self.commands = [None] * self.n
         self.waiting_for = sum(1 for m in self.missing if not m)
         self.step_started = time.monotonic()
+        batch = self.runner.sense(step, sum(knowledge_sent))
+        batch.knowledge_sent = knowledge_sent
+        self.transport.publish(batch)
+        # /clock after the observations: the robots, who wait for those, get
+        # them first; /clock is for the recorder and the per-robot transport.
         clock = Clock()
         stamp = step * self.dt_ns
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self.pub_clock.publish(clock)
-        batch = self.runner.sense(step, sum(knowledge_sent))
-        batch.knowledge_sent = knowledge_sent
-        self.transport.publish(batch)
         # With every robot missing the step lasts command_timeout (ended by the
         # timer): the world keeps stepping, slowly enough for robots to come
         # back, and never recurses begin_step -> end_step -> begin_step.
