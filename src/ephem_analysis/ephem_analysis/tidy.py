@@ -15,7 +15,9 @@ trial's ``world.dt``), ``targets`` and ``targets_<colour>`` (delivered),
 ``responses``, ``grafts``, ``evictions``, ``forgets``, ``rejected``,
 ``duplicates`` (cumulative, swarm totals), then every other metrics column
 under its own name (:data:`ephem_analysis.metrics.COLUMNS`). ``trials`` columns after the keys:
-``bag``, ``complete``, ``steps``, and the per-trial figures of the report.
+``bag``, ``complete``, ``steps``, the per-trial figures of the report, and the learning
+modes' ``learned_direct``, ``learned_passive``, ``learned_buffered``, ``borrowed``,
+``messages_per_subtree`` and ``messages_per_target`` (:mod:`ephem_analysis.modes_report`).
 Each table is written as Parquet (pyarrow) and as CSV.
 """
 
@@ -32,6 +34,7 @@ from ephem_core.messages import COLOUR_LETTERS
 from ephem_analysis.aggregate import settings_of, trial_figures
 from ephem_analysis.bags import TrialResult, dt_ns_of
 from ephem_analysis.metrics import COLUMNS
+from ephem_analysis.modes_report import EFFICIENCY
 
 __all__ = ["KEY_COLUMNS", "STEP_COLUMNS", "TRIAL_FIGURES", "differing_parameters", "steps_frame", "trials_frame",
            "write_tidy"]
@@ -57,7 +60,10 @@ _NAMED = {
 _RENAMED = {**_NAMED, **{c: c for c in COLUMNS if c != "iteration" and c not in _NAMED}}
 STEP_COLUMNS = ["iteration", "time_s", *_RENAMED.values()]
 TRIAL_FIGURES = ["initial_knowledge_pct", "final_knowledge_pct", "final_targets", "mean_targets", "t50_iteration",
-                 "t90_iteration", "t50_s", "t90_s", "queries", "responses", "grafts", "forgets", "evictions"]
+                 "t90_iteration", "t50_s", "t90_s", "queries", "responses", "grafts", "forgets", "evictions",
+                 # the learning modes (ephem_analysis.modes_report): how subtrees were learned, and what they cost
+                 "learned_direct", "learned_passive", "learned_buffered", "borrowed", "messages_per_subtree",
+                 "messages_per_target"]
 
 
 def differing_parameters(results: Sequence[TrialResult]) -> list[str]:
@@ -108,8 +114,22 @@ def steps_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None
                     parameters)
 
 
-def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None) -> Any:
-    """The ``trials`` table (a pandas DataFrame): one row per trial, the report's per-trial figures."""
+def _relative(path: Path, run_dir: Path | None) -> str:
+    if run_dir is not None:
+        try:
+            return str(path.relative_to(run_dir))
+        except ValueError:
+            pass
+    return str(path)
+
+
+def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None,
+                 run_dir: Path | None = None) -> Any:
+    """The ``trials`` table (a pandas DataFrame): one row per trial, the report's per-trial figures.
+
+    ``bag`` is the bag's folder relative to ``run_dir`` when below it (so two
+    runs of the same trials give the same table wherever they are).
+    """
     import pandas as pd
 
     parameters = differing_parameters(results) if parameters is None else list(parameters)
@@ -119,7 +139,7 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
         dt = dt_ns_of(result.spec) / 1e9
         record = _keys(result, parameters, settings_of(result.spec))
         record.update({
-            "bag": str(result.path),
+            "bag": _relative(result.path, run_dir),
             "complete": bool(result.complete),
             "steps": int(result.steps),
             "initial_knowledge_pct": figures.initial_knowledge,
@@ -135,17 +155,24 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
             "grafts": int(figures.grafted),
             "forgets": int(figures.forgotten),
             "evictions": int(figures.evicted),
+            "learned_direct": int(EFFICIENCY["direct"](result)),
+            "learned_passive": int(EFFICIENCY["passive"](result)),
+            "learned_buffered": int(EFFICIENCY["buffered"](result)),
+            "borrowed": int(EFFICIENCY["borrowed"](result)),
+            "messages_per_subtree": EFFICIENCY["per_subtree"](result),
+            "messages_per_target": EFFICIENCY["per_target"](result),
         })
         records.append(record)
     columns = [*KEY_COLUMNS, *parameters, "bag", "complete", "steps", *TRIAL_FIGURES]
     return _uniform(pd.DataFrame.from_records(records, columns=columns), parameters)
 
 
-def write_tidy(out: Path, results: Sequence[TrialResult]) -> list[Path]:
+def write_tidy(out: Path, results: Sequence[TrialResult], run_dir: Path | None = None) -> list[Path]:
     """Write ``steps`` and ``trials`` as ``.parquet`` and ``.csv`` into ``out``; the paths written."""
     parameters = differing_parameters(results)
     written = []
-    for name, frame in (("steps", steps_frame(results, parameters)), ("trials", trials_frame(results, parameters))):
+    for name, frame in (("steps", steps_frame(results, parameters)),
+                        ("trials", trials_frame(results, parameters, run_dir))):
         frame.to_parquet(out / f"{name}.parquet", index=False)
         frame.to_csv(out / f"{name}.csv", index=False)
         written += [out / f"{name}.parquet", out / f"{name}.csv"]
