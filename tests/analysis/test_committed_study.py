@@ -35,6 +35,16 @@ RESULTS = ROOT / "docs" / "results"
 pytestmark = pytest.mark.skipif(not (RESULTS / "summary.csv").exists(), reason="no committed study")
 
 
+def _number(cell: str) -> int | float | str:
+    try:
+        return int(cell)
+    except ValueError:
+        try:
+            return float(cell)
+        except ValueError:
+            return cell
+
+
 def _report() -> dict:
     """Conditions table, and per finding: table rows, verdict line and detail lines of report.md."""
     text = (RESULTS / "report.md").read_text(encoding="utf-8")
@@ -43,8 +53,8 @@ def _report() -> dict:
     for line in sections[[s.startswith("Conditions") for s in sections].index(True)].splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
         if line.startswith("| ") and cells[0] != "condition":
-            conditions[cells[0]] = {"trials": int(cells[1]), "memory_duration": int(cells[4]),
-                                    "memory_size": int(cells[5]), "sharing": cells[6] == "True"}
+            conditions[cells[0]] = {"trials": int(cells[1]), "memory_duration": _number(cells[4]),
+                                    "memory_size": _number(cells[5]), "sharing": cells[6] == "True"}
     findings = {}
     for section in sections:
         match = re.match(r"Finding (\d): ", section)

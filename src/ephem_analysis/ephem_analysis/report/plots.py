@@ -88,7 +88,7 @@ def seconds_per_iteration(conditions: Sequence[Condition]) -> float | None:
 
 def _label(condition: Condition, twins: dict[str, str]) -> str:
     n = len(condition.trials)
-    text = f"{condition.name} (n={n}{', min–max' if n < MIN_T_BAND else ''})"
+    text = f"{condition.name} (n={n}{', min–max' if 1 < n < MIN_T_BAND else ''})"
     if condition.name in twins:
         text += f" ≡ {twins[condition.name]}: same settings"
     return text
@@ -96,6 +96,8 @@ def _label(condition: Condition, twins: dict[str, str]) -> str:
 
 def _title(title: str, conditions: Sequence[Condition]) -> str:
     small = [len(c.trials) < MIN_T_BAND for c in conditions]
+    if all(len(c.trials) == 1 for c in conditions):
+        return f"{title} (one trial each, no band)"
     if all(small):
         return f"{title} (mean, band: min–max of the trials, n < {MIN_T_BAND})"
     if any(small):
