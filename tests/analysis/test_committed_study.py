@@ -177,3 +177,24 @@ def test_spearman_on_tied_ranks():
     expected = float(np.corrcoef(ranks(durations), ranks(values))[0, 1])
     assert spearman(durations, values) == pytest.approx(expected, abs=1e-12)
     assert math.isnan(spearman([1, 1, 1], [1, 2, 3])) and math.isnan(spearman([1, 2], [2, 1]))
+
+
+def test_the_committed_plots_can_be_redrawn_from_the_csvs(tmp_path):
+    """scripts/replot_results.py: the committed study's plots, redrawn from its conditions/*.csv alone."""
+    import runpy
+    import shutil
+
+    copy = tmp_path / "results"
+    shutil.copytree(RESULTS, copy, ignore=shutil.ignore_patterns("*.png"))
+    replot = runpy.run_path(str(ROOT / "scripts" / "replot_results.py"))
+    assert replot["main"]([str(copy), "--defaults", str(ROOT / "config" / "defaults.yaml")]) == 0
+    for name in ("targets.png", "knowledge.png", "finding1.png", "finding2.png"):
+        assert (copy / name).read_bytes()[:4] == b"\x89PNG"
+    conditions = replot["settings"](copy / "report.md")
+    rebuilt = replot["rebuilt"]("T1K", copy / "conditions" / "T1K.csv",
+                                {**conditions["T1K"], "world": {"target_counts": [25] * 4, "dt": 0.01}})
+    with (copy / "conditions" / "T1K.csv").open(newline="") as handle:
+        last = list(csv.DictReader(handle))[-1]
+    x, mean, half = rebuilt.curve("knowledge_pct")
+    assert mean[-1] == pytest.approx(float(last["knowledge_pct_mean"]), rel=1e-6)
+    assert half[-1] == pytest.approx(float(last["knowledge_pct_ci95"]), rel=1e-5)  # the committed band, rebuilt
