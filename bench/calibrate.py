@@ -7,11 +7,13 @@ sharing) with the in-process engine, loads the reference logs of
 ``../shared/reference/ktbt-simdata`` and prints, per figure, ours beside the
 reference with the +-25 % verdict:
 
-* iterations to 50 % and to 90 % of the targets collected (both configurations),
+* iterations to 50 % and to 90 % of the targets collected (both configurations)
+  and to 100 % (NL),
 * EL_25_25's Knowledge% at 0 (first logged row, 100), 1k, 5k and 10k iterations,
+* EL_25_25's cumulative queries and responses by iteration 12700 (the end of
+  the shortest reference trial),
 * information only: EL_25_25's Knowledge% above the innate floor (the +-25 %
-  window on Knowledge% itself is wide), queries, responses and grafts by
-  iteration 12700 (the shortest reference trial).
+  window on Knowledge% itself is wide) and its grafts.
 
 It writes ``docs/calibration/calibration.png``: targets collected (%) vs
 iterations for both configurations, ours (mean, 95 % band) beside the
@@ -27,8 +29,8 @@ Usage (after ``source scripts/env.sh``)::
 ``--set`` and ``--search`` override the defaults (as if written in
 ``config/defaults.yaml``) through a temporary experiment file; they never
 edit a config file. ``--search`` runs the product of the listed values with
-early stopping (a trial ends once 90 % of the targets are collected and
-``--min-iterations`` have passed), prints one row per point with its
+early stopping (a trial ends once its last goal fraction of the targets is
+collected, 90 % for EL and 100 % for NL, and ``--min-iterations`` have passed), prints one row per point with its
 verdicts, and a total error (sum of squared relative errors).
 
 A trial ends early once every target is collected (nothing changes after
@@ -503,8 +505,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="override a default (world.* or brain.*), repeatable")
     parser.add_argument("--search", nargs="+", metavar="SECTION.KEY=V1,V2",
                         help="explore the product of these values (early-stopped trials)")
-    parser.add_argument("--min-iterations", type=int, default=10000,
-                        help="search: EL trials run at least this long (its knowledge at 10k)")
+    parser.add_argument("--min-iterations", type=int, default=12700,
+                        help="search: EL trials run at least this long (its traffic at 12700)")
     parser.add_argument("--out", type=Path, default=PLOT, help=f"plot path (default {PLOT.relative_to(ROOT)})")
     parser.add_argument("--no-plot", action="store_true")
     parser.add_argument("--markdown", action="store_true", help="also print the table as markdown")

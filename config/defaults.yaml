@@ -9,35 +9,39 @@ world:
   arena_height: 20.0     # m
   zone_size: 3.0         # m, side of each corner zone
   dt: 0.01               # s per iteration
-  max_speed: 0.55        # m/s (was 1.0); calibrated, = brain.cruise_speed: scales every delivery
-                         # time ~1/v (0.45 -> 0.65 m/s: EL 50 % 6750 -> 4900, NL 90 % 27750 -> 18850)
+  max_speed: 0.7        # m/s (was 0.55), = brain.cruise_speed; calibrated (docs/calibration.md): scales
+                         # every time ~1/v and the rate of sightings (queries) ~v
   max_turn: 3.0          # rad/s
   robot_radius: 0.15     # m
-  sensing_range: 3.0     # m, targets and robots seen within this (was 2.0); calibrated: a longer
-                         # range shortens the search, so NL (search-limited) gains more than EL
-                         # (carry-limited): sets the EL/NL ratio (2 -> 4.5 m: NL 90 % 24250 -> 20525)
+  sensing_range: 0.5     # m, targets and robots seen within this (was 3.0); calibrated: the reference's
+                         # query rate (25 I robots ask 4 times in the first 100 iterations, 67 times
+                         # in 12700) is that of robots that see a target only within ~0.5 m (3 m:
+                         # 104 queries); with it, NL's search sets NL's times (0.4 m: NL 50 % +40 %)
   reach: 0.3             # m, pick-up distance
   target_counts: [25, 25, 25, 25]   # R, G, Y, B
   state_period: 100      # iterations between /world/state messages
 brain:
   sharing: true
-  comm_range: 0.9        # m (was 5.0); calibrated: how often a query finds a knower in range,
-                         # i.e. EL's Knowledge% growth and with it EL's foragers (0.6 -> 1.35 m:
-                         # Knowledge% at 1k 53 -> 62, EL 50 % 6700 -> 4975); 5 m filled every
-                         # size-2 memory within 100 iterations, the reference takes ~10000
-  query_timeout: 500     # iterations (the reference logs' value, not tuned)
-  cruise_speed: 0.55     # m/s, walking, fetching and carrying speed (was 1.0); calibrated, see
+  comm_range: 1.0        # m (was 0.9), 3.3 robot diameters; calibrated: with the open window a query is
+                         # answered when a knower comes within this range in its 500 iterations:
+                         # P = 1 - exp(-density x (pi r^2 + 2 r v 5 s)) = 60 % (the reference's
+                         # responses per query) at r ~ 1 m; 1.5 m: 52 responses, Knowledge% 5k 71
+  query_timeout: 500     # iterations a query stays open (the reference logs' value, not tuned)
+  query_repeat_period: 20 # iterations between announcements of an open query (resolution, not tuned)
+  ask_when_full: false   # the reference never replaces a learned subtree (learned == responses)
+  cruise_speed: 0.7      # m/s, walking, fetching and carrying speed (was 0.55); calibrated, see
                          # world.max_speed
   walk_turn_period: 10   # iterations between random-walk turn-rate draws (was 100); calibrated:
                          # shorter = straighter walk (less circling over the same ground), which
                          # shortens NL's tail (10 -> 30: NL 90 % 22175 -> 29375; at 100 some NL
                          # trials do not reach 90 % in 40000 iterations)
-  memory_duration: 20000 # iterations
-  memory_size: 4         # learned subtrees
+  memory_duration: 20000 # iterations; null: never forgotten
+  memory_size: 4         # colours known at most, innate included (k innate: 4 - k learned); null: no limit
   eviction: oldest       # oldest | lru | reject
   check_period: 100      # iterations
 trial:
-  iterations: 20000
+  iterations: 20000      # the most a trial runs
+  stop_at_delivered: null # percent: stop at the first 100 iterations with this share delivered (KT-BT's Target % Stop)
   robots: {I: 45, M: 5}
   trials: 10
   base_seed: 1
