@@ -31,7 +31,10 @@ def test_three_robots_query_response_graft(ros_domain, processes, tmp_path):
     grafts = [m for topic, _, m in iter_messages(bag) if topic.endswith("/knowledge") and m.event == "graft"]
     assert spec.kinds == ("I", "I", "M")
     assert queries and all(q.asker in ("robot_0", "robot_1") for q in queries)
-    assert responses and all(r.responder == "robot_2" for r in responses)
+    # The M robot answers first; later, an I robot that learned a colour may answer the other's open query.
+    assert responses and responses[0].responder == "robot_2"
+    learned = {(g.robot, c) for g in grafts for c in range(4) if g.learned_mask >> c & 1}
+    assert all(r.responder == "robot_2" or (r.responder, r.colour) in learned for r in responses)
     first = responses[0]
     graft = next(g for g in grafts if g.robot == first.asker)
     # The asker grafts the colour it asked for, one step after the answer was sent.
