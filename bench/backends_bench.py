@@ -34,7 +34,7 @@ def main() -> int:
 
     from ephem_analysis.bag_reader import read_bag
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec = load_experiment(args.config).spec(args.condition, 0, args.iterations)
     start = time.perf_counter()

@@ -66,7 +66,7 @@ from ephem_core.messages import DELIVERY  # noqa: E402
 from ephem_analysis.metrics import MetricsAccumulator  # noqa: E402
 from ephem_analysis.reference import load_reference  # noqa: E402
 from ephem_bringup.engine import run_trial  # noqa: E402
-from ephem_core.config.trial import load_experiment  # noqa: E402
+from ephem_core.config import load_experiment  # noqa: E402
 
 CONFIG = ROOT / "config" / "calibration.yaml"
 REFERENCE = ROOT.parent / "shared" / "reference" / "ktbt-simdata"

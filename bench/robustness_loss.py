@@ -30,11 +30,11 @@ ROOT = Path(__file__).resolve().parents[1]
 def run_one(job: tuple[str, str, int, int, float, float]) -> tuple[float, int, list[dict]]:
     config, condition, trial, iterations, loss, delay = job
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec = load_experiment(config).spec(condition, trial, iterations)
     brain = dataclasses.replace(spec.brain, link_loss=loss, link_delay=delay)
-    spec = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, brain=brain))
+    spec = dataclasses.replace(spec, brain=brain)
     return loss, trial, run_trial(spec)
 
 

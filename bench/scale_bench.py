@@ -47,7 +47,7 @@ def scaled_yaml(n: int, path: Path, iterations: int) -> None:
 
 def inproc(n: int, tmp: Path) -> tuple[float, float]:
     from ephem_bringup.engine import make_brains, run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
     from ephem_world.lockstep import WorldRunner
 
     iterations = max(30, min(2000, 200_000 // n))

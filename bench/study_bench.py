@@ -27,7 +27,7 @@ def one_trial(args: tuple[int, int, str]) -> float:
     iterations, trial, folder = args
     from ephem_analysis.bag_writer import BagWriter
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec = load_experiment(ROOT / "config" / "study.yaml").spec("T5K", trial, iterations)
     start = time.perf_counter()

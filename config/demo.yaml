@@ -8,7 +8,6 @@ world:
   target_counts: [8, 8, 8, 8]
   max_speed: 1.0       # a lively demo: faster than the calibrated 0.55 m/s
 brain:
-  cruise_speed: 1.0
   comm_range: 3.0      # m; the calibrated 0.9 m makes a 2000-iteration demo too quiet
 trial:
   iterations: 2000

@@ -24,7 +24,9 @@ from ephem_agent.subtree import colour_handler
 
 ARENA = ArenaGeometry(width=20.0, height=20.0, zone_size=2.0)
 REACH = 0.3
-CONFIG = BrainConfig()
+# The scenarios of these tests were written for a 5 m radio and a 1 m/s robot
+# (the model's defaults are the calibrated 0.9 m and 0.55 m/s).
+CONFIG = BrainConfig(comm_range=5.0, cruise_speed=1.0, walk_turn_period=100)
 
 
 def config(**changes) -> BrainConfig:

@@ -323,13 +323,12 @@ def doc_table(heading: str, first_plain: bool = False) -> list[tuple[str, ...]]:
 
 
 def test_doc_valid_examples_per_colour():
-    from ephem_core.arena import ArenaGeometry
     from ephem_agent.brain import Brain
-    from ephem_core.config.brain import BrainConfig
+    from ephem_core.config import BrainConfig, WorldConfig
 
     rows = doc_table("## Valid examples: one per colour", first_plain=True)
     assert [r[0] for r in rows] == ["R", "G", "Y", "B"]
-    brain = Brain("robot_doc", "M", BrainConfig(), ArenaGeometry(), 0, BrainConfig().pick_reach)
+    brain = Brain("robot_doc", "M", BrainConfig(), WorldConfig().arena, 0, BrainConfig().pick_reach)
     try:
         for letter, text, digest in rows:
             colour = "RGYB".index(letter)

@@ -14,7 +14,7 @@ from analysis_helpers import DEMO, ITERATIONS, STUDY_LIKE, Capture
 
 @pytest.fixture(scope="session")
 def demo_spec():
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     return load_experiment(DEMO).spec("demo", 0, ITERATIONS)
 

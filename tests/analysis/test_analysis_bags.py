@@ -209,7 +209,7 @@ TRIAL = textwrap.dedent("""
     import os, signal, sys
     from ephem_analysis.bag_writer import BagWriter
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
     config, bag, storage, mode = sys.argv[1:5]
     spec = load_experiment(config).spec("demo", 0, 4000)
     writer = BagWriter(bag, spec.to_dict(), storage=storage)

@@ -210,7 +210,7 @@ class ListSink:
 def inproc(config, condition: str, iterations: int | None = None, **overrides):
     """(spec, rows, messages) of the inproc run of a trial."""
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec = load_experiment(config).spec(condition, 0, iterations)
     sink = ListSink()

@@ -107,7 +107,7 @@ def small_bag(path: Path) -> list:
     """A complete bag of the three-robot trial (inproc, 0.2 s); its rows."""
     from ephem_analysis.bag_writer import BagWriter
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec = load_experiment(THREE).spec("in_range", 0)
     with BagWriter(path, spec.to_dict()) as writer:

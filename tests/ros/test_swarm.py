@@ -11,7 +11,7 @@ import pytest
 from ephem_core.messages import ROBOT_MISSING
 from ephem_analysis.bag_reader import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 from .swarm_helpers import DEMO, THREE, finish, module, wait_for_line
 

@@ -95,7 +95,7 @@ def five_robot_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A bag of the 5-robot trial (1500 iterations, a world state every 10), made in-process."""
     from ephem_analysis.bag_writer import BagWriter
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec = load_experiment(FIVE).spec("view", 0)
     path = tmp_path_factory.mktemp("viewer-bag") / spec.name

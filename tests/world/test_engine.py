@@ -9,7 +9,7 @@ import pytest
 
 from ephem_core.messages import KnowledgeQuery
 from ephem_bringup.engine import run_trial
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "config" / "study.yaml"
@@ -78,7 +78,7 @@ def test_progress_is_reported():
 def test_lossy_links_lose_messages_deterministically():
     spec = load_experiment(DEMO).spec("demo", 0, 1500)
     lossy_brain = dataclasses.replace(spec.brain, link_loss=0.5)
-    lossy = dataclasses.replace(spec, settings=dataclasses.replace(spec.settings, brain=lossy_brain))
+    lossy = dataclasses.replace(spec, brain=lossy_brain)
     clean_rows, lossy_rows, again = run_trial(spec), run_trial(lossy), run_trial(lossy)
     assert lossy_rows == again
     assert lossy_rows[-1]["grafted"] < clean_rows[-1]["grafted"]

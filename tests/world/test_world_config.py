@@ -6,14 +6,20 @@ import pytest
 
 from ephem_core.errors import ConfigError
 from ephem_core.messages import BLUE, GREEN, RED, YELLOW
+from ephem_core.config.params import build
 from ephem_core.config.world import WorldConfig
 
 
+def from_dict(data, prefix="world", n_robots=50):
+    return build(WorldConfig, data, prefix, n_robots=n_robots)
+
+
 def test_defaults_are_the_documented_ones():
+    # The calibrated values (docs/calibration.md); docs/parameters.md is generated from the same fields.
     c = WorldConfig()
     assert (c.arena_width, c.arena_height, c.zone_size) == (20.0, 20.0, 3.0)
-    assert (c.dt, c.max_speed, c.max_turn) == (0.01, 1.0, 3.0)
-    assert (c.robot_radius, c.sensing_range, c.reach) == (0.15, 2.0, 0.3)
+    assert (c.dt, c.max_speed, c.max_turn) == (0.01, 0.55, 3.0)
+    assert (c.robot_radius, c.sensing_range, c.reach) == (0.15, 3.0, 0.3)
     assert c.target_counts == (25, 25, 25, 25) and c.n_targets == 100
     assert (c.n_robots, c.state_period) == (50, 100)
 
@@ -52,11 +58,11 @@ def test_zone_centre_is_inside_its_zone_and_no_other():
 
 
 def test_from_dict_round_trip_and_int_for_float():
-    c = WorldConfig.from_dict({"arena_width": 30, "target_counts": [1, 2, 3, 4], "n_robots": 7})
+    c = from_dict({"arena_width": 30, "target_counts": [1, 2, 3, 4]}, n_robots=7)
     assert c.arena_width == 30.0 and isinstance(c.arena_width, float)
-    assert c.target_counts == (1, 2, 3, 4) and c.n_targets == 10
-    assert WorldConfig.from_dict(c.to_dict()) == c
-    assert WorldConfig.from_dict({}) == WorldConfig()
+    assert c.target_counts == (1, 2, 3, 4) and c.n_targets == 10 and c.n_robots == 7
+    assert from_dict(c.to_dict(), n_robots=7) == c
+    assert from_dict({}) == WorldConfig()
 
 
 @pytest.mark.parametrize(
@@ -67,21 +73,26 @@ def test_from_dict_round_trip_and_int_for_float():
         ({"dt": math.nan}, "world.dt", "finite"),
         ({"max_speed": "fast"}, "world.max_speed", "must be a number"),
         ({"max_turn": True}, "world.max_turn", "must be a number"),
-        ({"n_robots": 2.5}, "world.n_robots", "must be an integer"),
-        ({"n_robots": 0}, "world.n_robots", "must be > 0"),
-        ({"state_period": -3}, "world.state_period", "must be > 0"),
-        ({"speed": 1.0}, "world.speed", "unknown key"),
+        ({"n_robots": 7}, "world.n_robots", "follows trial.robots"),
+        ({"state_period": -3}, "world.state_period", "must be >= 1"),
+        ({"state_period": 2.0}, "world.state_period", "must be an integer"),
+        ({"speed": 1.0}, "world.speed", "unknown parameter"),
+        ({"sensing_rnage": 1.0}, "world.sensing_rnage", "did you mean 'sensing_range'?"),
         ({"target_counts": [1, 2, 3]}, "world.target_counts", "4 integers"),
         ({"target_counts": [1, 2, -3, 4]}, "world.target_counts[2]", ">= 0"),
         ({"target_counts": [1, 2, 3.0, 4]}, "world.target_counts[2]", "integer"),
         ({"zone_size": 11, "arena_width": 20, "arena_height": 30}, "world.zone_size", "overlap"),
         ({"zone_size": 0.1}, "world.zone_size", "robot_radius"),
-        ({"n_robots": 5000}, "world.n_robots", "free area"),
+        ({"dt": 1e300}, "world.dt", "must be <= 1"),
+        ({"dt": 1e7}, "world.dt", "must be <= 1"),
+        ({"dt": 1e-12}, "world.dt", "must be >= 0.0001"),
+        ({"dt": 0.9}, "world.dt", "pass a target"),
+        ({"reach": math.inf}, "world.reach", "finite"),
     ],
 )
 def test_validation_names_the_key(data, key, fragment):
     with pytest.raises(ConfigError) as err:
-        WorldConfig.from_dict(data)
+        from_dict(data)
     message = str(err.value)
     assert message.startswith(key + ":"), message
     assert fragment in message
@@ -89,9 +100,13 @@ def test_validation_names_the_key(data, key, fragment):
 
 def test_prefix_and_non_mapping():
     with pytest.raises(ConfigError, match=r"^exp\.world\.reach: "):
-        WorldConfig.from_dict({"reach": -2}, prefix="exp.world")
+        from_dict({"reach": -2}, prefix="exp.world")
+    with pytest.raises(ConfigError, match=r"^exp: world\.zone_size: zones overlap"):
+        from_dict({"zone_size": 11}, prefix="exp: world")
     with pytest.raises(ConfigError, match=r"^world: must be a mapping"):
-        WorldConfig.from_dict([1, 2])  # type: ignore[arg-type]
+        from_dict([1, 2])
+    with pytest.raises(ConfigError, match=r"^world\.n_robots: 5000 robots"):
+        WorldConfig(n_robots=5000)
 
 
 def test_touching_zones_allowed_and_direct_construction_validated():

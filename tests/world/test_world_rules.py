@@ -27,6 +27,8 @@ from ephem_core.config.world import WorldConfig
 from ephem_world.world import CARRIED, DELIVERED, FREE, World, wrap_angle
 
 def make_world(n_robots=3, target_counts=(2, 2, 2, 2), seed=0, **kw):
+    # The rules below were written for a 1 m/s robot that senses 2 m (the calibrated defaults: 0.55, 3).
+    kw = {"max_speed": 1.0, "sensing_range": 2.0, **kw}
     cfg = WorldConfig(n_robots=n_robots, target_counts=target_counts, **kw)
     return World(cfg, np.random.default_rng(seed))
 

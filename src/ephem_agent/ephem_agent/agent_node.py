@@ -25,7 +25,7 @@ from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
-from ephem_core.config.experiment import TrialSettings
+from ephem_core.config.trial import TrialSpec
 from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
 
 # Knowledge messages are kept only for steps this close to the robot's own:
@@ -38,7 +38,7 @@ QUERIES_PER_STEP = 4
 
 
 class AgentNode(Node):
-    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
+    def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: bool = False, clock_of: Node | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),

@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, load_trial, run_main, split_ros_args
 from ephem_core.errors import ConfigError
-from ephem_core.config.experiment import load_experiment_file
 from ephem_core.seeding import robot_seeds
 
 
@@ -48,26 +47,18 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics")
     args = parser.parse_args(own)
-    experiment = load_experiment_file(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    settings = experiment.trial_settings(condition, args.trial, args.iterations)
-    indices = parse_robots(args.robots, len(settings.kinds))
-    try:  # the world's checks live in ephem_world; installed with ephem, they run here too
-        from ephem_core.config.trial import trial_spec
-    except ImportError:  # an agents-only install: a bad world section shows in the world process
-        pass
-    else:
-        trial_spec(settings, experiment.path.name)
+    spec = load_trial(args)
+    indices = parse_robots(args.robots, len(spec.kinds))
     if args.barrier_timeout <= 0:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
 
     from ephem_core.ros import spin as ros_spin
     from ephem_agent.agent_node import AgentNode
 
-    seeds = robot_seeds(settings.seed, len(settings.kinds))
+    seeds = robot_seeds(spec.seed, len(spec.kinds))
     ros_spin.init("agents", ros_args)
-    first = AgentNode(settings, indices[0], seeds[indices[0]], args.barrier_timeout, args.wait_for_recorder)
-    nodes = [first] + [AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=first)
+    first = AgentNode(spec, indices[0], seeds[indices[0]], args.barrier_timeout, args.wait_for_recorder)
+    nodes = [first] + [AgentNode(spec, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=first)
                        for i in indices[1:]]
     ros_spin.spin(nodes)
     return 0

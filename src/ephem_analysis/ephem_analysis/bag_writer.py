@@ -78,6 +78,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ephem_core.config.world import DT
 from ephem_core.errors import EphemError
 from ephem_core.messages import (
     Command,
@@ -94,7 +95,7 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 FORMAT_VERSION = "1"
 PARTIAL_FILE = "ephem_partial.yaml"
 KILLED_SUFFIX = ".killed"
-DEFAULT_DT = 0.01
+DEFAULT_DT = DT  # for bags whose metadata does not say
 
 # dataclass -> ROS type name; the reverse map is used by the reader.
 DATACLASS_TYPES: dict[type, str] = {

@@ -11,8 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_core.cli import add_trial_arguments, run_main, split_ros_args
-from ephem_core.config.experiment import load_experiment_file
+from ephem_core.cli import add_trial_arguments, load_trial, run_main, split_ros_args
 
 
 def main(argv: list[str]) -> int:
@@ -23,18 +22,16 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
     args = parser.parse_args(own)
-    experiment = load_experiment_file(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    settings = experiment.trial_settings(condition, args.trial, args.iterations)
+    spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bag_writer import BagWriter
     from ephem_analysis.record_node import RecordNode
 
-    writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
+    writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
     try:
         ros_spin.init("record", ros_args)
-        node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
+        node = RecordNode(writer, spec.robot_names, spec.world.dt)
         print("recorder ready", file=sys.stderr, flush=True)
         # On SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         ros_spin.spin([node], done=lambda: node.failed is not None, activity=lambda: node.messages)

@@ -95,14 +95,12 @@ def replay(args: argparse.Namespace) -> int:
 
 
 def live(args: argparse.Namespace, ros_args: list[str]) -> int:
-    from ephem_core.config.experiment import load_experiment_file
+    from ephem_core.cli import load_trial
 
     from ephem_analysis.view_model import ViewModel, trial_meta
     from ephem_analysis.view_server import FrameStore
 
-    experiment = load_experiment_file(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.trial_settings(condition, args.trial, args.iterations)
+    spec = load_trial(args)
     meta = trial_meta(spec.to_dict(), "live")
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.view_node import ViewNode

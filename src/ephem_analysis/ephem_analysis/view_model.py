@@ -24,7 +24,6 @@ robots' masks at the frame's step: the same number as the analysis' row
 
 from __future__ import annotations
 
-from types import SimpleNamespace
 
 import math
 from collections.abc import Iterable, Sequence
@@ -32,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ephem_core.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
-from ephem_core.config.experiment import TrialSettings
+from ephem_core.config.trial import TrialSpec
 
 from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
 
@@ -44,18 +43,10 @@ PALETTE = {
 }
 
 
-VIEW_WORLD_DEFAULTS = {"robot_radius": 0.15, "target_counts": [25, 25, 25, 25], "state_period": 100, "dt": 0.01}
-
-
 def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
     """The page's static description of a trial, from ``TrialSpec.to_dict()`` (also a bag's ``ephem.spec``)."""
-    trial = TrialSettings.from_dict(spec)
-    # The display needs a few world values; a bag's spec holds the trial's
-    # world section, which extends config/defaults.yaml, and these fall back
-    # to the WorldConfig defaults where a file left them out.
-    values = {**VIEW_WORLD_DEFAULTS, **trial.world_values}
-    world = SimpleNamespace(arena_width=trial.arena.width, arena_height=trial.arena.height,
-                            zone_size=trial.arena.zone_size, **{k: values[k] for k in VIEW_WORLD_DEFAULTS})
+    trial = TrialSpec.from_dict(spec)
+    world = trial.world
     return {
         "mode": mode,
         "name": trial.name,

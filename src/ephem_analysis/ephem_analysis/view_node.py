@@ -104,7 +104,7 @@ class ViewNode(Node):
         return callback
 
     def on_clock(self, message: Clock) -> None:
-        dt_ns = max(1, int(round(self.store.meta.get("dt", 0.01) * 1e9)))
+        dt_ns = max(1, int(round(self.store.meta["dt"] * 1e9)))
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // dt_ns
         now = time.monotonic()
         if self.clock_step < 0:

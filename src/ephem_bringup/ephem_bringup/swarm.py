@@ -21,10 +21,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, load_trial, run_main, set_arguments
 from ephem_core.errors import ConfigError, EphemError
 
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 
 class SwarmError(EphemError):
@@ -107,9 +107,13 @@ def run_trial_ros(
     command_timeout: float = COMMAND_TIMEOUT,
     log_dir: str | Path | None = None,
     quiet: bool = False,
+    overrides: list[str] | tuple[str, ...] = (),
 ) -> None:
-    """Run one ROS trial to completion; raises SwarmError if a part failed."""
-    experiment = load_experiment(config)
+    """Run one ROS trial to completion; raises SwarmError if a part failed.
+
+    ``overrides`` are ``--set`` texts, passed on to every process of the trial.
+    """
+    experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
     if not 0 <= domain_id <= 232:
         raise ConfigError(f"--domain-id: must be in 0..232, got {domain_id}")
@@ -117,7 +121,7 @@ def run_trial_ros(
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
     logs.mkdir(parents=True, exist_ok=True)
-    common = ["--config", str(config), "--condition", condition, "--trial", str(trial)]
+    common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
     if iterations is not None:
         common += ["--iterations", str(iterations)]
     processes = Processes()
@@ -184,9 +188,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
-    experiment = load_experiment(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.spec(condition, args.trial, args.iterations)
+    spec = load_trial(args)
     out = Path(args.out)
     bag = None if args.no_record else out / spec.name
     if bag is not None and bag.exists():
@@ -205,8 +207,8 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        run_trial_ros(args.config, condition, args.trial, bag, args.domain_id, args.iterations,
-                      args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+        run_trial_ros(args.config, spec.condition, args.trial, bag, args.domain_id, args.iterations,
+                      args.agent_processes, args.storage, args.command_timeout, log_dir=out, overrides=args.overrides)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

@@ -45,9 +45,10 @@ from typing import Any
 
 import yaml
 
+from ephem_core.cli import add_set_argument
 from ephem_core.errors import ConfigError, EphemError
 
-from ephem_core.config.trial import TrialSpec, load_experiment
+from ephem_core.config import TrialSpec, load_experiment
 
 PARTIAL_DIR = ".partial"
 ANALYSIS_DIR = "analysis"
@@ -220,6 +221,8 @@ def _run_ros(job: dict[str, Any], spec: TrialSpec, partial: Path) -> None:
         options["log_dir"] = str(Path(job["logs"]))
     if "quiet" in accepted:
         options["quiet"] = True
+    if job.get("overrides"):
+        options["overrides"] = job["overrides"]
     runner(job["experiment"], spec.condition, spec.trial, str(partial), domain_id, job["iterations"], **options)
 
 
@@ -324,9 +327,13 @@ def run_sweep(
     storage: str = "mcap",
     stream: Any = None,
     command: str | None = None,
+    overrides: Sequence[str] = (),
 ) -> list[TrialOutcome]:
-    """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped)."""
-    experiment = load_experiment(experiment_path)
+    """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped).
+
+    ``overrides`` are ``--set KEY=VALUE`` texts (ephem_core.config.overrides).
+    """
+    experiment = load_experiment(experiment_path, overrides)
     specs = experiment.all_specs(conditions, trials, iterations)
     if backend == "ros":
         load_ros_runner()  # fail now, not in every worker
@@ -349,8 +356,9 @@ def run_sweep(
                 "final": str(bag_path(run_dir, s)),
                 "backend": backend,
                 "storage": storage,
-                "experiment": str(experiment_path.resolve()),
+                "experiment": os.path.abspath(experiment_path),
                 "iterations": s.iterations,
+                "overrides": list(overrides),
                 "logs": str(run_dir / "logs" / s.name),
             }
             for s in todo
@@ -474,6 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="inproc: world and robots stepped in one process (default); ros: ROS 2 nodes over DDS")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--no-analysis", action="store_true", help="do not run the analysis at the end")
+    add_set_argument(parser)
     return parser
 
 
@@ -496,7 +505,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         command = " ".join(["sweep", *(sys.argv[1:] if argv is None else argv)])
         outcomes = run_sweep(args.experiment, args.out, conditions, args.trials, args.iterations, args.jobs,
-                             args.backend, args.storage, command=command)
+                             args.backend, args.storage, command=command, overrides=args.overrides)
     except KeyboardInterrupt:
         print("\n[sweep] interrupted; finished trials are kept, rerun the same command to resume",
               file=sys.stderr)

@@ -16,9 +16,11 @@ from ephem_core.messages import BLUE, GREEN, RED, YELLOW
 
 @dataclass(frozen=True, slots=True)
 class ArenaGeometry:
-    width: float = 20.0
-    height: float = 20.0
-    zone_size: float = 3.0
+    # No defaults here: the world's parameters (ephem_core.config.world) are
+    # their one source, and WorldConfig().arena is the default arena.
+    width: float
+    height: float
+    zone_size: float
 
     def zone_bounds(self, colour: int) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of the zone of ``colour``."""

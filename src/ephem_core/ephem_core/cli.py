@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from ephem_core.errors import EphemError
+from ephem_core.errors import ConfigError, EphemError
+
+if TYPE_CHECKING:
+    from ephem_core.config.trial import TrialSpec
 
 # Lockstep timeouts, in wall-clock seconds. Either one firing makes a run
 # depart from the deterministic protocol (a robot treated as idle, or a step
@@ -21,6 +25,28 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--condition", help="condition name in the file (default: its first)")
     parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial")
     parser.add_argument("--iterations", type=int, help="override the trial's iterations")
+    add_set_argument(parser)
+
+
+def add_set_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                        help="override a parameter, e.g. --set brain.comm_range=2 (repeatable; "
+                             "conditions.NAME.KEY=VALUE for one condition; docs/parameters.md lists the keys)")
+
+
+def set_arguments(overrides: list[str]) -> list[str]:
+    """``--set`` options that pass ``overrides`` on to a child process."""
+    return [arg for text in overrides for arg in ("--set", text)]
+
+
+def load_trial(args: argparse.Namespace) -> TrialSpec:
+    """The trial spec that :func:`add_trial_arguments`' options name; ConfigError if any is bad."""
+    from ephem_core.config import load_experiment
+
+    experiment = load_experiment(args.config, args.overrides)
+    if args.iterations is not None and args.iterations <= 0:
+        raise ConfigError(f"--iterations: must be an integer > 0, got {args.iterations}")
+    return experiment.spec(args.condition, args.trial, args.iterations)
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:

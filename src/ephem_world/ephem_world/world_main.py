@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, load_trial, run_main, split_ros_args
 from ephem_core.errors import ConfigError
-
-from ephem_core.config.trial import load_experiment
 
 
 def main(argv: list[str]) -> int:
@@ -31,9 +29,7 @@ def main(argv: list[str]) -> int:
     for name in ("command_timeout", "start_timeout"):
         if getattr(args, name) is not None and getattr(args, name) <= 0:
             raise ConfigError(f"--{name.replace('_', '-')}: must be > 0, got {getattr(args, name)}")
-    experiment = load_experiment(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.spec(condition, args.trial, args.iterations)
+    spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_world.world_node import WorldNode

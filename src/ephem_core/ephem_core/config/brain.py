@@ -1,106 +1,64 @@
-"""The brain's parameters, with units, defaults and validation.
+"""The brain's parameters (the ``brain:`` section): unit, default, allowed range and meaning of each.
 
-Durations are in iterations (one iteration = 0.01 s of simulated time),
-distances in metres, speeds in m/s and rad/s.
+Durations are in iterations (one iteration is ``world.dt`` of simulated
+time), distances in metres, speeds in m/s and rad/s. The defaults are the
+study's (BRIEF Table 1) and the calibrated ones (docs/calibration.md).
+``cruise_speed`` and ``max_turn`` are not parameters of their own: a
+robot drives at its body's limits, ``world.max_speed`` and
+``world.max_turn``, and the model copies them in.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
+from ephem_core.config.params import check_fields, param
+from ephem_core.config.world import MAX_SPEED, MAX_TURN
 from ephem_core.errors import ConfigError
+
+__all__ = ["EVICTION_POLICIES", "BrainConfig"]
 
 EVICTION_POLICIES = ("oldest", "lru", "reject")
 
 
 @dataclass(frozen=True, slots=True)
 class BrainConfig:
-    sharing: bool = True  # answer and send queries at all (False gives the NL floor)
-    comm_range: float = 5.0  # m, a message is heard only within this distance
-    query_timeout: int = 500  # iterations a query stays open (reference logs: ~500)
-    memory_duration: int = 20000  # iterations a learned subtree is kept
-    memory_size: int = 4  # learned subtrees held at most
-    eviction: str = "oldest"  # oldest | lru | reject, when memory is full
-    check_period: int = 100  # iterations between memory-manager checks
-    cruise_speed: float = 1.0  # m/s, forward speed when walking or approaching
-    max_turn: float = 3.0  # rad/s, turn-rate limit used when steering
-    walk_turn_period: int = 100  # iterations between random-walk heading changes
-    avoid_distance: float = 0.4  # m, another robot closer than this is avoided
-    wall_margin: float = 0.5  # m, the walk turns back this far from a wall
-    deliver_radius: float = 0.75  # m, drop once this close to the zone centre
-    pick_reach: float = 0.25  # m, command a pick this close (kept below the world's reach)
-    # Fault injection (docs/robustness.md): fractions of heard knowledge
-    # messages each robot drops, or delays by 1..max_delay steps.
-    link_loss: float = 0.0
-    link_delay: float = 0.0
-    link_max_delay: int = 50  # iterations
+    """What every robot brain of a trial is configured with."""
 
-    @classmethod
-    def from_dict(cls, values: dict[str, Any], prefix: str = "brain") -> BrainConfig:
-        return build_config(cls, values, prefix, _check_brain)
+    sharing: bool = param(True, "", "answer and send knowledge queries at all (false gives the no-sharing floor NL)")
+    comm_range: float = param(
+        0.9, "m", "a knowledge message is heard only within this centre-to-centre distance", low=0, low_open=True,
+        note="calibrated (was 5.0): how often a query finds a knower in range, i.e. Knowledge% growth "
+             "(0.6 -> 1.35 m: Knowledge% at 1k 53 -> 62, EL 50 % 6700 -> 4975); 5 m filled every size-2 memory "
+             "within 100 iterations, the reference takes ~10000")
+    query_timeout: int = param(500, "iterations", "a query stays open this long; seeing the colour later asks again",
+                               low=1, note="the reference logs' value, not tuned")
+    memory_duration: int = param(20000, "iterations", "a learned subtree is forgotten once older than this", low=1)
+    memory_size: int = param(4, "subtrees", "learned subtrees held at most (innate ones do not count)", low=1)
+    eviction: str = param("oldest", "", "which learned subtree a new one replaces when memory is full "
+                          "(reject: refuse the new one)", choices=EVICTION_POLICIES)
+    check_period: int = param(100, "iterations", "the memory manager checks for expired subtrees this often", low=1)
+    walk_turn_period: int = param(
+        10, "iterations", "the random walk draws a new turn rate this often", low=1,
+        note="calibrated (was 100): shorter = straighter walk, less circling over the same ground, which shortens "
+             "NL's tail (10 -> 30: NL 90 % 22175 -> 29375)")
+    avoid_distance: float = param(0.4, "m", "another robot closer than this is steered away from (0: never)", low=0)
+    wall_margin: float = param(0.5, "m", "the random walk turns back to the centre this close to a wall", low=0)
+    deliver_radius: float = param(0.75, "m", "a carried target is dropped this close to its zone's centre "
+                                  "(must be < world.zone_size / 2)", low=0, low_open=True)
+    pick_reach: float = param(0.25, "m", "a pick is commanded this close to a target (must be < world.reach)",
+                              low=0, low_open=True)
+    link_loss: float = param(0.0, "", "fault injection: fraction of heard knowledge messages dropped "
+                             "(docs/robustness.md)", low=0, high=1)
+    link_delay: float = param(0.0, "", "fault injection: fraction of heard knowledge messages delayed by "
+                              "1..link_max_delay iterations", low=0, high=1)
+    link_max_delay: int = param(50, "iterations", "fault injection: the longest delay of a delayed message", low=1)
+    cruise_speed: float = param(MAX_SPEED, "m/s", "forward speed when walking, fetching and carrying",
+                                low=0, low_open=True, derived_from="world.max_speed")
+    max_turn: float = param(MAX_TURN, "rad/s", "turn-rate limit when steering and walking",
+                            low=0, low_open=True, derived_from="world.max_turn")
 
-
-def _check_brain(c: BrainConfig, prefix: str) -> None:
-    positive = ("comm_range", "query_timeout", "memory_duration", "memory_size",
-                "check_period", "cruise_speed", "max_turn", "walk_turn_period",
-                "deliver_radius", "pick_reach")
-    for name in positive:
-        if getattr(c, name) <= 0:
-            raise ConfigError(f"{prefix}.{name}: must be > 0, got {getattr(c, name)!r}")
-    for name in ("link_loss", "link_delay"):
-        if not 0.0 <= getattr(c, name) <= 1.0:
-            raise ConfigError(f"{prefix}.{name}: must be a fraction in [0, 1], got {getattr(c, name)!r}")
-    if c.link_loss + c.link_delay > 1.0:
-        raise ConfigError(f"{prefix}.link_loss + link_delay: must be <= 1, got {c.link_loss + c.link_delay}")
-    if c.link_max_delay < 1:
-        raise ConfigError(f"{prefix}.link_max_delay: must be >= 1, got {c.link_max_delay}")
-    for name in ("avoid_distance", "wall_margin"):
-        if getattr(c, name) < 0:
-            raise ConfigError(f"{prefix}.{name}: must be >= 0, got {getattr(c, name)!r}")
-    if c.eviction not in EVICTION_POLICIES:
-        raise ConfigError(
-            f"{prefix}.eviction: must be one of {', '.join(EVICTION_POLICIES)}, got {c.eviction!r}"
-        )
-
-
-def build_config(cls: Any, values: dict[str, Any], prefix: str, check: Any = None) -> Any:
-    """Build a frozen config dataclass from a mapping, naming any bad key.
-
-    Unknown keys and wrong types are errors; ints are accepted for floats.
-    """
-    if values is None:
-        values = {}
-    if not isinstance(values, dict):
-        raise ConfigError(f"{prefix}: must be a mapping, got {type(values).__name__}")
-    known = {f.name: f for f in fields(cls)}
-    kwargs: dict[str, Any] = {}
-    for key, value in values.items():
-        if key not in known:
-            raise ConfigError(f"{prefix}.{key}: unknown parameter (known: {', '.join(known)})")
-        kwargs[key] = _coerce(f"{prefix}.{key}", known[key].type, value)
-    config = cls(**kwargs)
-    if check is not None:
-        check(config, prefix)
-    return config
-
-
-def _coerce(name: str, type_name: Any, value: Any) -> Any:
-    expected = type_name if isinstance(type_name, str) else type_name.__name__
-    if expected == "bool":
-        if isinstance(value, bool):
-            return value
-    elif expected == "int":
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif expected == "float":
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if value != value or value in (float("inf"), float("-inf")):
-                raise ConfigError(f"{name}: must be a finite number, got {value!r}")
-            return float(value)
-    elif expected == "str":
-        if isinstance(value, str):
-            return value
-    else:
-        return value
-    raise ConfigError(f"{name}: must be {expected}, got {type(value).__name__} {value!r}")
+    def __post_init__(self) -> None:
+        check_fields(self, "brain")
+        if self.link_loss + self.link_delay > 1.0:
+            raise ConfigError(f"brain.link_loss + link_delay: must be <= 1, got {self.link_loss + self.link_delay:g}")

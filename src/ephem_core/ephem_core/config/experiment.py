@@ -1,246 +1,229 @@
-"""Experiment files: YAML conditions, merged and validated into per-trial settings.
+"""Experiment files: YAML conditions, merged along ``extends:``, validated once into trial specs.
 
-An experiment file (``config/*.yaml``) names the defaults it extends and its
+An experiment file (``config/*.yaml``) may extend another and names its
 conditions; each condition overrides any part of the merged settings::
 
-    extends: defaults.yaml          # relative to this file
+    extends: defaults.yaml          # relative to the file that says it
     trial: {trials: 10, base_seed: 1}
     conditions:
       T1K: {brain: {memory_duration: 1000}}
       BL:  {trial: {robots: {I: 0, M: 50}}}
 
-Sections: ``world`` (validated by ephem_world's WorldConfig), ``brain``
-(:class:`~ephem_core.config.brain.BrainConfig`) and ``trial`` (iterations,
-robots per kind, trials, base_seed). Trial ``t`` of every condition uses
-seed ``base_seed + t``: conditions share initial layouts (common random
-numbers), which sharpens comparisons between them.
-
-This module holds what every process of a trial needs (the agents need the
-brain settings, the robots and the arena; the world node adds its own
-validation on top), so it lives in the lowest package.
+Sections: ``world`` (:class:`~ephem_core.config.world.WorldConfig`),
+``brain`` (:class:`~ephem_core.config.brain.BrainConfig`) and ``trial``
+(:class:`~ephem_core.config.trial.TrialConfig`); whatever no file sets takes
+the model's default (docs/parameters.md). A file without ``conditions:`` has
+one condition, named ``default``. ``--set`` overrides
+(:mod:`ephem_core.config.overrides`) apply last.
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import asdict, dataclass
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from ephem_core.arena import ArenaGeometry
 from ephem_core.config.brain import BrainConfig
+from ephem_core.config.loading import read_config_file
+from ephem_core.config.overrides import SECTION_CLASSES, Override, parse_overrides
+from ephem_core.config.params import did_you_mean, settable, unknown_hint
+from ephem_core.config.trial import MAX_ITERATIONS, TrialConfig, TrialSpec, brain_config, trial_config, world_config
+from ephem_core.config.world import WorldConfig
 from ephem_core.errors import ConfigError
-from ephem_core.domain import KINDS
+
+__all__ = ["DEFAULT_CONDITION", "Condition", "Experiment", "load_experiment", "merge"]
 
 SECTIONS = ("extends", "description", "world", "brain", "trial", "conditions")
 SETTINGS = ("world", "brain", "trial")
-TRIAL_KEYS = ("iterations", "robots", "trials", "base_seed")
-ARENA_KEYS = ("arena_width", "arena_height", "zone_size")
+DEFAULT_CONDITION = "default"
+MAX_EXTENDS = 20
+# A condition names folders (RUN_DIR/<condition>/<condition>_trialNN): no path separators, no "..".
+CONDITION_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
 
 
 @dataclass(frozen=True)
-class TrialSettings:
-    """The validated parts of one trial that do not need the world package."""
+class Condition:
+    """One condition's validated settings."""
 
-    experiment: str
-    condition: str
-    trial: int
-    seed: int
-    iterations: int
-    kinds: tuple[str, ...]  # kind of robot_0, robot_1, ...
-    brain: BrainConfig
-    arena: ArenaGeometry
-    world_values: dict[str, Any]  # the raw world section, validated by ephem_world
-
-    @property
-    def robot_names(self) -> list[str]:
-        return [f"robot_{i}" for i in range(len(self.kinds))]
-
-    @property
-    def name(self) -> str:
-        """The trial's name, e.g. ``T1K_trial03``: its bag's folder name."""
-        return f"{self.condition}_trial{self.trial:02d}"
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain data that recreates this trial (bag metadata); :meth:`from_dict` inverts it."""
-        return {
-            "experiment": self.experiment,
-            "condition": self.condition,
-            "trial": self.trial,
-            "seed": self.seed,
-            "iterations": self.iterations,
-            "kinds": "".join(self.kinds),
-            "world": {**self.world_values, "n_robots": len(self.kinds)},
-            "brain": asdict(self.brain),
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrialSettings:
-        try:
-            world_values = {k: v for k, v in dict(data["world"]).items() if k != "n_robots"}
-            defaults = ArenaGeometry()
-            arena = ArenaGeometry(
-                float(world_values.get("arena_width", defaults.width)),
-                float(world_values.get("arena_height", defaults.height)),
-                float(world_values.get("zone_size", defaults.zone_size)),
-            )
-            kinds = tuple(str(data["kinds"]))
-            for kind in kinds:
-                if kind not in KINDS:
-                    raise ConfigError(f"trial metadata: unknown robot kind {kind!r}")
-            return cls(
-                str(data["experiment"]), str(data["condition"]), int(data["trial"]), int(data["seed"]),
-                int(data["iterations"]), kinds, BrainConfig.from_dict(dict(data["brain"])), arena, world_values,
-            )
-        except (KeyError, TypeError, ValueError) as error:
-            raise ConfigError(f"trial metadata: missing or bad field ({error})") from None
-
-
-@dataclass(frozen=True)
-class ExperimentFile:
     name: str
+    world: WorldConfig
+    brain: BrainConfig
+    trial: TrialConfig
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An experiment file with what it extends and the ``--set`` overrides, every condition validated."""
+
+    name: str  # the file's stem: the experiment's name in bags
     path: Path
-    conditions: dict[str, dict[str, Any]]  # merged settings per condition
+    conditions: dict[str, Condition]
+    named_conditions: bool = True  # False: the file has no conditions: section, its one condition is "default"
+
+    def where(self, condition: str) -> str:
+        """How messages name a condition of this file."""
+        return _condition_prefix(self.path, condition, self.named_conditions)
 
     def condition_names(self) -> list[str]:
         return list(self.conditions)
 
-    def settings_of(self, condition: str) -> dict[str, Any]:
-        if condition not in self.conditions:
-            raise ConfigError(
-                f"unknown condition {condition!r} in {self.path.name} (known: {', '.join(self.conditions)})"
-            )
-        return self.conditions[condition]
+    def condition(self, name: str | None) -> Condition:
+        """The named condition, or the first one for None."""
+        if name is None:
+            return next(iter(self.conditions.values()))
+        if name not in self.conditions:
+            raise ConfigError(f"unknown condition {name!r} in {self.path.name}{did_you_mean(name, list(self.conditions))}"
+                              f" (known: {', '.join(self.conditions)})")
+        return self.conditions[name]
 
     def trials(self, condition: str) -> int:
-        value = self.settings_of(condition)["trial"].get("trials", 1)
-        return positive_int(value, f"{self.path.name}: {condition}: trial.trials")
+        return self.condition(condition).trial.trials
 
-    def trial_settings(self, condition: str, trial: int, iterations: int | None = None) -> TrialSettings:
-        settings = self.settings_of(condition)
-        prefix = f"{self.path.name}: {condition}"
-        t = settings["trial"]
-        kinds = robot_kinds(t.get("robots", {}), f"{prefix}: trial.robots")
-        brain = BrainConfig.from_dict(settings.get("brain", {}), prefix=f"{prefix}: brain")
-        world_values = dict(settings.get("world", {}))
-        arena_values = {k: world_values[k] for k in ARENA_KEYS if k in world_values}
-        defaults = ArenaGeometry()
-        try:
-            arena = ArenaGeometry(
-                float(arena_values.get("arena_width", defaults.width)),
-                float(arena_values.get("arena_height", defaults.height)),
-                float(arena_values.get("zone_size", defaults.zone_size)),
-            )
-        except (TypeError, ValueError):
-            raise ConfigError(f"{prefix}: world: arena_width, arena_height and zone_size must be numbers") from None
-        n_iter = positive_int(t.get("iterations", 20000), f"{prefix}: trial.iterations")
-        if iterations is not None:
-            n_iter = positive_int(iterations, "--iterations")
-        base_seed = t.get("base_seed", 1)
-        if isinstance(base_seed, bool) or not isinstance(base_seed, int) or base_seed < 0:
-            raise ConfigError(f"{prefix}: trial.base_seed: must be an integer >= 0, got {base_seed!r}")
+    def spec(self, condition: str | None, trial: int = 0, iterations: int | None = None) -> TrialSpec:
+        """The spec of ``condition``'s trial ``trial`` (0-based); None: the first condition."""
+        c = self.condition(condition)
         if isinstance(trial, bool) or not isinstance(trial, int) or trial < 0:
             raise ConfigError(f"--trial: must be an integer >= 0, got {trial!r}")
-        return TrialSettings(self.name, condition, trial, base_seed + trial, n_iter, kinds, brain, arena, world_values)
+        if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int)
+                                       or not 0 < iterations <= MAX_ITERATIONS):
+            raise ConfigError(f"--iterations: must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}")
+        try:
+            return TrialSpec(self.name, c.name, trial, c.trial.base_seed + trial, iterations or c.trial.iterations,
+                             c.trial.kinds, c.world, c.brain)
+        except ConfigError as error:
+            raise ConfigError(f"{self.where(c.name)}: {error}") from None
+
+    def all_specs(self, conditions: Sequence[str] | None = None, trials: int | None = None,
+                  iterations: int | None = None) -> list[TrialSpec]:
+        names = list(conditions or self.condition_names())
+        return [self.spec(name, t, iterations)
+                for name in names for t in range(trials if trials is not None else self.trials(name))]
 
 
-def positive_int(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-        raise ConfigError(f"{name}: must be an integer > 0, got {value!r}")
-    return value
-
-
-def robot_kinds(robots: Any, name: str) -> tuple[str, ...]:
-    """Robot kinds in index order: all I robots first, then M, R, G, Y, B."""
-    if not isinstance(robots, dict):
-        raise ConfigError(f"{name}: must be a mapping of kind to count, e.g. {{I: 45, M: 5}}")
-    unknown = [k for k in robots if k not in KINDS]
-    if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}: unknown robot kind (known: {', '.join(KINDS)})")
-    kinds: list[str] = []
-    for kind in KINDS:  # fixed order: robot indices never depend on YAML key order
-        count = robots.get(kind, 0)
-        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-            raise ConfigError(f"{name}.{kind}: must be an integer >= 0, got {count!r}")
-        kinds += [kind] * count
-    if not kinds:
-        raise ConfigError(f"{name}: needs at least one robot")
-    return tuple(kinds)
-
-
-def merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+def merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
     """Deep merge: mappings merge key by key, anything else replaces."""
-    out = copy.deepcopy(base)
+    out = copy.deepcopy(dict(base))
     for key, value in override.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
             out[key] = merge(out[key], value)
         else:
             out[key] = copy.deepcopy(value)
     return out
 
 
-def read_yaml(path: Path) -> dict[str, Any]:
-    """One experiment file's own content, with its sections checked."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such config file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a config file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: cannot read ({error})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+def load_experiment(path: str | Path, overrides: Sequence[str] | Sequence[Override] | None = None) -> Experiment:
+    """Read and validate an experiment file and what it extends, with ``--set`` overrides, every condition."""
+    given = Path(os.path.abspath(path))  # not resolved: extends is relative to the file as named
+    parsed = tuple(o if isinstance(o, Override) else parse_overrides([o])[0] for o in overrides or ())
+    merged, data = _merged_settings(given, ())
+    raw_conditions = data.get("conditions") or {DEFAULT_CONDITION: {}}
+    for o in parsed:
+        if o.condition is not None and o.condition not in raw_conditions:
+            raise ConfigError(f"--set {o.text}: unknown condition {o.condition!r} in {given.name}"
+                              f"{did_you_mean(o.condition, [str(n) for n in raw_conditions])}")
+    conditions: dict[str, Condition] = {}
+    for name, own in raw_conditions.items():
+        name = _condition_name(name, given)
+        own = own or {}
+        if not isinstance(own, Mapping):
+            raise ConfigError(f"{given}: conditions.{name}: must be a mapping of sections (world, brain, trial)")
+        _check_sections(own, f"{given}: conditions.{name}.")
+        settings = merge(merged, own)
+        for o in parsed:
+            if o.condition in (None, name):
+                settings = _apply(settings, o)
+        conditions[name] = _condition(name, settings, _condition_prefix(given, name, bool(data.get("conditions"))))
+    experiment = Experiment(given.stem, given, conditions, bool(data.get("conditions")))
+    for name in conditions:
+        experiment.spec(name, 0)  # the relations between brain and world
+    return experiment
+
+
+def _condition_prefix(path: Path, name: str, named: bool) -> str:
+    if named:
+        return f"{path.name}: condition {name}"
+    return f"{path.name}: condition {name} (the file has no conditions: section, so its one condition is '{name}')"
+
+
+def _condition(name: str, settings: Mapping[str, Any], prefix: str) -> Condition:
+    trial = trial_config(settings.get("trial", {}), f"{prefix}: trial")
+    world = world_config(settings.get("world", {}), len(trial.kinds), f"{prefix}: world")
+    brain = brain_config(settings.get("brain", {}), world, f"{prefix}: brain")
+    return Condition(name, world, brain, trial)
+
+
+def _apply(settings: dict[str, Any], override: Override) -> dict[str, Any]:
+    out = copy.deepcopy(settings)
+    target = out.setdefault(override.section, {})
+    for key in override.keys[:-1]:
+        target = target.setdefault(key, {})
+    target[override.keys[-1]] = copy.deepcopy(override.value)
+    return out
+
+
+def _condition_name(name: Any, path: Path) -> str:
+    if isinstance(name, int) and not isinstance(name, bool):
+        name = str(name)
+    if not isinstance(name, str) or not CONDITION_NAME.fullmatch(name):
+        raise ConfigError(f"{path}: conditions: {name!r} is not a valid condition name (letters, digits, _ and -, "
+                          "starting with a letter or digit, at most 64; it names the trials' folders)")
+    return name
+
+
+def _check_sections(values: Mapping[str, Any], where: str) -> None:
+    """Unknown sections and keys; ``where`` prefixes the dotted key in messages."""
+    for section, content in values.items():
+        if section not in SETTINGS:
+            raise ConfigError(f"{where}{section}: unknown section{did_you_mean(str(section), SETTINGS)} "
+                              f"(known: {', '.join(SETTINGS)})")
+        if content is None:
+            continue
+        if not isinstance(content, Mapping):
+            raise ConfigError(f"{where}{section}: must be a mapping")
+        known = settable(SECTION_CLASSES[section])
+        for key in content:
+            if key not in known:
+                hint = unknown_hint(SECTION_CLASSES[section], str(key))
+                raise ConfigError(f"{where}{section}.{key}: unknown parameter{hint}")
+
+
+def read_file(path: Path) -> dict[str, Any]:
+    """One experiment file's own content, its sections and keys checked (not its values)."""
+    data = read_config_file(path)
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: must be a mapping at the top level")
-    unknown = [k for k in data if k not in SECTIONS]
-    if unknown:
-        raise ConfigError(f"{path}: unknown section {unknown[0]!r} (known: {', '.join(SECTIONS)})")
-    for section in ("world", "brain", "trial", "conditions"):
-        if section in data and not isinstance(data[section], dict):
-            raise ConfigError(f"{path}: {section}: must be a mapping")
-    for key in data.get("trial", {}):
-        if key not in TRIAL_KEYS:
-            raise ConfigError(f"{path}: trial.{key}: unknown key (known: {', '.join(TRIAL_KEYS)})")
+        raise ConfigError(f"{path}: must be a mapping at the top level (sections {', '.join(SECTIONS)})")
+    for section in data:
+        if section not in SECTIONS:
+            raise ConfigError(f"{path}: unknown section {section!r}{did_you_mean(str(section), SECTIONS)} "
+                              f"(known: {', '.join(SECTIONS)})")
+    if "conditions" in data and data["conditions"] is not None and not isinstance(data["conditions"], dict):
+        raise ConfigError(f"{path}: conditions: must be a mapping of condition name to settings")
+    _check_sections({k: v for k, v in data.items() if k in SETTINGS}, f"{path}: ")
     return data
 
 
 def _merged_settings(path: Path, seen: tuple[Path, ...]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(settings merged along the `extends` chain, this file's raw content)."""
-    data = read_yaml(path)
+    """(settings merged along the ``extends`` chain, this file's own content)."""
+    data = read_file(path)
     base: dict[str, Any] = {}
     if "extends" in data:
-        parent = (path.parent / str(data["extends"])).resolve()
-        if parent in seen or parent == path:
-            raise ConfigError(f"{path}: extends loops back to {parent.name}")
-        base, _ = _merged_settings(parent, (*seen, path))
-    own = {k: v for k, v in data.items() if k in SETTINGS}
+        extends = data["extends"]
+        if not isinstance(extends, str) or not extends:
+            raise ConfigError(f"{path}: extends: must be the path of a YAML file, got {extends!r}")
+        parent = Path(os.path.abspath(path.parent / os.path.expanduser(extends)))
+        chain = (*seen, path)
+        if parent.resolve() in {p.resolve() for p in chain}:
+            raise ConfigError(f"{path}: extends loops back to {parent}")
+        if len(chain) > MAX_EXTENDS:
+            raise ConfigError(f"{path}: extends chain longer than {MAX_EXTENDS} files")
+        if not parent.exists():
+            raise ConfigError(f"{path}: extends: {parent}: no such config file")
+        base, _ = _merged_settings(parent, chain)
+    own = {k: v for k, v in data.items() if k in SETTINGS and v is not None}
     return merge(base, own), data
-
-
-def load_experiment_file(path: str | Path) -> ExperimentFile:
-    """Read an experiment file (and what it extends); every condition is validated."""
-    path = Path(path).resolve()
-    merged, data = _merged_settings(path, ())
-    conditions_raw = data.get("conditions") or {"default": {}}
-    conditions: dict[str, dict[str, Any]] = {}
-    for name, override in conditions_raw.items():
-        override = override or {}
-        if not isinstance(override, dict):
-            raise ConfigError(f"{path}: conditions.{name}: must be a mapping")
-        bad = [k for k in override if k not in SETTINGS]
-        if bad:
-            raise ConfigError(f"{path}: conditions.{name}.{bad[0]}: unknown section (world, brain, trial)")
-        settings = merge(merged, override)
-        settings.setdefault("trial", {})
-        conditions[str(name)] = settings
-    experiment = ExperimentFile(path.stem, path, conditions)
-    for name in conditions:
-        experiment.trial_settings(name, 0)
-    return experiment

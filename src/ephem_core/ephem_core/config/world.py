@@ -20,109 +20,70 @@ A point is *in* a zone when it lies in the closed square. Zones may touch
 
 Validation
 ----------
-:meth:`WorldConfig.from_dict` checks every key of a mapping (typically the
-``world:`` section of a YAML file): unknown keys, wrong types, non-positive
-or non-finite values, overlapping zones, zones too small for a robot to
-enter, too many robots for the free area, negative target counts. Every
-error is a :class:`~ephem_core.errors.ConfigError` whose message starts with
-the dotted key, e.g. ``world.sensing_range: must be > 0, got -1``. Direct
-construction runs the same value checks.
+Every field is declared with its unit, default and allowed range
+(:func:`ephem_core.config.params.param`); a construction checks them and the
+relations between them (zones that overlap, zones too small for a robot,
+too many robots for the free area, a step longer than the pick-up reach).
+Every error is a :class:`~ephem_core.errors.ConfigError` whose message starts
+with the dotted key, e.g. ``world.sensing_range: must be > 0, got -1``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
 from ephem_core.arena import ArenaGeometry
+from ephem_core.config.params import check_fields, param
 from ephem_core.errors import ConfigError
 
-_FLOAT_KEYS = (
-    "arena_width",
-    "arena_height",
-    "zone_size",
-    "dt",
-    "max_speed",
-    "max_turn",
-    "robot_radius",
-    "sensing_range",
-    "reach",
-)
-_INT_KEYS = ("n_robots", "state_period")
+__all__ = ["DT", "MAX_SPEED", "MAX_TURN", "WorldConfig"]
+
+DT = 0.01  # s, world.dt's default (bag readers use it for bags that do not say)
+MAX_SPEED = 0.55  # m/s, world.max_speed's default; the brain drives at it (BrainConfig.cruise_speed)
+MAX_TURN = 3.0  # rad/s, world.max_turn's default; the brain steers within it (BrainConfig.max_turn)
+_POSITIVE = {"low": 0, "low_open": True}
 
 
 @dataclass(frozen=True, slots=True)
 class WorldConfig:
-    """Parameters of the arena, the robots' bodies and the targets.
+    """Parameters of the arena, the robots' bodies and the targets (the ``world:`` section)."""
 
-    Attributes (unit, default):
-        arena_width: x extent of the arena [m], 20.
-        arena_height: y extent of the arena [m], 20.
-        zone_size: side of the square colour zone at each corner [m], 3.
-        dt: simulated time per iteration [s], 0.01.
-        max_speed: forward speed limit [m/s], 1.0 (commands are clipped to
-            ``[0, max_speed]``; robots do not reverse).
-        max_turn: turn-rate limit [rad/s], 3.0 (clipped to ``[-max_turn, max_turn]``).
-        robot_radius: body radius [m], 0.15; used for walls and collisions.
-        sensing_range: centre-to-centre range at which free targets and other
-            robots are seen [m], 2.0.
-        reach: centre-to-centre distance within which a free target can be
-            picked up [m], 0.3.
-        target_counts: targets of each colour (R, G, Y, B), (25, 25, 25, 25).
-        n_robots: number of robots, 50.
-        state_period: a ``WorldState`` is published every this many
-            iterations, 100.
-    """
-
-    arena_width: float = 20.0
-    arena_height: float = 20.0
-    zone_size: float = 3.0
-    dt: float = 0.01
-    max_speed: float = 1.0
-    max_turn: float = 3.0
-    robot_radius: float = 0.15
-    sensing_range: float = 2.0
-    reach: float = 0.3
-    target_counts: tuple[int, int, int, int] = (25, 25, 25, 25)
-    n_robots: int = 50
-    state_period: int = 100
+    arena_width: float = param(20.0, "m", "x extent of the arena", **_POSITIVE, high=10_000)
+    arena_height: float = param(20.0, "m", "y extent of the arena", **_POSITIVE, high=10_000)
+    zone_size: float = param(3.0, "m", "side of the square colour zone in each corner", **_POSITIVE)
+    dt: float = param(DT, "s", "simulated time of one iteration", low=1e-4, high=1.0)
+    max_speed: float = param(
+        MAX_SPEED, "m/s", "forward speed limit (commands are clipped to [0, max_speed]); the brain drives at it",
+        **_POSITIVE,
+        note="calibrated (was 1.0): scales every delivery time ~1/v (0.45 -> 0.65 m/s: EL 50 % 6750 -> 4900, "
+             "NL 90 % 27750 -> 18850)")
+    max_turn: float = param(MAX_TURN, "rad/s", "turn-rate limit (commands are clipped to [-max_turn, max_turn])",
+                            **_POSITIVE)
+    robot_radius: float = param(0.15, "m", "body radius, for walls and collisions", **_POSITIVE)
+    sensing_range: float = param(
+        3.0, "m", "free targets and other robots are seen within this centre-to-centre distance", **_POSITIVE,
+        note="calibrated (was 2.0): a longer range shortens the search, so NL (search-limited) gains more than "
+             "EL (carry-limited): sets the EL/NL ratio (2 -> 4.5 m: NL 90 % 24250 -> 20525)")
+    reach: float = param(0.3, "m", "a free target this close (centre to centre) can be picked up", **_POSITIVE)
+    target_counts: tuple[int, int, int, int] = param((25, 25, 25, 25), "targets",
+                                                     "targets of each colour: red, green, yellow, blue",
+                                                     low=0, high=100_000)
+    state_period: int = param(100, "iterations", "a WorldState (and a metrics row) is published this often",
+                              low=1)
+    n_robots: int = param(50, "robots", "number of robots", low=1, derived_from="trial.robots")
 
     def __post_init__(self) -> None:
-        _check_values({f.name: getattr(self, f.name) for f in fields(self)}, "world")
+        check_fields(self, "world")
+        _check_geometry(self)
 
-    # ------------------------------------------------------------------ load
+    def to_dict(self) -> dict[str, object]:
+        """The parameters (not the derived n_robots) as plain data, lists for tuples."""
+        from ephem_core.config.params import settable
 
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], prefix: str = "world") -> WorldConfig:
-        """Build a config from a mapping; missing keys take their defaults.
+        return {name: list(v) if isinstance(v := getattr(self, name), tuple) else v for name in settable(WorldConfig)}
 
-        ``prefix`` is the dotted path of the mapping, used in error messages.
-        Integers are accepted for float keys; booleans never are.
-        Raises ConfigError naming the first bad key.
-        """
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{prefix}: must be a mapping, got {type(data).__name__}")
-        known = {f.name for f in fields(cls)}
-        for key in data:
-            if key not in known:
-                raise ConfigError(
-                    f"{prefix}.{key}: unknown key (known: {', '.join(sorted(known))})"
-                )
-        values: dict[str, Any] = {f.name: getattr(_DEFAULTS, f.name) for f in fields(cls)}
-        for key, raw in data.items():
-            values[key] = _coerce(key, raw, prefix)
-        _check_values(values, prefix)
-        return cls(**values)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-Python form (lists for tuples), e.g. for bag metadata; ``from_dict`` inverts it."""
-        out = asdict(self)
-        out["target_counts"] = list(self.target_counts)
-        return out
-
-    # -------------------------------------------------------------- geometry
+# -------------------------------------------------------------- geometry
 
     @property
     def n_targets(self) -> int:
@@ -153,71 +114,20 @@ class WorldConfig:
         return self.arena_width * self.arena_height - 4.0 * self.zone_size**2
 
 
-def _coerce(key: str, raw: Any, prefix: str) -> Any:
-    name = f"{prefix}.{key}"
-    if key in _FLOAT_KEYS:
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-            raise ConfigError(f"{name}: must be a number, got {type(raw).__name__} {raw!r}")
-        return float(raw)
-    if key in _INT_KEYS:
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            raise ConfigError(f"{name}: must be an integer, got {type(raw).__name__} {raw!r}")
-        return raw
-    if key == "target_counts":
-        if isinstance(raw, (str, bytes)) or not isinstance(raw, (list, tuple)) or len(raw) != 4:
-            raise ConfigError(f"{name}: must be a list of 4 integers (R, G, Y, B), got {raw!r}")
-        for i, count in enumerate(raw):
-            if isinstance(count, bool) or not isinstance(count, int):
-                raise ConfigError(
-                    f"{name}[{i}]: must be an integer, got {type(count).__name__} {count!r}"
-                )
-        return tuple(raw)
-    raise AssertionError(key)  # pragma: no cover - from_dict filters unknown keys
-
-
-def _check_values(v: dict[str, Any], prefix: str) -> None:
+def _check_geometry(c: WorldConfig) -> None:
     def fail(key: str, message: str) -> None:
-        raise ConfigError(f"{prefix}.{key}: {message}")
+        raise ConfigError(f"world.{key}: {message}")
 
-    for key in _FLOAT_KEYS:
-        value = v[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            fail(key, f"must be a number, got {type(value).__name__} {value!r}")
-        if not math.isfinite(value):
-            fail(key, f"must be finite, got {value}")
-        if value <= 0:
-            fail(key, f"must be > 0, got {value:g}")
-    for key in _INT_KEYS:
-        value = v[key]
-        if isinstance(value, bool) or not isinstance(value, int):
-            fail(key, f"must be an integer, got {type(value).__name__} {value!r}")
-        if value <= 0:
-            fail(key, f"must be > 0, got {value}")
-    counts = v["target_counts"]
-    if not isinstance(counts, tuple) or len(counts) != 4:
-        fail("target_counts", f"must be 4 integers (R, G, Y, B), got {counts!r}")
-    for i, count in enumerate(counts):
-        if isinstance(count, bool) or not isinstance(count, int):
-            fail(f"target_counts[{i}]", f"must be an integer, got {count!r}")
-        if count < 0:
-            fail(f"target_counts[{i}]", f"must be >= 0, got {count}")
-
-    w, h, z, r = v["arena_width"], v["arena_height"], v["zone_size"], v["robot_radius"]
+    w, h, z, r = c.arena_width, c.arena_height, c.zone_size, c.robot_radius
     if 2 * z > min(w, h):
-        fail(
-            "zone_size",
-            f"zones overlap: 2 * {z:g} > min(arena_width, arena_height) = {min(w, h):g}",
-        )
+        fail("zone_size", f"zones overlap: 2 * {z:g} > min(arena_width, arena_height) = {min(w, h):g}")
     if z <= r:
         fail("zone_size", f"must be > robot_radius ({r:g}) so a robot can enter, got {z:g}")
     free = w * h - 4 * z * z
-    needed = v["n_robots"] * math.pi * r * r
+    needed = c.n_robots * math.pi * r * r
     if needed > 0.5 * free:
-        fail(
-            "n_robots",
-            f"{v['n_robots']} robots of radius {r:g} m cover {needed:.4g} m^2, "
-            f"more than half the free area ({free:.4g} m^2)",
-        )
-
-
-_DEFAULTS = WorldConfig()
+        fail("n_robots", f"{c.n_robots} robots of radius {r:g} m cover {needed:.4g} m^2, "
+                         f"more than half the free area ({free:.4g} m^2)")
+    if c.max_speed * c.dt >= c.reach:
+        fail("dt", f"a robot at max_speed moves {c.max_speed * c.dt:g} m in one iteration of {c.dt:g} s, "
+                   f"not less than reach ({c.reach:g} m): it could pass a target without seeing it in reach")
