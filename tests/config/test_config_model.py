@@ -97,9 +97,8 @@ def test_spec_dict_is_the_effective_config_and_round_trips(tmp_path):
 
 def test_bag_of_default_targets_is_analysed_with_its_targets(tmp_path):
     """Issue 12 bug 2: targets from the code defaults must reach the analysis (not 0 targets)."""
-    from ephem_analysis.analyze import total_targets
-    from ephem_analysis.bag_reader import read_info
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.aggregate import total_targets
+    from ephem_analysis.bags import BagWriter, read_info
     from ephem_bringup.engine import run_trial
 
     config = write(tmp_path / "bare.yaml", "trial: {iterations: 200, robots: {I: 3, M: 1}}\nconditions: {c: {}}\n")

@@ -25,7 +25,7 @@ def main(argv: list[str]) -> int:
     spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
-    from ephem_analysis.bag_writer import BagWriter
+    from ephem_analysis.bags import BagWriter
     from ephem_analysis.record_node import RecordNode
 
     writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)

@@ -30,8 +30,9 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
-                        help="override a parameter, e.g. --set brain.comm_range=2 (repeatable; "
-                             "conditions.NAME.KEY=VALUE for one condition; docs/parameters.md lists the keys)")
+                        help="override a parameter, e.g. --set brain.comm_range=2; repeatable; "
+                             "conditions.NAME.KEY=VALUE for one condition; docs/parameters.md lists the keys "
+                             "(default: none, the file's values)")
 
 
 def set_arguments(overrides: list[str]) -> list[str]:
