@@ -16,7 +16,9 @@ world:
   target_counts: [25, 25, 25, 25]  # targets
   state_period: 100  # iterations
 brain:
-  sharing: true
+  learning_mode: qru
+  buffer_duration: 2000  # iterations
+  buffer_size: 2  # subtrees
   comm_range: 0.9  # m
   query_timeout: 500  # iterations
   memory_duration: 20000  # iterations

@@ -87,8 +87,9 @@ def test_spec_dict_is_the_effective_config_and_round_trips(tmp_path):
     data = spec.to_dict()
     assert data["world"]["target_counts"] == [25, 25, 25, 25]  # from the model, not from any file
     assert set(data["world"]) == {"arena_width", "arena_height", "zone_size", "dt", "max_speed", "max_turn",
-                                  "robot_radius", "sensing_range", "reach", "target_counts", "state_period"}
-    assert data["brain"]["comm_range"] == 0.9 and "cruise_speed" not in data["brain"]
+                                  "robot_radius", "sensing_range", "reach", "target_counts", "state_period",
+                                  "n_robots"}
+    assert data["brain"]["comm_range"] == 0.9 and data["brain"]["cruise_speed"] == data["world"]["max_speed"]
     assert (data["seed"], data["kinds"], data["iterations"]) == (3, "IIIM", 300)
     assert TrialSpec.from_dict(data) == spec
     with pytest.raises(ConfigError, match=r"trial metadata: brain\.memory_size: must be >= 1"):
@@ -116,7 +117,7 @@ def test_bag_of_default_targets_is_analysed_with_its_targets(tmp_path):
 
 def test_set_types_nested_keys_and_precedence():
     base = load_experiment(STUDY)
-    e = load_experiment(STUDY, ["brain.comm_range=2", "brain.sharing=false", "brain.eviction=lru",
+    e = load_experiment(STUDY, ["brain.comm_range=2", "brain.learning_mode=none", "brain.eviction=lru",
                                 "world.target_counts=[1, 2, 3, 4]", "trial.robots.I=7", "trial.iterations=500",
                                 "conditions.T1K.brain.memory_duration=300"])
     t1k, m1 = e.spec("T1K"), e.spec("M1")
@@ -141,7 +142,7 @@ def test_set_types_nested_keys_and_precedence():
     ("brain.comm_range=nan", "must be a finite number"),
     ("brain.comm_range=-1", "must be > 0"),
     ("brain.memory_size=2.5", "must be an integer"),
-    ("brain.sharing=maybe", "must be true or false"),
+    ("brain.learning_mode=qrx", "must be one of none, qra, qru, eu, ebu, got 'qrx'"),
     ("brain.eviction=newest", "must be one of oldest, lru, reject"),
     ("world.dt=1e-12", "must be >= 0.0001"),
     ("world.target_counts=[1, 2]", "4 integers"),

@@ -61,7 +61,8 @@ def test_from_dict_round_trip_and_int_for_float():
     c = from_dict({"arena_width": 30, "target_counts": [1, 2, 3, 4]}, n_robots=7)
     assert c.arena_width == 30.0 and isinstance(c.arena_width, float)
     assert c.target_counts == (1, 2, 3, 4) and c.n_targets == 10 and c.n_robots == 7
-    assert from_dict(c.to_dict(), n_robots=7) == c
+    data = c.to_dict()
+    assert data.pop("n_robots") == 7 and from_dict(data, n_robots=7) == c
     assert from_dict({}) == WorldConfig()
 
 

@@ -16,16 +16,29 @@ from ephem_core.config.params import check_fields, param
 from ephem_core.config.world import MAX_SPEED, MAX_TURN
 from ephem_core.errors import ConfigError
 
-__all__ = ["EVICTION_POLICIES", "BrainConfig"]
+__all__ = ["EVICTION_POLICIES", "LEARNING_MODES", "BrainConfig"]
 
 EVICTION_POLICIES = ("oldest", "lru", "reject")
+# How robots learn from each other (docs/brain.md, "Learning modes"):
+# none  no interaction (the NL floor; brain.sharing is false exactly then)
+# qra   query-response-action: a received subtree serves one encounter, then is dropped
+# qru   query-response-update: the asker grafts the answer (KT-BT)
+# eu    eavesdrop-update: qru, and a robot that does not know a colour grafts overheard answers too
+# ebu   eavesdrop-buffer-update: qru, and overheard answers go to a buffer, grafted on meeting the colour
+LEARNING_MODES = ("none", "qra", "qru", "eu", "ebu")
 
 
 @dataclass(frozen=True, slots=True)
 class BrainConfig:
     """What every robot brain of a trial is configured with."""
 
-    sharing: bool = param(True, "", "answer and send knowledge queries at all (false gives the no-sharing floor NL)")
+    learning_mode: str = param("qru", "", "how robots learn from each other: none (no interaction, the NL floor), "
+                               "qra (an answer serves one encounter), qru (the asker grafts the answer, KT-BT), "
+                               "eu (qru, and overheard answers are grafted too), ebu (qru, and overheard answers are "
+                               "buffered, grafted on meeting the colour); docs/brain.md", choices=LEARNING_MODES)
+    buffer_duration: int = param(2000, "iterations", "an overheard subtree stays this long in the ebu buffer", low=1)
+    buffer_size: int = param(2, "subtrees", "overheard subtrees (one per colour) the ebu buffer holds at most",
+                             low=1)
     comm_range: float = param(
         0.9, "m", "a knowledge message is heard only within this centre-to-centre distance", low=0, low_open=True,
         note="calibrated (was 5.0): how often a query finds a knower in range, i.e. Knowledge% growth "
@@ -57,8 +70,16 @@ class BrainConfig:
                                 low=0, low_open=True, derived_from="world.max_speed")
     max_turn: float = param(MAX_TURN, "rad/s", "turn-rate limit when steering and walking",
                             low=0, low_open=True, derived_from="world.max_turn")
+    sharing: bool = param(True, "", "whether robots answer and send knowledge queries at all: false exactly when "
+                          "learning_mode is none", derived_from="brain.learning_mode")
 
     def __post_init__(self) -> None:
+        # One fact: sharing is learning_mode != none. A direct construction may
+        # give either (BrainConfig(sharing=False) is learning mode none).
+        if not self.sharing:
+            object.__setattr__(self, "learning_mode", "none")
+        elif self.learning_mode == "none":
+            object.__setattr__(self, "sharing", False)
         check_fields(self, "brain")
         if self.link_loss + self.link_delay > 1.0:
             raise ConfigError(f"brain.link_loss + link_delay: must be <= 1, got {self.link_loss + self.link_delay:g}")

@@ -19,7 +19,7 @@ from typing import Any
 
 from ephem_core.arena import ArenaGeometry
 from ephem_core.config.brain import BrainConfig
-from ephem_core.config.params import build, check_fields, did_you_mean, param, settable
+from ephem_core.config.params import build, check_fields, did_you_mean, param, parameters
 from ephem_core.config.world import WorldConfig
 from ephem_core.domain import KINDS
 from ephem_core.errors import ConfigError
@@ -128,7 +128,6 @@ class TrialSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """The effective configuration as plain data (bag metadata); :meth:`from_dict` inverts it."""
-        brain = asdict(self.brain)
         return {
             "experiment": self.experiment,
             "condition": self.condition,
@@ -137,7 +136,7 @@ class TrialSpec:
             "iterations": self.iterations,
             "kinds": "".join(self.kinds),
             "world": self.world.to_dict(),
-            "brain": {name: brain[name] for name in settable(BrainConfig)},
+            "brain": asdict(self.brain),  # derived fields (sharing, cruise_speed, max_turn) too, for readers
         }
 
     @classmethod
@@ -150,10 +149,13 @@ class TrialSpec:
             for kind in kinds:
                 if kind not in KINDS:
                     raise ConfigError(f"{source}: kinds: unknown robot kind {kind!r}")
-            # Bags written before the effective config was stored hold the world
-            # section as written and derived values; the model fills in the rest.
-            world_values = {k: v for k, v in dict(data["world"]).items() if k != "n_robots"}
-            brain_values = {k: v for k, v in dict(data["brain"]).items() if k not in ("cruise_speed", "max_turn")}
+            # Derived fields are recomputed (and so checked). Bags written before
+            # the effective config was stored hold the world section as written:
+            # the model's defaults fill in the rest.
+            world_values = _parameters_only(WorldConfig, data["world"])
+            brain_values = _parameters_only(BrainConfig, data["brain"])
+            if data["brain"].get("sharing") is False:  # bags from before learning_mode
+                brain_values.setdefault("learning_mode", "none")
             world = world_config(world_values, len(kinds), f"{source}: world")
             brain = brain_config(brain_values, world, f"{source}: brain")
             fields = {name: data[name] for name in ("trial", "seed", "iterations")}
@@ -164,3 +166,8 @@ class TrialSpec:
                        fields["iterations"], kinds, world, brain)
         except (KeyError, TypeError, ValueError) as error:
             raise ConfigError(f"{source}: missing or bad field ({error})") from None
+
+
+def _parameters_only(cls: type, values: Any) -> dict[str, Any]:
+    derived = {p.name for p in parameters(cls) if p.spec.derived_from}
+    return {k: v for k, v in dict(values).items() if k not in derived}

@@ -31,7 +31,7 @@ with the dotted key, e.g. ``world.sensing_range: must be > 0, got -1``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from ephem_core.arena import ArenaGeometry
 from ephem_core.config.params import check_fields, param
@@ -78,10 +78,8 @@ class WorldConfig:
         _check_geometry(self)
 
     def to_dict(self) -> dict[str, object]:
-        """The parameters (not the derived n_robots) as plain data, lists for tuples."""
-        from ephem_core.config.params import settable
-
-        return {name: list(v) if isinstance(v := getattr(self, name), tuple) else v for name in settable(WorldConfig)}
+        """Every field as plain data, lists for tuples (n_robots too, for readers of bag metadata)."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
 
 # -------------------------------------------------------------- geometry
 
