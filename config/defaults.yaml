@@ -21,12 +21,15 @@ brain:
   buffer_size: 2  # subtrees
   comm_range: 0.9  # m
   query_timeout: 500  # iterations
+  query_repeat_period: 20  # iterations
   memory_duration: 20000  # iterations
-  memory_size: 4  # subtrees
+  memory_size: 4  # colours
+  ask_when_full: false
   eviction: oldest
   check_period: 100  # iterations
   walk_turn_period: 10  # iterations
   avoid_distance: 0.4  # m
+  avoid_patience: 200  # iterations
   wall_margin: 0.5  # m
   deliver_radius: 0.75  # m
   pick_reach: 0.25  # m

@@ -46,8 +46,17 @@ class BrainConfig:
              "within 100 iterations, the reference takes ~10000")
     query_timeout: int = param(500, "iterations", "a query stays open this long; seeing the colour later asks again",
                                low=1, note="the reference logs' value, not tuned")
-    memory_duration: int = param(20000, "iterations", "a learned subtree is forgotten once older than this", low=1)
-    memory_size: int = param(4, "subtrees", "learned subtrees held at most (innate ones do not count)", low=1)
+    query_repeat_period: int = param(
+        20, "iterations", "an open, unanswered query is announced again this often, so that a knower coming "
+        "within range during its lifetime hears it (20 iterations: <= 11 cm moved)", low=1)
+    memory_duration: int | None = param(20000, "iterations", "a learned subtree is forgotten once older than this "
+                                        "(null: never)", low=1)
+    memory_size: int | None = param(4, "colours", "colours a robot knows at most, innate included (the paper's MX): "
+                                    "a robot with k innate colours holds at most memory_size - k learned subtrees "
+                                    "(null: no limit)", low=1)
+    ask_when_full: bool = param(False, "", "ask also when the learned memory is full (a graft then evicts by "
+                                "eviction); false as in the reference, whose logs never show a learned subtree "
+                                "replaced")
     eviction: str = param("oldest", "", "which learned subtree a new one replaces when memory is full "
                           "(reject: refuse the new one)", choices=EVICTION_POLICIES)
     check_period: int = param(100, "iterations", "the memory manager checks for expired subtrees this often", low=1)
@@ -55,7 +64,10 @@ class BrainConfig:
         10, "iterations", "the random walk draws a new turn rate this often", low=1,
         note="calibrated (was 100): shorter = straighter walk, less circling over the same ground, which shortens "
              "NL's tail (10 -> 30: NL 90 % 22175 -> 29375)")
-    avoid_distance: float = param(0.4, "m", "another robot closer than this is steered away from (0: never)", low=0)
+    avoid_distance: float = param(0.4, "m", "another robot closer than this ahead is sidestepped (0: never)", low=0)
+    avoid_patience: int = param(200, "iterations", "after sidestepping this many steps in a row, robots ahead are "
+                                "ignored for as many steps (robots pass through each other): bounds any hold-up",
+                                low=1)
     wall_margin: float = param(0.5, "m", "the random walk turns back to the centre this close to a wall", low=0)
     deliver_radius: float = param(0.75, "m", "a carried target is dropped this close to its zone's centre "
                                   "(must be < world.zone_size / 2)", low=0, low_open=True)

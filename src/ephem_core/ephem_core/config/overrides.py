@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from ephem_core.config.brain import BrainConfig
-from ephem_core.config.params import ParamInfo, check_value, did_you_mean, settable
+from ephem_core.config.params import ParamInfo, check_value, did_you_mean, optional_of, settable
 from ephem_core.config.trial import TrialConfig
 from ephem_core.config.world import WorldConfig
 from ephem_core.domain import KINDS
@@ -97,21 +97,27 @@ def _robots(keys: tuple[str, ...], raw: str, where: str) -> Any:
 
 def _typed(info: ParamInfo, raw: str, where: str) -> Any:
     text = raw.strip()
-    if info.type is bool:
+    kind = info.type
+    inner = optional_of(kind)
+    if inner is not None:
+        if text.lower() in ("null", "none", "~"):
+            return None
+        kind = inner
+    if kind is bool:
         lowered = text.lower()
         if lowered in ("true", "yes", "on", "1"):
             return True
         if lowered in ("false", "no", "off", "0"):
             return False
         raise ConfigError(f"{where}: must be true or false, got {raw!r}")
-    if info.type is int:
+    if kind is int:
         return _integer(text, where)
-    if info.type is float:
+    if kind is float:
         try:
             return float(text)
         except ValueError:
             raise ConfigError(f"{where}: must be a number, got {raw!r}") from None
-    if info.type is str:
+    if kind is str:
         return text
     value = _yaml(text if text.startswith("[") else f"[{text}]", where)  # a list: "[8, 8, 8, 8]" or "8,8,8,8"
     if not isinstance(value, list):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import types
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from typing import Any, TypeVar
 from ephem_core.errors import ConfigError
 
 __all__ = ["Param", "ParamInfo", "build", "check_fields", "check_value", "did_you_mean", "param", "parameters",
+           "optional_of",
            "settable", "unknown_hint"]
 
 T = TypeVar("T")
@@ -163,7 +165,18 @@ def check_fields(config: Any, section: str) -> None:
         _check_range(info.spec, value, f"{section}.{info.name}")
 
 
+def optional_of(kind: Any) -> Any:
+    """``int`` for ``int | None`` (a parameter that may be null), else None."""
+    args = typing.get_args(kind)
+    if isinstance(kind, types.UnionType) and len(args) == 2 and type(None) in args:
+        return next(a for a in args if a is not type(None))
+    return None
+
+
 def _coerce(kind: Any, value: Any, name: str) -> Any:
+    inner = optional_of(kind)
+    if inner is not None:
+        return None if value is None else _coerce(inner, value, name)
     if kind is bool:
         if isinstance(value, bool):
             return value
@@ -191,6 +204,8 @@ def _check_range(spec: Param, value: Any, name: str) -> None:
     if spec.choices and value not in spec.choices:
         raise ConfigError(f"{name}: must be one of {', '.join(spec.choices)}, got {value!r}"
                           f"{did_you_mean(str(value), spec.choices)}")
+    if value is None:
+        return
     items = value if isinstance(value, tuple) else (value,)
     for i, item in enumerate(items):
         where = f"{name}[{i}]" if isinstance(value, tuple) else name
@@ -203,6 +218,9 @@ def _check_range(spec: Param, value: Any, name: str) -> None:
 
 
 def _type_name(kind: Any) -> str:
+    inner = optional_of(kind)
+    if inner is not None:
+        return f"{_type_name(inner)} or null"
     if typing.get_origin(kind) is tuple:
         args = typing.get_args(kind)
         items = {int: "integers", float: "numbers"}.get(args[0], "values")

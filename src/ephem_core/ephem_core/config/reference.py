@@ -17,7 +17,7 @@ import typing
 from pathlib import Path
 
 from ephem_core.config.overrides import SECTION_CLASSES
-from ephem_core.config.params import ParamInfo, parameters
+from ephem_core.config.params import ParamInfo, optional_of, parameters
 from ephem_core.config.trial import robots_text
 
 __all__ = ["MARKDOWN_PATH", "YAML_PATH", "defaults_yaml", "main", "markdown"]
@@ -36,6 +36,8 @@ def _default(info: ParamInfo) -> str:
     value = info.default
     if info.name == "robots":
         return robots_text(value)
+    if value is None:
+        return "null"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, tuple):
@@ -47,6 +49,9 @@ def _type(info: ParamInfo) -> str:
     if info.name == "robots":
         return "mapping kind -> integer"
     simple = {bool: "bool", int: "int", float: "float", str: "str"}
+    inner = optional_of(info.type)
+    if inner is not None:
+        return f"{simple[inner]} or null"
     if info.type in simple:
         return simple[info.type]
     return f"list of {len(typing.get_args(info.type))} int"

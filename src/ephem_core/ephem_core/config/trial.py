@@ -171,3 +171,13 @@ class TrialSpec:
 def _parameters_only(cls: type, values: Any) -> dict[str, Any]:
     derived = {p.name for p in parameters(cls) if p.spec.derived_from}
     return {k: v for k, v in dict(values).items() if k not in derived}
+
+
+def __getattr__(name: str) -> Any:
+    # load_experiment lived here before the one model; it is ephem_core.config.load_experiment
+    # now (imported lazily: ephem_core.config.experiment imports this module).
+    if name == "load_experiment":
+        from ephem_core.config.experiment import load_experiment
+
+        return load_experiment
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
