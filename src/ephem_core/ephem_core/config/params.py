@@ -176,7 +176,12 @@ def optional_of(kind: Any) -> Any:
 def _coerce(kind: Any, value: Any, name: str) -> Any:
     inner = optional_of(kind)
     if inner is not None:
-        return None if value is None else _coerce(inner, value, name)
+        if value is None:
+            return None
+        try:
+            return _coerce(inner, value, name)
+        except ConfigError:
+            raise ConfigError(f"{name}: must be {_type_name(kind)}, got {type(value).__name__} {value!r}") from None
     if kind is bool:
         if isinstance(value, bool):
             return value
