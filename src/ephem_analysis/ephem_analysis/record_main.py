@@ -17,11 +17,12 @@ from ephem_core.config.experiment import load_experiment_file
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
-    parser.add_argument("--out", required=True, help="bag folder to create (must not exist)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
+    parser.add_argument("--out", required=True, metavar="BAG", help="bag folder to create (must not exist)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
+    parser.add_argument("--flush-every", type=int, default=1000, metavar="N",
+                        help="iterations between flushes; a killed recorder loses at most this many (default 1000)")
     args = parser.parse_args(own)
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]

@@ -23,7 +23,7 @@ from ephem_core.errors import ConfigError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="view", description=__doc__.split("\n\n")[0],
+    parser = argparse.ArgumentParser(prog="view", description=__doc__.split("\n\n")[0].replace("``", ""),
                                      epilog="Live mode takes the trial arguments of world/agents/record (the viewer "
                                      "needs the robot names and the arena); replay takes --bag only.")
     add_trial_arguments(parser)
@@ -31,10 +31,11 @@ def build_parser() -> argparse.ArgumentParser:
         if action.dest == "config":
             action.required = False
             action.help = "experiment YAML file of the live trial, e.g. config/demo.yaml (live mode)"
-    parser.add_argument("--bag", type=Path, help="replay this bag folder instead of watching a live run")
+    parser.add_argument("--bag", type=Path, help="replay this bag folder instead of watching a live run "
+                        "(default: live)")
     parser.add_argument("--port", type=int, default=8780, help="TCP port on 127.0.0.1 (default 8780; 0: any free)")
-    parser.add_argument("--open", action="store_true", help="also open the page in the default browser")
-    parser.add_argument("--verbose", action="store_true", help="log every HTTP request")
+    parser.add_argument("--open", action="store_true", help="also open the page in the default browser (default: no)")
+    parser.add_argument("--verbose", action="store_true", help="log every HTTP request (default: errors only)")
     return parser
 
 
