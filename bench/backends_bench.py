@@ -31,11 +31,16 @@ def main() -> int:
     parser.add_argument("--condition", default="T5K")
     parser.add_argument("--iterations", type=int, default=2000)
     parser.add_argument("--processes", default="1,2", help="agent process counts to try")
-    parser.add_argument("--domain-id", type=int, default=42)
+    parser.add_argument("--domain-id", type=int, help="default: a free one, held for the run (ephem_core.domain_ids)")
     parser.add_argument("--robots", type=int, default=50, help="swarm size; other than 50, the arena is scaled")
     parser.add_argument("--transports", default="batch", help="ROS transports to try, e.g. batch,per-robot")
     parser.add_argument("--discovery-server", action="store_true", help="swarm --discovery-server")
     args = parser.parse_args()
+    if args.domain_id is None:  # hold the lock, so no test or other run takes the domain meanwhile
+        from ephem_core.domain_ids import pick_free, try_lock
+
+        args.domain_id = pick_free()
+        _held = try_lock(args.domain_id)  # noqa: F841 (released when the bench exits)
     tmp_config = tempfile.TemporaryDirectory()
     if args.robots != 50:
         sys.path.insert(0, str(ROOT / "bench"))

@@ -38,10 +38,14 @@ def rss_kib(pid: int | str = "self") -> int:
     return 0
 
 
-def scaled_yaml(n: int, path: Path, iterations: int) -> None:
+M_SHARE = 0.1  # the study's 45 I : 5 M
+ROS_ITERATIONS: int | None = None
+
+
+def scaled_yaml(n: int, path: Path, iterations: int, m_share: float | None = None) -> None:
     side = 20.0 * math.sqrt(n / 50.0)
     per = n * 2 // 4
-    i_count = n * 9 // 10
+    i_count = n - round(n * (M_SHARE if m_share is None else m_share))
     path.write_text(
         f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"
         f"world: {{arena_width: {side:.3f}, arena_height: {side:.3f}, target_counts: [{per}, {per}, {per}, {per}]}}\n"
@@ -73,7 +77,7 @@ def inproc(n: int, tmp: Path) -> tuple[float, float]:
 
 def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: int = 2) -> tuple[float, float, float]:
     """(it/s, KiB per robot node, start-up seconds) of a ROS trial of N robots."""
-    iterations = max(50, min(1000, 50_000 // n))
+    iterations = ROS_ITERATIONS or max(50, min(1000, 50_000 // n))
     config = tmp / f"scale{n}.yaml"
     scaled_yaml(n, config, iterations)
     out = tmp / f"ros{n}{discovery}"
@@ -107,8 +111,19 @@ def main() -> int:
     parser.add_argument("--ros", default="50,200,500,1000")
     parser.add_argument("--discovery", default="simple,server", help="ROS discovery modes: simple, server")
     parser.add_argument("--agent-processes", type=int, default=2)
-    parser.add_argument("--domain-id", type=int, default=43)
+    parser.add_argument("--domain-id", type=int, help="default: a free one, held for the run (ephem_core.domain_ids)")
+    parser.add_argument("--m-share", type=float, default=0.1,
+                        help="share of M robots (default the study's 0.1; 0.9 keeps the I robots' first burst "
+                             "of queries, each heard by all N nodes, from dominating a short ROS run)")
+    parser.add_argument("--ros-iterations", type=int, help="iterations of each ROS trial (default 50000 / N)")
     args = parser.parse_args()
+    if args.domain_id is None:  # hold the lock, so no test or other run takes the domain meanwhile
+        from ephem_core.domain_ids import pick_free, try_lock
+
+        args.domain_id = pick_free()
+        _held = try_lock(args.domain_id)  # noqa: F841 (released when the bench exits)
+    global M_SHARE, ROS_ITERATIONS
+    M_SHARE, ROS_ITERATIONS = args.m_share, args.ros_iterations
     rows = []
     runs = [("inproc", "", n) for n in args.inproc.split(",") if n]
     runs += [("ros", mode, n) for mode in args.discovery.split(",") for n in args.ros.split(",") if n]

@@ -52,9 +52,10 @@ def test_out_of_range_robot_gets_no_answer(ros_domain, processes, tmp_path):
 
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("transport", ["batch", "per-robot"])
-def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, transport):
+@pytest.mark.parametrize("discovery", [[], ["--discovery-server"]], ids=["simple", "server"])
+def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, transport, discovery):
     spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", "--transport", transport,
-                          timeout=150)
+                          *discovery, timeout=150)
     assert spec.iterations >= 2000 and len(spec.kinds) == 10
     from_ros = read_bag(bag).rows
     inproc = run_trial(spec)

@@ -221,7 +221,10 @@ def run_trial_ros(
         log_error = f"cannot write the logs in {logs} ({error.strerror or error})"
     finally:
         names = [n for n in processes.procs if n.startswith("agents")]
-        processes.stop(["world", *names])
+        # An agents process takes its robot nodes down one by one, each
+        # endpoint's removal announced to every participant: seconds per
+        # hundred robots on a loaded machine, before it would be killed.
+        processes.stop(["world", *names], timeout=10.0 + 0.1 * len(spec.kinds))
         time.sleep(0.5)  # let the recorder take the last messages off the wire
         processes.stop(["recorder"])
         if server is not None:
