@@ -38,6 +38,7 @@ brain:
   link_max_delay: 50  # iterations
 trial:
   iterations: 20000  # iterations
+  stop_at_delivered: null  # %
   robots: {I: 45, M: 5}  # robots
   trials: 10  # trials
   base_seed: 1

@@ -93,7 +93,7 @@ class Experiment:
             raise ConfigError(f"--iterations: must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}")
         try:
             return TrialSpec(self.name, c.name, trial, c.trial.base_seed + trial, iterations or c.trial.iterations,
-                             c.trial.kinds, c.world, c.brain)
+                             c.trial.kinds, c.world, c.brain, c.trial.stop_at_delivered)
         except ConfigError as error:
             raise ConfigError(f"{self.where(c.name)}: {error}") from None
 

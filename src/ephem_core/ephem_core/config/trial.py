@@ -19,7 +19,7 @@ from typing import Any
 
 from ephem_core.arena import ArenaGeometry
 from ephem_core.config.brain import BrainConfig
-from ephem_core.config.params import build, check_fields, did_you_mean, param, parameters
+from ephem_core.config.params import build, check_fields, check_value, did_you_mean, param, parameters, settable
 from ephem_core.config.world import WorldConfig
 from ephem_core.domain import KINDS
 from ephem_core.errors import ConfigError
@@ -34,7 +34,11 @@ MAX_ITERATIONS = 1_000_000_000
 class TrialConfig:
     """How long a condition's trials run, with which robots, how many of them, from which seed."""
 
-    iterations: int = param(20000, "iterations", "length of one trial", low=1, high=MAX_ITERATIONS)
+    iterations: int = param(20000, "iterations", "length of one trial (the most, with stop_at_delivered)", low=1,
+                            high=MAX_ITERATIONS)
+    stop_at_delivered: float | None = param(
+        None, "%", "KT-BT's Target % Stop: the trial ends at the first multiple of 100 iterations at which this "
+        "percentage of the targets is delivered (null: it runs all iterations)", low=0, low_open=True, high=100)
     robots: tuple[int, int, int, int, int, int] = param(
         (45, 5, 0, 0, 0, 0), "robots", "robots of each kind, written {I: 45, M: 5}: I know no colour, M every "
         "colour, R, G, Y, B their own colour only", low=0, high=100_000)
@@ -100,6 +104,7 @@ class TrialSpec:
     kinds: tuple[str, ...]  # kind of robot_0, robot_1, ...
     world: WorldConfig
     brain: BrainConfig
+    stop_at_delivered: float | None = None  # TrialConfig.stop_at_delivered
 
     def __post_init__(self) -> None:
         world, brain = self.world, self.brain
@@ -137,6 +142,7 @@ class TrialSpec:
             "kinds": "".join(self.kinds),
             "world": self.world.to_dict(),
             "brain": asdict(self.brain),  # derived fields (sharing, cruise_speed, max_turn) too, for readers
+            "stop_at_delivered": self.stop_at_delivered,
         }
 
     @classmethod
@@ -162,8 +168,10 @@ class TrialSpec:
             for name, value in fields.items():
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                     raise ConfigError(f"{source}: {name}: must be an integer >= 0, got {value!r}")
+            stop = check_value(settable(TrialConfig)["stop_at_delivered"], data.get("stop_at_delivered"),
+                               f"{source}: stop_at_delivered")
             return cls(str(data["experiment"]), str(data["condition"]), fields["trial"], fields["seed"],
-                       fields["iterations"], kinds, world, brain)
+                       fields["iterations"], kinds, world, brain, stop)
         except (KeyError, TypeError, ValueError) as error:
             raise ConfigError(f"{source}: missing or bad field ({error})") from None
 
