@@ -184,28 +184,3 @@ def test_finding_rules_on_synthetic_conditions():
     assert found.verdict == "supported" and "gap" in found.rule
     assert finding_baseline({"T1K": rising["T1K"]}).verdict == "not tested"
 
-
-TRIAL_OPTIONS = {"--config", "--condition", "--trial", "--iterations"}  # ephem_core.cli's, shared by every entry
-
-
-def test_help_of_analyze_record_and_view_has_no_markup_and_says_every_default(capsys):
-    from ephem_analysis import record_main, view_main
-
-    for parser in (analyze.build_parser(), view_main.build_parser()):
-        for action in parser._actions:
-            option = action.option_strings[-1] if action.option_strings else action.dest
-            if option in TRIAL_OPTIONS or option in ("--help", "run_dir") or action.required:
-                continue
-            assert action.help, (parser.prog, option)
-            if action.default not in (None, False):  # an option with a value by default says which
-                assert "default" in action.help, (parser.prog, option)
-    for main in (analyze.main, record_main.main, view_main.main):
-        with pytest.raises(SystemExit) as exit_info:
-            main(["--help"])
-        assert exit_info.value.code == 0
-        text = capsys.readouterr().out
-        assert "``" not in text and ":class:" not in text, text
-    with pytest.raises(SystemExit):
-        record_main.main(["--help"])
-    text = " ".join(capsys.readouterr().out.split())
-    assert "bag storage (default mcap)" in text and "(default 1000)" in text

@@ -40,13 +40,13 @@ def parse_robots(text: str | None, n: int) -> list[int]:
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
     parser.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,
-                        help="seconds to wait for a step's knowledge messages before going on")
+                        help=f"seconds to wait for a step's knowledge messages before going on (default {BARRIER_TIMEOUT:g})")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until a recorder listens to this robot's topics")
+                        help="do not start until a recorder listens to this robot's topics (default: start at once)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     experiment = load_experiment_file(args.config)

@@ -239,16 +239,17 @@ def run_trial_ros(
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
-    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs")
-    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into")
+    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs (default runs/swarm)")
+    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into (default 1)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID of every process of the trial, 0..101 (default: $ROS_DOMAIN_ID or 0)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                        help="seconds the world waits for a robot's command before treating it as idle")
-    parser.add_argument("--no-record", action="store_true", help="run without a recorder")
+                        help=f"seconds the world waits for a robot's command before treating it as idle "
+                             f"(default {COMMAND_TIMEOUT:g})")
+    parser.add_argument("--no-record", action="store_true", help="run without a recorder (default: record)")
     add_transport_argument(parser)
     parser.add_argument("--discovery-server", nargs="?", const="127.0.0.1", metavar="ADDRESS",
                         help="run a Fast DDS discovery server for the trial (on ADDRESS, default 127.0.0.1) and "

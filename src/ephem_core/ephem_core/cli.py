@@ -19,8 +19,8 @@ BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", required=True, help="experiment YAML file, e.g. config/demo.yaml")
     parser.add_argument("--condition", help="condition name in the file (default: its first)")
-    parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial")
-    parser.add_argument("--iterations", type=int, help="override the trial's iterations")
+    parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial (default 0)")
+    parser.add_argument("--iterations", type=int, help="override the trial's iterations (default: the config's)")
 
 
 # How observations and commands travel between the world and the robots

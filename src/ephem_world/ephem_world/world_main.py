@@ -18,15 +18,15 @@ from ephem_core.config.trial import load_experiment
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                        help="seconds to wait for a robot's command before treating it as idle")
+                        help=f"seconds to wait for a robot's command before treating it as idle (default {COMMAND_TIMEOUT:g})")
     parser.add_argument("--start-timeout", type=float, default=None,
                         help="seconds to wait for every robot to connect (default: 60 + 0.5 per robot; "
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until a recorder listens")
+                        help="do not start until a recorder listens (default: start at once)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):

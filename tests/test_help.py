@@ -1,0 +1,49 @@
+"""Every entry point's --help: no RST markup, every option explained, and a default said where there is one."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+import pytest
+
+# (entry point, module); each module's main(argv) parses its arguments before doing anything else.
+ENTRY_POINTS = [
+    ("analyze", "ephem_analysis.analyze_main"),
+    ("record", "ephem_analysis.record_main"),
+    ("view", "ephem_analysis.view_main"),
+    ("world", "ephem_world.world_main"),
+    ("agents", "ephem_agent.agents_main"),
+    ("swarm", "ephem_bringup.swarm"),
+]
+
+
+def _parser(module: str, monkeypatch) -> argparse.ArgumentParser:
+    """The parser a main builds, caught as it parses --help."""
+    caught: list[argparse.ArgumentParser] = []
+    original = argparse.ArgumentParser.parse_args
+
+    def spy(self, *args, **kwargs):
+        caught.append(self)
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", spy)
+    with pytest.raises(SystemExit) as exit_info:
+        importlib.import_module(module).main(["--help"])
+    assert exit_info.value.code == 0
+    return caught[0]
+
+
+@pytest.mark.parametrize("name, module", ENTRY_POINTS, ids=[e[0] for e in ENTRY_POINTS])
+def test_help_explains_every_option_with_its_default(name, module, monkeypatch, capsys):
+    parser = _parser(module, monkeypatch)
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: {name}")
+    assert "``" not in text and ":class:" not in text and ":mod:" not in text, text
+    for action in parser._actions:
+        if "--help" in action.option_strings:
+            continue
+        option = action.option_strings[-1] if action.option_strings else action.dest
+        assert action.help, f"{name} {option}: no help text"
+        if action.default not in (None, False) and not action.required:
+            assert "default" in action.help, f"{name} {option}: default {action.default!r} not said"
