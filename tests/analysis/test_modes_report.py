@@ -25,7 +25,7 @@ def _condition(name, mode, knowledge, targets, per_trial_messages, duration=None
             for column in learned:
                 row[column] = 10 * k / 10
             rows.append(row)
-        spec = {"condition": name, "trial": t, "iterations": 1000, "kinds": kinds,
+        spec = {"condition": name, "trial": t, "seed": 1 + t, "iterations": 1000, "kinds": kinds,
                 "world": {"target_counts": [25, 25, 25, 25]},
                 "brain": {"memory_duration": duration, "memory_size": size, "learning_mode": mode,
                           "sharing": mode != "none"}}
@@ -58,8 +58,10 @@ def test_groups_table_and_findings(tmp_path):
     assert "### 1. Acting on an answer without keeping it (qra)" in report
     finding = report.split("### 3.")[1].split("### 4.")[0]
     assert "**Holds** (1 of 1 groups)" in finding  # eu: more knowledge, fewer messages per subtree
+    assert "final_knowledge +20.00 ± 0.00 (paired, n=4/4; holds)" in finding
     memory = report.split("### 7.")[1].split("###")[0]
-    assert "qru: unlimited minus T5K, size 4 = +10.0" in memory and "(holds)" in memory
+    # Same seeds: paired by seed; the synthetic trials differ by a constant, so the CI is 0 wide.
+    assert "qru: unlimited minus T5K, size 4 = +10.0 ± 0.0 Knowledge% (paired, n=4/4; holds)" in memory
     # The synthetic qra trials 1..3 rise above innate (their wobble): the rule catches it.
     assert "**Does not hold** in qra_U." in report
     flat = {"none_U": conditions["none_U"], "qra_U": _condition("qra_U", "qra", 10, 30, 100, trials=1,
@@ -75,3 +77,14 @@ def test_a_run_with_one_mode_gets_no_modes_report():
     one = {"T1K": _condition("T1K", "qru", 10, 20, 5, duration=1000, size=4)}
     assert not modes_compared(one)
     assert modes_compared({**one, "NL": _condition("NL", "none", 10, 5, 0, learned=())})
+
+
+def test_unpaired_conditions_fall_back_to_welch():
+    from ephem_analysis.modes_report import difference
+
+    a = _condition("eu_U", "eu", 60, 55, 100, trials=4)
+    b = _condition("qru_U", "qru", 40, 50, 100, trials=3)
+    diff, half, method = difference(a, b, "final_knowledge")
+    assert method == "Welch" and diff > 0 and half > 0
+    diff, half, method = difference(a, _condition("qru_U", "qru", 40, 50, 100, trials=4), "final_knowledge")
+    assert method == "paired" and diff == 20.0 and half == 0.0

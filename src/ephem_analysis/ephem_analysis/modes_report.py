@@ -159,23 +159,42 @@ class Comparison:
 
 COMPARISONS = (
     Comparison("Acting on an answer without keeping it (qra) collects more targets than no interaction (none).",
-               "mean targets (the targets curve averaged over the trial) of qra minus none: Welch 95 % CI above 0.",
+               "mean targets (the targets curve averaged over the trial) of qra minus none: 95 % CI above 0.",
                "qra", "none", (("mean_targets", 1),)),
     Comparison("Keeping what is received (qru) beats using it once (qra): more knowledge, more targets.",
-               "final Knowledge% and mean targets of qru minus qra: both Welch 95 % CIs above 0.",
+               "final Knowledge% and mean targets of qru minus qra: both 95 % CIs above 0.",
                "qru", "qra", (("final_knowledge", 1), ("mean_targets", 1))),
     Comparison("Eavesdropping (eu) spreads knowledge further and cheaper than asking alone (qru).",
-               "final Knowledge% of eu minus qru: Welch 95 % CI above 0; messages per subtree taken of eu "
+               "final Knowledge% of eu minus qru: 95 % CI above 0; messages per subtree taken of eu "
                "minus qru: CI below 0.", "eu", "qru", (("final_knowledge", 1), ("per_subtree", -1))),
     Comparison("Buffering overheard answers (ebu) spreads knowledge further and cheaper than asking alone (qru).",
-               "final Knowledge% of ebu minus qru: Welch 95 % CI above 0; messages per subtree taken of ebu "
+               "final Knowledge% of ebu minus qru: 95 % CI above 0; messages per subtree taken of ebu "
                "minus qru: CI below 0.", "ebu", "qru", (("final_knowledge", 1), ("per_subtree", -1))),
     Comparison("Grafting overheard answers at once (eu) gives more knowledge than buffering them until needed "
-               "(ebu).", "final Knowledge% of eu minus ebu: Welch 95 % CI above 0.", "eu", "ebu",
+               "(ebu).", "final Knowledge% of eu minus ebu: 95 % CI above 0.", "eu", "ebu",
                (("final_knowledge", 1),)),
     Comparison("Grafting overheard answers at once (eu) collects targets faster than buffering them (ebu).",
-               "mean targets of eu minus ebu: Welch 95 % CI above 0.", "eu", "ebu", (("mean_targets", 1),)),
+               "mean targets of eu minus ebu: 95 % CI above 0.", "eu", "ebu", (("mean_targets", 1),)),
 )
+
+
+def difference(a: Condition, b: Condition, figure: str) -> tuple[float, float, str]:
+    """(mean of a - b, 95 % CI half-width, method) of a per-trial figure.
+
+    Conditions of one experiment share their trials' seeds (common random
+    numbers: the same initial layouts), so when every seed of a has a trial
+    in b the trials are paired and the CI is Student's on the per-seed
+    differences; otherwise Welch's.
+    """
+    seeds_a = {t.spec.get("seed"): v for t, v in zip(a.trials, values(a, figure))}
+    seeds_b = {t.spec.get("seed"): v for t, v in zip(b.trials, values(b, figure))}
+    if None not in seeds_a and set(seeds_a) == set(seeds_b) and len(seeds_a) == len(a.trials) == len(b.trials):
+        diffs = [seeds_a[s] - seeds_b[s] for s in seeds_a]
+        if all(math.isfinite(d) for d in diffs):
+            mean, half, _ = mean_ci(diffs)
+            return mean, (0.0 if len(set(diffs)) == 1 and len(diffs) > 1 else half), "paired"
+    diff, half = welch(values(a, figure), values(b, figure))
+    return diff, half, "Welch"
 
 
 def _difference(group: Group, comparison: Comparison) -> tuple[list[str], bool] | None:
@@ -184,10 +203,11 @@ def _difference(group: Group, comparison: Comparison) -> tuple[list[str], bool] 
         return None
     parts, ok = [], True
     for figure, sign in comparison.figures:
-        diff, half = welch(values(a, figure), values(b, figure))
+        diff, half, method = difference(a, b, figure)
         passed = math.isfinite(diff) and math.isfinite(half) and sign * diff > half
         ok = ok and passed
-        parts.append(f"{figure} {diff:+.2f} ± {half:.2f}" + (" (holds)" if passed else " (does not hold)"))
+        parts.append(f"{figure} {diff:+.2f} ± {half:.2f} ({method}, n={len(a.trials)}/{len(b.trials)}; "
+                     + ("holds)" if passed else "does not hold)"))
     return parts, ok
 
 
@@ -197,7 +217,8 @@ def findings(groups: Sequence[Group]) -> list[str]:
         results = [(g, _difference(g, comparison)) for g in groups]
         results = [(g, r) for g, r in results if r is not None]
         lines += [f"### {number}. {comparison.claim}", "", f"Rule: {comparison.rule} Checked in every group "
-                  "that has both modes; holds if it holds in all of them, partly if in some.", ""]
+                  "that has both modes; holds if it holds in all of them, partly if in some. CIs: paired by seed (the "
+                  "conditions share their trials' seeds) when both have the same seeds, else Welch's.", ""]
         if not results:
             lines += ["Not tested: no group has both modes.", ""]
             continue
@@ -218,7 +239,7 @@ def memory_findings(groups: Sequence[Group]) -> list[str]:
         by_comp.setdefault(g.composition, {})[g.memory] = g
     lines = [f"### {len(COMPARISONS) + 1}. Ephemeral memory (T5K) costs knowledge in the modes that keep it.",
              "", "Rule: per mode, final Knowledge% with unlimited memory minus with the ephemeral setting: "
-             "Welch 95 % CI above 0 for qru, eu and ebu; none and qra keep nothing, so there the difference "
+             "95 % CI above 0 for qru, eu and ebu; none and qra keep nothing, so there the difference "
              "must be exactly 0.", ""]
     tested = False
     for comp, memories in by_comp.items():
@@ -231,11 +252,12 @@ def memory_findings(groups: Sequence[Group]) -> list[str]:
                 if u is None:
                     continue
                 tested = True
-                diff, half = welch(values(u, "final_knowledge"), values(c, "final_knowledge"))
+                diff, half, method = difference(u, c, "final_knowledge")
                 expected_zero = mode in ("none", "qra")
                 ok = (diff == 0.0) if expected_zero else (math.isfinite(half) and diff > half)
                 lines.append(f"- {comp}, {mode}: unlimited minus {memory} = {diff:+.1f} ± {half:.1f} "
-                             f"Knowledge% ({'holds' if ok else 'does not hold'})")
+                             f"Knowledge% ({method}, n={len(u.trials)}/{len(c.trials)}; "
+                             f"{'holds' if ok else 'does not hold'})")
     if not tested:
         lines.append("Not tested: no composition has both memory settings.")
     return lines + [""]
