@@ -198,3 +198,16 @@ def test_a_file_without_conditions_says_what_its_default_condition_is(tmp_path):
     assert "condition default (the file has no conditions: section, so its one condition is 'default')" \
         in str(error.value)
     assert load_experiment(write(tmp_path / "two.yaml", "")).condition_names() == ["default"]
+
+
+def test_exponent_floats_are_numbers_and_extends_errors_name_the_chain(tmp_path):
+    """PyYAML (YAML 1.1) reads 1e-3 as a string; the model's loader reads it as the number it is."""
+    config = write(tmp_path / "exp.yaml", "world: {dt: 5e-3}\nbrain: {comm_range: 2E+0}\n")
+    spec = load_experiment(config).spec(None)
+    assert (spec.world.dt, spec.brain.comm_range) == (0.005, 2.0)
+    write(tmp_path / "parent.yaml", "brain: {comm_rnage: 1}\n")
+    child = write(tmp_path / "child.yaml", "extends: parent.yaml\n")
+    with pytest.raises(ConfigError) as error:
+        load_experiment(child)
+    assert str(error.value) == (f"{child}: extends: {tmp_path / 'parent.yaml'}: brain.comm_rnage: unknown parameter; "
+                                "did you mean 'comm_range'?")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -44,8 +45,8 @@ def command(entry: str, config, tmp: Path, *extra: str) -> list[str]:
     return module(name, "--config", config, *out, *extra)
 
 
-def check(entry: str, args: list, keyword: str, timeout: float = 30) -> str:
-    """Run ``args``; it must fail at once with one line naming ``keyword`` and no traceback."""
+def check(entry: str, args: list, keyword: str, code: int | None = None, timeout: float = 30) -> str:
+    """Run ``args``; it must fail at once with one line naming ``keyword``, no traceback (and exit ``code``)."""
     try:
         done = subprocess.run([str(a) for a in args], capture_output=True, text=True, timeout=timeout,
                               stdin=subprocess.DEVNULL)
@@ -54,8 +55,8 @@ def check(entry: str, args: list, keyword: str, timeout: float = 30) -> str:
     text = done.stdout + done.stderr
     lines = [line for line in text.splitlines() if line.startswith(PREFIX[entry]) or " error: " in line]
     problems = []
-    if done.returncode == 0:
-        problems.append("exit 0")
+    if done.returncode == 0 or (code is not None and done.returncode != code):
+        problems.append(f"exit {done.returncode}")
     if "Traceback" in text:
         problems.append("traceback")
     if len(lines) != 1:
@@ -65,7 +66,7 @@ def check(entry: str, args: list, keyword: str, timeout: float = 30) -> str:
     return f"{entry} {[str(a) for a in args[2:]]}: {', '.join(problems)}\n{text}" if problems else ""
 
 
-def run_all(cases: list[tuple[str, list, str]]) -> list[str]:
+def run_all(cases: list[tuple]) -> list[str]:
     with ThreadPoolExecutor(4) as pool:
         return [p for p in pool.map(lambda case: check(*case), cases) if p]
 
@@ -201,3 +202,86 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
     print(f"\nFULL DISK: swarm exit {swarm.returncode}: {errors[0]!r}; recorder: {recorder_errors[0]!r}; "
           f"recovered {result.steps} steps ({result.message_count} messages); earlier bag intact")
     assert re.search(r"recover", recorder_errors[0])
+
+
+# --------------------------------------------------------------------------
+# Hostile config files (issue 15, "Bad inputs", the config-loading part): each one
+# error line and exit 2, quickly, whatever --config or extends: points at.
+
+
+def hostile_configs(tmp: Path) -> dict[str, tuple[Path, str]]:
+    """name -> (path to give as --config, keyword of the expected error line)."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    fifo = tmp / "fifo.yaml"
+    os.mkfifo(fifo)  # nobody ever writes to it: opening it for reading would block
+    files = {
+        "extends_fifo": f"extends: {fifo}\n",
+        "extends_zero": "extends: /dev/zero\n",
+        "deep": "[" * 100_000 + "]" * 100_000 + "\n",
+        "big": "# " + "x" * (2 << 20) + "\n",
+        "laughs": "".join(f"l{i}: &l{i} [{', '.join([f'*l{i - 1}' if i else 'x'] * 10)}]\n" for i in range(7)),
+    }
+    cases = {"fifo": (fifo, "not a regular file (a FIFO)"), "dev_zero": (Path("/dev/zero"), "not a regular file"),
+             "dev_urandom": (Path("/dev/urandom"), "not a regular file")}
+    keywords = {"extends_fifo": "extends: " + str(fifo), "extends_zero": "extends: /dev/zero",
+                "deep": "nested more than", "big": "too large", "laughs": "aliases are expanded"}
+    for name, text in files.items():
+        path = tmp / f"{name}.yaml"
+        path.write_text(text)
+        cases[name] = (path, keywords[name])
+    return cases
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize("entry", ENTRY_POINTS)
+def test_hostile_config_files_fail_fast_with_one_line(entry, tmp_path):
+    cases = [(entry, command(entry, path, tmp_path / name), keyword, 2)
+             for name, (path, keyword) in hostile_configs(tmp_path / "files").items()]
+    problems = run_all(cases)
+    assert not problems, "\n\n".join(problems)
+
+
+BAD_VALUES = {
+    "nan": ("brain: {comm_range: .nan}", "brain.comm_range: must be a finite number"),
+    "inf": ("world: {reach: .inf}", "world.reach: must be a finite number"),
+    "minus_inf": ("brain: {avoid_distance: -.inf}", "brain.avoid_distance: must be a finite number"),
+    "nan_in_list": ("world: {target_counts: [1, .nan, 1, 1]}", "world.target_counts[1]: must be an integer"),
+    "dt_huge": ("world: {dt: 1e+300}", "world.dt: must be <= 1"),
+    "dt_big": ("world: {dt: 1e+7}", "world.dt: must be <= 1"),
+    "dt_tiny": ("world: {dt: 1e-12}", "world.dt: must be >= 0.0001"),
+    "dt_nan": ("world: {dt: .nan}", "world.dt: must be a finite number"),
+    "escaped": ("conditions: {'../../escaped': {}}", "'../../escaped' is not a valid condition name"),
+    "slash": ("conditions: {'a/b': {}}", "'a/b' is not a valid condition name"),
+    "dot": ("conditions: {'..': {}}", "'..' is not a valid condition name"),
+}
+
+
+def test_nan_inf_dt_and_path_like_condition_names_are_refused(tmp_path):
+    """Every "> 0" check refuses NaN and infinities; dt has bounds; a condition never names a path."""
+    from ephem_core.config import load_experiment
+    from ephem_core.errors import ConfigError
+
+    for name, (text, keyword) in BAD_VALUES.items():
+        config = tmp_path / f"{name}.yaml"
+        config.write_text(f"extends: {DEMO}\n{text}\n")
+        with pytest.raises(ConfigError) as error:
+            load_experiment(config)
+        assert keyword in str(error.value), (name, str(error.value))
+    for override in ("brain.comm_range=nan", "world.reach=inf", "brain.deliver_radius=-inf", "world.dt=1e300"):
+        with pytest.raises(ConfigError, match="must be"):
+            load_experiment(DEMO, [override])
+
+
+@pytest.mark.timeout(120)
+def test_an_escaping_condition_writes_nothing_outside_out(tmp_path):
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    config = work / "escape.yaml"
+    config.write_text(f"extends: {DEMO}\ntrial: {{iterations: 100}}\nconditions: {{'../../escaped': {{}}}}\n")
+    out = work / "out"
+    cases = [("sweep", module("ephem_bringup.sweep", config, "--out", out, "--no-analysis"), "escaped", 2),
+             ("swarm", module("ephem_bringup.swarm", "--config", config, "--out", out), "escaped", 2)]
+    problems = run_all(cases)
+    assert not problems, "\n\n".join(problems)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == [
+        Path("a"), Path("a/b"), Path("a/b/escape.yaml")]

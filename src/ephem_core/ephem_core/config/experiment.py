@@ -224,6 +224,9 @@ def _merged_settings(path: Path, seen: tuple[Path, ...]) -> tuple[dict[str, Any]
             raise ConfigError(f"{path}: extends chain longer than {MAX_EXTENDS} files")
         if not parent.exists():
             raise ConfigError(f"{path}: extends: {parent}: no such config file")
-        base, _ = _merged_settings(parent, chain)
+        try:
+            base, _ = _merged_settings(parent, chain)
+        except ConfigError as error:
+            raise ConfigError(f"{path}: extends: {error}") from None
     own = {k: v for k, v in data.items() if k in SETTINGS and v is not None}
     return merge(base, own), data

@@ -10,6 +10,7 @@ nested aliases expand to billions of nodes once merged.
 from __future__ import annotations
 
 import os
+import re
 import stat
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,12 +27,20 @@ MAX_DEPTH = 50  # nesting of mappings and lists; ours nest 3 deep
 MAX_NODES = 100_000  # scalars, mappings and lists after aliases are expanded
 
 
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads ``1e-3`` and ``1e+7`` as numbers (YAML 1.2; PyYAML's 1.1 wants ``1.0e-3``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
 def read_config_file(path: Path) -> Any:
     """The YAML content of ``path`` (None for an empty file); ConfigError for anything else."""
     text = _read_text(path)
     _check_depth(text, path)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)  # a SafeLoader: no arbitrary objects
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML ({_one_line(error)})") from None
     except RecursionError:  # pragma: no cover - _check_depth refuses such nesting first
