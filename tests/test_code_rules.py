@@ -44,9 +44,8 @@ def test_no_module_over_400_lines():
     assert long == {}, f"split these (at most {MAX_LINES} lines each): {long}"
 
 
-# Every package's __init__ names its public API. (ephem_core.config joins
-# once its owner's rewrite has landed.)
-PACKAGES = ["ephem_core", "ephem_core.ros", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_analysis.bags",
+# Every package's __init__ names its public API.
+PACKAGES = ["ephem_core", "ephem_core.config", "ephem_core.ros", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_analysis.bags",
             "ephem_analysis.report", "ephem_bringup", "ephem_bringup.sweep"]
 
 
