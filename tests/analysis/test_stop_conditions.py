@@ -13,7 +13,7 @@ import io
 import pytest
 from analysis_helpers import DEMO
 
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_core.errors import ConfigError
 
 STOPPING = """\

@@ -6,7 +6,7 @@ import pytest
 
 from ephem_analysis.bags import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 from .swarm_helpers import ROOT, finish, module
 
