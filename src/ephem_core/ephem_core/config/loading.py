@@ -27,10 +27,9 @@ MAX_DEPTH = 50  # nesting of mappings and lists; ours nest 3 deep
 MAX_NODES = 100_000  # scalars, mappings and lists after aliases are expanded
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1e-3`` and ``1e+7`` as numbers (YAML 1.2; PyYAML's 1.1 wants ``1.0e-3``)."""
-
-
+# A SafeLoader that also reads ``1e-3`` and ``1e+7`` as numbers (YAML 1.2; PyYAML's 1.1 wants ``1.0e-3``).
+# Made with type(): PyYAML has no type information, and mypy refuses a class statement on Any.
+_Loader: Any = type("_Loader", (yaml.SafeLoader,), {})
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
 
