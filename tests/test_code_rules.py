@@ -65,6 +65,17 @@ def test_package_exports_its_public_api(package):
         assert value is not None
 
 
+@pytest.mark.parametrize("package", ["ephem_core", "ephem_core.ros"])
+def test_a_package_of_modules_exports_every_module(package):
+    """ephem_core's public API is its modules: every one of them is in ``__all__``."""
+    import importlib
+
+    folder = ROOT / "src" / "ephem_core" / Path(*package.split("."))
+    modules = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
+    modules += sorted(p.name for p in folder.iterdir() if (p / "__init__.py").is_file())
+    assert sorted(importlib.import_module(package).__all__) == sorted(modules)
+
+
 def test_importing_a_package_imports_none_of_its_modules():
     """``import ephem_agent.codec`` must not pay for the brain: the exports resolve on first use."""
     code = ("import sys, ephem_agent, ephem_world, ephem_analysis, ephem_bringup\n"
