@@ -154,6 +154,7 @@ def test_graph_names_and_types(ros_domain, processes, transport):
                 expected_topics[f"/robot_{i}/command"] = "ephem_interfaces/msg/Command"
             expected_topics[f"/robot_{i}/knowledge"] = "ephem_interfaces/msg/KnowledgeState"
             expected_topics[f"/robot_{i}/tree"] = "std_msgs/msg/String"
+            expected_topics[f"/robot_{i}/knowledge/latest"] = "ephem_interfaces/msg/KnowledgeState"
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             names = set(node.get_node_names())

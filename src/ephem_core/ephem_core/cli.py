@@ -64,11 +64,70 @@ def add_transport_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """Our own arguments, and the ``--ros-args ...`` tail that rclpy parses."""
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        return argv[:i], argv[i:]
-    return argv, []
+    """Our own arguments, and the ``--ros-args ...`` tail that rclpy parses.
+
+    ROS parameters in the tail (``-p KEY:=VALUE``, ``--param KEY:=VALUE``,
+    ``--params-file FILE``) mean what ``--set KEY=VALUE`` means: they join our
+    own arguments as ``--set`` options (after any given there), so an unknown
+    key is refused like an unknown ``--set`` key, never silently ignored; the
+    rest of the tail (remappings, log levels, ...) goes to rclpy.
+    """
+    if "--ros-args" not in argv:
+        return argv, []
+    i = argv.index("--ros-args")
+    own, tail = list(argv[:i]), argv[i:]
+    ros: list[str] = []
+    j = 0
+    while j < len(tail):
+        arg = tail[j]
+        if arg in ("-p", "--param", "--params-file"):
+            if j + 1 >= len(tail):
+                raise ConfigError(f"--ros-args {arg}: needs a value")
+            value = tail[j + 1]
+            texts = _params_file_overrides(value) if arg == "--params-file" else [_param_override(arg, value)]
+            own += [option for text in texts for option in ("--set", text)]
+            j += 2
+            continue
+        ros.append(arg)
+        j += 1
+    return own, ros
+
+
+def _param_override(option: str, text: str) -> str:
+    key, sep, value = text.partition(":=")
+    if not sep or not key:
+        raise ConfigError(f"--ros-args {option} {text}: expected KEY:=VALUE, e.g. -p brain.comm_range:=2.0")
+    return f"{key}={value}"
+
+
+def _params_file_overrides(path: str) -> list[str]:
+    """``--set`` texts of a ROS parameters file: every ``ros__parameters`` section (any node name), nested keys dotted."""
+    import json
+
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as handle:
+            document = yaml.safe_load(handle)
+    except OSError as error:
+        raise ConfigError(f"--params-file {path}: cannot read ({error.strerror or error})") from None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"--params-file {path}: not YAML ({error})") from None
+    if not isinstance(document, dict) or not all(isinstance(v, dict) and "ros__parameters" in v
+                                                  for v in document.values()):
+        raise ConfigError(f"--params-file {path}: expected NODE: {{ros__parameters: {{KEY: VALUE, ...}}}}")
+    texts: list[str] = []
+
+    def flatten(prefix: str, values: object) -> None:
+        if isinstance(values, dict):  # nested keys are dotted, as ROS itself reads them
+            for key, value in values.items():
+                flatten(f"{prefix}.{key}" if prefix else str(key), value)
+        else:
+            texts.append(f"{prefix}={json.dumps(values)}")
+
+    for section in document.values():
+        flatten("", section["ros__parameters"])
+    return texts
 
 
 def run_main(main: Callable[[list[str]], int], argv: list[str] | None = None) -> None:
