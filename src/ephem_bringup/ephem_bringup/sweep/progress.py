@@ -45,6 +45,7 @@ class Progress:
         self.running: dict[str, int] = {}
         self.start = time.monotonic()
         self.last_print = 0.0
+        self.shown_since_finish = False  # the status line is in the log after the last finished trial
 
     def step(self, name: str, done: int, total: int) -> None:
         """A running trial (on any worker) has done ``done`` of its ``total`` steps."""
@@ -59,6 +60,7 @@ class Progress:
         self.done_steps += planned_steps
         if not outcome.ok:
             self.failed += 1
+        self.shown_since_finish = False
         if self.tty:
             self.say(trial_line(outcome))
             self.show(force=True)
@@ -89,6 +91,7 @@ class Progress:
                           or not (self.done_trials or any(self.running.values()))):
             return
         self.last_print = now
+        self.shown_since_finish = True
         if self.tty:
             self.stream.write("\r\033[K" + self.line())
         else:
@@ -99,7 +102,7 @@ class Progress:
         """End the status line (on a terminal), or print it a last time (in a log)."""
         if self.tty:
             self.stream.write("\n")
-        elif self.done_trials:
+        elif self.done_trials and not self.shown_since_finish:
             self.stream.write(self.line() + "\n")
         self.stream.flush()
 
