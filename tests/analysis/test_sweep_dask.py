@@ -26,7 +26,8 @@ from ephem_bringup import sweep
 from ephem_bringup.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
-ITERATIONS = 2000  # long enough (most of a second a trial) to kill a worker in the middle of one
+ITERATIONS = 1500  # long enough (half a second a trial on a quiet machine) to kill a worker in the middle of one
+# The timeouts below only guard against hangs: on a loaded 2-core machine one of these tests takes minutes.
 TWO_BY_TWO = """\
 extends: {demo}
 trial: {{iterations: {iterations}, trials: 2}}
@@ -38,12 +39,13 @@ TRIALS = [f"{c}/{c}_trial{t:02d}" for c in ("T1K", "NL") for t in (0, 1)]
 
 
 def analysis_csvs(run_dir: Path) -> dict[str, str]:
-    """Every CSV of the run's analysis, by path below analysis/ (the tables, not the plots)."""
+    """Every CSV of the run's analysis, by path below analysis/, the run folder's path in them as RUN_DIR."""
     from ephem_analysis.analyze import analyze_run
 
     out = run_dir / "analysis"
     analyze_run(run_dir, out, quiet=True)
-    csvs = {str(p.relative_to(out)): p.read_text(encoding="utf-8") for p in sorted(out.rglob("*.csv"))}
+    csvs = {str(p.relative_to(out)): p.read_text(encoding="utf-8").replace(str(run_dir.resolve()), "RUN_DIR")
+            for p in sorted(out.rglob("*.csv"))}
     assert csvs, f"no CSV in {out}"
     return csvs
 
@@ -74,7 +76,7 @@ def local_csvs(tmp_path_factory, two_by_two) -> dict[str, str]:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(600)
 def test_local_cluster_equals_the_local_sweep(two_by_two, local_csvs, tmp_path, capsys):
     run = tmp_path / "run"
     assert sweep.main([str(two_by_two), "--out", str(run), "--dask", "local:2", "--no-analysis"]) == 0
@@ -86,7 +88,7 @@ def test_local_cluster_equals_the_local_sweep(two_by_two, local_csvs, tmp_path, 
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(180)
+@pytest.mark.timeout(600)
 def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_csvs, tmp_path):
     """SIGKILL the worker process writing a trial: Dask reruns the trial elsewhere, the half bag never counts."""
     run = tmp_path / "run"
@@ -121,7 +123,7 @@ def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(600)
 def test_resume_after_the_client_is_interrupted(two_by_two, local_csvs, tmp_path, processes):
     run = tmp_path / "run"
     log = (tmp_path / "client.log").open("w")
@@ -167,7 +169,7 @@ def lan():
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(600)
 def test_scheduler_and_two_workers_on_three_hosts_stream_the_bags_back(two_by_two, local_csvs, tmp_path,
                                                                        processes, lan):
     (scheduler_host, scheduler_ip), *workers = lan
@@ -194,7 +196,7 @@ def test_scheduler_and_two_workers_on_three_hosts_stream_the_bags_back(two_by_tw
     with client_log.open("w") as out:
         client = subprocess.run(["ip", "netns", "exec", scheduler_host, sys.executable, "-m", "ephem_bringup.sweep",
                                  str(two_by_two), "--out", str(run), "--dask", address, "--no-analysis"],
-                                stdout=out, stderr=subprocess.STDOUT, env=env, timeout=200)
+                                stdout=out, stderr=subprocess.STDOUT, env=env, timeout=500)
     text = client_log.read_text()
     every_log = text + "".join(p.read_text() for p in logs.iterdir())
     assert client.returncode == 0, every_log

@@ -62,7 +62,7 @@ def _connect(target: DaskTarget) -> tuple[Any, Any]:
         # One thread per worker: a trial is pure Python, two in one process would share the GIL.
         # Quiet workers: a failed trial comes back as its outcome; the rest is shutdown chatter.
         cluster = LocalCluster(n_workers=target.local_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL,
+                               dashboard_address=":0", silence_logs=logging.CRITICAL,
                                preload=["ephem_bringup.sweep.dask_task"])
         return Client(cluster), cluster
     try:
