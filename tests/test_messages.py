@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from ephem_core import batch
 from ephem_core import messages as core
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,7 +27,7 @@ def msg_field_names(path: Path) -> list[str]:
 
 @pytest.mark.parametrize("msg", sorted(p.stem for p in MSG_DIR.glob("*.msg")))
 def test_dataclass_has_every_field_of_its_msg(msg):
-    cls = getattr(core, msg)
+    cls = getattr(core, msg, None) or getattr(batch, msg)  # the batch transport's in ephem_core.batch
     expected: list[str] = []
     for name in msg_field_names(MSG_DIR / f"{msg}.msg"):
         expected += RENAMED.get((msg, name), (name,))
@@ -35,8 +36,8 @@ def test_dataclass_has_every_field_of_its_msg(msg):
 
 def test_every_msg_has_a_dataclass():
     assert sorted(p.stem for p in MSG_DIR.glob("*.msg")) == sorted(
-        ["Command", "KnowledgeQuery", "KnowledgeResponse", "KnowledgeState", "Observation", "WorldEvent",
-         "WorldState"])
+        ["Command", "CommandBatch", "KnowledgeQuery", "KnowledgeResponse", "KnowledgeState", "Observation",
+         "ObservationBatch", "WorldEvent", "WorldState"])
 
 
 LONG_REASON = "bad subtree: unknown behaviour " + "'x" * 400 + "' (at position 9)"

@@ -11,6 +11,7 @@ sorts the inbox canonically, so the arrival order over DDS cannot matter.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -26,7 +27,7 @@ from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.experiment import TrialSettings
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 
 # Knowledge messages are kept only for steps this close to the robot's own:
 # a flood stamped far in the past or future cannot grow the buffer.
@@ -39,18 +40,24 @@ QUERIES_PER_STEP = 4
 
 class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
-                 recorder: bool = False, clock_of: Node | None = None):
+                 recorder: bool = False, clock_of: Node | None = None,
+                 send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
         # parameters are fixed by its trial anyway.
-        # Simulated time: the node's clock follows /clock. Nodes sharing a
-        # process share one /clock subscription (``clock_of``, the first
-        # node's time source drives every clock attached to it): 50
-        # subscriptions would cost 50 Python callbacks per step.
-        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None)],
+        # Simulated time (per-robot transport): the node's clock follows
+        # /clock. Nodes sharing a process share one /clock subscription
+        # (``clock_of``, the first node's time source drives every clock
+        # attached to it): 50 subscriptions would cost 50 Python callbacks per
+        # step. With the batch transport (``send_command``, a host node drives
+        # the robot) the step of each observation is the robot's time and
+        # nothing reads the node's clock: no /clock at all, which saves the
+        # process a DDS wake-up and a loop over its robots' clocks every step.
+        hosted = send_command is not None
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None and not hosted)],
                          start_parameter_services=False)
-        if clock_of is not None:
+        if clock_of is not None and not hosted:
             clock_of._time_source.attach_clock(self.get_clock())
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
         self.max_seq = QUERIES_PER_STEP * len(settings.robot_names)
@@ -64,19 +71,27 @@ class AgentNode(Node):
         self.barrier_timeouts = 0
         self.tree_text = ""
 
-        self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
+        # The batch transport (docs/lockstep.md): the agents process's host node
+        # hands this robot its observation and sends its command with the others'.
+        self.index = index
+        self.send_command = send_command
+        self.pub_command = None
+        if send_command is None:  # --transport per-robot
+            self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
         self.pub_query = self.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
         self.pub_response = self.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
         self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_latest = self.create_publisher(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
-        self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response, qos.KNOWLEDGE)
+        self.sub_query = self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
+        self.sub_response = self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
+                                                     qos.KNOWLEDGE)
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.05, self.on_barrier_timer, clock=steady)
+        if not hosted:  # the host runs one barrier timer for all its robots
+            self.create_timer(0.05, self.on_barrier_timer, clock=steady)
         self.publish_tree()
         # Ready = every reader of what this robot publishes is matched (all
         # robots and the recorder on the knowledge topics, the recorder on
@@ -85,16 +100,33 @@ class AgentNode(Node):
         # message of the trial is sent before its readers are connected.
         self.listeners = len(settings.robot_names) + (1 if recorder else 0)
         self.recorder = recorder
+        self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
-    def on_ready_check(self) -> None:
-        if (self.pub_query.get_subscription_count() >= self.listeners
+    def connected(self) -> bool:
+        """Every reader of what this robot publishes is matched, and so is every robot's writer it reads.
+
+        Both ends: DDS matches a pair on each side separately, and a message
+        that reaches a reader before the reader has matched its writer is
+        lost to a volatile reader (seen with 200 robots: the barrier then
+        waits for a message that never comes).
+        """
+        robots = len(self.index_of)
+        return (self.pub_query.get_subscription_count() >= self.listeners
+                and self.pub_response.get_subscription_count() >= self.listeners
+                and self.sub_query.get_publisher_count() >= robots
+                and self.sub_response.get_publisher_count() >= robots
                 and self.pub_response.get_subscription_count() >= self.listeners
                 and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
-                and self.pub_command.get_subscription_count() >= 1):
+                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1))
+
+    def on_ready_check(self) -> None:
+        if self.connected():
             self.destroy_timer(self.ready_timer)
-            self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
-                                     qos.STEP)
+            self.ready = True
+            if self.pub_command is not None:
+                self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
+                                         qos.STEP)
 
     # -------------------------------------------------------------- callbacks
 
@@ -134,14 +166,18 @@ class AgentNode(Node):
         self.try_step()
 
     def on_observation(self, message: ros.Observation) -> None:
-        if message.step <= self.last_step:
+        self.observe(convert.observation_from_ros(message))
+
+    def observe(self, observation: Observation) -> None:
+        """The world's observation for a step (its ``knowledge_sent``: what every robot sent in the one before)."""
+        if observation.step <= self.last_step:
             return  # a repeat of a step already done
         if self.pending is None:
             self.pending_since = time.monotonic()
         # else: the world moved on without us (we were too slow or restarted);
         # take the newer step, and keep the barrier clock running.
-        self.pending = convert.observation_from_ros(message)
-        self.pending_sent = message.knowledge_sent.tolist()
+        self.pending = observation
+        self.pending_sent = observation.knowledge_sent
         self.try_step()
 
     def on_barrier_timer(self) -> None:
@@ -200,7 +236,10 @@ class AgentNode(Node):
                 self.pub_state.publish(message)
             self.pub_latest.publish(messages[-1])
             self.publish_tree()
-        self.pub_command.publish(convert.command_to_ros(command))
+        if self.pub_command is None:
+            self.send_command(self.index, command)
+        else:
+            self.pub_command.publish(convert.command_to_ros(command))
 
     def publish_tree(self) -> None:
         text = self.brain.tree_text()

@@ -24,11 +24,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS, add_transport_argument, add_trial_arguments, run_main
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_core.config.trial import load_experiment
+from ephem_bringup.discovery import DiscoveryServer
 
 
 POLL = 0.2  # s between looks at the children while the world is quiet
@@ -169,8 +170,14 @@ def run_trial_ros(
     command_timeout: float = COMMAND_TIMEOUT,
     log_dir: str | Path | None = None,
     quiet: bool = False,
+    transport: str = TRANSPORTS[0],
+    discovery_server: str | None = None,
 ) -> None:
-    """Run one ROS trial to completion; raises SwarmError if a part failed."""
+    """Run one ROS trial to completion; raises SwarmError if a part failed.
+
+    ``discovery_server``: an address to run a Fast DDS discovery server on
+    for this trial (``ephem_bringup.discovery``), every process its client.
+    """
     experiment = load_experiment(config)
     spec = experiment.spec(condition, trial, iterations)
     check_domain_id(domain_id)
@@ -184,18 +191,27 @@ def run_trial_ros(
     processes = Processes()
     interrupted = False
     log_error = ""
+    server = None
+    world_env = env
+    if discovery_server is not None:
+        server = DiscoveryServer(discovery_server, logs / "discovery.log").__enter__()
+        env.update(server.environment)
+        # per-robot: the world reads the knowledge topics' readers off the graph
+        world_env = dict(env, ROS_SUPER_CLIENT="TRUE") if transport == "per-robot" else env
     try:
         if bag_path is not None:
             processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
                                          "--storage", storage], env, logs / "recorder.log")
         recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
-            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording],
+            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
+                                                "--transport", transport],
                             env, logs / f"agents{i}.log")
-        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout)]
+        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
+                      "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
-        world = processes.start_piped("world", world_args, env)
+        world = processes.start_piped("world", world_args, world_env)
         relay(world, processes, logs / "world.log", spec.name, quiet)
         if not quiet and sys.stderr.isatty():
             print(file=sys.stderr)
@@ -205,9 +221,14 @@ def run_trial_ros(
         log_error = f"cannot write the logs in {logs} ({error.strerror or error})"
     finally:
         names = [n for n in processes.procs if n.startswith("agents")]
-        processes.stop(["world", *names])
+        # An agents process takes its robot nodes down one by one, each
+        # endpoint's removal announced to every participant: seconds per
+        # hundred robots on a loaded machine, before it would be killed.
+        processes.stop(["world", *names], timeout=10.0 + 0.1 * len(spec.kinds))
         time.sleep(0.5)  # let the recorder take the last messages off the wire
         processes.stop(["recorder"])
+        if server is not None:
+            server.stop()
     # Ctrl-C reaches the whole process group: a child that ended by SIGINT
     # before we saw ours is the same interruption, not a failure.
     if interrupted or processes.interrupted_by_user():
@@ -218,16 +239,21 @@ def run_trial_ros(
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
-    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs")
-    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into")
+    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs (default runs/swarm)")
+    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into (default 1)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID of every process of the trial, 0..101 (default: $ROS_DOMAIN_ID or 0)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                        help="seconds the world waits for a robot's command before treating it as idle")
-    parser.add_argument("--no-record", action="store_true", help="run without a recorder")
+                        help=f"seconds the world waits for a robot's command before treating it as idle "
+                             f"(default {COMMAND_TIMEOUT:g})")
+    parser.add_argument("--no-record", action="store_true", help="run without a recorder (default: record)")
+    add_transport_argument(parser)
+    parser.add_argument("--discovery-server", nargs="?", const="127.0.0.1", metavar="ADDRESS",
+                        help="run a Fast DDS discovery server for the trial (on ADDRESS, default 127.0.0.1) and "
+                             "make every process its client: start-up of large swarms (docs/performance.md)")
     args = parser.parse_args(argv)
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
@@ -254,7 +280,8 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
         run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
-                      args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+                      args.agent_processes, args.storage, args.command_timeout, log_dir=out,
+                      transport=args.transport, discovery_server=args.discovery_server)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

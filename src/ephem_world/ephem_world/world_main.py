@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, run_main, split_ros_args
 from ephem_core.errors import ConfigError
 
 from ephem_core.config.trial import load_experiment
@@ -18,15 +18,16 @@ from ephem_core.config.trial import load_experiment
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                        help="seconds to wait for a robot's command before treating it as idle")
+                        help=f"seconds to wait for a robot's command before treating it as idle (default {COMMAND_TIMEOUT:g})")
     parser.add_argument("--start-timeout", type=float, default=None,
                         help="seconds to wait for every robot to connect (default: 60 + 0.5 per robot; "
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until a recorder listens")
+                        help="do not start until a recorder listens (default: start at once)")
+    add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
         if getattr(args, name) is not None and getattr(args, name) <= 0:
@@ -40,7 +41,7 @@ def main(argv: list[str]) -> int:
 
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
-    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder)
+    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, transport=args.transport)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")
