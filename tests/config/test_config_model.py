@@ -132,6 +132,11 @@ def test_set_types_nested_keys_and_precedence():
     assert load_experiment(STUDY, ["brain.memory_size=3"]).spec("M1").brain.memory_size == 3  # --set wins
     assert load_experiment(DEMO, ["world.target_counts=2,2,2,2"]).spec(None).world.target_counts == (2, 2, 2, 2)
     assert load_experiment(DEMO, ["trial.robots={I: 1, M: 2}"]).spec(None).kinds == ("I", "M", "M")
+    flags = load_experiment(DEMO, ["brain.ask_when_full=yes", "brain.memory_size=null", "trial.stop_at_delivered=50"])
+    spec = flags.spec(None)
+    assert (spec.brain.ask_when_full, spec.brain.memory_size, spec.stop_at_delivered) == (True, None, 50.0)
+    with pytest.raises(ConfigError, match="--set brain.ask_when_full=maybe: must be true or false"):
+        load_experiment(DEMO, ["brain.ask_when_full=maybe"])
 
 
 @pytest.mark.parametrize(("override", "fragment"), [
