@@ -125,13 +125,14 @@ def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
 
     from ephem_bringup.engine import run_trial
     from ephem_bringup.sweep import trial as sweep_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     domains = []
 
-    def launcher(config, condition, trial, bag, domain_id, iterations, storage, log_dir, quiet):  # records what sweep asked for
+    def launcher(config, condition, trial, bag, domain_id, iterations, storage, log_dir, quiet,
+                 overrides=()):  # records what sweep asked for
         domains.append(domain_id)
-        spec = load_experiment(config).spec(condition, trial, iterations)
+        spec = load_experiment(config, overrides).spec(condition, trial, iterations)
         with BagWriter(bag, spec.to_dict()) as writer:
             run_trial(spec, sinks=[writer])
 

@@ -33,7 +33,7 @@ extends: {demo}
 trial: {{iterations: {iterations}, trials: 2}}
 conditions:
   T1K: {{brain: {{memory_duration: 100}}}}
-  NL:  {{brain: {{sharing: false}}}}
+  NL:  {{brain: {{learning_mode: none}}}}
 """
 TRIALS = [f"{c}/{c}_trial{t:02d}" for c in ("T1K", "NL") for t in (0, 1)]
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial, run_main,
+                            split_ros_args)
 from ephem_core.errors import ConfigError
-from ephem_core.config.experiment import load_experiment_file
 from ephem_core.seeding import robot_seeds
 
 
@@ -49,16 +49,8 @@ def main(argv: list[str]) -> int:
                         help="do not start until a recorder listens to this robot's topics (default: start at once)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
-    experiment = load_experiment_file(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    settings = experiment.trial_settings(condition, args.trial, args.iterations)
-    indices = parse_robots(args.robots, len(settings.kinds))
-    try:  # the world's checks live in ephem_world; installed with ephem, they run here too
-        from ephem_core.config.trial import trial_spec
-    except ImportError:  # an agents-only install: a bad world section shows in the world process
-        pass
-    else:
-        trial_spec(settings, experiment.path.name)
+    spec = load_trial(args)
+    indices = parse_robots(args.robots, len(spec.kinds))
     if args.barrier_timeout <= 0:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
 
@@ -66,13 +58,13 @@ def main(argv: list[str]) -> int:
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
 
-    seeds = robot_seeds(settings.seed, len(settings.kinds))
+    seeds = robot_seeds(spec.seed, len(spec.kinds))
     ros_spin.init("agents", ros_args)
-    host = AgentsHost(indices, len(settings.kinds)) if args.transport == "batch" else None
+    host = AgentsHost(indices, len(spec.kinds)) if args.transport == "batch" else None
     send = host.send_command if host is not None else None
 
     def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=clock_of,
+        return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=clock_of,
                          send_command=send)
 
     first = robot(indices[0])

@@ -68,7 +68,7 @@ def claimed_domain(base: int) -> Iterator[int]:
 
 def _ros_spec_problem(job: TrialJob) -> str:
     """Why this worker's copy of the experiment file would not give the job's trial ('' if it would)."""
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
     from ephem_core.errors import EphemError
 
     host = socket.gethostname()
@@ -76,7 +76,7 @@ def _ros_spec_problem(job: TrialJob) -> str:
         return (f"{job.name}: the worker on {host} has no {job.experiment} (the ros backend's processes read it: "
                 "give the workers the workspace at the same path)")
     try:
-        spec = load_experiment(job.experiment).spec(job.spec.condition, job.spec.trial, job.spec.iterations)
+        spec = load_experiment(job.experiment, job.overrides).spec(job.spec.condition, job.spec.trial, job.spec.iterations)
     except EphemError as error:
         return f"{job.name}: on {host}: {error}"
     differences = spec_differences(spec.to_dict(), job.spec.to_dict())

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 from ephem_bringup.sweep.jobs import DOMAIN_BASE, Backend, Storage, TrialJob, TrialOutcome, plan_jobs
 from ephem_bringup.sweep.layout import SweepError, is_finished, lock_run_dir, tidy_partials, write_manifest
@@ -26,14 +27,17 @@ def run_sweep(
     command: str | None = None,
     domain_base: int = DOMAIN_BASE,
     dask: str | None = None,
+    overrides: Sequence[str] = (),
 ) -> list[TrialOutcome]:
     """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped).
 
     ``dask`` is a scheduler address (``tcp://host:8786``) or ``local:N``;
-    without it the trials run here, ``jobs`` at a time.
+    without it the trials run here, ``jobs`` at a time. ``overrides`` are
+    ``--set KEY=VALUE`` texts (ephem_core.config.overrides), given to every trial.
+>>>>>>> main
     """
     backend, storage = Backend(backend), Storage(storage)
-    experiment = load_experiment(experiment_path)
+    experiment = load_experiment(experiment_path, overrides)
     specs = experiment.all_specs(conditions, trials, iterations)
     target = None
     if dask is not None:
@@ -50,7 +54,7 @@ def run_sweep(
         todo = [s for s in specs if not is_finished(run_dir, s)]
         write_manifest(run_dir, experiment_path, specs, backend.value, storage.value, command,
                        "local" if target is None else f"dask {target}")
-        work = plan_jobs(todo, run_dir, experiment_path, backend, storage, domain_base)
+        work = plan_jobs(todo, run_dir, experiment_path, backend, storage, domain_base, tuple(overrides))
         progress = Progress(len(todo), sum(s.iterations for s in todo), len(specs) - len(todo), stream)
         outcomes: list[TrialOutcome] = []
 

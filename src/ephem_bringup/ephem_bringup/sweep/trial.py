@@ -90,5 +90,5 @@ def _run_ros(job: TrialJob, into: Path, domain_id: int, logs: Path) -> list[dict
     # The launcher gives ROS_DOMAIN_ID to its child processes only: this
     # process (perhaps a Dask worker running other trials) keeps its own.
     run_trial_ros(str(job.experiment), spec.condition, spec.trial, str(into), domain_id, spec.iterations,
-                  storage=job.storage.value, log_dir=str(logs), quiet=True)
+                  storage=job.storage.value, log_dir=str(logs), quiet=True, overrides=job.overrides)
     return read_bag(into).rows
