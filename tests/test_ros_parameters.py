@@ -61,3 +61,25 @@ def test_an_unknown_parameter_is_refused(module):
     assert out.returncode == 2, out.stderr
     assert out.stderr.startswith("error: ") and "memory_duraton" in out.stderr and "memory_duration" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_the_world_node_declares_its_effective_config(ros_domain):
+    """``ros2 param get /world brain.comm_range`` gives what the trial runs with, and it is read-only."""
+    code = (
+        "import rclpy\n"
+        "from ephem_core.config import load_experiment\n"
+        "from ephem_world.world_node import WorldNode\n"
+        f"spec = load_experiment({THREE!r}, ['brain.comm_range=1.5']).spec(None, 0, None)\n"
+        "rclpy.init()\n"
+        "node = WorldNode(spec)\n"
+        "print(node.get_parameter('brain.comm_range').value, node.get_parameter('world.target_counts').value.tolist()"
+        " if hasattr(node.get_parameter('world.target_counts').value, 'tolist')"
+        " else list(node.get_parameter('world.target_counts').value), node.get_parameter('trial').value)\n"
+        "from rclpy.parameter import Parameter\n"
+        "print(node.set_parameters([Parameter('brain.comm_range', value=9.0)])[0].successful)\n"
+        "node.destroy_node(); rclpy.shutdown()\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env=ros_domain.env, stdin=subprocess.DEVNULL)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:2] == ["1.5 [3, 3, 3, 3] 0", "False"]

@@ -22,6 +22,7 @@ from rosgraph_msgs.msg import Clock
 from ephem_core.ros import convert
 from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS
 from ephem_core.ros import qos
+from ephem_core.ros.params import declare_read_only
 from ephem_core import topics
 from ephem_core.messages import Command, WorldEvent
 from ephem_interfaces import msg as ros
@@ -43,6 +44,7 @@ class WorldNode(Node):
         transport: str = TRANSPORTS[0],
     ):
         super().__init__("world")
+        declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
