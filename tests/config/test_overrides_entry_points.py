@@ -59,3 +59,17 @@ def test_swarm_passes_set_to_every_process(ros_domain, processes, tmp_path):
     rows = read_bag(bag).rows
     assert rows == run_trial(load_experiment(THREE, OVERRIDES).spec("out_of_range", 0))
     assert rows[-1]["responses_sent"] > 0  # in range now: the override reached the brains
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("entry", ["ephem_world.world_main", "ephem_agent.agents_main"])
+def test_world_and_agents_refuse_unknown_ros_parameters(entry, tmp_path):
+    """``-p`` and ``--params-file`` are the model's keys; anything else is one error line, exit 2, before ROS starts."""
+    params = tmp_path / "params.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    brain: {memory_sise: 2}\n")
+    for ros_args, fragment in ((["-p", "brain.comm_rang:=1"], "did you mean 'brain.comm_range'?"),
+                               (["--params-file", str(params)], "did you mean 'brain.memory_size'?"),
+                               (["-p", "max_speed:=2"], "unknown parameter 'max_speed'")):
+        done = run([entry, "--config", str(THREE), "--ros-args", *ros_args], 60)
+        lines = [line for line in (done.stdout + done.stderr).splitlines() if line.startswith("error:")]
+        assert done.returncode == 2 and len(lines) == 1 and fragment in lines[0], done.stdout + done.stderr

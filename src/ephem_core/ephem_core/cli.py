@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from ephem_core.errors import ConfigError, EphemError
@@ -40,11 +40,16 @@ def set_arguments(overrides: list[str]) -> list[str]:
     return [arg for text in overrides for arg in ("--set", text)]
 
 
-def load_trial(args: argparse.Namespace) -> TrialSpec:
-    """The trial spec that :func:`add_trial_arguments`' options name; ConfigError if any is bad."""
-    from ephem_core.config import load_experiment
+def load_trial(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> TrialSpec:
+    """The trial spec that :func:`add_trial_arguments`' options name; ConfigError if any is bad.
 
-    experiment = load_experiment(args.config, args.overrides)
+    ``ros_args``' ``-p KEY:=VALUE`` and ``--params-file`` mean ``--set`` too
+    (:mod:`ephem_core.config.ros_params`); ``--set`` comes last and wins.
+    """
+    from ephem_core.config import load_experiment
+    from ephem_core.config.ros_params import ros_parameter_overrides
+
+    experiment = load_experiment(args.config, [*ros_parameter_overrides(ros_args), *args.overrides])
     if args.iterations is not None and args.iterations <= 0:
         raise ConfigError(f"--iterations: must be an integer > 0, got {args.iterations}")
     return experiment.spec(args.condition, args.trial, args.iterations)

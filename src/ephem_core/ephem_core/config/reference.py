@@ -70,7 +70,10 @@ def markdown() -> str:
         "On the command line, every entry point that takes a config also takes `--set KEY=VALUE`",
         "(repeatable; it wins over the file and its conditions), e.g.",
         "`scripts/run swarm --config config/demo.yaml --set brain.comm_range=2 --set trial.robots.I=12`;",
-        "`--set conditions.T1K.brain.memory_duration=500` changes one condition only.",
+        "`--set conditions.T1K.brain.memory_duration=500` changes one condition only. The ROS entry points",
+        "(`world`, `agents`, `record`, `view`) also read `--ros-args -p brain.comm_range:=2` and `--params-file FILE`",
+        "(`/**: {ros__parameters: {brain: {comm_range: 2}}}`) as the same overrides; a parameter the model does",
+        "not know is refused, never ignored.",
         "",
     ]
     for section, cls in SECTION_CLASSES.items():
