@@ -46,7 +46,7 @@ def test_a_parameter_means_what_set_means():
 @pytest.mark.parametrize("tail, needle", [
     (["-p", "brain.comm_range"], "expected KEY:=VALUE"),
     (["--params-file"], "needs a value"),
-    (["--params-file", "/no/such/file.yaml"], "--params-file /no/such/file.yaml: cannot read"),
+    (["--params-file", "/no/such/file.yaml"], "--params-file /no/such/file.yaml: no such config file"),
 ])
 def test_malformed_parameters_are_config_errors(tail, needle):
     with pytest.raises(ConfigError, match=needle):

@@ -217,25 +217,3 @@ def test_exponent_floats_are_numbers_and_extends_errors_name_the_chain(tmp_path)
     assert str(error.value) == (f"{child}: extends: {tmp_path / 'parent.yaml'}: brain.comm_rnage: unknown parameter; "
                                 "did you mean 'comm_range'?")
 
-
-# ------------------------------------------------------------ ROS parameters
-
-
-def test_ros_parameters_mean_set(tmp_path):
-    from ephem_core.config.ros_params import ros_parameter_overrides
-
-    params = write(tmp_path / "params.yaml", "/**:\n  ros__parameters:\n    brain: {comm_range: 2.5, ask_when_full: true}\n"
-                                             "    trial.robots: {I: 1, M: 1}\n    use_sim_time: true\n")
-    texts = ros_parameter_overrides(["--ros-args", "-r", "__ns:=/a", "-p", "world.dt:=0.005", "--params-file",
-                                     str(params), "-p", "use_sim_time:=true"])
-    assert texts == ["world.dt=0.005", "brain.comm_range=2.5", "brain.ask_when_full=true", "trial.robots={I: 1, M: 1}"]
-    spec = load_experiment(DEMO, texts).spec(None)
-    assert (spec.world.dt, spec.brain.comm_range, spec.brain.ask_when_full, spec.kinds) == (0.005, 2.5, True, ("I", "M"))
-    for args, fragment in ((["-p", "brain.comm_rang:=1"], "did you mean 'brain.comm_range'?"),
-                           (["-p", "speed:=1"], "unknown parameter 'speed'"),
-                           (["-p", "robot_3:brain.comm_range:=1"], "every node of a trial runs the same trial"),
-                           (["--params-file", str(tmp_path / "none.yaml")], "no such config file"),
-                           (["-p", "world.dt:=fast"], "must be a number")):
-        with pytest.raises(ConfigError) as error:
-            ros_parameter_overrides(["--ros-args", *args])
-        assert fragment in str(error.value)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -67,9 +68,12 @@ def test_world_and_agents_refuse_unknown_ros_parameters(entry, tmp_path):
     """``-p`` and ``--params-file`` are the model's keys; anything else is one error line, exit 2, before ROS starts."""
     params = tmp_path / "params.yaml"
     params.write_text("/**:\n  ros__parameters:\n    brain: {memory_sise: 2}\n")
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # never written: reading it as a params file must not wait
     for ros_args, fragment in ((["-p", "brain.comm_rang:=1"], "did you mean 'brain.comm_range'?"),
                                (["--params-file", str(params)], "did you mean 'brain.memory_size'?"),
-                               (["-p", "max_speed:=2"], "unknown parameter 'max_speed'")):
+                               (["--params-file", str(fifo)], "not a regular file (a FIFO)"),
+                               (["-p", "max_speed:=2"], "unknown section 'max_speed'")):
         done = run([entry, "--config", str(THREE), "--ros-args", *ros_args], 60)
         lines = [line for line in (done.stdout + done.stderr).splitlines() if line.startswith("error:")]
         assert done.returncode == 2 and len(lines) == 1 and fragment in lines[0], done.stdout + done.stderr

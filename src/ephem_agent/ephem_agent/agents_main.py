@@ -49,7 +49,7 @@ def main(argv: list[str]) -> int:
                         help="do not start until a recorder listens to this robot's topics (default: start at once)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
-    spec = load_trial(args, ros_args)
+    spec = load_trial(args)
     indices = parse_robots(args.robots, len(spec.kinds))
     if args.barrier_timeout <= 0:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")

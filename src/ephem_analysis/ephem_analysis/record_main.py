@@ -23,7 +23,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--flush-every", type=int, default=1000, metavar="N",
                         help="iterations between flushes; a killed recorder loses at most this many (default 1000)")
     args = parser.parse_args(own)
-    spec = load_trial(args, ros_args)
+    spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bags import BagWriter

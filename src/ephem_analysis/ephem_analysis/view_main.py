@@ -101,7 +101,7 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     from ephem_analysis.view_model import ViewModel, trial_meta
     from ephem_analysis.view_server import FrameStore
 
-    spec = load_trial(args, ros_args)
+    spec = load_trial(args)
     meta = trial_meta(spec.to_dict(), "live")
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.view_node import ViewNode

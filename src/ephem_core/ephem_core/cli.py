@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from ephem_core.errors import ConfigError, EphemError
@@ -40,16 +40,11 @@ def set_arguments(overrides: list[str]) -> list[str]:
     return [arg for text in overrides for arg in ("--set", text)]
 
 
-def load_trial(args: argparse.Namespace, ros_args: Sequence[str] = ()) -> TrialSpec:
-    """The trial spec that :func:`add_trial_arguments`' options name; ConfigError if any is bad.
-
-    ``ros_args``' ``-p KEY:=VALUE`` and ``--params-file`` mean ``--set`` too
-    (:mod:`ephem_core.config.ros_params`); ``--set`` comes last and wins.
-    """
+def load_trial(args: argparse.Namespace) -> TrialSpec:
+    """The trial spec that :func:`add_trial_arguments`' options name; ConfigError if any is bad."""
     from ephem_core.config import load_experiment
-    from ephem_core.config.ros_params import ros_parameter_overrides
 
-    experiment = load_experiment(args.config, [*ros_parameter_overrides(ros_args), *args.overrides])
+    experiment = load_experiment(args.config, args.overrides)
     if args.iterations is not None and args.iterations <= 0:
         raise ConfigError(f"--iterations: must be an integer > 0, got {args.iterations}")
     return experiment.spec(args.condition, args.trial, args.iterations)
@@ -108,16 +103,14 @@ def _param_override(option: str, text: str) -> str:
 def _params_file_overrides(path: str) -> list[str]:
     """``--set`` texts of a ROS parameters file: every ``ros__parameters`` section (any node name), nested keys dotted."""
     import json
+    from pathlib import Path
 
-    import yaml
+    from ephem_core.config.loading import read_config_file
 
-    try:
-        with open(path, encoding="utf-8") as handle:
-            document = yaml.safe_load(handle)
-    except OSError as error:
-        raise ConfigError(f"--params-file {path}: cannot read ({error.strerror or error})") from None
-    except yaml.YAMLError as error:
-        raise ConfigError(f"--params-file {path}: not YAML ({error})") from None
+    try:  # read like a config file: a FIFO, a device or a YAML bomb is one clear error, not a hang
+        document = read_config_file(Path(path))
+    except ConfigError as error:
+        raise ConfigError(f"--params-file {error}") from None
     if not isinstance(document, dict) or not all(isinstance(v, dict) and "ros__parameters" in v
                                                   for v in document.values()):
         raise ConfigError(f"--params-file {path}: expected NODE: {{ros__parameters: {{KEY: VALUE, ...}}}}")

@@ -31,7 +31,7 @@ def main(argv: list[str]) -> int:
     for name in ("command_timeout", "start_timeout"):
         if getattr(args, name) is not None and getattr(args, name) <= 0:
             raise ConfigError(f"--{name.replace('_', '-')}: must be > 0, got {getattr(args, name)}")
-    spec = load_trial(args, ros_args)
+    spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_world.world_node import WorldNode
