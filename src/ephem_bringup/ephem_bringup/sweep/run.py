@@ -34,7 +34,6 @@ def run_sweep(
     ``dask`` is a scheduler address (``tcp://host:8786``) or ``local:N``;
     without it the trials run here, ``jobs`` at a time. ``overrides`` are
     ``--set KEY=VALUE`` texts (ephem_core.config.overrides), given to every trial.
->>>>>>> main
     """
     backend, storage = Backend(backend), Storage(storage)
     experiment = load_experiment(experiment_path, overrides)
