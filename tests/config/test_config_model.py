@@ -216,3 +216,4 @@ def test_exponent_floats_are_numbers_and_extends_errors_name_the_chain(tmp_path)
         load_experiment(child)
     assert str(error.value) == (f"{child}: extends: {tmp_path / 'parent.yaml'}: brain.comm_rnage: unknown parameter; "
                                 "did you mean 'comm_range'?")
+

@@ -103,16 +103,14 @@ def _param_override(option: str, text: str) -> str:
 def _params_file_overrides(path: str) -> list[str]:
     """``--set`` texts of a ROS parameters file: every ``ros__parameters`` section (any node name), nested keys dotted."""
     import json
+    from pathlib import Path
 
-    import yaml
+    from ephem_core.config.loading import read_config_file
 
-    try:
-        with open(path, encoding="utf-8") as handle:
-            document = yaml.safe_load(handle)
-    except OSError as error:
-        raise ConfigError(f"--params-file {path}: cannot read ({error.strerror or error})") from None
-    except yaml.YAMLError as error:
-        raise ConfigError(f"--params-file {path}: not YAML ({error})") from None
+    try:  # read like a config file: a FIFO, a device or a YAML bomb is one clear error, not a hang
+        document = read_config_file(Path(path))
+    except ConfigError as error:
+        raise ConfigError(f"--params-file {error}") from None
     if not isinstance(document, dict) or not all(isinstance(v, dict) and "ros__parameters" in v
                                                   for v in document.values()):
         raise ConfigError(f"--params-file {path}: expected NODE: {{ros__parameters: {{KEY: VALUE, ...}}}}")
