@@ -89,22 +89,25 @@ def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
 
 def test_demo_picks_a_private_domain_no_test_holds():
     assert "python -m ephem_core.domain_ids" in (ROOT / "scripts" / "demo").read_text()
-    keep = 57
-    held = []
+    held = {}
     try:
         for domain in range(domain_ids.PRIVATE_FIRST, domain_ids.HIGHEST + 1):
-            if domain != keep:
-                fd = domain_ids.try_lock(domain)
-                if fd is not None:
-                    held.append(fd)
-        probe = domain_ids.try_lock(keep)
-        if probe is None:
-            pytest.skip(f"domain {keep} is held by another test process")
-        os.close(probe)
-        assert domain_ids.pick_free(random.Random(1)) == keep
+            fd = domain_ids.try_lock(domain)
+            if fd is not None:
+                held[domain] = fd
+        if not held:
+            pytest.skip("every private domain is held by other test processes")
+        keep = max(held)
+        os.close(held.pop(keep))  # the one id nobody holds now
+        picked = domain_ids.pick_free(random.Random(1))
         out = subprocess.run([sys.executable, "-m", "ephem_core.domain_ids"], capture_output=True, text=True,
                              timeout=60, check=True)
-        assert out.stdout.strip() == str(keep)
+        if (picked, out.stdout.strip()) != (keep, str(keep)):
+            probe = domain_ids.try_lock(keep)
+            if probe is None:
+                pytest.skip(f"another process took domain {keep} meanwhile")
+            os.close(probe)
+        assert (picked, out.stdout.strip()) == (keep, str(keep))
     finally:
-        for fd in held:
+        for fd in held.values():
             os.close(fd)
