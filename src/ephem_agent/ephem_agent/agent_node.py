@@ -215,6 +215,8 @@ class AgentNode(Node):
         obs = self.pending
         if obs is None:
             return
+        if not force and len(self.inbox.get(obs.step - 1, ())) < obs.knowledge_expected:
+            return  # cannot be complete yet: no scan per arriving message (that is M^2 in a busy step)
         inbox, others = self.expected_messages()
         if len(inbox) < obs.knowledge_expected and not force:
             return

@@ -13,7 +13,7 @@
   topics have a reader per robot (graph introspection, which needs simple
   discovery or a super client).
 
-Both hand each command to ``on_command(robot index, Command)``.
+Both hand the commands that arrive together to ``on_commands([(robot index, Command), ...])``.
 """
 
 from __future__ import annotations
@@ -31,14 +31,14 @@ from ephem_interfaces import msg as ros
 
 __all__ = ["BatchTransport", "PerRobotTransport", "make_transport"]
 
-OnCommand = Callable[[int, Command], None]
+OnCommands = Callable[[list[tuple[int, Command]]], None]
 
 
 class BatchTransport:
-    def __init__(self, node: Node, names: list[str], on_command: OnCommand, listeners: int):
+    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int):
         self.node = node
         self.n = len(names)
-        self.on_command = on_command
+        self.on_commands = on_commands
         self.pub = node.create_publisher(ros.ObservationBatch, topics.OBSERVATIONS, qos.BATCH)
         node.create_subscription(ros.CommandBatch, topics.COMMANDS, self.on_batch, qos.BATCH)
         self.announced: set[int] = set()
@@ -59,8 +59,7 @@ class BatchTransport:
             self.announced.update(robots)
             self.hosts.add(batch.host)
             return
-        for index, command in zip(robots, batch.commands()):
-            self.on_command(index, command)
+        self.on_commands(list(zip(robots, batch.commands())))
 
     def complain(self, what: str) -> None:
         if what not in self.complaints:  # once each: a flood must not flood the log
@@ -75,17 +74,17 @@ class BatchTransport:
 
 
 class PerRobotTransport:
-    def __init__(self, node: Node, names: list[str], on_command: OnCommand, listeners: int):
+    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int):
         self.node = node
         self.listeners = listeners
         self.pubs = [node.create_publisher(ros.Observation, topics.observation(name), qos.STEP) for name in names]
-        self.subs = [node.create_subscription(ros.Command, topics.command(name), self._callback(i, on_command),
+        self.subs = [node.create_subscription(ros.Command, topics.command(name), self._callback(i, on_commands),
                                               qos.STEP) for i, name in enumerate(names)]
 
     @staticmethod
-    def _callback(index: int, on_command: OnCommand):
+    def _callback(index: int, on_commands: OnCommands):
         def callback(message: ros.Command) -> None:
-            on_command(index, convert.command_from_ros(message))
+            on_commands([(index, convert.command_from_ros(message))])
 
         return callback
 
@@ -103,5 +102,6 @@ class PerRobotTransport:
             publisher.publish(convert.observation_to_ros(observation))
 
 
-def make_transport(kind: str, node: Node, names: list[str], on_command: OnCommand, listeners: int):
-    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_command, listeners)
+def make_transport(kind: str, node: Node, names: list[str], on_commands: OnCommands,
+                   listeners: int) -> BatchTransport | PerRobotTransport:
+    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_commands, listeners)

@@ -58,7 +58,7 @@ class WorldNode(Node):
         self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         listeners = self.n + (1 if wait_for_recorder else 0)
-        self.transport = make_transport(transport, self, self.names, self.on_command, listeners)
+        self.transport = make_transport(transport, self, self.names, self.on_commands, listeners)
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
@@ -122,20 +122,30 @@ class WorldNode(Node):
         # back, and never recurses begin_step -> end_step -> begin_step.
         self.nobody_present = self.waiting_for == 0
 
-    def on_command(self, index: int, command: Command) -> None:
+    def on_commands(self, commands: list[tuple[int, Command]]) -> None:
+        """Commands that arrived together (one robot's, or an agents process's batch): taken, then the step may end.
+
+        All of a batch first: ending the step at its first rejoining robot
+        would make the rest of the batch late, and they would never rejoin.
+        """
+        complete = False
+        for index, command in commands:
+            complete = self.take_command(index, command) or complete
+        if complete:
+            self.end_step()
+
+    def take_command(self, index: int, command: Command) -> bool:
+        """Keep ``command``; True when the step is complete with it."""
         if command.step != self.step or self.commands[index] is not None or self.done:
-            return  # late, duplicate or after the end
+            return False  # late, duplicate or after the end
         self.commands[index] = command
         if self.missing[index]:
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
             self.get_logger().info(f"{self.names[index]} rejoined at step {self.step}")
-            if self.nobody_present:
-                self.end_step()
-        else:
-            self.waiting_for -= 1
-            if self.waiting_for == 0:
-                self.end_step()
+            return self.nobody_present
+        self.waiting_for -= 1
+        return self.waiting_for == 0
 
     def end_step(self) -> None:
         step = self.step
