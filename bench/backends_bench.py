@@ -69,7 +69,7 @@ def main() -> int:
             proc = subprocess.run(
                 [sys.executable, "-m", "ephem_bringup.swarm", "--config", args.config, "--condition", args.condition,
                  "--iterations", str(args.iterations), "--out", str(out), "--agent-processes", str(count),
-                 "--domain-id", str(args.domain_id), "--transport", transport,
+                 "--domain-id", str(args.domain_id), "--transport", transport, "--command-timeout", "600",
                  *(["--discovery-server"] if args.discovery_server else [])],
                 capture_output=True, text=True, timeout=3600,
             )
