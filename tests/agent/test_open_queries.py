@@ -239,11 +239,15 @@ def test_unlimited_memory_keeps_everything_learned(brains):
 
 
 def test_unlimited_memory_from_yaml_null():
-    cfg = BrainConfig.from_dict({"memory_duration": None, "memory_size": None})
+    from ephem_core.config.params import build
+
+    cfg = build(BrainConfig, {"memory_duration": None, "memory_size": None}, "brain")
     assert cfg.memory_duration is None and cfg.memory_size is None
-    for key, value in (("memory_size", 0), ("memory_duration", -1), ("memory_size", 1.5), ("memory_size", True)):
-        with pytest.raises(ConfigError, match=f"brain.{key}: must be an integer > 0 or null"):
-            BrainConfig.from_dict({key: value})
+    for key, value, message in (("memory_size", 0, "must be >= 1"), ("memory_duration", -1, "must be >= 1"),
+                                ("memory_size", 1.5, "must be an integer or null"),
+                                ("memory_size", True, "must be an integer or null")):
+        with pytest.raises(ConfigError, match=f"brain.{key}: {message}"):
+            build(BrainConfig, {key: value}, "brain")
 
 
 # ------------------------------------------------------------------ counting

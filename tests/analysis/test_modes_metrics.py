@@ -39,7 +39,7 @@ def test_metrics_sum_the_learning_counters_and_the_buffer_occupancy():
 def ebu_and_qra_bags(tmp_path_factory):
     from ephem_analysis.bags import BagWriter
     from ephem_bringup.engine import run_trial
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     folder = tmp_path_factory.mktemp("modes")
     out = {}

@@ -13,7 +13,7 @@ import io
 import pytest
 from analysis_helpers import DEMO
 
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_core.errors import ConfigError
 
 STOPPING = """\
@@ -50,11 +50,11 @@ def test_the_stop_condition_is_validated(stopping, tmp_path):
     for bad in (0, -5, 101, "half", True):
         path = tmp_path / "bad.yaml"
         path.write_text(f"extends: {DEMO}\ntrial: {{stop_at_delivered: {bad!r}}}\nconditions: {{c: {{}}}}\n")
-        with pytest.raises(ConfigError, match="trial.stop_at_delivered: must be a percentage in \\(0, 100\\]"):
+        with pytest.raises(ConfigError, match=r"trial\.stop_at_delivered(\[0\])?: must be (> 0|<= 100|a number or null)"):
             load_experiment(path)
     spec = load_experiment(stopping).spec("quarter", 1)
-    assert spec.settings.stop_at_delivered == 25.0
-    assert type(spec).from_dict(spec.to_dict()).settings.stop_at_delivered == 25.0
+    assert spec.stop_at_delivered == 25.0
+    assert type(spec).from_dict(spec.to_dict()).stop_at_delivered == 25.0
 
 
 def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_path):

@@ -11,7 +11,7 @@ import pytest
 from ephem_core.messages import ROBOT_MISSING
 from ephem_analysis.bags import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 from .swarm_helpers import DEMO, THREE, finish, module, wait_for_line
 
@@ -154,6 +154,7 @@ def test_graph_names_and_types(ros_domain, processes, transport):
                 expected_topics[f"/robot_{i}/command"] = "ephem_interfaces/msg/Command"
             expected_topics[f"/robot_{i}/knowledge"] = "ephem_interfaces/msg/KnowledgeState"
             expected_topics[f"/robot_{i}/tree"] = "std_msgs/msg/String"
+            expected_topics[f"/robot_{i}/knowledge/latest"] = "ephem_interfaces/msg/KnowledgeState"
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             names = set(node.get_node_names())

@@ -46,7 +46,7 @@ class WorldNode(Node):
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
-        self.runner = WorldRunner(spec.world, spec.seed, spec.settings.stop_at_delivered)
+        self.runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered)
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.wait_for_recorder = wait_for_recorder
@@ -172,7 +172,7 @@ class WorldNode(Node):
             self.done = True
             note = "" if not self.timeouts else f"; {self.timeouts} command timeouts: not a deterministic run"
             if stopped:
-                note += f"; stopped: {self.spec.settings.stop_at_delivered:g} % of the targets delivered"
+                note += f"; stopped: {self.spec.stop_at_delivered:g} % of the targets delivered"
             seconds = time.monotonic() - self.started_at
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ephem_core.config.world import DT
 from ephem_core.errors import BagError
 from ephem_core.messages import (
     Command,
@@ -43,7 +44,7 @@ __all__ = [
 
 INTERFACES = "ephem_interfaces"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-DEFAULT_DT = 0.01  # seconds per step when a bag's metadata gives no world.dt
+DEFAULT_DT = DT  # seconds per step when a bag's metadata gives no world.dt (the model's default)
 
 # dataclass -> ROS type name; the reverse map is used by the reader.
 DATACLASS_TYPES: dict[type, str] = {

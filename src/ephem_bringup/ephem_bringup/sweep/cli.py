@@ -7,6 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ephem_core.cli import add_set_argument
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_bringup.sweep.jobs import DOMAIN_BASE, MAX_DOMAIN, Backend, Storage
@@ -46,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "jobs; see docs/cluster.md (default: no Dask, trials run here)")
     parser.add_argument("--no-analysis", action="store_true",
                         help="do not analyse RUN_DIR at the end (default: analyse)")
+    add_set_argument(parser)
     return parser
 
 
@@ -78,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         command = " ".join(["sweep", *(sys.argv[1:] if argv is None else argv)])
         outcomes = run_sweep(args.experiment, args.out, conditions, args.trials, args.iterations, args.jobs,
                              args.backend, args.storage, command=command, domain_base=args.domain_base,
-                             dask=args.dask)
+                             dask=args.dask, overrides=args.overrides)
     except KeyboardInterrupt:
         print("\n[sweep] interrupted; finished trials are kept, rerun the same command to resume",
               file=sys.stderr)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 
-from ephem_core.config.trial import TrialSpec
+from ephem_core.config import TrialSpec
 from ephem_core import domain_ids
 
 from ephem_bringup.sweep.layout import bag_path
@@ -37,10 +38,11 @@ class TrialJob:
 
     spec: TrialSpec
     run_dir: Path  # as the client sees it; a Dask worker may not see it at all
-    experiment: Path  # the experiment file, resolved (the ros backend's processes read it)
+    experiment: Path  # the experiment file, absolute (the ros backend's processes read it)
     backend: Backend = Backend.INPROC
     storage: Storage = Storage.MCAP
     domain_base: int = DOMAIN_BASE
+    overrides: tuple[str, ...] = ()  # --set texts, which the ros backend's processes apply too
 
     @property
     def name(self) -> str:
@@ -73,5 +75,7 @@ class TrialOutcome:
 
 
 def plan_jobs(specs: Sequence[TrialSpec], run_dir: Path, experiment: Path, backend: Backend,
-              storage: Storage, domain_base: int = DOMAIN_BASE) -> list[TrialJob]:
-    return [TrialJob(spec, run_dir, experiment.resolve(), backend, storage, domain_base) for spec in specs]
+              storage: Storage, domain_base: int = DOMAIN_BASE, overrides: tuple[str, ...] = ()) -> list[TrialJob]:
+    # Absolute, not resolved: extends: is relative to the file as named, also when it is a symlink.
+    absolute = Path(os.path.abspath(experiment))
+    return [TrialJob(spec, run_dir, absolute, backend, storage, domain_base, overrides) for spec in specs]
