@@ -51,17 +51,17 @@ def test_groups_table_and_findings(tmp_path):
     assert list(unlimited.by_mode) == ["none", "qra", "qru", "eu", "ebu"]
     rows = {r[0]: r for r in table_rows(unlimited)}
     # 100 messages per trial over 10 subtrees (qru), 20 (eu: direct + passive), 10 borrowed (qra)
-    assert rows["qru_U"][8].startswith("10.00") and rows["eu_U"][8].startswith("5.00")
-    assert rows["qra_U"][8].startswith("10.00") and rows["none_U"][8] == "–"
-    assert rows["qru_U"][9].startswith("1.9")  # 100 messages / ~51 targets
+    assert rows["qru_U"][9].startswith("10.00") and rows["eu_U"][9].startswith("5.00")
+    assert rows["qra_U"][9].startswith("10.00") and rows["none_U"][9] == "–"
+    assert rows["qru_U"][10].startswith("1.9")  # 100 messages / ~51 targets
     report = write_modes_report(tmp_path / "modes", conditions).read_text()
     assert "### 1. Acting on an answer without keeping it (qra)" in report
     finding = report.split("### 3.")[1].split("### 4.")[0]
     assert "**Holds** (1 of 1 groups)" in finding  # eu: more knowledge, fewer messages per subtree
-    assert "final_knowledge +20.00 ± 0.00 (paired, n=4/4; holds)" in finding
+    assert "mean_knowledge +10.00 ± 0.00 (paired, n=4/4; holds)" in finding
     memory = report.split("### 7.")[1].split("###")[0]
     # Same seeds: paired by seed; the synthetic trials differ by a constant, so the CI is 0 wide.
-    assert "qru: unlimited minus T5K, size 4 = +10.0 ± 0.0 Knowledge% (paired, n=4/4; holds)" in memory
+    assert "qru: unlimited minus T5K, size 4 = +5.0 ± 0.0 Knowledge% (paired, n=4/4; holds)" in memory
     # The synthetic qra trials 1..3 rise above innate (their wobble): the rule catches it.
     assert "**Does not hold** in qra_U." in report
     flat = {"none_U": conditions["none_U"], "qra_U": _condition("qra_U", "qra", 10, 30, 100, trials=1,

@@ -89,6 +89,9 @@ EFFICIENCY: dict[str, Callable[[Any], float]] = {
     "buffered": lambda t: _last(t, "learned_buffered"),
     "borrowed": lambda t: _last(t, "borrowed"),
     "peak_knowledge": lambda t: max(float(r["knowledge_pct"]) for r in t.rows),
+    # Knowledge% averaged over the rows of the trial (the area under its curve): unlike the final value
+    # it does not depend on whether the memory has just forgotten at the end of the trial.
+    "mean_knowledge": lambda t: float(np.mean([float(r["knowledge_pct"]) for r in t.rows])),
     "buffer_occupancy": lambda t: float(np.mean([r.get("buffer_occupancy", 0.0) for r in t.rows])),
 }
 
@@ -130,7 +133,7 @@ def groups_of(conditions: dict[str, Condition]) -> list[Group]:
             for (comp, mem), modes in ordered]
 
 
-TABLE_HEADER = ["condition", "mode", "memory", "trials", "final Knowledge%", "50 % of targets at",
+TABLE_HEADER = ["condition", "mode", "memory", "trials", "final Knowledge%", "mean Knowledge%", "50 % of targets at",
                 "90 % of targets at", "final targets", "messages per subtree taken", "messages per target",
                 "direct / passive / buffered / borrowed"]
 
@@ -140,6 +143,7 @@ def table_rows(group: Group) -> list[list[str]]:
     for mode, c in group.by_mode.items():
         learned = " / ".join(f"{np.mean(values(c, f)):.0f}" for f in ("direct", "passive", "buffered", "borrowed"))
         rows.append([c.name, mode, group.memory, str(len(c.trials)), _pm(values(c, "final_knowledge")),
+                     _pm(values(c, "mean_knowledge")),
                      _pm(values(c, "t50"), 0), _pm(values(c, "t90"), 0), _pm(values(c, "final_targets")),
                      _pm(values(c, "per_subtree"), 2), _pm(values(c, "per_target"), 2), learned])
     return rows
@@ -162,17 +166,17 @@ COMPARISONS = (
                "mean targets (the targets curve averaged over the trial) of qra minus none: 95 % CI above 0.",
                "qra", "none", (("mean_targets", 1),)),
     Comparison("Keeping what is received (qru) beats using it once (qra): more knowledge, more targets.",
-               "final Knowledge% and mean targets of qru minus qra: both 95 % CIs above 0.",
-               "qru", "qra", (("final_knowledge", 1), ("mean_targets", 1))),
+               "mean Knowledge% (the Knowledge% curve averaged over the trial) and mean targets of qru minus qra: "
+               "both 95 % CIs above 0.", "qru", "qra", (("mean_knowledge", 1), ("mean_targets", 1))),
     Comparison("Eavesdropping (eu) spreads knowledge further and cheaper than asking alone (qru).",
-               "final Knowledge% of eu minus qru: 95 % CI above 0; messages per subtree taken of eu "
-               "minus qru: CI below 0.", "eu", "qru", (("final_knowledge", 1), ("per_subtree", -1))),
+               "mean Knowledge% of eu minus qru: 95 % CI above 0; messages per subtree taken of eu "
+               "minus qru: CI below 0.", "eu", "qru", (("mean_knowledge", 1), ("per_subtree", -1))),
     Comparison("Buffering overheard answers (ebu) spreads knowledge further and cheaper than asking alone (qru).",
-               "final Knowledge% of ebu minus qru: 95 % CI above 0; messages per subtree taken of ebu "
-               "minus qru: CI below 0.", "ebu", "qru", (("final_knowledge", 1), ("per_subtree", -1))),
+               "mean Knowledge% of ebu minus qru: 95 % CI above 0; messages per subtree taken of ebu "
+               "minus qru: CI below 0.", "ebu", "qru", (("mean_knowledge", 1), ("per_subtree", -1))),
     Comparison("Grafting overheard answers at once (eu) gives more knowledge than buffering them until needed "
-               "(ebu).", "final Knowledge% of eu minus ebu: 95 % CI above 0.", "eu", "ebu",
-               (("final_knowledge", 1),)),
+               "(ebu).", "mean Knowledge% of eu minus ebu: 95 % CI above 0.", "eu", "ebu",
+               (("mean_knowledge", 1),)),
     Comparison("Grafting overheard answers at once (eu) collects targets faster than buffering them (ebu).",
                "mean targets of eu minus ebu: 95 % CI above 0.", "eu", "ebu", (("mean_targets", 1),)),
 )
@@ -238,7 +242,7 @@ def memory_findings(groups: Sequence[Group]) -> list[str]:
     for g in groups:
         by_comp.setdefault(g.composition, {})[g.memory] = g
     lines = [f"### {len(COMPARISONS) + 1}. Ephemeral memory (T5K) costs knowledge in the modes that keep it.",
-             "", "Rule: per mode, final Knowledge% with unlimited memory minus with the ephemeral setting: "
+             "", "Rule: per mode, mean Knowledge% with unlimited memory minus with the ephemeral setting: "
              "95 % CI above 0 for qru, eu and ebu; none and qra keep nothing, so there the difference "
              "must be exactly 0.", ""]
     tested = False
@@ -252,7 +256,7 @@ def memory_findings(groups: Sequence[Group]) -> list[str]:
                 if u is None:
                     continue
                 tested = True
-                diff, half, method = difference(u, c, "final_knowledge")
+                diff, half, method = difference(u, c, "mean_knowledge")
                 expected_zero = mode in ("none", "qra")
                 ok = (diff == 0.0) if expected_zero else (math.isfinite(half) and diff > half)
                 lines.append(f"- {comp}, {mode}: unlimited minus {memory} = {diff:+.1f} ± {half:.1f} "
@@ -315,7 +319,7 @@ def write_modes_report(out: Path, conditions: dict[str, Condition], ran: str = "
         lines += [ran, ""]
     lines += ["Modes (`brain.learning_mode`, docs/brain.md): "
               + "; ".join(f"`{m}` {n}" for m, n in MODE_NAMES.items()) + ".", "",
-              "Mean ± 95 % CI over trials. Times: first iteration (row every 100) with 50 % / 90 % of the targets "
+              "Mean ± 95 % CI over trials. Mean Knowledge%: the Knowledge% curve averaged over the trial. Times: first iteration (row every 100) with 50 % / 90 % of the targets "
               "delivered; `(k/n)`: only k of n trials got there. Messages = queries + responses sent; subtrees "
               "taken = direct + passive + buffered grafts + qra borrowings. The last column gives per-trial means.",
               ""]
