@@ -42,5 +42,5 @@ conditions:
   T1K:  {{brain: {{memory_duration: 100}}}}
   T20K: {{brain: {{memory_duration: 20000}}}}
   BL:   {{trial: {{robots: {{I: 0, M: 10}}}}}}
-  NL:   {{brain: {{sharing: false}}}}
+  NL:   {{brain: {{learning_mode: none}}}}
 """

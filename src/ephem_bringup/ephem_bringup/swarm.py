@@ -24,11 +24,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS, add_transport_argument, add_trial_arguments, run_main
+from ephem_core.cli import (COMMAND_TIMEOUT, TRANSPORTS, add_transport_argument, add_trial_arguments, load_trial,
+                            run_main, set_arguments)
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
 
 
@@ -172,20 +173,22 @@ def run_trial_ros(
     quiet: bool = False,
     transport: str = TRANSPORTS[0],
     discovery_server: str | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
 ) -> None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
     ``discovery_server``: an address to run a Fast DDS discovery server on
     for this trial (``ephem_bringup.discovery``), every process its client.
+    ``overrides`` are ``--set`` texts, passed on to every process of the trial.
     """
-    experiment = load_experiment(config)
+    experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
     check_domain_id(domain_id)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
     logs.mkdir(parents=True, exist_ok=True)
-    common = ["--config", str(config), "--condition", condition, "--trial", str(trial)]
+    common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
     if iterations is not None:
         common += ["--iterations", str(iterations)]
     processes = Processes()
@@ -258,9 +261,7 @@ def main(argv: list[str]) -> int:
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
-    experiment = load_experiment(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.spec(condition, args.trial, args.iterations)
+    spec = load_trial(args)
     out = Path(args.out)
     bag = None if args.no_record else out / spec.name
     if bag is not None and bag.exists():
@@ -279,9 +280,9 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
+        run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                       args.agent_processes, args.storage, args.command_timeout, log_dir=out,
-                      transport=args.transport, discovery_server=args.discovery_server)
+                      transport=args.transport, discovery_server=args.discovery_server, overrides=args.overrides)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
