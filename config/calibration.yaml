@@ -10,4 +10,4 @@ conditions:
   NL:
     trial: {robots: {I: 0, M: 0, R: 10, G: 10, Y: 10, B: 10}, iterations: 40000}
     world: {target_counts: [45, 18, 19, 18]}
-    brain: {sharing: false}
+    brain: {learning_mode: none}

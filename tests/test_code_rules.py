@@ -44,9 +44,8 @@ def test_no_module_over_400_lines():
     assert long == {}, f"split these (at most {MAX_LINES} lines each): {long}"
 
 
-# Every package's __init__ names its public API. (ephem_core.config joins
-# once its owner's rewrite has landed.)
-PACKAGES = ["ephem_core", "ephem_core.ros", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_analysis.bags",
+# Every package's __init__ names its public API.
+PACKAGES = ["ephem_core", "ephem_core.config", "ephem_core.ros", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_analysis.bags",
             "ephem_analysis.report", "ephem_bringup", "ephem_bringup.sweep"]
 
 
@@ -64,6 +63,17 @@ def test_package_exports_its_public_api(package):
         except AttributeError:
             value = importlib.import_module(f"{package}.{name}")  # a submodule
         assert value is not None
+
+
+@pytest.mark.parametrize("package", ["ephem_core", "ephem_core.ros"])
+def test_a_package_of_modules_exports_every_module(package):
+    """ephem_core's public API is its modules: every one of them is in ``__all__``."""
+    import importlib
+
+    folder = ROOT / "src" / "ephem_core" / Path(*package.split("."))
+    modules = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
+    modules += sorted(p.name for p in folder.iterdir() if (p / "__init__.py").is_file())
+    assert sorted(importlib.import_module(package).__all__) == sorted(modules)
 
 
 def test_importing_a_package_imports_none_of_its_modules():

@@ -14,6 +14,7 @@ from agent_helpers import Bus, config, handler_string, observe
 from ephem_agent.buffer import OverheardBuffer
 from ephem_agent.codec import parse
 from ephem_core.config.brain import BrainConfig
+from ephem_core.config.params import build
 from ephem_core.errors import ConfigError
 from ephem_core.messages import (
     ACTION_DROP,
@@ -64,21 +65,21 @@ def run(bus, steps, observations):
 
 def test_learning_mode_defaults_to_qru_and_sharing_false_is_none():
     assert BrainConfig().learning_mode == "qru"
-    assert BrainConfig.from_dict({"sharing": False}).learning_mode == "none"
-    none = BrainConfig.from_dict({"learning_mode": "none"})
-    assert none.sharing is False and none == BrainConfig.from_dict({"sharing": False})
-    assert BrainConfig.from_dict({"learning_mode": "ebu", "buffer_size": 3}).buffer_size == 3
+    assert BrainConfig(sharing=False).learning_mode == "none"
+    none = build(BrainConfig, {"learning_mode": "none"}, "brain")
+    assert none.sharing is False and none == BrainConfig(sharing=False)
+    assert build(BrainConfig, {"learning_mode": "ebu", "buffer_size": 3}, "brain").buffer_size == 3
 
 
 @pytest.mark.parametrize("values, message", [
     ({"learning_mode": "qrx"}, "brain.learning_mode: must be one of none, qra, qru, eu, ebu, got 'qrx'"),
-    ({"sharing": False, "learning_mode": "eu"}, "brain.sharing: false means learning_mode none"),
-    ({"buffer_size": 0}, "brain.buffer_size: must be > 0"),
-    ({"buffer_duration": -5}, "brain.buffer_duration: must be > 0"),
+    ({"sharing": False}, "brain.sharing: unknown parameter (it follows brain.learning_mode: set that instead)"),
+    ({"buffer_size": 0}, "brain.buffer_size: must be >= 1"),
+    ({"buffer_duration": -5}, "brain.buffer_duration: must be >= 1"),
 ])
 def test_bad_learning_settings_are_named(values, message):
     with pytest.raises(ConfigError, match="^" + message.replace("(", r"\(").replace(")", r"\)")):
-        BrainConfig.from_dict(values)
+        build(BrainConfig, values, "brain")
 
 
 # ------------------------------------------------------------------ none

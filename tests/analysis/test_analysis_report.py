@@ -183,3 +183,4 @@ def test_finding_rules_on_synthetic_conditions():
     found = finding_baseline(world)
     assert found.verdict == "supported" and "gap" in found.rule
     assert finding_baseline({"T1K": rising["T1K"]}).verdict == "not tested"
+

@@ -8,7 +8,7 @@ import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
 from ephem_core.batch import CommandBatch
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_core.messages import Command
 from ephem_core.ros import batch_convert
 from ephem_interfaces import msg as ros

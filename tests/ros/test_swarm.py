@@ -11,7 +11,7 @@ import pytest
 from ephem_core.messages import ROBOT_MISSING
 from ephem_analysis.bags import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 
 from .swarm_helpers import DEMO, THREE, finish, module, wait_for_line
 
@@ -55,9 +55,10 @@ def test_out_of_range_robot_gets_no_answer(ros_domain, processes, tmp_path):
 
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("transport", ["batch", "per-robot"])
-def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, transport):
+@pytest.mark.parametrize("discovery", [[], ["--discovery-server"]], ids=["simple", "server"])
+def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, transport, discovery):
     spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", "--transport", transport,
-                          timeout=150)
+                          *discovery, timeout=150)
     assert spec.iterations >= 2000 and len(spec.kinds) == 10
     from_ros = read_bag(bag).rows
     inproc = run_trial(spec)
@@ -156,6 +157,7 @@ def test_graph_names_and_types(ros_domain, processes, transport):
                 expected_topics[f"/robot_{i}/command"] = "ephem_interfaces/msg/Command"
             expected_topics[f"/robot_{i}/knowledge"] = "ephem_interfaces/msg/KnowledgeState"
             expected_topics[f"/robot_{i}/tree"] = "std_msgs/msg/String"
+            expected_topics[f"/robot_{i}/knowledge/latest"] = "ephem_interfaces/msg/KnowledgeState"
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             names = set(node.get_node_names())

@@ -22,7 +22,7 @@ import pytest
 
 from ephem_bringup.engine import run_trial
 from ephem_core import topics
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_core.messages import DELIVERY, DROP, PICKUP
 
 from test_engine import ROOT
@@ -30,7 +30,7 @@ from test_engine import ROOT
 DENSE = """\
 extends: {defaults}
 world: {{arena_width: 6.0, arena_height: 6.0, zone_size: 2.0, target_counts: [30, 30, 30, 30], max_speed: 2.0}}
-brain: {{cruise_speed: 2.0, comm_range: 1.0}}
+brain: {{comm_range: 1.0}}  # the brain drives at world.max_speed
 trial: {{iterations: 2500, robots: {{I: 0, M: 20}}, trials: 1}}
 conditions:
   crowd: {{}}

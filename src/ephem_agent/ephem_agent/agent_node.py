@@ -26,7 +26,7 @@ from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
-from ephem_core.config.experiment import TrialSettings
+from ephem_core.config.trial import TrialSpec
 from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 
 # Knowledge messages are kept only for steps this close to the robot's own:
@@ -39,7 +39,7 @@ QUERIES_PER_STEP = 4
 
 
 class AgentNode(Node):
-    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
+    def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: bool = False, clock_of: Node | None = None,
                  send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
@@ -215,6 +215,8 @@ class AgentNode(Node):
         obs = self.pending
         if obs is None:
             return
+        if not force and len(self.inbox.get(obs.step - 1, ())) < obs.knowledge_expected:
+            return  # cannot be complete yet: no scan per arriving message (that is M^2 in a busy step)
         inbox, others = self.expected_messages()
         if len(inbox) < obs.knowledge_expected and not force:
             return

@@ -95,7 +95,7 @@ def run_trial(
     that step.
     """
     sinks = list(sinks)
-    runner = WorldRunner(spec.world, spec.seed, spec.settings.stop_at_delivered)
+    runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered)
     brains = make_brains(spec, runner.robot_seeds)
     metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
 
