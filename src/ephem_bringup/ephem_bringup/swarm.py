@@ -227,7 +227,7 @@ def run_trial_ros(
         # An agents process takes its robot nodes down one by one, each
         # endpoint's removal announced to every participant: seconds per
         # hundred robots on a loaded machine, before it would be killed.
-        processes.stop(["world", *names], timeout=10.0 + 0.1 * len(spec.kinds))
+        processes.stop(["world", *names], timeout=10.0 + 0.3 * len(spec.kinds))
         time.sleep(0.5)  # let the recorder take the last messages off the wire
         processes.stop(["recorder"])
         if server is not None:

@@ -77,12 +77,13 @@ class ObservationBatch:
         r_xy = _plain(self.robot_xy)
         step, expected = int(self.step), int(self.knowledge_expected)
         sent = _plain(self.knowledge_sent)  # one list, shared: no brain changes it
+        xs, ys, ths = pose[0::3], pose[1::3], pose[2::3]
         out = []
         for i in range(n) if indices is None else indices:
             a, b = t_off[i], t_off[i + 1]
             ra, rb = r_off[i], r_off[i + 1]
-            out.append(Observation(step, expected, pose[3 * i], pose[3 * i + 1], pose[3 * i + 2], carrying[i],
-                                   colour[i], t_ids[a:b], t_col[a:b], t_xy[2 * a:2 * b], r_xy[2 * ra:2 * rb], sent))
+            out.append(Observation(step, expected, xs[i], ys[i], ths[i], carrying[i], colour[i], t_ids[a:b],
+                                   t_col[a:b], t_xy[2 * a:2 * b], r_xy[2 * ra:2 * rb], sent))
         return out
 
 

@@ -35,18 +35,20 @@ def sense(world: World, step: int, knowledge_expected: int) -> ObservationBatch:
 
     carrying = world.carrying
     held = carrying >= 0
-    colour_of_held = np.full(n, NO_COLOUR, dtype=np.uint8)
+    colour_of_held = np.full(n, NO_COLOUR, dtype=np.int64)
     colour_of_held[held] = world.target_colour[carrying[held]]
+    # int64 throughout: the ROS conversion narrows to the message's types
+    # (batch_convert); inproc reads the arrays as they are.
     return ObservationBatch(
         step=int(step),
         knowledge_expected=int(knowledge_expected),
         pose=np.column_stack((rx, ry, world.robot_theta)).ravel(),
-        carrying=carrying.astype(np.int32),
+        carrying=carrying,
         carrying_colour=colour_of_held,
-        target_offsets=tn.offsets.astype(np.uint32),
-        target_ids=tid.astype(np.int32),
-        target_colours=world.target_colour[tid].astype(np.uint8),
+        target_offsets=tn.offsets,
+        target_ids=tid,
+        target_colours=world.target_colour[tid],
         target_xy=np.column_stack((world.target_x[tid], world.target_y[tid])).ravel(),
-        robot_offsets=rn.offsets.astype(np.uint32),
+        robot_offsets=rn.offsets,
         robot_xy=np.column_stack((rx[rn.item], ry[rn.item])).ravel(),
     )
