@@ -58,6 +58,7 @@ def _stop_with_parent() -> None:
 class Processes:
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
     signalled: set[str] = field(default_factory=set)
+    killed: set[str] = field(default_factory=set)  # by stop(), after its timeout
 
     def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
         """``python -m args`` with stdout and stderr to ``log`` (the child holds the file; we close our copy)."""
@@ -107,10 +108,17 @@ class Processes:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+                self.killed.add(name)
 
     def failures(self) -> list[str]:
+        # An agents process killed while shutting down after the world
+        # finished lost nothing (robots record nothing themselves; the
+        # recorder stops after them): hundreds of robot nodes take minutes to
+        # take down their endpoints, and the trial is complete.
+        world = self.procs.get("world")
+        done = world is not None and world.returncode == 0
         return [f"{name} exited with {p.returncode}" for name, p in self.procs.items()
-                if p.returncode not in (0, None)]
+                if p.returncode not in (0, None) and not (done and name in self.killed and name.startswith("agents"))]
 
 
 def _read_lines(stream: IO[str], lines: queue.Queue[str | None]) -> None:
