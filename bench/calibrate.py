@@ -144,15 +144,15 @@ class _StopSink:
     delivered: int = 0
 
     def write(self, topic: str, step: int, message: Any) -> None:
-        if topic == topics.CLOCK:
+        if topic == topics.recorded(topics.CLOCK):
             if step % 100 == 0 and step >= self.min_iterations and self.delivered >= self.stop_at:
                 self.metrics.iterations = step
                 raise _Stop
-        elif topic == topics.EVENTS:
+        elif topic == topics.recorded(topics.EVENTS):
             self.metrics.world_event(message)
             if message.kind == DELIVERY:
                 self.delivered += 1
-        elif topic in (topics.QUERY, topics.RESPONSE):
+        elif topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
             self.metrics.knowledge_message(message)
         elif topic.endswith("/knowledge"):
             self.metrics.knowledge_state(message)

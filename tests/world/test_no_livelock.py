@@ -50,12 +50,12 @@ class CarryClock:
         self.now = 0
 
     def write(self, topic: str, step: int, message) -> None:
-        if topic == topics.EVENTS:
+        if topic == topics.recorded(topics.EVENTS):
             if message.kind == PICKUP:
                 self.since[message.robot] = message.step
             elif message.kind in (DELIVERY, DROP):
                 self.longest = max(self.longest, message.step - self.since.pop(message.robot))
-        elif topic == topics.CLOCK:
+        elif topic == topics.recorded(topics.CLOCK):
             self.now = step
 
     def worst(self) -> int:

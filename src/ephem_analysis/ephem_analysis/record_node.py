@@ -18,6 +18,8 @@ from ephem_interfaces import msg as ros
 
 from ephem_analysis.bags import BagError
 
+CLOCK = topics.recorded(topics.CLOCK)
+
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float):
@@ -42,6 +44,8 @@ class RecordNode(Node):
                                      qos.RECORDED)
 
     def _make(self, topic: str, from_ros):
+        topic = topics.recorded(topic)  # the bag's name, the same in any namespace
+
         def callback(message) -> None:
             data = from_ros(message)
             self.write(topic, data.step, data)
@@ -51,7 +55,7 @@ class RecordNode(Node):
     def on_clock(self, message: Clock) -> None:
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // self.dt_ns
         self.last_step = max(self.last_step, step)
-        self.write(topics.CLOCK, step, step)
+        self.write(CLOCK, step, step)
 
     def write(self, topic: str, step: int, data) -> None:
         # A failed write (disk full, ...) stops the recorder: kept here, not

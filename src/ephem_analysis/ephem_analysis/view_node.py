@@ -89,7 +89,7 @@ class ViewNode(Node):
     def trial_started(self) -> bool:
         if not self.robots_ready():
             return False
-        if "recorder" in self.get_node_names():
+        if ("recorder", self.get_namespace()) in self.get_node_names_and_namespaces():  # this swarm's recorder
             for topic in (topics.CLOCK, topics.STATE, topics.EVENTS):
                 if not any(info.node_name == "recorder" for info in self.get_subscriptions_info_by_topic(topic)):
                     return False

@@ -28,8 +28,14 @@ from ephem_world.lockstep import WorldRunner
 
 
 
+# The sinks get the recorded names (topics.recorded), the names of the ROS
+# recorder's bag, in whatever namespace the ROS swarm runs.
+CLOCK, QUERY, RESPONSE, EVENTS, STATE = map(topics.recorded, (topics.CLOCK, topics.QUERY, topics.RESPONSE,
+                                                              topics.EVENTS, topics.STATE))
+
+
 def message_topic(message: KnowledgeMessage) -> str:
-    return topics.QUERY if isinstance(message, KnowledgeQuery) else topics.RESPONSE
+    return QUERY if isinstance(message, KnowledgeQuery) else RESPONSE
 
 
 class TrialSink(Protocol):
@@ -103,12 +109,13 @@ def run_trial(
         for sink in sinks:
             sink.write(topic, step, message)
 
+    knowledge_topic = {brain.name: topics.recorded(topics.knowledge(brain.name)) for brain in brains}
     bus = RangeBus(spec.brain)
     inbox: list[KnowledgeMessage] = []
     try:
         for step in range(spec.iterations):
             if sinks:
-                emit(topics.CLOCK, step, step)
+                emit(CLOCK, step, step)
             observations = runner.begin(step, len(inbox))
             inbox = canonical_order(inbox)
             heard = bus.heard_by(observations, inbox)
@@ -119,7 +126,7 @@ def run_trial(
                 commands.append(command)
                 for state in states:
                     metrics.knowledge_state(state)
-                    emit(topics.knowledge(brain.name), step, state)
+                    emit(knowledge_topic[brain.name], step, state)
                 outbox += sent
             for message in outbox:
                 metrics.knowledge_message(message)
@@ -127,9 +134,9 @@ def run_trial(
             events, world_state = runner.end(step, commands)
             for event in events:
                 metrics.world_event(event)
-                emit(topics.EVENTS, step, event)
+                emit(EVENTS, step, event)
             if world_state is not None:
-                emit(topics.STATE, step, world_state)
+                emit(STATE, step, world_state)
             inbox = outbox
             if progress is not None and (step + 1) % progress_every == 0:
                 progress(step + 1, spec.iterations)

@@ -7,7 +7,9 @@ and the world, relays the world's progress, and when the world is done
 stops the others with SIGINT (the recorder finalises its bag). Ctrl-C stops
 everything the same way. Exits non-zero if any part failed. Every process
 of the trial gets the same ``ROS_DOMAIN_ID`` (``--domain-id``), so trials on
-different domains never hear each other.
+different domains never hear each other; ``--namespace /swarm_a`` runs every
+process in that ROS namespace, so trials in different namespaces share one
+domain without hearing each other.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from ephem_core.cli import (COMMAND_TIMEOUT, TRANSPORTS, add_transport_argument,
                             run_main, set_arguments)
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
+from ephem_core.topics import check_namespace
 
 from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
@@ -174,12 +177,14 @@ def run_trial_ros(
     transport: str = TRANSPORTS[0],
     discovery_server: str | None = None,
     overrides: list[str] | tuple[str, ...] = (),
+    namespace: str | None = None,
 ) -> None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
     ``discovery_server``: an address to run a Fast DDS discovery server on
     for this trial (``ephem_bringup.discovery``), every process its client.
     ``overrides`` are ``--set`` texts, passed on to every process of the trial.
+    ``namespace``: the ROS namespace of every process (``-r __ns:=...``).
     """
     experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
@@ -191,6 +196,8 @@ def run_trial_ros(
     common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
     if iterations is not None:
         common += ["--iterations", str(iterations)]
+    # Last on every command line: each process passes its --ros-args tail to rclpy.
+    ros_args = [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
     processes = Processes()
     interrupted = False
     log_error = ""
@@ -204,16 +211,17 @@ def run_trial_ros(
     try:
         if bag_path is not None:
             processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
-                                         "--storage", storage], env, logs / "recorder.log")
+                                         "--storage", storage, *ros_args], env, logs / "recorder.log")
         recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
             processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
-                                                "--transport", transport],
+                                                "--transport", transport, *ros_args],
                             env, logs / f"agents{i}.log")
         world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
                       "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
+        world_args += ros_args
         world = processes.start_piped("world", world_args, world_env)
         relay(world, processes, logs / "world.log", spec.name, quiet)
         if not quiet and sys.stderr.isatty():
@@ -257,7 +265,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--discovery-server", nargs="?", const="127.0.0.1", metavar="ADDRESS",
                         help="run a Fast DDS discovery server for the trial (on ADDRESS, default 127.0.0.1) and "
                              "make every process its client: start-up of large swarms (docs/performance.md)")
+    parser.add_argument("--namespace", default=None, metavar="NS",
+                        help="ROS namespace of every process of the trial, e.g. /swarm_a: trials in different "
+                             "namespaces can share a domain (default: the root namespace)")
     args = parser.parse_args(argv)
+    if args.namespace is not None:
+        check_namespace(args.namespace)
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
@@ -282,7 +295,8 @@ def main(argv: list[str]) -> int:
     try:
         run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                       args.agent_processes, args.storage, args.command_timeout, log_dir=out,
-                      transport=args.transport, discovery_server=args.discovery_server, overrides=args.overrides)
+                      transport=args.transport, discovery_server=args.discovery_server, overrides=args.overrides,
+                      namespace=args.namespace)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

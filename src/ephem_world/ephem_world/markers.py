@@ -34,7 +34,7 @@ from ephem_core.arena import ArenaGeometry
 from ephem_core.messages import WorldState
 from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, innate_mask, knowledge_pct, popcount
 
-TOPIC = "/world/markers"
+TOPIC = "world/markers"  # relative, like every ephem topic (ephem_core.topics)
 FRAME_ID = "map"  # RViz2's default fixed frame: markers show with no tf at all
 
 # Marker type and action codes of visualization_msgs/Marker.

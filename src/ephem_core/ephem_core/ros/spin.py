@@ -20,9 +20,18 @@ from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
 
+# rclpy's sim time (use_sim_time) subscribes to the absolute /clock. This rule
+# makes it the node's own namespace's clock, where the world publishes the
+# relative `clock` (ephem_core.topics): a no-op in the root namespace, and under
+# `-r __ns:=/swarm_a` two swarms on one domain keep apart clocks. A /clock rule
+# of the caller's own comes first, and rcl applies the first rule that matches.
+CLOCK_FOLLOWS_NAMESPACE = ("--ros-args", "-r", "/clock:=clock")
+
+
 def init(program: str, ros_args: Sequence[str]) -> None:
     """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off."""
-    rclpy.init(args=[program, *ros_args], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    rclpy.init(args=[program, *ros_args, *CLOCK_FOLLOWS_NAMESPACE],
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 
 
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
