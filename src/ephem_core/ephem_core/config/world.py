@@ -40,7 +40,7 @@ from ephem_core.errors import ConfigError
 __all__ = ["DT", "MAX_SPEED", "MAX_TURN", "WorldConfig"]
 
 DT = 0.01  # s, world.dt's default (bag readers use it for bags that do not say)
-MAX_SPEED = 0.55  # m/s, world.max_speed's default; the brain drives at it (BrainConfig.cruise_speed)
+MAX_SPEED = 0.7  # m/s, world.max_speed's default; the brain drives at it (BrainConfig.cruise_speed)
 MAX_TURN = 3.0  # rad/s, world.max_turn's default; the brain steers within it (BrainConfig.max_turn)
 _POSITIVE = {"low": 0, "low_open": True}
 
@@ -56,15 +56,17 @@ class WorldConfig:
     max_speed: float = param(
         MAX_SPEED, "m/s", "forward speed limit (commands are clipped to [0, max_speed]); the brain drives at it",
         **_POSITIVE,
-        note="calibrated (was 1.0): scales every delivery time ~1/v (0.45 -> 0.65 m/s: EL 50 % 6750 -> 4900, "
-             "NL 90 % 27750 -> 18850)")
+        note="calibrated (was 0.55; docs/calibration.md): scales every time ~1/v and the rate of sightings, "
+             "i.e. of queries, ~v (0.65 -> 0.7 m/s at 0.4 m sensing: EL 90 % 13000 -> 12175)")
     max_turn: float = param(MAX_TURN, "rad/s", "turn-rate limit (commands are clipped to [-max_turn, max_turn])",
                             **_POSITIVE)
     robot_radius: float = param(0.15, "m", "body radius, for walls and collisions", **_POSITIVE)
     sensing_range: float = param(
-        3.0, "m", "free targets and other robots are seen within this centre-to-centre distance", **_POSITIVE,
-        note="calibrated (was 2.0): a longer range shortens the search, so NL (search-limited) gains more than "
-             "EL (carry-limited): sets the EL/NL ratio (2 -> 4.5 m: NL 90 % 24250 -> 20525)")
+        0.5, "m", "free targets and other robots are seen within this centre-to-centre distance", **_POSITIVE,
+        note="calibrated (was 3.0): a robot asks when it sees an unknown colour, so this sets the query rate: "
+             "the reference's 25 I robots ask 4 times in the first 100 iterations and 67 times by 12700, as "
+             "robots that see targets within ~0.5 m do (0.9 m: 104 queries, 3 m: 112); it also sets NL's search "
+             "(0.4 m: NL 50 % +40 %, 0.9 m: +13 %)")
     reach: float = param(0.3, "m", "a free target this close (centre to centre) can be picked up", **_POSITIVE)
     target_counts: tuple[int, int, int, int] = param((25, 25, 25, 25), "targets",
                                                      "targets of each colour: red, green, yellow, blue",
