@@ -39,7 +39,7 @@ def test_two_namespaced_swarms_on_one_domain_each_equal_inproc(ros_domain, proce
         assert rows[namespace] == run_trial(spec), namespace
         # The bag keeps the canonical names, whatever namespace the swarm ran in.
         recorded = {topic for topic, _, _ in iter_messages(bag)}
-        assert {"/clock", "/world/events", "/knowledge/query", "/robot_0/knowledge"} <= recorded, recorded
+        assert {"/clock", "/world/state", "/knowledge/query", "/robot_0/knowledge"} <= recorded, recorded
         assert not any(topic.startswith("/swarm_") for topic in recorded), recorded
     assert rows["/swarm_a"] != rows["/swarm_b"]  # two different trials: crosstalk could not hide
     assert rows["/swarm_a"][-1]["queries_sent"] > 0  # knowledge messages were on the wire
