@@ -284,13 +284,17 @@ def plot_groups(path: Path, groups: Sequence[Group], column: str, label: str) ->
             ax.plot(x, mean, color=colour, lw=1.6, label=f"{mode} (n={len(condition.trials)})")
             band = np.isfinite(half)
             if band.any():
-                ax.fill_between(x, mean - np.where(band, half, 0), mean + np.where(band, half, 0), where=band,
-                                color=colour, alpha=0.18, lw=0)
+                # clipped to what the quantity can be (a t band of 2-3 trials reaches far beyond it)
+                low = np.maximum(mean - np.where(band, half, 0), 0.0)
+                high = mean + np.where(band, half, 0)
+                if column == "knowledge_pct":
+                    high = np.minimum(high, 100.0)
+                ax.fill_between(x, low, high, where=band, color=colour, alpha=0.18, lw=0)
         ax.set_title(group.title, fontsize=10)
+        ax.legend(fontsize=7, loc="best")
         ax.set_xlabel("iterations")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(label)
-    axes[0][-1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.suptitle(f"{label} by learning mode (mean, 95 % band)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
