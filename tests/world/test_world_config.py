@@ -18,8 +18,8 @@ def test_defaults_are_the_documented_ones():
     # The calibrated values (docs/calibration.md); docs/parameters.md is generated from the same fields.
     c = WorldConfig()
     assert (c.arena_width, c.arena_height, c.zone_size) == (20.0, 20.0, 3.0)
-    assert (c.dt, c.max_speed, c.max_turn) == (0.01, 0.55, 3.0)
-    assert (c.robot_radius, c.sensing_range, c.reach) == (0.15, 3.0, 0.3)
+    assert (c.dt, c.max_speed, c.max_turn) == (0.01, 0.7, 3.0)
+    assert (c.robot_radius, c.sensing_range, c.reach) == (0.15, 0.5, 0.3)
     assert c.target_counts == (25, 25, 25, 25) and c.n_targets == 100
     assert (c.n_robots, c.state_period) == (50, 100)
 
