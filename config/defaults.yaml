@@ -8,10 +8,10 @@ world:
   arena_height: 20.0  # m
   zone_size: 3.0  # m
   dt: 0.01  # s
-  max_speed: 0.55  # m/s
+  max_speed: 0.7  # m/s
   max_turn: 3.0  # rad/s
   robot_radius: 0.15  # m
-  sensing_range: 3.0  # m
+  sensing_range: 0.5  # m
   reach: 0.3  # m
   target_counts: [25, 25, 25, 25]  # targets
   state_period: 100  # iterations
@@ -19,7 +19,7 @@ brain:
   learning_mode: qru
   buffer_duration: 2000  # iterations
   buffer_size: 2  # subtrees
-  comm_range: 0.9  # m
+  comm_range: 1.0  # m
   query_timeout: 500  # iterations
   query_repeat_period: 20  # iterations
   memory_duration: 20000  # iterations

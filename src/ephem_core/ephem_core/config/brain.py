@@ -40,10 +40,10 @@ class BrainConfig:
     buffer_size: int = param(2, "subtrees", "overheard subtrees (one per colour) the ebu buffer holds at most",
                              low=1)
     comm_range: float = param(
-        0.9, "m", "a knowledge message is heard only within this centre-to-centre distance", low=0, low_open=True,
-        note="calibrated (was 5.0): how often a query finds a knower in range, i.e. Knowledge% growth "
-             "(0.6 -> 1.35 m: Knowledge% at 1k 53 -> 62, EL 50 % 6700 -> 4975); 5 m filled every size-2 memory "
-             "within 100 iterations, the reference takes ~10000")
+        1.0, "m", "a knowledge message is heard only within this centre-to-centre distance", low=0, low_open=True,
+        note="calibrated (was 0.9; 3.3 robot diameters): with the open window a query is answered when a knower "
+             "comes this close during its 500 iterations, P = 1 - exp(-density (pi r^2 + 2 r v 5 s)), 60 % in the "
+             "reference at r ~ 1 m (1.5 m: 52 responses against 40, Knowledge% at 5k 71 against 64)")
     query_timeout: int = param(500, "iterations", "a query stays open this long; seeing the colour later asks again",
                                low=1, note="the reference logs' value, not tuned")
     query_repeat_period: int = param(
