@@ -20,13 +20,14 @@ from std_msgs.msg import String
 from ephem_interfaces import msg as ros
 
 from ephem_core.ros import convert
-from ephem_core.ros import qos
+from ephem_core.ros import graph, qos
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.experiment import TrialSettings
 from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
 # Knowledge messages are kept only for steps this close to the robot's own:
 # a flood stamped far in the past or future cannot grow the buffer.
@@ -90,7 +91,10 @@ class AgentNode(Node):
         if (self.pub_query.get_subscription_count() >= self.listeners
                 and self.pub_response.get_subscription_count() >= self.listeners
                 and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
-                and self.pub_command.get_subscription_count() >= 1):
+                and self.pub_command.get_subscription_count() >= 1
+                and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
+                     or graph.subscribed(self, [topics.QUERY, topics.RESPONSE, topics.knowledge(self.get_name())],
+                                         graph.RECORDER))):
             self.destroy_timer(self.ready_timer)
             self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
                                      qos.STEP)
@@ -151,6 +155,8 @@ class AgentNode(Node):
                 f"messages after {self.barrier_timeout} s; going on without the rest"
             )
             self.barrier_timeouts += 1
+            # Reported like a refusal: the step ran without all its messages, the trial is perturbed.
+            self.brain.refuse(BARRIER_TIMEOUT_REASON)
             self.try_step(force=True)
 
     # -------------------------------------------------------------- the step

@@ -3,12 +3,15 @@
     agents --config config/demo.yaml --condition demo --trial 0 --robots 0-9
 
 All nodes share one ``rclpy.experimental.EventsExecutor`` (about 10x the
-single-threaded executor's throughput here, BRIEF section 10).
+single-threaded executor's throughput here, BRIEF section 10). Exits 0 when
+the world announces the end of the trial; 128 + the signal's number when a
+signal stops it before that (the trial lost its robots: not a success).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
 from ephem_core.errors import ConfigError
@@ -62,6 +65,7 @@ def main(argv: list[str]) -> int:
         raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
 
     from ephem_core.ros import spin as ros_spin
+    from ephem_core.ros.graph import TrialEndWatch
     from ephem_agent.agent_node import AgentNode
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
@@ -69,7 +73,12 @@ def main(argv: list[str]) -> int:
     first = AgentNode(settings, indices[0], seeds[indices[0]], args.barrier_timeout, args.wait_for_recorder)
     nodes = [first] + [AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=first)
                        for i in indices[1:]]
-    ros_spin.spin(nodes)
+    end = TrialEndWatch(first, settings.iterations)
+    signalled = ros_spin.spin(nodes, done=lambda: end.ended is not None)
+    if end.ended is None:
+        # Stopped before the world announced the end: the trial lost these robots.
+        print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)
+        return 128 + signalled if signalled else 1
     return 0
 
 

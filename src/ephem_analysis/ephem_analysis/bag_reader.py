@@ -13,6 +13,13 @@ once it holds the ``/clock`` message of step ``k`` (the writer writes in step
 order), so its rows end at ``last /clock step`` (rounded down to the sample
 period) and :attr:`TrialResult.complete` is False.
 
+Complete means every step ``0 .. N-1`` is on ``/clock`` (a recorder that
+started late misses the first steps, and its bag is not complete). The
+verdict (:class:`~ephem_core.integrity.Verdict`) joins what the messages
+show (missing steps, robots missing, barrier timeouts, refusals) with what
+the recorder saw live (foreign publishers, an interruption), from the bag's
+``ephem.integrity``; :attr:`TrialResult.clean` is what the analysis keeps.
+
 Every problem (missing, truncated, corrupt, unfinished or foreign bag) raises
 :class:`~ephem_analysis.bag_writer.BagError` whose message starts with the
 bag's path.
@@ -20,6 +27,7 @@ bag's path.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +35,7 @@ from typing import Any
 
 import yaml
 
+from ephem_core.integrity import TrialAudit, Verdict, merge
 from ephem_core.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
 from ephem_analysis.bag_writer import (
@@ -63,6 +72,12 @@ class TrialResult:
     message_count: int
     # robots carrying a target, from /world/state: step -> count (state after that step)
     carrying: dict[int, int] = field(default_factory=dict)
+    verdict: Verdict = field(default_factory=lambda: Verdict(False, False, ["not audited"]))
+
+    @property
+    def clean(self) -> bool:
+        """Complete and not perturbed: a trial the statistics may use."""
+        return self.verdict.clean
 
     @property
     def condition(self) -> str:
@@ -159,7 +174,8 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
     # messages first and feed them once the last /clock step is known.
     knowledge: list[Any] = []
     carrying: dict[int, int] = {}
-    last_step = -1
+    world = spec.get("world") if isinstance(spec.get("world"), dict) else {}
+    audit = TrialAudit(iterations, [f"robot_{i}" for i in range(len(kinds))], int(world.get("state_period", 100)))
     count = 0
     try:
         with AnyReader([path]) as reader:
@@ -167,9 +183,10 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
             for connection, _timestamp, raw in reader.messages(connections=wanted):
                 count += 1
                 if connection.msgtype == CLOCK_TYPE:
-                    last_step = max(last_step, from_ros(CLOCK_TYPE, reader.deserialize(raw, CLOCK_TYPE), dt_ns))
+                    audit.clock(from_ros(CLOCK_TYPE, reader.deserialize(raw, CLOCK_TYPE), dt_ns))
                     continue
                 message = from_ros(connection.msgtype, reader.deserialize(raw, connection.msgtype), dt_ns)
+                audit.message(connection.topic, message)
                 if isinstance(message, WorldState):
                     carrying[message.step] = sum(1 for c in message.carrying if c >= 0)
                 else:
@@ -178,13 +195,24 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         raise
     except Exception as error:  # noqa: BLE001
         raise _read_error(path, error) from None
-    if last_step < 0:
+    if not audit.clock_steps:
         raise BagError(f"{path}: bag holds no /clock message, so no complete step")
-    steps = last_step + 1
-    complete = steps >= iterations
+    recorded = info.get("integrity")
+    try:
+        live = Verdict.from_dict(json.loads(recorded)) if isinstance(recorded, str) else None
+    except (ValueError, TypeError, AttributeError):
+        live = Verdict(False, True, ["the bag's ephem.integrity is unreadable"])
+    verdict = merge(live, audit.verdict())
+    # Rows run through the steps held from 0 on without a gap: a stamp far
+    # ahead (a forged /clock) or a late start cannot stretch them.
+    held = 0
+    while held in audit.clock_steps:
+        held += 1
+    steps = held
+    complete = verdict.complete
     # A complete bag: rows through `iterations`. A cut one: through the last
-    # step whose messages all precede the last /clock (i.e. `last_step`).
-    horizon = iterations if complete else last_step
+    # step whose messages all precede the last /clock held (i.e. `held - 1`).
+    horizon = iterations if complete else max(0, held - 1)
     metrics = MetricsAccumulator(kinds, horizon, sample_period=sample_period)
     for message in knowledge:
         if message.step >= horizon:
@@ -196,4 +224,4 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         elif isinstance(message, WorldEvent):
             metrics.world_event(message)
     rows = metrics.finish()
-    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying)
+    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, verdict)

@@ -394,6 +394,7 @@ class BagWriter:
         self._lock = threading.Lock()
         self._local = threading.local()  # .depth > 0 while this thread is inside write()
         self._close_requested = False
+        self._closing_data: dict[str, str] = {}  # custom_data written when the bag is finalised
         self._closed = False
         self._failed = False
         plugin = _storage_plugin(storage)
@@ -467,7 +468,10 @@ class BagWriter:
             raise BagError(f"{self.path}: negative step {step} on {topic}")
         if self._next_flush is not None and step >= self._next_flush:
             self._flush_locked()
-            self._next_flush = (step // self.flush_every_steps + 1) * self.flush_every_steps
+            # Never further than one interval ahead of the last one: a message
+            # stamped far in the future must not turn flushing off.
+            self._next_flush = min((step // self.flush_every_steps + 1) * self.flush_every_steps,
+                                   self._next_flush + self.flush_every_steps)
         elif (self.flush_every_seconds is not None
               and time.monotonic() - self._last_flush_time >= self.flush_every_seconds):
             self._flush_locked()
@@ -532,6 +536,10 @@ class BagWriter:
         self._last_flush_time = time.monotonic()
 
     # -- closing ---------------------------------------------------------------
+    def set_closing_data(self, key: str, value: str) -> None:
+        """A ``custom_data`` entry written when the bag is finalised (e.g. the recorder's audit)."""
+        self._closing_data[key] = value
+
     def close(self) -> None:
         """Finalise the bag; idempotent, signal-handler safe (see the class doc)."""
         if self._closed or self._failed:
@@ -554,6 +562,8 @@ class BagWriter:
             self._closed = True  # a second signal during close returns at once
             self._writer.set_custom_data("ephem.last_step", str(self.last_step))
             self._writer.set_custom_data("ephem.closed", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+            for key, value in self._closing_data.items():
+                self._writer.set_custom_data(key, value)
             try:
                 self._writer.close()
             except (OSError, sqlite3.Error) as error:

@@ -3,15 +3,23 @@
     record --config config/demo.yaml --condition demo --trial 0 --out runs/demo/bag
 
 The bag is finalised on SIGINT and SIGTERM; it is flushed every
-``--flush-every`` iterations, so a SIGKILL loses at most that much.
+``--flush-every`` iterations, so a SIGKILL loses at most that much. It stops
+by itself when the world announces the end of the trial (after taking what
+is still on the wire). The bag's metadata says whether the trial is clean
+(``ephem.integrity``: complete, perturbed, why). Exit status: 0 for a
+finished trial with every step recorded, 3 when steps are missing, 128 +
+the signal's number when a signal stopped it before the end of the trial.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 
-from ephem_core.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, run_main, split_ros_args
+from ephem_core.errors import ConfigError
 from ephem_core.config.experiment import load_experiment_file
 
 
@@ -23,6 +31,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
     args = parser.parse_args(own)
+    if args.flush_every <= 0:  # 0 or less would never flush: a SIGKILL would lose everything
+        raise ConfigError(f"--flush-every: must be an integer > 0, got {args.flush_every}")
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
     settings = experiment.trial_settings(condition, args.trial, args.iterations)
@@ -32,18 +42,36 @@ def main(argv: list[str]) -> int:
     from ephem_analysis.record_node import RecordNode
 
     writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
+    node = None
+    signalled = 0
     try:
         ros_spin.init("record", ros_args)
-        node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)))
+        state_period = settings.world_values.get("state_period", 100)
+        node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)),
+                          settings.iterations, int(state_period) if _finite(state_period) else 100)
         print("recorder ready", file=sys.stderr, flush=True)
-        # On SIGINT/SIGTERM, take what is still on the wire before closing the bag.
-        ros_spin.spin([node], done=lambda: node.failed is not None, activity=lambda: node.messages)
+        # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
+        signalled = ros_spin.spin([node], done=lambda: node.failed is not None or node.end.ended is not None,
+                                  activity=lambda: node.messages, drain_if=lambda: node.failed is None)
     finally:
+        if node is not None:
+            node.audit.end = node.end.ended
+            if node.end.ended is None and signalled:
+                node.audit.interrupted = f"the recorder was stopped by signal {signalled} before the end"
+            verdict = node.audit.verdict(end_required=True)
+            writer.set_closing_data("ephem.integrity", json.dumps(verdict.to_dict(), sort_keys=True))
         writer.close()
     if node.failed is not None:
         raise node.failed
-    print(f"recorded {node.messages} messages to {args.out}", file=sys.stderr, flush=True)
-    return 0
+    print(f"recorded {node.messages} messages to {args.out}; trial {verdict.status}"
+          + (": " + "; ".join(verdict.reasons) if verdict.reasons else ""), file=sys.stderr, flush=True)
+    if node.end.ended is None:
+        return 128 + signalled if signalled else EXIT_NOT_CLEAN
+    return 0 if verdict.complete else EXIT_NOT_CLEAN
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value >= 1
 
 
 def entry_point() -> None:

@@ -4,14 +4,27 @@ It subscribes with the same reliable QoS and depth the publishers use, so in
 lockstep no message is lost, converts each message to the core dataclass
 and hands it to the same :class:`~ephem_analysis.bag_writer.BagWriter` the
 ``inproc`` engine uses: both backends produce the same bag.
+
+What cannot be the trial's is not written but counted, by reason, in the
+audit (:class:`~ephem_core.integrity.TrialAudit`) that goes into the bag's
+metadata: a ``/clock`` step outside ``0 .. N-1`` or repeated, a knowledge
+state whose robot is not its topic's, a query or response from no robot of
+the trial. Once a second it also looks at who publishes on the recorded
+topics: a publisher whose node is not the expected one (the world for
+``/clock`` and ``/world/*``, robot i for ``/robot_i/knowledge``, a robot for
+``/knowledge/*``) marks the trial perturbed (node names are what the graph
+offers without DDS security: docs/robustness.md).
 """
 
 from __future__ import annotations
 
+from rclpy.clock import Clock as WallClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ephem_core.ros import convert
+from ephem_core.integrity import TrialAudit
+from ephem_core.messages import KnowledgeState, sender_of
+from ephem_core.ros import convert, graph
 from ephem_core.ros import qos
 from ephem_core import topics
 from ephem_interfaces import msg as ros
@@ -20,13 +33,19 @@ from ephem_analysis.bag_writer import BagError
 
 
 class RecordNode(Node):
-    def __init__(self, writer, robot_names: list[str], dt: float):
-        super().__init__("recorder")
+    def __init__(self, writer, robot_names: list[str], dt: float, iterations: int | None = None,
+                 state_period: int = 100):
+        super().__init__(graph.RECORDER)
         self.writer = writer
         self.dt_ns = int(round(dt * 1e9))
+        self.names = list(robot_names)
+        self.robots = set(robot_names)
+        self.iterations = iterations if iterations is not None else 2**62
+        self.audit = TrialAudit(self.iterations, robot_names, state_period)
         self.messages = 0
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
+        self.end = graph.TrialEndWatch(self, self.iterations)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self._make(topics.QUERY, convert.query_from_ros),
                                  qos.KNOWLEDGE)
@@ -36,22 +55,62 @@ class RecordNode(Node):
                                  qos.RECORDED)
         self.create_subscription(ros.WorldState, topics.STATE, self._make(topics.STATE, convert.world_state_from_ros),
                                  qos.RECORDED)
+        self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
+                         topics.QUERY: self.robots, topics.RESPONSE: self.robots}
         for name in robot_names:
             topic = topics.knowledge(name)
+            self.expected[topic] = {name}
             self.create_subscription(ros.KnowledgeState, topic, self._make(topic, convert.state_from_ros),
                                      qos.RECORDED)
+        self.foreign_publishers: set[tuple[str, str]] = set()
+        self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
 
     def _make(self, topic: str, from_ros):
         def callback(message) -> None:
             data = from_ros(message)
+            reason = self.foreign(topic, data)
+            if reason:
+                self.audit.refuse_foreign(reason)
+                return
+            self.audit.message(topic, data)
             self.write(topic, data.step, data)
 
         return callback
 
+    def foreign(self, topic: str, data) -> str:
+        """Why a message cannot be this trial's ("" if it can)."""
+        if topic in (topics.QUERY, topics.RESPONSE):
+            if sender_of(data) not in self.robots:
+                return f"{topic}: sender is not a robot of this trial"
+        elif isinstance(data, KnowledgeState):
+            if topics.knowledge(data.robot) != topic:
+                return f"{topic}: knowledge state of another robot"
+        if not 0 <= data.step < self.iterations:
+            return f"{topic}: step outside the trial"
+        return ""
+
     def on_clock(self, message: Clock) -> None:
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // self.dt_ns
+        if not 0 <= step < self.iterations or step in self.audit.clock_steps:
+            self.audit.refuse_foreign("/clock: step outside the trial or repeated")
+            return
+        self.audit.clock(step)
         self.last_step = max(self.last_step, step)
         self.write(topics.CLOCK, step, step)
+
+    def check_publishers(self) -> None:
+        """Count every publisher on a recorded topic whose node is not the one expected there."""
+        for topic, allowed in self.expected.items():
+            for name in graph.publisher_nodes(self, topic):
+                if name not in allowed and (topic, name) not in self.foreign_publishers:
+                    self.foreign_publishers.add((topic, name))
+                    self.audit.refuse_foreign(f"publisher of an unexpected node on {topic}")
+                    self.get_logger().warning(f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
+        status_publishers = graph.publisher_nodes(self, topics.STATUS)
+        for name in status_publishers:
+            if name != graph.WORLD and (topics.STATUS, name) not in self.foreign_publishers:
+                self.foreign_publishers.add((topics.STATUS, name))
+                self.audit.refuse_foreign(f"publisher of an unexpected node on {topics.STATUS}")
 
     def write(self, topic: str, step: int, data) -> None:
         # A failed write (disk full, ...) stops the recorder: kept here, not

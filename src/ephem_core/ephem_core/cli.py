@@ -14,6 +14,16 @@ from ephem_core.errors import EphemError
 # not for a slow machine: generous by default, logged when they fire.
 COMMAND_TIMEOUT = 10.0  # world: wait this long for a robot's command
 BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
+# The recorder, once stopped (the end of the trial or a signal), goes on taking
+# messages off the wire until none came for DRAIN_IDLE s, for DRAIN_MAX s at
+# most; swarm waits that long plus a margin before it would ever SIGKILL it.
+DRAIN_IDLE = 0.5
+DRAIN_MAX = 10.0
+# Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed
+# part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
+# 128 + signal number for a process stopped by a signal before the trial's end.
+EXIT_USAGE = 2
+EXIT_NOT_CLEAN = 3
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:

@@ -7,6 +7,9 @@ RESPONSE = "/knowledge/response"
 EVENTS = "/world/events"
 STATE = "/world/state"
 CLOCK = "/clock"
+# The world announces the end of the trial here (latched, std_msgs/String, JSON:
+# ephem_core.integrity.trial_end_text); agents and recorder exit on it.
+STATUS = "/world/status"
 
 
 def observation(robot: str) -> str:

@@ -16,13 +16,16 @@ from __future__ import annotations
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from ephem_core.ros import convert
 from ephem_core.cli import COMMAND_TIMEOUT
-from ephem_core.ros import qos
+from ephem_core.ros import graph, qos
 from ephem_core import topics
+from ephem_core.integrity import trial_end_text
 from ephem_core.messages import Command, WorldEvent
 from ephem_interfaces import msg as ros
 
@@ -54,6 +57,7 @@ class WorldNode(Node):
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.RECORDED)
         self.pub_events = self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED)
         self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
+        self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         self.pub_obs = [self.create_publisher(ros.Observation, topics.observation(n), qos.STEP) for n in self.names]
         self.subs = [
@@ -77,16 +81,23 @@ class WorldNode(Node):
     # -------------------------------------------------------------- start-up
 
     def graph_ready(self) -> bool:
-        """Every robot is subscribed and publishing, and so is the recorder if expected."""
+        """Every robot is subscribed and publishing, and so is the recorder node if expected.
+
+        The recorder is recognised by its node name, on every topic it
+        records from the world and the robots: any other reader (a viewer,
+        a rogue, ``ros2 topic echo``) does not stand in for it.
+        """
         for pub, sub in zip(self.pub_obs, self.subs):
             if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
                 return False
         listeners = self.n + (1 if self.wait_for_recorder else 0)
         if self.count_subscribers(topics.QUERY) < listeners or self.count_subscribers(topics.RESPONSE) < listeners:
             return False
-        if self.wait_for_recorder and min(p.get_subscription_count()
-                                          for p in (self.pub_events, self.pub_state, self.pub_clock)) < 1:
-            return False
+        if self.wait_for_recorder:
+            if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) < 1:
+                return False
+            recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.QUERY, topics.RESPONSE]
+            return graph.subscribed(self, recorded, graph.RECORDER)
         return True
 
     def on_timer(self) -> None:
@@ -174,8 +185,14 @@ class WorldNode(Node):
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",
                   file=sys.stderr, flush=True)
+            self.announce_end()
             return
         self.begin_step(step + 1, sent)
+
+    def announce_end(self) -> None:
+        """Tell agents and recorder the trial is over (they exit on it), and wait until they have it."""
+        self.pub_status.publish(String(data=trial_end_text(self.spec.iterations, self.timeouts)))
+        self.pub_status.wait_for_all_acked(Duration(seconds=5.0))
 
     def publish_event(self, event: WorldEvent) -> None:
         self.pub_events.publish(convert.event_to_ros(event))

@@ -17,6 +17,8 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
+from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX
+
 
 def init(program: str, ros_args: Sequence[str]) -> None:
     """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off."""
@@ -24,19 +26,21 @@ def init(program: str, ros_args: Sequence[str]) -> None:
 
 
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
-         activity: Callable[[], int] | None = None, drain_idle: float = 0.5, drain_max: float = 10.0) -> bool:
-    """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns True if a signal stopped it.
+         activity: Callable[[], int] | None = None, drain_idle: float = DRAIN_IDLE, drain_max: float = DRAIN_MAX,
+         drain_if: Callable[[], bool] = lambda: True) -> int:
+    """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns the signal's number (0: none).
 
-    With ``activity`` (a count that grows with every message handled), a
-    signal does not stop at once: spinning goes on until nothing new has
-    arrived for ``drain_idle`` seconds (at most ``drain_max``), so a recorder
-    stopped right after the trial still takes the messages already on the
-    wire. Destroys the nodes and shuts rclpy down before returning.
+    With ``activity`` (a count that grows with every message handled), the
+    loop does not stop at once (unless ``drain_if()`` is false, e.g. after a
+    write error): spinning goes on until nothing new has arrived for
+    ``drain_idle`` seconds (at most ``drain_max``), so a recorder stopped
+    right after the trial still takes the messages already on the wire.
+    Destroys the nodes and shuts rclpy down before returning.
     """
-    stop = {"signal": False}
+    stop = {"signal": 0}
 
     def request_stop(signum, frame) -> None:
-        stop["signal"] = True
+        stop["signal"] = signum
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     executor = EventsExecutor()
@@ -45,7 +49,7 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     try:
         while not stop["signal"] and not done() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        if stop["signal"] and activity is not None:
+        if activity is not None and drain_if():
             deadline = time.monotonic() + drain_max
             seen, quiet_since = activity(), time.monotonic()
             while rclpy.ok() and time.monotonic() < deadline and time.monotonic() - quiet_since < drain_idle:

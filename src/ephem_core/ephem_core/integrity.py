@@ -1,0 +1,218 @@
+"""Whether a recorded trial is clean: complete (every step there) and unperturbed.
+
+One audit serves the recorder (live, written into the bag's metadata when
+it closes) and the bag reader (from the messages, for any bag, recovered
+ones included), so both say the same thing about the same messages.
+
+A trial is **complete** when ``/clock`` holds every step ``0 .. N-1`` once
+(the first step and every gap are checked, not only the last step) and
+``/world/state`` every ``state_period``-th of them. It is **perturbed**
+when something outside the deterministic protocol happened: a robot the
+world declared missing, a robot's barrier timeout, messages a robot or the
+recorder refused as foreign, a publisher of an unexpected name, or a
+process stopped before the world announced the end. A clean trial is
+complete and not perturbed; the analysis leaves the others out by default.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ephem_core.messages import ROBOT_MISSING, KnowledgeState, WorldEvent
+
+# Reasons of KnowledgeState "reject" events that say something foreign reached a
+# robot or the lockstep left the protocol (a clean run has none of them; the
+# brain's protocol rejects, "unsolicited", "duplicate", "memory full", are normal).
+PERTURBING_REASONS = ("transport:", "lockstep:", "bad subtree:")
+BARRIER_TIMEOUT_REASON = "lockstep: barrier timeout"
+# How many reasons or robots a verdict lists by name (the rest is counted).
+LISTED = 5
+
+
+def trial_end_text(iterations: int, command_timeouts: int) -> str:
+    """The world's end-of-trial announcement on ``topics.STATUS`` (JSON)."""
+    return json.dumps({"finished": int(iterations), "command_timeouts": int(command_timeouts)})
+
+
+def parse_trial_end(text: str, iterations: int) -> dict[str, int] | None:
+    """The announcement of the end of this trial (``iterations`` steps), or None for anything else."""
+    try:
+        data = json.loads(text)
+    except (ValueError, RecursionError):
+        return None
+    if not isinstance(data, dict) or data.get("finished") != iterations:
+        return None
+    timeouts = data.get("command_timeouts", 0)
+    return {"finished": iterations, "command_timeouts": timeouts if isinstance(timeouts, int) else 0}
+
+
+@dataclass
+class Verdict:
+    """What an audit concluded: complete, perturbed, and why (``reasons``), with counts."""
+
+    complete: bool
+    perturbed: bool
+    reasons: list[str] = field(default_factory=list)
+    counts: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def clean(self) -> bool:
+        return self.complete and not self.perturbed
+
+    @property
+    def status(self) -> str:
+        return "clean" if self.clean else ("incomplete" if not self.complete else "perturbed")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"status": self.status, "complete": self.complete, "perturbed": self.perturbed,
+                "reasons": list(self.reasons), "counts": dict(self.counts)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Verdict:
+        return cls(bool(data.get("complete")), bool(data.get("perturbed")), [str(r) for r in data.get("reasons", [])],
+                   dict(data.get("counts", {})))
+
+
+class TrialAudit:
+    """Feed it a trial's recorded messages (any order); ``verdict()`` says whether it is clean."""
+
+    def __init__(self, iterations: int, robot_names: Iterable[str], state_period: int = 100):
+        self.iterations = int(iterations)
+        self.names = set(robot_names)
+        self.state_period = max(1, int(state_period))
+        self.clock_steps: set[int] = set()
+        self.clock_repeats = 0
+        self.clock_outside = 0
+        self.state_steps: set[int] = set()
+        self.missing: dict[int, int] = {}  # robot index -> first step declared missing
+        self.missing_events = 0
+        self.refused: dict[str, int] = {}  # perturbing reason -> messages
+        self.last_rejected: dict[str, int] = {}
+        self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
+        self.end: dict[str, int] | None = None  # the world's announcement, if heard
+        self.interrupted = ""  # how the recording was stopped before the end, if it was
+
+    # -------------------------------------------------------------- feeding
+
+    def clock(self, step: int) -> None:
+        if not 0 <= step < self.iterations:
+            self.clock_outside += 1
+        elif step in self.clock_steps:
+            self.clock_repeats += 1
+        else:
+            self.clock_steps.add(step)
+
+    def world_state(self, step: int) -> None:
+        self.state_steps.add(step)
+
+    def world_event(self, event: WorldEvent) -> None:
+        if event.kind == ROBOT_MISSING:
+            self.missing_events += 1
+            self.missing.setdefault(event.robot, event.step)
+
+    def knowledge_state(self, state: KnowledgeState) -> None:
+        if state.robot not in self.names:
+            self.refuse_foreign(f"knowledge state of {state.robot[:40]!r}, not a robot of this trial")
+            return
+        previous = self.last_rejected.get(state.robot, 0)
+        self.last_rejected[state.robot] = max(previous, state.rejected)
+        if state.event == "reject" and state.reason.startswith(PERTURBING_REASONS):
+            reason = state.reason.split(" at step ")[0]  # one key per kind of reason
+            self.refused[reason] = self.refused.get(reason, 0) + max(1, state.rejected - previous)
+
+    def refuse_foreign(self, reason: str, count: int = 1) -> None:
+        """Something the recorder (or reader) took for foreign: a message of no robot, an unknown publisher."""
+        self.foreign[reason] = self.foreign.get(reason, 0) + count
+
+    def message(self, topic: str, message: Any) -> None:
+        """Any recorded message, dispatched by type (``/clock`` carries the int step)."""
+        if isinstance(message, int):
+            self.clock(message)
+        elif isinstance(message, KnowledgeState):
+            self.knowledge_state(message)
+        elif isinstance(message, WorldEvent):
+            self.world_event(message)
+        elif topic.endswith("/state") and hasattr(message, "robot_pose"):
+            self.world_state(message.step)
+
+    # -------------------------------------------------------------- verdict
+
+    def gaps(self) -> list[tuple[int, int]]:
+        """Missing ``/clock`` steps of 0 .. N-1 as [first, last] ranges."""
+        out: list[tuple[int, int]] = []
+        start = None
+        for step in range(self.iterations):
+            if step not in self.clock_steps:
+                start = step if start is None else start
+            elif start is not None:
+                out.append((start, step - 1))
+                start = None
+        if start is not None:
+            out.append((start, self.iterations - 1))
+        return out
+
+    def verdict(self, end_required: bool = False) -> Verdict:
+        """``end_required``: a live recorder also needs the world's announcement of the end."""
+        reasons: list[str] = []
+        counts: dict[str, Any] = {}
+        gaps = self.gaps()
+        if gaps:
+            lost = sum(b - a + 1 for a, b in gaps)
+            listed = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in gaps[:LISTED])
+            reasons.append(f"incomplete: {lost} of {self.iterations} steps missing on /clock ({listed}"
+                           f"{', ...' if len(gaps) > LISTED else ''})")
+            counts["steps_missing"] = lost
+        expected_states = set(range(0, self.iterations, self.state_period))
+        states_missing = len(expected_states - self.state_steps)
+        if states_missing and not gaps:
+            reasons.append(f"incomplete: {states_missing} of {len(expected_states)} world states missing")
+            counts["states_missing"] = states_missing
+        if end_required and self.end is None and not self.interrupted:
+            reasons.append("incomplete: the world never announced the end of the trial")
+        complete = not reasons
+        perturbed_reasons: list[str] = []
+        if self.interrupted:
+            perturbed_reasons.append(f"interrupted: {self.interrupted}")
+        if self.missing:
+            robots = ", ".join(f"robot_{i} at step {s}" for i, s in sorted(self.missing.items())[:LISTED])
+            more = ", ..." if len(self.missing) > LISTED else ""
+            perturbed_reasons.append(f"robots missing: {len(self.missing)} ({robots}{more})")
+            counts["robots_missing"] = len(self.missing)
+            counts["robot_missing_events"] = self.missing_events
+        barrier = sum(n for r, n in self.refused.items() if r.startswith(BARRIER_TIMEOUT_REASON))
+        if barrier:
+            perturbed_reasons.append(f"barrier timeouts: {barrier}")
+            counts["barrier_timeouts"] = barrier
+        refused = {r: n for r, n in self.refused.items() if not r.startswith(BARRIER_TIMEOUT_REASON)}
+        if refused:
+            total = sum(refused.values())
+            top = sorted(refused.items(), key=lambda item: -item[1])[:LISTED]
+            perturbed_reasons.append(f"foreign messages refused by robots: {total} ("
+                                     + "; ".join(f"{r}: {n}" for r, n in top) + ")")
+            counts["refused_by_robots"] = dict(sorted(refused.items()))
+        foreign = dict(self.foreign)
+        if self.clock_repeats or self.clock_outside:
+            foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
+        if foreign:
+            top = sorted(foreign.items(), key=lambda item: -item[1])[:LISTED]
+            perturbed_reasons.append(f"foreign messages in the recording: {sum(foreign.values())} ("
+                                     + "; ".join(f"{r}: {n}" for r, n in top) + ")")
+            counts["foreign"] = dict(sorted(foreign.items()))
+        return Verdict(complete, bool(perturbed_reasons), reasons + perturbed_reasons, counts)
+
+
+def merge(recorded: Verdict | None, computed: Verdict) -> Verdict:
+    """The reader's verdict from the messages, with what only the live recorder could see."""
+    if recorded is None:
+        return computed
+    reasons = list(computed.reasons)
+    reasons += [r for r in recorded.reasons if r not in reasons and not r.startswith("incomplete: ")
+                or r.startswith("incomplete: the world never announced")]
+    reasons = list(dict.fromkeys(reasons))
+    complete = computed.complete and recorded.complete
+    perturbed = computed.perturbed or recorded.perturbed
+    counts = {**recorded.counts, **computed.counts}
+    return Verdict(complete, perturbed, reasons, counts)

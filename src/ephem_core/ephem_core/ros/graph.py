@@ -1,0 +1,63 @@
+"""Who is on the ROS graph: the nodes behind a topic's endpoints (rclpy's graph API).
+
+Node names are not authenticated (docs/robustness.md, threat model), but
+they are what the graph offers: a start-up gate that waits for the node
+named ``recorder`` is not satisfied by any other reader of the topics, and a
+topic with a publisher of an unexpected name is a perturbed trial.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+
+RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
+WORLD = "world"  # the world's node name (ephem_world.world_node)
+
+
+def subscriber_nodes(node: Node, topic: str) -> list[str]:
+    """Names of the nodes subscribed to ``topic`` (one entry per subscription)."""
+    return [info.node_name for info in node.get_subscriptions_info_by_topic(topic)]
+
+
+def publisher_nodes(node: Node, topic: str) -> list[str]:
+    """Names of the nodes publishing on ``topic`` (one entry per publisher)."""
+    return [info.node_name for info in node.get_publishers_info_by_topic(topic)]
+
+
+def subscribed(node: Node, topics: list[str], name: str) -> bool:
+    """Whether the node called ``name`` reads every one of ``topics``."""
+    return all(name in subscriber_nodes(node, topic) for topic in topics)
+
+
+class TrialEndWatch:
+    """Subscribes one node to the world's end-of-trial announcement (``topics.STATUS``).
+
+    ``ended`` is set when the node named ``world`` (and no one else is
+    publishing there) announced the end of a trial of ``iterations`` steps;
+    a foreign announcement is counted in ``refused`` and ignored.
+    """
+
+    def __init__(self, node: Node, iterations: int):
+        from std_msgs.msg import String
+
+        from ephem_core import topics
+        from ephem_core.ros import qos
+
+        self.node = node
+        self.iterations = iterations
+        self.ended: dict[str, int] | None = None
+        self.refused = 0
+        node.create_subscription(String, topics.STATUS, self.on_status, qos.LATCHED)
+
+    def on_status(self, message) -> None:
+        from ephem_core import topics
+        from ephem_core.integrity import parse_trial_end
+
+        end = parse_trial_end(message.data, self.iterations)
+        publishers = publisher_nodes(self.node, topics.STATUS)
+        if end is None or not publishers or any(name != WORLD for name in publishers):
+            self.refused += 1
+            self.node.get_logger().warning(f"ignored an end-of-trial message on {topics.STATUS} "
+                                           f"(publishers: {sorted(set(publishers))}): {message.data[:80]!r}")
+            return
+        self.ended = end
