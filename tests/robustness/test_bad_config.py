@@ -201,3 +201,26 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
     print(f"\nFULL DISK: swarm exit {swarm.returncode}: {errors[0]!r}; recorder: {recorder_errors[0]!r}; "
           f"recovered {result.steps} steps ({result.message_count} messages); earlier bag intact")
     assert re.search(r"recover", recorder_errors[0])
+
+
+HOSTILE_ARGUMENTS = [  # issue 15: each was a traceback, a MemoryError or a hang
+    ("agents", ("--robots", "0-100000000000"), "--robots"),
+    ("agents", ("--barrier-timeout", "nan"), "--barrier-timeout"),
+    ("world", ("--start-timeout", "nan"), "--start-timeout"),
+    ("world", ("--command-timeout", "nan"), "--command-timeout"),
+    ("world", ("--command-timeout", "inf"), "--command-timeout"),
+    ("swarm", ("--command-timeout", "nan"), "--command-timeout"),
+    ("record", ("--flush-every", "-1"), "--flush-every"),
+    ("record", ("--flush-every", "0"), "--flush-every"),
+]
+
+
+@pytest.mark.timeout(120)
+def test_hostile_arguments_fail_with_one_clear_line(tmp_path):
+    cases = [(entry, command(entry, DEMO, tmp_path / f"{entry}{i}", *extra), keyword)
+             for i, (entry, extra, keyword) in enumerate(HOSTILE_ARGUMENTS)]
+    long_name = tmp_path / ("x" * 300)
+    cases.append(("swarm", module("ephem_bringup.swarm", "--config", DEMO, "--out", long_name), "--out"))
+    cases.append(("record", module("ephem_analysis.record_main", "--config", DEMO, "--out", long_name), "--out"))
+    problems = run_all(cases)
+    assert not problems, "\n\n".join(problems)

@@ -72,7 +72,8 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
 
 
 def test_restarted_robot_stops_cleanly(ros_domain, processes, tmp_path):
-    """An agents process with no world to talk to waits, and exits 0 on SIGINT (nothing to clean up)."""
+    """An agents process with no world to talk to waits, and exits 130 on SIGINT (no trial ended: no success)."""
     agents = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo"), "--robots", "0-1"))
     time.sleep(2.0)
-    stop(agents, "agents", 20)
+    text = stop(agents, "agents", 20, codes=(130,))
+    assert "Traceback" not in text and "before the end of the trial" in text

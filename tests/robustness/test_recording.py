@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import time
 
 import pytest
 
@@ -56,16 +55,14 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
     for output in recorders.values():
         output.wait_for("recorder ready", 60)
     agents = start(processes, module("ephem_agent.agents_main", *trial, "--wait-for-recorder"))
-    time.sleep(3.0)  # every recorder discovered (the world waits for one)
-    world = start(processes, module("ephem_world.world_main", *trial, "--wait-for-recorder",
+    # The world waits for all four recorder nodes (each would otherwise miss the first steps).
+    world = start(processes, module("ephem_world.world_main", *trial, "--wait-for-recorder", "--recorders", "4",
                                     "--command-timeout", "30"))
-    # (A recorder can be discovered late and miss the first ~1000 steps: the world
-    # waits for one recorder, not for all four; each bag is checked on what it holds.)
     world.wait_for("progress 3000/", 60)
     # SIGTERM mid-run: the bag is finalised and valid.
     stop_term = recorders["term"]
     stop_term.process.send_signal(signal.SIGTERM)
-    stop_term.finish("recorder (SIGTERM)", 30)
+    stop_term.finish("recorder (SIGTERM)", 30, codes=(143,))  # finalised, and not a success: the trial went on
     world.wait_for("progress 5000/", 60)
     # Freeze the world so the recorders catch up and hold the same steps, then SIGKILL two, SIGINT one.
     os.kill(world.process.pid, signal.SIGSTOP)
@@ -74,12 +71,13 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
     for name in ("kill_mcap", "kill_sqlite3"):
         os.kill(recorders[name].process.pid, signal.SIGKILL)
         recorders[name].finish(name, 10, codes=(-signal.SIGKILL,))
-    stop(recorders["int"], "recorder (SIGINT)")
+    stop(recorders["int"], "recorder (SIGINT)", codes=(130,))
     os.kill(world.process.pid, signal.SIGCONT)
     stop(world, "world", codes=(130,))  # stopped before its end
-    stop(agents, "agents")
+    stop(agents, "agents", codes=(130,))  # stopped before the end of the trial: not a success
 
     term = read_bag(tmp_path / "term")
+    assert any(r.startswith("interrupted: the recorder was stopped by signal 15") for r in term.verdict.reasons)
     assert not term.complete and term.steps >= 1000 and read_all(tmp_path / "term") == term.message_count
     reference = read_bag(tmp_path / "int")
     frozen = reference.steps  # the step the world was frozen in (+1)

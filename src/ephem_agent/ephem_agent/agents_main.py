@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, positive_seconds, run_main, split_ros_args
 from ephem_core.errors import ConfigError
 from ephem_core.config.experiment import load_experiment_file
 from ephem_core.seeding import robot_seeds
@@ -27,12 +27,15 @@ def parse_robots(text: str | None, n: int) -> list[int]:
     try:
         for part in text.split(","):
             if "-" in part:
-                first, last = part.split("-", 1)
-                indices += range(int(first), int(last) + 1)
+                first, last = (int(v) for v in part.split("-", 1))
+                for i in (first, last):  # before the range is built: '0-100000000000' is no list to make
+                    if not 0 <= i < n:
+                        raise ConfigError(f"--robots: robot {i} does not exist (the trial has robots 0..{n - 1})")
+                indices += range(first, last + 1)
             elif part:
                 indices.append(int(part))
     except ValueError:
-        raise ConfigError(f"--robots: expected indices like '0-4,7', got {text!r}") from None
+        raise ConfigError(f"--robots: expected indices like '0-4,7', got {text[:80]!r}") from None
     bad = [i for i in indices if not 0 <= i < n]
     if bad:
         raise ConfigError(f"--robots: robot {bad[0]} does not exist (the trial has robots 0..{n - 1})")
@@ -61,8 +64,7 @@ def main(argv: list[str]) -> int:
         pass
     else:
         trial_spec(settings, experiment.path.name)
-    if args.barrier_timeout <= 0:
-        raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
+    positive_seconds(args.barrier_timeout, "--barrier-timeout")
 
     from ephem_core.ros import spin as ros_spin
     from ephem_core.ros.graph import TrialEndWatch

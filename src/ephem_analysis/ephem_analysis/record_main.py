@@ -18,7 +18,7 @@ import json
 import math
 import sys
 
-from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, output_path, run_main, split_ros_args
 from ephem_core.errors import ConfigError
 from ephem_core.config.experiment import load_experiment_file
 
@@ -33,6 +33,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(own)
     if args.flush_every <= 0:  # 0 or less would never flush: a SIGKILL would lose everything
         raise ConfigError(f"--flush-every: must be an integer > 0, got {args.flush_every}")
+    output_path(args.out)
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
     settings = experiment.trial_settings(condition, args.trial, args.iterations)

@@ -3,11 +3,18 @@
     swarm --config config/demo.yaml --condition demo --trial 0 --out runs/demo
 
 Starts the recorder, the agents (split into ``--agent-processes`` processes)
-and the world, relays the world's progress, and when the world is done
-stops the others with SIGINT (the recorder finalises its bag). Ctrl-C stops
-everything the same way. Exits non-zero if any part failed. Every process
-of the trial gets the same ``ROS_DOMAIN_ID`` (``--domain-id``), so trials on
-different domains never hear each other.
+and the world, and relays the world's progress. When the world is done the
+agents and the recorder exit by themselves (the world announces the end);
+whatever is still running then gets SIGINT (the recorder finalises its
+bag), and a recorder still draining within its own limit is never killed.
+Ctrl-C stops everything the same way. Every process of the trial gets the
+same ``ROS_DOMAIN_ID`` (``--domain-id``), so trials on different domains
+never hear each other.
+
+Exit status: 0 for a clean trial (complete bag, nothing perturbed); 2 when a
+part failed; 3 when the trial ran but is not clean (robots missing, barrier
+timeouts, foreign messages, steps missing: the reasons are printed); 130 /
+143 when interrupted by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -24,14 +31,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main
+from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, add_trial_arguments, output_path,
+                            positive_seconds, run_main)
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
+from ephem_core.integrity import Verdict
 
 from ephem_core.config.trial import load_experiment
 
 
 POLL = 0.2  # s between looks at the children while the world is quiet
+# After the world's end: how long agents get to exit by themselves, and how
+# long the recorder gets (its own drain limit plus a margin) before a SIGINT;
+# a recorder still running STOP_MARGIN after that SIGINT is killed.
+AGENTS_GRACE = 10.0
+STOP_MARGIN = 20.0
+RECORDER_GRACE = DRAIN_MAX + STOP_MARGIN
 
 
 class SwarmError(EphemError):
@@ -106,9 +121,28 @@ class Processes:
                 proc.kill()
                 proc.wait()
 
-    def failures(self) -> list[str]:
-        return [f"{name} exited with {p.returncode}" for name, p in self.procs.items()
-                if p.returncode not in (0, None)]
+    def wait_for_exit(self, names: list[str], timeout: float) -> None:
+        """Let these children exit by themselves, for ``timeout`` seconds at most (no signal)."""
+        deadline = time.monotonic() + timeout
+        for name in names:
+            proc = self.procs.get(name)
+            if proc is not None:
+                try:
+                    proc.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+
+    def failures(self, finished: bool = False) -> list[str]:
+        """Children that failed; after a finished trial, one we stopped with SIGINT did not fail,
+        and the recorder's ``EXIT_NOT_CLEAN`` is the bag's verdict, reported as such."""
+        def failed(name: str, code: int | None) -> bool:
+            if code in (0, None):
+                return False
+            if finished and name in self.signalled and code in (130, -signal.SIGINT):
+                return False
+            return not (name == "recorder" and code == EXIT_NOT_CLEAN)
+
+        return [f"{name} exited with {p.returncode}" for name, p in self.procs.items() if failed(name, p.returncode)]
 
 
 def _read_lines(stream: IO[str], lines: queue.Queue[str | None]) -> None:
@@ -169,8 +203,11 @@ def run_trial_ros(
     command_timeout: float = COMMAND_TIMEOUT,
     log_dir: str | Path | None = None,
     quiet: bool = False,
-) -> None:
-    """Run one ROS trial to completion; raises SwarmError if a part failed."""
+) -> Verdict | None:
+    """Run one ROS trial to completion; raises SwarmError if a part failed.
+
+    Returns the bag's verdict (clean, or why not), None without a recorder.
+    """
     experiment = load_experiment(config)
     spec = experiment.spec(condition, trial, iterations)
     check_domain_id(domain_id)
@@ -205,16 +242,29 @@ def run_trial_ros(
         log_error = f"cannot write the logs in {logs} ({error.strerror or error})"
     finally:
         names = [n for n in processes.procs if n.startswith("agents")]
+        world_proc = processes.procs.get("world")
+        finished = world_proc is not None and world_proc.poll() == 0 and not interrupted
+        if finished:  # the world announced the end: agents and recorder exit by themselves
+            processes.wait_for_exit(names, AGENTS_GRACE)
+            processes.wait_for_exit(["recorder"], RECORDER_GRACE)
         processes.stop(["world", *names])
-        time.sleep(0.5)  # let the recorder take the last messages off the wire
-        processes.stop(["recorder"])
+        processes.stop(["recorder"], timeout=RECORDER_GRACE)
     # Ctrl-C reaches the whole process group: a child that ended by SIGINT
     # before we saw ours is the same interruption, not a failure.
     if interrupted or processes.interrupted_by_user():
         raise KeyboardInterrupt
-    failures = processes.failures() + ([log_error] if log_error else [])
+    failures = processes.failures(finished) + ([log_error] if log_error else [])
     if failures:
         raise SwarmError(f"{spec.name}: " + "; ".join(failures) + f" (logs in {logs})")
+    if bag_path is None:
+        return None
+    from ephem_analysis.bag_reader import read_bag
+    from ephem_analysis.bag_writer import BagError
+
+    try:
+        return read_bag(bag_path).verdict
+    except BagError as error:
+        raise SwarmError(f"{spec.name}: {error}") from None
 
 
 def main(argv: list[str]) -> int:
@@ -232,11 +282,12 @@ def main(argv: list[str]) -> int:
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
+    positive_seconds(args.command_timeout, "--command-timeout")
+    out = output_path(args.out)
     experiment = load_experiment(args.config)
     condition = args.condition or experiment.condition_names()[0]
     spec = experiment.spec(condition, args.trial, args.iterations)
-    out = Path(args.out)
-    bag = None if args.no_record else out / spec.name
+    bag = None if args.no_record else output_path(str(out / spec.name))
     if bag is not None and bag.exists():
         raise ConfigError(f"{bag}: already exists; choose another --out or remove it")
     try:
@@ -253,8 +304,8 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
-                      args.agent_processes, args.storage, args.command_timeout, log_dir=out)
+        verdict = run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
+                                args.agent_processes, args.storage, args.command_timeout, log_dir=out)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
@@ -262,6 +313,9 @@ def main(argv: list[str]) -> int:
         return 128 + signal.SIGTERM if terminated else 130
     print(f"{spec.name}: {spec.iterations} iterations in {time.monotonic() - start:.1f} s; "
           f"bag: {bag if bag else '(not recorded)'}; logs: {out}")
+    if verdict is not None and not verdict.clean:
+        print(f"{spec.name}: the trial is {verdict.status}: " + "; ".join(verdict.reasons), file=sys.stderr)
+        return EXIT_NOT_CLEAN
     return 0
 
 

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
+from pathlib import Path
 from collections.abc import Callable
 
-from ephem_core.errors import EphemError
+from ephem_core.errors import ConfigError, EphemError
 
 # Lockstep timeouts, in wall-clock seconds. Either one firing makes a run
 # depart from the deterministic protocol (a robot treated as idle, or a step
@@ -24,6 +27,7 @@ DRAIN_MAX = 10.0
 # 128 + signal number for a process stopped by a signal before the trial's end.
 EXIT_USAGE = 2
 EXIT_NOT_CLEAN = 3
+NAME_MAX = 255  # bytes in one file name (Linux file systems)
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +35,27 @@ def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--condition", help="condition name in the file (default: its first)")
     parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial")
     parser.add_argument("--iterations", type=int, help="override the trial's iterations")
+
+
+def positive_seconds(value: float | None, option: str) -> float | None:
+    """A timeout argument: a finite number of seconds > 0 (NaN passes "> 0" checks and waits forever)."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{option}: must be a finite number of seconds > 0, got {value}")
+    return value
+
+
+def output_path(text: str, option: str = "--out") -> Path:
+    """An output path the system can hold: no name longer than the file system allows."""
+    path = Path(text)
+    for part in path.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            raise ConfigError(f"{option} {text[:60]}...: a name of {len(part)} characters is longer than the "
+                              f"file system allows ({NAME_MAX} bytes)")
+    try:
+        path.exists()
+    except OSError as error:
+        raise ConfigError(f"{option} {text}: unusable ({error.strerror or error})") from None
+    return path
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, positive_seconds, run_main, split_ros_args
+
 from ephem_core.errors import ConfigError
 
 from ephem_core.config.trial import load_experiment
@@ -26,11 +27,14 @@ def main(argv: list[str]) -> int:
                         help="seconds to wait for every robot to connect (default: 60 + 0.5 per robot; "
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until a recorder listens")
+                        help="do not start until the recorder node (named 'recorder') reads every recorded topic")
+    parser.add_argument("--recorders", type=int, default=1,
+                        help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
-        if getattr(args, name) is not None and getattr(args, name) <= 0:
-            raise ConfigError(f"--{name.replace('_', '-')}: must be > 0, got {getattr(args, name)}")
+        positive_seconds(getattr(args, name), f"--{name.replace('_', '-')}")
+    if args.recorders < 1:
+        raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
     experiment = load_experiment(args.config)
     condition = args.condition or experiment.condition_names()[0]
     spec = experiment.spec(condition, args.trial, args.iterations)
@@ -40,7 +44,7 @@ def main(argv: list[str]) -> int:
 
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
-    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder)
+    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")

@@ -42,6 +42,7 @@ class WorldNode(Node):
         start_timeout: float = 60.0,
         wait_for_recorder: bool = False,
         progress_every: int = 1000,
+        recorders: int = 1,
     ):
         super().__init__("world")
         self.spec = spec
@@ -51,6 +52,7 @@ class WorldNode(Node):
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.wait_for_recorder = wait_for_recorder
+        self.recorders = recorders  # how many recorder nodes to wait for (tests run several)
         self.progress_every = progress_every
         self.dt_ns = int(round(spec.world.dt * 1e9))
 
@@ -76,6 +78,7 @@ class WorldNode(Node):
         self.done = False
         self.timeouts = 0  # robots declared missing: each makes the run depart from lockstep
         self.failed = ""
+        self.said_waiting = False
         self.create_timer(0.02, self.on_timer)
 
     # -------------------------------------------------------------- start-up
@@ -90,14 +93,19 @@ class WorldNode(Node):
         for pub, sub in zip(self.pub_obs, self.subs):
             if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
                 return False
-        listeners = self.n + (1 if self.wait_for_recorder else 0)
+        listeners = self.n + (self.recorders if self.wait_for_recorder else 0)
         if self.count_subscribers(topics.QUERY) < listeners or self.count_subscribers(topics.RESPONSE) < listeners:
             return False
         if self.wait_for_recorder:
-            if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) < 1:
-                return False
-            recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.QUERY, topics.RESPONSE]
-            return graph.subscribed(self, recorded, graph.RECORDER)
+            if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
+                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.QUERY, topics.RESPONSE]
+                if graph.subscribed(self, recorded, graph.RECORDER, self.recorders):
+                    return True
+            if not self.said_waiting:
+                self.said_waiting = True
+                print(f"robots connected; waiting for the recorder node {graph.RECORDER!r}", file=sys.stderr,
+                      flush=True)
+            return False
         return True
 
     def on_timer(self) -> None:

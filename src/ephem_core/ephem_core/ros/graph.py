@@ -24,9 +24,9 @@ def publisher_nodes(node: Node, topic: str) -> list[str]:
     return [info.node_name for info in node.get_publishers_info_by_topic(topic)]
 
 
-def subscribed(node: Node, topics: list[str], name: str) -> bool:
-    """Whether the node called ``name`` reads every one of ``topics``."""
-    return all(name in subscriber_nodes(node, topic) for topic in topics)
+def subscribed(node: Node, topics: list[str], name: str, count: int = 1) -> bool:
+    """Whether ``count`` nodes called ``name`` read every one of ``topics`` (one subscription each)."""
+    return all(subscriber_nodes(node, topic).count(name) >= count for topic in topics)
 
 
 class TrialEndWatch:

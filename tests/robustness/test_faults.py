@@ -1,0 +1,125 @@
+"""Faults that used to be reported as clean results (issue 15, items 1-5), on the real ROS system."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from ephem_analysis.bag_reader import read_bag
+from ephem_bringup import swarm as swarm_module
+from ephem_core.cli import DRAIN_MAX, EXIT_NOT_CLEAN
+
+from .helpers import ROOT, THREE, children_of, module, start, start_trial, stop, trial_args
+
+STANDIN = ROOT / "tests" / "peers" / "standin_peer.py"
+
+
+@pytest.mark.timeout(120)
+def test_hand_started_agents_and_recorder_exit_when_the_world_ends(ros_domain, processes, tmp_path):
+    """Item 1: `agents` and `record` stop by themselves when the world announces the end (no signal)."""
+    bag = tmp_path / "bag"
+    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"])
+    trial.world.finish("world", 90)
+    for i, agents in enumerate(trial.agents):
+        agents.finish(f"agents{i}", 30)  # exit 0 without being signalled
+    text = trial.recorder.finish("recorder", 30)
+    assert "trial clean" in text
+    result = read_bag(bag)
+    assert result.clean and result.complete, result.verdict
+
+
+@pytest.mark.timeout(120)
+def test_late_recorder_gives_an_incomplete_bag_and_exit_3(ros_domain, processes, tmp_path):
+    """Item 1: a recorder started after step 0 holds the last step but not the first: incomplete."""
+    bag = tmp_path / "late"
+    common = trial_args(THREE, "in_range", 3000)
+    agents = start(processes, module("ephem_agent.agents_main", *common))
+    world = start(processes, module("ephem_world.world_main", *common))
+    world.wait_for("progress 1000/", 60)
+    recorder = start(processes, module("ephem_analysis.record_main", *common, "--out", bag))
+    world.finish("world", 90)
+    agents.finish("agents", 30)
+    text = recorder.finish("recorder", 30, codes=(EXIT_NOT_CLEAN,))
+    assert "trial incomplete" in text
+    result = read_bag(bag)
+    assert not result.complete and not result.clean
+    assert "steps missing on /clock (0-" in result.verdict.reasons[0], result.verdict
+
+
+def _child(swarm_pid: int, needle: str) -> int:
+    for pid in children_of(swarm_pid):
+        if needle in Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " "):
+            return pid
+    raise AssertionError(f"no child of swarm with {needle!r}")
+
+
+@pytest.mark.parametrize("victim", ["agents_main --config", "record_main"])
+@pytest.mark.timeout(120)
+def test_sigterm_to_a_part_mid_trial_is_not_success(ros_domain, processes, tmp_path, victim):
+    """Items 2 and 3: SIGTERM to an agents process or to the recorder: swarm fails, the bag says why."""
+    out = tmp_path / "run"
+    swarm = start(processes, module("ephem_bringup.swarm", *trial_args(THREE, "in_range", 8000), "--out", out,
+                                    "--agent-processes", "2", "--command-timeout", "2"))
+    swarm.wait_for("progress 2000/", 60)
+    needle = "--robots 2-2" if victim.startswith("agents") else victim
+    pid = _child(swarm.process.pid, needle)
+    os.kill(pid, signal.SIGTERM)
+    text = swarm.finish("swarm", 90, codes=(2,))
+    assert "exited with 143" in text, text
+    bag = out / "in_range_trial00"
+    assert (bag / "metadata.yaml").exists()  # finalised
+    result = read_bag(bag)
+    assert not result.clean and not result.complete, result.verdict
+    assert any(r.startswith("interrupted") for r in result.verdict.reasons), result.verdict
+
+
+@pytest.mark.timeout(150)
+def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tmp_path):
+    """Item 5: a passive reader of every recorded topic does not stand in for the recorder."""
+    common = trial_args(THREE, "in_range")
+    standin = start(processes, [sys.executable, str(STANDIN), "--robots", "3"])
+    standin.wait_for("standin ready", 30)
+    # (agents without the gate, so the world sees every robot and then waits for the recorder alone)
+    agents = start(processes, module("ephem_agent.agents_main", *common))
+    world = start(processes, module("ephem_world.world_main", *common, "--wait-for-recorder"))
+    world.wait_for("waiting for the recorder node 'recorder'", 60)
+    time.sleep(2.0)  # a stand-in, discovered long ago, still does not start the trial
+    assert "starting" not in world.all()
+    bag = tmp_path / "bag"
+    recorder = start(processes, module("ephem_analysis.record_main", *common, "--out", bag))
+    world.wait_for("starting", 60)
+    world.finish("world", 90)
+    agents.finish("agents", 30)
+    recorder.finish("recorder", 30)
+    stop(standin, "standin")
+    assert read_bag(bag).clean
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(60)
+def test_swarm_never_kills_a_recorder_draining_within_its_limit(tmp_path):
+    """Item 4: swarm killed its recorder 10 s after SIGINT, the recorder's own drain limit."""
+    assert swarm_module.RECORDER_GRACE > DRAIN_MAX + 5
+    script = tmp_path / "slow_recorder.py"
+    # Exits 0 DRAIN_MAX + 0.5 s after SIGINT: a recorder draining a backlog for as long as it may.
+    script.write_text(textwrap.dedent(f"""
+        import signal, sys, time
+        signal.signal(signal.SIGINT, lambda *_: (time.sleep({DRAIN_MAX} + 0.5), sys.exit(0)))
+        print("ready", flush=True)
+        while True:
+            time.sleep(0.1)
+    """))
+    processes = swarm_module.Processes()
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    processes.procs["recorder"] = proc
+    assert proc.stdout.readline().strip() == "ready"
+    processes.stop(["recorder"], timeout=swarm_module.RECORDER_GRACE)
+    assert proc.returncode == 0
+    assert processes.failures(finished=True) == []

@@ -1,0 +1,136 @@
+"""Every trial says whether it is clean (issue 15): the audit, the bag's verdict, the writer's flushes.
+
+No ROS here: bags are written with the inproc engine's BagWriter, then cut,
+forged or left short the way a late, killed or fooled recorder would leave them.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ephem_analysis.bag_reader import read_bag, read_info
+from ephem_analysis.bag_writer import BagWriter
+from ephem_core.integrity import TrialAudit, Verdict, parse_trial_end, trial_end_text
+from ephem_core.messages import ROBOT_MISSING, WorldEvent
+
+from .helpers import THREE, inproc
+
+
+
+@pytest.fixture(scope="module")
+def clean_run():
+    spec, rows, messages = inproc(THREE, "in_range")
+    return spec, rows, messages
+
+
+def write_bag(path, spec, messages, keep=lambda topic, step, message: True, closing=None):
+    with BagWriter(path, spec.to_dict(), flush_every_steps=100) as writer:
+        for topic, step, message in messages:
+            if keep(topic, step, message):
+                writer.write(topic, step, message)
+        for key, value in (closing or {}).items():
+            writer.set_closing_data(key, value)
+    return path
+
+
+def test_a_clean_bag_is_clean(clean_run, tmp_path):
+    spec, rows, messages = clean_run
+    result = read_bag(write_bag(tmp_path / "bag", spec, messages))
+    assert result.complete and result.clean and result.verdict.reasons == []
+    assert result.rows == rows
+
+
+def test_late_recorder_bag_is_incomplete(clean_run, tmp_path):
+    """Item 1: a recorder 786 steps late holds the last step, but not the first ones."""
+    spec, _, messages = clean_run
+    bag = write_bag(tmp_path / "late", spec, messages, keep=lambda topic, step, message: step >= 786)
+    result = read_bag(bag)
+    assert not result.complete and not result.clean
+    assert result.verdict.status == "incomplete"
+    assert any("786 of 1500 steps missing on /clock (0-785)" in r for r in result.verdict.reasons), result.verdict
+
+
+def test_a_gap_in_the_middle_is_incomplete(clean_run, tmp_path):
+    spec, _, messages = clean_run
+    bag = write_bag(tmp_path / "gap", spec, messages,
+                    keep=lambda topic, step, message: not (topic == "/clock" and 700 <= step < 710))
+    result = read_bag(bag)
+    assert not result.complete and "10 of 1500 steps missing on /clock (700-709)" in result.verdict.reasons[0]
+    assert result.steps == 700  # rows stop before the gap
+
+
+def test_a_forged_clock_far_ahead_does_not_complete_a_cut_bag(clean_run, tmp_path):
+    """Item 9: one /clock at 10^6 s made an interrupted trial read as complete."""
+    spec, _, messages = clean_run
+    cut = [m for m in messages if m[1] < 600] + [("/clock", 100_000_000, 100_000_000)]
+    result = read_bag(write_bag(tmp_path / "forged", spec, cut))
+    assert not result.complete and result.steps == 600
+    assert any("/clock repeated or outside" in r for r in result.verdict.reasons), result.verdict
+
+
+def test_robot_missing_and_refusals_make_a_trial_perturbed(clean_run, tmp_path):
+    """Item 2: ROBOT_MISSING events and transport refusals mark a complete bag perturbed."""
+    spec, _, messages = clean_run
+    state = next(m for topic, _, m in messages if topic == "/robot_0/knowledge")
+    refused = type(state)(**{**{f: getattr(state, f) for f in state.__dataclass_fields__},
+                             "step": 500, "event": "reject", "reason": "transport: sender is not a robot of this trial",
+                             "rejected": 7})
+    forged = messages + [("/world/events", 1000, WorldEvent(1000, ROBOT_MISSING, 1, -1, -1, 255)),
+                         ("/robot_0/knowledge", 500, refused)]
+    forged.sort(key=lambda m: m[1])
+    result = read_bag(write_bag(tmp_path / "perturbed", spec, forged))
+    assert result.complete and not result.clean and result.verdict.status == "perturbed"
+    reasons = " | ".join(result.verdict.reasons)
+    assert "robots missing: 1 (robot_1 at step 1000)" in reasons
+    assert "foreign messages refused by robots: 7" in reasons
+    assert result.verdict.counts["robots_missing"] == 1
+
+
+def test_the_recorders_live_verdict_is_kept(clean_run, tmp_path):
+    """What only the live recorder saw (a foreign publisher, an interruption) survives in the bag."""
+    spec, _, messages = clean_run
+    live = Verdict(True, True, ["foreign messages in the recording: 1 (publisher of an unexpected node on /clock: 1)"])
+    bag = write_bag(tmp_path / "live", spec, messages, closing={"ephem.integrity": json.dumps(live.to_dict())})
+    assert json.loads(read_info(bag)["integrity"])["status"] == "perturbed"
+    result = read_bag(bag)
+    assert result.complete and not result.clean
+    assert "publisher of an unexpected node on /clock" in result.verdict.reasons[0]
+
+
+def test_audit_counts_and_end_announcement():
+    audit = TrialAudit(10, ["robot_0"], state_period=5)
+    for step in range(10):
+        audit.clock(step)
+    audit.world_state(0)
+    audit.world_state(5)
+    assert audit.verdict().clean
+    assert not audit.verdict(end_required=True).complete  # live: the world never said it ended
+    audit.end = parse_trial_end(trial_end_text(10, 0), 10)
+    assert audit.verdict(end_required=True).clean
+    assert parse_trial_end(trial_end_text(11, 0), 10) is None  # another trial's end
+    assert parse_trial_end("[" * 100_000, 10) is None
+    audit.clock(3)
+    audit.clock(10**9)
+    assert audit.verdict().perturbed and audit.clock_repeats == 1 and audit.clock_outside == 1
+
+
+def test_a_far_future_stamp_does_not_turn_flushing_off(clean_run, tmp_path):
+    """Item 10: the next flush was computed from the message's own step (2^32 - 1: never again)."""
+    spec, _, messages = clean_run
+    writer = BagWriter(tmp_path / "flush", spec.to_dict(), flush_every_steps=100)
+    flushes = []
+    original = writer._flush_locked
+    current = {"step": 0}
+    writer._flush_locked = lambda: (flushes.append(current["step"]), original())[1]
+    query = next(m for topic, _, m in messages if topic == "/knowledge/query")
+    current["step"] = 2**32 - 1
+    writer.write("/knowledge/query", 2**32 - 1, query)
+    for step in range(1, 1000):
+        current["step"] = step
+        writer.write("/clock", step, step)
+    writer.close()
+    # After the forged stamp, flushing goes on every 100 steps (a few catch-up flushes at most).
+    later = [s for s in flushes if s < 2**32 - 1]
+    assert later == list(range(200, 1000, 100)), flushes
