@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from ephem_analysis.bag_reader import read_bag
+from ephem_analysis.bags import read_bag
 from ephem_bringup import swarm as swarm_module
 from ephem_core.cli import DRAIN_MAX, EXIT_NOT_CLEAN
 

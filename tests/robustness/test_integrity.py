@@ -10,8 +10,7 @@ import json
 
 import pytest
 
-from ephem_analysis.bag_reader import read_bag, read_info
-from ephem_analysis.bag_writer import BagWriter
+from ephem_analysis.bags import BagWriter, read_bag, read_info
 from ephem_core.integrity import TrialAudit, Verdict, parse_trial_end, trial_end_text
 from ephem_core.messages import ROBOT_MISSING, WorldEvent
 

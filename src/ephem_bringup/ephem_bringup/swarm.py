@@ -258,8 +258,7 @@ def run_trial_ros(
         raise SwarmError(f"{spec.name}: " + "; ".join(failures) + f" (logs in {logs})")
     if bag_path is None:
         return None
-    from ephem_analysis.bag_reader import read_bag
-    from ephem_analysis.bag_writer import BagError
+    from ephem_analysis.bags import BagError, read_bag
 
     try:
         return read_bag(bag_path).verdict

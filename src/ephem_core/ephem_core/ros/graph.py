@@ -9,6 +9,11 @@ topic with a publisher of an unexpected name is a perturbed trial.
 from __future__ import annotations
 
 from rclpy.node import Node
+from std_msgs.msg import String
+
+from ephem_core import topics
+from ephem_core.integrity import parse_trial_end
+from ephem_core.ros import qos
 
 RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
 WORLD = "world"  # the world's node name (ephem_world.world_node)
@@ -38,21 +43,13 @@ class TrialEndWatch:
     """
 
     def __init__(self, node: Node, iterations: int):
-        from std_msgs.msg import String
-
-        from ephem_core import topics
-        from ephem_core.ros import qos
-
         self.node = node
         self.iterations = iterations
         self.ended: dict[str, int] | None = None
         self.refused = 0
         node.create_subscription(String, topics.STATUS, self.on_status, qos.LATCHED)
 
-    def on_status(self, message) -> None:
-        from ephem_core import topics
-        from ephem_core.integrity import parse_trial_end
-
+    def on_status(self, message: String) -> None:
         end = parse_trial_end(message.data, self.iterations)
         publishers = publisher_nodes(self.node, topics.STATUS)
         if end is None or not publishers or any(name != WORLD for name in publishers):
