@@ -36,6 +36,15 @@ All of these arrive after the genuine message of the same (sender, step,
 seq) would (the step being collected was announced only after every robot
 had published it), so a correct robot refuses every one of them.
 
+``forge`` (issue 15, items 6-9) forges the lockstep and the recorded
+topics, once per ``/clock`` step k from step 1 on, round robin: an
+observation for robot_1 with a 1-element ``robot_xy`` (step k) and one
+stamped 2^32 - 1; a command for robot_2 of step k with ``knowledge_sent``
+1000, published before robot_2 answers; knowledge responses claiming
+robot_2 stamped k + 1 and k + 2 (slot pre-fill); a KnowledgeState of
+robot_0 with ``grafted`` 2^32 - 1; a WorldEvent DELIVERY of an already
+delivered target (100 of them once); and a ``/clock`` at 10^6 s.
+
 ``race`` is the perfectly timed spoof the protocol cannot refuse (run the
 responder in a process of its own, see test_hostile): for every genuine
 query it hears, it answers at once as the last robot (the M robot of the
@@ -123,16 +132,22 @@ class Rogue:
         self.open_queries: dict[str, KnowledgeQuery] = {}  # race: last query of each asker, until answered
         self.queries_in: dict[int, int] = {}  # race: queries heard per step (the latest step only)
         self.raced = -1
+        if mode == "forge":
+            self.forge_setup()
 
     # ------------------------------------------------------------ listening
 
     def on_clock(self, message: Clock) -> None:
         ns = message.clock.sec * 1_000_000_000 + message.clock.nanosec
+        if message.clock.sec >= 1_000_000:
+            return  # our own forged /clock
         step = round(ns / 10_000_000)
         fresh = step > self.step
         self.step = max(self.step, step)
         if self.mode == "race":
             self.race(self.step)
+        elif fresh and self.mode == "forge":
+            self.forge_step()
         elif fresh and self.per_step > 0:
             self.flood_step()
         if not self.listening:
@@ -298,6 +313,56 @@ class Rogue:
             self.publish("race_unsolicited", self.spoof(target, 2, sender, valid_subtree(query.colour), query,
                                                         query.query_id + 5000))
 
+    def forge_setup(self) -> None:
+        from ephem_interfaces.msg import Command, KnowledgeState, WorldEvent
+
+        self.forge_types = (Command, KnowledgeState, WorldEvent)
+        self.pub_obs = self.node.create_publisher(Observation, "/robot_1/observation", qos.STEP)
+        self.pub_cmd = self.node.create_publisher(Command, "/robot_2/command", qos.STEP)
+        self.pub_state = self.node.create_publisher(KnowledgeState, "/robot_0/knowledge", qos.RECORDED)
+        self.pub_event = self.node.create_publisher(WorldEvent, "/world/events", qos.RECORDED)
+        self.pub_clock = self.node.create_publisher(Clock, "/clock", qos.RECORDED)
+
+    def forge_step(self) -> None:
+        """``forge`` mode: one of each forgery per step (from step 1 on), counted by kind."""
+        Command, KnowledgeState, WorldEvent = self.forge_types
+        k = self.step
+        if k < 1:
+            return
+        kind = k % 6
+        if kind == 0:
+            obs = Observation(step=k, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, carrying=-1,
+                              carrying_colour=255)
+            obs.knowledge_sent = [0] * self.robots
+            obs.robot_xy = [1.0]  # one coordinate: an IndexError in the brain before the checks
+            self.pub_obs.publish(obs)
+            far = Observation(step=0xFFFFFFFF, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, carrying=-1,
+                              carrying_colour=255)
+            far.knowledge_sent = [0] * self.robots
+            self.pub_obs.publish(far)
+            self.sent["forged_observation"] = self.sent.get("forged_observation", 0) + 2
+        elif kind == 1:
+            self.pub_cmd.publish(Command(step=k, action=0, target_id=-1, knowledge_sent=1000))
+            self.sent["forged_command"] = self.sent.get("forged_command", 0) + 1
+        elif kind == 2:
+            for ahead in (1, 2):
+                self.publish("prefill", self.response(k + ahead, 1, self.names[-1], valid_subtree(1),
+                                                      self.names[0], 1, query_id=1))
+        elif kind == 3:
+            self.pub_state.publish(KnowledgeState(step=k, robot="robot_0", kind="I", learned_at=[-1, -1, -1, -1],
+                                                  event="graft", event_colour=0, grafted=0xFFFFFFFF))
+            self.sent["forged_state"] = self.sent.get("forged_state", 0) + 1
+        elif kind == 4:
+            burst = 100 if not self.sent.get("forged_delivery") else 1
+            for _ in range(burst):
+                self.pub_event.publish(WorldEvent(step=k, kind=2, robot=0, other=-1, target=0, colour=0))
+            self.sent["forged_delivery"] = self.sent.get("forged_delivery", 0) + burst
+        else:
+            clock = Clock()
+            clock.clock.sec = 1_000_000
+            self.pub_clock.publish(clock)
+            self.sent["forged_clock"] = self.sent.get("forged_clock", 0) + 1
+
     def flood_step(self) -> None:
         """Per-step mode: the quota for the step just announced (from step 1 on, see ``tick``)."""
         if self.step < 1:
@@ -324,7 +389,7 @@ class Rogue:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robots", type=int, required=True, help="robots in the trial (names to spoof)")
-    parser.add_argument("--mode", choices=("flood", "race"), default="flood")
+    parser.add_argument("--mode", choices=("flood", "race", "forge"), default="flood")
     parser.add_argument("--per-step", type=int, default=0,
                         help="flood messages per /clock step heard (0: flood at --rate per second instead)")
     parser.add_argument("--big-every-steps", type=int, default=0,
@@ -347,7 +412,7 @@ def main() -> int:
     next_send = time.monotonic()
     attack_started = None
     while not stop["now"] and time.monotonic() < deadline:
-        clocked = rogue.step < 0 or args.mode == "race" or args.per_step > 0  # nothing to send on a timer
+        clocked = rogue.step < 0 or args.mode != "flood" or args.per_step > 0  # nothing to send on a timer
         wait = 0.05 if clocked else max(0.0, min(0.005, next_send - time.monotonic()))
         executor.spin_once(timeout_sec=wait)
         now = time.monotonic()

@@ -14,7 +14,9 @@ from ephem_analysis.bags import iter_messages, read_bag
 
 from .helpers import DEMO, events_of, bag_messages, finish_trial, module, start, start_trial, stop, trial_args
 
-ITERATIONS = 4000
+# Long enough that the restarted process (a Python start, DDS discovery: seconds) rejoins
+# before the end even on a fast machine: 9000 steps after the kill.
+ITERATIONS = 10000
 
 
 @pytest.mark.slow

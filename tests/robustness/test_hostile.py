@@ -86,7 +86,13 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     finish_trial(trial, 10)
 
     messages = bag_messages(bag)
-    rows = read_bag(bag).rows
+    result = read_bag(bag)
+    rows = result.rows
+    # 0. Equal, and marked: a foreign node published on the knowledge topics and robots refused its messages.
+    reasons = " | ".join(result.verdict.reasons)
+    assert result.complete and result.verdict.status == "perturbed", result.verdict
+    assert "a publisher of an unexpected node on /knowledge/query" in reasons, reasons
+    assert "foreign messages refused by robots" in reasons, reasons
     # 1. The honest results equal the clean inproc run: deliveries, knowledge, grafts, forgetting.
     assert len(rows) == len(clean_rows)
     assert without(rows) == without(clean_rows)
@@ -171,3 +177,48 @@ def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
           f"grafts {rows[-1]['grafted']} (clean {clean_rows[-1]['grafted']}), Knowledge% at the end "
           f"{rows[-1]['knowledge_pct']:.1f} (clean {clean_rows[-1]['knowledge_pct']:.1f}), deliveries "
           f"{rows[-1]['delivered']} (clean {clean_rows[-1]['delivered']})")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(200)
+def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, processes, tmp_path):
+    """Items 6-9: forged observations, commands, pre-filled slots, knowledge states, deliveries and /clock.
+
+    Before: a 1-element robot_xy killed the agents process (IndexError), a
+    step of 2^32 - 1 idled a robot, knowledge_sent=1000 made every robot
+    wait, a forged state set `grafted` to 2^32 - 1 and forged deliveries
+    counted, and the trial read as clean. Now every part survives, what the
+    checks can refuse is refused, nothing is over-counted, and the trial is
+    marked perturbed (a foreign node publishes on the trial's topics), so the
+    analysis leaves it out.
+    """
+    spec, clean_rows, _ = inproc(THREE, "in_range")
+    bag = tmp_path / "bag"
+    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", "3", "--mode", "forge"])
+    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"], world_extra=("--command-timeout", "30"),
+                        agents_extra=("--barrier-timeout", "30"))
+    trial.world.finish("world", 150)
+    sent = rogue_result(rogue)
+    finish_trial(trial, 10)  # every agents process and the recorder exit 0: nothing crashed
+    assert sent["sent"].get("forged_observation", 0) > 100 and sent["sent"].get("forged_delivery", 0) >= 100, sent
+    result = read_bag(bag)
+    rows = result.rows
+    assert len(rows) == len(clean_rows) and result.complete
+    assert not result.clean and result.verdict.status == "perturbed"
+    reasons = " | ".join(result.verdict.reasons)
+    for topic in ("/robot_*/observation", "/robot_*/command", "/robot_*/knowledge", "/world/events", "/clock"):
+        assert f"a publisher of an unexpected node on {topic}" in reasons, reasons
+    assert "transport: observation" in reasons, reasons  # refused by robot_1 before its brain saw it
+    # Nothing over-counted: at most every target delivered once, grafts a robot could make.
+    total = sum(spec.world.target_counts) if hasattr(spec.world, "target_counts") else None
+    assert all(r["delivered"] <= (total or 10**6) for r in rows)
+    assert rows[-1]["grafted"] <= 4 * spec.iterations * len(spec.kinds) and rows[-1]["grafted"] < 2**31
+    assert "world event: target delivered twice" in reasons, reasons
+    # The analysis leaves the trial out (nothing clean left: exit 3).
+    import subprocess
+
+    from .helpers import module
+    done = subprocess.run(module("ephem_analysis.analyze", bag.parent, "--out", tmp_path / "analysis", "--quiet"),
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 3, done.stdout + done.stderr
+    print(f"\nROGUE forge: sent {sent['sent']}; verdict: {reasons}")

@@ -11,7 +11,7 @@ import json
 import pytest
 
 from ephem_analysis.bags import BagWriter, read_bag, read_info
-from ephem_core.integrity import TrialAudit, Verdict, parse_trial_end, trial_end_text
+from ephem_core.integrity import TrialAudit, parse_trial_end, trial_end_text
 from ephem_core.messages import ROBOT_MISSING, WorldEvent
 
 from .helpers import THREE, inproc
@@ -90,9 +90,11 @@ def test_robot_missing_and_refusals_make_a_trial_perturbed(clean_run, tmp_path):
 def test_the_recorders_live_verdict_is_kept(clean_run, tmp_path):
     """What only the live recorder saw (a foreign publisher, an interruption) survives in the bag."""
     spec, _, messages = clean_run
-    live = Verdict(True, True, ["foreign messages in the recording: 1 (publisher of an unexpected node on /clock: 1)"])
+    recorder = TrialAudit(spec.iterations, spec.robot_names)
+    recorder.refuse_foreign("a publisher of an unexpected node on /clock")
+    live = recorder.verdict()
     bag = write_bag(tmp_path / "live", spec, messages, closing={"ephem.integrity": json.dumps(live.to_dict())})
-    assert json.loads(read_info(bag)["integrity"])["status"] == "perturbed"
+    assert json.loads(read_info(bag)["integrity"])["perturbed"] is True
     result = read_bag(bag)
     assert result.complete and not result.clean
     assert "publisher of an unexpected node on /clock" in result.verdict.reasons[0]
@@ -133,3 +135,64 @@ def test_a_far_future_stamp_does_not_turn_flushing_off(clean_run, tmp_path):
     # After the forged stamp, flushing goes on every 100 steps (a few catch-up flushes at most).
     later = [s for s in flushes if s < 2**32 - 1]
     assert later == list(range(200, 1000, 100)), flushes
+
+
+def _analyze(*args):
+    import subprocess
+
+    from .helpers import module
+
+    done = subprocess.run(module("ephem_analysis.analyze", *args, "--quiet"), capture_output=True, text=True,
+                          timeout=120)
+    return done.returncode, done.stdout + done.stderr
+
+
+@pytest.mark.timeout(240)
+def test_analyze_leaves_unclean_trials_out_and_says_why(clean_run, tmp_path):
+    """Item 1: analyze exited 0 and used a bag missing its first 786 steps; now it is left out, with why."""
+    from ephem_core.config.trial import load_experiment
+
+    spec, _, messages = clean_run
+    experiment = load_experiment(THREE)
+    run = tmp_path / "run"
+    write_bag(run / "t0", spec, messages)
+    write_bag(run / "t1", experiment.spec("in_range", 1), messages, keep=lambda topic, step, message: step >= 786)
+    missing = sorted(messages + [("/world/events", 1000, WorldEvent(1000, ROBOT_MISSING, 1, -1, -1, 255))],
+                     key=lambda m: m[1])
+    write_bag(run / "t2", experiment.spec("in_range", 2), missing)
+    code, text = _analyze(run, "--out", tmp_path / "a")
+    assert code == 0, text
+    report = (tmp_path / "a" / "report.md").read_text()
+    assert "t1: incomplete" in report and "786 of 1500 steps missing on /clock" in report
+    assert "t2: perturbed (robots missing: 1 (robot_1 at step 1000))" in report
+    table = (tmp_path / "a" / "conditions" / "in_range.csv").read_text().splitlines()
+    assert table[1].split(",")[1] == "1"  # n: the clean trial alone
+    # --include-perturbed keeps the complete but perturbed trial, and the report says so.
+    code, text = _analyze(run, "--out", tmp_path / "b", "--include-perturbed")
+    assert code == 0, text
+    assert "INCLUDED in the statistics (--include-perturbed)" in (tmp_path / "b" / "report.md").read_text()
+    table = (tmp_path / "b" / "conditions" / "in_range.csv").read_text().splitlines()
+    assert table[1].split(",")[1] == "2"
+    # Nothing clean left: a non-zero exit.
+    (run / "t0").rename(tmp_path / "t0")
+    code, text = _analyze(run, "--out", tmp_path / "c")
+    assert code == 3 and "no clean trial left" in text, text
+
+
+def test_forged_recorded_topics_do_not_inflate_the_metrics(clean_run, tmp_path):
+    """Item 9: one forged KnowledgeState set `grafted` to 4294967318; 100 forged DELIVERY events made 11 into 111."""
+    spec, rows, messages = clean_run
+    state = next(m for topic, _, m in messages if topic == "/robot_0/knowledge")
+    forged_state = type(state)(**{**{f: getattr(state, f) for f in state.__dataclass_fields__},
+                                  "step": 700, "event": "graft", "grafted": 2**32 - 1})
+    delivery = next(m for topic, _, m in messages if topic == "/world/events" and m.kind == 2)
+    forged = messages + [("/robot_0/knowledge", 700, forged_state)]
+    forged += [("/world/events", 800, WorldEvent(800, 2, delivery.robot, -1, delivery.target, delivery.colour))
+               for _ in range(100)]
+    forged.sort(key=lambda m: m[1])
+    result = read_bag(write_bag(tmp_path / "forged", spec, forged))
+    assert result.rows == rows  # nothing counted that the robots and the world did not do
+    reasons = " | ".join(result.verdict.reasons)
+    assert "knowledge state: grafted grew faster than a robot can: 1" in reasons, reasons
+    assert "world event: target delivered twice: 100" in reasons, reasons
+    assert not result.clean

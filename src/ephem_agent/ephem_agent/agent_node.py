@@ -27,15 +27,13 @@ from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.experiment import TrialSettings
 from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core import validation
 from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
 # Knowledge messages are kept only for steps this close to the robot's own:
 # a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
-# A robot sends at most one query per colour and one response per query it
-# heard in a step, so its seq numbers within a step stay below 4 * robots.
-QUERIES_PER_STEP = 4
 
 
 class AgentNode(Node):
@@ -54,7 +52,8 @@ class AgentNode(Node):
         if clock_of is not None:
             clock_of._time_source.attach_clock(self.get_clock())
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
-        self.max_seq = QUERIES_PER_STEP * len(settings.robot_names)
+        self.robot_names = frozenset(settings.robot_names)
+        self.dt_ns = max(1, int(round(float(settings.world_values.get("dt", 0.01)) * 1e9)))
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)
         self.barrier_timeout = barrier_timeout
         self.pending: Observation | None = None
@@ -113,15 +112,13 @@ class AgentNode(Node):
 
     def hold(self, message: KnowledgeMessage, sender: str) -> None:
         """Keep a heard message for the step after the one it was sent in."""
-        if sender not in self.index_of:
-            self.brain.refuse("transport: sender is not a robot of this trial")
-            return
-        if not 1 <= message.seq <= self.max_seq:
-            self.brain.refuse("transport: sequence number out of range")
-            return
-        now = self.pending.step if self.pending is not None else self.last_step
-        if now >= 0 and abs(message.step - now) > STEP_WINDOW:
-            self.brain.refuse("transport: message stamped outside the current steps")
+        problem = validation.knowledge_problem(message, self.robot_names, len(self.index_of))
+        if not problem:
+            collecting = self.pending.step if self.pending is not None else (
+                self.last_step + 1 if self.last_step >= 0 else -1)
+            problem = validation.knowledge_window(message.step, collecting)
+        if problem:
+            self.brain.refuse(problem)
             return
         if message.step not in self.inbox and len(self.inbox) > 2 * STEP_WINDOW:
             del self.inbox[min(self.inbox)]  # before the first observation: keep the newest steps only
@@ -139,12 +136,22 @@ class AgentNode(Node):
     def on_observation(self, message: ros.Observation) -> None:
         if message.step <= self.last_step:
             return  # a repeat of a step already done
+        observation = convert.observation_from_ros(message)
+        sent = message.knowledge_sent.tolist()
+        # Checked before the brain sees it: lengths, ranges, and the lockstep window
+        # (a step far ahead of the world's /clock would idle the robot for good).
+        clock_step = self.get_clock().now().nanoseconds // self.dt_ns
+        problem = (validation.observation_problem(observation, len(self.index_of), sent)
+                   or validation.observation_window(observation.step, self.last_step, clock_step))
+        if problem:
+            self.brain.refuse(f"transport: {problem}")
+            return
         if self.pending is None:
             self.pending_since = time.monotonic()
         # else: the world moved on without us (we were too slow or restarted);
         # take the newer step, and keep the barrier clock running.
-        self.pending = convert.observation_from_ros(message)
-        self.pending_sent = message.knowledge_sent.tolist()
+        self.pending = observation
+        self.pending_sent = sent
         self.try_step()
 
     def on_barrier_timer(self) -> None:

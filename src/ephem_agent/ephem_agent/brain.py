@@ -48,7 +48,7 @@ from ephem_core.messages import (
     Observation,
     canonical_order,
 )
-from ephem_agent.subtree import Node, colour_handler, handled_colour, subtree_hash
+from ephem_agent.subtree import Node, colour_handler, handled_colour, harm, subtree_hash
 from ephem_agent.trees import build, handler_name, innate_colours, robot_tree
 
 MAX_REMEMBERED_QUERIES = 64  # query ids kept to tell late answers from unsolicited ones
@@ -278,6 +278,10 @@ class Brain:
                 raise SubtreeParseError("subtree handles another colour than asked", 0)
         except SubtreeParseError as error:
             self._reject(step, colour, f"bad subtree: {error}", states)
+            return
+        danger = harm(node, colour, self.ctx.arena)
+        if danger:  # well-formed but wrong for this world: the query stays open, another answer may come
+            self._reject(step, colour, f"bad subtree: {danger}", states)
             return
         digest = subtree_hash(serialize(node))
         decision = self.memory.decide_graft(colour, digest, self.innate, self.in_use())

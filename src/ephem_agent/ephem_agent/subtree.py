@@ -17,6 +17,7 @@ import hashlib
 from dataclasses import dataclass
 from typing import Union
 
+from ephem_core.arena import ArenaGeometry
 from ephem_core.errors import SubtreeParseError
 from ephem_core.messages import COLOUR_LETTERS
 
@@ -96,3 +97,23 @@ def handled_colour(node: Node) -> int:
 def subtree_hash(canonical: str) -> str:
     """Identity of a subtree: a hash of its canonical string."""
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()[:16]
+
+
+def harm(node: Node, colour: int, arena: ArenaGeometry) -> str:
+    """Why a well-formed knowledge subtree of ``colour`` would harm the robot that grafts it ("" if none).
+
+    Checked against the asker's own world before grafting: every ``deliver``
+    must aim inside the zone of its colour (a point at (10000, 10000) sends
+    the robot away for good), and the subtree must be able to make progress:
+    at least one ``fetch`` and one ``deliver`` of its colour (a bare
+    ``seq(sense(colour=R))`` takes the colour's slot and freezes the robot).
+    """
+    kinds = {n.kind for n in node.walk()}
+    if "fetch" not in kinds or "deliver" not in kinds:
+        return "harmful subtree: no fetch and deliver, it cannot make progress"
+    for n in node.walk():
+        if n.kind == "deliver":
+            x, y = float(n.param("x")), float(n.param("y"))
+            if not arena.in_zone(colour, x, y):
+                return f"harmful subtree: delivers to ({x:g}, {y:g}), outside the {COLOUR_LETTERS[colour]} zone"
+    return ""

@@ -124,8 +124,14 @@ class Condition:
         )
 
 
-def group_conditions(results: Sequence[TrialResult]) -> tuple[dict[str, Condition], list[Failure], list[str]]:
-    """Conditions of the complete, distinct trials; duplicates fail, incomplete trials are noted."""
+def group_conditions(results: Sequence[TrialResult], include_perturbed: bool = False,
+                     ) -> tuple[dict[str, Condition], list[Failure], list[str]]:
+    """Conditions of the clean, distinct trials; duplicates fail, incomplete and perturbed trials are noted.
+
+    A perturbed trial (complete, but robots missing, barrier timeouts, foreign
+    messages, ...: :class:`~ephem_core.integrity.Verdict`) is left out of the
+    statistics too, unless ``include_perturbed``; incomplete ones always are.
+    """
     seen: dict[tuple[str, int], TrialResult] = {}
     failures: list[Failure] = []
     notes: list[str] = []
@@ -137,10 +143,18 @@ def group_conditions(results: Sequence[TrialResult]) -> tuple[dict[str, Conditio
                                                  f"(condition {key[0]}, trial {key[1]}): skipped"))
             continue
         seen[key] = result
+        why = "; ".join(result.verdict.reasons)
         if not result.complete:
-            notes.append(f"{result.path}: incomplete ({result.steps} of {result.spec.get('iterations')} steps, "
-                         "a recovered bag?): its per-trial CSV is written, it is left out of the condition statistics")
+            notes.append(f"{result.path}: incomplete ({result.steps} of {result.spec.get('iterations')} steps held "
+                         f"from step 0; {why}): its per-trial CSV is written, it is left out of the condition "
+                         "statistics")
             continue
+        if not result.clean:
+            if not include_perturbed:
+                notes.append(f"{result.path}: perturbed ({why}): its per-trial CSV is written, it is left out of "
+                             "the condition statistics (--include-perturbed keeps it)")
+                continue
+            notes.append(f"{result.path}: perturbed ({why}): INCLUDED in the statistics (--include-perturbed)")
         grouped[result.condition].append(result)
     ordered = sorted(grouped.items(), key=lambda kv: condition_sort_key(kv[0]))
     conditions = {name: Condition(name, trials) for name, trials in ordered}

@@ -12,7 +12,11 @@ Every bag below ``RUN_DIR`` is read (found recursively; folders whose name
 starts with a dot, such as the sweep's ``.partial``, are skipped), in any mix
 of conditions and trials: a bag's condition and trial come from its
 metadata. A bag that cannot be read is reported by name and skipped; the
-others are analysed and the exit status is 1. Outputs in ``OUT_DIR``:
+others are analysed and the exit status is 1. Only clean trials (every
+step recorded, nothing perturbed: ``TrialResult.verdict``) enter the
+statistics; the others are listed in the report with why
+(``include_perturbed`` keeps complete but perturbed ones, and the report
+says so). Outputs in ``OUT_DIR``:
 
 ``trials/<condition>/<condition>_trialNN.csv``
     the trial's metrics rows (every 100 iterations; columns of
@@ -79,7 +83,7 @@ def _stderr_progress(label: str) -> Callable[[int, int], None]:
 
 
 def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: int = 1,
-                quiet: bool = False) -> Analysis:
+                quiet: bool = False, include_perturbed: bool = False) -> Analysis:
     """Analyse every bag below ``run_dir`` and write the outputs to ``out_dir`` (see the module doc).
 
     Raises :class:`BagError` only when no bag at all can be analysed.
@@ -96,7 +100,7 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
     if not bags:
         raise BagError(f"{run_dir}: no bags found (looked for folders with metadata.yaml, .mcap or .db3)")
     results, failures = read_bags(bags, jobs, None if quiet else _stderr_progress("bags read"))
-    conditions, duplicates, notes = group_conditions(results)
+    conditions, duplicates, notes = group_conditions(results, include_perturbed)
     failures = failures + duplicates
     if not results:
         raise BagError(f"{run_dir}: none of the {len(bags)} bag(s) could be read:\n  "

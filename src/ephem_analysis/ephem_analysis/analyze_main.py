@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ephem_core.cli import EXIT_NOT_CLEAN
 from ephem_core.errors import BagError
 
 from ephem_analysis.analyze import analyze_run
@@ -33,12 +34,16 @@ def build_parser() -> argparse.ArgumentParser:
         "with a table and a verdict per finding of the study. Or, with --recover, make bags of killed "
         "writers readable.",
         epilog="Exit status: 0 all bags analysed, 1 some bags failed (named on stderr; the rest analysed), "
-        "2 nothing to analyse or bad arguments.",
+        "2 nothing to analyse or bad arguments, 3 no clean trial left for the statistics (every trial "
+        "incomplete or perturbed; each is named with why).",
     )
     parser.add_argument("run_dir", nargs="?", type=Path, help="folder holding the bags (searched recursively)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: RUN_DIR/analysis)")
     parser.add_argument("--jobs", type=int, default=1, help="bags read in parallel (default 1)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--include-perturbed", action="store_true",
+                        help="keep complete but perturbed trials (robots missing, barrier timeouts, foreign "
+                        "messages) in the statistics; the report says so (default: left out)")
     parser.add_argument("--recover", nargs="+", type=Path, metavar="BAG",
                         help="rebuild each BAG left unfinished by a killed writer (keeps the original storage "
                         "file as <file>.killed) and exit")
@@ -96,7 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
     try:
-        analysis = analyze_run(args.run_dir, args.out, jobs=args.jobs, quiet=args.quiet)
+        analysis = analyze_run(args.run_dir, args.out, jobs=args.jobs, quiet=args.quiet,
+                               include_perturbed=args.include_perturbed)
     except BagError as error:
         print(f"analyze: {error}", file=sys.stderr)
         return 2
@@ -109,6 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"report: {analysis.out_dir / 'report.md'}", file=sys.stderr)
         for finding in analysis.findings:
             print(f"[analyze] finding {finding.number}: {finding.verdict}", file=sys.stderr)
+    if analysis.results and not analysis.conditions:
+        print(f"analyze: no clean trial left for the statistics ({len(analysis.results)} read, every one "
+              "incomplete or perturbed: see the notes above)", file=sys.stderr)
+        return EXIT_NOT_CLEAN
     return 1 if analysis.failures else 0
 
 

@@ -48,6 +48,14 @@ COLUMNS = (
 INNATE = {"I": 0b0000, "M": 0b1111, "R": 0b0001, "G": 0b0010, "Y": 0b0100, "B": 0b1000}
 
 
+# The most a robot's counter can grow in one step (a robot grafts, forgets or
+# evicts at most one subtree per colour per step; refusals and duplicates are
+# bounded by the messages a step can carry). A state claiming more is not the
+# robot's (a forged KnowledgeState once set `grafted` to 4294967318): refused
+# and counted in `refused`, never taken as the largest total.
+MAX_PER_STEP = {"grafted": 4, "forgotten": 4, "evicted": 4, "rejected": 1_000_000, "duplicates": 1_000_000}
+
+
 def _event_total(state: KnowledgeState) -> int:
     # Strictly increases with every knowledge event of one robot: orders a
     # robot's states within one step whatever order a bag returns them in.
@@ -70,6 +78,10 @@ class MetricsAccumulator:
         self.traffic = [0, 0]
         self.next_row = 0
         self.index = {f"robot_{i}": i for i in range(n)}
+        self.state_step = [0] * n  # step of each robot's latest state
+        self.delivered_targets: set[int] = set()  # a target is delivered once
+        self.slots: set[tuple[int, int, int]] = set()  # (sender, step, seq) of the messages counted
+        self.refused: dict[str, int] = {}  # what the accumulator would not count, by reason
 
     def _rows_through(self, step: int) -> None:
         """Emit every row i <= step (it excludes messages of step ``step`` and later)."""
@@ -82,21 +94,50 @@ class MetricsAccumulator:
         i = self.index.get(state.robot)
         if i is None:
             return  # not a robot of this trial (e.g. a rogue publisher)
+        problem = self._implausible(i, state)
+        if problem:
+            self.refused[problem] = self.refused.get(problem, 0) + 1
+            return
         total = _event_total(state)
         if total < self.order[i]:
             return  # an older state of the same step, read out of order
         self.order[i] = total
+        self.state_step[i] = max(self.state_step[i], state.step)
         self.known[i] = state.innate_mask | state.learned_mask
         self.counters[i] = [getattr(state, name) for name in COUNTERS]
 
+    def _implausible(self, i: int, state: KnowledgeState) -> str:
+        """Why robot i could not have published this state after its previous ones ("" if it could)."""
+        steps = max(1, state.step - self.state_step[i] + 1)
+        for j, name in enumerate(COUNTERS):
+            value, before = getattr(state, name), self.counters[i][j]
+            if value < before and state.step > self.state_step[i]:
+                return f"knowledge state: {name} went down"
+            if value - before > MAX_PER_STEP[name] * steps:
+                return f"knowledge state: {name} grew faster than a robot can"
+        return ""
+
     def knowledge_message(self, message: KnowledgeMessage) -> None:
         self._rows_through(message.step)
-        if sender_of(message) in self.index:  # messages of rogue publishers do not count
-            self.traffic[0 if isinstance(message, KnowledgeQuery) else 1] += 1
+        i = self.index.get(sender_of(message))
+        if i is None:  # messages of rogue publishers do not count
+            return
+        slot = (i, message.step, message.seq)
+        if slot in self.slots:  # a second message in one robot's slot: the first was counted
+            self.refused["knowledge message: repeated sender, step and seq"] = (
+                self.refused.get("knowledge message: repeated sender, step and seq", 0) + 1)
+            return
+        self.slots.add(slot)
+        self.traffic[0 if isinstance(message, KnowledgeQuery) else 1] += 1
 
     def world_event(self, event: WorldEvent) -> None:
         self._rows_through(event.step)
         if event.kind == DELIVERY and 0 <= event.colour < 4:
+            if event.target in self.delivered_targets:  # forged: a target is delivered once
+                self.refused["world event: target delivered twice"] = (
+                    self.refused.get("world event: target delivered twice", 0) + 1)
+                return
+            self.delivered_targets.add(event.target)
             self.delivered[event.colour] += 1
 
     def finish(self) -> list[dict[str, float]]:

@@ -9,14 +9,17 @@ What cannot be the trial's is not written but counted, by reason, in the
 audit (:class:`~ephem_core.integrity.TrialAudit`) that goes into the bag's
 metadata: a ``/clock`` step outside ``0 .. N-1`` or repeated, a knowledge
 state whose robot is not its topic's, a query or response from no robot of
-the trial. Once a second it also looks at who publishes on the recorded
-topics: a publisher whose node is not the expected one (the world for
-``/clock`` and ``/world/*``, robot i for ``/robot_i/knowledge``, a robot for
-``/knowledge/*``) marks the trial perturbed (node names are what the graph
-offers without DDS security: docs/robustness.md).
+the trial. Once a second it also looks at who publishes on every topic
+of the trial: a publisher whose node is not the expected one (the world for
+``/clock``, ``/world/*`` and the observations, robot i for
+``/robot_i/knowledge`` and its command, a robot for ``/knowledge/*``), or a
+second one of the same name, marks the trial perturbed (node names are what
+the graph offers without DDS security: docs/robustness.md).
 """
 
 from __future__ import annotations
+
+import re
 
 from rclpy.clock import Clock as WallClock, ClockType
 from rclpy.node import Node
@@ -62,6 +65,11 @@ class RecordNode(Node):
             self.expected[topic] = {name}
             self.create_subscription(ros.KnowledgeState, topic, self._make(topic, convert.state_from_ros),
                                      qos.RECORDED)
+        # Not recorded, but watched: who may publish the lockstep's own topics.
+        self.expected[topics.STATUS] = {graph.WORLD}
+        for name in robot_names:
+            self.expected[topics.observation(name)] = {graph.WORLD}
+            self.expected[topics.command(name)] = {name}
         self.foreign_publishers: set[tuple[str, str]] = set()
         self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
 
@@ -99,18 +107,21 @@ class RecordNode(Node):
         self.write(topics.CLOCK, step, step)
 
     def check_publishers(self) -> None:
-        """Count every publisher on a recorded topic whose node is not the one expected there."""
+        """Count every publisher on a trial topic whose node is not the one expected there.
+
+        Each expected node has one publisher per topic: a second one of the
+        same name is an impostor too (node names are not authenticated).
+        """
         for topic, allowed in self.expected.items():
-            for name in graph.publisher_nodes(self, topic):
-                if name not in allowed and (topic, name) not in self.foreign_publishers:
+            names = graph.publisher_nodes(self, topic)
+            for name in set(names):
+                if name in allowed and names.count(name) == 1:
+                    continue
+                if (topic, name) not in self.foreign_publishers:
                     self.foreign_publishers.add((topic, name))
-                    self.audit.refuse_foreign(f"publisher of an unexpected node on {topic}")
+                    what = "a second publisher named" if name in allowed else "a publisher of an unexpected node"
+                    self.audit.refuse_foreign(f"{what} on {re.sub(r'/robot_[0-9]+/', '/robot_*/', topic)}")
                     self.get_logger().warning(f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
-        status_publishers = graph.publisher_nodes(self, topics.STATUS)
-        for name in status_publishers:
-            if name != graph.WORLD and (topics.STATUS, name) not in self.foreign_publishers:
-                self.foreign_publishers.add((topics.STATUS, name))
-                self.audit.refuse_foreign(f"publisher of an unexpected node on {topics.STATUS}")
 
     def write(self, topic: str, step: int, data) -> None:
         # A failed write (disk full, ...) stops the recorder: kept here, not

@@ -22,6 +22,7 @@ BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
 # most; swarm waits that long plus a margin before it would ever SIGKILL it.
 DRAIN_IDLE = 0.5
 DRAIN_MAX = 10.0
+SIGNAL_DRAIN = 1.0  # s: the drain after a signal that came before the trial's end
 # Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed
 # part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
 # 128 + signal number for a process stopped by a signal before the trial's end.

@@ -197,22 +197,30 @@ class TrialAudit:
         if self.clock_repeats or self.clock_outside:
             foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
         if foreign:
-            top = sorted(foreign.items(), key=lambda item: -item[1])[:LISTED]
+            top = sorted(foreign.items(), key=lambda item: -item[1])  # a few kinds: every one is named
             perturbed_reasons.append(f"foreign messages in the recording: {sum(foreign.values())} ("
                                      + "; ".join(f"{r}: {n}" for r, n in top) + ")")
             counts["foreign"] = dict(sorted(foreign.items()))
         return Verdict(complete, bool(perturbed_reasons), reasons + perturbed_reasons, counts)
 
 
-def merge(recorded: Verdict | None, computed: Verdict) -> Verdict:
-    """The reader's verdict from the messages, with what only the live recorder could see."""
-    if recorded is None:
-        return computed
-    reasons = list(computed.reasons)
-    reasons += [r for r in recorded.reasons if r not in reasons and not r.startswith("incomplete: ")
-                or r.startswith("incomplete: the world never announced")]
-    reasons = list(dict.fromkeys(reasons))
-    complete = computed.complete and recorded.complete
-    perturbed = computed.perturbed or recorded.perturbed
-    counts = {**recorded.counts, **computed.counts}
-    return Verdict(complete, perturbed, reasons, counts)
+def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
+    """The reader's verdict: its audit of the messages, plus what only the live recorder saw.
+
+    The recorder counted what it refused and never wrote (forged ``/clock``
+    steps, foreign publishers) and knows whether it was interrupted or
+    heard the end; those join the reader's own counts.
+    """
+    if recorded is not None:
+        for reason, count in dict(recorded.counts.get("foreign", {})).items():
+            if reason not in audit.foreign and isinstance(count, int):
+                audit.foreign[reason] = count
+        for reason in recorded.reasons:
+            if reason.startswith("interrupted: "):
+                audit.interrupted = reason.removeprefix("interrupted: ")
+    verdict = audit.verdict()
+    if recorded is not None:
+        late = [r for r in recorded.reasons if r.startswith("incomplete: the world never announced")]
+        if late:
+            verdict = Verdict(False, verdict.perturbed, late + verdict.reasons, verdict.counts)
+    return verdict

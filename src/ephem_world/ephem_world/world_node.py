@@ -22,9 +22,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from ephem_core.ros import convert
-from ephem_core.cli import COMMAND_TIMEOUT
+from ephem_core.cli import COMMAND_TIMEOUT, DRAIN_MAX
 from ephem_core.ros import graph, qos
 from ephem_core import topics
+from ephem_core import validation
 from ephem_core.integrity import trial_end_text
 from ephem_core.messages import Command, WorldEvent
 from ephem_interfaces import msg as ros
@@ -79,6 +80,7 @@ class WorldNode(Node):
         self.timeouts = 0  # robots declared missing: each makes the run depart from lockstep
         self.failed = ""
         self.said_waiting = False
+        self.refused: dict[str, int] = {}  # commands refused, by reason
         self.create_timer(0.02, self.on_timer)
 
     # -------------------------------------------------------------- start-up
@@ -153,7 +155,14 @@ class WorldNode(Node):
     def on_command(self, index: int, message: ros.Command) -> None:
         if message.step != self.step or self.commands[index] is not None or self.done:
             return  # late, duplicate or after the end
-        self.commands[index] = convert.command_from_ros(message)
+        command = convert.command_from_ros(message)
+        problem = validation.command_problem(command, self.step, self.n)
+        if problem:  # e.g. knowledge_sent=1000 would make every robot wait for messages nobody sent
+            self.refused[problem] = self.refused.get(problem, 0) + 1
+            if self.refused[problem] == 1:
+                self.get_logger().warning(f"refused a command on /{self.names[index]}/command: {problem}")
+            return
+        self.commands[index] = command
         if self.missing[index]:
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
@@ -199,7 +208,10 @@ class WorldNode(Node):
     def announce_end(self) -> None:
         """Tell agents and recorder the trial is over (they exit on it), and wait until they have it."""
         self.pub_status.publish(String(data=trial_end_text(self.spec.iterations, self.timeouts)))
-        self.pub_status.wait_for_all_acked(Duration(seconds=5.0))
+        # Reliable data a reader has not acknowledged dies with its writer: a recorder
+        # lagging behind a flood would lose the last steps if the world exited now.
+        for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
+            publisher.wait_for_all_acked(Duration(seconds=DRAIN_MAX))
 
     def publish_event(self, event: WorldEvent) -> None:
         self.pub_events.publish(convert.event_to_ros(event))

@@ -199,7 +199,7 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         live = Verdict.from_dict(json.loads(recorded)) if isinstance(recorded, str) else None
     except (ValueError, TypeError, AttributeError):
         live = Verdict(False, True, ["the bag's ephem.integrity is unreadable"])
-    verdict = merge(live, audit.verdict())
+    verdict = merge(live, audit)
     # Rows run through the steps held from 0 on without a gap: a stamp far
     # ahead (a forged /clock) or a late start cannot stretch them.
     held = 0
@@ -221,4 +221,8 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         elif isinstance(message, WorldEvent):
             metrics.world_event(message)
     rows = metrics.finish()
+    for reason, count in metrics.refused.items():  # what the metrics would not count is foreign too
+        audit.refuse_foreign(reason, count)
+    if metrics.refused:
+        verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
     return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, verdict)

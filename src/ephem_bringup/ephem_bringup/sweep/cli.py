@@ -7,6 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ephem_core.cli import EXIT_NOT_CLEAN
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_bringup.sweep.jobs import DOMAIN_BASE, MAX_DOMAIN, Backend, Storage
@@ -19,8 +20,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="sweep",
         description="Run an experiment's conditions x trials, one rosbag2 bag per trial in "
         "RUN_DIR/<condition>/<condition>_trialNN, resuming where a previous run stopped, then analyse RUN_DIR.",
-        epilog="Exit status: 0 done, 1 some trials or bags failed, 2 bad arguments or config, 130 interrupted "
-        "(rerun the same command to resume).",
+        epilog="Exit status: 0 done, 1 some trials or bags failed, 2 bad arguments or config, 3 some trials "
+        "ran but are not clean (incomplete or perturbed: named with why, left out of the statistics), "
+        "130 interrupted (rerun the same command to resume).",
     )
     parser.add_argument("experiment", type=Path, help="experiment YAML file, e.g. config/study.yaml")
     parser.add_argument("--out", type=Path, required=True, metavar="RUN_DIR",
@@ -108,7 +110,15 @@ def analyse(run_dir: Path, jobs: int) -> int:
     for failure in analysis.failures:
         print(f"sweep: analysis: FAILED {failure.message}", file=sys.stderr)
     print(f"[sweep] report: {analysis.out_dir / 'report.md'}", file=sys.stderr)
-    return 1 if analysis.failures else 0
+    if analysis.failures:
+        return 1
+    # A trial that ran but is not clean (incomplete, perturbed) is left out of
+    # the statistics and makes the sweep exit EXIT_NOT_CLEAN, with why.
+    unclean = [r for r in analysis.results if not r.clean]
+    for result in unclean:
+        print(f"sweep: {result.name} is {result.verdict.status}: " + "; ".join(result.verdict.reasons),
+              file=sys.stderr)
+    return EXIT_NOT_CLEAN if unclean else 0
 
 
 def entry_point() -> None:

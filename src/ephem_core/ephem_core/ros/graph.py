@@ -8,7 +8,10 @@ topic with a publisher of an unexpected name is a perturbed trial.
 
 from __future__ import annotations
 
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
+from rclpy.timer import Timer
 from std_msgs.msg import String
 
 from ephem_core import topics
@@ -17,6 +20,7 @@ from ephem_core.ros import qos
 
 RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
 WORLD = "world"  # the world's node name (ephem_world.world_node)
+UNKNOWN = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint whose node is not discovered yet
 
 
 def subscriber_nodes(node: Node, topic: str) -> list[str]:
@@ -47,12 +51,33 @@ class TrialEndWatch:
         self.iterations = iterations
         self.ended: dict[str, int] | None = None
         self.refused = 0
+        self.received: String | None = None
+        self.retry: Timer | None = None
         node.create_subscription(String, topics.STATUS, self.on_status, qos.LATCHED)
 
     def on_status(self, message: String) -> None:
+        self.received = message
+        self.decide()
+
+    def decide(self) -> None:
+        """Take or refuse the announcement once the graph knows who publishes it."""
+        message = self.received
+        if message is None or self.ended is not None:
+            return
         end = parse_trial_end(message.data, self.iterations)
         publishers = publisher_nodes(self.node, topics.STATUS)
-        if end is None or not publishers or any(name != WORLD for name in publishers):
+        if UNKNOWN in publishers and end is not None:
+            # A latched message can reach a late reader before the writer's node name
+            # does: look again shortly (a timer, since no callback follows).
+            if self.retry is None:
+                self.retry = self.node.create_timer(0.1, self.decide, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            return
+        if self.retry is not None:
+            self.node.destroy_timer(self.retry)
+            self.retry = None
+        self.received = None
+        # (No publisher left is fine: the world may have exited before a lagging reader took this.)
+        if end is None or any(name != WORLD for name in publishers):
             self.refused += 1
             self.node.get_logger().warning(f"ignored an end-of-trial message on {topics.STATUS} "
                                            f"(publishers: {sorted(set(publishers))}): {message.data[:80]!r}")

@@ -19,7 +19,7 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
-from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX
+from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
 
 
 def init(program: str, ros_args: Sequence[str]) -> None:
@@ -52,7 +52,8 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
         while not stop["signal"] and not done() and ok():
             executor.spin_once(timeout_sec=0.1)
         if activity is not None and drain_if():
-            deadline = time.monotonic() + drain_max
+            # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
+            deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
             seen, quiet_since = activity(), time.monotonic()
             while ok() and time.monotonic() < deadline and time.monotonic() - quiet_since < drain_idle:
                 executor.spin_once(timeout_sec=0.05)

@@ -1,0 +1,134 @@
+"""Checks of what comes off the wire, before it reaches a brain or the world core.
+
+Transport-independent: each function takes the core's dataclasses (or plain
+values) and returns ``""`` when the input is acceptable, or the reason to
+refuse it. The ROS shell (agent node, world node, recorder), or whatever
+transport carries observations, commands and knowledge, calls them and
+counts each refusal by its reason (docs/robustness.md, threat model).
+
+Bounds: a robot sends at most ``QUERIES_PER_STEP`` queries and one response
+per query it heard in a step, so its messages of one step number at most
+``QUERIES_PER_STEP * robots`` (this is also the largest ``knowledge_sent``
+a command may claim); lockstep steps are accepted only inside the window
+the protocol allows (``knowledge_window``, ``observation_window``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from ephem_core.messages import (
+    ACTION_DROP,
+    ACTION_NONE,
+    ACTION_PICK,
+    COLOURS,
+    NO_COLOUR,
+    Command,
+    KnowledgeMessage,
+    KnowledgeResponse,
+    Observation,
+    sender_of,
+)
+
+QUERIES_PER_STEP = 4  # one query per colour and step
+MAX_NAME = 64  # characters in a robot's name on the wire
+MAX_SUBTREE = 4096  # characters of a subtree string (the codec's MAX_LENGTH; checked by a test)
+MAX_SPEED = 1e3  # m/s or rad/s: beyond any robot (the world clamps to its own max_speed)
+
+
+def max_messages_per_step(robots: int) -> int:
+    """The most knowledge messages one robot can send in one step."""
+    return QUERIES_PER_STEP * robots
+
+
+def _finite(values: Sequence[float]) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def observation_problem(obs: Observation, robots: int, knowledge_sent: Sequence[int] | None = None) -> str:
+    """Why an observation cannot be the world's for a trial of ``robots`` robots ("" if it can)."""
+    if not _finite((obs.x, obs.y, obs.theta)):
+        return "observation: pose not finite"
+    targets = len(obs.target_ids)
+    if len(obs.target_colours) != targets or len(obs.target_xy) != 2 * targets:
+        return (f"observation: {targets} target ids, {len(obs.target_colours)} colours and "
+                f"{len(obs.target_xy)} coordinates do not match")
+    if len(obs.robot_xy) % 2 or len(obs.robot_xy) > 2 * max(0, robots - 1):
+        return f"observation: robot_xy of {len(obs.robot_xy)} values for {robots} robots"
+    if not _finite(obs.target_xy) or not _finite(obs.robot_xy):
+        return "observation: coordinates not finite"
+    if any(c not in COLOURS for c in obs.target_colours):
+        return "observation: target colour out of range"
+    if obs.carrying_colour not in COLOURS and obs.carrying_colour != NO_COLOUR:
+        return "observation: carried colour out of range"
+    if (obs.carrying < 0) != (obs.carrying_colour == NO_COLOUR):
+        return "observation: carried target and its colour disagree"
+    if knowledge_sent is not None:
+        if len(knowledge_sent) != robots:
+            return f"observation: knowledge_sent of {len(knowledge_sent)} robots, not {robots}"
+        bound = max_messages_per_step(robots)
+        if any(not 0 <= n <= bound for n in knowledge_sent):
+            return f"observation: a robot's knowledge_sent outside 0..{bound}"
+        if obs.knowledge_expected != sum(knowledge_sent):
+            return "observation: knowledge_expected is not the sum of knowledge_sent"
+    return ""
+
+
+def observation_window(step: int, last_step: int, clock_step: int) -> str:
+    """Refuse an observation step outside the lockstep window.
+
+    ``last_step`` is the robot's last step done (-1: none yet, e.g. after a
+    restart), ``clock_step`` the world's newest ``/clock`` step (-1: none
+    heard). A step is accepted if it is after the last one and at most one
+    ahead of ``/clock`` (an observation may overtake its step's ``/clock``).
+    """
+    if step <= last_step:
+        return "observation: a step already done"
+    if step > max(clock_step, last_step) + 1:
+        return "observation: stamped ahead of the world's clock"
+    return ""
+
+
+def knowledge_window(step: int, collecting: int) -> str:
+    """Refuse a knowledge message outside the window a robot collecting step ``collecting``'s inbox accepts.
+
+    The inbox of step k holds messages stamped k - 1; robots one step ahead
+    already send messages stamped k (for step k + 1). Nothing else is
+    anybody's in lockstep (``collecting`` < 0: not started, anything goes).
+    """
+    if collecting >= 0 and not collecting - 1 <= step <= collecting:
+        return "transport: message stamped outside the current steps"
+    return ""
+
+
+def knowledge_problem(message: KnowledgeMessage, robots: set[str] | frozenset[str], n_robots: int) -> str:
+    """Why a knowledge message cannot be a robot's of this trial ("" if it can); the window is separate."""
+    sender = sender_of(message)
+    if len(sender) > MAX_NAME or sender not in robots:
+        return "transport: sender is not a robot of this trial"
+    if not 1 <= message.seq <= max_messages_per_step(n_robots):
+        return "transport: sequence number out of range"
+    if message.colour not in COLOURS:
+        return "transport: colour out of range"
+    if not _finite((message.x, message.y)):
+        return "transport: position not finite"
+    if isinstance(message, KnowledgeResponse):
+        if len(message.asker) > MAX_NAME or message.asker not in robots:
+            return "transport: asker is not a robot of this trial"
+        if len(message.subtree) > MAX_SUBTREE:
+            return "transport: subtree string longer than the codec's limit"
+    return ""
+
+
+def command_problem(command: Command, step: int, robots: int) -> str:
+    """Why a command cannot be a robot's answer to step ``step`` ("" if it can)."""
+    if command.step != step:
+        return "command: not for the current step"
+    if not _finite((command.linear, command.angular)) or max(abs(command.linear), abs(command.angular)) > MAX_SPEED:
+        return "command: velocity not finite or beyond any robot"
+    if command.action not in (ACTION_NONE, ACTION_PICK, ACTION_DROP):
+        return "command: unknown action"
+    if not 0 <= command.knowledge_sent <= max_messages_per_step(robots):
+        return f"command: knowledge_sent outside 0..{max_messages_per_step(robots)}"
+    return ""
