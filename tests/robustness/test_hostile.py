@@ -195,8 +195,10 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     spec, clean_rows, _ = inproc(THREE, "in_range")
     bag = tmp_path / "bag"
     rogue = start(processes, [sys.executable, str(ROGUE), "--robots", "3", "--mode", "forge"])
-    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"], world_extra=("--command-timeout", "30"),
-                        agents_extra=("--barrier-timeout", "30"))
+    # The per-robot transport: the forged observations and commands go to the topics robots and world read.
+    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"],
+                        world_extra=("--command-timeout", "30", "--transport", "per-robot"),
+                        agents_extra=("--barrier-timeout", "30", "--transport", "per-robot"))
     trial.world.finish("world", 150)
     sent = rogue_result(rogue)
     finish_trial(trial, 10)  # every agents process and the recorder exit 0: nothing crashed

@@ -11,6 +11,7 @@ sorts the inbox canonically, so the arrival order over DDS cannot matter.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -26,7 +27,7 @@ from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.experiment import TrialSettings
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 from ephem_core import validation
 from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
@@ -38,7 +39,8 @@ MAX_MESSAGES_PER_STEP = 100_000
 
 class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
-                 recorder: bool = False, clock_of: Node | None = None):
+                 recorder: bool = False, clock_of: Node | None = None,
+                 send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -64,10 +66,17 @@ class AgentNode(Node):
         self.barrier_timeouts = 0
         self.tree_text = ""
 
-        self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
+        # The batch transport (docs/lockstep.md): the agents process's host node
+        # hands this robot its observation and sends its command with the others'.
+        self.index = index
+        self.send_command = send_command
+        self.pub_command = None
+        if send_command is None:  # --transport per-robot
+            self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
         self.pub_query = self.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
         self.pub_response = self.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
         self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
+        self.pub_latest = self.create_publisher(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
         self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
         self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response, qos.KNOWLEDGE)
@@ -84,19 +93,26 @@ class AgentNode(Node):
         # message of the trial is sent before its readers are connected.
         self.listeners = len(settings.robot_names) + (1 if recorder else 0)
         self.recorder = recorder
+        self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
-    def on_ready_check(self) -> None:
-        if (self.pub_query.get_subscription_count() >= self.listeners
+    def connected(self) -> bool:
+        """Every reader of what this robot publishes is matched."""
+        return (self.pub_query.get_subscription_count() >= self.listeners
                 and self.pub_response.get_subscription_count() >= self.listeners
                 and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
-                and self.pub_command.get_subscription_count() >= 1
+                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1)
                 and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
                      or graph.subscribed(self, [topics.QUERY, topics.RESPONSE, topics.knowledge(self.get_name())],
-                                         graph.RECORDER))):
+                                         graph.RECORDER)))
+
+    def on_ready_check(self) -> None:
+        if self.connected():
             self.destroy_timer(self.ready_timer)
-            self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
-                                     qos.STEP)
+            self.ready = True
+            if self.pub_command is not None:
+                self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
+                                         qos.STEP)
 
     # -------------------------------------------------------------- callbacks
 
@@ -134,15 +150,18 @@ class AgentNode(Node):
         self.try_step()
 
     def on_observation(self, message: ros.Observation) -> None:
-        if message.step <= self.last_step:
-            return  # a repeat of a step already done
-        observation = convert.observation_from_ros(message)
-        sent = message.knowledge_sent.tolist()
-        # Checked before the brain sees it: lengths, ranges, and the lockstep window
-        # (a step far ahead of the world's /clock would idle the robot for good).
+        self.observe(convert.observation_from_ros(message))
+
+    def observe(self, observation: Observation) -> None:
+        """The world's observation for a step (its ``knowledge_sent``: what every robot sent in the one before)."""
+        last = max(self.last_step, self.pending.step if self.pending is not None else -1)
+        if observation.step <= last:
+            return  # a repeat of a step already done or pending (the first one stays)
+        # Checked before the brain sees it, whatever transport brought it: lengths, ranges,
+        # and the lockstep window (a step far ahead of the world's /clock idled the robot).
         clock_step = self.get_clock().now().nanoseconds // self.dt_ns
-        problem = (validation.observation_problem(observation, len(self.index_of), sent)
-                   or validation.observation_window(observation.step, self.last_step, clock_step))
+        problem = (validation.observation_problem(observation, len(self.index_of), observation.knowledge_sent)
+                   or validation.observation_window(observation.step, last, clock_step))
         if problem:
             self.brain.refuse(f"transport: {problem}")
             return
@@ -151,7 +170,7 @@ class AgentNode(Node):
         # else: the world moved on without us (we were too slow or restarted);
         # take the newer step, and keep the barrier clock running.
         self.pending = observation
-        self.pending_sent = sent
+        self.pending_sent = observation.knowledge_sent
         self.try_step()
 
     def on_barrier_timer(self) -> None:
@@ -206,11 +225,16 @@ class AgentNode(Node):
         for message in outbox:
             publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
             publisher.publish(convert.knowledge_to_ros(message))
-        for state in states:
-            self.pub_state.publish(convert.state_to_ros(state))
         if states:
+            messages = [convert.state_to_ros(state) for state in states]
+            for message in messages:
+                self.pub_state.publish(message)
+            self.pub_latest.publish(messages[-1])
             self.publish_tree()
-        self.pub_command.publish(convert.command_to_ros(command))
+        if self.pub_command is None:
+            self.send_command(self.index, command)
+        else:
+            self.pub_command.publish(convert.command_to_ros(command))
 
     def publish_tree(self) -> None:
         text = self.brain.tree_text()

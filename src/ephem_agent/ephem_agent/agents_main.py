@@ -13,7 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_core.cli import BARRIER_TIMEOUT, add_trial_arguments, positive_seconds, run_main, split_ros_args
+from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, positive_seconds,
+                            run_main, split_ros_args)
 from ephem_core.errors import ConfigError
 from ephem_core.config.experiment import load_experiment_file
 from ephem_core.seeding import robot_seeds
@@ -53,6 +54,7 @@ def main(argv: list[str]) -> int:
                         help="seconds to wait for a step's knowledge messages before going on")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics")
+    add_transport_argument(parser)
     args = parser.parse_args(own)
     experiment = load_experiment_file(args.config)
     condition = args.condition or experiment.condition_names()[0]
@@ -69,14 +71,23 @@ def main(argv: list[str]) -> int:
     from ephem_core.ros import spin as ros_spin
     from ephem_core.ros.graph import TrialEndWatch
     from ephem_agent.agent_node import AgentNode
+    from ephem_agent.host_node import AgentsHost
 
     seeds = robot_seeds(settings.seed, len(settings.kinds))
     ros_spin.init("agents", ros_args)
-    first = AgentNode(settings, indices[0], seeds[indices[0]], args.barrier_timeout, args.wait_for_recorder)
-    nodes = [first] + [AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=first)
-                       for i in indices[1:]]
+    host = AgentsHost(indices, len(settings.kinds)) if args.transport == "batch" else None
+    send = host.send_command if host is not None else None
+
+    def robot(i: int, clock_of=None) -> AgentNode:
+        return AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=clock_of,
+                         send_command=send)
+
+    first = robot(indices[0])
+    nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
+    if host is not None:
+        host.attach(nodes)
     end = TrialEndWatch(first, settings.iterations)
-    signalled = ros_spin.spin(nodes, done=lambda: end.ended is not None)
+    signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=lambda: end.ended is not None)
     if end.ended is None:
         # Stopped before the world announced the end: the trial lost these robots.
         print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)

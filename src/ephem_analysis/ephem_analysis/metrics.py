@@ -12,7 +12,9 @@ row ``i > s``.
 
 Columns: per-colour and total deliveries, robots holding each colour,
 Knowledge% = (R_k + G_k + Y_k + B_k) / (4 N) * 100, robots knowing 0..4
-colours, and the swarm's protocol counters (summed over robots).
+colours, the swarm's protocol counters (summed over robots), the learning
+modes' counters (direct, buffered and passive learning, qra borrowings, the
+ebu buffer's traffic) and ``buffer_occupancy``, the subtrees in all buffers.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from ephem_core.messages import (
 TRAFFIC = ("queries_sent", "responses_sent")
 # Taken from each robot's latest KnowledgeState.
 COUNTERS = ("grafted", "forgotten", "evicted", "rejected", "duplicates")
+# The learning modes' counters (docs/brain.md), also from each robot's latest state.
+LEARNING = ("learned_direct", "learned_buffered", "learned_passive", "borrowed", "released", "overheard",
+            "buffer_dropped")
 COLUMNS = (
     ["iteration"]
     + [f"delivered_{c}" for c in COLOUR_LETTERS]
@@ -43,6 +48,8 @@ COLUMNS = (
     + [f"robots_knowing_{n}" for n in range(5)]
     + list(TRAFFIC)
     + list(COUNTERS)
+    + list(LEARNING)
+    + ["buffer_occupancy"]
 )
 
 INNATE = {"I": 0b0000, "M": 0b1111, "R": 0b0001, "G": 0b0010, "Y": 0b0100, "B": 0b1000}
@@ -59,7 +66,9 @@ MAX_PER_STEP = {"grafted": 4, "forgotten": 4, "evicted": 4, "rejected": 1_000_00
 def _event_total(state: KnowledgeState) -> int:
     # Strictly increases with every knowledge event of one robot: orders a
     # robot's states within one step whatever order a bag returns them in.
-    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+    # (the learned_* counters only split ``grafted``; the others are events of their own)
+    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
 
 
 @dataclass
@@ -73,9 +82,11 @@ class MetricsAccumulator:
         n = len(self.kinds)
         self.known = [INNATE[k] for k in self.kinds]
         self.order = [-1] * n
-        self.counters = [[0] * len(COUNTERS) for _ in range(n)]
+        self.counters = [[0] * len(COUNTERS + LEARNING) for _ in range(n)]
+        self.buffers = [0] * n  # buffer_mask per robot
         self.delivered = [0, 0, 0, 0]
         self.traffic = [0, 0]
+        self.query_ids: list[set[int]] = [set() for _ in range(n)]  # query ids counted, per robot
         self.next_row = 0
         self.index = {f"robot_{i}": i for i in range(n)}
         self.state_step = [0] * n  # step of each robot's latest state
@@ -104,7 +115,8 @@ class MetricsAccumulator:
         self.order[i] = total
         self.state_step[i] = max(self.state_step[i], state.step)
         self.known[i] = state.innate_mask | state.learned_mask
-        self.counters[i] = [getattr(state, name) for name in COUNTERS]
+        self.counters[i] = [getattr(state, name) for name in COUNTERS + LEARNING]
+        self.buffers[i] = state.buffer_mask
 
     def _implausible(self, i: int, state: KnowledgeState) -> str:
         """Why robot i could not have published this state after its previous ones ("" if it could)."""
@@ -120,15 +132,23 @@ class MetricsAccumulator:
     def knowledge_message(self, message: KnowledgeMessage) -> None:
         self._rows_through(message.step)
         i = self.index.get(sender_of(message))
-        if i is None:  # messages of rogue publishers do not count
-            return
-        slot = (i, message.step, message.seq)
-        if slot in self.slots:  # a second message in one robot's slot: the first was counted
-            self.refused["knowledge message: repeated sender, step and seq"] = (
-                self.refused.get("knowledge message: repeated sender, step and seq", 0) + 1)
-            return
-        self.slots.add(slot)
-        self.traffic[0 if isinstance(message, KnowledgeQuery) else 1] += 1
+        if i is None:
+            return  # messages of rogue publishers do not count
+        if isinstance(message, KnowledgeQuery):
+            # An open query is announced again under the same id: a query
+            # counts once, at its first announcement.
+            if message.query_id in self.query_ids[i]:
+                return
+            self.query_ids[i].add(message.query_id)
+            self.traffic[0] += 1
+        else:
+            slot = (i, message.step, message.seq)
+            if slot in self.slots:  # a second response in one robot's slot: the first was counted
+                self.refused["knowledge message: repeated sender, step and seq"] = (
+                    self.refused.get("knowledge message: repeated sender, step and seq", 0) + 1)
+                return
+            self.slots.add(slot)
+            self.traffic[1] += 1
 
     def world_event(self, event: WorldEvent) -> None:
         self._rows_through(event.step)
@@ -150,7 +170,7 @@ class MetricsAccumulator:
         histogram = [0] * 5
         for mask in self.known:
             histogram[bin(mask & 0b1111).count("1")] += 1
-        totals = [sum(robot[j] for robot in self.counters) for j in range(len(COUNTERS))]
+        totals = [sum(robot[j] for robot in self.counters) for j in range(len(COUNTERS + LEARNING))]
         row: dict[str, float] = {"iteration": iteration}
         for c, letter in enumerate(COLOUR_LETTERS):
             row[f"delivered_{letter}"] = self.delivered[c]
@@ -162,6 +182,7 @@ class MetricsAccumulator:
             row[f"robots_knowing_{k}"] = histogram[k]
         for name, total in zip(TRAFFIC, self.traffic):
             row[name] = total
-        for name, total in zip(COUNTERS, totals):
+        for name, total in zip(COUNTERS + LEARNING, totals):
             row[name] = total
+        row["buffer_occupancy"] = sum(bin(mask & 0b1111).count("1") for mask in self.buffers)
         return row

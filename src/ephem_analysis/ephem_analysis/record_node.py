@@ -67,6 +67,8 @@ class RecordNode(Node):
                                      qos.RECORDED)
         # Not recorded, but watched: who may publish the lockstep's own topics.
         self.expected[topics.STATUS] = {graph.WORLD}
+        self.expected[topics.OBSERVATIONS] = {graph.WORLD}
+        self.expected[topics.COMMANDS] = set()  # the agents processes' hosts: agents_<first>_<last>
         for name in robot_names:
             self.expected[topics.observation(name)] = {graph.WORLD}
             self.expected[topics.command(name)] = {name}
@@ -115,11 +117,12 @@ class RecordNode(Node):
         for topic, allowed in self.expected.items():
             names = graph.publisher_nodes(self, topic)
             for name in set(names):
-                if name in allowed and names.count(name) == 1:
+                expected = name in allowed or (topic == topics.COMMANDS and re.fullmatch(r"agents_[0-9]+_[0-9]+", name))
+                if expected and names.count(name) == 1:
                     continue
                 if (topic, name) not in self.foreign_publishers:
                     self.foreign_publishers.add((topic, name))
-                    what = "a second publisher named" if name in allowed else "a publisher of an unexpected node"
+                    what = "a second publisher named" if expected else "a publisher of an unexpected node"
                     self.audit.refuse_foreign(f"{what} on {re.sub(r'/robot_[0-9]+/', '/robot_*/', topic)}")
                     self.get_logger().warning(f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
 

@@ -20,7 +20,8 @@ from ephem_analysis.tables import write_csv
 __all__ = ["REFERENCE_MAPPING", "reference_rows", "write_reference_format"]
 
 # What each reference-log column holds in ours: a metrics column, "carrying"
-# (robots carrying a target, from /world/state), or None (not measured: empty).
+# (robots carrying a target, from /world/state), "direct" (grafts of answers to
+# the robot's own queries), or None (not measured: empty).
 REFERENCE_MAPPING: dict[str, str | None] = {
     "Iteration": "iteration",
     "T-Red Collected": "delivered_R",
@@ -33,9 +34,9 @@ REFERENCE_MAPPING: dict[str, str | None] = {
     "Cur. Target Carry States": "carrying",
     "Cum. Lrn. Req.": "queries_sent",
     "Cum. Teach. Resp.": "responses_sent",  # every response sent (several robots may answer one query)
-    "Direct Learn Cum": "grafted",
-    "Buf Learn Cum.": None,  # no buffered learning in ephem
-    "Cum. Pass Learn": None,  # no passive (eavesdropping) learning counted
+    "Direct Learn Cum": "direct",  # grafted - buffered - passive: also right for bags older than the modes
+    "Buf Learn Cum.": "learned_buffered",  # ebu: grafts from the buffer
+    "Cum. Pass Learn": "learned_passive",  # eu: grafts of overheard answers
     "Cum Targets Carried": "delivered",  # the reference's column equals its deliveries
     "Cur. Known St. Red": "know_R",
     "Cur. Known St. Green": "know_G",
@@ -60,6 +61,8 @@ def reference_rows(result: TrialResult) -> list[list[float | None]]:
             source = REFERENCE_MAPPING[name.strip()]
             if source is None:
                 values.append(None)
+            elif source == "direct":
+                values.append(float(row["grafted"] - row.get("learned_buffered", 0) - row.get("learned_passive", 0)))
             elif source == "carrying":
                 # /world/state of step i (the state after i + 1 iterations): the nearest sample to row i
                 carrying = result.carrying.get(int(row["iteration"]))

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,7 @@ from typing import Any
 from ephem_core.messages import KnowledgeQuery, KnowledgeState, NO_COLOUR, WorldState
 from ephem_core.config.experiment import TrialSettings
 
-from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, mask_from_tree, popcount
+from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, hex_colour, knowledge_pct, popcount
 
 from ephem_analysis.metrics import INNATE
 
@@ -75,12 +74,14 @@ def trial_meta(spec: dict[str, Any], mode: str) -> dict[str, Any]:
         "memory_duration": trial.brain.memory_duration,
         "memory_size": trial.brain.memory_size,
         "sharing": trial.brain.sharing,
+        "learning_mode": trial.brain.learning_mode,
         "palette": PALETTE,
     }
 
 
 def _event_total(state: KnowledgeState) -> int:
-    return state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
 
 
 class ViewModel:
@@ -92,6 +93,12 @@ class ViewModel:
         self.index = {f"robot_{i}": i for i in range(self.n)}
         self.innate = [INNATE[k] for k in self.kinds]
         self.learned = [0] * self.n
+        # How each held learned colour was learned (the graft state's reason), and the ebu buffers:
+        # the viewer draws passive and buffered learning distinctly from direct learning.
+        self.passive = [0] * self.n  # mask of held colours learned by eavesdropping (eu)
+        self.buffered = [0] * self.n  # mask of held colours grafted from the buffer (ebu)
+        self.buffer = [0] * self.n  # buffer_mask: overheard subtrees waiting in the buffer
+        self.learned_by = [[0, 0, 0] for _ in range(self.n)]  # cumulative direct, passive, buffered
         self.order = [-1] * self.n  # event total of the latest KnowledgeState seen, per robot
         self.query_timeout = query_timeout
         self.queries: list[dict[int, int]] = [{} for _ in range(self.n)]  # colour -> step it closes
@@ -109,15 +116,16 @@ class ViewModel:
         self.order[i] = total
         self.innate[i] = state.innate_mask & 0b1111
         self.learned[i] = state.learned_mask & 0b1111
+        self.buffer[i] = state.buffer_mask & 0b1111
+        self.learned_by[i] = [state.learned_direct, state.learned_passive, state.learned_buffered]
+        if state.event == "graft" and 0 <= state.event_colour < 4:
+            bit = 1 << state.event_colour
+            self.passive[i] = self.passive[i] & ~bit | (bit if state.reason == "passive" else 0)
+            self.buffered[i] = self.buffered[i] & ~bit | (bit if state.reason == "buffered" else 0)
+        self.passive[i] &= self.learned[i]
+        self.buffered[i] &= self.learned[i]
         if state.event in ("graft", "duplicate") and 0 <= state.event_colour < 4:
             self.queries[i].pop(state.event_colour, None)
-
-    def tree(self, robot: str, text: str) -> None:
-        """A robot's tree text (latched ``/robot_<i>/tree``): its knowledge until its first KnowledgeState."""
-        i = self.index.get(robot)
-        if i is None or self.order[i] >= 0:
-            return
-        self.learned[i] = mask_from_tree(text) & ~self.innate[i] & 0b1111
 
     def query(self, query: KnowledgeQuery) -> None:
         i = self.index.get(query.asker)
@@ -143,7 +151,8 @@ class ViewModel:
             for c in [c for c, closes in open_queries.items() if closes <= step]:
                 del open_queries[c]
             query_mask = sum(1 << c for c in open_queries)
-            robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask])
+            robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask,
+                           self.passive[i], self.buffered[i], self.buffer[i]])
         # zip() and the length bound keep a malformed state (a rogue publisher's) from raising.
         xy = state.target_xy[: 2 * (len(state.target_xy) // 2)]
         targets = [[round(x, 3), round(y, 3), c]
@@ -160,6 +169,8 @@ class ViewModel:
             "delivered": int(sum(state.delivered)),
             "delivered_by_colour": [int(v) for v in state.delivered],
             "robots_knowing": histogram,
+            # cumulative subtrees learned by asking, by eavesdropping (eu) and from the buffer (ebu)
+            "learned_by": [sum(robot[k] for robot in self.learned_by) for k in range(3)],
         }
         self.frames.append(frame)
         return frame
@@ -199,12 +210,3 @@ def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], in
     steps = max(last_clock + 1, frames[-1]["step"] + 1 if frames else 0)
     meta["steps_recorded"] = steps
     return meta, frames, steps
-
-
-def frame_summary(frames: Sequence[dict[str, Any]]) -> dict[str, float]:
-    """Numbers a test or a caption wants: frames, last step, final Knowledge% and deliveries."""
-    if not frames:
-        return {"frames": 0, "last_step": math.nan, "knowledge_pct": math.nan, "delivered": math.nan}
-    last = frames[-1]
-    return {"frames": len(frames), "last_step": last["step"], "knowledge_pct": last["knowledge_pct"],
-            "delivered": last["delivered"]}

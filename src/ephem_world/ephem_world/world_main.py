@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import COMMAND_TIMEOUT, add_trial_arguments, positive_seconds, run_main, split_ros_args
+from ephem_core.cli import (COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, positive_seconds, run_main,
+                            split_ros_args)
 
 from ephem_core.errors import ConfigError
 
@@ -30,6 +31,7 @@ def main(argv: list[str]) -> int:
                         help="do not start until the recorder node (named 'recorder') reads every recorded topic")
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
+    add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
         positive_seconds(getattr(args, name), f"--{name.replace('_', '-')}")
@@ -44,7 +46,8 @@ def main(argv: list[str]) -> int:
 
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
-    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders)
+    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
+                     transport=args.transport)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")

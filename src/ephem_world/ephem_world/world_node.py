@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from ephem_core.ros import convert
-from ephem_core.cli import COMMAND_TIMEOUT, DRAIN_MAX
+from ephem_core.cli import COMMAND_TIMEOUT, DRAIN_MAX, TRANSPORTS
 from ephem_core.ros import graph, qos
 from ephem_core import topics
 from ephem_core import validation
@@ -33,6 +33,7 @@ from ephem_interfaces import msg as ros
 from ephem_core.config.trial import TrialSpec
 from ephem_world.lockstep import WorldRunner
 from ephem_world.markers import MarkerPublisher
+from ephem_world.transport_node import make_transport
 
 
 class WorldNode(Node):
@@ -44,6 +45,7 @@ class WorldNode(Node):
         wait_for_recorder: bool = False,
         progress_every: int = 1000,
         recorders: int = 1,
+        transport: str = TRANSPORTS[0],
     ):
         super().__init__("world")
         self.spec = spec
@@ -62,11 +64,8 @@ class WorldNode(Node):
         self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
         self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
-        self.pub_obs = [self.create_publisher(ros.Observation, topics.observation(n), qos.STEP) for n in self.names]
-        self.subs = [
-            self.create_subscription(ros.Command, topics.command(name), self._command_callback(i), qos.STEP)
-            for i, name in enumerate(self.names)
-        ]
+        listeners = self.n + (recorders if wait_for_recorder else 0)
+        self.transport = make_transport(transport, self, self.names, self.on_command, listeners)
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
@@ -86,17 +85,13 @@ class WorldNode(Node):
     # -------------------------------------------------------------- start-up
 
     def graph_ready(self) -> bool:
-        """Every robot is subscribed and publishing, and so is the recorder node if expected.
+        """Every robot is connected, and so is the recorder node if expected.
 
         The recorder is recognised by its node name, on every topic it
         records from the world and the robots: any other reader (a viewer,
         a rogue, ``ros2 topic echo``) does not stand in for it.
         """
-        for pub, sub in zip(self.pub_obs, self.subs):
-            if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
-                return False
-        listeners = self.n + (self.recorders if self.wait_for_recorder else 0)
-        if self.count_subscribers(topics.QUERY) < listeners or self.count_subscribers(topics.RESPONSE) < listeners:
+        if not self.transport.ready():
             return False
         if self.wait_for_recorder:
             if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
@@ -129,12 +124,6 @@ class WorldNode(Node):
 
     # -------------------------------------------------------------- lockstep
 
-    def _command_callback(self, index: int):
-        def callback(message: ros.Command) -> None:
-            self.on_command(index, message)
-
-        return callback
-
     def begin_step(self, step: int, knowledge_sent: list[int]) -> None:
         self.step = step
         self.commands = [None] * self.n
@@ -144,23 +133,22 @@ class WorldNode(Node):
         stamp = step * self.dt_ns
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self.pub_clock.publish(clock)
-        for publisher, observation in zip(self.pub_obs, self.runner.begin(step, sum(knowledge_sent))):
-            observation.knowledge_sent = knowledge_sent
-            publisher.publish(convert.observation_to_ros(observation))
+        batch = self.runner.sense(step, sum(knowledge_sent))
+        batch.knowledge_sent = knowledge_sent
+        self.transport.publish(batch)
         # With every robot missing the step lasts command_timeout (ended by the
         # timer): the world keeps stepping, slowly enough for robots to come
         # back, and never recurses begin_step -> end_step -> begin_step.
         self.nobody_present = self.waiting_for == 0
 
-    def on_command(self, index: int, message: ros.Command) -> None:
-        if message.step != self.step or self.commands[index] is not None or self.done:
+    def on_command(self, index: int, command: Command) -> None:
+        if command.step != self.step or self.commands[index] is not None or self.done:
             return  # late, duplicate or after the end
-        command = convert.command_from_ros(message)
         problem = validation.command_problem(command, self.step, self.n)
         if problem:  # e.g. knowledge_sent=1000 would make every robot wait for messages nobody sent
             self.refused[problem] = self.refused.get(problem, 0) + 1
             if self.refused[problem] == 1:
-                self.get_logger().warning(f"refused a command on /{self.names[index]}/command: {problem}")
+                self.get_logger().warning(f"refused a command for {self.names[index]}: {problem}")
             return
         self.commands[index] = command
         if self.missing[index]:
