@@ -69,6 +69,9 @@ def test_observation_window():
     assert not validation.observation_window(0, -1, -1)  # start
     assert not validation.observation_window(2000, -1, 2000)  # a restarted robot joins a running trial
     assert validation.observation_window(2000, -1, 0)
+    # Without /clock (the batch transport's hosted robots): one step at a time after the first.
+    assert not validation.observation_window(11, 10, -1) and not validation.observation_window(5000, -1, -1)
+    assert validation.observation_window(12, 10, -1) and validation.observation_window(2**32 - 1, 10, -1)
 
 
 def test_knowledge_window_and_fields():

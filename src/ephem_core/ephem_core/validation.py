@@ -78,13 +78,19 @@ def observation_problem(obs: Observation, robots: int, knowledge_sent: Sequence[
 def observation_window(step: int, last_step: int, clock_step: int) -> str:
     """Refuse an observation step outside the lockstep window.
 
-    ``last_step`` is the robot's last step done (-1: none yet, e.g. after a
-    restart), ``clock_step`` the world's newest ``/clock`` step (-1: none
-    heard). A step is accepted if it is after the last one and at most one
-    ahead of ``/clock`` (an observation may overtake its step's ``/clock``).
+    ``last_step`` is the robot's last step done or pending (-1: none yet,
+    e.g. after a restart), ``clock_step`` the world's newest ``/clock`` step
+    (-1: no clock, as for the batch transport's hosted robots). A step is
+    accepted if it is after the last one and at most one ahead of ``/clock``
+    (an observation may overtake its step's ``/clock``); without a clock, at
+    most one after the last step (any step for the first).
     """
     if step <= last_step:
         return "observation: a step already done"
+    if clock_step < 0:
+        if last_step >= 0 and step > last_step + 1:
+            return "observation: stamped ahead of the lockstep"
+        return ""
     if step > max(clock_step, last_step) + 1:
         return "observation: stamped ahead of the world's clock"
     return ""
