@@ -117,6 +117,8 @@ class RecordNode(Node):
         for topic, allowed in self.expected.items():
             names = graph.publisher_nodes(self, topic)
             for name in set(names):
+                if name == graph.UNKNOWN:
+                    continue  # its node's name is not discovered yet: looked at again in a second
                 expected = name in allowed or (topic == topics.COMMANDS and re.fullmatch(r"agents_[0-9]+_[0-9]+", name))
                 if expected and names.count(name) == 1:
                     continue
