@@ -54,7 +54,7 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
                                                   "--storage", storage, "--flush-every", FLUSH))
     for output in recorders.values():
         output.wait_for("recorder ready", 60)
-    agents = start(processes, module("ephem_agent.agents_main", *trial, "--wait-for-recorder"))
+    agents = start(processes, module("ephem_agent.agents_main", *trial, "--wait-for-recorder", "--recorders", "4"))
     # The world waits for all four recorder nodes (each would otherwise miss the first steps).
     world = start(processes, module("ephem_world.world_main", *trial, "--wait-for-recorder", "--recorders", "4",
                                     "--command-timeout", "30"))

@@ -39,7 +39,7 @@ MAX_MESSAGES_PER_STEP = 100_000
 
 class AgentNode(Node):
     def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
-                 recorder: bool = False, clock_of: Node | None = None,
+                 recorder: int = 0, clock_of: Node | None = None,
                  send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
@@ -99,8 +99,8 @@ class AgentNode(Node):
         # its knowledge state). Only then does it subscribe to its
         # observation, which is what the world waits for before step 0: no
         # message of the trial is sent before its readers are connected.
-        self.listeners = len(settings.robot_names) + (1 if recorder else 0)
-        self.recorder = recorder
+        self.listeners = len(settings.robot_names) + int(recorder)  # recorder: how many recorder nodes to wait for
+        self.recorder = int(recorder)
         self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
@@ -118,11 +118,11 @@ class AgentNode(Node):
                 and self.sub_query.get_publisher_count() >= robots
                 and self.sub_response.get_publisher_count() >= robots
                 and self.pub_response.get_subscription_count() >= self.listeners
-                and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
+                and self.pub_state.get_subscription_count() >= self.recorder
                 and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1)
                 and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
                      or graph.subscribed(self, [topics.QUERY, topics.RESPONSE, topics.knowledge(self.get_name())],
-                                         graph.RECORDER)))
+                                         graph.RECORDER, self.recorder)))
 
     def on_ready_check(self) -> None:
         if self.connected():

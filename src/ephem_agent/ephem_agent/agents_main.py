@@ -54,6 +54,8 @@ def main(argv: list[str]) -> int:
                         help="seconds to wait for a step's knowledge messages before going on")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics")
+    parser.add_argument("--recorders", type=int, default=1,
+                        help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     experiment = load_experiment_file(args.config)
@@ -67,6 +69,8 @@ def main(argv: list[str]) -> int:
     else:
         trial_spec(settings, experiment.path.name)
     positive_seconds(args.barrier_timeout, "--barrier-timeout")
+    if args.recorders < 1:
+        raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
 
     from ephem_core.ros import spin as ros_spin
     from ephem_core.ros.graph import TrialEndWatch
@@ -79,7 +83,7 @@ def main(argv: list[str]) -> int:
     send = host.send_command if host is not None else None
 
     def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(settings, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=clock_of,
+        return AgentNode(settings, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0, clock_of=clock_of,
                          send_command=send)
 
     first = robot(indices[0])
