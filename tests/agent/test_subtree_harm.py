@@ -39,7 +39,7 @@ def test_the_brain_refuses_a_harmful_answer_and_keeps_asking():
     from tests.robustness.helpers import THREE
 
     spec = load_experiment(THREE).spec("in_range", 0)
-    brain = Brain("robot_0", "I", spec.settings.brain, spec.settings.arena, 1)
+    brain = Brain("robot_0", "I", spec.brain, spec.arena, 1)
     obs = Observation(step=0, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, target_ids=[7], target_colours=[0],
                       target_xy=[1.5, 1.5])
     _, outbox, _ = brain.step(obs, [])

@@ -26,7 +26,7 @@ from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
-from ephem_core.config.experiment import TrialSettings
+from ephem_core.config.trial import TrialSpec
 from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 from ephem_core import validation
 from ephem_core.integrity import BARRIER_TIMEOUT_REASON
@@ -38,7 +38,7 @@ MAX_MESSAGES_PER_STEP = 100_000
 
 
 class AgentNode(Node):
-    def __init__(self, settings: TrialSettings, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
+    def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: int = 0, clock_of: Node | None = None,
                  send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
@@ -61,7 +61,7 @@ class AgentNode(Node):
         self.hosted = hosted
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
         self.robot_names = frozenset(settings.robot_names)
-        self.dt_ns = max(1, int(round(float(settings.world_values.get("dt", 0.01)) * 1e9)))
+        self.dt_ns = max(1, int(round(settings.world.dt * 1e9)))
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)
         self.barrier_timeout = barrier_timeout
         self.pending: Observation | None = None

@@ -13,10 +13,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, positive_seconds,
-                            run_main, split_ros_args)
+from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
+                            positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
-from ephem_core.config.experiment import load_experiment_file
 from ephem_core.seeding import robot_seeds
 
 
@@ -47,27 +46,19 @@ def parse_robots(text: str | None, n: int) -> list[int]:
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
     parser.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,
-                        help="seconds to wait for a step's knowledge messages before going on")
+                        help=f"seconds to wait for a step's knowledge messages before going on (default {BARRIER_TIMEOUT:g})")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until a recorder listens to this robot's topics")
+                        help="do not start until a recorder listens to this robot's topics (default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
-    experiment = load_experiment_file(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    settings = experiment.trial_settings(condition, args.trial, args.iterations)
-    indices = parse_robots(args.robots, len(settings.kinds))
-    try:  # the world's checks live in ephem_world; installed with ephem, they run here too
-        from ephem_core.config.trial import trial_spec
-    except ImportError:  # an agents-only install: a bad world section shows in the world process
-        pass
-    else:
-        trial_spec(settings, experiment.path.name)
+    spec = load_trial(args)
+    indices = parse_robots(args.robots, len(spec.kinds))
     positive_seconds(args.barrier_timeout, "--barrier-timeout")
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
@@ -77,20 +68,21 @@ def main(argv: list[str]) -> int:
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
 
-    seeds = robot_seeds(settings.seed, len(settings.kinds))
+    seeds = robot_seeds(spec.seed, len(spec.kinds))
     ros_spin.init("agents", ros_args)
-    host = AgentsHost(indices, len(settings.kinds)) if args.transport == "batch" else None
+    host = AgentsHost(indices, len(spec.kinds)) if args.transport == "batch" else None
     send = host.send_command if host is not None else None
 
     def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(settings, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0, clock_of=clock_of,
+        return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0,
+                         clock_of=clock_of,
                          send_command=send)
 
     first = robot(indices[0])
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
     if host is not None:
         host.attach(nodes)
-    end = TrialEndWatch(first, settings.iterations)
+    end = TrialEndWatch(first, spec.iterations)
     signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=lambda: end.ended is not None)
     if end.ended is None:
         # Stopped before the world announced the end: the trial lost these robots.

@@ -18,38 +18,34 @@ import json
 import math
 import sys
 
-from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, output_path, run_main, split_ros_args
+from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, load_trial, output_path, run_main, split_ros_args
 from ephem_core.errors import ConfigError
-from ephem_core.config.experiment import load_experiment_file
 
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
-    parser.add_argument("--out", required=True, help="bag folder to create (must not exist)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    parser.add_argument("--flush-every", type=int, default=1000, help="iterations between flushes")
+    parser.add_argument("--out", required=True, metavar="BAG", help="bag folder to create (must not exist)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
+    parser.add_argument("--flush-every", type=int, default=1000, metavar="N",
+                        help="iterations between flushes; a killed recorder loses at most this many (default 1000)")
     args = parser.parse_args(own)
     if args.flush_every <= 0:  # 0 or less would never flush: a SIGKILL would lose everything
         raise ConfigError(f"--flush-every: must be an integer > 0, got {args.flush_every}")
     output_path(args.out)
-    experiment = load_experiment_file(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    settings = experiment.trial_settings(condition, args.trial, args.iterations)
+    spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bags import BagWriter
     from ephem_analysis.record_node import RecordNode
 
-    writer = BagWriter(args.out, settings.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
+    writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
     node = None
     signalled = 0
     try:
         ros_spin.init("record", ros_args)
-        state_period = settings.world_values.get("state_period", 100)
-        node = RecordNode(writer, settings.robot_names, float(settings.world_values.get("dt", 0.01)),
-                          settings.iterations, int(state_period) if _finite(state_period) else 100)
+        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period)
         print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         signalled = ros_spin.spin([node], done=lambda: node.failed is not None or node.end.ended is not None,

@@ -32,12 +32,12 @@ from pathlib import Path
 from typing import IO
 
 from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
-                            add_trial_arguments, output_path, positive_seconds, run_main)
+                            add_trial_arguments, load_trial, output_path, positive_seconds, run_main, set_arguments)
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
 
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
 
 
@@ -206,21 +206,23 @@ def run_trial_ros(
     quiet: bool = False,
     transport: str = TRANSPORTS[0],
     discovery_server: str | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
 ) -> Verdict | None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
     Returns the bag's verdict (clean, or why not), None without a recorder.
     ``discovery_server``: an address to run a Fast DDS discovery server on
     for this trial (``ephem_bringup.discovery``), every process its client.
+    ``overrides`` are ``--set`` texts, passed on to every process of the trial.
     """
-    experiment = load_experiment(config)
+    experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
     check_domain_id(domain_id)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
     logs.mkdir(parents=True, exist_ok=True)
-    common = ["--config", str(config), "--condition", condition, "--trial", str(trial)]
+    common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
     if iterations is not None:
         common += ["--iterations", str(iterations)]
     processes = Processes()
@@ -259,9 +261,12 @@ def run_trial_ros(
         world_proc = processes.procs.get("world")
         finished = world_proc is not None and world_proc.poll() == 0 and not interrupted
         if finished:  # the world announced the end: agents and recorder exit by themselves
-            processes.wait_for_exit(names, AGENTS_GRACE)
+            processes.wait_for_exit(names, AGENTS_GRACE + 0.1 * len(spec.kinds))
             processes.wait_for_exit(["recorder"], RECORDER_GRACE)
-        processes.stop(["world", *names])
+        # An agents process takes its robot nodes down one by one, each
+        # endpoint's removal announced to every participant: seconds per
+        # hundred robots on a loaded machine, before it would be killed.
+        processes.stop(["world", *names], timeout=10.0 + 0.1 * len(spec.kinds))
         processes.stop(["recorder"], timeout=RECORDER_GRACE)
         if server is not None:
             server.stop()
@@ -283,16 +288,17 @@ def run_trial_ros(
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
-    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs")
-    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into")
+    parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs (default runs/swarm)")
+    parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into (default 1)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID of every process of the trial, 0..101 (default: $ROS_DOMAIN_ID or 0)")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                        help="seconds the world waits for a robot's command before treating it as idle")
-    parser.add_argument("--no-record", action="store_true", help="run without a recorder")
+                        help=f"seconds the world waits for a robot's command before treating it as idle "
+                             f"(default {COMMAND_TIMEOUT:g})")
+    parser.add_argument("--no-record", action="store_true", help="run without a recorder (default: record)")
     add_transport_argument(parser)
     parser.add_argument("--discovery-server", nargs="?", const="127.0.0.1", metavar="ADDRESS",
                         help="run a Fast DDS discovery server for the trial (on ADDRESS, default 127.0.0.1) and "
@@ -303,9 +309,7 @@ def main(argv: list[str]) -> int:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
     positive_seconds(args.command_timeout, "--command-timeout")
     out = output_path(args.out)
-    experiment = load_experiment(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.spec(condition, args.trial, args.iterations)
+    spec = load_trial(args)
     bag = None if args.no_record else output_path(str(out / spec.name))
     if bag is not None and bag.exists():
         raise ConfigError(f"{bag}: already exists; choose another --out or remove it")
@@ -323,9 +327,10 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        verdict = run_trial_ros(args.config, condition, args.trial, bag, domain_id, args.iterations,
+        verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                                 args.agent_processes, args.storage, args.command_timeout, log_dir=out,
-                                transport=args.transport, discovery_server=args.discovery_server)
+                                transport=args.transport, discovery_server=args.discovery_server,
+                                overrides=args.overrides)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

@@ -10,25 +10,23 @@ from __future__ import annotations
 
 import argparse
 
-from ephem_core.cli import (COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, positive_seconds, run_main,
-                            split_ros_args)
-
+from ephem_core.cli import (COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
+                            positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
-
-from ephem_core.config.trial import load_experiment
 
 
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                        help="seconds to wait for a robot's command before treating it as idle")
+                        help=f"seconds to wait for a robot's command before treating it as idle (default {COMMAND_TIMEOUT:g})")
     parser.add_argument("--start-timeout", type=float, default=None,
                         help="seconds to wait for every robot to connect (default: 60 + 0.5 per robot; "
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until the recorder node (named 'recorder') reads every recorded topic")
+                        help="do not start until the recorder node (named 'recorder') reads every recorded topic "
+                        "(default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     add_transport_argument(parser)
@@ -37,9 +35,7 @@ def main(argv: list[str]) -> int:
         positive_seconds(getattr(args, name), f"--{name.replace('_', '-')}")
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
-    experiment = load_experiment(args.config)
-    condition = args.condition or experiment.condition_names()[0]
-    spec = experiment.spec(condition, args.trial, args.iterations)
+    spec = load_trial(args)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_world.world_node import WorldNode

@@ -28,6 +28,7 @@ bag's path.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +38,7 @@ import yaml
 
 from ephem_core.errors import BagError
 from ephem_core.integrity import TrialAudit, Verdict, merge
-from ephem_core.messages import KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
+from ephem_core.messages import DELIVERY, KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
 from ephem_analysis.bags.provenance import decode_custom_data
 from ephem_analysis.bags.recovery import is_unfinished
@@ -65,10 +66,11 @@ class TrialResult:
     info: dict[str, Any]  # decoded custom_data: version, seed, condition, ...
     rows: list[dict[str, float]]  # MetricsAccumulator rows, every sample_period iterations
     steps: int  # steps recorded (last /clock step + 1)
-    complete: bool  # the bag holds every step of spec["iterations"]
+    complete: bool  # the bag holds every step of spec["iterations"], or every step until its stop condition
     message_count: int
     # robots carrying a target, from /world/state: step -> count (state after that step)
     carrying: dict[int, int] = field(default_factory=dict)
+    stopped_early: bool = False  # ended before spec["iterations"] by trial.stop_at_delivered
     verdict: Verdict = field(default_factory=lambda: Verdict(False, False, ["not audited"]))
 
     @property
@@ -194,22 +196,27 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         raise _read_error(path, error) from None
     if not audit.clock_steps:
         raise BagError(f"{path}: bag holds no /clock message, so no complete step")
-    recorded = info.get("integrity")
-    try:
-        live = Verdict.from_dict(json.loads(recorded)) if isinstance(recorded, str) else None
-    except (ValueError, TypeError, AttributeError):
-        live = Verdict(False, True, ["the bag's ephem.integrity is unreadable"])
-    verdict = merge(live, audit)
     # Rows run through the steps held from 0 on without a gap: a stamp far
     # ahead (a forged /clock) or a late start cannot stretch them.
     held = 0
     while held in audit.clock_steps:
         held += 1
     steps = held
+    last_step = held - 1
+    stopped = steps < iterations and stopped_by_condition(spec, steps, knowledge)
+    if stopped:  # the trial ended by its stop condition: complete at `steps`
+        audit.iterations = steps
+    recorded = info.get("integrity")
+    try:
+        live = Verdict.from_dict(json.loads(recorded)) if isinstance(recorded, str) else None
+    except (ValueError, TypeError, AttributeError):
+        live = Verdict(False, True, ["the bag's ephem.integrity is unreadable"])
+    verdict = merge(live, audit)
     complete = verdict.complete
-    # A complete bag: rows through `iterations`. A cut one: through the last
-    # step whose messages all precede the last /clock held (i.e. `held - 1`).
-    horizon = iterations if complete else max(0, held - 1)
+    # A complete bag: rows through `iterations`, or through the step its stop
+    # condition ended it. A cut one: through the last step whose messages all
+    # precede the last /clock held (i.e. `last_step`).
+    horizon = (steps if stopped else iterations) if complete else max(0, last_step)
     metrics = MetricsAccumulator(kinds, horizon, sample_period=sample_period)
     for message in knowledge:
         if message.step >= horizon:
@@ -225,4 +232,21 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         audit.refuse_foreign(reason, count)
     if metrics.refused:
         verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
-    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, verdict)
+    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, stopped, verdict)
+
+
+def stopped_by_condition(spec: dict[str, Any], steps: int, messages: list[Any]) -> bool:
+    """Whether a bag shorter than its iterations ended by the trial's stop condition.
+
+    The world checks ``trial.stop_at_delivered`` at every multiple of 100
+    iterations and ends the trial at the first one it holds; so a bag of
+    ``steps`` steps stopped early exactly when ``steps`` is such a multiple
+    and the deliveries recorded before it reach the percentage.
+    """
+    percent = spec.get("stop_at_delivered")
+    counts = (spec.get("world") or {}).get("target_counts") or []
+    if percent is None or not counts or steps % 100:
+        return False
+    need = math.ceil(float(percent) / 100.0 * sum(int(c) for c in counts) - 1e-9)
+    delivered = sum(1 for m in messages if isinstance(m, WorldEvent) and m.kind == DELIVERY and m.step < steps)
+    return delivered >= need

@@ -19,7 +19,7 @@ from typing import IO, Any
 
 import yaml
 
-from ephem_core.config.trial import TrialSpec
+from ephem_core.config import TrialSpec
 from ephem_core.errors import EphemError
 
 PARTIAL_DIR = ".partial"
