@@ -4,8 +4,9 @@ Pure Python (no rclpy) except ``ephem_core.ros``, the only place in this
 package that imports the ROS client library. The public API is its modules:
 errors, domain (colours, robot kinds), messages (one dataclass per .msg),
 batch (the batch transport's messages), config, arena, seeding, topics, cli,
-palette, domain_ids, lazy, and ros.
+palette, domain_ids, lazy, integrity (is a recorded trial clean), validation
+(checks of what comes off the wire), and ros.
 """
 
-__all__ = ["arena", "batch", "cli", "config", "domain", "domain_ids", "errors", "lazy", "messages", "palette", "ros",
-           "seeding", "topics"]
+__all__ = ["arena", "batch", "cli", "config", "domain", "domain_ids", "errors", "integrity", "lazy", "messages",
+           "palette", "ros", "seeding", "topics", "validation"]

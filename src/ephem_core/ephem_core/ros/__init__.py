@@ -1,3 +1,4 @@
-"""ROS 2 helpers shared by every node: QoS profiles, spinning, message conversion (the only rclpy code in ephem_core)."""
+"""ROS 2 helpers shared by every node: QoS profiles, spinning, message conversion, the graph (who publishes
+and reads what: the only rclpy code in ephem_core)."""
 
-__all__ = ["batch_convert", "convert", "qos", "spin"]
+__all__ = ["batch_convert", "convert", "graph", "qos", "spin"]
