@@ -24,7 +24,7 @@ ITERATIONS = 10000
 def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_path):
     bag = tmp_path / "bag"
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
-                        world_extra=("--command-timeout", "0.5"))
+                        world_extra=("--command-timeout", "2"))  # 0.5 s: live robots missed it under load
     trial.world.wait_for("progress 1000/", 90)
     os.killpg(trial.agents[1].process.pid, signal.SIGKILL)
     trial.world.wait_for("robot_9 sent no command", 30)

@@ -95,7 +95,9 @@ class WorldNode(Node):
             return False
         if self.wait_for_recorder:
             if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
-                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.QUERY, topics.RESPONSE]
+                # The topics the world publishes (a discovery server's client knows only the endpoints it
+                # matches); the robots check the recorder on theirs.
+                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE]
                 if graph.subscribed(self, recorded, graph.RECORDER, self.recorders):
                     return True
             if not self.said_waiting:

@@ -8,6 +8,8 @@ topic with a publisher of an unexpected name is a perturbed trial.
 
 from __future__ import annotations
 
+import os
+
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -33,9 +35,20 @@ def publisher_nodes(node: Node, topic: str) -> list[str]:
     return [info.node_name for info in node.get_publishers_info_by_topic(topic)]
 
 
+def names_known() -> bool:
+    """Whether this process learns other nodes' names: not as a plain client of a Fast DDS discovery
+    server (it is told the endpoints it matches, without their node names; a super client is told all)."""
+    return not os.environ.get("ROS_DISCOVERY_SERVER") or os.environ.get("ROS_SUPER_CLIENT", "").upper() == "TRUE"
+
+
 def subscribed(node: Node, topics: list[str], name: str, count: int = 1) -> bool:
-    """Whether ``count`` nodes called ``name`` read every one of ``topics`` (one subscription each)."""
-    return all(subscriber_nodes(node, topic).count(name) >= count for topic in topics)
+    """Whether ``count`` nodes called ``name`` read every one of ``topics`` (one subscription each).
+
+    Where node names are not known (:func:`names_known`), a subscriber of an
+    unknown node counts: the gate is then by number only, as before.
+    """
+    accepted = {name} if names_known() else {name, UNKNOWN}
+    return all(sum(1 for n in subscriber_nodes(node, topic) if n in accepted) >= count for topic in topics)
 
 
 class TrialEndWatch:
