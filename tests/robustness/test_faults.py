@@ -41,9 +41,17 @@ def test_late_recorder_gives_an_incomplete_bag_and_exit_3(ros_domain, processes,
     bag = tmp_path / "late"
     common = trial_args(THREE, "in_range", 3000)
     agents = start(processes, module("ephem_agent.agents_main", *common))
-    world = start(processes, module("ephem_world.world_main", *common))
+    world = start(processes, module("ephem_world.world_main", *common, "--command-timeout", "60"))
     world.wait_for("progress 1000/", 60)
-    recorder = start(processes, module("ephem_analysis.record_main", *common, "--out", bag))
+    # Hold the trial (the world waits for the frozen robots' commands) while the
+    # recorder starts and is discovered: late, but surely before the end, however fast the machine.
+    os.kill(agents.process.pid, signal.SIGSTOP)
+    try:
+        recorder = start(processes, module("ephem_analysis.record_main", *common, "--out", bag))
+        recorder.wait_for("recorder ready", 60)
+        time.sleep(3.0)  # discovery between the recorder and the (running) world
+    finally:
+        os.kill(agents.process.pid, signal.SIGCONT)
     world.finish("world", 90)
     agents.finish("agents", 30)
     text = recorder.finish("recorder", 30, codes=(EXIT_NOT_CLEAN,))
