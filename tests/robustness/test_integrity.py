@@ -111,6 +111,7 @@ def test_audit_counts_and_end_announcement():
     audit.end = parse_trial_end(trial_end_text(10, 0), 10)
     assert audit.verdict(end_required=True).clean
     assert parse_trial_end(trial_end_text(11, 0), 10) is None  # another trial's end
+    assert parse_trial_end(trial_end_text(7, 0, 10), 10) == {"finished": 7, "command_timeouts": 0}  # stopped early
     assert parse_trial_end("[" * 100_000, 10) is None
     audit.clock(3)
     audit.clock(10**9)

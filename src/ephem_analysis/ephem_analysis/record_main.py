@@ -53,6 +53,8 @@ def main(argv: list[str]) -> int:
     finally:
         if node is not None:
             node.audit.end = node.end.ended
+            if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
+                node.audit.iterations = node.end.ended["finished"]
             if node.end.ended is None and signalled:
                 node.audit.interrupted = f"the recorder was stopped by signal {signalled} before the end"
             verdict = node.audit.verdict(end_required=True)

@@ -92,8 +92,9 @@ class Processes:
     def dead_helper(self, main: str) -> str | None:
         """A child other than ``main`` that has exited non-zero, if any."""
         for name, proc in self.procs.items():
-            if name != main and proc.poll() not in (None, 0):
-                return name
+            code = proc.poll()
+            if name != main and code not in (None, 0) and not (name == "recorder" and code == EXIT_NOT_CLEAN):
+                return name  # (a recorder's 3 is its bag's verdict, said once the trial is over)
         return None
 
     def interrupt(self, name: str) -> None:

@@ -32,21 +32,28 @@ BARRIER_TIMEOUT_REASON = "lockstep: barrier timeout"
 LISTED = 5
 
 
-def trial_end_text(iterations: int, command_timeouts: int) -> str:
-    """The world's end-of-trial announcement on ``topics.STATUS`` (JSON)."""
-    return json.dumps({"finished": int(iterations), "command_timeouts": int(command_timeouts)})
+def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None) -> str:
+    """The world's end-of-trial announcement on ``topics.STATUS`` (JSON): the steps it ran, of ``iterations``.
+
+    Fewer steps than iterations: the trial's stop condition ended it early.
+    """
+    return json.dumps({"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
+                       "command_timeouts": int(command_timeouts)})
 
 
 def parse_trial_end(text: str, iterations: int) -> dict[str, int] | None:
-    """The announcement of the end of this trial (``iterations`` steps), or None for anything else."""
+    """The announcement of the end of this trial (``iterations`` steps at most), or None for anything else."""
     try:
         data = json.loads(text)
     except (ValueError, RecursionError):
         return None
-    if not isinstance(data, dict) or data.get("finished") != iterations:
+    if not isinstance(data, dict):
+        return None
+    finished, planned = data.get("finished"), data.get("iterations", data.get("finished"))
+    if not isinstance(finished, int) or planned != iterations or not 0 < finished <= iterations:
         return None
     timeouts = data.get("command_timeouts", 0)
-    return {"finished": iterations, "command_timeouts": timeouts if isinstance(timeouts, int) else 0}
+    return {"finished": finished, "command_timeouts": timeouts if isinstance(timeouts, int) else 0}
 
 
 @dataclass

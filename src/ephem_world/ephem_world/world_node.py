@@ -208,13 +208,13 @@ class WorldNode(Node):
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",
                   file=sys.stderr, flush=True)
-            self.announce_end()
+            self.announce_end(step + 1)
             return
         self.begin_step(step + 1, sent)
 
-    def announce_end(self) -> None:
-        """Tell agents and recorder the trial is over (they exit on it), and wait until they have it."""
-        self.pub_status.publish(String(data=trial_end_text(self.spec.iterations, self.timeouts)))
+    def announce_end(self, steps: int) -> None:
+        """Tell agents and recorder the trial is over after ``steps`` steps (they exit on it); wait until they have it."""
+        self.pub_status.publish(String(data=trial_end_text(steps, self.timeouts, self.spec.iterations)))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
         for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
