@@ -42,7 +42,7 @@ def test_stale_doc_is_detected(tmp_path):
     assert main(["--write", "--root", str(tmp_path)]) == 0
     assert main(["--check", "--root", str(tmp_path)]) == 0
     doc = tmp_path / "docs" / "parameters.md"
-    doc.write_text(doc.read_text().replace("0.9", "5.0"))
+    doc.write_text(doc.read_text().replace("0.15", "5.0"))
     assert main(["--check", "--root", str(tmp_path)]) == 1
 
 
@@ -64,8 +64,8 @@ def test_an_empty_file_gives_the_defaults_yaml_values(tmp_path):
                                                             "conditions: {c: {}}\n")).spec("c", 0)
     assert bare.world == extended.world and bare.brain == extended.brain and bare.kinds == extended.kinds
     values = yaml.safe_load((ROOT / "config" / "defaults.yaml").read_text())
-    assert (bare.brain.comm_range, bare.world.sensing_range, bare.brain.walk_turn_period) == (0.9, 3.0, 10)
-    assert values["brain"]["comm_range"] == 0.9 and values["world"]["sensing_range"] == 3.0
+    assert (bare.brain.comm_range, bare.world.sensing_range, bare.brain.walk_turn_period) == (1.0, 0.5, 10)
+    assert values["brain"]["comm_range"] == 1.0 and values["world"]["sensing_range"] == 0.5
 
 
 def test_speed_and_turn_are_one_parameter_each(tmp_path):
@@ -89,7 +89,7 @@ def test_spec_dict_is_the_effective_config_and_round_trips(tmp_path):
     assert set(data["world"]) == {"arena_width", "arena_height", "zone_size", "dt", "max_speed", "max_turn",
                                   "robot_radius", "sensing_range", "reach", "target_counts", "state_period",
                                   "n_robots"}
-    assert data["brain"]["comm_range"] == 0.9 and data["brain"]["cruise_speed"] == data["world"]["max_speed"]
+    assert data["brain"]["comm_range"] == 1.0 and data["brain"]["cruise_speed"] == data["world"]["max_speed"]
     assert (data["seed"], data["kinds"], data["iterations"]) == (3, "IIIM", 300)
     assert TrialSpec.from_dict(data) == spec
     with pytest.raises(ConfigError, match=r"trial metadata: brain\.memory_size: must be >= 1"):

@@ -34,6 +34,8 @@ from ephem_interfaces import msg as ros
 
 from ephem_analysis.bags import BagError
 
+CLOCK = topics.recorded(topics.CLOCK)
+
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float, iterations: int | None = None,
@@ -76,6 +78,8 @@ class RecordNode(Node):
         self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
 
     def _make(self, topic: str, from_ros):
+        topic = topics.recorded(topic)  # the bag's name, the same in any namespace
+
         def callback(message) -> None:
             data = from_ros(message)
             reason = self.foreign(topic, data)
@@ -106,7 +110,7 @@ class RecordNode(Node):
             return
         self.audit.clock(step)
         self.last_step = max(self.last_step, step)
-        self.write(topics.CLOCK, step, step)
+        self.write(CLOCK, step, step)
 
     def check_publishers(self) -> None:
         """Count every publisher on a trial topic whose node is not the one expected there.
@@ -125,7 +129,8 @@ class RecordNode(Node):
                 if (topic, name) not in self.foreign_publishers:
                     self.foreign_publishers.add((topic, name))
                     what = "a second publisher named" if expected else "a publisher of an unexpected node"
-                    self.audit.refuse_foreign(f"{what} on {re.sub(r'/robot_[0-9]+/', '/robot_*/', topic)}")
+                    shown = "/" + re.sub(r"(^|/)robot_[0-9]+/", r"\1robot_*/", topic.lstrip("/"))
+                    self.audit.refuse_foreign(f"{what} on {shown}")
                     self.get_logger().warning(f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
 
     def write(self, topic: str, step: int, data) -> None:

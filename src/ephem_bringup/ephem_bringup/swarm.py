@@ -9,7 +9,9 @@ whatever is still running then gets SIGINT (the recorder finalises its
 bag), and a recorder still draining within its own limit is never killed.
 Ctrl-C stops everything the same way. Every process of the trial gets the
 same ``ROS_DOMAIN_ID`` (``--domain-id``), so trials on different domains
-never hear each other.
+never hear each other; ``--namespace /swarm_a`` runs every
+process in that ROS namespace, so trials in different namespaces share one
+domain without hearing each other.
 
 Exit status: 0 for a clean trial (complete bag, nothing perturbed); 2 when a
 part failed; 3 when the trial ran but is not clean (robots missing, barrier
@@ -36,6 +38,7 @@ from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPOR
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
+from ephem_core.topics import check_namespace
 
 from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
@@ -208,6 +211,7 @@ def run_trial_ros(
     transport: str = TRANSPORTS[0],
     discovery_server: str | None = None,
     overrides: list[str] | tuple[str, ...] = (),
+    namespace: str | None = None,
 ) -> Verdict | None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
@@ -215,6 +219,7 @@ def run_trial_ros(
     ``discovery_server``: an address to run a Fast DDS discovery server on
     for this trial (``ephem_bringup.discovery``), every process its client.
     ``overrides`` are ``--set`` texts, passed on to every process of the trial.
+    ``namespace``: the ROS namespace of every process (``-r __ns:=...``).
     """
     experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
@@ -226,6 +231,8 @@ def run_trial_ros(
     common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
     if iterations is not None:
         common += ["--iterations", str(iterations)]
+    # Last on every command line: each process passes its --ros-args tail to rclpy.
+    ros_args = [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
     processes = Processes()
     interrupted = False
     log_error = ""
@@ -239,16 +246,17 @@ def run_trial_ros(
     try:
         if bag_path is not None:
             processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
-                                         "--storage", storage], env, logs / "recorder.log")
+                                         "--storage", storage, *ros_args], env, logs / "recorder.log")
         recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
             processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
-                                                "--transport", transport],
+                                                "--transport", transport, *ros_args],
                             env, logs / f"agents{i}.log")
         world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
                       "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
+        world_args += ros_args
         world = processes.start_piped("world", world_args, world_env)
         relay(world, processes, logs / "world.log", spec.name, quiet)
         if not quiet and sys.stderr.isatty():
@@ -267,7 +275,7 @@ def run_trial_ros(
         # An agents process takes its robot nodes down one by one, each
         # endpoint's removal announced to every participant: seconds per
         # hundred robots on a loaded machine, before it would be killed.
-        processes.stop(["world", *names], timeout=10.0 + 0.1 * len(spec.kinds))
+        processes.stop(["world", *names], timeout=10.0 + 0.3 * len(spec.kinds))
         processes.stop(["recorder"], timeout=RECORDER_GRACE)
         if server is not None:
             server.stop()
@@ -304,7 +312,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--discovery-server", nargs="?", const="127.0.0.1", metavar="ADDRESS",
                         help="run a Fast DDS discovery server for the trial (on ADDRESS, default 127.0.0.1) and "
                              "make every process its client: start-up of large swarms (docs/performance.md)")
+    parser.add_argument("--namespace", default=None, metavar="NS",
+                        help="ROS namespace of every process of the trial, e.g. /swarm_a: trials in different "
+                             "namespaces can share a domain (default: the root namespace)")
     args = parser.parse_args(argv)
+    if args.namespace is not None:
+        check_namespace(args.namespace)
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
@@ -331,7 +344,7 @@ def main(argv: list[str]) -> int:
         verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                                 args.agent_processes, args.storage, args.command_timeout, log_dir=out,
                                 transport=args.transport, discovery_server=args.discovery_server,
-                                overrides=args.overrides)
+                                overrides=args.overrides, namespace=args.namespace)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
