@@ -93,11 +93,11 @@ class RecordNode(Node):
 
     def foreign(self, topic: str, data) -> str:
         """Why a message cannot be this trial's ("" if it can)."""
-        if topic in (topics.QUERY, topics.RESPONSE):
+        if topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
             if sender_of(data) not in self.robots:
                 return f"{topic}: sender is not a robot of this trial"
         elif isinstance(data, KnowledgeState):
-            if topics.knowledge(data.robot) != topic:
+            if topics.recorded(topics.knowledge(data.robot)) != topic:
                 return f"{topic}: knowledge state of another robot"
         if not 0 <= data.step < self.iterations:
             return f"{topic}: step outside the trial"
