@@ -155,6 +155,9 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
     world.wait()
 
 
+STOP_GRACE = 60.0  # s: how long swarm waits for the world and agents to exit by themselves
+
+
 def split_robots(n: int, groups: int) -> list[str]:
     """Contiguous robot ranges for ``groups`` processes, e.g. ['0-24', '25-49']."""
     groups = max(1, min(groups, n))
@@ -234,8 +237,10 @@ def run_trial_ros(
         names = [n for n in processes.procs if n.startswith("agents")]
         # An agents process takes its robot nodes down one by one, each
         # endpoint's removal announced to every participant: seconds per
-        # hundred robots on a loaded machine, before it would be killed.
-        processes.stop(["world", *names], timeout=10.0 + 0.3 * len(spec.kinds))
+        # hundred robots, and tens of seconds for ten robots on a machine
+        # loaded many times over (seen: 13 s was not enough). The kill is a
+        # hang guard, not a speed limit, so it waits far longer than that.
+        processes.stop(["world", *names], timeout=STOP_GRACE + 0.5 * len(spec.kinds))
         time.sleep(0.5)  # let the recorder take the last messages off the wire
         processes.stop(["recorder"])
         if server is not None:
