@@ -107,9 +107,10 @@ def test_markers_know_what_the_brains_state_says():
                            kinds=("I", "G", "M"), robot_names=("robot_0", "robot_1", "robot_2"))
     node = FakeNode()
     publisher = mk.MarkerPublisher(node, spec)
-    assert sorted(node.subscriptions) == ["/robot_0/knowledge/latest", "/robot_1/knowledge/latest",
-                                          "/robot_2/knowledge/latest"]
-    msg_type, callback, profile = node.subscriptions["/robot_1/knowledge/latest"]
+    # relative names: in the node's namespace (ephem_core.topics)
+    assert sorted(node.subscriptions) == ["robot_0/knowledge/latest", "robot_1/knowledge/latest",
+                                          "robot_2/knowledge/latest"]
+    msg_type, callback, profile = node.subscriptions["robot_1/knowledge/latest"]
     assert msg_type is RosKnowledgeState and profile == qos.LATCHED
     assert publisher.known == [0, 0b0010, 0b1111]  # innate, before any state
     state = KnowledgeState(step=40, robot="robot_1", kind="G", innate_mask=0b0010, learned_mask=0b1001,
