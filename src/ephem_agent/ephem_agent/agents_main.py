@@ -3,15 +3,18 @@
     agents --config config/demo.yaml --condition demo --trial 0 --robots 0-9
 
 All nodes share one ``rclpy.experimental.EventsExecutor`` (about 10x the
-single-threaded executor's throughput here, BRIEF section 10).
+single-threaded executor's throughput here, BRIEF section 10). Exits 0 when
+the world announces the end of the trial; 128 + the signal's number when a
+signal stops it before that (the trial lost its robots: not a success).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
-from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial, run_main,
-                            split_ros_args)
+from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
+                            positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
 from ephem_core.seeding import robot_seeds
 
@@ -24,12 +27,15 @@ def parse_robots(text: str | None, n: int) -> list[int]:
     try:
         for part in text.split(","):
             if "-" in part:
-                first, last = part.split("-", 1)
-                indices += range(int(first), int(last) + 1)
+                first, last = (int(v) for v in part.split("-", 1))
+                for i in (first, last):  # before the range is built: '0-100000000000' is no list to make
+                    if not 0 <= i < n:
+                        raise ConfigError(f"--robots: robot {i} does not exist (the trial has robots 0..{n - 1})")
+                indices += range(first, last + 1)
             elif part:
                 indices.append(int(part))
     except ValueError:
-        raise ConfigError(f"--robots: expected indices like '0-4,7', got {text!r}") from None
+        raise ConfigError(f"--robots: expected indices like '0-4,7', got {text[:80]!r}") from None
     bad = [i for i in indices if not 0 <= i < n]
     if bad:
         raise ConfigError(f"--robots: robot {bad[0]} does not exist (the trial has robots 0..{n - 1})")
@@ -47,14 +53,18 @@ def main(argv: list[str]) -> int:
                         help=f"seconds to wait for a step's knowledge messages before going on (default {BARRIER_TIMEOUT:g})")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics (default: start at once)")
+    parser.add_argument("--recorders", type=int, default=1,
+                        help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     spec = load_trial(args)
     indices = parse_robots(args.robots, len(spec.kinds))
-    if args.barrier_timeout <= 0:
-        raise ConfigError(f"--barrier-timeout: must be > 0, got {args.barrier_timeout}")
+    positive_seconds(args.barrier_timeout, "--barrier-timeout")
+    if args.recorders < 1:
+        raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
 
     from ephem_core.ros import spin as ros_spin
+    from ephem_core.ros.graph import TrialEndWatch
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
 
@@ -64,14 +74,20 @@ def main(argv: list[str]) -> int:
     send = host.send_command if host is not None else None
 
     def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.wait_for_recorder, clock_of=clock_of,
+        return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0,
+                         clock_of=clock_of,
                          send_command=send)
 
     first = robot(indices[0])
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
     if host is not None:
         host.attach(nodes)
-    ros_spin.spin(nodes + ([host] if host is not None else []))
+    end = TrialEndWatch(first, spec.iterations)
+    signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=lambda: end.ended is not None)
+    if end.ended is None:
+        # Stopped before the world announced the end: the trial lost these robots.
+        print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)
+        return 128 + signalled if signalled else 1
     return 0
 
 

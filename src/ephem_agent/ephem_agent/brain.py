@@ -67,7 +67,7 @@ from ephem_core.messages import (
     Observation,
     canonical_order,
 )
-from ephem_agent.subtree import Node, colour_handler
+from ephem_agent.subtree import Node, colour_handler, harm
 from ephem_agent.trees import build, handler_name, innate_colours, robot_tree
 
 MAX_REMEMBERED_QUERIES = 64  # query ids kept to tell late answers from unsolicited ones
@@ -349,6 +349,10 @@ class Brain:
         node, why = parse_answer(response)
         if node is None:
             self._reject(step, colour, f"bad subtree: {why}", states)
+            return
+        danger = harm(node, colour, self.ctx.arena)
+        if danger:  # well-formed but wrong for this world: the query stays open, another answer may come
+            self._reject(step, colour, f"bad subtree: {danger}", states)
             return
         # The first valid answer closes the query, whatever becomes of it (grafted, borrowed,
         # a duplicate or refused): one learning event per answered query; later answers are

@@ -4,14 +4,30 @@ It subscribes with the same reliable QoS and depth the publishers use, so in
 lockstep no message is lost, converts each message to the core dataclass
 and hands it to the same :class:`~ephem_analysis.bags.BagWriter` the
 ``inproc`` engine uses: both backends produce the same bag.
+
+What cannot be the trial's is not written but counted, by reason, in the
+audit (:class:`~ephem_core.integrity.TrialAudit`) that goes into the bag's
+metadata: a ``/clock`` step outside ``0 .. N-1`` or repeated, a knowledge
+state whose robot is not its topic's, a query or response from no robot of
+the trial. Once a second it also looks at who publishes on every topic
+of the trial: a publisher whose node is not the expected one (the world for
+``/clock``, ``/world/*`` and the observations, robot i for
+``/robot_i/knowledge`` and its command, a robot for ``/knowledge/*``), or a
+second one of the same name, marks the trial perturbed (node names are what
+the graph offers without DDS security: docs/robustness.md).
 """
 
 from __future__ import annotations
 
+import re
+
+from rclpy.clock import Clock as WallClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ephem_core.ros import convert
+from ephem_core.integrity import TrialAudit
+from ephem_core.messages import KnowledgeState, sender_of
+from ephem_core.ros import convert, graph
 from ephem_core.ros import qos
 from ephem_core import topics
 from ephem_interfaces import msg as ros
@@ -22,13 +38,19 @@ CLOCK = topics.recorded(topics.CLOCK)
 
 
 class RecordNode(Node):
-    def __init__(self, writer, robot_names: list[str], dt: float):
-        super().__init__("recorder")
+    def __init__(self, writer, robot_names: list[str], dt: float, iterations: int | None = None,
+                 state_period: int = 100):
+        super().__init__(graph.RECORDER)
         self.writer = writer
         self.dt_ns = int(round(dt * 1e9))
+        self.names = list(robot_names)
+        self.robots = set(robot_names)
+        self.iterations = iterations if iterations is not None else 2**62
+        self.audit = TrialAudit(self.iterations, robot_names, state_period)
         self.messages = 0
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
+        self.end = graph.TrialEndWatch(self, self.iterations)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self._make(topics.QUERY, convert.query_from_ros),
                                  qos.KNOWLEDGE)
@@ -38,24 +60,78 @@ class RecordNode(Node):
                                  qos.RECORDED)
         self.create_subscription(ros.WorldState, topics.STATE, self._make(topics.STATE, convert.world_state_from_ros),
                                  qos.RECORDED)
+        self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
+                         topics.QUERY: self.robots, topics.RESPONSE: self.robots}
         for name in robot_names:
             topic = topics.knowledge(name)
+            self.expected[topic] = {name}
             self.create_subscription(ros.KnowledgeState, topic, self._make(topic, convert.state_from_ros),
                                      qos.RECORDED)
+        # Not recorded, but watched: who may publish the lockstep's own topics.
+        self.expected[topics.STATUS] = {graph.WORLD}
+        self.expected[topics.OBSERVATIONS] = {graph.WORLD}
+        self.expected[topics.COMMANDS] = set()  # the agents processes' hosts: agents_<first>_<last>
+        for name in robot_names:
+            self.expected[topics.observation(name)] = {graph.WORLD}
+            self.expected[topics.command(name)] = {name}
+        self.foreign_publishers: set[tuple[str, str]] = set()
+        self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
 
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace
 
         def callback(message) -> None:
             data = from_ros(message)
+            reason = self.foreign(topic, data)
+            if reason:
+                self.audit.refuse_foreign(reason)
+                return
+            self.audit.message(topic, data)
             self.write(topic, data.step, data)
 
         return callback
 
+    def foreign(self, topic: str, data) -> str:
+        """Why a message cannot be this trial's ("" if it can)."""
+        if topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
+            if sender_of(data) not in self.robots:
+                return f"{topic}: sender is not a robot of this trial"
+        elif isinstance(data, KnowledgeState):
+            if topics.recorded(topics.knowledge(data.robot)) != topic:
+                return f"{topic}: knowledge state of another robot"
+        if not 0 <= data.step < self.iterations:
+            return f"{topic}: step outside the trial"
+        return ""
+
     def on_clock(self, message: Clock) -> None:
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // self.dt_ns
+        if not 0 <= step < self.iterations or step in self.audit.clock_steps:
+            self.audit.refuse_foreign("/clock: step outside the trial or repeated")
+            return
+        self.audit.clock(step)
         self.last_step = max(self.last_step, step)
         self.write(CLOCK, step, step)
+
+    def check_publishers(self) -> None:
+        """Count every publisher on a trial topic whose node is not the one expected there.
+
+        Each expected node has one publisher per topic: a second one of the
+        same name is an impostor too (node names are not authenticated).
+        """
+        for topic, allowed in self.expected.items():
+            names = graph.publisher_nodes(self, topic)
+            for name in set(names):
+                if name == graph.UNKNOWN:
+                    continue  # its node's name is not discovered yet: looked at again in a second
+                expected = name in allowed or (topic == topics.COMMANDS and re.fullmatch(r"agents_[0-9]+_[0-9]+", name))
+                if expected and names.count(name) == 1:
+                    continue
+                if (topic, name) not in self.foreign_publishers:
+                    self.foreign_publishers.add((topic, name))
+                    what = "a second publisher named" if expected else "a publisher of an unexpected node"
+                    shown = "/" + re.sub(r"(^|/)robot_[0-9]+/", r"\1robot_*/", topic.lstrip("/"))
+                    self.audit.refuse_foreign(f"{what} on {shown}")
+                    self.get_logger().warning(f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
 
     def write(self, topic: str, step: int, data) -> None:
         # A failed write (disk full, ...) stops the recorder: kept here, not

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
+from pathlib import Path
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -18,6 +21,18 @@ if TYPE_CHECKING:
 # not for a slow machine: generous by default, logged when they fire.
 COMMAND_TIMEOUT = 10.0  # world: wait this long for a robot's command
 BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
+# The recorder, once stopped (the end of the trial or a signal), goes on taking
+# messages off the wire until none came for DRAIN_IDLE s, for DRAIN_MAX s at
+# most; swarm waits that long plus a margin before it would ever SIGKILL it.
+DRAIN_IDLE = 0.5
+DRAIN_MAX = 10.0
+SIGNAL_DRAIN = 1.0  # s: the drain after a signal that came before the trial's end
+# Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed
+# part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
+# 128 + signal number for a process stopped by a signal before the trial's end.
+EXIT_USAGE = 2
+EXIT_NOT_CLEAN = 3
+NAME_MAX = 255  # bytes in one file name (Linux file systems)
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +63,27 @@ def load_trial(args: argparse.Namespace) -> TrialSpec:
     if args.iterations is not None and args.iterations <= 0:
         raise ConfigError(f"--iterations: must be an integer > 0, got {args.iterations}")
     return experiment.spec(args.condition, args.trial, args.iterations)
+
+
+def positive_seconds(value: float | None, option: str) -> float | None:
+    """A timeout argument: a finite number of seconds > 0 (NaN passes "> 0" checks and waits forever)."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ConfigError(f"{option}: must be a finite number of seconds > 0, got {value}")
+    return value
+
+
+def output_path(text: str, option: str = "--out") -> Path:
+    """An output path the system can hold: no name longer than the file system allows."""
+    path = Path(text)
+    for part in path.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            raise ConfigError(f"{option} {text[:60]}...: a name of {len(part)} characters is longer than the "
+                              f"file system allows ({NAME_MAX} bytes)")
+    try:
+        path.exists()
+    except OSError as error:
+        raise ConfigError(f"{option} {text}: unusable ({error.strerror or error})") from None
+    return path
 
 
 # How observations and commands travel between the world and the robots

@@ -16,14 +16,18 @@ from __future__ import annotations
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from ephem_core.ros import convert
-from ephem_core.cli import COMMAND_TIMEOUT, TRANSPORTS
-from ephem_core.ros import qos
+from ephem_core.cli import COMMAND_TIMEOUT, DRAIN_MAX, TRANSPORTS
+from ephem_core.ros import graph, qos
 from ephem_core.ros.params import declare_read_only
 from ephem_core import topics
+from ephem_core import validation
+from ephem_core.integrity import trial_end_text
 from ephem_core.messages import Command, WorldEvent
 from ephem_interfaces import msg as ros
 
@@ -41,6 +45,7 @@ class WorldNode(Node):
         start_timeout: float = 60.0,
         wait_for_recorder: bool = False,
         progress_every: int = 1000,
+        recorders: int = 1,
         transport: str = TRANSPORTS[0],
     ):
         super().__init__("world")
@@ -52,14 +57,16 @@ class WorldNode(Node):
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.wait_for_recorder = wait_for_recorder
+        self.recorders = recorders  # how many recorder nodes to wait for (tests run several)
         self.progress_every = progress_every
         self.dt_ns = int(round(spec.world.dt * 1e9))
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.RECORDED)
         self.pub_events = self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED)
         self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
+        self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
-        listeners = self.n + (1 if wait_for_recorder else 0)
+        listeners = self.n + (recorders if wait_for_recorder else 0)
         self.transport = make_transport(transport, self, self.names, self.on_commands, listeners)
 
         self.step = -1
@@ -73,16 +80,32 @@ class WorldNode(Node):
         self.done = False
         self.timeouts = 0  # robots declared missing: each makes the run depart from lockstep
         self.failed = ""
+        self.said_waiting = False
+        self.refused: dict[str, int] = {}  # commands refused, by reason
         self.create_timer(0.02, self.on_timer)
 
     # -------------------------------------------------------------- start-up
 
     def graph_ready(self) -> bool:
-        """Every robot is subscribed and publishing, and so is the recorder if expected."""
+        """Every robot is connected, and so is the recorder node if expected.
+
+        The recorder is recognised by its node name, on every topic it
+        records from the world and the robots: any other reader (a viewer,
+        a rogue, ``ros2 topic echo``) does not stand in for it.
+        """
         if not self.transport.ready():
             return False
-        if self.wait_for_recorder and min(p.get_subscription_count()
-                                          for p in (self.pub_events, self.pub_state, self.pub_clock)) < 1:
+        if self.wait_for_recorder:
+            if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
+                # The topics the world publishes (a discovery server's client knows only the endpoints it
+                # matches); the robots check the recorder on theirs.
+                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE]
+                if graph.subscribed(self, recorded, graph.RECORDER, self.recorders):
+                    return True
+            if not self.said_waiting:
+                self.said_waiting = True
+                print(f"robots connected; waiting for the recorder node {graph.RECORDER!r}", file=sys.stderr,
+                      flush=True)
             return False
         return True
 
@@ -140,6 +163,12 @@ class WorldNode(Node):
         """Keep ``command``; True when the step is complete with it."""
         if command.step != self.step or self.commands[index] is not None or self.done:
             return False  # late, duplicate or after the end
+        problem = validation.command_problem(command, self.step, self.n)
+        if problem:  # e.g. knowledge_sent=1000 would make every robot wait for messages nobody sent
+            self.refused[problem] = self.refused.get(problem, 0) + 1
+            if self.refused[problem] == 1:
+                self.get_logger().warning(f"refused a command for {self.names[index]}: {problem}")
+            return False
         self.commands[index] = command
         if self.missing[index]:
             # The world core emits ROBOT_REJOINED when it sees the command.
@@ -179,8 +208,17 @@ class WorldNode(Node):
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",
                   file=sys.stderr, flush=True)
+            self.announce_end(step + 1)
             return
         self.begin_step(step + 1, sent)
+
+    def announce_end(self, steps: int) -> None:
+        """Tell agents and recorder the trial is over after ``steps`` steps (they exit on it); wait until they have it."""
+        self.pub_status.publish(String(data=trial_end_text(steps, self.timeouts, self.spec.iterations)))
+        # Reliable data a reader has not acknowledged dies with its writer: a recorder
+        # lagging behind a flood would lose the last steps if the world exited now.
+        for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
+            publisher.wait_for_all_acked(Duration(seconds=DRAIN_MAX))
 
     def publish_event(self, event: WorldEvent) -> None:
         self.pub_events.publish(convert.event_to_ros(event))
