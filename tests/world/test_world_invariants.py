@@ -27,6 +27,9 @@ SMALL = dict(
     max_speed=3.0,
     n_robots=12,
     target_counts=(6, 6, 6, 6),
+    # Pinned, not the calibrated default (0.5 m): the greedy forager needs to
+    # see targets from afar for the run to exercise every rule it checks.
+    sensing_range=3.0,
 )
 
 
