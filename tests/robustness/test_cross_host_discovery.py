@@ -70,7 +70,7 @@ def test_trial_across_three_hosts_over_a_discovery_server_equals_inproc(ros_doma
                                                                      "--wait-for-recorder"))
     world.finish("world", 200)
     for output, name in ((agents[0], "agents"), (agents[1], "agents"), (recorder, "recorder")):
-        stop(output, name, codes=(0, 130))
+        stop(output, name, codes=(0, 130, -2))  # they may be exiting by themselves already (trial over)
     stop(server, "discovery server", codes=(0, -2, 130, 1))
     assert "finished" in world.all()
     assert read_bag(bag).rows == rows
