@@ -192,7 +192,9 @@ def run_asker(name: str, responder: str, colour: int, timeout: float) -> int:
         )
         topics = dict(node.get_topic_names_and_types())
         for topic in (QUERY_TOPIC, RESPONSE_TOPIC):
-            _say(name, f"graph: {topic} [{', '.join(topics.get(topic, ['missing']))}]")
+            # Topic names are relative (they follow the node's namespace); the graph lists resolved names.
+            resolved = node.resolve_topic_name(topic)
+            _say(name, f"graph: {resolved} [{', '.join(topics.get(resolved, ['missing']))}]")
         _say(name, f"exchange done in {time.monotonic() - start:.2f} s")
         return 0 if learned == colour else 1
     finally:
