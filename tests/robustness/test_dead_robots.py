@@ -14,7 +14,9 @@ from ephem_analysis.bags import iter_messages, read_bag
 
 from .helpers import DEMO, events_of, bag_messages, finish_trial, module, start, start_trial, stop, trial_args
 
-ITERATIONS = 4000
+# Long enough that the restarted process (a Python start, DDS discovery: seconds) rejoins
+# before the end even on a fast machine: 9000 steps after the kill.
+ITERATIONS = 10000
 
 
 @pytest.mark.slow
@@ -22,7 +24,7 @@ ITERATIONS = 4000
 def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_path):
     bag = tmp_path / "bag"
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
-                        world_extra=("--command-timeout", "0.5"))
+                        world_extra=("--command-timeout", "2"))  # 0.5 s: live robots missed it under load
     trial.world.wait_for("progress 1000/", 90)
     os.killpg(trial.agents[1].process.pid, signal.SIGKILL)
     trial.world.wait_for("robot_9 sent no command", 30)
@@ -72,7 +74,8 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
 
 
 def test_restarted_robot_stops_cleanly(ros_domain, processes, tmp_path):
-    """An agents process with no world to talk to waits, and exits 0 on SIGINT (nothing to clean up)."""
+    """An agents process with no world to talk to waits, and exits 130 on SIGINT (no trial ended: no success)."""
     agents = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo"), "--robots", "0-1"))
     time.sleep(2.0)
-    stop(agents, "agents", 20)
+    text = stop(agents, "agents", 20, codes=(130,))
+    assert "Traceback" not in text and "before the end of the trial" in text

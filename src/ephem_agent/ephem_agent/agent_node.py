@@ -21,26 +21,25 @@ from std_msgs.msg import String
 from ephem_interfaces import msg as ros
 
 from ephem_core.ros import convert
-from ephem_core.ros import qos
+from ephem_core.ros import graph, qos
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.trial import TrialSpec
 from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core import validation
+from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
 # Knowledge messages are kept only for steps this close to the robot's own:
 # a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
-# A robot sends at most one query per colour and one response per query it
-# heard in a step, so its seq numbers within a step stay below 4 * robots.
-QUERIES_PER_STEP = 4
 
 
 class AgentNode(Node):
     def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
-                 recorder: bool = False, clock_of: Node | None = None,
+                 recorder: int = 0, clock_of: Node | None = None,
                  send_command: Callable[[int, Command], None] | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
@@ -59,8 +58,10 @@ class AgentNode(Node):
                          start_parameter_services=False)
         if clock_of is not None and not hosted:
             clock_of._time_source.attach_clock(self.get_clock())
+        self.hosted = hosted
         self.index_of = {robot: i for i, robot in enumerate(settings.robot_names)}
-        self.max_seq = QUERIES_PER_STEP * len(settings.robot_names)
+        self.robot_names = frozenset(settings.robot_names)
+        self.dt_ns = max(1, int(round(settings.world.dt * 1e9)))
         self.brain = Brain(name, settings.kinds[index], settings.brain, settings.arena, seed)
         self.barrier_timeout = barrier_timeout
         self.pending: Observation | None = None
@@ -98,8 +99,8 @@ class AgentNode(Node):
         # its knowledge state). Only then does it subscribe to its
         # observation, which is what the world waits for before step 0: no
         # message of the trial is sent before its readers are connected.
-        self.listeners = len(settings.robot_names) + (1 if recorder else 0)
-        self.recorder = recorder
+        self.listeners = len(settings.robot_names) + int(recorder)  # recorder: how many recorder nodes to wait for
+        self.recorder = int(recorder)
         self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
@@ -117,8 +118,11 @@ class AgentNode(Node):
                 and self.sub_query.get_publisher_count() >= robots
                 and self.sub_response.get_publisher_count() >= robots
                 and self.pub_response.get_subscription_count() >= self.listeners
-                and self.pub_state.get_subscription_count() >= (1 if self.recorder else 0)
-                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1))
+                and self.pub_state.get_subscription_count() >= self.recorder
+                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1)
+                and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
+                     or graph.subscribed(self, [topics.QUERY, topics.RESPONSE, topics.knowledge(self.get_name())],
+                                         graph.RECORDER, self.recorder)))
 
     def on_ready_check(self) -> None:
         if self.connected():
@@ -142,15 +146,13 @@ class AgentNode(Node):
 
     def hold(self, message: KnowledgeMessage, sender: str) -> None:
         """Keep a heard message for the step after the one it was sent in."""
-        if sender not in self.index_of:
-            self.brain.refuse("transport: sender is not a robot of this trial")
-            return
-        if not 1 <= message.seq <= self.max_seq:
-            self.brain.refuse("transport: sequence number out of range")
-            return
-        now = self.pending.step if self.pending is not None else self.last_step
-        if now >= 0 and abs(message.step - now) > STEP_WINDOW:
-            self.brain.refuse("transport: message stamped outside the current steps")
+        problem = validation.knowledge_problem(message, self.robot_names, len(self.index_of))
+        if not problem:
+            collecting = self.pending.step if self.pending is not None else (
+                self.last_step + 1 if self.last_step >= 0 else -1)
+            problem = validation.knowledge_window(message.step, collecting)
+        if problem:
+            self.brain.refuse(problem)
             return
         if message.step not in self.inbox and len(self.inbox) > 2 * STEP_WINDOW:
             del self.inbox[min(self.inbox)]  # before the first observation: keep the newest steps only
@@ -170,8 +172,17 @@ class AgentNode(Node):
 
     def observe(self, observation: Observation) -> None:
         """The world's observation for a step (its ``knowledge_sent``: what every robot sent in the one before)."""
-        if observation.step <= self.last_step:
-            return  # a repeat of a step already done
+        last = max(self.last_step, self.pending.step if self.pending is not None else -1)
+        if observation.step <= last:
+            return  # a repeat of a step already done or pending (the first one stays)
+        # Checked before the brain sees it, whatever transport brought it: lengths, ranges,
+        # and the lockstep window (a step far ahead of the world's /clock idled the robot).
+        clock_step = -1 if self.hosted else self.get_clock().now().nanoseconds // self.dt_ns  # -1: no /clock
+        problem = (validation.observation_problem(observation, len(self.index_of), observation.knowledge_sent)
+                   or validation.observation_window(observation.step, last, clock_step))
+        if problem:
+            self.brain.refuse(f"transport: {problem}")
+            return
         if self.pending is None:
             self.pending_since = time.monotonic()
         # else: the world moved on without us (we were too slow or restarted);
@@ -188,6 +199,8 @@ class AgentNode(Node):
                 f"messages after {self.barrier_timeout} s; going on without the rest"
             )
             self.barrier_timeouts += 1
+            # Reported like a refusal: the step ran without all its messages, the trial is perturbed.
+            self.brain.refuse(BARRIER_TIMEOUT_REASON)
             self.try_step(force=True)
 
     # -------------------------------------------------------------- the step

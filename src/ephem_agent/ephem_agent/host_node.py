@@ -15,7 +15,7 @@ from __future__ import annotations
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from ephem_core import topics
+from ephem_core import topics, validation
 from ephem_core.batch import CommandBatch
 from ephem_core.messages import Command
 from ephem_core.ros import batch_convert, qos
@@ -95,6 +95,12 @@ class AgentsHost(Node):
             return
         if batch.step <= self.step:
             return  # a repeat
+        window = validation.observation_window(batch.step, self.step, -1)
+        if window:  # a step far ahead would make every later genuine batch look like a repeat
+            self.rejected += 1
+            for robot in self.robots:
+                robot.brain.refuse(f"transport: {window}")
+            return
         self.started = True
         self.step = batch.step
         self.commands = {}
