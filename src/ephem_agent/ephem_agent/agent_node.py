@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
@@ -261,6 +262,20 @@ class AgentNode(Node):
         if text != self.tree_text:
             self.tree_text = text
             self.pub_tree.publish(String(data=text))
+
+    def wait_recorded_acked(self, deadline: float) -> None:
+        """Block until the recorder acknowledged this robot's recorded messages, or ``deadline`` (monotonic s).
+
+        Reliable data a reader has not acknowledged dies with its writer: an
+        agents process that exits at once on the end of the trial would lose
+        its last knowledge states on a loaded machine (the world does the same
+        for its own topics before it announces the end).
+        """
+        for publisher in (self.pub_state, self.pub_query, self.pub_response):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            publisher.wait_for_all_acked(Duration(seconds=left))
 
     def destroy_node(self) -> None:
         self.brain.close()

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
-from ephem_core.cli import (BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
+from ephem_core.cli import (BARRIER_TIMEOUT, DRAIN_MAX, add_transport_argument, add_trial_arguments, load_trial,
                             positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
 from ephem_core.seeding import robot_seeds
@@ -83,7 +84,15 @@ def main(argv: list[str]) -> int:
     if host is not None:
         host.attach(nodes)
     end = TrialEndWatch(first, spec.iterations)
-    signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=lambda: end.ended is not None)
+    def finished() -> bool:
+        if end.ended is None:
+            return False
+        deadline = time.monotonic() + DRAIN_MAX  # one bound for all robots of this process
+        for node in nodes:
+            node.wait_recorded_acked(deadline)
+        return True
+
+    signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=finished)
     if end.ended is None:
         # Stopped before the world announced the end: the trial lost these robots.
         print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)
