@@ -210,7 +210,10 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     reasons = " | ".join(result.verdict.reasons)
     for topic in ("/robot_*/observation", "/robot_*/command", "/robot_*/knowledge", "/world/events", "/clock"):
         assert f"a publisher of an unexpected node on {topic}" in reasons, reasons
-    assert "transport: observation" in reasons, reasons  # refused by robot_1 before its brain saw it
+    # Whether robot_1 refuses a forged observation ("transport: observation ...") or
+    # drops it as a repeat depends on which of the forged and the genuine one
+    # arrives first: a race, so not asserted here (tests/robustness/test_validation.py
+    # checks every refusal rule directly); that the agents survived is checked above.
     # Nothing over-counted: at most every target delivered once, grafts a robot could make.
     total = sum(spec.world.target_counts) if hasattr(spec.world, "target_counts") else None
     assert all(r["delivered"] <= (total or 10**6) for r in rows)
