@@ -1,19 +1,29 @@
 """How long the full study takes on inproc, and what parallel trials buy on this machine.
 
-    scripts/run python bench/study_bench.py [--iterations 4000]
+    scripts/run python bench/study_bench.py [--iterations 4000] [--conditions T1K,BL]
+    scripts/run python bench/study_bench.py --baseline /tmp/base [--rounds 3]
 
-Times one T5K trial alone (engine + bag writer, as `sweep` runs it), then two
-trials at once in two processes, and extrapolates the 110-trial study's wall
-time for `--jobs 1` and `--jobs 2` from them (the conditions cost about the
-same per iteration). The measured figure of record is the real sweep's wall
-time (docs/performance.md); this bench explains it: it prints the speed-up
-two processes give here, which is what limits `--jobs 2`.
+Times trials of the study's conditions (engine + bag writer, as `sweep` runs
+them), then two trials at once in two processes, and extrapolates the
+110-trial study's wall time for `--jobs 1` and `--jobs 2` from them (the
+conditions cost about the same per iteration). The measured figure of record
+is the real sweep's wall time (docs/performance.md); this bench explains it.
+
+``--baseline DIR`` compares with the code of another checkout (e.g.
+``git worktree add --detach /tmp/base <commit>``): each round runs every
+condition once with each code, in fresh processes, alternating which goes
+first, so both see the same machine; it prints both per-iteration costs side
+by side, their ratio, and each one's extrapolated study wall time.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
+import os
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -21,6 +31,26 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY_STEPS = 110 * 20000
+PACKAGES = ("ephem_core", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_bringup")
+
+# One trial, timed from the bag's creation to its close; run with a checkout's
+# packages first on sys.path, so the same script times old code and new.
+TRIAL = """
+import json, sys, tempfile, time
+from pathlib import Path
+from ephem_analysis.bags import BagWriter, typestore
+from ephem_bringup.engine import run_trial
+from ephem_core.config import load_experiment
+typestore()  # once per process, as in a sweep's worker: not part of a trial
+config, condition, trial, iterations = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+spec = load_experiment(config).spec(condition, trial, iterations)
+with tempfile.TemporaryDirectory() as folder:
+    start = time.perf_counter()
+    with BagWriter(Path(folder) / "bag", spec.to_dict()) as writer:
+        rows = run_trial(spec, sinks=[writer])
+    seconds = time.perf_counter() - start
+print(json.dumps({"seconds": seconds, "last_row": rows[-1]}))
+"""
 
 
 def one_trial(args: tuple[int, int, str]) -> float:
@@ -36,11 +66,61 @@ def one_trial(args: tuple[int, int, str]) -> float:
     return time.perf_counter() - start
 
 
+def trial_in(checkout: Path, condition: str, iterations: int) -> tuple[float, dict[str, float]]:
+    """(seconds, last metrics row) of one trial run by ``checkout``'s code in a fresh process."""
+    paths = [str(checkout / "src" / package) for package in PACKAGES]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths + [os.environ.get("PYTHONPATH", "")]))
+    done = subprocess.run([sys.executable, "-c", TRIAL, str(ROOT / "config" / "study.yaml"), condition, "0",
+                           str(iterations)], env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"error: the trial in {checkout} failed:\n{done.stderr.strip()}")
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    return result["seconds"], result["last_row"]
+
+
+def compare(baseline: Path, conditions: list[str], iterations: int, rounds: int) -> None:
+    codes = {"baseline": baseline, "this": ROOT}
+    times: dict[str, dict[str, list[float]]] = {code: {c: [] for c in conditions} for code in codes}
+    for round_ in range(rounds):
+        for condition in conditions:
+            order = list(codes) if round_ % 2 == 0 else list(reversed(codes))
+            rows = {}
+            for code in order:
+                seconds, rows[code] = trial_in(codes[code], condition, iterations)
+                times[code][condition].append(seconds / iterations)
+            if rows["baseline"] != rows["this"]:
+                raise SystemExit(f"error: {condition}: the two codes' metrics differ:\n{rows}")
+    print(f"{iterations} iterations per trial, {rounds} rounds, load average {os.getloadavg()[0]:.1f} at the end")
+    print("| condition | baseline ms/it | this ms/it | speed-up |")
+    print("|---|---|---|---|")
+    means = {}
+    for code in codes:
+        means[code] = statistics.fmean(min(times[code][c]) for c in conditions)
+    for condition in conditions:
+        base, this = min(times["baseline"][condition]), min(times["this"][condition])
+        print(f"| {condition} | {base * 1e3:.3f} | {this * 1e3:.3f} | {base / this:.2f}x |")
+    print(f"| mean | {means['baseline'] * 1e3:.3f} | {means['this'] * 1e3:.3f} | "
+          f"{means['baseline'] / means['this']:.2f}x |")
+    print("(ms/it: the quickest of the rounds; metrics of the two codes equal in every trial)")
+    for code in codes:
+        print(f"study extrapolated with {code}: --jobs 1 {STUDY_STEPS * means[code] / 60:.1f} min, "
+              f"--jobs 2 {STUDY_STEPS * means[code] / 2 / 60:.1f} min if two processes gave 2x")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--iterations", type=int, default=4000)
+    parser.add_argument("--baseline", type=Path, help="a checkout of other code to compare with, side by side")
+    parser.add_argument("--conditions", default="T1K,BL", help="with --baseline: the study's conditions to run")
+    parser.add_argument("--rounds", type=int, default=3, help="with --baseline: rounds of every condition")
     args = parser.parse_args()
     n = args.iterations
+    if args.baseline is not None:
+        if not (args.baseline / "src" / "ephem_core").is_dir():
+            print(f"error: {args.baseline}: not a checkout of ephem (no src/ephem_core)", file=sys.stderr)
+            return 2
+        compare(args.baseline.resolve(), args.conditions.split(","), n, args.rounds)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         alone = one_trial((n, 0, tmp))
         context = multiprocessing.get_context("spawn")

@@ -85,3 +85,63 @@ def test_fast_tick_rejects_other_composites() -> None:
                                             children=[py_trees.behaviours.Success("s")])
     with pytest.raises(TypeError, match="Parallel"):
         fast_tick.tick(parallel)
+
+
+def sticky_observation(rng: random.Random, step: int, previous: Observation | None) -> Observation:
+    """Observations that change slowly, as in a trial: long runs of walking idle and of carrying to a zone.
+
+    A carrier moves a little towards its zone each step and arrives now and then; now and then a target
+    comes into sight or another robot comes close, which ends the run of steady ticks.
+    """
+    if previous is None or rng.random() < 0.03:  # a new situation: carrying some colour, or free
+        carrying = rng.random() < 0.6
+        colour = rng.randrange(4)
+        x, y = rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5)
+    else:
+        carrying, colour = previous.carrying != NO_TARGET, previous.carrying_colour
+        x, y = previous.x, previous.y
+        if carrying:
+            zx, zy = ARENA.zone_centre(colour)
+            x, y = x + 0.15 * (zx - x), y + 0.15 * (zy - y)  # reaches the zone within a few dozen steps
+    targets = [rng.randrange(4)] if rng.random() < 0.05 else []
+    robot_xy = [x + 0.2, y] if rng.random() < 0.05 else []
+    return Observation(
+        step=step, knowledge_expected=0, x=x, y=y, theta=rng.uniform(-3.1, 3.1),
+        carrying=100 if carrying else NO_TARGET, carrying_colour=colour if carrying else NO_COLOUR,
+        target_ids=list(range(len(targets))), target_colours=targets,
+        target_xy=[v for _ in targets for v in (rng.uniform(0, 10), rng.uniform(0, 10))], robot_xy=robot_xy,
+    )
+
+
+@pytest.mark.parametrize("kind", ["M", "R", "B"])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_steady_ticks_match_py_trees(kind: str, seed: int) -> None:
+    """Long runs of idle and carrying steps: the replayed ticks (ephem_agent.steady) leave py_trees' statuses."""
+    config = BrainConfig(comm_range=100.0)
+    fast = Brain(f"robot_{seed}0", kind, config, ARENA, seed)
+    slow = Brain(f"robot_{seed}1", kind, config, ARENA, seed)
+    slow.py_trees_tick = True
+    replayed = {"idle": 0, "carrying": 0}
+    replay = fast.steady.replay
+
+    def counting_replay(state, ctx):
+        done = replay(state, ctx)
+        if done:
+            replayed["idle" if state < 0 else "carrying"] += 1
+        return done
+
+    fast.steady.replay = counting_replay
+    rng = random.Random(seed)
+    obs = None
+    try:
+        for step in range(3000):
+            obs = sticky_observation(rng, step, obs)
+            out_fast, out_slow = fast.step(obs, []), slow.step(obs, [])
+            assert out_fast[0] == out_slow[0], f"command differs at step {step}"
+            assert (fast.ctx.avoid_run, fast.ctx.walk_countdown) == (slow.ctx.avoid_run, slow.ctx.walk_countdown)
+            assert [s[1:] for s in statuses(fast)] == [s[1:] for s in statuses(slow)], f"statuses at step {step}"
+    finally:
+        fast.close()
+        slow.close()
+    # Both steady states were replayed many times (an R or B robot knows one colour of the four it carries).
+    assert replayed["idle"] > 300 and replayed["carrying"] > 50, replayed

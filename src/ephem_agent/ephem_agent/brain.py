@@ -48,17 +48,17 @@ from py_trees.common import Access, Status
 
 from ephem_agent import fast_tick
 from ephem_core.arena import ArenaGeometry
-from ephem_agent.behaviours import CONTEXT_KEY, RobotContext, robot_too_close
+from ephem_agent.behaviours import CONTEXT_KEY, RobotContext
 from ephem_agent.codec import serialize
 from ephem_core.config.brain import BrainConfig
 from ephem_agent.learning import COUNTERS as LEARNING_COUNTERS
 from ephem_agent.learning import Learning, parse_answer
 from ephem_agent.link import LossyLink
 from ephem_agent.memory import EphemeralMemory
+from ephem_agent.steady import SteadyTicks
 from ephem_core.messages import (
     COLOURS,
     NO_COLOUR,
-    NO_TARGET,
     Command,
     KnowledgeMessage,
     KnowledgeQuery,
@@ -110,8 +110,7 @@ class Brain:
         self._blackboard.set(CONTEXT_KEY, self.ctx, overwrite=True)
         self.tree, self.knowledge = robot_tree(name, namespace)
         self.tree.setup()
-        self.walk = self.tree.root.children[-1]
-        self.idle_ticked = False
+        self.steady = SteadyTicks(self.tree.root.children[-1], config.avoid_distance)
         self.namespace = namespace
         self.handlers: dict[int, py_trees.behaviour.Behaviour] = {}
         self.strings: dict[int, str] = {}  # canonical subtree string per known colour
@@ -160,15 +159,15 @@ class Brain:
         py_trees.trees.setup(behaviour)
         index = sum(1 for c in self.handlers if (c in self.innate, -c) > (colour in self.innate, -colour))
         self.tree.insert_subtree(behaviour, self.knowledge.id, index)
-        self.idle_ticked = False  # the tree changed: the next tick is a full one
         self.handlers[colour] = behaviour
+        self.steady.tree_changed(self.handlers)  # the next tick is a full one
         self.strings[colour] = serialize(node)
         self.ctx.known.add(colour)
 
     def _prune(self, colour: int) -> None:
         behaviour = self.handlers.pop(colour)
         self.tree.prune_subtree(behaviour.id)
-        self.idle_ticked = False
+        self.steady.tree_changed(self.handlers)
         del self.strings[colour]
         self.ctx.known.discard(colour)
         if colour in self.memory.held:  # a qra borrowing never was
@@ -186,7 +185,13 @@ class Brain:
 
     # ----------------------------------------------------------------- the step
 
-    def step(self, obs: Observation, inbox: list[KnowledgeMessage]) -> tuple[Command, list[KnowledgeMessage], list[KnowledgeState]]:
+    def step(self, obs: Observation, inbox: list[KnowledgeMessage],
+             ordered: bool = False) -> tuple[Command, list[KnowledgeMessage], list[KnowledgeState]]:
+        """One step (the module docstring); ``ordered``: the caller vouches that ``inbox`` is in canonical order.
+
+        The in-process engine sorts a step's messages once for all brains;
+        sorting them again in each brain was a tenth of a brain's time.
+        """
         step = obs.step
         ctx = self.ctx
         ctx.obs = obs
@@ -210,9 +215,10 @@ class Brain:
 
         if self.link is not None:
             inbox = self.link.deliver(step, inbox)
+            ordered = False  # delayed messages join the step's
         learning = self.learning
         if inbox and learning.rules.interacts:
-            for message in canonical_order(inbox):
+            for message in inbox if ordered else canonical_order(inbox):
                 if isinstance(message, KnowledgeQuery):
                     self._on_query(message, step, outbox)
                 else:
@@ -228,25 +234,23 @@ class Brain:
         learning.release_finished(self, step, states)
 
         ctx.reset_command()
-        # An idle robot (free, no target in sight, nobody too close) whose last
-        # tick was idle too would see the same statuses come out of a tick as
-        # went in: avoid, every sense and ask fail, walk keeps running. Only
-        # walk's update has an effect, so only it runs ("tick what can change";
-        # tests/agent/test_fast_tick.py checks it against py_trees' tick).
-        idle = (obs.carrying == NO_TARGET and not obs.target_colours and ctx.avoid_rest == 0
-                and not robot_too_close(obs, self.config.avoid_distance))
+        # A tick from a steady state (idle, or carrying to the zone) into the same
+        # one changes no status: only its effects are applied (ephem_agent.steady).
+        steady = self.steady
+        state = steady.state(obs, ctx)
+        replayed = False
         if self.py_trees_tick:
             for _ in self.tree.root.tick():
                 pass
-        elif idle and self.idle_ticked:
-            self.walk.update()
         else:
-            fast_tick.tick(self.tree.root)
-        self.idle_ticked = idle
-        if self.handlers:
+            replayed = steady.replay(state, ctx)
+            if not replayed:
+                fast_tick.tick(self.tree.root)
+        steady.last = state
+        if not replayed and self.handlers:  # a replayed tick left every status as it was
             self.running = {c for c, h in self.handlers.items() if h.status is Status.RUNNING}
-            for colour in ctx.sensed:
-                memory.touch(colour, step)
+        for colour in ctx.sensed:
+            memory.touch(colour, step)
 
         if learning.rules.interacts:
             if self.sighted:

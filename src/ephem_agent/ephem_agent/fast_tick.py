@@ -7,11 +7,15 @@ the brain's time there. :func:`tick` walks the same py_trees objects and
 applies the same rules as ``Behaviour.tick``, ``Sequence.tick`` and
 ``Selector.tick`` (memory=False, the only kind ephem builds), leaving every
 behaviour with the status, ``current_child`` and initialise/terminate calls
-py_trees would have produced. tests/agent/test_fast_tick.py checks that,
-node by node, against py_trees' own tick on random runs.
+py_trees would have produced (but for calls of py_trees' own empty
+initialise and terminate, which change nothing and are skipped).
+tests/agent/test_fast_tick.py checks that, node by node, against py_trees'
+own tick on random runs.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
@@ -27,38 +31,69 @@ def stop(node: Behaviour, new_status: Status) -> None:
         for child in node.children:
             if child.status is not INVALID:
                 stop(child, INVALID)
-    node.terminate(new_status)
+    if _HOOKS[type(node)][1]:
+        node.terminate(new_status)
     node.status = new_status
 
 
 def tick(node: Behaviour) -> Status:
     """Tick ``node`` once; returns its new status."""
-    composite = _COMPOSITES.get(type(node))  # exact types: a subclass may tick differently
-    if composite is not None:
-        return composite(node)
-    if node.children:
-        raise TypeError(f"fast_tick supports only Selector and Sequence composites, not {type(node).__name__}")
-    if node.status is not RUNNING:
-        node.initialise()
-    new_status = node.update()
-    if new_status is not RUNNING:
-        stop(node, new_status)
-    node.status = new_status
-    return new_status
+    return _TICKERS[type(node)](node)
+
+
+class _Hooks(dict[type, tuple[bool, bool]]):
+    """Per class: whether it overrides ``initialise``, ``terminate``.
+
+    py_trees' own are empty (``pass``), so not calling them changes nothing;
+    most of ephem's behaviours override neither, and these calls were a fifth
+    of a tick.
+    """
+
+    def __missing__(self, cls: type) -> tuple[bool, bool]:
+        hooks = (cls.initialise is not Behaviour.initialise, cls.terminate is not Behaviour.terminate)
+        self[cls] = hooks
+        return hooks
+
+
+class _Tickers(dict[type, Callable[[Behaviour], Status]]):
+    """The tick function per class: a composite's, or one for leaves of that class (made once)."""
+
+    def __missing__(self, cls: type) -> Callable[[Behaviour], Status]:
+        ticker = _leaf_ticker(*_HOOKS[cls])
+        self[cls] = ticker
+        return ticker
+
+
+def _leaf_ticker(initialise: bool, terminate: bool) -> Callable[[Behaviour], Status]:
+    """``Behaviour.tick`` for a leaf: initialise unless RUNNING, update, stop unless RUNNING."""
+
+    def leaf(node: Behaviour) -> Status:
+        if node.children:
+            raise TypeError(f"fast_tick supports only Selector and Sequence composites, not {type(node).__name__}")
+        if initialise and node.status is not RUNNING:
+            node.initialise()
+        new_status = node.update()
+        if terminate and new_status is not RUNNING:
+            node.terminate(new_status)
+        node.status = new_status
+        return new_status
+
+    return leaf
 
 
 def _selector(node: Selector) -> Status:
     children = node.children
     if node.status is not RUNNING:
         node.current_child = children[0] if children else None
-        node.initialise()
+        # Selector.initialise is py_trees' empty one (_HOOKS): not called.
     if not children:
         node.current_child = None
         stop(node, FAILURE)
         return FAILURE
     previous = node.current_child
+    tickers = _TICKERS
     for index, child in enumerate(children):
-        status = tick(child)
+        status = tickers[type(child)](child)
         if status is RUNNING or status is SUCCESS:
             node.current_child = child
             if previous is None or previous is not child:
@@ -83,7 +118,7 @@ def _sequence(node: Sequence) -> Status:
         for child in children:
             if child.status is not INVALID:
                 stop(child, INVALID)
-        node.initialise()
+        # Sequence.initialise is py_trees' empty one (_HOOKS): not called.
     else:
         node.current_child = children[0] if children else None
     if not children:
@@ -91,8 +126,9 @@ def _sequence(node: Sequence) -> Status:
         stop(node, SUCCESS)
         return SUCCESS
     last = len(children) - 1
+    tickers = _TICKERS
     for index, child in enumerate(children):
-        status = tick(child)
+        status = tickers[type(child)](child)
         if status is not SUCCESS:
             for later in children[index + 1 :]:
                 if later.status is not INVALID:
@@ -108,4 +144,9 @@ def _sequence(node: Sequence) -> Status:
     return SUCCESS
 
 
-_COMPOSITES = {Selector: _selector, Sequence: _sequence}
+_HOOKS = _Hooks()
+# Exact types: a subclass of Selector or Sequence may tick differently, and is refused as a leaf with children.
+_TICKERS = _Tickers({Selector: _selector, Sequence: _sequence})
+# Both composites leave initialise and terminate to Behaviour's empty ones, which the composite
+# tickers above rely on (they never call initialise; stop() consults _HOOKS for terminate).
+assert not any(_HOOKS[cls][0] for cls in (Selector, Sequence)), "py_trees composites now initialise"

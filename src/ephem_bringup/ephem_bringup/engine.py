@@ -11,6 +11,7 @@ same content.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
@@ -39,9 +40,29 @@ def message_topic(message: KnowledgeMessage) -> str:
 
 
 class TrialSink(Protocol):
-    """Receives every recorded message of a trial, in step order."""
+    """Receives every recorded message of a trial, in step order.
+
+    A sink that also has ``write_step(step, records)`` (the bag writer) gets
+    each step's ``(topic, message)`` pairs in one call, in the same order.
+    """
 
     def write(self, topic: str, step: int, message: Any) -> None: ...
+
+
+StepWriter = Callable[[int, list[tuple[str, Any]]], None]
+
+
+def step_writer(sink: TrialSink) -> StepWriter:
+    """``sink.write_step``, or the same done with ``sink.write`` message by message."""
+    write_step: StepWriter | None = getattr(sink, "write_step", None)
+    if write_step is not None:
+        return write_step
+
+    def one_by_one(step: int, records: list[tuple[str, Any]]) -> None:
+        for topic, message in records:
+            sink.write(topic, step, message)
+
+    return one_by_one
 
 
 Progress = Callable[[int, int], None]  # (steps done, steps total)
@@ -100,50 +121,71 @@ def run_trial(
     condition (``trial.stop_at_delivered``) is met: the rows then end at
     that step.
     """
-    sinks = list(sinks)
+    writers = [step_writer(sink) for sink in sinks]
     runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered)
     brains = make_brains(spec, runner.robot_seeds)
     metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
 
-    def emit(topic: str, step: int, message: Any) -> None:
-        for sink in sinks:
-            sink.write(topic, step, message)
+    # A step's recorded messages, in the order they arise, handed to the
+    # sinks at the end of the step (one write_step each: the bag writer then
+    # holds its signals and lock once per step, not per message).
+    records: list[tuple[str, Any]] = []
+    emit = records.append if writers else _ignore
+
+    def hand_over(step: int) -> None:
+        batch = records.copy()
+        records.clear()  # first: a sink that fails is not handed the same messages again
+        for write in writers:
+            write(step, batch)
 
     knowledge_topic = {brain.name: topics.recorded(topics.knowledge(brain.name)) for brain in brains}
     bus = RangeBus(spec.brain)
     inbox: list[KnowledgeMessage] = []
+    step = 0
     try:
         for step in range(spec.iterations):
-            if sinks:
-                emit(CLOCK, step, step)
+            emit((CLOCK, step))
             observations = runner.begin(step, len(inbox))
             inbox = canonical_order(inbox)
             heard = bus.heard_by(observations, inbox)
             outbox: list[KnowledgeMessage] = []
             commands = []
             for brain, observation, messages in zip(brains, observations, heard):
-                command, sent, states = brain.step(observation, messages)
+                # Every list in heard is in canonical order already: the brain need not sort it again.
+                command, sent, states = brain.step(observation, messages, ordered=True)
                 commands.append(command)
                 for state in states:
                     metrics.knowledge_state(state)
-                    emit(knowledge_topic[brain.name], step, state)
+                    emit((knowledge_topic[brain.name], state))
                 outbox += sent
             for message in outbox:
                 metrics.knowledge_message(message)
-                emit(message_topic(message), step, message)
+                emit((message_topic(message), message))
             events, world_state = runner.end(step, commands)
             for event in events:
                 metrics.world_event(event)
-                emit(EVENTS, step, event)
+                emit((EVENTS, event))
             if world_state is not None:
-                emit(STATE, step, world_state)
+                emit((STATE, world_state))
+            hand_over(step)
             inbox = outbox
             if progress is not None and (step + 1) % progress_every == 0:
                 progress(step + 1, spec.iterations)
             if runner.finished(step):
                 metrics.iterations = step + 1  # stopped early by its stop condition: the rows end here
                 break
+    except BaseException:
+        # A step cut short (an error, ^C) still hands over what it recorded,
+        # as it did when every message went to the sinks at once.
+        if records:
+            with contextlib.suppress(Exception):
+                hand_over(step)
+        raise
     finally:
         for brain in brains:
             brain.close()
     return metrics.finish()
+
+
+def _ignore(record: tuple[str, Any]) -> None:
+    """emit() of a trial without sinks."""

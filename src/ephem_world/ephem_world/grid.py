@@ -194,18 +194,32 @@ def query_radius_brute(
     Faster than the grid for small inputs; the reference in tests.
     """
     qx, qy, px, py, radius = _checked(qx, qy, px, py, radius)
-    m, n = qx.size, px.size
-    if m == 0 or n == 0:
-        return _empty(m)
+    if qx.size == 0 or px.size == 0:
+        return _empty(qx.size)
+    return neighbours_within(squared_distances(qx, qy, px, py), radius, exclude_self=exclude_self)
+
+
+def squared_distances(qx: np.ndarray, qy: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """``d2[i, j] = dx*dx + dy*dy`` with ``dx = qx[i] - px[j]``: brute force's matrix (float64 1-D inputs).
+
+    Exactly symmetric when the queries are the items (``a - b == -(b - a)``
+    in floating point), which lets the world share one matrix between its
+    robots' contacts and their sensing (ephem_world.world).
+    """
     dx = qx[:, None] - px[None, :]
     dy = qy[:, None] - py[None, :]
-    d2 = dx * dx + dy * dy
+    return dx * dx + dy * dy
+
+
+def neighbours_within(d2: np.ndarray, radius: float, *, exclude_self: bool = False) -> Neighbours:
+    """:func:`query_radius_brute`'s result from its matrix of squared distances (m x n, both > 0)."""
+    m = d2.shape[0]
     keep = d2 <= radius * radius
     if exclude_self:
-        k = min(m, n)
+        k = min(m, d2.shape[1])
         keep[np.arange(k), np.arange(k)] = False
-    q, it = np.nonzero(keep)
-    q, it = q.astype(np.int64), it.astype(np.int64)
+    q, it = keep.nonzero()
+    q, it = q.astype(np.int64, copy=False), it.astype(np.int64, copy=False)
     dist = np.sqrt(d2[q, it])
     srt = _order_by_query_distance_item(q, dist, it, m)
     q, it, dist = q[srt], it[srt], dist[srt]

@@ -94,13 +94,23 @@ from ephem_core.messages import (
 
 from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
-from ephem_world.grid import query_radius
+from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius, squared_distances
 from ephem_world.sensing import sense
 
 FREE, CARRIED, DELIVERED = 0, 1, 2
 
 _TWO_PI = 2.0 * math.pi
 _IDLE = (0.0, 0.0, float(ACTION_NONE), float(NO_TARGET))
+
+
+def _clip(values: np.ndarray, low: float, high: float) -> np.ndarray:
+    """``np.clip(values, low, high)`` for finite values, as its documentation defines it (2-3x cheaper at N = 50).
+
+    The one difference: a -0.0 clipped at a bound of 0.0 becomes 0.0 (np.clip
+    keeps -0.0). The motion cannot tell: a zero speed moves a robot by a zero
+    of either sign, which leaves its (positive) coordinate as it was.
+    """
+    return np.minimum(np.maximum(values, low), high)
 
 
 def wrap_angle(theta: np.ndarray) -> np.ndarray:
@@ -130,6 +140,7 @@ class World:
 
         self._delivered = np.zeros(4, dtype=np.int64)
         self._present = np.ones(n, dtype=bool)
+        self._pair_d2: tuple[bytes, np.ndarray] | None = None  # robot_distances' cache: (poses, matrix)
         self._contacts = self._contact_keys()
 
     # ----------------------------------------------------------- placement
@@ -223,11 +234,12 @@ class World:
         step = int(step)
         events: list[WorldEvent] = []
 
-        rows = [
-            _IDLE if cmd is None else (cmd.linear, cmd.angular, cmd.action, cmd.target_id)
-            for cmd in commands
-        ]
-        cmd = np.array(rows, dtype=np.float64).reshape(n, 4)
+        # One flat list: numpy reads it 3-4 times faster than a list of 4-tuples (same values).
+        flat: list[float] = []
+        for command in commands:
+            flat += _IDLE if command is None else (command.linear, command.angular, command.action,
+                                                   command.target_id)
+        cmd = np.array(flat, dtype=np.float64).reshape(n, 4)
         present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
         finite = np.isfinite(cmd[:, :2])
         lin = np.where(finite[:, 0], cmd[:, 0], 0.0)
@@ -236,7 +248,7 @@ class World:
         want = cmd[:, 3]
 
         # (0) presence transitions
-        changed = np.flatnonzero(present != self._present)
+        changed = (present != self._present).nonzero()[0]
         for i in changed.tolist():
             kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
             events.append(WorldEvent(step, kind, robot=i))
@@ -247,7 +259,7 @@ class World:
         status = self.target_status
 
         # (1) drops and deliveries
-        droppers = np.flatnonzero((action == ACTION_DROP) & (carrying >= 0))
+        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0]
         if droppers.size:
             tids = carrying[droppers]
             cols = self.target_colour[tids]
@@ -266,9 +278,7 @@ class World:
 
         # (2) picks, lowest robot index wins a contested target
         nt = self.n_targets
-        pickers = np.flatnonzero(
-            (action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)
-        )
+        pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)).nonzero()[0]
         if pickers.size:
             tg = want[pickers].astype(np.int64)
             dx = rx[pickers] - self.target_x[tg]
@@ -285,15 +295,15 @@ class World:
             for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist()):
                 events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
 
-        # (3) motion
-        v = np.clip(lin, 0.0, c.max_speed)
-        w = np.clip(ang, -c.max_turn, c.max_turn)
+        # (3) motion; _clip is np.clip on these finite values, without its Python-level overhead
+        v = _clip(lin, 0.0, c.max_speed)
+        w = _clip(ang, -c.max_turn, c.max_turn)
         theta = wrap_angle(self.robot_theta + w * c.dt)
         r = c.robot_radius
         self.robot_theta = theta
-        self.robot_x = rx = np.clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
-        self.robot_y = ry = np.clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
-        carriers = np.flatnonzero(carrying >= 0)
+        self.robot_x = rx = _clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
+        self.robot_y = ry = _clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        carriers = (carrying >= 0).nonzero()[0]
         if carriers.size:
             held = carrying[carriers]
             self.target_x[held] = rx[carriers]
@@ -317,9 +327,37 @@ class World:
         """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""
         n = self.n_robots
         x, y = self.robot_x, self.robot_y
-        nb = query_radius(x, y, x, y, 2.0 * self.config.robot_radius, exclude_self=True)
+        radius = 2.0 * self.config.robot_radius
+        d2 = self.robot_distances()
+        if d2 is not None:
+            # The pairs query_radius would keep (d2 <= radius^2, i != j), found in row-major
+            # order, so their keys come out sorted already.
+            i, j = (d2 <= radius * radius).nonzero()
+            upper = i < j
+            return i[upper].astype(np.int64, copy=False) * n + j[upper]
+        nb = query_radius(x, y, x, y, radius, exclude_self=True)
         upper = nb.query < nb.item
         return np.sort(nb.query[upper] * n + nb.item[upper])
+
+    def robot_distances(self) -> np.ndarray | None:
+        """Squared distances between the robots (n x n, ``grid.squared_distances``), or None for large n.
+
+        None when n x n exceeds ``grid.BRUTE_MAX_PAIRS``, where the grid
+        search replaces brute force. The contacts at the end of a step and the
+        sensing at the start of the next one look at the same poses, so the
+        matrix is kept until a pose changes (compared bit for bit, which also
+        catches poses changed in place).
+        """
+        x, y = self.robot_x, self.robot_y
+        n = x.size
+        if n == 0 or n * n > BRUTE_MAX_PAIRS:
+            return None
+        poses = x.tobytes() + y.tobytes()
+        if self._pair_d2 is not None and self._pair_d2[0] == poses:
+            return self._pair_d2[1]
+        d2 = squared_distances(x, y, x, y)
+        self._pair_d2 = (poses, d2)
+        return d2
 
     # ---------------------------------------------------------------- state
 

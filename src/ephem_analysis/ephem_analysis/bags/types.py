@@ -10,6 +10,7 @@ is stamped ``k * dt`` in nanoseconds (:func:`dt_ns_of`), the simulated time of
 from __future__ import annotations
 
 import functools
+import struct
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ __all__ = [
     "DEFAULT_DT",
     "INTERFACES",
     "TYPE_DATACLASSES",
+    "clock_cdr",
     "dt_ns_of",
     "from_ros",
     "msg_dir",
@@ -138,6 +140,20 @@ def _field_plan(msgtype: str) -> list[tuple[str, str, Any]]:
         else:
             raise BagError(f"{msgtype}.{name}: field type not supported by the bag writer")
     return plan
+
+
+# A /clock message is 4 bytes of CDR header (little endian) and builtin_interfaces/Time
+# (int32 sec, uint32 nanosec). It is the one message of every step, and rosbags' generic
+# path (message object, then serialize_cdr) costs about 10 µs for these 12 bytes, a few % of
+# a 50-robot step; tests/analysis/test_bag_writer_fast.py checks the bytes against rosbags'.
+_CDR_LE = b"\x00\x01\x00\x00"
+_TIME = struct.Struct("<iI")
+
+
+def clock_cdr(step: int, dt_ns: int) -> bytes:
+    """The CDR bytes of the ``rosgraph_msgs/msg/Clock`` of ``step``, exactly as rosbags serialises it."""
+    sec, nanosec = divmod(int(step) * dt_ns, 1_000_000_000)
+    return _CDR_LE + _TIME.pack(sec, nanosec)  # struct.error beyond int32 seconds, as rosbags
 
 
 def to_ros(message: Any, dt_ns: int) -> tuple[str, Any]:

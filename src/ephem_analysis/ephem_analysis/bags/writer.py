@@ -50,7 +50,7 @@ import signal
 import sqlite3
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +59,7 @@ import yaml
 from ephem_core.errors import BagError
 
 from ephem_analysis.bags.provenance import custom_data_for
-from ephem_analysis.bags.types import dt_ns_of, to_ros, typestore
+from ephem_analysis.bags.types import CLOCK_TYPE, clock_cdr, dt_ns_of, to_ros, typestore
 
 __all__ = ["PARTIAL_FILE", "BagWriter", "storage_plugin"]
 
@@ -169,12 +169,41 @@ class BagWriter:
     # -- writing -----------------------------------------------------------
     def write(self, topic: str, step: int, message: Any) -> None:
         """Record ``message`` (an ephem dataclass, or the int step on ``/clock``) of step ``step``."""
-        msgtype, ros = to_ros(message, self.dt_ns)
+        msgtype, data = self._serialise(topic, message)
+        self.write_serialized(topic, msgtype, step, data)
+
+    def write_step(self, step: int, records: Sequence[tuple[str, Any]]) -> None:
+        """Record a step's ``(topic, message)`` pairs, in order: ``write`` for each, in one go.
+
+        The engine hands over each step this way: the signals are held back
+        and the lock taken once per step instead of once per message (two
+        ``pthread_sigmask`` system calls each), which is most of what a
+        message cost the writer beyond rosbags' own work.
+        """
+        serialised = [(topic, *self._serialise(topic, message)) for topic, message in records]
+        blocked = _block_signals()
+        self._local.depth = getattr(self._local, "depth", 0) + 1
         try:
-            data = typestore().serialize_cdr(ros, msgtype)
+            with self._lock:
+                for topic, msgtype, data in serialised:
+                    self._write_locked(topic, msgtype, int(step), data)
+        finally:
+            self._local.depth -= 1
+            _restore_signals(blocked)
+        if self._close_requested:
+            self.close()
+
+    def _serialise(self, topic: str, message: Any) -> tuple[str, bytes | memoryview]:
+        if type(message) is int:  # the /clock step: its 12 bytes directly (types.clock_cdr says why)
+            msgtype, ros = CLOCK_TYPE, None
+        else:
+            msgtype, ros = to_ros(message, self.dt_ns)
+        try:
+            if ros is None:
+                return msgtype, clock_cdr(message, self.dt_ns)
+            return msgtype, typestore().serialize_cdr(ros, msgtype)
         except Exception as error:  # noqa: BLE001  (rosbags raises several types)
             raise BagError(f"{self.path}: cannot serialise {msgtype} on {topic}: {error}") from None
-        self.write_serialized(topic, msgtype, step, data)
 
     def write_serialized(self, topic: str, msgtype: str, step: int, data: bytes | memoryview) -> None:
         """Record an already CDR-serialised message (e.g. from an rclpy ``raw=True`` subscription)."""
