@@ -45,11 +45,11 @@ typestore()  # once per process, as in a sweep's worker: not part of a trial
 config, condition, trial, iterations = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 spec = load_experiment(config).spec(condition, trial, iterations)
 with tempfile.TemporaryDirectory() as folder:
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with BagWriter(Path(folder) / "bag", spec.to_dict()) as writer:
         rows = run_trial(spec, sinks=[writer])
-    seconds = time.perf_counter() - start
-print(json.dumps({"seconds": seconds, "last_row": rows[-1]}))
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
+print(json.dumps({"seconds": seconds, "cpu": cpu, "last_row": rows[-1]}))
 """
 
 
@@ -66,8 +66,8 @@ def one_trial(args: tuple[int, int, str]) -> float:
     return time.perf_counter() - start
 
 
-def trial_in(checkout: Path, condition: str, iterations: int) -> tuple[float, dict[str, float]]:
-    """(seconds, last metrics row) of one trial run by ``checkout``'s code in a fresh process."""
+def trial_in(checkout: Path, condition: str, iterations: int) -> tuple[float, float, dict[str, float]]:
+    """(wall seconds, CPU seconds, last metrics row) of one trial run by ``checkout``'s code in a fresh process."""
     paths = [str(checkout / "src" / package) for package in PACKAGES]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths + [os.environ.get("PYTHONPATH", "")]))
     done = subprocess.run([sys.executable, "-c", TRIAL, str(ROOT / "config" / "study.yaml"), condition, "0",
@@ -75,36 +75,46 @@ def trial_in(checkout: Path, condition: str, iterations: int) -> tuple[float, di
     if done.returncode != 0:
         raise SystemExit(f"error: the trial in {checkout} failed:\n{done.stderr.strip()}")
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    return result["seconds"], result["last_row"]
+    return result["seconds"], result["cpu"], result["last_row"]
 
 
 def compare(baseline: Path, conditions: list[str], iterations: int, rounds: int) -> None:
     codes = {"baseline": baseline, "this": ROOT}
-    times: dict[str, dict[str, list[float]]] = {code: {c: [] for c in conditions} for code in codes}
+    # per code, per condition: (wall, CPU) seconds per iteration of each round
+    times: dict[str, dict[str, list[tuple[float, float]]]] = {code: {c: [] for c in conditions} for code in codes}
+    loads = [os.getloadavg()[0]]
     for round_ in range(rounds):
         for condition in conditions:
             order = list(codes) if round_ % 2 == 0 else list(reversed(codes))
             rows = {}
             for code in order:
-                seconds, rows[code] = trial_in(codes[code], condition, iterations)
-                times[code][condition].append(seconds / iterations)
+                wall, cpu, rows[code] = trial_in(codes[code], condition, iterations)
+                times[code][condition].append((wall / iterations, cpu / iterations))
             if rows["baseline"] != rows["this"]:
                 raise SystemExit(f"error: {condition}: the two codes' metrics differ:\n{rows}")
-    print(f"{iterations} iterations per trial, {rounds} rounds, load average {os.getloadavg()[0]:.1f} at the end")
-    print("| condition | baseline ms/it | this ms/it | speed-up |")
-    print("|---|---|---|---|")
-    means = {}
+        loads.append(os.getloadavg()[0])
+    print(f"{iterations} iterations per trial, {rounds} rounds; load average (1 min) "
+          f"{min(loads):.1f}-{max(loads):.1f} during the run")
+    print("| condition | baseline ms/it (CPU) | this ms/it (CPU) | speed-up wall | speed-up CPU |")
+    print("|---|---|---|---|---|")
+    best = {code: {c: (min(w for w, _ in times[code][c]), min(u for _, u in times[code][c])) for c in conditions}
+            for code in codes}
+    for condition in conditions + ["mean"]:
+        if condition == "mean":
+            b = tuple(statistics.fmean(best["baseline"][c][k] for c in conditions) for k in (0, 1))
+            t = tuple(statistics.fmean(best["this"][c][k] for c in conditions) for k in (0, 1))
+        else:
+            b, t = best["baseline"][condition], best["this"][condition]
+        print(f"| {condition} | {b[0] * 1e3:.3f} ({b[1] * 1e3:.3f}) | {t[0] * 1e3:.3f} ({t[1] * 1e3:.3f}) | "
+              f"{b[0] / t[0]:.2f}x | {b[1] / t[1]:.2f}x |")
+        if condition == "mean":
+            means = {"baseline": b, "this": t}
+    print("(the quickest of the rounds; wall and, in brackets, the trial process's CPU time; "
+          "metrics of the two codes equal in every trial)")
     for code in codes:
-        means[code] = statistics.fmean(min(times[code][c]) for c in conditions)
-    for condition in conditions:
-        base, this = min(times["baseline"][condition]), min(times["this"][condition])
-        print(f"| {condition} | {base * 1e3:.3f} | {this * 1e3:.3f} | {base / this:.2f}x |")
-    print(f"| mean | {means['baseline'] * 1e3:.3f} | {means['this'] * 1e3:.3f} | "
-          f"{means['baseline'] / means['this']:.2f}x |")
-    print("(ms/it: the quickest of the rounds; metrics of the two codes equal in every trial)")
-    for code in codes:
-        print(f"study extrapolated with {code}: --jobs 1 {STUDY_STEPS * means[code] / 60:.1f} min, "
-              f"--jobs 2 {STUDY_STEPS * means[code] / 2 / 60:.1f} min if two processes gave 2x")
+        wall, cpu = means[code]
+        print(f"study (110 x 20000 iterations) extrapolated with {code}: --jobs 1 {STUDY_STEPS * wall / 60:.1f} min; "
+              f"CPU {STUDY_STEPS * cpu / 60:.1f} min, so --jobs 2 >= {STUDY_STEPS * cpu / 2 / 60:.1f} min on 2 cores")
 
 
 def main() -> int:

@@ -230,23 +230,19 @@ class Brain:
                 self._prune(colour)
                 self.counts["forgotten"] += 1
                 states.append(self.state(step, "forget", colour))
-        learning.expire(self, step, states)
-        learning.release_finished(self, step, states)
+        if learning.buffer is not None or learning.borrowed:  # else both have nothing to do
+            learning.expire(self, step, states)
+            learning.release_finished(self, step, states)
 
         ctx.reset_command()
         # A tick from a steady state (idle, or carrying to the zone) into the same
         # one changes no status: only its effects are applied (ephem_agent.steady).
-        steady = self.steady
-        state = steady.state(obs, ctx)
-        replayed = False
+        replayed = self.steady.advance(obs, ctx, replay=not self.py_trees_tick)
         if self.py_trees_tick:
             for _ in self.tree.root.tick():
                 pass
-        else:
-            replayed = steady.replay(state, ctx)
-            if not replayed:
-                fast_tick.tick(self.tree.root)
-        steady.last = state
+        elif not replayed:
+            fast_tick.tick(self.tree.root)
         if not replayed and self.handlers:  # a replayed tick left every status as it was
             self.running = {c for c, h in self.handlers.items() if h.status is Status.RUNNING}
         for colour in ctx.sensed:

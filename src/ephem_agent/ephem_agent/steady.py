@@ -70,9 +70,19 @@ class SteadyTicks:
         canonical = all(d is not None for d in found.values())
         self.deliverers = {c: d for c, d in found.items() if d is not None} if canonical else None
 
+    def advance(self, obs: Observation, ctx: RobotContext, replay: bool = True) -> bool:
+        """Note the steady state this step's tick ends in; replay the tick if it can be (``replay``).
+
+        True when the tick was replayed; False when the caller must tick the tree.
+        """
+        state = self.state(obs, ctx)
+        replayed = replay and self.replay(state, ctx)
+        self.last = state
+        return replayed
+
     def state(self, obs: Observation, ctx: RobotContext) -> int | None:
         """The steady state this step's tick will end in, or None if it is none of them."""
-        if obs.target_colours or ctx.avoid_rest != 0 or robot_too_close(obs, self.avoid_distance):
+        if obs.target_colours or ctx.avoid_rest != 0 or (obs.robot_xy and robot_too_close(obs, self.avoid_distance)):
             return None
         if obs.carrying == NO_TARGET:
             return IDLE

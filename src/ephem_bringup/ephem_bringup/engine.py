@@ -154,10 +154,12 @@ def run_trial(
                 # Every list in heard is in canonical order already: the brain need not sort it again.
                 command, sent, states = brain.step(observation, messages, ordered=True)
                 commands.append(command)
-                for state in states:
-                    metrics.knowledge_state(state)
-                    emit((knowledge_topic[brain.name], state))
-                outbox += sent
+                if states:
+                    for state in states:
+                        metrics.knowledge_state(state)
+                        emit((knowledge_topic[brain.name], state))
+                if sent:
+                    outbox += sent
             for message in outbox:
                 metrics.knowledge_message(message)
                 emit((message_topic(message), message))

@@ -68,7 +68,6 @@ class ObservationBatch:
 
     def observations(self, indices: Sequence[int] | None = None) -> list[Observation]:
         """The observations of robots ``indices`` (default: all), as the brains receive them."""
-        n = self.n_robots
         pose = self.pose.tolist() if hasattr(self.pose, "tolist") else list(self.pose)
         carrying = _plain(self.carrying)
         colour = _plain(self.carrying_colour)
@@ -78,8 +77,13 @@ class ObservationBatch:
         step, expected = int(self.step), int(self.knowledge_expected)
         sent = _plain(self.knowledge_sent)  # one list, shared: no brain changes it
         xs, ys, ths = pose[0::3], pose[1::3], pose[2::3]
+        if indices is None:  # every robot: one zip instead of ten indexings per robot (run every step inproc)
+            return [Observation(step, expected, x, y, th, c, cc, t_ids[a:b], t_col[a:b], t_xy[2 * a:2 * b],
+                                r_xy[2 * ra:2 * rb], sent)
+                    for x, y, th, c, cc, a, b, ra, rb in zip(xs, ys, ths, carrying, colour, t_off, t_off[1:],
+                                                             r_off, r_off[1:])]
         out = []
-        for i in range(n) if indices is None else indices:
+        for i in indices:
             a, b = t_off[i], t_off[i + 1]
             ra, rb = r_off[i], r_off[i + 1]
             out.append(Observation(step, expected, xs[i], ys[i], ths[i], carrying[i], colour[i], t_ids[a:b],

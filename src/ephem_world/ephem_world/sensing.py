@@ -38,9 +38,10 @@ def sense(world: World, step: int, knowledge_expected: int) -> ObservationBatch:
         rn = query_radius(rx, ry, rx, ry, c.sensing_range, exclude_self=True)
 
     carrying = world.carrying
-    held = carrying >= 0
-    colour_of_held = np.full(n, NO_COLOUR, dtype=np.int64)
-    colour_of_held[held] = world.target_colour[carrying[held]]
+    if world.n_targets:  # a free robot's -1 reads the last target's colour, which where() discards
+        colour_of_held = np.where(carrying >= 0, world.target_colour[carrying], NO_COLOUR)
+    else:
+        colour_of_held = np.full(n, NO_COLOUR, dtype=np.int64)
     # int64 throughout: the ROS conversion narrows to the message's types
     # (batch_convert); inproc reads the arrays as they are.
     return ObservationBatch(

@@ -101,6 +101,8 @@ FREE, CARRIED, DELIVERED = 0, 1, 2
 
 _TWO_PI = 2.0 * math.pi
 _IDLE = (0.0, 0.0, float(ACTION_NONE), float(NO_TARGET))
+_NOBODY = np.zeros(0, dtype=np.int64)  # no robot index (read only)
+_NOBODY.flags.writeable = False
 
 
 def _clip(values: np.ndarray, low: float, high: float) -> np.ndarray:
@@ -139,7 +141,9 @@ class World:
         self.carrying = np.full(n, NO_TARGET, dtype=np.int64)
 
         self._delivered = np.zeros(4, dtype=np.int64)
-        self._present = np.ones(n, dtype=bool)
+        self._everyone = np.ones(n, dtype=bool)  # `present` of a step with every command given
+        self._everyone.flags.writeable = False
+        self._present = self._everyone.copy()
         self._pair_d2: tuple[bytes, np.ndarray] | None = None  # robot_distances' cache: (poses, matrix)
         self._contacts = self._contact_keys()
 
@@ -235,31 +239,44 @@ class World:
         events: list[WorldEvent] = []
 
         # One flat list: numpy reads it 3-4 times faster than a list of 4-tuples (same values).
+        # Below, the common case (everyone present, finite speeds, no pick or drop) skips
+        # what would find nothing: at N = 50 numpy's per-call cost is most of the step.
         flat: list[float] = []
+        missing = 0
         for command in commands:
-            flat += _IDLE if command is None else (command.linear, command.angular, command.action,
-                                                   command.target_id)
+            if command is None:
+                flat += _IDLE
+                missing += 1
+            else:
+                flat += (command.linear, command.angular, command.action, command.target_id)
         cmd = np.array(flat, dtype=np.float64).reshape(n, 4)
-        present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
-        finite = np.isfinite(cmd[:, :2])
-        lin = np.where(finite[:, 0], cmd[:, 0], 0.0)
-        ang = np.where(finite[:, 1], cmd[:, 1], 0.0)
+        if missing:
+            present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
+        else:
+            present = self._everyone
+        lin, ang = cmd[:, 0], cmd[:, 1]
+        if not np.isfinite(cmd[:, :2]).all():
+            finite = np.isfinite(cmd[:, :2])
+            lin = np.where(finite[:, 0], lin, 0.0)
+            ang = np.where(finite[:, 1], ang, 0.0)
         action = cmd[:, 2]
         want = cmd[:, 3]
 
         # (0) presence transitions
-        changed = (present != self._present).nonzero()[0]
-        for i in changed.tolist():
-            kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
-            events.append(WorldEvent(step, kind, robot=i))
-        self._present = present
+        if present is not self._present:
+            changed = (present != self._present).nonzero()[0]
+            for i in changed.tolist():
+                kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
+                events.append(WorldEvent(step, kind, robot=i))
+            self._present = present
 
         rx, ry = self.robot_x, self.robot_y
         carrying = self.carrying
         status = self.target_status
 
         # (1) drops and deliveries
-        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0]
+        acting = bool(action.any())  # ACTION_NONE is 0: without a pick or a drop, phases 1 and 2 do nothing
+        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0] if acting else _NOBODY
         if droppers.size:
             tids = carrying[droppers]
             cols = self.target_colour[tids]
@@ -278,7 +295,9 @@ class World:
 
         # (2) picks, lowest robot index wins a contested target
         nt = self.n_targets
-        pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)).nonzero()[0]
+        pickers = _NOBODY
+        if acting:
+            pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)).nonzero()[0]
         if pickers.size:
             tg = want[pickers].astype(np.int64)
             dx = rx[pickers] - self.target_x[tg]
