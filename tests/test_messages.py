@@ -30,7 +30,8 @@ def test_dataclass_has_every_field_of_its_msg(msg):
     cls = getattr(core, msg, None) or getattr(batch, msg)  # the batch transport's in ephem_core.batch
     expected: list[str] = []
     for name in msg_field_names(MSG_DIR / f"{msg}.msg"):
-        expected += RENAMED.get((msg, name), (name,))
+        if name != "mac":  # the wire's authentication code: ROS shell only (ephem_core.ros.auth)
+            expected += RENAMED.get((msg, name), (name,))
     assert sorted(f.name for f in dataclasses.fields(cls)) == sorted(expected)
 
 

@@ -45,6 +45,19 @@ robot_2 stamped k + 1 and k + 2 (slot pre-fill); a KnowledgeState of
 robot_0 with ``grafted`` 2^32 - 1; a WorldEvent DELIVERY of an already
 delivered target (100 of them once); and a ``/clock`` at 10^6 s.
 
+``first`` (issue 15, items 6 and 8: what only the trial key refuses) sends,
+at every ``/clock`` step k from step 1 on, well-formed messages that arrive
+before the genuine ones and pass every check but the authentication code:
+knowledge responses and queries claiming each robot, stamped k and k + 1
+(the slots the robots fill next: before the key, the first one won its
+slot and the genuine message was refused as a repeat); a ``CommandBatch``
+for robot_8 of step k, as its agents process would send it, with
+``knowledge_sent`` 4N (every robot then waited for messages nobody sent)
+or 0 (the genuine messages of the step were then dropped as not
+announced); an ``ObservationBatch`` for step k + 1 (the agents processes
+took it, and the genuine one was a repeat); a ``KnowledgeState`` of
+robot_0 one graft ahead; a ``WorldEvent`` PICKUP.
+
 ``race`` is the perfectly timed spoof the protocol cannot refuse (run the
 responder in a process of its own, see test_hostile): for every genuine
 query it hears, it answers at once as the last robot (the M robot of the
@@ -134,6 +147,8 @@ class Rogue:
         self.raced = -1
         if mode == "forge":
             self.forge_setup()
+        elif mode == "first":
+            self.first_setup()
 
     # ------------------------------------------------------------ listening
 
@@ -148,6 +163,8 @@ class Rogue:
             self.race(self.step)
         elif fresh and self.mode == "forge":
             self.forge_step()
+        elif fresh and self.mode == "first":
+            self.first_step()
         elif fresh and self.per_step > 0:
             self.flood_step()
         if not self.listening:
@@ -171,7 +188,7 @@ class Rogue:
         self.heard += 1
         if self.mode == "race":
             self.race_answer(message)
-        else:  # echo: same (sender, step, seq), poisoned content
+        elif self.mode != "first":  # echo: same (sender, step, seq), poisoned content
             echo = KnowledgeQuery(step=message.step, seq=message.seq, query_id=message.query_id + 7,
                                   asker=message.asker, x=-1234.5, y=0.0, colour=(message.colour + 1) % 4)
             self.publish("echo", echo)
@@ -184,7 +201,7 @@ class Rogue:
         if query is not None and query.query_id == message.query_id and message.subtree.startswith("ephem/1 seq(sense"):
             if message.x != query.x or message.y != query.y:  # a genuine answer (not one of ours) closed it
                 del self.open_queries[message.asker]
-        if self.mode != "race":
+        if self.mode not in ("race", "first"):
             echo = KnowledgeResponse(step=message.step, seq=message.seq, query_id=message.query_id,
                                      responder=message.responder, asker=message.asker, x=-1234.5, y=0.0,
                                      colour=message.colour, subtree=MALFORMED[3])
@@ -363,6 +380,49 @@ class Rogue:
             self.pub_clock.publish(clock)
             self.sent["forged_clock"] = self.sent.get("forged_clock", 0) + 1
 
+    def first_setup(self) -> None:
+        from ephem_interfaces.msg import CommandBatch, KnowledgeState, ObservationBatch, WorldEvent
+
+        self.first_types = (CommandBatch, KnowledgeState, ObservationBatch, WorldEvent)
+        self.pub_commands = self.node.create_publisher(CommandBatch, "/world/commands", qos.BATCH)
+        self.pub_observations = self.node.create_publisher(ObservationBatch, "/world/observations", qos.BATCH)
+        self.pub_state = self.node.create_publisher(KnowledgeState, "/robot_0/knowledge", qos.RECORDED)
+        self.pub_event = self.node.create_publisher(WorldEvent, "/world/events", qos.RECORDED)
+
+    def count(self, category: str, n: int = 1) -> None:
+        self.sent[category] = self.sent.get(category, 0) + n
+
+    def first_step(self) -> None:
+        """``first`` mode: well-formed forgeries for steps k and k + 1, before the genuine messages."""
+        CommandBatch, KnowledgeState, ObservationBatch, WorldEvent = self.first_types
+        k, n = self.step, self.robots
+        if k < 1:
+            return
+        for ahead in (0, 1):  # the slots of the step the robots send next, and the one after
+            for j, sender in enumerate(self.names):
+                asker = self.names[(j + 1) % n]
+                self.publish("prefill", self.response(k + ahead, 1, sender, valid_subtree(j), asker, j % 4,
+                                                      query_id=1 + k % 3))
+                self.publish("prefill", KnowledgeQuery(step=k + ahead, seq=2, query_id=k, asker=sender, x=-1234.5,
+                                                       y=1.0, colour=(j + 1) % 4))
+        robot = min(8, n - 1)
+        host = f"agents_{n // 2}_{n - 1}" if robot >= n // 2 else f"agents_0_{n // 2 - 1}"
+        self.pub_commands.publish(CommandBatch(step=k, host=host, robots=[robot], linear=[0.7], angular=[0.0],
+                                               action=[0], target_id=[-1],
+                                               knowledge_sent=[4 * n if k % 2 else 0]))
+        self.count("forged_command_batch")
+        batch = ObservationBatch(step=k + 1, knowledge_expected=0, knowledge_sent=[0] * n, pose=[1.0] * (3 * n),
+                                 carrying=[-1] * n, carrying_colour=[255] * n, target_offsets=[0] * (n + 1),
+                                 robot_offsets=[0] * (n + 1))
+        self.pub_observations.publish(batch)
+        self.count("forged_observation_batch")
+        self.pub_state.publish(KnowledgeState(step=k, robot="robot_0", kind="I", learned_at=[k, -1, -1, -1],
+                                              event="graft", event_colour=0, learned_mask=1, grafted=1,
+                                              learned_direct=1))
+        self.count("forged_state")
+        self.pub_event.publish(WorldEvent(step=k, kind=1, robot=0, other=-1, target=k % 50, colour=0))
+        self.count("forged_event")
+
     def flood_step(self) -> None:
         """Per-step mode: the quota for the step just announced (from step 1 on, see ``tick``)."""
         if self.step < 1:
@@ -389,7 +449,7 @@ class Rogue:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robots", type=int, required=True, help="robots in the trial (names to spoof)")
-    parser.add_argument("--mode", choices=("flood", "race", "forge"), default="flood")
+    parser.add_argument("--mode", choices=("flood", "race", "forge", "first"), default="flood")
     parser.add_argument("--per-step", type=int, default=0,
                         help="flood messages per /clock step heard (0: flood at --rate per second instead)")
     parser.add_argument("--big-every-steps", type=int, default=0,

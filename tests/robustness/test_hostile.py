@@ -118,7 +118,7 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
         "transport: message stamped outside the current steps",
         "transport: repeated sender and sequence number",
         "transport: not announced for its step (unknown sequence number)",
-        "transport: subtree string longer than the codec's limit",
+        "transport: message larger than the codec's limit",  # the 1 MB strings: refused before deserialising
     }
     assert expected <= set(reasons), reasons
     assert not [r for r in reasons if not r.startswith("transport:")], reasons  # none reached a brain
@@ -215,6 +215,7 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     rows = result.rows
     assert len(rows) == len(clean_rows) and result.complete
     assert not result.clean and result.verdict.status == "perturbed"
+    assert result.verdict.authentication == "unauthenticated"  # started by hand without a trial key
     reasons = " | ".join(result.verdict.reasons)
     for topic in ("/robot_*/observation", "/robot_*/command", "/robot_*/knowledge", "/world/events", "/clock"):
         assert f"a publisher of an unexpected node on {topic}" in reasons, reasons
@@ -235,3 +236,70 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stdout + done.stderr
     print(f"\nROGUE forge: sent {sent['sent']}; verdict: {reasons}")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ros_domain, processes, tmp_path):
+    """Items 6 and 8: what passes every check but the authentication code, sent before the genuine message.
+
+    Before the trial key a pre-filled knowledge slot (stamped with the step
+    the robots send next) won it and the genuine message was refused as a
+    repeat; a forged command batch for robot_8 arriving first was taken (with
+    ``knowledge_sent`` 4N every robot waited for messages nobody sent); a
+    forged observation batch for the next step was taken by every agents
+    process. With the key (the trial's processes have it, the rogue does
+    not) every one is refused before it is deserialised: the honest results
+    equal the clean inproc run, and the trial is still marked perturbed,
+    since a foreign node published (which is true).
+    """
+    from ephem_core.trial_key import BAD_MAC, KEY_ENV, key_text, new_key
+
+    spec, clean_rows, clean = inproc(DEMO, "demo")
+    n = len(spec.kinds)
+    bag = tmp_path / "bag"
+    keyless = {name: value for name, value in ros_domain.env.items() if name != KEY_ENV}
+    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(n), "--mode", "first"], env=keyless)
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30"),
+                        agents_extra=("--barrier-timeout", "30"), env=dict(keyless, **{KEY_ENV: key_text(new_key())}))
+    world = trial.world.finish("world", 180)
+    sent = rogue_result(rogue)
+    if sent.get("total", 0) == 0:
+        pytest.skip("the trial ended before the rogue heard its first /clock (a race the rogue lost)")
+    finish_trial(trial, 10)
+    messages = bag_messages(bag)
+    result = read_bag(bag)
+    # 1. Nothing changed: the honest results equal the clean inproc run of the same seed.
+    assert result.complete and len(result.rows) == len(clean_rows)
+    assert without(result.rows) == without(clean_rows)
+    assert honest_states(messages) == honest_states(clean)
+    assert knowledge_messages(messages) == knowledge_messages(clean)  # no forgery recorded, none lost
+    # 2. Every forgery refused, by its reason, before anything else looked at it.
+    reasons = Counter(m.reason for m in events_of(messages, "reject"))
+    assert set(reasons) == {BAD_MAC}, reasons  # the robots: knowledge and observation batches
+    verdict = result.verdict
+    foreign = verdict.counts["foreign"]
+    steps = sent["last_step"]  # the rogue forged at every step 1..last_step it heard
+    prefill = 4 * n * steps  # responses and queries claiming each robot, for steps k and k + 1
+    assert sent["sent"]["prefill"] == prefill and sent["sent"]["forged_command_batch"] == steps, sent
+    # The recorder refused every forged knowledge message, state and event (reliable: each reached it).
+    assert foreign[f"/knowledge/response: {BAD_MAC}"] == prefill // 2, foreign
+    assert foreign[f"/knowledge/query: {BAD_MAC}"] == prefill // 2, foreign
+    assert foreign[f"/robot_0/knowledge: {BAD_MAC}"] == sent["sent"]["forged_state"], foreign
+    assert foreign[f"/world/events: {BAD_MAC}"] == sent["sent"]["forged_event"], foreign
+    # Every robot refused every forged knowledge message and observation batch that reached it before its
+    # last step (what arrived after a robot's last knowledge state is counted but never published).
+    by_robots = verdict.counts["refused_by_robots"][BAD_MAC]
+    assert by_robots >= (4 * n + 1) * n * (steps - 2), (by_robots, steps)
+    # The world refused the forged command batches (the key, not the range: knowledge_sent 4N is in range).
+    assert f'"{BAD_MAC}": ' in world, world[-2000:]
+    refused_by_world = json.loads(world.split("refused commands: ", 1)[1].splitlines()[0])
+    assert refused_by_world == {BAD_MAC: sent["sent"]["forged_command_batch"]}, refused_by_world
+    # 3. Still marked: a node that is not the trial's published on its topics.
+    assert verdict.status == "perturbed" and verdict.authentication == "authenticated", verdict
+    text = " | ".join(verdict.reasons)
+    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge"):
+        assert f"a publisher of an unexpected node on {topic}" in text, text
+    print(f"\nROGUE first (keyless): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "
+          f"({dict(reasons)} events); "
+          f"by the recorder {foreign}; by the world {refused_by_world}")

@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from ephem_interfaces import msg as ros
 
 from ephem_core.ros import convert
-from ephem_core.ros import graph, qos
+from ephem_core.ros import auth, graph, qos
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
@@ -41,7 +41,8 @@ MAX_MESSAGES_PER_STEP = 100_000
 class AgentNode(Node):
     def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: int = 0, clock_of: Node | None = None,
-                 send_command: Callable[[int, Command], None] | None = None):
+                 send_command: Callable[[int, Command], None] | None = None, key: bytes | None = None,
+                 size_limits: tuple[int, int] | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -77,17 +78,22 @@ class AgentNode(Node):
         # hands this robot its observation and sends its command with the others'.
         self.index = index
         self.send_command = send_command
+        # The trial key (ephem_core.trial_key): what this robot publishes is signed, what it reads is
+        # checked (size, then code) before it is deserialised; None: unauthenticated.
+        self.key = key
+        query_limit, response_limit = size_limits or auth.knowledge_size_limits(settings.robot_names)
         self.pub_command = None
         if send_command is None:  # --transport per-robot
-            self.pub_command = self.create_publisher(ros.Command, topics.command(name), qos.STEP)
-        self.pub_query = self.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
-        self.pub_response = self.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
-        self.pub_state = self.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
-        self.pub_latest = self.create_publisher(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
+            self.pub_command = self.signed(ros.Command, topics.command(name), qos.STEP)
+        self.pub_query = self.signed(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
+        self.pub_response = self.signed(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
+        self.pub_state = self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
+        self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        self.sub_query = self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self.on_query, qos.KNOWLEDGE)
-        self.sub_response = self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
-                                                     qos.KNOWLEDGE)
+        self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
+                                                   qos.KNOWLEDGE, key, self.brain.refuse, query_limit)
+        self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
+                                                      qos.KNOWLEDGE, key, self.brain.refuse, response_limit)
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
@@ -104,6 +110,9 @@ class AgentNode(Node):
         self.recorder = int(recorder)
         self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
+
+    def signed(self, msg_type, topic: str, profile) -> auth.SignedPublisher:
+        return auth.SignedPublisher(self.create_publisher(msg_type, topic, profile), self.key)
 
     def connected(self) -> bool:
         """Every reader of what this robot publishes is matched, and so is every robot's writer it reads.
@@ -130,8 +139,8 @@ class AgentNode(Node):
             self.destroy_timer(self.ready_timer)
             self.ready = True
             if self.pub_command is not None:
-                self.create_subscription(ros.Observation, topics.observation(self.get_name()), self.on_observation,
-                                         qos.STEP)
+                auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
+                                          self.on_observation, qos.STEP, self.key, self.brain.refuse)
 
     # -------------------------------------------------------------- callbacks
 

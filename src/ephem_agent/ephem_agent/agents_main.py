@@ -17,6 +17,7 @@ import time
 from ephem_core.cli import (BARRIER_TIMEOUT, DRAIN_MAX, add_transport_argument, add_trial_arguments, load_trial,
                             positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
+from ephem_core import trial_key
 from ephem_core.seeding import robot_seeds
 
 
@@ -63,6 +64,9 @@ def main(argv: list[str]) -> int:
     positive_seconds(args.barrier_timeout, "--barrier-timeout")
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
+    key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
+    if key is None:
+        print(f"agents: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_core.ros.graph import TrialEndWatch
@@ -71,13 +75,15 @@ def main(argv: list[str]) -> int:
 
     seeds = robot_seeds(spec.seed, len(spec.kinds))
     ros_spin.init("agents", ros_args)
-    host = AgentsHost(indices, len(spec.kinds)) if args.transport == "batch" else None
+    from ephem_core.ros import auth
+
+    limits = auth.knowledge_size_limits(spec.robot_names)
+    host = AgentsHost(indices, len(spec.kinds), key) if args.transport == "batch" else None
     send = host.send_command if host is not None else None
 
     def robot(i: int, clock_of=None) -> AgentNode:
         return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0,
-                         clock_of=clock_of,
-                         send_command=send)
+                         clock_of=clock_of, send_command=send, key=key, size_limits=limits)
 
     first = robot(indices[0])
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]

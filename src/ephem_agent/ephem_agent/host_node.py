@@ -18,7 +18,7 @@ from rclpy.node import Node
 from ephem_core import topics, validation
 from ephem_core.batch import CommandBatch
 from ephem_core.messages import Command
-from ephem_core.ros import batch_convert, qos
+from ephem_core.ros import auth, batch_convert, qos
 from ephem_interfaces import msg as ros
 
 __all__ = ["AgentsHost", "host_name"]
@@ -32,7 +32,7 @@ def host_name(indices: list[int]) -> str:
 
 
 class AgentsHost(Node):
-    def __init__(self, indices: list[int], n_robots: int):
+    def __init__(self, indices: list[int], n_robots: int, key: bytes | None = None):
         super().__init__(host_name(indices), start_parameter_services=False)
         self.indices = list(indices)
         self.n_robots = n_robots
@@ -40,8 +40,10 @@ class AgentsHost(Node):
         self.started = False
         self.step = -1
         self.commands: dict[int, Command] = {}
-        self.pub = self.create_publisher(ros.CommandBatch, topics.COMMANDS, qos.BATCH)
-        self.sub = self.create_subscription(ros.ObservationBatch, topics.OBSERVATIONS, self.on_batch, qos.BATCH)
+        # Signed with the trial key, and the world's batches checked before they are deserialised.
+        self.pub = auth.SignedPublisher(self.create_publisher(ros.CommandBatch, topics.COMMANDS, qos.BATCH), key)
+        self.sub = auth.checked_subscription(self, ros.ObservationBatch, topics.OBSERVATIONS, self.on_batch,
+                                             qos.BATCH, key, self.refuse)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.hello_timer = self.create_timer(HELLO_PERIOD, self.on_hello_timer, clock=steady)
         # One barrier timer for all robots of the process, not one each: 50
@@ -82,6 +84,12 @@ class AgentsHost(Node):
         for robot in self.robots:
             if robot.pending is not None:
                 robot.on_barrier_timer()
+
+    def refuse(self, reason: str) -> None:
+        """A batch refused before it was read (a bad code): every robot of the process counts it."""
+        self.rejected += 1
+        for robot in self.robots:
+            robot.brain.refuse(reason)
 
     def on_batch(self, message: ros.ObservationBatch) -> None:
         if not self.robots or not all(robot.ready for robot in self.robots):

@@ -195,6 +195,8 @@ def group_conditions(results: Sequence[TrialResult], include_perturbed: bool = F
             continue
         seen[key] = result
         why = "; ".join(result.verdict.reasons)
+        if result.verdict.authentication == "unauthenticated":
+            why += "; unauthenticated (recorded without a trial key: docs/robustness.md)"
         if not result.complete:
             notes.append(f"{result.path}: incomplete ({result.steps} of {result.spec.get('iterations')} steps held "
                          f"from step 0; {why}): its per-trial CSV is written, it is left out of the condition "

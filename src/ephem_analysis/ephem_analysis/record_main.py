@@ -20,6 +20,7 @@ import sys
 
 from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, load_trial, output_path, run_main, split_ros_args
 from ephem_core.errors import ConfigError
+from ephem_core import trial_key
 
 
 def main(argv: list[str]) -> int:
@@ -35,6 +36,9 @@ def main(argv: list[str]) -> int:
         raise ConfigError(f"--flush-every: must be an integer > 0, got {args.flush_every}")
     output_path(args.out)
     spec = load_trial(args)
+    key = trial_key.key_from_env()  # None: unauthenticated, and the bag says so (docs/robustness.md)
+    if key is None:
+        print(f"record: no {trial_key.KEY_ENV}: recording unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bags import BagWriter
@@ -45,7 +49,7 @@ def main(argv: list[str]) -> int:
     signalled = 0
     try:
         ros_spin.init("record", ros_args)
-        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period)
+        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key)
         print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         signalled = ros_spin.spin([node], done=lambda: node.failed is not None or node.end.ended is not None,
@@ -62,7 +66,7 @@ def main(argv: list[str]) -> int:
         writer.close()
     if node.failed is not None:
         raise node.failed
-    print(f"recorded {node.messages} messages to {args.out}; trial {verdict.status}"
+    print(f"recorded {node.messages} messages to {args.out}; trial {verdict.status} ({verdict.authentication})"
           + (": " + "; ".join(verdict.reasons) if verdict.reasons else ""), file=sys.stderr, flush=True)
     if node.end.ended is None:
         return 128 + signalled if signalled else EXIT_NOT_CLEAN

@@ -15,6 +15,13 @@ of the trial: a publisher whose node is not the expected one (the world for
 ``/robot_i/knowledge`` and its command, a robot for ``/knowledge/*``), or a
 second one of the same name, marks the trial perturbed (node names are what
 the graph offers without DDS security: docs/robustness.md).
+
+With the trial key (``ephem_core.trial_key``) every recorded message except
+``/clock`` is taken as raw bytes and checked before it is deserialised: a
+knowledge message larger than a genuine one can be, or one whose
+authentication code is not the trial's, is not written but counted
+(``<topic>: transport: bad or missing authentication code``), which marks
+the trial perturbed. Without a key the bag says ``unauthenticated``.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 
 from ephem_core.integrity import TrialAudit
 from ephem_core.messages import KnowledgeState, sender_of
-from ephem_core.ros import convert, graph
+from ephem_core.ros import auth, convert, graph
 from ephem_core.ros import qos
 from ephem_core import topics
 from ephem_interfaces import msg as ros
@@ -39,7 +46,7 @@ CLOCK = topics.recorded(topics.CLOCK)
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float, iterations: int | None = None,
-                 state_period: int = 100):
+                 state_period: int = 100, key: bytes | None = None):
         super().__init__(graph.RECORDER)
         self.writer = writer
         self.dt_ns = int(round(dt * 1e9))
@@ -47,26 +54,24 @@ class RecordNode(Node):
         self.robots = set(robot_names)
         self.iterations = iterations if iterations is not None else 2**62
         self.audit = TrialAudit(self.iterations, robot_names, state_period)
+        self.audit.authentication = "authenticated" if key is not None else "unauthenticated"
+        self.key = key
+        query_limit, response_limit = auth.knowledge_size_limits(robot_names)
         self.messages = 0
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.end = graph.TrialEndWatch(self, self.iterations)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
-        self.create_subscription(ros.KnowledgeQuery, topics.QUERY, self._make(topics.QUERY, convert.query_from_ros),
-                                 qos.KNOWLEDGE)
-        self.create_subscription(ros.KnowledgeResponse, topics.RESPONSE,
-                                 self._make(topics.RESPONSE, convert.response_from_ros), qos.KNOWLEDGE)
-        self.create_subscription(ros.WorldEvent, topics.EVENTS, self._make(topics.EVENTS, convert.event_from_ros),
-                                 qos.RECORDED)
-        self.create_subscription(ros.WorldState, topics.STATE, self._make(topics.STATE, convert.world_state_from_ros),
-                                 qos.RECORDED)
+        self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit)
+        self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE, response_limit)
+        self.record(ros.WorldEvent, topics.EVENTS, convert.event_from_ros, qos.RECORDED)
+        self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED)
         self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
                          topics.QUERY: self.robots, topics.RESPONSE: self.robots}
         for name in robot_names:
             topic = topics.knowledge(name)
             self.expected[topic] = {name}
-            self.create_subscription(ros.KnowledgeState, topic, self._make(topic, convert.state_from_ros),
-                                     qos.RECORDED)
+            self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED)
         # Not recorded, but watched: who may publish the lockstep's own topics.
         self.expected[topics.STATUS] = {graph.WORLD}
         self.expected[topics.OBSERVATIONS] = {graph.WORLD}
@@ -76,6 +81,16 @@ class RecordNode(Node):
             self.expected[topics.command(name)] = {name}
         self.foreign_publishers: set[tuple[str, str]] = set()
         self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
+
+    def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None) -> None:
+        """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising."""
+        shown = topics.recorded(topic)
+
+        def refuse(reason: str) -> None:
+            self.audit.refuse_foreign(f"{shown}: {reason}")
+
+        auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key, refuse,
+                                  max_size)
 
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace

@@ -35,6 +35,7 @@ from typing import IO
 
 from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
                             add_trial_arguments, load_trial, output_path, positive_seconds, run_main, set_arguments)
+from ephem_core import trial_key
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
@@ -237,6 +238,9 @@ def run_trial_ros(
     check_domain_id(domain_id)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # A fresh key per trial, for every child and no one else (in the environment: a command line shows in
+    # `ps`): what a process without it publishes is refused (ephem_core.trial_key, docs/robustness.md).
+    env[trial_key.KEY_ENV] = trial_key.key_text(trial_key.new_key())
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
     logs.mkdir(parents=True, exist_ok=True)
     common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]

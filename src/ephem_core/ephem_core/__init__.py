@@ -5,8 +5,9 @@ package that imports the ROS client library. The public API is its modules:
 errors, domain (colours, robot kinds), messages (one dataclass per .msg),
 batch (the batch transport's messages), config, arena, seeding, topics, cli,
 palette, domain_ids, lazy, integrity (is a recorded trial clean), validation
-(checks of what comes off the wire), and ros.
+(checks of what comes off the wire), trial_key (the per-trial key and the
+messages' authentication code), and ros.
 """
 
 __all__ = ["arena", "batch", "cli", "config", "domain", "domain_ids", "errors", "integrity", "lazy", "messages",
-           "palette", "ros", "seeding", "topics", "validation"]
+           "palette", "ros", "seeding", "topics", "trial_key", "validation"]

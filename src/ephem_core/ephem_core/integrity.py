@@ -64,6 +64,10 @@ class Verdict:
     perturbed: bool
     reasons: list[str] = field(default_factory=list)
     counts: dict[str, Any] = field(default_factory=dict)
+    # "authenticated" (every message checked against the trial key), "unauthenticated" (a
+    # ROS trial without a key: foreign messages were caught only by the checks), "" (not known:
+    # an inproc trial, a bag from before the key, or a recovered one).
+    authentication: str = ""
 
     @property
     def clean(self) -> bool:
@@ -74,13 +78,16 @@ class Verdict:
         return "clean" if self.clean else ("incomplete" if not self.complete else "perturbed")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "complete": self.complete, "perturbed": self.perturbed,
-                "reasons": list(self.reasons), "counts": dict(self.counts)}
+        out = {"status": self.status, "complete": self.complete, "perturbed": self.perturbed,
+               "reasons": list(self.reasons), "counts": dict(self.counts)}
+        if self.authentication:
+            out["authentication"] = self.authentication
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Verdict:
         return cls(bool(data.get("complete")), bool(data.get("perturbed")), [str(r) for r in data.get("reasons", [])],
-                   dict(data.get("counts", {})))
+                   dict(data.get("counts", {})), str(data.get("authentication", "")))
 
 
 class TrialAudit:
@@ -101,6 +108,7 @@ class TrialAudit:
         self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
         self.end: dict[str, int] | None = None  # the world's announcement, if heard
         self.interrupted = ""  # how the recording was stopped before the end, if it was
+        self.authentication = ""  # Verdict.authentication, as the live recorder knew it
 
     # -------------------------------------------------------------- feeding
 
@@ -208,7 +216,7 @@ class TrialAudit:
             perturbed_reasons.append(f"foreign messages in the recording: {sum(foreign.values())} ("
                                      + "; ".join(f"{r}: {n}" for r, n in top) + ")")
             counts["foreign"] = dict(sorted(foreign.items()))
-        return Verdict(complete, bool(perturbed_reasons), reasons + perturbed_reasons, counts)
+        return Verdict(complete, bool(perturbed_reasons), reasons + perturbed_reasons, counts, self.authentication)
 
 
 def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
@@ -225,9 +233,11 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
         for reason in recorded.reasons:
             if reason.startswith("interrupted: "):
                 audit.interrupted = reason.removeprefix("interrupted: ")
+        audit.authentication = recorded.authentication
     verdict = audit.verdict()
     if recorded is not None:
         late = [r for r in recorded.reasons if r.startswith("incomplete: the world never announced")]
         if late:
-            verdict = Verdict(False, verdict.perturbed, late + verdict.reasons, verdict.counts)
+            verdict = Verdict(False, verdict.perturbed, late + verdict.reasons, verdict.counts,
+                              verdict.authentication)
     return verdict

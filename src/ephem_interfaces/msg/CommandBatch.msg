@@ -3,6 +3,7 @@
 
 uint32 READY=4294967295     # `step` of the hello an agents process repeats until step 0
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
 string host                 # the agents process's node name, e.g. "agents_0_24"
 uint32[] robots             # robot indices

@@ -7,6 +7,7 @@ uint8 GREEN=1
 uint8 YELLOW=2
 uint8 BLUE=3
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step        # lockstep iteration in which the query was sent
 uint32 seq         # sender's number for this message within its step: 1..n
 uint32 query_id    # per-asker query counter; (asker, query_id) is unique

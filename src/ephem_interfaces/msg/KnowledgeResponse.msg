@@ -2,6 +2,7 @@
 # (grammar: docs/stringbt.md). Broadcast on /knowledge/response; the asker
 # grafts the first valid one in canonical order, others may eavesdrop.
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step        # lockstep iteration in which the response was sent
 uint32 seq         # sender's number for this message within its step: 1..n
 uint32 query_id    # the query answered

@@ -1,6 +1,7 @@
 # A robot's knowledge, published on /robot_<i>/knowledge whenever it changes.
 # Bit c of a mask is colour c (KnowledgeQuery.RED..BLUE).
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
 string robot
 string kind                 # I, M, R, G, Y or B

@@ -1,6 +1,7 @@
 # What the world tells robot i at the start of step `step` (world -> /robot_<i>/observation).
 # Flat primitive arrays, not nested messages: see docs/interfaces.md.
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
 uint32 knowledge_expected   # knowledge messages sent by all robots in step-1 (lockstep barrier)
 uint32[] knowledge_sent     # per robot (by index): messages it sent in step-1, numbered seq 1..n

@@ -3,6 +3,7 @@
 # Robot i's targets are entries target_offsets[i] .. target_offsets[i+1]-1 of the target
 # arrays, its neighbours entries robot_offsets[i] .. robot_offsets[i+1]-1 of robot_xy's pairs.
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
 uint32 knowledge_expected   # knowledge messages sent by all robots in step-1 (lockstep barrier)
 uint32[] knowledge_sent     # per robot (by index): messages it sent in step-1, numbered seq 1..n

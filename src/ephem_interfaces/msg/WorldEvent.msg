@@ -7,6 +7,7 @@ uint8 ROBOT_MISSING=4
 uint8 ROBOT_REJOINED=5
 uint8 DROP=6
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
 uint8 kind
 int32 robot        # robot index, -1 for none

@@ -1,5 +1,6 @@
 # Snapshot of the arena every K steps (world -> /world/state).
 
+uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
 float64[] robot_pose        # x0, y0, theta0, x1, ... [m, m, rad]
 int32[] carrying            # per robot: carried target id, -1 when free

@@ -13,7 +13,10 @@
   topics have a reader per robot (graph introspection, which needs simple
   discovery or a super client).
 
-Both hand the commands that arrive together to ``on_commands([(robot index, Command), ...])``.
+Both hand the commands that arrive together to ``on_commands([(robot index, Command), ...])``,
+sign what they publish with the trial key and check what they read before
+deserialising it (``ephem_core.ros.auth``); a refused message goes to
+``refuse(reason)``.
 """
 
 from __future__ import annotations
@@ -26,21 +29,24 @@ from rclpy.node import Node
 from ephem_core import topics
 from ephem_core.batch import ObservationBatch
 from ephem_core.messages import Command
-from ephem_core.ros import batch_convert, convert, qos
+from ephem_core.ros import auth, batch_convert, convert, qos
 from ephem_interfaces import msg as ros
 
 __all__ = ["BatchTransport", "PerRobotTransport", "make_transport"]
 
 OnCommands = Callable[[list[tuple[int, Command]]], None]
+Refuse = Callable[[str], None]
 
 
 class BatchTransport:
-    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int):
+    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int,
+                 key: bytes | None = None, refuse: Refuse = lambda reason: None):
         self.node = node
         self.n = len(names)
         self.on_commands = on_commands
-        self.pub = node.create_publisher(ros.ObservationBatch, topics.OBSERVATIONS, qos.BATCH)
-        node.create_subscription(ros.CommandBatch, topics.COMMANDS, self.on_batch, qos.BATCH)
+        self.pub = auth.SignedPublisher(node.create_publisher(ros.ObservationBatch, topics.OBSERVATIONS, qos.BATCH),
+                                        key)
+        auth.checked_subscription(node, ros.CommandBatch, topics.COMMANDS, self.on_batch, qos.BATCH, key, refuse)
         self.announced: set[int] = set()
         self.hosts: set[str] = set()
         self.complaints: set[str] = set()
@@ -74,12 +80,14 @@ class BatchTransport:
 
 
 class PerRobotTransport:
-    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int):
+    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int,
+                 key: bytes | None = None, refuse: Refuse = lambda reason: None):
         self.node = node
         self.listeners = listeners
-        self.pubs = [node.create_publisher(ros.Observation, topics.observation(name), qos.STEP) for name in names]
-        self.subs = [node.create_subscription(ros.Command, topics.command(name), self._callback(i, on_commands),
-                                              qos.STEP) for i, name in enumerate(names)]
+        self.pubs = [auth.SignedPublisher(node.create_publisher(ros.Observation, topics.observation(name), qos.STEP),
+                                          key) for name in names]
+        self.subs = [auth.checked_subscription(node, ros.Command, topics.command(name), self._callback(i, on_commands),
+                                               qos.STEP, key, refuse) for i, name in enumerate(names)]
 
     @staticmethod
     def _callback(index: int, on_commands: OnCommands):
@@ -102,6 +110,7 @@ class PerRobotTransport:
             publisher.publish(convert.observation_to_ros(observation))
 
 
-def make_transport(kind: str, node: Node, names: list[str], on_commands: OnCommands,
-                   listeners: int) -> BatchTransport | PerRobotTransport:
-    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_commands, listeners)
+def make_transport(kind: str, node: Node, names: list[str], on_commands: OnCommands, listeners: int,
+                   key: bytes | None = None, refuse: Refuse = lambda reason: None) -> BatchTransport | PerRobotTransport:
+    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_commands, listeners, key,
+                                                                          refuse)

@@ -9,10 +9,12 @@ Runs the trial in lockstep with the robots and exits when it is done
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ephem_core.cli import (COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
                             positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
+from ephem_core import trial_key
 
 
 def main(argv: list[str]) -> int:
@@ -36,6 +38,9 @@ def main(argv: list[str]) -> int:
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
     spec = load_trial(args)
+    key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
+    if key is None:
+        print(f"world: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_world.world_node import WorldNode
@@ -43,7 +48,7 @@ def main(argv: list[str]) -> int:
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
     node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
-                     transport=args.transport)
+                     transport=args.transport, key=key)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")

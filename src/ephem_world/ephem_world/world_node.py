@@ -13,6 +13,7 @@ Lockstep (docs/lockstep.md), step k:
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 
@@ -23,7 +24,7 @@ from std_msgs.msg import String
 
 from ephem_core.ros import convert
 from ephem_core.cli import COMMAND_TIMEOUT, DRAIN_MAX, TRANSPORTS
-from ephem_core.ros import graph, qos
+from ephem_core.ros import auth, graph, qos
 from ephem_core.ros.params import declare_read_only
 from ephem_core import topics
 from ephem_core import validation
@@ -47,6 +48,7 @@ class WorldNode(Node):
         progress_every: int = 1000,
         recorders: int = 1,
         transport: str = TRANSPORTS[0],
+        key: bytes | None = None,
     ):
         super().__init__("world")
         declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
@@ -62,12 +64,14 @@ class WorldNode(Node):
         self.dt_ns = int(round(spec.world.dt * 1e9))
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos.RECORDED)
-        self.pub_events = self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED)
-        self.pub_state = self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED)
+        # Signed with the trial key (ephem_core.trial_key; None: unauthenticated), as are the observations.
+        self.pub_events = auth.SignedPublisher(self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED), key)
+        self.pub_state = auth.SignedPublisher(self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED), key)
         self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         listeners = self.n + (recorders if wait_for_recorder else 0)
-        self.transport = make_transport(transport, self, self.names, self.on_commands, listeners)
+        self.refused: dict[str, int] = {}  # commands refused, by reason
+        self.transport = make_transport(transport, self, self.names, self.on_commands, listeners, key, self.refuse)
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
@@ -81,7 +85,6 @@ class WorldNode(Node):
         self.timeouts = 0  # robots declared missing: each makes the run depart from lockstep
         self.failed = ""
         self.said_waiting = False
-        self.refused: dict[str, int] = {}  # commands refused, by reason
         self.create_timer(0.02, self.on_timer)
 
     # -------------------------------------------------------------- start-up
@@ -165,9 +168,7 @@ class WorldNode(Node):
             return False  # late, duplicate or after the end
         problem = validation.command_problem(command, self.step, self.n)
         if problem:  # e.g. knowledge_sent=1000 would make every robot wait for messages nobody sent
-            self.refused[problem] = self.refused.get(problem, 0) + 1
-            if self.refused[problem] == 1:
-                self.get_logger().warning(f"refused a command for {self.names[index]}: {problem}")
+            self.refuse(problem, f" for {self.names[index]}")
             return False
         self.commands[index] = command
         if self.missing[index]:
@@ -177,6 +178,12 @@ class WorldNode(Node):
             return self.nobody_present
         self.waiting_for -= 1
         return self.waiting_for == 0
+
+    def refuse(self, reason: str, whose: str = "") -> None:
+        """A command (or command batch) refused: counted by reason, logged once per reason."""
+        self.refused[reason] = self.refused.get(reason, 0) + 1
+        if self.refused[reason] == 1:
+            self.get_logger().warning(f"refused a command{whose}: {reason}")
 
     def end_step(self) -> None:
         step = self.step
@@ -208,6 +215,8 @@ class WorldNode(Node):
             self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",
                   file=sys.stderr, flush=True)
+            if self.refused:
+                print(f"refused commands: {json.dumps(self.refused, sort_keys=True)}", file=sys.stderr, flush=True)
             self.announce_end(step + 1)
             return
         self.begin_step(step + 1, sent)

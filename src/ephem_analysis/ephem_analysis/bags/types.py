@@ -18,6 +18,7 @@ import numpy as np
 
 from ephem_core.config.world import DT
 from ephem_core.errors import BagError
+from ephem_core.trial_key import MAC_SIZE
 from ephem_core.messages import (
     Command,
     KnowledgeQuery,
@@ -98,6 +99,11 @@ def msg_dir() -> Path:
     )
 
 
+# The wire's authentication code (ephem_core.trial_key): the first field of every ephem message,
+# zeros in a bag (a bag recorded before it has no such field and reads the same).
+MAC_FIELD = "mac"
+
+
 @functools.lru_cache(maxsize=1)
 def typestore() -> Any:
     """The Jazzy typestore plus every ephem_interfaces message (cached per process)."""
@@ -151,7 +157,9 @@ def to_ros(message: Any, dt_ns: int) -> tuple[str, Any]:
     values: dict[str, Any] = {}
     try:
         for name, how, dtype in _field_plan(msgtype):
-            if how == "base":
+            if name == MAC_FIELD:  # checked by the recorder, never stored: the same bag from both backends
+                values[name] = np.zeros(MAC_SIZE, dtype=dtype)
+            elif how == "base":
                 values[name] = getattr(message, name)
             elif how == "array":
                 values[name] = np.asarray(getattr(message, name), dtype=dtype)

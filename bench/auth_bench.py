@@ -1,0 +1,120 @@
+"""What signing costs on the lockstep's hot path: typed publish against serialise + sign + publish bytes.
+
+Per agents process and step the batch transport publishes one
+``CommandBatch`` and reads one ``ObservationBatch``; the world publishes one
+``ObservationBatch`` and reads one ``CommandBatch`` per agents process; each
+robot publishes its few knowledge messages. This times, side by side in one
+process and interleaved round by round (so other jobs on the machine
+disturb both alike), for real messages of the study's 50-robot trial:
+
+* publish: ``publisher.publish(message)`` (rclpy serialises in C) against
+  ``SignedPublisher.publish(message)`` (``serialize_message``, pad, BLAKE2b,
+  ``publisher.publish(bytes)``), each publisher with a matched subscription
+  (not spun: DDS still delivers into its history);
+* read: ``deserialize_message`` alone against the size + code check and
+  then ``deserialize_message`` (what a checked raw subscription adds to what
+  rclpy does for a typed one).
+
+Prints microseconds per message (median of the rounds) and the ratios.
+
+Run: ``source scripts/env.sh && python bench/auth_bench.py [--rounds 30] [--count 200]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+
+def messages(config: Path, condition: str) -> dict[str, object]:
+    from ephem_core.batch import CommandBatch
+    from ephem_core.config.experiment import load_experiment
+    from ephem_core.messages import Command, KnowledgeResponse
+    from ephem_core.ros import batch_convert, convert
+    from ephem_world.lockstep import WorldRunner
+
+    spec = load_experiment(config).spec(condition)
+    runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered)
+    n = len(spec.kinds)
+    runner.sense(0, 0)
+    runner.end(0, [Command(0, 0.5, 0.1, 0, -1, 0)] * n)
+    batch = runner.sense(1, 3)
+    batch.knowledge_sent = [0] * n
+    half = list(range(n // 2))
+    commands = CommandBatch.of(1, "agents_0_24", half, [Command(1, 0.5, 0.1, 0, -1, 1) for _ in half])
+    subtree = "ephem/1 seq(sense(colour=R),sel(deliver(colour=R,radius=0.75,x=1.5,y=1.5),fetch(colour=R,reach=0.25)))"
+    return {
+        f"ObservationBatch ({n} robots)": batch_convert.observation_batch_to_ros(batch),
+        f"CommandBatch ({len(half)} robots)": batch_convert.command_batch_to_ros(commands),
+        "KnowledgeResponse": convert.response_to_ros(KnowledgeResponse(1, 1, 3, "robot_49", "robot_3", 1.0, 2.0, 0,
+                                                                       subtree)),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", type=Path, default=Path(__file__).resolve().parents[1] / "config" / "study.yaml")
+    parser.add_argument("--condition", default="T5K")
+    parser.add_argument("--rounds", type=int, default=30)
+    parser.add_argument("--count", type=int, default=200, help="messages per round and way")
+    args = parser.parse_args()
+
+    import rclpy
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from ephem_core import trial_key
+    from ephem_core.domain_ids import pick_free, try_lock
+    from ephem_core.ros import auth
+    from ephem_core.ros.qos import reliable
+
+    key = trial_key.new_key()
+    domain = pick_free()
+    lock = try_lock(domain)  # held to the end: no test or trial lands on this domain meanwhile
+    if True:
+        rclpy.init(args=["auth_bench"], domain_id=domain)
+        node = rclpy.create_node("auth_bench")
+        reader = rclpy.create_node("auth_bench_reader")
+        profile = reliable(16)
+        print(f"{'message':28} {'bytes':>7} {'typed µs':>9} {'signed µs':>9} {'ratio':>6} {'deser µs':>9} "
+              f"{'check+deser µs':>14} {'ratio':>6}")
+        for label, message in messages(args.config, args.condition).items():
+            msg_type = type(message)
+            topic = f"/bench/{msg_type.__name__}"
+            typed = node.create_publisher(msg_type, topic + "_typed", profile)
+            signed = auth.SignedPublisher(node.create_publisher(msg_type, topic + "_signed", profile), key)
+            for name in ("_typed", "_signed"):
+                reader.create_subscription(msg_type, topic + name, lambda m: None, profile, raw=True)
+            deadline = time.monotonic() + 10
+            while (typed.get_subscription_count() < 1 or signed.get_subscription_count() < 1) \
+                    and time.monotonic() < deadline:
+                time.sleep(0.05)
+            data = trial_key.sign(key, signed.topic, serialize_message(message))
+            costs: dict[str, list[float]] = {"typed": [], "signed": [], "deser": [], "check": []}
+            for _ in range(args.rounds):
+                for way, run in (("typed", lambda: typed.publish(message)), ("signed", lambda: signed.publish(message)),
+                                 ("deser", lambda: deserialize_message(data, msg_type)),
+                                 ("check", lambda: (trial_key.problem(key, signed.topic, data, 1 << 20),
+                                                    deserialize_message(data, msg_type)))):
+                    start = time.perf_counter()
+                    for _ in range(args.count):
+                        run()
+                    costs[way].append((time.perf_counter() - start) / args.count * 1e6)
+            med = {way: statistics.median(values) for way, values in costs.items()}
+            print(f"{label:28} {len(data):7d} {med['typed']:9.1f} {med['signed']:9.1f} "
+                  f"{med['signed'] / med['typed']:6.2f} {med['deser']:9.1f} {med['check']:14.1f} "
+                  f"{med['check'] / med['deser']:6.2f}")
+        node.destroy_node()
+        reader.destroy_node()
+        rclpy.try_shutdown()
+    if lock is not None:
+        import os
+
+        os.close(lock)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""Agents' memory under a flood of 1 MB knowledge messages (issue 15, item 11), against a clean run.
+
+Starts a real trial by hand (two agents processes and the world, with a
+trial key, no recorder), waits for its first ``/clock``, then publishes
+``--count`` knowledge responses whose subtree is a 1 MB string, back to
+back at full rate, on ``/knowledge/response`` (a keyless rogue: each is
+refused by its size before it is deserialised). Every agents process's RSS
+is sampled every 0.1 s from ``/proc/<pid>/status``; the same trial runs
+again without the flood. Prints, per run and process, the RSS at the first
+``/clock`` and the peak growth over it, and the flood's rate.
+
+Run: ``source scripts/env.sh && nice -n 10 python bench/flood_bench.py [--count 1500] [--iterations 6000]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIG = "ephem/1 seq(" + "x" * (1 << 20) + ")"
+
+
+def rss_kb(pid: int) -> int:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+class Sampler(threading.Thread):
+    def __init__(self, pids: list[int]):
+        super().__init__(daemon=True)
+        self.pids = pids
+        self.peak = {pid: 0 for pid in pids}
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            for pid in self.pids:
+                self.peak[pid] = max(self.peak[pid], rss_kb(pid))
+            time.sleep(0.1)
+
+
+def run(config: Path, condition: str, iterations: int, count: int, env: dict[str, str]) -> dict[str, object]:
+    """One trial; with ``count`` > 0 the flood. Returns RSS figures (kB) and the flood's rate."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from ephem_core.ros import qos
+    from ephem_interfaces.msg import KnowledgeResponse
+
+    common = ["--config", str(config), "--condition", condition, "--iterations", str(iterations)]
+    module = [sys.executable, "-m"]
+    agents = [subprocess.Popen(module + ["ephem_agent.agents_main", *common, "--robots", robots,
+                                         "--barrier-timeout", "60"], env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL) for robots in ("0-4", "5-9")]
+    world = subprocess.Popen(module + ["ephem_world.world_main", *common, "--command-timeout", "60"], env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("flood")
+    heard = {"clock": False}
+    node.create_subscription(Clock, "/clock", lambda m: heard.update(clock=True), qos.RECORDED)
+    publisher = node.create_publisher(KnowledgeResponse, "/knowledge/response", qos.KNOWLEDGE)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    pids = [a.pid for a in agents]
+    try:
+        deadline = time.monotonic() + 120
+        while not heard["clock"] and time.monotonic() < deadline and world.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+        before = {pid: rss_kb(pid) for pid in pids}
+        sampler = Sampler(pids)
+        sampler.start()
+        start = time.monotonic()
+        message = KnowledgeResponse(step=1, seq=1, query_id=1, responder="robot_0", asker="robot_9", x=1.0, y=1.0,
+                                    colour=0, subtree=BIG)
+        for _ in range(count):
+            publisher.publish(message)
+        seconds = time.monotonic() - start
+        flood_done_step = world.poll() is None
+        world.wait(600)
+        for process in agents:
+            process.wait(60)
+        sampler.stop.set()
+        sampler.join()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for process in [world, *agents]:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    return {"before": before, "growth": {pid: sampler.peak[pid] - before[pid] for pid in pids},
+            "seconds": seconds, "rate": count / seconds if seconds > 0 else 0.0, "during_trial": flood_done_step,
+            "world": world.returncode}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", type=Path, default=ROOT / "config" / "demo.yaml")
+    parser.add_argument("--condition", default="demo")
+    parser.add_argument("--iterations", type=int, default=6000)
+    parser.add_argument("--count", type=int, default=1500, help="1 MB messages in the flood")
+    args = parser.parse_args()
+    from ephem_core import trial_key
+    from ephem_core.domain_ids import pick_free, try_lock
+
+    domain = pick_free()
+    lock = try_lock(domain)  # held to the end: no test or trial lands on this domain meanwhile
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               **{trial_key.KEY_ENV: trial_key.key_text(trial_key.new_key())})
+    try:
+        results = {"clean": run(args.config, args.condition, args.iterations, 0, env),
+                   "flood": run(args.config, args.condition, args.iterations, args.count, env)}
+    finally:
+        if lock is not None:
+            os.close(lock)
+    for name, result in results.items():
+        before = list(result["before"].values())
+        growth = list(result["growth"].values())
+        extra = (f"; {args.count} x 1 MB in {result['seconds']:.1f} s ({result['rate']:.0f} msg/s), "
+                 f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name == "flood" else "")
+        print(f"{name:5}: agents RSS at the first /clock {before} kB, peak growth {growth} kB; "
+              f"world exit {result['world']}{extra}")
+    clean = max(results["clean"]["growth"].values())
+    flood = max(results["flood"]["growth"].values())
+    print(f"largest growth: flood {flood / 1024:.0f} MB, clean {clean / 1024:.0f} MB, "
+          f"difference {(flood - clean) / 1024:.0f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Signed publishers and checked raw subscriptions: the trial key on the wire (ephem_core.trial_key).
+
+A publisher serialises the message (its ``mac`` zero), patches the code in
+and publishes the bytes (rclpy publishes serialised bytes as they are); a
+subscription takes raw bytes, refuses them by size, then by code, and only
+then deserialises, so a forged or oversized message never becomes a Python
+object. Without a key, messages are published as they are and only the
+size is checked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.subscription import Subscription
+
+from ephem_core.trial_key import UNREADABLE, padded, problem, sign
+from ephem_core.validation import MAX_SUBTREE
+from ephem_interfaces import msg as ros
+
+__all__ = ["SignedPublisher", "checked_subscription", "size_limit", "knowledge_size_limits"]
+
+
+def size_limit(largest: Iterable[Any]) -> int:
+    """The serialised size of the largest message that can be genuine (one example per shape)."""
+    return max(len(padded(serialize_message(message))) for message in largest)  # as on the wire
+
+
+def knowledge_size_limits(robot_names: Iterable[str], subtree_chars: int = MAX_SUBTREE) -> tuple[int, int]:
+    """(query, response): the serialised size of the largest genuine one (issue 15, item 11).
+
+    The longest robot name as asker and responder, and a subtree of the
+    codec's limit (ASCII: a canonical subtree string is): anything larger
+    is refused before it is deserialised (a 1 MB string never becomes a
+    Python object). CDR's fixed fields and padding come from rclpy itself.
+    """
+    longest = max(robot_names, key=len)
+    query = ros.KnowledgeQuery(asker=longest)
+    response = ros.KnowledgeResponse(responder=longest, asker=longest, subtree="x" * subtree_chars)
+    return size_limit([query]), size_limit([response])
+
+
+class SignedPublisher:
+    """A publisher that signs what it publishes (with a key), or publishes the message as is (without).
+
+    Anything else (``get_subscription_count``, ``wait_for_all_acked``, ...)
+    is the wrapped publisher's.
+    """
+
+    def __init__(self, publisher: Publisher, key: bytes | None):
+        self.publisher = publisher
+        self.key = key
+        self.topic = publisher.topic_name.encode()  # resolved: the same on both ends of the trial
+
+    def publish(self, message: Any) -> None:
+        if self.key is None:
+            self.publisher.publish(message)
+        else:
+            self.publisher.publish(sign(self.key, self.topic, serialize_message(message)))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.publisher, name)
+
+
+def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
+                         qos_profile: QoSProfile, key: bytes | None, refuse: Callable[[str], None],
+                         max_size: int | None = None) -> Subscription:
+    """Subscribe to raw bytes: size, code (with a key), then deserialise and hand ``callback`` the message.
+
+    ``refuse(reason)`` gets every refusal, before anything is deserialised.
+    """
+    names: dict[str, bytes] = {}
+
+    def on_raw(data: bytes) -> None:
+        reason = problem(key, names["topic"], data, max_size)
+        if not reason:
+            try:
+                message = deserialize_message(data, msg_type)
+            except Exception:  # noqa: BLE001  rclpy raises several types for bad CDR
+                reason = UNREADABLE
+        if reason:
+            refuse(reason)
+            return
+        callback(message)
+
+    subscription = node.create_subscription(msg_type, topic, on_raw, qos_profile, raw=True)
+    names["topic"] = subscription.topic_name.encode()
+    return subscription
