@@ -16,8 +16,13 @@ disturb both alike), for real messages of the study's 50-robot trial:
   rclpy does for a typed one).
 
 Prints microseconds per message (median of the rounds) and the ratios.
+With ``--trials K`` it also runs the demo trial (10 robots, two agents
+processes, the batch transport, no recorder) K times with a trial key and K
+times without (unauthenticated: typed publishing), alternately, and prints
+the world's iterations per second of each and the ratio of the medians:
+what the codes cost a whole lockstep step.
 
-Run: ``source scripts/env.sh && python bench/auth_bench.py [--rounds 30] [--count 200]``
+Run: ``source scripts/env.sh && python bench/auth_bench.py [--rounds 30] [--count 200] [--trials 3]``
 """
 
 from __future__ import annotations
@@ -54,12 +59,33 @@ def messages(config: Path, condition: str) -> dict[str, object]:
     }
 
 
+def trial_rate(config: Path, condition: str, iterations: int, env: dict[str, str]) -> float:
+    """Iterations per second the world reports for one hand-started trial."""
+    import re
+    import subprocess
+
+    common = ["--config", str(config), "--condition", condition, "--iterations", str(iterations)]
+    agents = [subprocess.Popen([sys.executable, "-m", "ephem_agent.agents_main", *common, "--robots", group],
+                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+              for group in ("0-4", "5-9")]
+    world = subprocess.run([sys.executable, "-m", "ephem_world.world_main", *common], env=env,
+                           capture_output=True, text=True, timeout=600)
+    for process in agents:
+        process.wait(60)
+    found = re.search(r"finished \d+ iterations in [0-9.]+ s, ([0-9.]+) it/s", world.stderr)
+    if found is None:
+        raise SystemExit(f"the trial did not finish: {world.stderr[-500:]}")
+    return float(found.group(1))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", type=Path, default=Path(__file__).resolve().parents[1] / "config" / "study.yaml")
     parser.add_argument("--condition", default="T5K")
     parser.add_argument("--rounds", type=int, default=30)
     parser.add_argument("--count", type=int, default=200, help="messages per round and way")
+    parser.add_argument("--trials", type=int, default=0, help="demo trials with and without a key (0: none)")
+    parser.add_argument("--trial-iterations", type=int, default=2000)
     args = parser.parse_args()
 
     import rclpy
@@ -109,6 +135,20 @@ def main() -> int:
         node.destroy_node()
         reader.destroy_node()
         rclpy.try_shutdown()
+    if args.trials:
+        import os
+
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        env.pop(trial_key.KEY_ENV, None)
+        demo = Path(__file__).resolve().parents[1] / "config" / "demo.yaml"
+        rates: dict[str, list[float]] = {"signed": [], "unsigned": []}
+        for _ in range(args.trials):
+            rates["signed"].append(trial_rate(demo, "demo", args.trial_iterations,
+                                              dict(env, **{trial_key.KEY_ENV: trial_key.key_text(key)})))
+            rates["unsigned"].append(trial_rate(demo, "demo", args.trial_iterations, env))
+        signed_rate, unsigned_rate = (statistics.median(rates[k]) for k in ("signed", "unsigned"))
+        print(f"demo trial, {args.trial_iterations} iterations: with a key {rates['signed']} it/s, without "
+              f"{rates['unsigned']} it/s; median ratio (with / without) {signed_rate / unsigned_rate:.3f}")
     if lock is not None:
         import os
 

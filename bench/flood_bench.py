@@ -50,7 +50,8 @@ class Sampler(threading.Thread):
             time.sleep(0.1)
 
 
-def run(config: Path, condition: str, iterations: int, count: int, env: dict[str, str]) -> dict[str, object]:
+def run(config: Path, condition: str, iterations: int, count: int, env: dict[str, str],
+        robots: int = 10) -> dict[str, object]:
     """One trial; with ``count`` > 0 the flood. Returns RSS figures (kB) and the flood's rate."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -61,9 +62,9 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
 
     common = ["--config", str(config), "--condition", condition, "--iterations", str(iterations)]
     module = [sys.executable, "-m"]
-    agents = [subprocess.Popen(module + ["ephem_agent.agents_main", *common, "--robots", robots,
+    agents = [subprocess.Popen(module + ["ephem_agent.agents_main", *common, "--robots", group,
                                          "--barrier-timeout", "60"], env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL) for robots in ("0-4", "5-9")]
+                               stderr=subprocess.DEVNULL) for group in ("0-4", "5-9")]
     world = subprocess.Popen(module + ["ephem_world.world_main", *common, "--command-timeout", "60"], env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
@@ -76,8 +77,12 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
     pids = [a.pid for a in agents]
     try:
         deadline = time.monotonic() + 120
-        while not heard["clock"] and time.monotonic() < deadline and world.poll() is None:
+        # The trial has begun, and this writer is matched to every robot's reader (a reliable
+        # writer drops, for a reader, what it published before the match).
+        while (not heard["clock"] or publisher.get_subscription_count() < robots) \
+                and time.monotonic() < deadline and world.poll() is None:
             executor.spin_once(timeout_sec=0.05)
+        matched = publisher.get_subscription_count()
         before = {pid: rss_kb(pid) for pid in pids}
         sampler = Sampler(pids)
         sampler.start()
@@ -102,7 +107,7 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
                 process.wait()
     return {"before": before, "growth": {pid: sampler.peak[pid] - before[pid] for pid in pids},
             "seconds": seconds, "rate": count / seconds if seconds > 0 else 0.0, "during_trial": flood_done_step,
-            "world": world.returncode}
+            "world": world.returncode, "matched": matched}
 
 
 def main() -> int:
@@ -128,7 +133,8 @@ def main() -> int:
     for name, result in results.items():
         before = list(result["before"].values())
         growth = list(result["growth"].values())
-        extra = (f"; {args.count} x 1 MB in {result['seconds']:.1f} s ({result['rate']:.0f} msg/s), "
+        extra = (f"; {args.count} x 1 MB in {result['seconds']:.1f} s ({result['rate']:.0f} msg/s) to "
+                 f"{result['matched']} readers, "
                  f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name == "flood" else "")
         print(f"{name:5}: agents RSS at the first /clock {before} kB, peak growth {growth} kB; "
               f"world exit {result['world']}{extra}")

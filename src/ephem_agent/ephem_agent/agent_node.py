@@ -90,10 +90,11 @@ class AgentNode(Node):
         self.pub_state = self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
+        readers = qos.knowledge_readers(len(settings.robot_names))  # bounds a flood's memory (qos.py)
         self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
-                                                   qos.KNOWLEDGE, key, self.brain.refuse, query_limit)
+                                                   readers, key, self.brain.refuse, query_limit)
         self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
-                                                      qos.KNOWLEDGE, key, self.brain.refuse, response_limit)
+                                                      readers, key, self.brain.refuse, response_limit)
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).

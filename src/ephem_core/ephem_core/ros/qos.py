@@ -11,6 +11,17 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 KNOWLEDGE_DEPTH = 4096
+# A robot's own knowledge readers (issue 15, item 11). Every message a flood
+# sends sits in every reader's history until its callback takes it, and a
+# history slot keeps the size of the largest sample it held: an agents
+# process's memory under a flood is depth x readers x message size (4096 x 5
+# x 1 MB was 4 GB). An honest reader holds at most the messages of two steps
+# (a robot takes every message of step k-1 before it steps, and the others
+# are at most one step ahead); the largest step measured held 29 messages (the
+# demo, 10 robots; 12 with 50 robots, 6 with 200: docs/robustness.md,
+# "Memory"). 16 per robot leaves that margin many times over.
+KNOWLEDGE_READER_PER_ROBOT = 16
+KNOWLEDGE_READER_MIN = 64
 
 
 def reliable(depth: int) -> QoSProfile:
@@ -23,6 +34,11 @@ STEP = reliable(16)  # observation, command: one message per step and robot
 # history is shared by its writers, so it holds a step of every process.
 BATCH = reliable(256)
 KNOWLEDGE = reliable(KNOWLEDGE_DEPTH)  # queries and responses of every robot
+
+
+def knowledge_readers(robots: int) -> QoSProfile:
+    """The QoS of a robot's own subscriptions to the knowledge topics, in a trial of ``robots`` robots."""
+    return reliable(min(KNOWLEDGE_DEPTH, max(KNOWLEDGE_READER_MIN, KNOWLEDGE_READER_PER_ROBOT * robots)))
 RECORDED = reliable(1024)  # knowledge states, events, world state, clock
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # /robot_<i>/tree
