@@ -116,3 +116,25 @@ def test_keys_from_the_environment():
         with pytest.raises(ConfigError, match=tk.KEY_ENV):
             tk.key_from_env({tk.KEY_ENV: bad})
     assert len(tk.new_key()) == 32 and tk.new_key() != tk.new_key()
+
+
+def test_the_verdict_says_whether_the_trial_was_authenticated():
+    from ephem_core.integrity import TrialAudit, Verdict, merge
+
+    live = TrialAudit(2, ["robot_0"], state_period=1)
+    live.authentication = "unauthenticated"
+    for step in (0, 1):
+        live.clock(step)
+        live.world_state(step)
+    recorded = Verdict.from_dict(live.verdict().to_dict())  # what the recorder writes into the bag
+    assert recorded.authentication == "unauthenticated" and recorded.clean
+    def reader() -> TrialAudit:  # what read_bag recomputes from the messages
+        audit = TrialAudit(2, ["robot_0"], state_period=1)
+        for step in (0, 1):
+            audit.clock(step)
+            audit.world_state(step)
+        return audit
+
+    assert merge(recorded, reader()).authentication == "unauthenticated"
+    assert merge(None, reader()).authentication == ""  # an inproc bag, or one from before the key
+    assert "authentication" not in reader().verdict().to_dict()

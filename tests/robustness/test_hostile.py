@@ -235,6 +235,8 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     done = subprocess.run(module("ephem_analysis.analyze", bag.parent, "--out", tmp_path / "analysis", "--quiet"),
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stdout + done.stderr
+    report = (tmp_path / "analysis" / "report.md").read_text()
+    assert "unauthenticated (recorded without a trial key" in report, report[-3000:]
     print(f"\nROGUE forge: sent {sent['sent']}; verdict: {reasons}")
 
 

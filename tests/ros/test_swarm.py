@@ -60,11 +60,14 @@ def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, trans
     spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", "--transport", transport,
                           *discovery, timeout=150)
     assert spec.iterations >= 2000 and len(spec.kinds) == 10
-    from_ros = read_bag(bag).rows
+    result = read_bag(bag)
+    from_ros = result.rows
     inproc = run_trial(spec)
     assert len(from_ros) == spec.iterations // 100 + 1
     assert from_ros == inproc
     assert inproc[-1]["grafted"] > 0 and inproc[-1]["delivered"] > 0  # a run where things happen
+    # swarm gave every part the trial's key: every message was signed and checked (docs/robustness.md).
+    assert result.verdict.authentication == "authenticated" and result.clean, result.verdict
 
 
 OPEN_WINDOW = """\
