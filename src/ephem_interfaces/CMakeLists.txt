@@ -19,6 +19,7 @@ set(msg_files
   "msg/KnowledgeState.msg"
   "msg/WorldEvent.msg"
   "msg/WorldState.msg"
+  "msg/PeerAck.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -1,60 +1,76 @@
 """A hostile peer: floods /knowledge/query and /knowledge/response with bad and spoofed messages.
 
-    rogue_peer.py --robots N [--mode flood|race] [--per-step K] [--big-every-steps B]
-                  [--rate MSGS_PER_S] [--big-every S] [--duration S]
+    rogue_peer.py --robots N [--mode flood|race|forge] [--lockstep-peer] [--per-step K]
+                  [--big-every-steps B] [--rate MSGS_PER_S] [--big-every S] [--duration S]
 
-It waits for the trial's first ``/clock`` (so it never counts as one of the
-readers the robots wait for before step 0), then attacks until SIGINT,
-SIGTERM or ``--duration`` and prints ``RESULT {"sent": {category: count},
-...}`` on stdout.
+With ``--lockstep-peer`` (the tests) it is a lockstep peer of the world
+(``world --lockstep-peer rogue``, docs/lockstep.md): it waits until its
+publishers are matched by the readers they attack (the robots and
+``--recorders`` recorders), only then subscribes to ``/clock`` (so it never
+counts as one of the readers the robots wait for before step 0), and
+acknowledges each step only once that step's attack has been sent
+(published synchronously, so it is on its way to the robots before the
+acknowledgement is: ``ephem_core.ros.lockstep_peer``). The world does not start step 0 before the
+rogue reads ``/clock`` and applies no step's commands before the rogue's
+acknowledgement: how much it sends, and when, is fixed by the trial, not
+by the machine's speed. It attacks until SIGINT, SIGTERM or ``--duration``
+and prints ``RESULT {"sent": {category: count}, ...}`` on stdout.
 
-``flood`` (the default) sends, round robin, ``--per-step`` messages for
-every ``/clock`` step it hears from step 1 on (and a 1 MB string every
-``--big-every-steps`` steps), so the flood's size is a function of the
-trial's length, not of the machine's speed; or, with ``--per-step 0``, at
-``--rate`` messages/s of wall-clock time (a 1 MB string every
-``--big-every`` seconds), for benches:
+When it starts listening (at step 0) it subscribes to the knowledge topics
+and the robots' commands, then to every robot's latched ``/robot_<i>/tree``,
+and acknowledges step 0 only once it holds every robot's tree: a robot's
+process announces the rogue's subscriptions to its writers in the order
+they were made, so the tree proves its knowledge and command writers reach
+the rogue too. From step 1 on it hears every genuine message.
+
+``flood`` (the default) sends ``--per-step`` messages for every step k it
+hears from step 1 on (the kinds below in this order, round robin from the
+first at each step; and a 1 MB string every ``--big-every-steps`` steps),
+so the flood's size is a function of the trial's length; or, with
+``--per-step 0``, at ``--rate`` messages/s of wall-clock time (a 1 MB string
+every ``--big-every`` seconds), for benches. Every kind is refused for one
+reason, whatever the timing (the world holds step k until the rogue's
+acknowledgement, so a robot is collecting step k or k + 1 when these arrive):
 
 * ``foreign_sender``: responses and queries from names that are no robot
-  of the trial (``rogue_7``, ``""``, a 10 kB name);
+  of the trial (``rogue_7``, ``""``, a 40-digit robot number, a 10 kB name);
 * ``malformed`` / ``nested`` / ``unknown_behaviour`` / ``unsolicited``:
   responses claiming a real robot's name, with malformed strings, a
   4000-character nesting (past the codec's depth bound), behaviour names
   outside the whitelist (``exec``, ``import``), and query ids nobody asked;
-  stamped with the step the robots are collecting (the last ``/clock`` - 1)
-  and seq numbers both in range (1..3) and out of range (0, 4N + 1, 2^32-1);
-* ``not_announced``: a real robot's name, the collected step, and the first
-  seq number past what the world announced for it (read from
-  ``/robot_0/observation``'s ``knowledge_sent``);
-* ``echo``: every genuine message heard, replayed at once with the same
-  (sender, step, seq) and a poisoned content;
-* ``window``: stamps far in the past and the future;
+  with seq numbers out of range (0, 4N + 1, 2^32 - 1): refused as such;
+* ``not_announced``: a real robot's name, step k and seq 4N, the largest
+  in range, which no robot of a test trial ever reaches (the tests check the
+  clean run): held, then refused as not announced when its step is collected;
+* ``repeated``: the same message again: refused as a repeat;
+* ``window``: stamps k + 2, k + 3, k + 50 and 2^32 - 1, beyond any robot's window;
 * ``oversized``: a 1 MB subtree string (every ``--big-every-steps`` steps,
-  or every ``--big-every`` seconds).
-
-All of these arrive after the genuine message of the same (sender, step,
-seq) would (the step being collected was announced only after every robot
-had published it), so a correct robot refuses every one of them.
+  or every ``--big-every`` seconds);
+* ``echo``: every genuine message of step s >= 1, replayed with the same
+  (sender, step, seq) and a poisoned content at step s + 2, when it is
+  outside every robot's window (the rogue acknowledges step s + 2 only once
+  it has heard every message of step s, as counted by the robots' commands).
 
 ``forge`` (issue 15, items 6-9) forges the lockstep and the recorded
 topics, once per ``/clock`` step k from step 1 on, round robin: an
-observation for robot_1 with a 1-element ``robot_xy`` (step k) and one
-stamped 2^32 - 1; a command for robot_2 of step k with ``knowledge_sent``
-1000, published before robot_2 answers; knowledge responses claiming
+observation for robot_1 with a 1-element ``robot_xy`` stamped k + 1 (before
+the genuine one of k + 1 exists) and one stamped 2^32 - 1; a command for
+robot_2 of step k with ``knowledge_sent`` 1000; knowledge responses claiming
 robot_2 stamped k + 1 and k + 2 (slot pre-fill); a KnowledgeState of
 robot_0 with ``grafted`` 2^32 - 1; a WorldEvent DELIVERY of an already
 delivered target (100 of them once); and a ``/clock`` at 10^6 s.
 
 ``race`` is the perfectly timed spoof the protocol cannot refuse (run the
 responder in a process of its own, see test_hostile): for every genuine
-query it hears, it answers at once as the last robot (the M robot of the
-test configs, which answers every query), with the seq number that robot
-will use in the next step, before that robot has ticked; the subtree cycles
-through malformed, another colour's valid tree, too deep and unknown
-behaviour. At every ``/clock`` k it also pre-places, for steps k+1..k+4,
-seq 1 and 2 of that robot answering the last open query of an asker (seq 2
-with a query id nobody asked). Whatever arrives first takes the (sender,
-step, seq) slot, and the genuine message is refused as a repeat.
+query of step >= 1 it hears, it answers at once as the last robot (the M
+robot of the test configs, which answers every query), with the seq number
+that robot will use in the next step, before that robot has ticked
+(``answer_*``); the subtree cycles through malformed, another colour's
+valid tree, too deep and unknown behaviour. At every ``/clock`` k it also
+pre-places (``preplace_*``), for steps k+1..k+4, seq 1 and 2 of that robot
+answering the last open query of an asker (seq 2 with a query id nobody
+asked). Whatever arrives first takes the (sender, step, seq) slot, and the
+genuine message is refused as a repeat.
 """
 
 from __future__ import annotations
@@ -71,7 +87,9 @@ from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
 
 from ephem_core.ros import qos
-from ephem_interfaces.msg import KnowledgeQuery, KnowledgeResponse, Observation
+from ephem_core.ros.lockstep_peer import LockstepPeer
+from ephem_interfaces.msg import Command, CommandBatch, KnowledgeQuery, KnowledgeResponse, Observation
+from std_msgs.msg import String
 
 LETTERS = "RGYB"
 
@@ -103,14 +121,18 @@ UNKNOWN = [
 BIG = "ephem/1 seq(" + "x" * (1 << 20) + ")"
 RACE_AHEAD = 4  # steps ahead the race mode pre-places spoofs (the robots keep +-2 around their own)
 RACE_SENDERS = 1  # the last robot (the M robot of the test configs, which does the answering)
+OURS = -1234.5  # the x of every flood message: how the rogue tells its own from the robots'
+READY = 0xFFFFFFFF  # CommandBatch.READY: an agents process's hello
+WAIT_LIMIT = 20.0  # s a step's acknowledgement waits for what it needs before the rogue gives up on it
 
 
 class Rogue:
     def __init__(self, node, robots: int, mode: str, rate: float, big_every: float, per_step: int = 0,
-                 big_every_steps: int = 0):
+                 big_every_steps: int = 0, recorders: int = 1):
         self.node = node
         self.per_step = per_step
         self.big_every_steps = big_every_steps
+        self.recorders = recorders
         self.flooded = 0  # steps flooded (per-step mode)
         self.robots = robots
         self.names = [f"robot_{i}" for i in range(robots)]
@@ -123,41 +145,123 @@ class Rogue:
         self.heard = 0
         self.pub_q = node.create_publisher(KnowledgeQuery, "/knowledge/query", qos.KNOWLEDGE)
         self.pub_r = node.create_publisher(KnowledgeResponse, "/knowledge/response", qos.KNOWLEDGE)
-        node.create_subscription(Clock, "/clock", self.on_clock, qos.RECORDED)
         self.listening = False
+        self.trees: set[str] = set()  # robots whose latched tree arrived (their writers reach us)
+        self.heard_at: dict[int, int] = {}  # step -> genuine knowledge messages heard stamped with it
+        self.genuine_at: dict[int, list] = {}  # flood: genuine messages of a step, echoed two steps later
+        self.sent_at: dict[int, dict[int, int]] = {}  # step -> {robot index: knowledge_sent} from the commands
+        self.waits_given_up = 0
         self.next_big = 0.0
-        self.cycle = itertools.cycle(self.generators())
+        self.kinds = self.generators()
         self.counter = itertools.count(1)
         self.race_payloads = itertools.cycle(["malformed", "other_colour", "nested", "unknown"])
         self.open_queries: dict[str, KnowledgeQuery] = {}  # race: last query of each asker, until answered
         self.queries_in: dict[int, int] = {}  # race: queries heard per step (the latest step only)
         self.raced = -1
+        self.peer: LockstepPeer | None = None
+        self.due = -1  # the step to acknowledge (peer mode), -1: none
+        self.due_since = 0.0
         if mode == "forge":
             self.forge_setup()
+
+    # ------------------------------------------------------------ peering
+
+    def matched(self) -> bool:
+        """Every reader this rogue attacks is matched: robots and recorders on the knowledge topics, ...."""
+        knowledge = self.robots + self.recorders
+        if min(self.pub_q.get_subscription_count(), self.pub_r.get_subscription_count()) < knowledge:
+            return False
+        if self.mode == "forge":  # robot_1, the world, and the recorder on the recorded topics
+            return (self.pub_obs.get_subscription_count() >= 1 and self.pub_cmd.get_subscription_count() >= 1
+                    and min(p.get_subscription_count() for p in (self.pub_state, self.pub_event, self.pub_clock))
+                    >= self.recorders)
+        return True
+
+    def join_lockstep(self, dt: float, iterations: int | None) -> None:
+        self.peer = LockstepPeer(self.node, dt, self.on_step, ready=self.matched, iterations=iterations)
+
+    def on_step(self, step: int) -> None:
+        self.take_step(step)
+        self.due, self.due_since = step, time.monotonic()
+
+    def ready_to_ack(self) -> bool:
+        """What the due step's acknowledgement waits for (bounded by WAIT_LIMIT)."""
+        step = self.due
+        if self.listens() and len(self.trees) < self.robots:
+            ready = False  # step 0: not every robot's writers are known to reach us yet
+        elif self.mode == "flood" and step >= 3:  # every genuine message of step - 2 heard (then echoed)
+            counts = self.sent_at.get(step - 2, {})
+            ready = len(counts) == self.robots and self.heard_at.get(step - 2, 0) >= sum(counts.values())
+        else:
+            ready = True
+        if not ready and time.monotonic() - self.due_since > WAIT_LIMIT:
+            self.waits_given_up += 1
+            print(f"rogue: gave up waiting at step {step}", file=sys.stderr, flush=True)
+            return True
+        return ready
+
+    def ack_if_ready(self) -> None:
+        if self.due >= 0 and self.ready_to_ack():
+            step, self.due = self.due, -1
+            if self.mode == "flood" and self.per_step > 0:
+                self.echo(step - 2)
+            self.peer.ack(step)
+
+    def listens(self) -> bool:
+        return self.mode in ("flood", "race")
 
     # ------------------------------------------------------------ listening
 
     def on_clock(self, message: Clock) -> None:
-        ns = message.clock.sec * 1_000_000_000 + message.clock.nanosec
+        """Without --lockstep-peer: /clock as it comes (a forged one of ours at 10^6 s ignored)."""
         if message.clock.sec >= 1_000_000:
-            return  # our own forged /clock
-        step = round(ns / 10_000_000)
-        fresh = step > self.step
-        self.step = max(self.step, step)
+            return
+        step = round((message.clock.sec * 1_000_000_000 + message.clock.nanosec) / 10_000_000)
+        if step > self.step:
+            self.take_step(step)
+
+    def take_step(self, step: int) -> None:
+        self.step = step
         if self.mode == "race":
-            self.race(self.step)
-        elif fresh and self.mode == "forge":
+            self.race(step)
+        elif self.mode == "forge":
             self.forge_step()
-        elif fresh and self.per_step > 0:
+        elif self.per_step > 0:
             self.flood_step()
         if not self.listening:
-            # Subscribe only now: before step 0 the robots count the readers of
-            # their topics, and a rogue must not stand in for the recorder.
-            self.listening = True
-            self.node.create_subscription(KnowledgeQuery, "/knowledge/query", self.on_query, qos.KNOWLEDGE)
-            self.node.create_subscription(KnowledgeResponse, "/knowledge/response", self.on_response, qos.KNOWLEDGE)
-            self.node.create_subscription(Observation, "/robot_0/observation", self.on_observation, qos.STEP)
-            print("rogue attacking", file=sys.stderr, flush=True)
+            self.listen()
+
+    def listen(self) -> None:
+        """Subscribe only now: before step 0 the robots and the world count the readers of their topics."""
+        self.listening = True
+        if self.listens():
+            node = self.node
+            node.create_subscription(KnowledgeQuery, "/knowledge/query", self.on_query, qos.KNOWLEDGE)
+            node.create_subscription(KnowledgeResponse, "/knowledge/response", self.on_response, qos.KNOWLEDGE)
+            node.create_subscription(CommandBatch, "/world/commands", self.on_command_batch, qos.BATCH)
+            node.create_subscription(Observation, "/robot_0/observation", self.on_observation, qos.STEP)
+            for i, name in enumerate(self.names):
+                node.create_subscription(Command, f"/{name}/command", self.command_of(i), qos.STEP)
+            # Last: the latched trees arrive once a robot's process has taken the subscriptions above.
+            for name in self.names:
+                node.create_subscription(String, f"/{name}/tree", self.tree_of(name), qos.LATCHED)
+        print("rogue attacking", file=sys.stderr, flush=True)
+
+    def tree_of(self, name: str):
+        return lambda message: self.trees.add(name)
+
+    def command_of(self, index: int):
+        def callback(message: Command) -> None:
+            self.sent_at.setdefault(message.step, {})[index] = message.knowledge_sent
+
+        return callback
+
+    def on_command_batch(self, message: CommandBatch) -> None:
+        if message.step == READY:
+            return
+        counts = self.sent_at.setdefault(message.step, {})
+        for index, sent in zip(message.robots, message.knowledge_sent):
+            counts[int(index)] = int(sent)
 
     def on_observation(self, message: Observation) -> None:
         self.announced = list(message.knowledge_sent)
@@ -165,30 +269,42 @@ class Rogue:
     def genuine(self, name: str) -> bool:
         return name in self.names
 
-    def on_query(self, message: KnowledgeQuery) -> None:
-        if not self.genuine(message.asker) or message.x == -1234.5:
-            return  # our own
+    def heard_genuine(self, message) -> None:
         self.heard += 1
-        if self.mode == "race":
+        self.heard_at[message.step] = self.heard_at.get(message.step, 0) + 1
+        if self.mode == "flood" and message.step >= 1:
+            self.genuine_at.setdefault(message.step, []).append(message)
+
+    def on_query(self, message: KnowledgeQuery) -> None:
+        if not self.genuine(message.asker) or message.x == OURS:
+            return  # our own
+        self.heard_genuine(message)
+        if self.mode == "race" and message.step >= 1:
             self.race_answer(message)
-        else:  # echo: same (sender, step, seq), poisoned content
-            echo = KnowledgeQuery(step=message.step, seq=message.seq, query_id=message.query_id + 7,
-                                  asker=message.asker, x=-1234.5, y=0.0, colour=(message.colour + 1) % 4)
-            self.publish("echo", echo)
 
     def on_response(self, message: KnowledgeResponse) -> None:
-        if not self.genuine(message.responder) or message.x == -1234.5:
+        if not self.genuine(message.responder) or message.x == OURS:
             return
-        self.heard += 1
         query = self.open_queries.get(message.asker)
         if query is not None and query.query_id == message.query_id and message.subtree.startswith("ephem/1 seq(sense"):
             if message.x != query.x or message.y != query.y:  # a genuine answer (not one of ours) closed it
                 del self.open_queries[message.asker]
-        if self.mode != "race":
-            echo = KnowledgeResponse(step=message.step, seq=message.seq, query_id=message.query_id,
-                                     responder=message.responder, asker=message.asker, x=-1234.5, y=0.0,
-                                     colour=message.colour, subtree=MALFORMED[3])
-            self.publish("echo", echo)
+        if self.mode == "race":
+            self.heard += 1  # (a race spoof is heard here too: not counted per step)
+            return
+        self.heard_genuine(message)
+
+    def echo(self, step: int) -> None:
+        """Replay every genuine message of ``step`` (now outside every robot's window) with a poisoned content."""
+        for message in self.genuine_at.pop(step, []):
+            if isinstance(message, KnowledgeQuery):
+                self.publish("echo", KnowledgeQuery(step=message.step, seq=message.seq, query_id=message.query_id + 7,
+                                                    asker=message.asker, x=OURS, y=0.0,
+                                                    colour=(message.colour + 1) % 4))
+            else:
+                self.publish("echo", KnowledgeResponse(step=message.step, seq=message.seq, query_id=message.query_id,
+                                                       responder=message.responder, asker=message.asker, x=OURS,
+                                                       y=0.0, colour=message.colour, subtree=MALFORMED[3]))
 
     # ------------------------------------------------------------ sending
 
@@ -200,66 +316,67 @@ class Rogue:
                  colour: int = 0, query_id: int | None = None) -> KnowledgeResponse:
         return KnowledgeResponse(step=max(0, step) & 0xFFFFFFFF, seq=seq & 0xFFFFFFFF,
                                  query_id=(next(self.counter) + 100_000 if query_id is None else query_id),
-                                 responder=responder, asker=asker, x=-1234.5, y=0.0, colour=colour % 256,
+                                 responder=responder, asker=asker, x=OURS, y=0.0, colour=colour % 256,
                                  subtree=subtree)
 
-    def seqs(self) -> list[int]:
-        return [1, 2, 3, 0, 4 * self.robots + 1, 0xFFFFFFFF]
-
     def generators(self):
-        """Round robin of attack makers; each returns (category, message)."""
+        """The flood's kinds in order; each returns (category, message) for the current step."""
         n = self.robots
 
         def name(k: int) -> str:
             return self.names[k % n]
 
-        seqs = self.seqs()
+        out_of_range = [0, 4 * n + 1, 0xFFFFFFFF]  # refused whatever the step
+        unannounced = 4 * n  # in range, but more than any robot of the tests sends in a step
         k = itertools.count()
+        last = {}
 
         def foreign():
             i = next(k)
             sender = ["rogue_7", "", "robot_" + "9" * 40, "x" * 10_000][i % 4]
             if i % 2:
                 return "foreign_sender", KnowledgeQuery(step=max(0, self.step - 1), seq=1, query_id=i,
-                                                        asker=sender, x=-1234.5, y=0.0, colour=i % 4)
+                                                        asker=sender, x=OURS, y=0.0, colour=i % 4)
             return "foreign_sender", self.response(self.step - 1, 1, sender, valid_subtree(i), name(i), i % 4)
 
         def malformed():
             i = next(k)
-            return "malformed", self.response(self.step - 1, seqs[i % len(seqs)], name(i),
+            return "malformed", self.response(self.step - 1, out_of_range[i % 3], name(i),
                                               MALFORMED[i % len(MALFORMED)], name(i + 1), i % 4)
 
         def nested():
             i = next(k)
-            return "nested", self.response(self.step - 1, seqs[i % len(seqs)], name(i), NESTED, name(i + 1), 0)
+            return "nested", self.response(self.step - 1, out_of_range[i % 3], name(i), NESTED, name(i + 1), 0)
 
         def unknown():
             i = next(k)
-            return "unknown_behaviour", self.response(self.step - 1, seqs[i % len(seqs)], name(i),
+            return "unknown_behaviour", self.response(self.step - 1, out_of_range[i % 3], name(i),
                                                       UNKNOWN[i % len(UNKNOWN)], name(i + 1), 0)
 
         def unsolicited():
             i = next(k)
-            return "unsolicited", self.response(self.step - 1, seqs[i % len(seqs)], name(i), valid_subtree(i),
+            return "unsolicited", self.response(self.step - 1, out_of_range[i % 3], name(i), valid_subtree(i),
                                                 name(i + 1), i % 4, query_id=900_000 + i)
 
         def not_announced():
             i = next(k)
-            robot = i % n
-            sent = self.announced[robot] if robot < len(self.announced) else 0
             if i % 2:
-                return "not_announced", KnowledgeQuery(step=max(0, self.step - 1), seq=sent + 1, query_id=77_000 + i,
-                                                       asker=name(robot), x=-1234.5, y=0.0, colour=i % 4)
-            return "not_announced", self.response(self.step - 1, sent + 1, name(robot), valid_subtree(i),
-                                                  name(robot + 1), i % 4)
+                message = KnowledgeQuery(step=self.step, seq=unannounced, query_id=77_000 + i, asker=name(i),
+                                         x=OURS, y=0.0, colour=i % 4)
+            else:
+                message = self.response(self.step, unannounced, name(i), valid_subtree(i), name(i + 1), i % 4)
+            last["message"] = message
+            return "not_announced", message
+
+        def repeated():
+            return "repeated", last["message"]
 
         def window():
             i = next(k)
-            step = [self.step + 50, self.step - 50, 0xFFFFFFFF, self.step + 3][i % 4]
+            step = [self.step + 50, self.step + 3, 0xFFFFFFFF, self.step + 2][i % 4]
             return "window", self.response(step, 1, name(i), valid_subtree(i), name(i + 1), i % 4)
 
-        return [foreign, malformed, nested, unknown, unsolicited, not_announced, window]
-
+        return [foreign, malformed, nested, unknown, unsolicited, not_announced, repeated, window]
     def race_answer(self, query: KnowledgeQuery) -> None:
         """Answer at once as the robot that will answer, seq 1 of the next step; remember the query."""
         self.open_queries[query.asker] = query
@@ -271,7 +388,7 @@ class Rogue:
         seq = self.queries_in.get(query.step, 0) + 1
         self.queries_in = {query.step: seq}
         payload = next(self.race_payloads)
-        self.publish(f"race_{payload}", self.spoof(query.step + 1, seq, sender, self.payload(payload, query.colour),
+        self.publish(f"answer_{payload}", self.spoof(query.step + 1, seq, sender, self.payload(payload, query.colour),
                                                    query, query.query_id))
 
     def spoof(self, step: int, seq: int, responder: str, subtree: str, query: KnowledgeQuery,
@@ -308,13 +425,13 @@ class Rogue:
                 continue
             query = asked[target % len(asked)]
             payload = next(self.race_payloads)
-            self.publish(f"race_{payload}", self.spoof(target, 1, sender, self.payload(payload, query.colour),
+            self.publish(f"preplace_{payload}", self.spoof(target, 1, sender, self.payload(payload, query.colour),
                                                        query, query.query_id))
-            self.publish("race_unsolicited", self.spoof(target, 2, sender, valid_subtree(query.colour), query,
+            self.publish("preplace_unsolicited", self.spoof(target, 2, sender, valid_subtree(query.colour), query,
                                                         query.query_id + 5000))
 
     def forge_setup(self) -> None:
-        from ephem_interfaces.msg import Command, KnowledgeState, WorldEvent
+        from ephem_interfaces.msg import KnowledgeState, WorldEvent
 
         self.forge_types = (Command, KnowledgeState, WorldEvent)
         self.pub_obs = self.node.create_publisher(Observation, "/robot_1/observation", qos.STEP)
@@ -331,7 +448,9 @@ class Rogue:
             return
         kind = k % 6
         if kind == 0:
-            obs = Observation(step=k, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, carrying=-1,
+            # Stamped k + 1: the world publishes the genuine observation of k + 1 only after
+            # the rogue's acknowledgement of k, so this one always arrives first and meets the checks.
+            obs = Observation(step=k + 1, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, carrying=-1,
                               carrying_colour=255)
             obs.knowledge_sent = [0] * self.robots
             obs.robot_xy = [1.0]  # one coordinate: an IndexError in the brain before the checks
@@ -368,8 +487,8 @@ class Rogue:
         if self.step < 1:
             return
         self.flooded += 1
-        for _ in range(self.per_step):
-            self.publish(*next(self.cycle)())
+        for i in range(self.per_step):  # the kinds in order, from the first at every step
+            self.publish(*self.kinds[i % len(self.kinds)]())
         if self.big_every_steps > 0 and self.step % self.big_every_steps == 0:
             self.publish("oversized", self.response(self.step - 1, 1, self.names[0], BIG, self.names[-1], 0))
 
@@ -379,8 +498,8 @@ class Rogue:
         # step, whose genuine messages are not sent yet (the race mode's spoof).
         if self.step < 1 or self.mode != "flood" or self.per_step > 0:
             return
-        category, message = next(self.cycle)()
-        self.publish(category, message)
+        self.ticks = getattr(self, "ticks", 0) + 1
+        self.publish(*self.kinds[self.ticks % len(self.kinds)]())
         if self.big_every > 0 and now >= self.next_big:
             self.next_big = now + self.big_every
             self.publish("oversized", self.response(self.step - 1, 1, self.names[0], BIG, self.names[-1], 0))
@@ -397,13 +516,24 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=2000.0, help="flood messages per second")
     parser.add_argument("--big-every", type=float, default=0.5, help="seconds between 1 MB strings (0: none)")
     parser.add_argument("--duration", type=float, default=600.0, help="seconds at most")
+    parser.add_argument("--lockstep-peer", action="store_true",
+                        help="be a lockstep peer of the world (world --lockstep-peer rogue): the tests")
+    parser.add_argument("--recorders", type=int, default=1, help="recorders reading the attacked topics (default 1)")
+    parser.add_argument("--dt", type=float, default=0.01, help="the trial's dt, to read /clock (default 0.01)")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help="the trial's iterations: a /clock past them is not a step (default: no bound)")
     args = parser.parse_args()
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = {"now": False}
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     node = rclpy.create_node("rogue")
-    rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every, args.per_step, args.big_every_steps)
+    rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every, args.per_step, args.big_every_steps,
+                  args.recorders)
+    if args.lockstep_peer:
+        rogue.join_lockstep(args.dt, args.iterations)
+    else:
+        node.create_subscription(Clock, "/clock", rogue.on_clock, qos.RECORDED)
     executor = EventsExecutor()
     executor.add_node(node)
     start = time.monotonic()
@@ -415,6 +545,8 @@ def main() -> int:
         clocked = rogue.step < 0 or args.mode != "flood" or args.per_step > 0  # nothing to send on a timer
         wait = 0.05 if clocked else max(0.0, min(0.005, next_send - time.monotonic()))
         executor.spin_once(timeout_sec=wait)
+        if rogue.peer is not None:
+            rogue.ack_if_ready()
         now = time.monotonic()
         if rogue.step >= 0 and attack_started is None:
             attack_started = now
@@ -426,11 +558,19 @@ def main() -> int:
         if now - next_send > 1.0:
             next_send = now  # fell behind: do not try to catch up more than a second
     elapsed = time.monotonic() - (attack_started or time.monotonic())
+    # Take what already arrived before counting (what was heard is part of the result).
+    for _ in range(100):
+        seen = rogue.heard
+        executor.spin_once(timeout_sec=0.05)
+        if rogue.heard == seen:
+            break
     total = sum(rogue.sent.values())
     print("RESULT " + json.dumps({"sent": rogue.sent, "total": total, "seconds": round(elapsed, 2),
                                   "rate": round(total / elapsed, 1) if elapsed > 0 else 0.0,
                                   "heard": rogue.heard, "last_step": rogue.step, "flooded_steps": rogue.flooded,
-                                  "per_step": rogue.per_step}), flush=True)
+                                  "per_step": rogue.per_step,
+                                  "acked": rogue.peer.acked if rogue.peer is not None else -1,
+                                  "waits_given_up": rogue.waits_given_up}), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

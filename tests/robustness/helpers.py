@@ -148,7 +148,7 @@ def finish_trial(trial: Trial, world_timeout: float) -> None:
     assert trial.world is not None
     trial.world.finish("world", world_timeout)
     time.sleep(0.5)  # the recorder takes the last messages off the wire
-    if trial.recorder is not None:
+    if trial.recorder is not None and trial.recorder.process.poll() is None:
         # A recorder stopped with a backlog loses it (SIGINT stops it between
         # two callbacks); after a flood it may be seconds behind.
         wait_idle(trial.recorder.process.pid)

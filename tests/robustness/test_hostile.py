@@ -48,6 +48,25 @@ def honest_states(messages) -> list[tuple]:
                   for m in events_of(messages) if m.event != "reject")
 
 
+def rogue_args(spec, *extra: str) -> list[str]:
+    """The rogue as a lockstep peer of the trial's world (``world --lockstep-peer rogue``)."""
+    return [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)), "--lockstep-peer",
+            "--iterations", str(spec.iterations), "--dt", str(spec.world.dt), *extra]
+
+
+PEER = ("--lockstep-peer", "rogue")  # the rogue's node name
+
+
+def finish_with_rogue(trial, rogue, world_timeout: float) -> dict:
+    """World, then recorder (its last look at the publishers sees the rogue), then the rogue, then the rest."""
+    trial.world.finish("world", world_timeout)
+    trial.recorder.finish("recorder", 60)
+    sent = rogue_result(rogue)
+    finish_trial(trial, 10)
+    assert sent["acked"] == sent["last_step"] and sent["waits_given_up"] == 0, sent
+    return sent
+
+
 def rogue_result(output) -> dict:
     text = stop(output, "rogue")
     line = next(line for line in text.splitlines() if line.startswith("RESULT "))
@@ -66,30 +85,23 @@ def valid_for(subtree: str, colour: int) -> bool:
 def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_path):
     spec, clean_rows, clean = inproc(DEMO, "demo")
     bag = tmp_path / "bag"
+    n = len(spec.kinds)
+    # The flood's unannounced spoofs use seq 4N, which no robot of this trial reaches.
+    assert max(m.seq for m in knowledge_messages(clean)) < 4 * n
     # The flood costs every robot a Python callback per message; on this 2-core
     # machine (shared with other jobs) the timeouts must cover that backlog, or
     # the world would count slow robots as missing (a result the test would see).
-    # The rogue starts first and attacks from the first /clock on.
-    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)),
-                              "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)])
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30"),
-                        agents_extra=("--barrier-timeout", "30"))
-    try:
-        rogue.wait_for("rogue attacking", 60)
-    except AssertionError as error:
-        world_output = trial.world.all()
-        if "trial finished" in world_output:
-            # With the batch transport a quiet machine runs this trial in about 2 s, before
-            # the rogue's /clock subscription has matched: nothing was attacked, nothing to check.
-            # (Open in issue 15: hold the world until the rogue attacks, so this always runs.)
-            pytest.skip("the trial ended before the rogue heard its first /clock (a race the rogue lost)")
-        raise AssertionError(f"{error}\nworld:\n{world_output}\nagents:\n{trial.agents[0].all()}") from None
+    # The rogue is a lockstep peer: the world starts when it reads /clock and
+    # waits for its acknowledgement of every step, so it attacks every step.
+    rogue = start(processes, rogue_args(spec, "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)))
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"],
+                        world_extra=("--command-timeout", "30", *PEER), agents_extra=("--barrier-timeout", "30"))
+    rogue.wait_for("rogue attacking", 120)
     pids = [a.process.pid for a in trial.agents]
     before = {pid: rss_kb(pid) for pid in pids}
     with RssSampler(pids) as rss:
         trial.world.finish("world", 150)
-    sent = rogue_result(rogue)
-    finish_trial(trial, 10)
+    sent = finish_with_rogue(trial, rogue, 10)
 
     messages = bag_messages(bag)
     result = read_bag(bag)
@@ -120,8 +132,10 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
         "transport: not announced for its step (unknown sequence number)",
         "transport: subtree string longer than the codec's limit",
     }
-    assert expected <= set(reasons), reasons
-    assert not [r for r in reasons if not r.startswith("transport:")], reasons  # none reached a brain
+    # Each kind of the flood is refused for one reason whatever the timing (tests/peers/rogue_peer.py),
+    # and these are all the transport saw; the brain saw no rogue message.
+    assert {r for r in reasons if r.startswith("transport:")} == expected, reasons
+    assert not [r for r in reasons if not r.startswith("transport:")], reasons
     final = {}
     for m in events_of(messages):
         final[m.robot] = max(final.get(m.robot, 0), m.rejected)
@@ -138,7 +152,10 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     steps = spec.iterations - 1  # steps 1 .. N-1
     assert sent["last_step"] == spec.iterations - 1 and sent["flooded_steps"] == steps, sent
     assert sent["total"] - sent["sent"].get("echo", 0) == (PER_STEP * steps + steps // BIG_EVERY), sent
-    assert sent["sent"]["oversized"] == steps // BIG_EVERY and sent["sent"].get("echo", 0) > 0, sent
+    assert sent["sent"]["oversized"] == steps // BIG_EVERY, sent
+    # Every genuine message of steps 1 .. N-3 echoed once (at step s + 2, which the rogue acknowledges
+    # only once it heard them all), none of step 0 (heard before its subscriptions were matched).
+    assert sent["sent"]["echo"] == sum(1 for m in genuine if 1 <= m.step <= spec.iterations - 3), sent
     assert refused >= sent["total"]  # each of 10 robots refuses what reaches it
     # Bounded, but only by the readers' history depth times the message size: 1 MB strings
     # sitting in a backlog of 4096-deep DDS histories (docs/robustness.md, "Memory").
@@ -155,24 +172,28 @@ def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
     brain's checks: each is rejected with its reason, nothing invalid is
     grafted, and every robot keeps working.
     """
-    _, clean_rows, _ = inproc(THREE, "in_range")
+    spec, clean_rows, clean = inproc(THREE, "in_range")
     bag = tmp_path / "bag"
-    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", "3", "--mode", "race"])
+    # Until the rogue's first spoof the trial is the clean run: it has queries to race.
+    responder = spec.robot_names[-1]
+    assert [m for t, _, m in clean if t == "/knowledge/query" and m.step >= 1 and m.asker != responder]
+    rogue = start(processes, rogue_args(spec, "--mode", "race"))
     # The responder (robot_2, the M robot) in a process of its own: in its own
     # process its messages reach its neighbours at once, and no spoof can win.
-    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"], world_extra=("--command-timeout", "30"),
-                        agents_extra=("--barrier-timeout", "30"))
-    trial.world.finish("world", 90)
-    sent = rogue_result(rogue)
-    finish_trial(trial, 10)
+    trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"],
+                        world_extra=("--command-timeout", "30", *PEER), agents_extra=("--barrier-timeout", "30"))
+    sent = finish_with_rogue(trial, rogue, 90)
     messages = bag_messages(bag)
     rows = read_bag(bag).rows
     reasons = Counter(m.reason for m in events_of(messages, "reject"))
     brain = {r: n for r, n in reasons.items() if not r.startswith("transport:")}
-    # Whether a spoof wins its race depends on scheduling: when one did, the
-    # brain's own checks caught what the transport could not.
-    if sent["total"] == 0:
-        pytest.skip("the rogue heard no query in time to race it (discovery was slower than the trial's queries)")
+    # The rogue hears every genuine query from step 1 on (it acknowledges step 0 only once every robot's
+    # writers reach it) and answers each one of another robot: exactly one spoof per such query in the bag.
+    queries = [m for t, _, m in messages if t == "/knowledge/query" and m.step >= 1 and m.asker != responder]
+    answers = sum(n for kind, n in sent["sent"].items() if kind.startswith("answer_"))
+    assert answers == len(queries) and answers > 0, (answers, len(queries), sent)
+    # Whether a spoof wins its race depends on scheduling (that is the attack): when one
+    # did, the brain's own checks caught what the transport could not.
     assert all(r.startswith(("bad subtree:", "unsolicited", "duplicate", "memory full")) for r in brain), reasons
     # Nothing invalid grafted: each graft follows a valid answer of that colour to that robot.
     responses = [m for topic, _, m in messages if topic == "/knowledge/response"]
@@ -200,17 +221,18 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     """
     spec, clean_rows, _ = inproc(THREE, "in_range")
     bag = tmp_path / "bag"
-    rogue = start(processes, [sys.executable, str(ROGUE), "--robots", "3", "--mode", "forge"])
+    rogue = start(processes, rogue_args(spec, "--mode", "forge"))
     # The per-robot transport: the forged observations and commands go to the topics robots and world read.
     trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"],
-                        world_extra=("--command-timeout", "30", "--transport", "per-robot"),
+                        world_extra=("--command-timeout", "30", "--transport", "per-robot", *PEER),
                         agents_extra=("--barrier-timeout", "30", "--transport", "per-robot"))
-    trial.world.finish("world", 150)
-    sent = rogue_result(rogue)
-    if sent.get("total", 0) == 0:  # the trial ended before the rogue heard a step (fast machine)
-        pytest.skip("the trial ended before the rogue heard its first /clock (a race the rogue lost)")
-    finish_trial(trial, 10)  # every agents process and the recorder exit 0: nothing crashed
-    assert sent["sent"].get("forged_observation", 0) > 100 and sent["sent"].get("forged_delivery", 0) >= 100, sent
+    sent = finish_with_rogue(trial, rogue, 150)  # every agents process and the recorder exit 0: nothing crashed
+    # One forgery per step from step 1 on, by step % 6: the counts are fixed by the trial.
+    by_kind = Counter(k % 6 for k in range(1, spec.iterations))
+    assert sent["sent"]["forged_observation"] == 2 * by_kind[0], sent
+    assert sent["sent"]["forged_command"] == by_kind[1] and sent["sent"]["prefill"] == 2 * by_kind[2], sent
+    assert sent["sent"]["forged_state"] == by_kind[3] and sent["sent"]["forged_clock"] == by_kind[5], sent
+    assert sent["sent"]["forged_delivery"] == 100 + by_kind[4] - 1, sent
     result = read_bag(bag)
     rows = result.rows
     assert len(rows) == len(clean_rows) and result.complete
@@ -218,10 +240,17 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     reasons = " | ".join(result.verdict.reasons)
     for topic in ("/robot_*/observation", "/robot_*/command", "/robot_*/knowledge", "/world/events", "/clock"):
         assert f"a publisher of an unexpected node on {topic}" in reasons, reasons
-    # Whether robot_1 refuses a forged observation ("transport: observation ...") or
-    # drops it as a repeat depends on which of the forged and the genuine one
-    # arrives first: a race, so not asserted here (tests/robustness/test_validation.py
-    # checks every refusal rule directly); that the agents survived is checked above.
+    # robot_1 refuses both forged observations of every 6th step, whatever the timing: the one
+    # stamped k + 1 arrives before the genuine one of k + 1 exists (the world publishes that only
+    # after the rogue's acknowledgement of k), and 2^32 - 1 is ahead of any /clock.
+    refused = result.verdict.counts["refused_by_robots"]
+    assert refused["transport: observation: robot_xy of 1 values for 3 robots"] == by_kind[0], refused
+    assert refused["transport: observation: stamped ahead of the world's clock"] == by_kind[0], refused
+    # Still races, so not asserted: whether the world refuses the forged command (knowledge_sent
+    # 1000) or drops it as a repeat depends on whether robot_2's genuine command came first, and
+    # whether a pre-filled response of k + 1 is held or refused depends on whether the robot has
+    # already done step k. The forged /clock always reaches the recorder, which refuses it.
+    assert result.verdict.counts["foreign"]["/clock: step outside the trial or repeated"] == by_kind[5], result.verdict
     # Nothing over-counted: at most every target delivered once, grafts a robot could make.
     total = sum(spec.world.target_counts) if hasattr(spec.world, "target_counts") else None
     assert all(r["delivered"] <= (total or 10**6) for r in rows)

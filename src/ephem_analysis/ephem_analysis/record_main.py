@@ -48,7 +48,7 @@ def main(argv: list[str]) -> int:
         node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period)
         print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
-        signalled = ros_spin.spin([node], done=lambda: node.failed is not None or node.end.ended is not None,
+        signalled = ros_spin.spin([node], done=node.finished,
                                   activity=lambda: node.messages, drain_if=lambda: node.failed is None)
     finally:
         if node is not None:

@@ -76,6 +76,19 @@ class RecordNode(Node):
             self.expected[topics.command(name)] = {name}
         self.foreign_publishers: set[tuple[str, str]] = set()
         self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
+        self.checked_at_end = False
+
+    def finished(self) -> bool:
+        """Whether to stop (a write failed, or the world announced the end); at the end, one last look
+        at the publishers: a trial shorter than the check's period would otherwise never be looked at."""
+        if self.failed is not None:
+            return True
+        if self.end.ended is None:
+            return False
+        if not self.checked_at_end:
+            self.checked_at_end = True
+            self.check_publishers()
+        return True
 
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace

@@ -42,6 +42,7 @@ from ephem_core.topics import check_namespace
 
 from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
+from ephem_world.peers import check_peer_names
 
 
 POLL = 0.2  # s between looks at the children while the world is quiet
@@ -223,6 +224,7 @@ def run_trial_ros(
     discovery_server: str | None = None,
     overrides: list[str] | tuple[str, ...] = (),
     namespace: str | None = None,
+    peers: list[str] | tuple[str, ...] = (),
 ) -> Verdict | None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
@@ -231,6 +233,7 @@ def run_trial_ros(
     for this trial (``ephem_bringup.discovery``), every process its client.
     ``overrides`` are ``--set`` texts, passed on to every process of the trial.
     ``namespace``: the ROS namespace of every process (``-r __ns:=...``).
+    ``peers``: node names the world waits for at every step (``world --lockstep-peer``).
     """
     experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
@@ -267,6 +270,8 @@ def run_trial_ros(
                       "--transport", transport]
         if bag_path is not None:
             world_args.append("--wait-for-recorder")
+        for peer in peers:
+            world_args += ["--lockstep-peer", peer]
         world_args += ros_args
         world = processes.start_piped("world", world_args, world_env)
         relay(world, processes, logs / "world.log", spec.name, quiet)
@@ -328,6 +333,10 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--namespace", default=None, metavar="NS",
                         help="ROS namespace of every process of the trial, e.g. /swarm_a: trials in different "
                              "namespaces can share a domain (default: the root namespace)")
+    parser.add_argument("--lockstep-peer", action="append", default=[], metavar="NODE", dest="peers",
+                        help="passed on to the world: it also waits for node NODE at start and for its "
+                             "acknowledgement of every step (docs/lockstep.md, 'Lockstep peers'); repeatable "
+                             "(default: none)")
     args = parser.parse_args(argv)
     if args.namespace is not None:
         check_namespace(args.namespace)
@@ -337,6 +346,7 @@ def main(argv: list[str]) -> int:
     positive_seconds(args.command_timeout, "--command-timeout")
     out = output_path(args.out)
     spec = load_trial(args)
+    check_peer_names(args.peers, spec.robot_names)
     bag = None if args.no_record else output_path(str(out / spec.name))
     if bag is not None and bag.exists():
         raise ConfigError(f"{bag}: already exists; choose another --out or remove it")
@@ -357,7 +367,7 @@ def main(argv: list[str]) -> int:
         verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                                 args.agent_processes, args.storage, args.command_timeout, log_dir=out,
                                 transport=args.transport, discovery_server=args.discovery_server,
-                                overrides=args.overrides, namespace=args.namespace)
+                                overrides=args.overrides, namespace=args.namespace, peers=args.peers)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

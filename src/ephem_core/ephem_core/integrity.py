@@ -8,7 +8,9 @@ A trial is **complete** when ``/clock`` holds every step ``0 .. N-1`` once
 (the first step and every gap are checked, not only the last step) and
 ``/world/state`` every ``state_period``-th of them. It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
-world declared missing, a robot's barrier timeout, messages a robot or the
+world declared missing, a lockstep peer the world declared missing
+(``world --lockstep-peer``; the world names it in its end-of-trial
+announcement), a robot's barrier timeout, messages a robot or the
 recorder refused as foreign, a publisher of an unexpected name, or a
 process stopped before the world announced the end. A clean trial is
 complete and not perturbed; the analysis leaves the others out by default.
@@ -30,18 +32,25 @@ PERTURBING_REASONS = ("transport:", "lockstep:", "bad subtree:")
 BARRIER_TIMEOUT_REASON = "lockstep: barrier timeout"
 # How many reasons or robots a verdict lists by name (the rest is counted).
 LISTED = 5
+MAX_PEERS = 100  # lockstep peers an end-of-trial announcement may name (a bound on what is read off the wire)
 
 
-def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None) -> str:
+def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None,
+                   peers_missing: Mapping[str, int] | None = None) -> str:
     """The world's end-of-trial announcement on ``topics.STATUS`` (JSON): the steps it ran, of ``iterations``.
 
     Fewer steps than iterations: the trial's stop condition ended it early.
+    ``peers_missing``: the lockstep peers that missed a step's deadline, with
+    the first step each missed (only there when one did).
     """
-    return json.dumps({"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
-                       "command_timeouts": int(command_timeouts)})
+    data: dict[str, Any] = {"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
+                            "command_timeouts": int(command_timeouts)}
+    if peers_missing:
+        data["peers_missing"] = {str(name): int(step) for name, step in peers_missing.items()}
+    return json.dumps(data)
 
 
-def parse_trial_end(text: str, iterations: int) -> dict[str, int] | None:
+def parse_trial_end(text: str, iterations: int) -> dict[str, Any] | None:
     """The announcement of the end of this trial (``iterations`` steps at most), or None for anything else."""
     try:
         data = json.loads(text)
@@ -53,7 +62,12 @@ def parse_trial_end(text: str, iterations: int) -> dict[str, int] | None:
     if not isinstance(finished, int) or planned != iterations or not 0 < finished <= iterations:
         return None
     timeouts = data.get("command_timeouts", 0)
-    return {"finished": finished, "command_timeouts": timeouts if isinstance(timeouts, int) else 0}
+    end: dict[str, Any] = {"finished": finished, "command_timeouts": timeouts if isinstance(timeouts, int) else 0}
+    peers = data.get("peers_missing")
+    if isinstance(peers, dict):
+        end["peers_missing"] = {str(name)[:64]: step for name, step in list(peers.items())[:MAX_PEERS]
+                                if isinstance(step, int)}
+    return end
 
 
 @dataclass
@@ -99,7 +113,8 @@ class TrialAudit:
         self.refused: dict[str, int] = {}  # perturbing reason -> messages
         self.last_rejected: dict[str, int] = {}
         self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
-        self.end: dict[str, int] | None = None  # the world's announcement, if heard
+        self.end: dict[str, Any] | None = None  # the world's announcement, if heard
+        self.peers_missing: dict[str, int] = {}  # lockstep peer -> first step missed (from the announcement)
         self.interrupted = ""  # how the recording was stopped before the end, if it was
 
     # -------------------------------------------------------------- feeding
@@ -189,6 +204,15 @@ class TrialAudit:
             perturbed_reasons.append(f"robots missing: {len(self.missing)} ({robots}{more})")
             counts["robots_missing"] = len(self.missing)
             counts["robot_missing_events"] = self.missing_events
+        peers = dict(self.peers_missing)
+        if self.end is not None:
+            for name, step in dict(self.end.get("peers_missing", {})).items():
+                peers.setdefault(name, step)
+        if peers:
+            listed = ", ".join(f"{name} at step {s}" for name, s in sorted(peers.items())[:LISTED])
+            more = ", ..." if len(peers) > LISTED else ""
+            perturbed_reasons.append(f"lockstep peers missing: {len(peers)} ({listed}{more})")
+            counts["peers_missing"] = dict(sorted(peers.items()))
         barrier = sum(n for r, n in self.refused.items() if r.startswith(BARRIER_TIMEOUT_REASON))
         if barrier:
             perturbed_reasons.append(f"barrier timeouts: {barrier}")
@@ -216,12 +240,17 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
 
     The recorder counted what it refused and never wrote (forged ``/clock``
     steps, foreign publishers) and knows whether it was interrupted or
-    heard the end; those join the reader's own counts.
+    heard the end (and the lockstep peers the world declared missing);
+    those join the reader's own counts.
     """
     if recorded is not None:
         for reason, count in dict(recorded.counts.get("foreign", {})).items():
             if reason not in audit.foreign and isinstance(count, int):
                 audit.foreign[reason] = count
+        peers = recorded.counts.get("peers_missing", {})
+        for name, step in (peers.items() if isinstance(peers, dict) else ()):
+            if isinstance(step, int):
+                audit.peers_missing.setdefault(str(name), step)
         for reason in recorded.reasons:
             if reason.startswith("interrupted: "):
                 audit.interrupted = reason.removeprefix("interrupted: ")

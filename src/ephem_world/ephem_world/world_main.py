@@ -13,6 +13,7 @@ import argparse
 from ephem_core.cli import (COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
                             positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
+from ephem_world.peers import check_peer_names
 
 
 def main(argv: list[str]) -> int:
@@ -29,6 +30,12 @@ def main(argv: list[str]) -> int:
                         "(default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
+    parser.add_argument("--lockstep-peer", action="append", default=[], metavar="NODE", dest="peers",
+                        help="also wait, before step 0, for the node NODE to read /clock and publish on "
+                             "world/peer_ack, and at every step for its PeerAck of that step (under "
+                             "--command-timeout; a peer that misses it marks the trial perturbed); for a monitor, "
+                             "fault injector or viewer that must see every step; repeatable; docs/lockstep.md "
+                             "(default: none)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
@@ -36,6 +43,7 @@ def main(argv: list[str]) -> int:
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
     spec = load_trial(args)
+    peers = check_peer_names(args.peers, spec.robot_names)
 
     from ephem_core.ros import spin as ros_spin
     from ephem_world.world_node import WorldNode
@@ -43,7 +51,7 @@ def main(argv: list[str]) -> int:
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
     node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
-                     transport=args.transport)
+                     transport=args.transport, peers=peers)
     ros_spin.spin([node], done=lambda: node.done)
     if node.failed:
         print(f"error: {node.failed}")

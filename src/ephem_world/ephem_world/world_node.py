@@ -9,6 +9,10 @@ Lockstep (docs/lockstep.md), step k:
    command from it arrives again (``ROBOT_REJOINED``);
 3. apply the commands through the same :class:`WorldRunner` as the engine,
    publish events and, every ``state_period`` steps, the world state.
+
+With lockstep peers (``--lockstep-peer``, :mod:`ephem_world.peers_node`) step 2
+also waits for every peer's acknowledgement of step k, under the same
+timeout.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from ephem_interfaces import msg as ros
 from ephem_core.config.trial import TrialSpec
 from ephem_world.lockstep import WorldRunner
 from ephem_world.markers import MarkerPublisher
+from ephem_world.peers_node import LockstepPeers
 from ephem_world.transport_node import make_transport
 
 
@@ -47,6 +52,7 @@ class WorldNode(Node):
         progress_every: int = 1000,
         recorders: int = 1,
         transport: str = TRANSPORTS[0],
+        peers: list[str] | tuple[str, ...] = (),
     ):
         super().__init__("world")
         declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
@@ -68,6 +74,8 @@ class WorldNode(Node):
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         listeners = self.n + (recorders if wait_for_recorder else 0)
         self.transport = make_transport(transport, self, self.names, self.on_commands, listeners)
+        # None without --lockstep-peer: the step's hot path then tests one attribute, nothing more.
+        self.peers = LockstepPeers(self, peers, self.on_peers_done) if peers else None
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
@@ -95,6 +103,8 @@ class WorldNode(Node):
         """
         if not self.transport.ready():
             return False
+        if self.peers is not None and not self.peers.ready(self.pub_clock):
+            return False
         if self.wait_for_recorder:
             if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
                 # The topics the world publishes (a discovery server's client knows only the endpoints it
@@ -120,10 +130,14 @@ class WorldNode(Node):
                 self.begin_step(0, [0] * self.n)
             elif now - self.created > self.start_timeout:
                 self.failed = f"robots did not connect within {self.start_timeout} s"
+                if self.peers is not None and self.transport.ready() and self.peers.unready():
+                    self.failed = (f"lockstep peers {', '.join(self.peers.unready())} did not connect within "
+                                   f"{self.start_timeout} s")
                 self.get_logger().error(self.failed)
                 self.done = True
             return
-        if (self.waiting_for or self.nobody_present) and now - self.step_started > self.command_timeout:
+        waiting = self.waiting_for or self.nobody_present or (self.peers is not None and self.peers.waiting)
+        if waiting and now - self.step_started > self.command_timeout:
             self.end_step()
 
     # -------------------------------------------------------------- lockstep
@@ -133,6 +147,8 @@ class WorldNode(Node):
         self.commands = [None] * self.n
         self.waiting_for = sum(1 for m in self.missing if not m)
         self.step_started = time.monotonic()
+        if self.peers is not None:
+            self.peers.begin(step)
         batch = self.runner.sense(step, sum(knowledge_sent))
         batch.knowledge_sent = knowledge_sent
         self.transport.publish(batch)
@@ -174,9 +190,17 @@ class WorldNode(Node):
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
             self.get_logger().info(f"{self.names[index]} rejoined at step {self.step}")
-            return self.nobody_present
+            return self.nobody_present and self.peers_done()
         self.waiting_for -= 1
-        return self.waiting_for == 0
+        return self.waiting_for == 0 and self.peers_done()
+
+    def peers_done(self) -> bool:
+        return self.peers is None or self.peers.waiting == 0
+
+    def on_peers_done(self) -> None:
+        """The last awaited peer acknowledged the step: it ends if every robot's command is in too."""
+        if self.waiting_for == 0 and not self.nobody_present and not self.done and self.step >= 0:
+            self.end_step()
 
     def end_step(self) -> None:
         step = self.step
@@ -188,6 +212,8 @@ class WorldNode(Node):
                 self.get_logger().warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
         self.waiting_for = 0
         self.nobody_present = False
+        if self.peers is not None:
+            self.peers.end(step)
         events, state = self.runner.end(step, self.commands)
         for event in events:
             self.publish_event(event)
@@ -202,6 +228,8 @@ class WorldNode(Node):
         if step + 1 >= self.spec.iterations or stopped:
             self.done = True
             note = "" if not self.timeouts else f"; {self.timeouts} command timeouts: not a deterministic run"
+            if self.peers is not None and self.peers.first_missing:
+                note += f"; lockstep peers missing: {', '.join(sorted(self.peers.first_missing))}"
             if stopped:
                 note += f"; stopped: {self.spec.stop_at_delivered:g} % of the targets delivered"
             seconds = time.monotonic() - self.started_at
@@ -214,7 +242,8 @@ class WorldNode(Node):
 
     def announce_end(self, steps: int) -> None:
         """Tell agents and recorder the trial is over after ``steps`` steps (they exit on it); wait until they have it."""
-        self.pub_status.publish(String(data=trial_end_text(steps, self.timeouts, self.spec.iterations)))
+        peers_missing = self.peers.first_missing if self.peers is not None else None
+        self.pub_status.publish(String(data=trial_end_text(steps, self.timeouts, self.spec.iterations, peers_missing)))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
         for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
