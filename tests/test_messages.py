@@ -27,7 +27,10 @@ def msg_field_names(path: Path) -> list[str]:
 
 # PeerAck: a lockstep peer's acknowledgement to the world node (world --lockstep-peer); it never
 # reaches a brain or the world core, so it has no core dataclass.
-@pytest.mark.parametrize("msg", sorted(p.stem for p in MSG_DIR.glob("*.msg") if p.stem != "PeerAck"))
+SHELL_ONLY = {"PeerAck"}
+
+
+@pytest.mark.parametrize("msg", sorted(p.stem for p in MSG_DIR.glob("*.msg") if p.stem not in SHELL_ONLY))
 def test_dataclass_has_every_field_of_its_msg(msg):
     cls = getattr(core, msg, None) or getattr(batch, msg)  # the batch transport's in ephem_core.batch
     expected: list[str] = []
@@ -38,7 +41,7 @@ def test_dataclass_has_every_field_of_its_msg(msg):
 
 
 def test_every_msg_has_a_dataclass():
-    assert sorted(p.stem for p in MSG_DIR.glob("*.msg")) == sorted(
+    assert sorted(p.stem for p in MSG_DIR.glob("*.msg") if p.stem not in SHELL_ONLY) == sorted(
         ["Command", "CommandBatch", "KnowledgeQuery", "KnowledgeResponse", "KnowledgeState", "Observation",
          "ObservationBatch", "WorldEvent", "WorldState"])
 
