@@ -58,6 +58,12 @@ def test_forged_observations_are_refused():
     assert validation.observation_problem(honest, robots, [0] * (robots - 1))  # knowledge_sent of the wrong size
     assert validation.observation_problem(dataclasses.replace(honest, knowledge_expected=1000), robots,
                                           [1000] + [0] * (robots - 1))
+    bound = validation.max_messages_per_step(robots)
+    for sent in ([0] * (robots - 1) + [bound + 1], [-1] + [0] * (robots - 1)):  # any robot's entry, first or last
+        assert "outside" in validation.observation_problem(dataclasses.replace(honest, knowledge_expected=sum(sent)),
+                                                           robots, sent)
+    assert not validation.observation_problem(dataclasses.replace(honest, knowledge_expected=bound), robots,
+                                              [0] * (robots - 1) + [bound])
 
 
 def test_observation_window():

@@ -41,7 +41,8 @@ MAX_MESSAGES_PER_STEP = 100_000
 class AgentNode(Node):
     def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: int = 0, clock_of: Node | None = None,
-                 send_command: Callable[[int, Command], None] | None = None):
+                 send_command: Callable[[int, Command], None] | None = None,
+                 recorder_gate: graph.SubscribedGate | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -55,7 +56,9 @@ class AgentNode(Node):
         # nothing reads the node's clock: no /clock at all, which saves the
         # process a DDS wake-up and a loop over its robots' clocks every step.
         hosted = send_command is not None
-        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None and not hosted)],
+        # No type description service either (graph.NO_TYPE_DESCRIPTION_SERVICE).
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=clock_of is None and not hosted),
+                                                    graph.NO_TYPE_DESCRIPTION_SERVICE],
                          start_parameter_services=False)
         if clock_of is not None and not hosted:
             clock_of._time_source.attach_clock(self.get_clock())
@@ -102,6 +105,9 @@ class AgentNode(Node):
         # message of the trial is sent before its readers are connected.
         self.listeners = len(settings.robot_names) + int(recorder)  # recorder: how many recorder nodes to wait for
         self.recorder = int(recorder)
+        # The robots of a process share one graph view: the shared topics are looked up once, not once each
+        # (with N robots that was N lookups of N endpoints each; 10 s of start-up per process at N = 200).
+        self.recorder_gate = recorder_gate or graph.SubscribedGate(graph.RECORDER, self.recorder)
         self.ready = False
         self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
 
@@ -122,8 +128,8 @@ class AgentNode(Node):
                 and self.pub_state.get_subscription_count() >= self.recorder
                 and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1)
                 and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
-                     or graph.subscribed(self, [topics.QUERY, topics.RESPONSE, topics.knowledge(self.get_name())],
-                                         graph.RECORDER, self.recorder)))
+                     or self.recorder_gate.subscribed(self, [topics.QUERY, topics.RESPONSE,
+                                                             topics.knowledge(self.get_name())])))
 
     def on_ready_check(self) -> None:
         if self.connected():

@@ -65,7 +65,7 @@ def main(argv: list[str]) -> int:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
 
     from ephem_core.ros import spin as ros_spin
-    from ephem_core.ros.graph import TrialEndWatch
+    from ephem_core.ros.graph import RECORDER, SubscribedGate, TrialEndWatch
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
 
@@ -73,11 +73,12 @@ def main(argv: list[str]) -> int:
     ros_spin.init("agents", ros_args)
     host = AgentsHost(indices, len(spec.kinds)) if args.transport == "batch" else None
     send = host.send_command if host is not None else None
+    recorders = args.recorders if args.wait_for_recorder else 0
+    gate = SubscribedGate(RECORDER, recorders)  # shared by the process's robots: one graph view
 
     def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0,
-                         clock_of=clock_of,
-                         send_command=send)
+        return AgentNode(spec, i, seeds[i], args.barrier_timeout, recorders, clock_of=clock_of, send_command=send,
+                         recorder_gate=gate)
 
     first = robot(indices[0])
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]

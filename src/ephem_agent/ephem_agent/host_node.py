@@ -18,7 +18,7 @@ from rclpy.node import Node
 from ephem_core import topics, validation
 from ephem_core.batch import CommandBatch
 from ephem_core.messages import Command
-from ephem_core.ros import batch_convert, qos
+from ephem_core.ros import batch_convert, graph, qos
 from ephem_interfaces import msg as ros
 
 __all__ = ["AgentsHost", "host_name"]
@@ -33,7 +33,8 @@ def host_name(indices: list[int]) -> str:
 
 class AgentsHost(Node):
     def __init__(self, indices: list[int], n_robots: int):
-        super().__init__(host_name(indices), start_parameter_services=False)
+        super().__init__(host_name(indices), start_parameter_services=False,
+                         parameter_overrides=[graph.NO_TYPE_DESCRIPTION_SERVICE])
         self.indices = list(indices)
         self.n_robots = n_robots
         self.robots: list = []  # AgentNode, in the order of indices; set by attach()

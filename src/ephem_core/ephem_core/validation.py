@@ -43,7 +43,7 @@ def max_messages_per_step(robots: int) -> int:
 
 
 def _finite(values: Sequence[float]) -> bool:
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))  # map, not a generator: no Python frame per value
 
 
 def observation_problem(obs: Observation, robots: int, knowledge_sent: Sequence[int] | None = None) -> str:
@@ -68,7 +68,8 @@ def observation_problem(obs: Observation, robots: int, knowledge_sent: Sequence[
         if len(knowledge_sent) != robots:
             return f"observation: knowledge_sent of {len(knowledge_sent)} robots, not {robots}"
         bound = max_messages_per_step(robots)
-        if any(not 0 <= n <= bound for n in knowledge_sent):
+        # min/max run in C: every robot checks the whole swarm's list each step (N^2 per step)
+        if knowledge_sent and not (0 <= min(knowledge_sent) and max(knowledge_sent) <= bound):
             return f"observation: a robot's knowledge_sent outside 0..{bound}"
         if obs.knowledge_expected != sum(knowledge_sent):
             return "observation: knowledge_expected is not the sum of knowledge_sent"

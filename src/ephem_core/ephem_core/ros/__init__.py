@@ -1,4 +1,4 @@
-"""ROS 2 helpers shared by every node: QoS profiles, spinning, message conversion, parameters, the graph (who
+"""ROS 2 helpers shared by every node: QoS profiles, Fast DDS's memory profile, spinning, message conversion, parameters, the graph (who
 publishes and reads what): the only rclpy code in ephem_core."""
 
-__all__ = ["batch_convert", "convert", "graph", "params", "qos", "spin"]
+__all__ = ["batch_convert", "convert", "fastdds_profile", "graph", "params", "qos", "spin"]

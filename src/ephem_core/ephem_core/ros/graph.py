@@ -13,6 +13,7 @@ import os
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.timer import Timer
 from std_msgs.msg import String
 
@@ -23,6 +24,9 @@ from ephem_core.ros import qos
 RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
 WORLD = "world"  # the world's node name (ephem_world.world_node)
 UNKNOWN = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint whose node is not discovered yet
+# A node parameter override: no ~/get_type_description service (2 endpoints per
+# node, for tools meeting an unknown type; ephem's types ship with ephem).
+NO_TYPE_DESCRIPTION_SERVICE = Parameter("start_type_description_service", value=False)
 
 
 def subscriber_nodes(node: Node, topic: str) -> list[str]:
@@ -49,6 +53,29 @@ def subscribed(node: Node, topics: list[str], name: str, count: int = 1) -> bool
     """
     accepted = {name} if names_known() else {name, UNKNOWN}
     return all(sum(1 for n in subscriber_nodes(node, topic) if n in accepted) >= count for topic in topics)
+
+
+class SubscribedGate:
+    """:func:`subscribed` for many nodes of one process (one participant, so one graph view).
+
+    A topic seen read by ``count`` nodes called ``name`` is not looked up
+    again: a start-up gate only waits for readers to appear, and each lookup
+    builds an info object per endpoint of the topic (N robots asking about a
+    topic of N readers was N^2 objects at every poll).
+    """
+
+    def __init__(self, name: str, count: int = 1):
+        self.name = name
+        self.count = count
+        self.seen: set[str] = set()
+
+    def subscribed(self, node: Node, topics: list[str]) -> bool:
+        for topic in topics:
+            if topic not in self.seen:
+                if not subscribed(node, [topic], self.name, self.count):
+                    return False
+                self.seen.add(topic)
+        return True
 
 
 class TrialEndWatch:

@@ -20,6 +20,7 @@ from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
 from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
+from ephem_core.ros import fastdds_profile
 
 
 # rclpy's sim time (use_sim_time) subscribes to the absolute /clock. This rule
@@ -31,7 +32,12 @@ CLOCK_FOLLOWS_NAMESPACE = ("--ros-args", "-r", "/clock:=clock")
 
 
 def init(program: str, ros_args: Sequence[str]) -> None:
-    """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off."""
+    """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off.
+
+    Also points Fast DDS at ephem's memory profile (``fastdds_profile``),
+    before any participant exists.
+    """
+    fastdds_profile.apply()
     rclpy.init(args=[program, *ros_args, *CLOCK_FOLLOWS_NAMESPACE],
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 

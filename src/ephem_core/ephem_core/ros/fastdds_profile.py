@@ -1,0 +1,70 @@
+"""Fast DDS's memory settings for every ephem process (ROS shell only).
+
+Every robot's knowledge writers are matched with every robot's knowledge
+readers: 2 N^2 reliable pairs, each with a proxy on both sides. Fast DDS
+preallocates, per proxy, room for the history's ``allocated_samples``
+changes (100 by default), and per endpoint a history of as many samples;
+at N = 500 that was 13.7 MiB per robot node, most of it preallocated and
+never used (a lockstep writer has a handful of unacknowledged messages at
+a time). Allocating one sample up front and growing on demand changes no
+QoS (depth, reliability and durability still come from ``ephem_core.ros.qos``;
+``max_samples`` is untouched) and cut the knowledge endpoints' memory from
+about 22 KiB to about 5 KiB per node and further robot (docs/performance.md,
+"Memory per robot node"; ``bench/memory_bench.py``).
+
+Fast DDS reads its default profiles from the file named by
+``FASTRTPS_DEFAULT_PROFILES_FILE`` when the first participant is created;
+:func:`apply` points it at this profile unless the user named a file of
+their own (then theirs is used as it is).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import MutableMapping
+from pathlib import Path
+
+__all__ = ["ENV", "PROFILE_XML", "apply", "profile_path"]
+
+ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x (Jazzy); 3.x reads FASTDDS_DEFAULT_PROFILES_FILE too
+ENV_V3 = "FASTDDS_DEFAULT_PROFILES_FILE"
+INITIAL_SAMPLES = 1
+
+PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
+<!-- ephem (ephem_core.ros.fastdds_profile): allocate history and proxy room on demand -->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <data_writer profile_name="ephem_writer" is_default_profile="true">
+      <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
+    </data_writer>
+    <data_reader profile_name="ephem_reader" is_default_profile="true">
+      <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
+    </data_reader>
+  </profiles>
+</dds>
+"""
+
+
+def profile_path() -> Path:
+    """The profile as a file (written once per content; a file name per content, so no process reads a half)."""
+    digest = hashlib.sha256(PROFILE_XML.encode()).hexdigest()[:12]
+    path = Path(tempfile.gettempdir()) / f"ephem-fastdds-{digest}.xml"
+    if not path.is_file() or path.read_text() != PROFILE_XML:
+        fd, partial = tempfile.mkstemp(dir=path.parent, prefix=".ephem-fastdds-", suffix=".xml")
+        with os.fdopen(fd, "w") as handle:
+            handle.write(PROFILE_XML)
+        os.chmod(partial, 0o644)
+        os.replace(partial, path)
+    return path
+
+
+def apply(environ: MutableMapping[str, str] | None = None) -> str | None:
+    """Point Fast DDS at the profile (before the first node); the path, or None when the user chose a file."""
+    env = os.environ if environ is None else environ
+    if env.get(ENV) or env.get(ENV_V3):
+        return None
+    path = str(profile_path())
+    env[ENV] = path
+    return path
