@@ -69,7 +69,7 @@ def main(argv: list[str]) -> int:
         print(f"agents: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
-    from ephem_core.ros.graph import TrialEndWatch
+    from ephem_core.ros.graph import RECORDER, SubscribedGate, TrialEndWatch
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
 
@@ -80,10 +80,12 @@ def main(argv: list[str]) -> int:
     limits = auth.knowledge_size_limits(spec.robot_names)
     host = AgentsHost(indices, len(spec.kinds), key) if args.transport == "batch" else None
     send = host.send_command if host is not None else None
+    recorders = args.recorders if args.wait_for_recorder else 0
+    gate = SubscribedGate(RECORDER, recorders)  # shared by the process's robots: one graph view
 
     def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(spec, i, seeds[i], args.barrier_timeout, args.recorders if args.wait_for_recorder else 0,
-                         clock_of=clock_of, send_command=send, key=key, size_limits=limits)
+        return AgentNode(spec, i, seeds[i], args.barrier_timeout, recorders, clock_of=clock_of, send_command=send,
+                         key=key, size_limits=limits, recorder_gate=gate)
 
     first = robot(indices[0])
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
