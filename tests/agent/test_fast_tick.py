@@ -103,7 +103,7 @@ def sticky_observation(rng: random.Random, step: int, previous: Observation | No
         if carrying:
             zx, zy = ARENA.zone_centre(colour)
             x, y = x + 0.15 * (zx - x), y + 0.15 * (zy - y)  # reaches the zone within a few dozen steps
-    targets = [rng.randrange(4)] if rng.random() < 0.05 else []
+    targets = [rng.randrange(4)] if rng.random() < 0.15 else []
     robot_xy = [x + 0.2, y] if rng.random() < 0.05 else []
     return Observation(
         step=step, knowledge_expected=0, x=x, y=y, theta=rng.uniform(-3.1, 3.1),
@@ -113,21 +113,22 @@ def sticky_observation(rng: random.Random, step: int, previous: Observation | No
     )
 
 
-@pytest.mark.parametrize("kind", ["M", "R", "B"])
+@pytest.mark.parametrize("kind", ["I", "M", "R", "B"])
 @pytest.mark.parametrize("seed", [1, 2])
 def test_steady_ticks_match_py_trees(kind: str, seed: int) -> None:
-    """Long runs of idle and carrying steps: the replayed ticks (ephem_agent.steady) leave py_trees' statuses."""
+    """Long runs of walking and carrying steps: the replayed ticks (ephem_agent.steady) leave py_trees' statuses."""
     config = BrainConfig(comm_range=100.0)
     fast = Brain(f"robot_{seed}0", kind, config, ARENA, seed)
     slow = Brain(f"robot_{seed}1", kind, config, ARENA, seed)
     slow.py_trees_tick = True
-    replayed = {"idle": 0, "carrying": 0}
+    replayed = {"walking": 0, "walking, unknown colour in sight": 0, "carrying": 0}
     replay = fast.steady.replay
 
-    def counting_replay(state, ctx):
-        done = replay(state, ctx)
+    def counting_replay(state, obs, ctx):
+        done = replay(state, obs, ctx)
         if done:
-            replayed["idle" if state < 0 else "carrying"] += 1
+            replayed["carrying" if state >= 0 else "walking, unknown colour in sight" if obs.target_colours
+                     else "walking"] += 1
         return done
 
     fast.steady.replay = counting_replay
@@ -143,5 +144,8 @@ def test_steady_ticks_match_py_trees(kind: str, seed: int) -> None:
     finally:
         fast.close()
         slow.close()
-    # Both steady states were replayed many times (an R or B robot knows one colour of the four it carries).
-    assert replayed["idle"] > 300 and replayed["carrying"] > 50, replayed
+    # Every steady state was replayed many times (an I robot knows no colour, so it never carries; an R or
+    # B robot knows one of the four it carries; an M robot knows every colour, so never sees an unknown one).
+    assert replayed["walking"] > 300, replayed
+    assert kind == "I" or replayed["carrying"] > 20, replayed
+    assert kind == "M" or replayed["walking, unknown colour in sight"] > 30, replayed

@@ -110,11 +110,15 @@ class Brain:
         self._blackboard.set(CONTEXT_KEY, self.ctx, overwrite=True)
         self.tree, self.knowledge = robot_tree(name, namespace)
         self.tree.setup()
-        self.steady = SteadyTicks(self.tree.root.children[-1], config.avoid_distance)
+        self.steady = SteadyTicks(self.tree.root.children[0], self.tree.root.children[-1], config.avoid_distance)
         self.namespace = namespace
         self.handlers: dict[int, py_trees.behaviour.Behaviour] = {}
         self.strings: dict[int, str] = {}  # canonical subtree string per known colour
         self.queries: dict[int, OpenQuery] = {}  # open queries by colour
+        # A step at or before which no open query expires or is due to be announced again (a lower
+        # bound: closing a query leaves it, _announce_open makes it exact), so that a step with
+        # open queries but nothing due for them skips both scans.
+        self.query_due = 0
         self.asked: OrderedDict[int, int] = OrderedDict()  # query id -> colour, recent ones
         self.sighted: set[int] = set()  # colours asked about during their current sighting
         self.answered_queries: dict[tuple[str, int], int] = {}  # (asker, query id) we answered -> step to forget it
@@ -207,7 +211,7 @@ class Brain:
                 states.append(self.state(step, "reject", NO_COLOUR, reason))
             self.refused.clear()
 
-        if self.queries:
+        if self.queries and self.query_due <= step:
             for colour in [c for c, q in self.queries.items() if q.expires <= step]:
                 del self.queries[colour]
         if self.answered_queries and step % self.config.check_period == 0:
@@ -218,9 +222,11 @@ class Brain:
             ordered = False  # delayed messages join the step's
         learning = self.learning
         if inbox and learning.rules.interacts:
+            known = self.strings  # the same dict as _on_query's: a graft earlier in this inbox shows
             for message in inbox if ordered else canonical_order(inbox):
                 if isinstance(message, KnowledgeQuery):
-                    self._on_query(message, step, outbox)
+                    if message.colour in known:  # _on_query answers nothing else (checked here: most are not)
+                        self._on_query(message, step, outbox)
                 else:
                     self._on_response(message, step, states)
 
@@ -235,7 +241,7 @@ class Brain:
             learning.release_finished(self, step, states)
 
         ctx.reset_command()
-        # A tick from a steady state (idle, or carrying to the zone) into the same
+        # A tick from a steady state (walking, or carrying to the zone) into the same
         # one changes no status: only its effects are applied (ephem_agent.steady).
         replayed = self.steady.advance(obs, ctx, replay=not self.py_trees_tick)
         if self.py_trees_tick:
@@ -256,7 +262,7 @@ class Brain:
                 for colour in learning.to_ask(self, ctx.asked, step, states):
                     if colour not in self.queries and colour not in self.sighted and self.may_learn():
                         self._ask(colour, step, outbox)
-            if self.queries:
+            if self.queries and self.query_due <= step:
                 self._announce_open(step, outbox)
 
         command = Command(step, ctx.linear, ctx.angular, ctx.action, ctx.target_id, len(outbox))
@@ -291,7 +297,9 @@ class Brain:
         self.query_counter += 1
         qid = self.query_counter
         config = self.config
-        self.queries[colour] = OpenQuery(qid, colour, step + config.query_timeout, step + config.query_repeat_period)
+        query = OpenQuery(qid, colour, step + config.query_timeout, step + config.query_repeat_period)
+        self.queries[colour] = query
+        self.query_due = min(self.query_due, query.expires, query.next_announce)
         self.sighted.add(colour)
         self.asked[qid] = colour
         while len(self.asked) > MAX_REMEMBERED_QUERIES:
@@ -309,6 +317,7 @@ class Brain:
                 outbox.append(KnowledgeQuery(step, self._next_seq(), query.query_id, self.name, obs.x, obs.y,
                                              query.colour))
                 self.repeats_sent += 1
+        self.query_due = min(min(q.expires, q.next_announce) for q in self.queries.values())
 
     def _on_query(self, query: KnowledgeQuery, step: int, outbox: list[KnowledgeMessage]) -> None:
         if query.asker == self.name or query.colour not in self.strings or not self.learning.shareable(query.colour):

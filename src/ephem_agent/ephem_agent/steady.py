@@ -1,17 +1,18 @@
 """Ticks whose outcome is known before they run: tick only what can change.
 
 A robot spends most steps in one of two steady states (study trials, 50
-robots: about 74 % walking idle, 13-17 % carrying a target to its zone):
+robots: about 80 % walking, 13-17 % carrying a target to its zone), both
+with nobody too close and no rest from avoidance:
 
-* **idle**: free, no target in sight, nobody too close and not resting from
-  avoidance. Every condition of the tree fails (ask, avoid, each handler's
-  sense) and walk keeps running.
-* **carrying** colour c towards c's zone, not arrived yet, no target in sight,
-  nobody too close, not resting, and every handler of the canonical shape
-  ``seq(sense, sel(deliver, fetch))`` that robots build and share
-  (:func:`ephem_agent.subtree.colour_handler`). Ask and avoid fail, the
-  handlers before c's fail at their sense, c's sense succeeds and its
-  deliver keeps running.
+* **walking**: free, and no target in sight of a colour it knows (none at all,
+  or only colours it has no subtree for). Every condition of the tree fails
+  (ask, avoid, each handler: a knowledge subtree is ``seq(sense(c), ...)``
+  of one colour c, ephem_agent.subtree.handled_colour) and walk keeps running.
+* **carrying** colour c towards c's zone, not arrived yet, and every handler
+  of the canonical shape ``seq(sense, sel(deliver, fetch))`` that robots
+  build and share (:func:`ephem_agent.subtree.colour_handler`). Ask and
+  avoid fail, the handlers before c's fail at their sense, c's sense
+  succeeds and its deliver keeps running.
 
 When the previous tick ended in the same state (same carried colour, tree
 unchanged), a full tick leaves every status and ``current_child`` exactly as
@@ -20,9 +21,10 @@ repeats itself, and the only hooks such a tick calls are py_trees' empty
 ones (tests/agent/test_fast_tick.py drives long runs of both states against
 py_trees' own tick). What remains of the tick are the behaviours' effects on
 the robot's context, which :meth:`SteadyTicks.replay` applies in the tick's
-order: walk's update (idle); avoid's reset of its run, the sense's note and
-deliver's update (carrying). Whether deliver arrives is decided beforehand
-with deliver's own distance expression; an arriving robot gets a full tick.
+order: ask's update (it notes unknown colours in sight), avoid's reset of its
+run, then walk's update (walking), or the sense's note and deliver's update
+(carrying). Whether deliver arrives is decided beforehand with deliver's own
+distance expression; an arriving robot gets a full tick.
 """
 
 from __future__ import annotations
@@ -32,10 +34,10 @@ import math
 import py_trees
 from py_trees.composites import Selector, Sequence
 
-from ephem_agent.behaviours import Deliver, Fetch, RobotContext, Sense, Walk, robot_too_close
+from ephem_agent.behaviours import Ask, Deliver, Fetch, RobotContext, Sense, Walk, robot_too_close
 from ephem_core.messages import NO_TARGET, Observation
 
-IDLE = -1  # the idle state; a carrying state is the carried colour (0..3)
+WALKING = -1  # the walking state; a carrying state is the carried colour (0..3)
 
 
 def deliverer(handler: py_trees.behaviour.Behaviour, colour: int) -> Deliver | None:
@@ -56,10 +58,11 @@ def deliverer(handler: py_trees.behaviour.Behaviour, colour: int) -> Deliver | N
 class SteadyTicks:
     """One brain's steady states: which one the last tick ended in, and the replay of the next."""
 
-    def __init__(self, walk: Walk, avoid_distance: float):
+    def __init__(self, ask: Ask, walk: Walk, avoid_distance: float):
+        self.ask = ask
         self.walk = walk
         self.avoid_distance = avoid_distance
-        self.last: int | None = None  # IDLE, a carried colour, or None (no steady state)
+        self.last: int | None = None  # WALKING, a carried colour, or None (no steady state)
         # Each handler's deliver leaf by colour; None when a handler is not of the canonical shape.
         self.deliverers: dict[int, Deliver] | None = {}
 
@@ -76,16 +79,16 @@ class SteadyTicks:
         True when the tick was replayed; False when the caller must tick the tree.
         """
         state = self.state(obs, ctx)
-        replayed = replay and self.replay(state, ctx)
+        replayed = replay and self.replay(state, obs, ctx)
         self.last = state
         return replayed
 
     def state(self, obs: Observation, ctx: RobotContext) -> int | None:
         """The steady state this step's tick will end in, or None if it is none of them."""
-        if obs.target_colours or ctx.avoid_rest != 0 or (obs.robot_xy and robot_too_close(obs, self.avoid_distance)):
+        if ctx.avoid_rest != 0 or (obs.robot_xy and robot_too_close(obs, self.avoid_distance)):
             return None
         if obs.carrying == NO_TARGET:
-            return IDLE
+            return WALKING if ctx.known.isdisjoint(obs.target_colours) else None
         colour = obs.carrying_colour
         deliver = self.deliverers.get(colour) if self.deliverers is not None else None
         # Deliver.update's own test (ctx.steer_to's distance), without its effects.
@@ -93,15 +96,17 @@ class SteadyTicks:
             return None
         return colour
 
-    def replay(self, state: int | None, ctx: RobotContext) -> bool:
+    def replay(self, state: int | None, obs: Observation, ctx: RobotContext) -> bool:
         """Apply the effects of a tick from ``state`` into ``state`` again; False when a full tick is due."""
         if state is None or state != self.last:
             return False
-        if state == IDLE:
+        if obs.target_colours:
+            self.ask.update()  # notes the unknown colours in sight (with none in sight it does nothing)
+        ctx.avoid_run = 0  # Avoid.update with nobody ahead
+        if state == WALKING:
             self.walk.update()
             return True
         assert self.deliverers is not None  # a carrying state is only found with deliverers
-        ctx.avoid_run = 0  # Avoid.update with nobody ahead
         ctx.sensed.add(state)  # Sense.update of the carried colour
         self.deliverers[state].update()  # RUNNING: not arrived (state())
         return True
