@@ -217,7 +217,10 @@ def neighbours_within(d2: np.ndarray, radius: float, *, exclude_self: bool = Fal
     keep = d2 <= radius * radius
     if exclude_self:
         k = min(m, d2.shape[1])
-        keep[np.arange(k), np.arange(k)] = False
+        if k == d2.shape[1]:  # the diagonal (i, i) of a C-ordered m x k matrix: every (k + 1)-th entry
+            keep.reshape(-1)[: k * k : k + 1] = False
+        else:
+            keep[np.arange(k), np.arange(k)] = False
     q, it = keep.nonzero()
     q, it = q.astype(np.int64, copy=False), it.astype(np.int64, copy=False)
     dist = np.sqrt(d2[q, it])

@@ -255,7 +255,8 @@ class World:
         else:
             present = self._everyone
         lin, ang = cmd[:, 0], cmd[:, 1]
-        if not np.isfinite(cmd[:, :2]).all():
+        # A non-finite speed makes the sum non-finite (an overflow of finite ones only takes the slow path).
+        if not math.isfinite(sum(flat)):
             finite = np.isfinite(cmd[:, :2])
             lin = np.where(finite[:, 0], lin, 0.0)
             ang = np.where(finite[:, 1], ang, 0.0)
