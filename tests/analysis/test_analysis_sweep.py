@@ -143,3 +143,34 @@ def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
     with pytest.raises(SystemExit):
         sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--backend", "ros", "--domain-base", "100",
                     "--jobs", "3"])
+
+
+def test_a_local_ros_sweep_takes_the_domain_locks(study_like, tmp_path, monkeypatch):
+    """A domain whose lock another process holds (a test run, a Dask worker) is skipped; the one used is held."""
+    import os
+
+    from ephem_analysis.bags import BagWriter
+
+    from ephem_bringup.engine import run_trial
+    from ephem_bringup.sweep import trial as sweep_trial
+    from ephem_core import domain_ids
+    from ephem_core.config import load_experiment
+
+    used = []
+
+    def launcher(config, condition, trial, bag, domain_id, iterations, storage, log_dir, quiet,
+                 overrides=()):
+        used.append((domain_id, domain_ids.try_lock(domain_id)))  # None: this sweep holds it now
+        spec = load_experiment(config, overrides).spec(condition, trial, iterations)
+        with BagWriter(bag, spec.to_dict()) as writer:
+            run_trial(spec, sinks=[writer])
+
+    monkeypatch.setattr(sweep_trial, "run_trial_ros", launcher)
+    base, held = next((d, fd) for d in range(40, 90) if (fd := domain_ids.try_lock(d)) is not None)
+    try:  # as if a test run held the lock of --domain-base
+        code = sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--conditions", "NL", "--trials", "2",
+                           "--iterations", "100", "--backend", "ros", "--domain-base", str(base), "--no-analysis"])
+    finally:
+        os.close(held)
+    assert code == 0 and len(used) == 2 and all(d > base for d, _ in used), used
+    assert all(fd is None for _, fd in used), used  # the sweep held the lock of the domain it ran on

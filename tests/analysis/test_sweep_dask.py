@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -53,6 +54,16 @@ def analysis_csvs(run_dir: Path) -> dict[str, str]:
 def default_sigint() -> None:
     """In the child before exec: a test run in the background has SIGINT ignored, and children inherit that."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@contextmanager
+def held(path: Path):
+    """``EPHEM_SWEEP_HOLD=path`` in this process, whose LocalCluster's workers inherit it."""
+    os.environ["EPHEM_SWEEP_HOLD"] = str(path)
+    try:
+        yield
+    finally:
+        del os.environ["EPHEM_SWEEP_HOLD"]
 
 
 def finished(run_dir: Path) -> list[str]:
@@ -94,6 +105,10 @@ def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_
     run = tmp_path / "run"
     killed: list[tuple[Path, bool]] = []  # (the half bag, still there after the kill)
     done = threading.Event()
+    # Every trial holds at its first report of steps while this file exists (dask_task.HOLD_ENV), so
+    # the kill lands in the middle of a trial however fast the machine runs it.
+    hold = tmp_path / "hold"
+    hold.write_text("0")
 
     def kill_a_worker_mid_trial() -> None:
         while not done.is_set() and not killed:
@@ -101,15 +116,16 @@ def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_
             for bag in run.glob("*/.partial/*-*-*/*/*.mcap"):
                 pid = int(bag.parent.parent.name.split("-")[-2])
                 os.kill(pid, signal.SIGKILL)
-                time.sleep(0.5)
                 killed.append((bag.parent, bag.parent.exists()))  # still there: it was not renamed into place
+                hold.unlink()  # the others (and the rerun) go on
                 return
-            time.sleep(0.02)
+            time.sleep(0.02)  # polling for the bag: its trial cannot end before the kill
 
     watcher = threading.Thread(target=kill_a_worker_mid_trial, daemon=True)
     watcher.start()
     try:
-        outcomes = run_sweep(two_by_two, run, dask="local:2", stream=io.StringIO())
+        with held(hold):
+            outcomes = run_sweep(two_by_two, run, dask="local:2", stream=io.StringIO())
     finally:
         done.set()
         watcher.join(5)
@@ -127,18 +143,22 @@ def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_
 def test_resume_after_the_client_is_interrupted(two_by_two, local_csvs, tmp_path, processes):
     run = tmp_path / "run"
     log = (tmp_path / "client.log").open("w")
+    # Once one trial is finished, every trial holds at its next report of steps (dask_task.HOLD_ENV):
+    # at most the two running then (local:2) are done when the interrupt lands, however fast they run.
+    hold = tmp_path / "hold"
+    hold.write_text("1")
     client = processes([sys.executable, "-m", "ephem_bringup.sweep", str(two_by_two), "--out", str(run),
                         "--dask", "local:2", "--no-analysis"], stdout=log, stderr=subprocess.STDOUT,
-                       env=child_env(), preexec_fn=default_sigint)
-    deadline = time.monotonic() + 150
+                       env=dict(child_env(), EPHEM_SWEEP_HOLD=str(hold)), preexec_fn=default_sigint)
+    deadline = time.monotonic() + 300  # a hang guard, not a race: the others wait for the interrupt
     while not finished(run) and client.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
+    assert finished(run), (tmp_path / "client.log").read_text()
     os.killpg(client.pid, signal.SIGINT)  # ^C: to the client and its LocalCluster alike
     assert client.wait(60) == 130, (tmp_path / "client.log").read_text()
     done_before = finished(run)
-    if len(done_before) == 4:  # a fast machine finished every trial before the interrupt landed: nothing to resume
-        pytest.skip("all trials finished before the interrupt (a race the test lost)")
-    assert 0 < len(done_before) < 4, (done_before, (tmp_path / "client.log").read_text())
+    assert 1 <= len(done_before) <= 2, (done_before, (tmp_path / "client.log").read_text())
+    hold.unlink()
     out = io.StringIO()
     outcomes = run_sweep(two_by_two, run, dask="local:2", stream=out)
     assert sorted(o.name for o in outcomes) == sorted(t.split("/")[1] for t in TRIALS if t not in done_before)

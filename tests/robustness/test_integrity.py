@@ -11,7 +11,7 @@ import json
 import pytest
 
 from ephem_analysis.bags import BagWriter, read_bag, read_info
-from ephem_core.integrity import TrialAudit, parse_trial_end, trial_end_text
+from ephem_core.integrity import TrialAudit, parse_trial_end, state_order, trial_end_text
 from ephem_core.messages import ROBOT_MISSING, WorldEvent
 
 from .helpers import THREE, inproc
@@ -197,3 +197,27 @@ def test_forged_recorded_topics_do_not_inflate_the_metrics(clean_run, tmp_path):
     assert "knowledge state: grafted grew faster than a robot can: 1" in reasons, reasons
     assert "world event: target delivered twice: 100" in reasons, reasons
     assert not result.clean
+
+
+def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, tmp_path):
+    """Every /clock step and world state there, but robot_1's last KnowledgeState lost: not complete.
+
+    A robot publishes a state only when its knowledge changes, and latches the last
+    one on /robot_<i>/knowledge/latest; the recorder writes each robot's final
+    (step, order) from there into the bag's verdict, as written here.
+    """
+    spec, _, messages = clean_run
+    recorder = TrialAudit(spec.iterations, spec.robot_names)
+    for topic, _, message in messages:
+        recorder.message(topic, message)
+    states = [(i, m) for i, (topic, _, m) in enumerate(messages) if topic.endswith("/knowledge")]
+    last = {m.robot: (m.step, state_order(m)) for _, m in states}  # in publishing order: the last one wins
+    recorder.finals = dict(last)
+    closing = {"ephem.integrity": json.dumps(recorder.verdict().to_dict())}
+    assert read_bag(write_bag(tmp_path / "whole", spec, messages, closing=closing)).clean
+    dropped = max(i for i, m in states if m.robot == "robot_1")
+    cut = [m for i, m in enumerate(messages) if i != dropped]
+    result = read_bag(write_bag(tmp_path / "cut", spec, cut, closing=closing))
+    assert not result.complete and result.verdict.status == "incomplete", result.verdict
+    reason = f"final knowledge state of 1 robot(s) missing: robot_1 (step {last['robot_1'][0]})"
+    assert any(reason in r for r in result.verdict.reasons), result.verdict

@@ -281,7 +281,7 @@ class AgentNode(Node):
         its last knowledge states on a loaded machine (the world does the same
         for its own topics before it announces the end).
         """
-        for publisher in (self.pub_state, self.pub_query, self.pub_response):
+        for publisher in (self.pub_state, self.pub_latest, self.pub_query, self.pub_response):
             left = deadline - time.monotonic()
             if left <= 0:
                 return

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ephem_core.integrity import state_order
 from ephem_core.messages import (
     COLOUR_LETTERS,
     DELIVERY,
@@ -67,8 +68,7 @@ def _event_total(state: KnowledgeState) -> int:
     # Strictly increases with every knowledge event of one robot: orders a
     # robot's states within one step whatever order a bag returns them in.
     # (the learned_* counters only split ``grafted``; the others are events of their own)
-    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
-            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
+    return state_order(state)
 
 
 @dataclass

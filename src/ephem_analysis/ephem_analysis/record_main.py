@@ -57,6 +57,8 @@ def main(argv: list[str]) -> int:
     finally:
         if node is not None:
             node.audit.end = node.end.ended
+            if node.end.ended is not None:  # each robot's latched latest state is its final one
+                node.audit.finals = dict(node.finals)
             if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
                 node.audit.iterations = node.end.ended["finished"]
             if node.end.ended is None and signalled:

@@ -32,7 +32,7 @@ from rclpy.clock import Clock as WallClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ephem_core.integrity import TrialAudit
+from ephem_core.integrity import TrialAudit, state_order
 from ephem_core.messages import KnowledgeState, sender_of
 from ephem_core.ros import auth, convert, graph
 from ephem_core.ros import qos
@@ -72,6 +72,12 @@ class RecordNode(Node):
             topic = topics.knowledge(name)
             self.expected[topic] = {name}
             self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED)
+        # Not recorded: each robot's latched latest state, its final one once the trial ended. The audit
+        # then checks that the final state of every robot is among the recorded ones (integrity.py).
+        self.finals: dict[str, tuple[int, int]] = {}
+        for name in robot_names:
+            auth.checked_subscription(self, ros.KnowledgeState, topics.knowledge_latest(name), self.latest_of(name),
+                                      qos.LATCHED, self.key, self.refuse_latest(name))
         # Not recorded, but watched: who may publish the lockstep's own topics.
         self.expected[topics.STATUS] = {graph.WORLD}
         self.expected[topics.OBSERVATIONS] = {graph.WORLD}
@@ -94,6 +100,17 @@ class RecordNode(Node):
             self.checked_at_end = True
             self.check_publishers()
         return True
+
+    def latest_of(self, name: str):
+        def callback(message) -> None:
+            state = convert.state_from_ros(message)
+            if state.robot == name and 0 <= state.step < self.iterations:
+                self.finals[name] = (state.step, state_order(state))
+
+        return callback
+
+    def refuse_latest(self, name: str):
+        return lambda reason: self.audit.refuse_foreign(f"/{topics.knowledge_latest(name)}: {reason}")
 
     def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None) -> None:
         """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising."""

@@ -17,6 +17,8 @@ import os
 import random
 import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from ephem_core.errors import ConfigError
@@ -59,6 +61,25 @@ def try_lock(domain: int) -> int | None:
         os.close(fd)
         return None
     return fd
+
+
+@contextmanager
+def claimed(base: int, highest: int = HIGHEST) -> Iterator[int]:
+    """The first ROS domain from ``base`` whose lock no process holds, held while the block runs.
+
+    The tests, the Dask workers and local ``sweep --backend ros`` runs all take
+    these locks, so trials on one host never share a domain by accident.
+    """
+    for domain in range(base, highest + 1):
+        fd = try_lock(domain)
+        if fd is None:
+            continue
+        try:
+            yield domain
+        finally:
+            os.close(fd)
+        return
+    raise RuntimeError(f"every ROS domain {base}..{highest} is in use on this host (their lock files in {LOCK_DIR})")
 
 
 def pick_free(rng: random.Random | None = None) -> int:

@@ -5,8 +5,13 @@ it closes) and the bag reader (from the messages, for any bag, recovered
 ones included), so both say the same thing about the same messages.
 
 A trial is **complete** when ``/clock`` holds every step ``0 .. N-1`` once
-(the first step and every gap are checked, not only the last step) and
-``/world/state`` every ``state_period``-th of them. It is **perturbed**
+(the first step and every gap are checked, not only the last step),
+``/world/state`` every ``state_period``-th of them, and every robot's final
+knowledge state: the last ``KnowledgeState`` a robot publishes (a robot
+publishes one only when its knowledge changes, and latches the last one on
+``/robot_<i>/knowledge/latest``; the recorder reads those at the end of the
+trial and writes each robot's final (step, order) into the bag's verdict,
+``counts["final_states"]``, which the reader checks against the bag). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
 world declared missing, a lockstep peer the world declared missing
 (``world --lockstep-peer``; the world names it in its end-of-trial
@@ -33,6 +38,12 @@ BARRIER_TIMEOUT_REASON = "lockstep: barrier timeout"
 # How many reasons or robots a verdict lists by name (the rest is counted).
 LISTED = 5
 MAX_PEERS = 100  # lockstep peers an end-of-trial announcement may name (a bound on what is read off the wire)
+
+
+def state_order(state: KnowledgeState) -> int:
+    """Grows with every knowledge event of one robot: with its step, it names one of the robot's states."""
+    return (state.grafted + state.forgotten + state.evicted + state.rejected + state.duplicates
+            + state.borrowed + state.released + state.overheard + state.buffer_dropped)
 
 
 def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None,
@@ -122,6 +133,8 @@ class TrialAudit:
         self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
         self.end: dict[str, Any] | None = None  # the world's announcement, if heard
         self.peers_missing: dict[str, int] = {}  # lockstep peer -> first step missed (from the announcement)
+        self.states_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, order) of its states fed
+        self.finals: dict[str, tuple[int, int]] = {}  # robot -> (step, order) of its final state, when known
         self.interrupted = ""  # how the recording was stopped before the end, if it was
         self.authentication = ""  # Verdict.authentication, as the live recorder knew it
 
@@ -147,6 +160,7 @@ class TrialAudit:
         if state.robot not in self.names:
             self.refuse_foreign(f"knowledge state of {state.robot[:40]!r}, not a robot of this trial")
             return
+        self.states_seen.setdefault(state.robot, set()).add((state.step, state_order(state)))
         previous = self.last_rejected.get(state.robot, 0)
         self.last_rejected[state.robot] = max(previous, state.rejected)
         if state.event == "reject" and state.reason.startswith(PERTURBING_REASONS):
@@ -200,6 +214,15 @@ class TrialAudit:
         if states_missing and not gaps:
             reasons.append(f"incomplete: {states_missing} of {len(expected_states)} world states missing")
             counts["states_missing"] = states_missing
+        unrecorded = sorted(name for name, final in self.finals.items()
+                            if final not in self.states_seen.get(name, ()))
+        if unrecorded:
+            listed = ", ".join(f"{name} (step {self.finals[name][0]})" for name in unrecorded[:LISTED])
+            reasons.append(f"incomplete: final knowledge state of {len(unrecorded)} robot(s) missing: {listed}"
+                           f"{', ...' if len(unrecorded) > LISTED else ''}")
+            counts["final_states_missing"] = len(unrecorded)
+        if self.finals:
+            counts["final_states"] = {name: list(final) for name, final in sorted(self.finals.items())}
         if end_required and self.end is None and not self.interrupted:
             reasons.append("incomplete: the world never announced the end of the trial")
         complete = not reasons
@@ -255,6 +278,11 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
         for reason, count in dict(recorded.counts.get("foreign", {})).items():
             if reason not in audit.foreign and isinstance(count, int):
                 audit.foreign[reason] = count
+        finals = recorded.counts.get("final_states", {})
+        for name, final in (finals.items() if isinstance(finals, dict) else ()):
+            if (name in audit.names and isinstance(final, list) and len(final) == 2
+                    and all(isinstance(v, int) for v in final)):
+                audit.finals.setdefault(name, (final[0], final[1]))
         peers = recorded.counts.get("peers_missing", {})
         for name, step in (peers.items() if isinstance(peers, dict) else ()):
             if isinstance(step, int):

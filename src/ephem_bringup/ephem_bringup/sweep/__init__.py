@@ -19,8 +19,9 @@ bag is closed, so a finished-looking bag is always complete. Rerunning the
 same command resumes: finished trials are skipped (after checking that
 their bag was made with the same settings), unfinished ones start over.
 ``--jobs N`` runs N trials at a time in worker processes (``spawn``); with
-``--backend ros`` each worker has its own ``ROS_DOMAIN_ID`` (``--domain-base``
-+ slot), so parallel trials never hear each other. ``--dask`` runs the
+``--backend ros`` each trial takes the first free ``ROS_DOMAIN_ID`` from
+``--domain-base`` (its lock file, as the tests and Dask workers take), so
+parallel trials never hear each other, nor a test run on the same host. ``--dask`` runs the
 trials on a Dask cluster instead (``docs/cluster.md``). Progress and an ETA
 go to stderr, and a line per finished trial.
 

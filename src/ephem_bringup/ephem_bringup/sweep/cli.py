@@ -39,9 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--storage", choices=[s.value for s in Storage], default=Storage.MCAP.value,
                         help="bag storage (default: mcap)")
     parser.add_argument("--domain-base", type=int, default=DOMAIN_BASE, metavar="N",
-                        help="with --backend ros: the parallel trials use ROS_DOMAIN_ID N, N+1, ... (one per job; a "
-                        f"Dask worker takes the first one from N up to {MAX_DOMAIN} that its host has free) "
-                        f"(default: {DOMAIN_BASE})")
+                        help="with --backend ros: each trial takes the first ROS_DOMAIN_ID from N up to "
+                        f"{MAX_DOMAIN} that its host has free (a lock file per domain, which the tests and Dask "
+                        f"workers take too), so parallel trials never share one (default: {DOMAIN_BASE})")
     parser.add_argument("--dask", metavar="ADDRESS",
                         help="run the trials on the Dask scheduler at ADDRESS (e.g. tcp://10.0.0.1:8786), or on "
                         "a cluster of N workers started here with local:N; --jobs then sets only the analysis's "

@@ -7,19 +7,30 @@ it to a local temporary folder and returns the files' bytes, which the
 client writes and renames. Either way a bag is in place only once closed,
 so a worker lost mid-trial leaves at most a ``.partial`` folder, and Dask
 runs the trial again elsewhere.
+
+For tests that interrupt a sweep or kill a worker in the middle of a trial
+(tests/analysis/test_sweep_dask.py), ``EPHEM_SWEEP_HOLD=PATH`` makes the
+interruption independent of the machine's speed: while the file PATH exists
+and holds a number K, a trial that reports its steps (every 5 % of them,
+its last step included, so before its bag is closed) waits as long as K
+trials of the run are finished in RUN_DIR. No trial then finishes after the
+K-th, however fast it runs, until the file is removed (or the worker is
+stopped). Only workers that see RUN_DIR can count; unset, nothing waits.
 """
 
 from __future__ import annotations
 
-import fcntl
 import os
 import socket
 import tempfile
+import time
 import uuid
 from contextlib import contextmanager
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+from ephem_core import domain_ids
 
 from ephem_bringup.sweep.jobs import MAX_DOMAIN, Backend, TrialJob, TrialOutcome
 from ephem_bringup.sweep.layout import SHARE_FILE, spec_differences
@@ -27,6 +38,8 @@ from ephem_bringup.sweep.trial import execute, run_in_place
 
 # Events on the sweep's topic (Worker.log_event): a trial (re)started, or its steps so far.
 STARTED, STEPS = "started", "steps"
+HOLD_ENV = "EPHEM_SWEEP_HOLD"  # tests: see the module doc
+HOLD_POLL = 0.05  # s between looks at the hold file and the finished trials
 
 
 @dataclass(frozen=True)
@@ -48,22 +61,9 @@ def sees_run_dir(job: TrialJob, share_token: str) -> bool:
         return False
 
 
-@contextmanager
-def claimed_domain(base: int) -> Iterator[int]:
-    """The first ROS domain from ``base`` that no process on this host holds (the test fixture's locks)."""
-    for domain in range(base, MAX_DOMAIN + 1):
-        fd = os.open(Path(tempfile.gettempdir()) / f"ephem-ros-domain-{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        try:
-            yield domain
-        finally:
-            os.close(fd)
-        return
-    raise RuntimeError(f"every ROS domain {base}..{MAX_DOMAIN} is in use on {socket.gethostname()}")
+def claimed_domain(base: int):
+    """The first ROS domain from ``base`` that no process on this host holds (ephem_core.domain_ids' locks)."""
+    return domain_ids.claimed(base, MAX_DOMAIN)
 
 
 def _ros_spec_problem(job: TrialJob) -> str:
@@ -85,6 +85,24 @@ def _ros_spec_problem(job: TrialJob) -> str:
     return ""
 
 
+def finished_trials(run_dir: Path) -> int:
+    """Trials finished in RUN_DIR: bags in place (RUN_DIR/<condition>/<trial>/metadata.yaml; not .partial)."""
+    return sum(1 for p in run_dir.glob("*/*/metadata.yaml") if not p.parent.parent.name.startswith("."))
+
+
+def hold(run_dir: Path) -> None:
+    """Wait while ``EPHEM_SWEEP_HOLD``'s file exists and as many trials as it says are finished (tests only)."""
+    path = os.environ.get(HOLD_ENV)
+    while path:
+        try:
+            count = int(Path(path).read_text(encoding="utf-8").strip() or 0)
+        except (OSError, ValueError):
+            return  # removed (or unreadable): go on
+        if finished_trials(run_dir) < count:
+            return
+        time.sleep(HOLD_POLL)
+
+
 def _files(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
@@ -98,6 +116,7 @@ def run_trial_task(job: TrialJob, share_token: str, topic: str) -> TaskResult:
     host = socket.gethostname()
 
     def report(name: str, done: int, total: int) -> None:
+        hold(job.run_dir)
         worker.log_event(topic, (STEPS, name, done, total))
 
     worker.log_event(topic, (STARTED, job.name, attempt, worker.address))

@@ -1,8 +1,10 @@
 """The default runner: trials in this process (``--jobs 1``) or in a pool of N local worker processes.
 
-Pool workers are started with ``spawn``; each takes a slot 0..N-1 for its
-life, and with ``--backend ros`` runs its trials on ROS domain
-``domain_base + slot``, so parallel trials never hear each other.
+Pool workers are started with ``spawn``. With ``--backend ros`` each trial
+runs on the first ROS domain from ``domain_base`` whose lock file
+(``ephem_core.domain_ids``) no process holds, and holds it while it runs:
+parallel trials never hear each other, nor a test run or a Dask worker on
+the same host, which take the same locks.
 """
 
 from __future__ import annotations
@@ -15,30 +17,30 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
-from ephem_bringup.sweep.jobs import TrialJob, TrialOutcome
+from contextlib import nullcontext
+
+from ephem_core import domain_ids
+
+from ephem_bringup.sweep.jobs import MAX_DOMAIN, Backend, TrialJob, TrialOutcome
 from ephem_bringup.sweep.progress import Progress
 from ephem_bringup.sweep.trial import run_in_place
 
 # The worker process's state, set once by _init_worker.
 _progress_queue: Any = None
-_slot = 0
 
 Record = Callable[[TrialOutcome, TrialJob], None]
 
 
 def run_serial(jobs: Sequence[TrialJob], progress: Progress, record: Record) -> None:
     for job in jobs:
-        record(run_in_place(job, job.domain_base, progress.step), job)
+        record(run_locked(job, progress.step), job)
 
 
 def run_pool(jobs: Sequence[TrialJob], workers: int, progress: Progress, record: Record) -> None:
     context = multiprocessing.get_context("spawn")
     progress_queue = context.Queue()
-    slots = context.Queue()
-    for slot in range(workers):
-        slots.put(slot)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
-                               initargs=(progress_queue, slots))
+                               initargs=(progress_queue,))
     try:
         futures = {pool.submit(_pool_trial, job): job for job in jobs}
         pending = set(futures)
@@ -61,10 +63,16 @@ def run_pool(jobs: Sequence[TrialJob], workers: int, progress: Progress, record:
     pool.shutdown(wait=True)
 
 
-def _init_worker(progress_queue: Any, slots: Any) -> None:
-    global _progress_queue, _slot
+def run_locked(job: TrialJob, report: Callable[[str, int, int], None]) -> TrialOutcome:
+    """``run_in_place`` on a ROS domain this process holds the lock of (``--backend ros``)."""
+    claim = domain_ids.claimed(job.domain_base, MAX_DOMAIN) if job.backend is Backend.ROS else nullcontext(0)
+    with claim as domain:
+        return run_in_place(job, domain, report)
+
+
+def _init_worker(progress_queue: Any) -> None:
+    global _progress_queue
     _progress_queue = progress_queue
-    _slot = slots.get()
 
 
 def _report(name: str, done: int, total: int) -> None:
@@ -76,7 +84,7 @@ def _report(name: str, done: int, total: int) -> None:
 
 def _pool_trial(job: TrialJob) -> TrialOutcome:
     try:
-        return run_in_place(job, job.domain_base + _slot, _report)
+        return run_locked(job, _report)
     except KeyboardInterrupt:
         # Stop here (the bag is closed, under .partial) instead of letting
         # the pool hand this worker the next trial.
