@@ -117,7 +117,10 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     world = processes(module("ephem_world.world_main", *trial, "--command-timeout", "0.5", "--wait-for-recorder"))
     # The world waits for every robot (and the recorder) before step 0.
     wait_for_line(world, "connected", 60, stream="stderr")
-    time.sleep(1.0)
+    # Frozen first, so the trial cannot end before the kill however fast it runs (the world can only
+    # go on by declaring robots 5-9 missing), then killed.
+    os.kill(second.pid, signal.SIGSTOP)
+    wait_for_line(world, "sent no command", 60, stream="stderr")
     os.killpg(second.pid, signal.SIGKILL)
     finish(world, "world", 90)
     for process in (first, recorder):
