@@ -70,6 +70,11 @@ def trial_in(checkout: Path, condition: str, iterations: int) -> tuple[float, fl
     """(wall seconds, CPU seconds, last metrics row) of one trial run by ``checkout``'s code in a fresh process."""
     paths = [str(checkout / "src" / package) for package in PACKAGES]
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths + [os.environ.get("PYTHONPATH", "")]))
+    # Each checkout's bags use its own .msg files (ephem_analysis.bags.types.msg_dir falls back to
+    # the source tree when the ament index has no ephem_interfaces): an older commit's messages
+    # may have fewer fields than the workspace's build.
+    prefixes = env.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(p for p in prefixes if Path(p).name != "ephem_interfaces")
     done = subprocess.run([sys.executable, "-c", TRIAL, str(ROOT / "config" / "study.yaml"), condition, "0",
                            str(iterations)], env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
