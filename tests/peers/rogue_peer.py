@@ -55,8 +55,10 @@ for robot_8 of step k, as its agents process would send it, with
 ``knowledge_sent`` 4N (every robot then waited for messages nobody sent)
 or 0 (the genuine messages of the step were then dropped as not
 announced); an ``ObservationBatch`` for step k + 1 (the agents processes
-took it, and the genuine one was a repeat); a ``KnowledgeState`` of
-robot_0 one graft ahead; a ``WorldEvent`` PICKUP.
+took it, and the genuine one was a repeat); the same command on
+``/robot_8/command`` and an observation for step k + 1 on
+``/robot_1/observation`` (the per-robot transport's topics); a
+``KnowledgeState`` of robot_0 one graft ahead; a ``WorldEvent`` PICKUP.
 
 ``race`` is the perfectly timed spoof the protocol cannot refuse (run the
 responder in a process of its own, see test_hostile): for every genuine
@@ -388,6 +390,13 @@ class Rogue:
         self.pub_observations = self.node.create_publisher(ObservationBatch, "/world/observations", qos.BATCH)
         self.pub_state = self.node.create_publisher(KnowledgeState, "/robot_0/knowledge", qos.RECORDED)
         self.pub_event = self.node.create_publisher(WorldEvent, "/world/events", qos.RECORDED)
+        # The per-robot transport's topics too (nobody reads them with the batch transport).
+        from ephem_interfaces.msg import Command
+
+        self.first_command = Command
+        robot = min(8, self.robots - 1)
+        self.pub_robot_command = self.node.create_publisher(Command, f"/robot_{robot}/command", qos.STEP)
+        self.pub_robot_observation = self.node.create_publisher(Observation, "/robot_1/observation", qos.STEP)
 
     def count(self, category: str, n: int = 1) -> None:
         self.sent[category] = self.sent.get(category, 0) + n
@@ -416,6 +425,14 @@ class Rogue:
                                  robot_offsets=[0] * (n + 1))
         self.pub_observations.publish(batch)
         self.count("forged_observation_batch")
+        self.pub_robot_command.publish(self.first_command(step=k, action=0, target_id=-1,
+                                                          knowledge_sent=4 * n if k % 2 else 0))
+        self.count("forged_command")
+        observation = Observation(step=k + 1, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, carrying=-1,
+                                  carrying_colour=255)
+        observation.knowledge_sent = [0] * n
+        self.pub_robot_observation.publish(observation)
+        self.count("forged_observation")
         self.pub_state.publish(KnowledgeState(step=k, robot="robot_0", kind="I", learned_at=[k, -1, -1, -1],
                                               event="graft", event_colour=0, learned_mask=1, grafted=1,
                                               learned_direct=1))

@@ -242,7 +242,9 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ros_domain, processes, tmp_path):
+@pytest.mark.parametrize("transport", ["batch"])  # per-robot: robots went missing in 5 of 7 runs (docs/robustness.md)
+def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ros_domain, processes, tmp_path,
+                                                                             transport):
     """Items 6 and 8: what passes every check but the authentication code, sent before the genuine message.
 
     Before the trial key a pre-filled knowledge slot (stamped with the step
@@ -262,8 +264,10 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     bag = tmp_path / "bag"
     keyless = {name: value for name, value in ros_domain.env.items() if name != KEY_ENV}
     rogue = start(processes, [sys.executable, str(ROGUE), "--robots", str(n), "--mode", "first"], env=keyless)
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30"),
-                        agents_extra=("--barrier-timeout", "30"), env=dict(keyless, **{KEY_ENV: key_text(new_key())}))
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"],
+                        world_extra=("--command-timeout", "30", "--transport", transport),
+                        agents_extra=("--barrier-timeout", "30", "--transport", transport),
+                        env=dict(keyless, **{KEY_ENV: key_text(new_key())}))
     world = trial.world.finish("world", 180)
     sent = rogue_result(rogue)
     if sent.get("total", 0) == 0:
@@ -272,8 +276,10 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     messages = bag_messages(bag)
     result = read_bag(bag)
     # 1. Nothing changed: the honest results equal the clean inproc run of the same seed.
-    assert result.complete and len(result.rows) == len(clean_rows)
-    assert without(result.rows) == without(clean_rows)
+    assert result.complete and len(result.rows) == len(clean_rows), result.verdict
+    changed = [(a["iteration"], {k: (a[k], b[k]) for k in a if a[k] != b[k]})
+               for a, b in zip(without(result.rows), without(clean_rows)) if a != b]
+    assert not changed, (changed[:3], result.verdict.reasons)
     assert honest_states(messages) == honest_states(clean)
     assert knowledge_messages(messages) == knowledge_messages(clean)  # no forgery recorded, none lost
     # 2. Every forgery refused, by its reason, before anything else looked at it.
@@ -284,6 +290,10 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     steps = sent["last_step"]  # the rogue forged at every step 1..last_step it heard
     prefill = 4 * n * steps  # responses and queries claiming each robot, for steps k and k + 1
     assert sent["sent"]["prefill"] == prefill and sent["sent"]["forged_command_batch"] == steps, sent
+    # Per step, what the robots read: every knowledge forgery, and the observation batch (batch) or robot_1's
+    # observation (per-robot); what the world reads: the command batch or robot_8's command.
+    per_step = 4 * n * n + (n if transport == "batch" else 1)
+    commands = sent["sent"]["forged_command_batch" if transport == "batch" else "forged_command"]
     # Each reader counts the forgeries that reached it: all of them once the rogue's writer is matched to it,
     # which on a loaded machine can be some steps after the rogue's first (a reliable writer does not resend
     # what it sent before the match); a robot's reader keeps 16 messages per robot of the trial
@@ -293,16 +303,17 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     for topic, count in expected.items():  # the recorder
         assert count // 2 <= foreign[f"{topic}: {BAD_MAC}"] <= count, (topic, foreign)
     by_robots = verdict.counts["refused_by_robots"][BAD_MAC]  # knowledge messages and observation batches
-    assert (4 * n + 1) * n * steps // 2 <= by_robots <= (4 * n + 1) * n * steps, (by_robots, steps)
+    assert per_step * steps // 2 <= by_robots <= per_step * steps, (by_robots, steps)
     # The world: the forged command batches (the key, not the range: knowledge_sent 4N is in range).
     refused_by_world = json.loads(world.split("refused commands: ", 1)[1].splitlines()[0])
     assert set(refused_by_world) == {BAD_MAC}, refused_by_world
-    assert steps // 2 <= refused_by_world[BAD_MAC] <= sent["sent"]["forged_command_batch"], refused_by_world
+    assert steps // 2 <= refused_by_world[BAD_MAC] <= commands, refused_by_world
     # 3. Still marked: a node that is not the trial's published on its topics.
     assert verdict.status == "perturbed" and verdict.authentication == "authenticated", verdict
     text = " | ".join(verdict.reasons)
-    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge"):
+    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge",
+                  "/robot_*/command", "/robot_*/observation"):
         assert f"a publisher of an unexpected node on {topic}" in text, text
-    print(f"\nROGUE first (keyless): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "
+    print(f"\nROGUE first (keyless, {transport}): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "
           f"({dict(reasons)} events); "
           f"by the recorder {foreign}; by the world {refused_by_world}")
