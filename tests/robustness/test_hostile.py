@@ -272,6 +272,8 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ros_domain, processes, tmp_path):
+    # (The batch transport only: with per-robot, robots whose per-robot topics the rogue forged went
+    # missing in 5 of 7 runs before the rogue was a lockstep peer; docs/robustness.md.)
     """Items 6 and 8: what passes every check but the authentication code, sent before the genuine message.
 
     Before the trial key a pre-filled knowledge slot (stamped with the step
@@ -298,8 +300,10 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     messages = bag_messages(bag)
     result = read_bag(bag)
     # 1. Nothing changed: the honest results equal the clean inproc run of the same seed.
-    assert result.complete and len(result.rows) == len(clean_rows)
-    assert without(result.rows) == without(clean_rows)
+    assert result.complete and len(result.rows) == len(clean_rows), result.verdict
+    changed = [(a["iteration"], {k: (a[k], b[k]) for k in a if a[k] != b[k]})
+               for a, b in zip(without(result.rows), without(clean_rows)) if a != b]
+    assert not changed, (changed[:3], result.verdict.reasons)
     assert honest_states(messages) == honest_states(clean)
     assert knowledge_messages(messages) == knowledge_messages(clean)  # no forgery recorded, none lost
     # 2. Every forgery refused, by its reason, before anything else looked at it.
@@ -328,7 +332,8 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     # 3. Still marked: a node that is not the trial's published on its topics.
     assert verdict.status == "perturbed" and verdict.authentication == "authenticated", verdict
     text = " | ".join(verdict.reasons)
-    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge"):
+    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge",
+                  "/robot_*/command", "/robot_*/observation"):
         assert f"a publisher of an unexpected node on {topic}" in text, text
     print(f"\nROGUE first (keyless): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "
           f"({dict(reasons)} events); "
