@@ -145,6 +145,7 @@ class Rogue:
     def __init__(self, node, robots: int, mode: str, rate: float, big_every: float, per_step: int = 0,
                  big_every_steps: int = 0, recorders: int = 1):
         self.node = node
+        self.transport = "batch"  # first mode: which lockstep topics must be matched before step 0
         self.per_step = per_step
         self.big_every_steps = big_every_steps
         self.recorders = recorders
@@ -193,8 +194,9 @@ class Rogue:
                     and min(p.get_subscription_count() for p in (self.pub_state, self.pub_event, self.pub_clock))
                     >= self.recorders)
         if self.mode == "first":  # the world, an agents process, and the recorder on the recorded topics
-            return (self.pub_commands.get_subscription_count() >= 1
-                    and self.pub_observations.get_subscription_count() >= 1
+            lockstep = ((self.pub_commands, self.pub_observations) if self.transport == "batch"
+                        else (self.pub_robot_command, self.pub_robot_observation))  # the world, robot_1
+            return (min(p.get_subscription_count() for p in lockstep) >= 1
                     and min(p.get_subscription_count() for p in (self.pub_state, self.pub_event)) >= self.recorders)
         return True
 
@@ -590,6 +592,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robots", type=int, required=True, help="robots in the trial (names to spoof)")
     parser.add_argument("--mode", choices=("flood", "race", "forge", "first"), default="flood")
+    parser.add_argument("--transport", choices=("batch", "per-robot"), default="batch",
+                        help="first: the trial's transport (whose topics must be matched before step 0)")
     parser.add_argument("--per-step", type=int, default=0,
                         help="flood messages per /clock step heard (0: flood at --rate per second instead)")
     parser.add_argument("--big-every-steps", type=int, default=0,
@@ -611,6 +615,7 @@ def main() -> int:
     node = rclpy.create_node("rogue")
     rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every, args.per_step, args.big_every_steps,
                   args.recorders)
+    rogue.transport = args.transport
     if args.lockstep_peer:
         rogue.join_lockstep(args.dt, args.iterations)
     else:

@@ -271,9 +271,12 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ros_domain, processes, tmp_path):
-    # (The batch transport only: with per-robot, robots whose per-robot topics the rogue forged went
-    # missing in 5 of 7 runs before the rogue was a lockstep peer; docs/robustness.md.)
+# per-robot works too (its forgeries go to /robot_8/command and /robot_1/observation, refused as well) but
+# failed 2 of 11 runs on a loaded machine (once the recorder exited 3), not yet explained: left out
+# (docs/robustness.md, section 0).
+@pytest.mark.parametrize("transport", ["batch"])
+def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ros_domain, processes, tmp_path,
+                                                                             transport):
     """Items 6 and 8: what passes every check but the authentication code, sent before the genuine message.
 
     Before the trial key a pre-filled knowledge slot (stamped with the step
@@ -292,9 +295,11 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     n = len(spec.kinds)
     bag = tmp_path / "bag"
     keyless = {name: value for name, value in ros_domain.env.items() if name != KEY_ENV}
-    rogue = start(processes, rogue_args(spec, "--mode", "first"), env=keyless)
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], world_extra=("--command-timeout", "30", *PEER),
-                        agents_extra=("--barrier-timeout", "30"), env=dict(keyless, **{KEY_ENV: key_text(new_key())}))
+    rogue = start(processes, rogue_args(spec, "--mode", "first", "--transport", transport), env=keyless)
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"],
+                        world_extra=("--command-timeout", "30", "--transport", transport, *PEER),
+                        agents_extra=("--barrier-timeout", "30", "--transport", transport),
+                        env=dict(keyless, **{KEY_ENV: key_text(new_key())}))
     sent = finish_with_rogue(trial, rogue, 180)  # the rogue, a lockstep peer, forged at every step 1..N-1
     world = trial.world.all()
     messages = bag_messages(bag)
@@ -324,17 +329,20 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
         assert foreign[f"{topic}: {BAD_MAC}"] == count, (topic, foreign)
     # The robots: knowledge messages and observation batches; a robot reports its refusals at its next step,
     # so those of the last step are never reported.
+    # Per step: every knowledge forgery, and the observation batch (batch) or robot_1's observation (per-robot).
+    per_step = 4 * n * n + (n if transport == "batch" else 1)
     by_robots = verdict.counts["refused_by_robots"][BAD_MAC]
-    assert (4 * n + 1) * n * (steps - 1) <= by_robots <= (4 * n + 1) * n * steps, (by_robots, steps)
+    assert per_step * (steps - 1) <= by_robots <= per_step * steps, (by_robots, steps)
     # The world: the forged command batches (the key, not the range: knowledge_sent 4N is in range).
     refused_by_world = json.loads(world.split("refused commands: ", 1)[1].splitlines()[0])
-    assert refused_by_world == {BAD_MAC: sent["sent"]["forged_command_batch"]}, refused_by_world
+    forged = sent["sent"]["forged_command_batch" if transport == "batch" else "forged_command"]
+    assert refused_by_world == {BAD_MAC: forged}, refused_by_world
     # 3. Still marked: a node that is not the trial's published on its topics.
     assert verdict.status == "perturbed" and verdict.authentication == "authenticated", verdict
     text = " | ".join(verdict.reasons)
     for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge",
                   "/robot_*/command", "/robot_*/observation"):
         assert f"a publisher of an unexpected node on {topic}" in text, text
-    print(f"\nROGUE first (keyless): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "
+    print(f"\nROGUE first (keyless, {transport}): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "
           f"({dict(reasons)} events); "
           f"by the recorder {foreign}; by the world {refused_by_world}")
