@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-MATCH_TIMEOUT = 900.0  # s
+MATCH_TIMEOUT = float(os.environ.get("EPHEM_BENCH_MATCH_TIMEOUT", "180"))  # s
 
 
 def rss_kib() -> int:
@@ -63,27 +63,28 @@ def child(n: int, part: int) -> int:
     for node in nodes:
         executor.add_node(node)
 
-    def matched(endpoint) -> bool:
-        count = endpoint.get_subscription_count() if hasattr(endpoint, "get_subscription_count") \
+    def count(endpoint) -> int:
+        return endpoint.get_subscription_count() if hasattr(endpoint, "get_subscription_count") \
             else endpoint.get_publisher_count()
-        return count >= n
+
+    def matched(endpoint) -> bool:
+        return count(endpoint) >= n
 
     deadline = time.monotonic() + MATCH_TIMEOUT
-    while not all(matched(e) for node in nodes for e in node.endpoints):
-        if time.monotonic() > deadline:
-            print("timeout", flush=True)
-            return 1
+    while not all(matched(e) for node in nodes for e in node.endpoints) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.2)
     seconds = time.monotonic() - began
     for _ in range(10):  # let the last matches settle
         executor.spin_once(timeout_sec=0.1)
-    print(f"{(rss_kib() - base) / len(nodes):.0f} {seconds:.1f}", flush=True)
+    # Fast DDS sometimes never completes a match under load (seen: 199 of 200): reported, not waited for.
+    missing = sum(n - count(e) for node in nodes for e in node.endpoints)
+    print(f"{(rss_kib() - base) / len(nodes):.0f} {seconds:.1f} {missing}", flush=True)
     sys.stdin.readline()  # stay until the other process has matched too (its counts include our endpoints)
     return 0
 
 
-def run(n: int, profile: str, domain: int) -> tuple[float, float]:
-    """(KiB per node, s to match) averaged over the two processes."""
+def run(n: int, profile: str, domain: int) -> tuple[float, float, int]:
+    """(KiB per node averaged over the two processes, s to match, matches missing at the timeout)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                EPHEM_BENCH_PROFILE=profile)
     for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
@@ -93,9 +94,9 @@ def run(n: int, profile: str, domain: int) -> tuple[float, float]:
     outs = [p.stdout.readline().split() for p in procs]  # both matched (or timed out)
     for p in procs:
         p.communicate(timeout=120)
-    if any(p.returncode != 0 or len(o) != 2 for p, o in zip(procs, outs)):
+    if any(p.returncode != 0 or len(o) != 3 for p, o in zip(procs, outs)):
         raise RuntimeError(f"N={n} {profile}: {outs}")
-    return sum(float(o[0]) for o in outs) / 2, max(float(o[1]) for o in outs)
+    return sum(float(o[0]) for o in outs) / 2, max(float(o[1]) for o in outs), sum(int(o[2]) for o in outs)
 
 
 def main() -> int:
@@ -113,19 +114,19 @@ def main() -> int:
         _held = try_lock(args.domain_id)  # noqa: F841 (released when the bench exits)
     sizes = [int(n) for n in args.robots.split(",")]
     profiles = args.profiles.split(",")
-    results: dict[tuple[str, int], tuple[float, float]] = {}
-    print(f"{'profile':<10}{'N':>6}{'KiB per node':>14}{'match s':>10}", flush=True)
+    results: dict[tuple[str, int], tuple[float, float, int]] = {}
+    print(f"{'profile':<10}{'N':>6}{'KiB per node':>14}{'match s':>10}{'missing':>9}", flush=True)
     for profile in profiles:
         for n in sizes:
-            results[profile, n] = run(n, profile, args.domain_id)
-            print(f"{profile:<10}{n:>6}{results[profile, n][0]:>14.0f}{results[profile, n][1]:>10.1f}", flush=True)
-    print("\n| profile | N | KiB per node | KiB per node and further robot | to match (s) |")
-    print("|---|---|---|---|---|")
+            kib, seconds, missing = results[profile, n] = run(n, profile, args.domain_id)
+            print(f"{profile:<10}{n:>6}{kib:>14.0f}{seconds:>10.1f}{missing:>9}", flush=True)
+    print("\n| profile | N | KiB per node | KiB per node and further robot | to match (s) | matches missing |")
+    print("|---|---|---|---|---|---|")
     for profile in profiles:
         for i, n in enumerate(sizes):
-            kib, seconds = results[profile, n]
+            kib, seconds, missing = results[profile, n]
             slope = "–" if i == 0 else f"{(kib - results[profile, sizes[i - 1]][0]) / (n - sizes[i - 1]):.1f}"
-            print(f"| {profile} | {n} | {kib:.0f} | {slope} | {seconds:.1f} |")
+            print(f"| {profile} | {n} | {kib:.0f} | {slope} | {seconds:.1f} | {missing} |")
     if "default" in profiles and "ephem" in profiles:
         for n in sizes:
             print(f"N={n}: ephem / default = {results['ephem', n][0] / results['default', n][0]:.2f}")

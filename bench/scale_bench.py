@@ -81,7 +81,7 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
     config = tmp / f"scale{n}.yaml"
     scaled_yaml(n, config, iterations)
     out = tmp / f"ros{n}{discovery}"
-    began = time.monotonic()
+    began, launched = time.monotonic(), time.time()
     proc = subprocess.Popen(
         [sys.executable, "-m", "ephem_bringup.swarm", "--config", str(config), "--out", str(out), "--no-record",
          "--agent-processes", str(processes), "--domain-id", str(domain), "--command-timeout", "60",
@@ -102,7 +102,11 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
     log = (out / "world.log").read_text()
     found = re.findall(r"finished \d+ iterations in ([\d.]+) s, ([\d.]+) it/s", log)
     seconds, rate = (float(found[-1][0]), float(found[-1][1])) if found else (float("nan"), float("nan"))
-    return rate, peak / n, total - seconds
+    # Start-up: launch to the world's first step, from the stamp of its log line (wall clock). Not the
+    # whole run less the stepping: hundreds of robot nodes take minutes to go down after the trial.
+    connected = re.findall(r"\[(\d+\.\d+)\] \[world\]: \d+ robots connected", log)
+    startup = float(connected[-1]) - launched if connected else total - seconds
+    return rate, peak / n, startup
 
 
 def main() -> int:
