@@ -94,13 +94,25 @@ from ephem_core.messages import (
 
 from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
-from ephem_world.grid import query_radius
+from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius, squared_distances
 from ephem_world.sensing import sense
 
 FREE, CARRIED, DELIVERED = 0, 1, 2
 
 _TWO_PI = 2.0 * math.pi
 _IDLE = (0.0, 0.0, float(ACTION_NONE), float(NO_TARGET))
+_NOBODY = np.zeros(0, dtype=np.int64)  # no robot index (read only)
+_NOBODY.flags.writeable = False
+
+
+def _clip(values: np.ndarray, low: float, high: float) -> np.ndarray:
+    """``np.clip(values, low, high)`` for finite values, as its documentation defines it (2-3x cheaper at N = 50).
+
+    The one difference: a -0.0 clipped at a bound of 0.0 becomes 0.0 (np.clip
+    keeps -0.0). The motion cannot tell: a zero speed moves a robot by a zero
+    of either sign, which leaves its (positive) coordinate as it was.
+    """
+    return np.minimum(np.maximum(values, low), high)
 
 
 def wrap_angle(theta: np.ndarray) -> np.ndarray:
@@ -129,7 +141,10 @@ class World:
         self.carrying = np.full(n, NO_TARGET, dtype=np.int64)
 
         self._delivered = np.zeros(4, dtype=np.int64)
-        self._present = np.ones(n, dtype=bool)
+        self._everyone = np.ones(n, dtype=bool)  # `present` of a step with every command given
+        self._everyone.flags.writeable = False
+        self._present = self._everyone.copy()
+        self._pair_d2: tuple[bytes, np.ndarray] | None = None  # robot_distances' cache: (poses, matrix)
         self._contacts = self._contact_keys()
 
     # ----------------------------------------------------------- placement
@@ -223,31 +238,46 @@ class World:
         step = int(step)
         events: list[WorldEvent] = []
 
-        rows = [
-            _IDLE if cmd is None else (cmd.linear, cmd.angular, cmd.action, cmd.target_id)
-            for cmd in commands
-        ]
-        cmd = np.array(rows, dtype=np.float64).reshape(n, 4)
-        present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
-        finite = np.isfinite(cmd[:, :2])
-        lin = np.where(finite[:, 0], cmd[:, 0], 0.0)
-        ang = np.where(finite[:, 1], cmd[:, 1], 0.0)
+        # One flat list: numpy reads it 3-4 times faster than a list of 4-tuples (same values).
+        # Below, the common case (everyone present, finite speeds, no pick or drop) skips
+        # what would find nothing: at N = 50 numpy's per-call cost is most of the step.
+        flat: list[float] = []
+        missing = 0
+        for command in commands:
+            if command is None:
+                flat += _IDLE
+                missing += 1
+            else:
+                flat += (command.linear, command.angular, command.action, command.target_id)
+        cmd = np.array(flat, dtype=np.float64).reshape(n, 4)
+        if missing:
+            present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
+        else:
+            present = self._everyone
+        lin, ang = cmd[:, 0], cmd[:, 1]
+        # A non-finite speed makes the sum non-finite (an overflow of finite ones only takes the slow path).
+        if not math.isfinite(sum(flat)):
+            finite = np.isfinite(cmd[:, :2])
+            lin = np.where(finite[:, 0], lin, 0.0)
+            ang = np.where(finite[:, 1], ang, 0.0)
         action = cmd[:, 2]
         want = cmd[:, 3]
 
         # (0) presence transitions
-        changed = np.flatnonzero(present != self._present)
-        for i in changed.tolist():
-            kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
-            events.append(WorldEvent(step, kind, robot=i))
-        self._present = present
+        if present is not self._present:
+            changed = (present != self._present).nonzero()[0]
+            for i in changed.tolist():
+                kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
+                events.append(WorldEvent(step, kind, robot=i))
+            self._present = present
 
         rx, ry = self.robot_x, self.robot_y
         carrying = self.carrying
         status = self.target_status
 
         # (1) drops and deliveries
-        droppers = np.flatnonzero((action == ACTION_DROP) & (carrying >= 0))
+        acting = bool(action.any())  # ACTION_NONE is 0: without a pick or a drop, phases 1 and 2 do nothing
+        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0] if acting else _NOBODY
         if droppers.size:
             tids = carrying[droppers]
             cols = self.target_colour[tids]
@@ -266,9 +296,9 @@ class World:
 
         # (2) picks, lowest robot index wins a contested target
         nt = self.n_targets
-        pickers = np.flatnonzero(
-            (action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)
-        )
+        pickers = _NOBODY
+        if acting:
+            pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)).nonzero()[0]
         if pickers.size:
             tg = want[pickers].astype(np.int64)
             dx = rx[pickers] - self.target_x[tg]
@@ -285,15 +315,15 @@ class World:
             for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist()):
                 events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
 
-        # (3) motion
-        v = np.clip(lin, 0.0, c.max_speed)
-        w = np.clip(ang, -c.max_turn, c.max_turn)
+        # (3) motion; _clip is np.clip on these finite values, without its Python-level overhead
+        v = _clip(lin, 0.0, c.max_speed)
+        w = _clip(ang, -c.max_turn, c.max_turn)
         theta = wrap_angle(self.robot_theta + w * c.dt)
         r = c.robot_radius
         self.robot_theta = theta
-        self.robot_x = rx = np.clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
-        self.robot_y = ry = np.clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
-        carriers = np.flatnonzero(carrying >= 0)
+        self.robot_x = rx = _clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
+        self.robot_y = ry = _clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        carriers = (carrying >= 0).nonzero()[0]
         if carriers.size:
             held = carrying[carriers]
             self.target_x[held] = rx[carriers]
@@ -317,9 +347,37 @@ class World:
         """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""
         n = self.n_robots
         x, y = self.robot_x, self.robot_y
-        nb = query_radius(x, y, x, y, 2.0 * self.config.robot_radius, exclude_self=True)
+        radius = 2.0 * self.config.robot_radius
+        d2 = self.robot_distances()
+        if d2 is not None:
+            # The pairs query_radius would keep (d2 <= radius^2, i != j), found in row-major
+            # order, so their keys come out sorted already.
+            i, j = (d2 <= radius * radius).nonzero()
+            upper = i < j
+            return i[upper].astype(np.int64, copy=False) * n + j[upper]
+        nb = query_radius(x, y, x, y, radius, exclude_self=True)
         upper = nb.query < nb.item
         return np.sort(nb.query[upper] * n + nb.item[upper])
+
+    def robot_distances(self) -> np.ndarray | None:
+        """Squared distances between the robots (n x n, ``grid.squared_distances``), or None for large n.
+
+        None when n x n exceeds ``grid.BRUTE_MAX_PAIRS``, where the grid
+        search replaces brute force. The contacts at the end of a step and the
+        sensing at the start of the next one look at the same poses, so the
+        matrix is kept until a pose changes (compared bit for bit, which also
+        catches poses changed in place).
+        """
+        x, y = self.robot_x, self.robot_y
+        n = x.size
+        if n == 0 or n * n > BRUTE_MAX_PAIRS:
+            return None
+        poses = x.tobytes() + y.tobytes()
+        if self._pair_d2 is not None and self._pair_d2[0] == poses:
+            return self._pair_d2[1]
+        d2 = squared_distances(x, y, x, y)
+        self._pair_d2 = (poses, d2)
+        return d2
 
     # ---------------------------------------------------------------- state
 
