@@ -38,6 +38,16 @@ STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
 
 
+def ready_check_period(robots: int) -> float:
+    """Seconds between a robot's start-up checks: 20 Hz for small swarms, slower as matching takes longer.
+
+    Every robot polls its own matches; 500 robots of a process at 20 Hz were
+    10 000 Python callbacks a second, competing with the DDS threads doing the
+    matching (minutes at N >= 500), for a start-up that then takes longer.
+    """
+    return max(0.05, 0.001 * robots)
+
+
 class AgentNode(Node):
     def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: int = 0, clock_of: Node | None = None,
@@ -115,7 +125,8 @@ class AgentNode(Node):
         # (with N robots that was N lookups of N endpoints each; 10 s of start-up per process at N = 200).
         self.recorder_gate = recorder_gate or graph.SubscribedGate(graph.RECORDER, self.recorder)
         self.ready = False
-        self.ready_timer = self.create_timer(0.05, self.on_ready_check, clock=steady)
+        self.ready_timer = self.create_timer(ready_check_period(len(settings.robot_names)), self.on_ready_check,
+                                             clock=steady)
 
     def signed(self, msg_type, topic: str, profile) -> auth.SignedPublisher:
         return auth.SignedPublisher(self.create_publisher(msg_type, topic, profile), self.key)

@@ -1,4 +1,5 @@
-"""ephem's Fast DDS profile (ephem_core.ros.fastdds_profile) and the robots' shared start-up gate (graph)."""
+"""What large swarms need: ephem's Fast DDS profile (ephem_core.ros.fastdds_profile), the robots' shared
+start-up gate (graph) and their start-up polling rate (agent_node)."""
 
 from __future__ import annotations
 
@@ -68,3 +69,10 @@ def test_the_shared_gate_looks_a_topic_up_until_its_readers_are_there_then_never
     assert gate.subscribed(view, ["/r", "/q"]) and gate.subscribed(view, ["/r", "/q"])
     assert view.lookups == ["/r", "/q", "/q", "/q"]
     assert not graph.SubscribedGate(graph.RECORDER, 2).subscribed(view, ["/r"])  # two recorders wanted
+
+
+def test_robots_poll_their_matches_at_20_hz_in_small_swarms_and_slower_in_large_ones():
+    from ephem_agent.agent_node import ready_check_period
+
+    assert ready_check_period(10) == ready_check_period(50) == 0.05
+    assert ready_check_period(200) == 0.2 and ready_check_period(1000) == 1.0
