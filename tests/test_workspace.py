@@ -31,7 +31,13 @@ def test_every_message_field_is_documented():
     for msg in messages:
         section = by_title.get(msg.stem)
         assert section is not None, f"docs/interfaces.md has no '### {msg.stem}' section"
-        for field_type, name in msg_fields(msg):
+        fields = msg_fields(msg)
+        if ("uint8[16]", "mac") in fields:
+            # The authentication code is documented once, above the tables, for every message.
+            assert fields[0] == ("uint8[16]", "mac"), f"{msg.stem}: mac must be the first field (a fixed CDR offset)"
+            assert "starts with **`mac`** (`uint8[16]`)" in doc, "docs/interfaces.md does not describe `mac`"
+            fields = fields[1:]
+        for field_type, name in fields:
             row = re.compile(rf"^\|\s*`{re.escape(name)}`\s*\|\s*`{re.escape(field_type)}`\s*\|", re.M)
             assert row.search(section), f"{msg.stem}.{name} ({field_type}) is not in its table in docs/interfaces.md"
 

@@ -39,8 +39,17 @@ QOS = QoSProfile(
 )
 
 
+# `mac` is the transport's authentication code (zeros without a trial key),
+# not part of the exchange this peer checks: tests/robustness/test_auth.py checks it.
+TRANSPORT_FIELDS = ("mac",)
+
+
+def exchange_fields(message_type) -> list[str]:
+    return [name for name in message_type.get_fields_and_field_types() if name not in TRANSPORT_FIELDS]
+
+
 def fields_of(message) -> dict:
-    return {name: getattr(message, name) for name in message.get_fields_and_field_types()}
+    return {name: getattr(message, name) for name in exchange_fields(type(message))}
 
 
 def endpoints(infos) -> list[dict]:
@@ -93,7 +102,7 @@ def responder(node, executor, template: dict, deadline: float) -> int:
             "queries": len(queries),
             "answered": answered,
             "asker_left": left,
-            "fields": list(KnowledgeQuery.get_fields_and_field_types()),
+            "fields": exchange_fields(KnowledgeQuery),
         }
     )
     return 0 if answered else 1
@@ -133,7 +142,7 @@ def asker(node, executor, values: dict, peer: str | None, deadline: float) -> in
             "response": fields_of(responses[0]) if responses else None,
             "matched": matched,
             "sent": sent,
-            "fields": list(KnowledgeResponse.get_fields_and_field_types()),
+            "fields": exchange_fields(KnowledgeResponse),
             "topics": {name: types for name, types in node.get_topic_names_and_types()},
             "query_subscribers": endpoints(node.get_subscriptions_info_by_topic(QUERY_TOPIC)),
             "response_publishers": endpoints(node.get_publishers_info_by_topic(RESPONSE_TOPIC)),
