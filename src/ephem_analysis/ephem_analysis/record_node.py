@@ -136,6 +136,11 @@ class RecordNode(Node):
 
         return callback
 
+    def activity(self) -> int:
+        """Messages handled so far, written or refused: the drain at the end goes on while either grows
+        (refused forgeries still queued behind the last written message are counted in the audit)."""
+        return self.messages + sum(self.audit.foreign.values())
+
     def foreign(self, topic: str, data) -> str:
         """Why a message cannot be this trial's ("" if it can)."""
         if topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
