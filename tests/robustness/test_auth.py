@@ -138,3 +138,25 @@ def test_the_verdict_says_whether_the_trial_was_authenticated():
     assert merge(recorded, reader()).authentication == "unauthenticated"
     assert merge(None, reader()).authentication == ""  # an inproc bag, or one from before the key
     assert "authentication" not in reader().verdict().to_dict()
+
+
+def test_the_commands_the_world_refused_are_in_the_verdict():
+    """The world announces its refusals with the end of the trial; the recorder's verdict keeps them."""
+    from ephem_core.integrity import TrialAudit, Verdict, merge, parse_trial_end, trial_end_text
+
+    text = trial_end_text(2, 0, 2, refused_commands={tk.BAD_MAC: 7})
+    end = parse_trial_end(text, 2)
+    assert end is not None and end["refused_commands"] == {tk.BAD_MAC: 7}
+    assert "refused_commands" not in parse_trial_end(trial_end_text(2, 0, 2, refused_commands={}), 2)
+    live = TrialAudit(2, ["robot_0"], state_period=1)
+    for step in (0, 1):
+        live.clock(step)
+        live.world_state(step)
+    live.end = end
+    recorded = Verdict.from_dict(live.verdict().to_dict())
+    assert recorded.perturbed and f"commands refused by the world: 7 ({tk.BAD_MAC}: 7)" in recorded.reasons
+    reader = TrialAudit(2, ["robot_0"], state_period=1)
+    for step in (0, 1):
+        reader.clock(step)
+        reader.world_state(step)
+    assert merge(recorded, reader).counts["refused_by_world"] == {tk.BAD_MAC: 7}

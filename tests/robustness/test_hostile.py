@@ -337,6 +337,7 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     forged = sent["sent"]["forged_command_batch" if transport == "batch" else "forged_command"]
     assert set(refused_by_world) == {BAD_MAC}, refused_by_world
     assert steps // 2 <= refused_by_world[BAD_MAC] <= forged, refused_by_world
+    assert verdict.counts["refused_by_world"] == refused_by_world, verdict  # announced with the end, in the bag
     # 3. Still marked: a node that is not the trial's published on its topics.
     assert verdict.status == "perturbed" and verdict.authentication == "authenticated", verdict
     text = " | ".join(verdict.reasons)

@@ -47,17 +47,21 @@ def state_order(state: KnowledgeState) -> int:
 
 
 def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None,
-                   peers_missing: Mapping[str, int] | None = None) -> str:
+                   peers_missing: Mapping[str, int] | None = None,
+                   refused_commands: Mapping[str, int] | None = None) -> str:
     """The world's end-of-trial announcement on ``topics.STATUS`` (JSON): the steps it ran, of ``iterations``.
 
     Fewer steps than iterations: the trial's stop condition ended it early.
     ``peers_missing``: the lockstep peers that missed a step's deadline, with
-    the first step each missed (only there when one did).
+    the first step each missed (only there when one did). ``refused_commands``:
+    the commands the world refused, by reason (a forged batch's bad code, ...).
     """
     data: dict[str, Any] = {"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
                             "command_timeouts": int(command_timeouts)}
     if peers_missing:
         data["peers_missing"] = {str(name): int(step) for name, step in peers_missing.items()}
+    if refused_commands:
+        data["refused_commands"] = {str(reason): int(n) for reason, n in refused_commands.items()}
     return json.dumps(data)
 
 
@@ -78,6 +82,10 @@ def parse_trial_end(text: str, iterations: int) -> dict[str, Any] | None:
     if isinstance(peers, dict):
         end["peers_missing"] = {str(name)[:64]: step for name, step in list(peers.items())[:MAX_PEERS]
                                 if isinstance(step, int)}
+    refused = data.get("refused_commands")
+    if isinstance(refused, dict):
+        end["refused_commands"] = {str(reason)[:200]: n for reason, n in list(refused.items())[:MAX_PEERS]
+                                   if isinstance(n, int) and n > 0}
     return end
 
 
@@ -132,6 +140,7 @@ class TrialAudit:
         self.last_rejected: dict[str, int] = {}
         self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
         self.end: dict[str, Any] | None = None  # the world's announcement, if heard
+        self.world_refused: dict[str, int] = {}  # commands the world refused, by reason (from a recorded verdict)
         self.peers_missing: dict[str, int] = {}  # lockstep peer -> first step missed (from the announcement)
         self.states_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, order) of its states fed
         self.finals: dict[str, tuple[int, int]] = {}  # robot -> (step, order) of its final state, when known
@@ -244,6 +253,15 @@ class TrialAudit:
             more = ", ..." if len(peers) > LISTED else ""
             perturbed_reasons.append(f"lockstep peers missing: {len(peers)} ({listed}{more})")
             counts["peers_missing"] = dict(sorted(peers.items()))
+        world_refused = dict(self.world_refused)
+        if self.end is not None:
+            for reason, n in dict(self.end.get("refused_commands", {})).items():
+                world_refused.setdefault(reason, n)
+        if world_refused:
+            top = sorted(world_refused.items(), key=lambda item: -item[1])[:LISTED]
+            perturbed_reasons.append(f"commands refused by the world: {sum(world_refused.values())} ("
+                                     + "; ".join(f"{r}: {n}" for r, n in top) + ")")
+            counts["refused_by_world"] = dict(sorted(world_refused.items()))
         barrier = sum(n for r, n in self.refused.items() if r.startswith(BARRIER_TIMEOUT_REASON))
         if barrier:
             perturbed_reasons.append(f"barrier timeouts: {barrier}")
@@ -287,6 +305,10 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
         for name, step in (peers.items() if isinstance(peers, dict) else ()):
             if isinstance(step, int):
                 audit.peers_missing.setdefault(str(name), step)
+        refused = recorded.counts.get("refused_by_world", {})
+        for reason, n in (refused.items() if isinstance(refused, dict) else ()):
+            if isinstance(n, int):
+                audit.world_refused.setdefault(str(reason), n)
         for reason in recorded.reasons:
             if reason.startswith("interrupted: "):
                 audit.interrupted = reason.removeprefix("interrupted: ")

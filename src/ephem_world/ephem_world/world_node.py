@@ -252,7 +252,9 @@ class WorldNode(Node):
     def announce_end(self, steps: int) -> None:
         """Tell agents and recorder the trial is over after ``steps`` steps (they exit on it); wait until they have it."""
         peers_missing = self.peers.first_missing if self.peers is not None else None
-        self.pub_status.publish(String(data=trial_end_text(steps, self.timeouts, self.spec.iterations, peers_missing)))
+        # With the commands it refused (a forged batch's bad code, ...): the recorder puts them in the verdict.
+        end = trial_end_text(steps, self.timeouts, self.spec.iterations, peers_missing, self.refused)
+        self.pub_status.publish(String(data=end))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
         for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
