@@ -32,6 +32,9 @@ def test_every_message_field_is_documented():
         section = by_title.get(msg.stem)
         assert section is not None, f"docs/interfaces.md has no '### {msg.stem}' section"
         for field_type, name in msg_fields(msg):
+            if (field_type, name) == ("uint8[16]", "mac"):  # every message's first field: described once, above
+                assert "starts with **`mac`** (`uint8[16]`)" in doc
+                continue
             row = re.compile(rf"^\|\s*`{re.escape(name)}`\s*\|\s*`{re.escape(field_type)}`\s*\|", re.M)
             assert row.search(section), f"{msg.stem}.{name} ({field_type}) is not in its table in docs/interfaces.md"
 
