@@ -58,6 +58,9 @@ class RecordNode(Node):
         self.key = key
         query_limit, response_limit = auth.knowledge_size_limits(robot_names)
         self.messages = 0
+        # Every message taken off the wire, written or refused: what the drain at the end watches, so a
+        # recorder behind a flood of refused forgeries does not stop with genuine messages still queued.
+        self.handled = 0
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.end = graph.TrialEndWatch(self, self.iterations)
@@ -103,6 +106,7 @@ class RecordNode(Node):
 
     def latest_of(self, name: str):
         def callback(message) -> None:
+            self.handled += 1
             state = convert.state_from_ros(message)
             if state.robot == name and 0 <= state.step < self.iterations:
                 self.finals[name] = (state.step, state_order(state))
@@ -110,13 +114,18 @@ class RecordNode(Node):
         return callback
 
     def refuse_latest(self, name: str):
-        return lambda reason: self.audit.refuse_foreign(f"/{topics.knowledge_latest(name)}: {reason}")
+        def refuse(reason: str) -> None:
+            self.handled += 1
+            self.audit.refuse_foreign(f"/{topics.knowledge_latest(name)}: {reason}")
+
+        return refuse
 
     def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None) -> None:
         """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising."""
         shown = topics.recorded(topic)
 
         def refuse(reason: str) -> None:
+            self.handled += 1
             self.audit.refuse_foreign(f"{shown}: {reason}")
 
         auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key, refuse,
@@ -126,6 +135,7 @@ class RecordNode(Node):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace
 
         def callback(message) -> None:
+            self.handled += 1
             data = from_ros(message)
             reason = self.foreign(topic, data)
             if reason:
@@ -149,6 +159,7 @@ class RecordNode(Node):
         return ""
 
     def on_clock(self, message: Clock) -> None:
+        self.handled += 1
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // self.dt_ns
         if not 0 <= step < self.iterations or step in self.audit.clock_steps:
             self.audit.refuse_foreign("/clock: step outside the trial or repeated")
