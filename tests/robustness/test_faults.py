@@ -110,16 +110,21 @@ def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tm
     assert read_bag(bag).clean
 
 
+DRAINING = 10.5  # s: longer than the old 10 s kill guard, shorter than DRAIN_MAX
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(60)
 def test_swarm_never_kills_a_recorder_draining_within_its_limit(tmp_path):
     """Item 4: swarm killed its recorder 10 s after SIGINT, the recorder's own drain limit."""
     assert swarm_module.RECORDER_GRACE > DRAIN_MAX + 5
+    assert DRAINING < DRAIN_MAX
     script = tmp_path / "slow_recorder.py"
-    # Exits 0 DRAIN_MAX + 0.5 s after SIGINT: a recorder draining a backlog for as long as it may.
+    # Exits 0 DRAINING s after SIGINT: a recorder still draining a backlog (DRAIN_MAX itself would
+    # make this test a minute long; the grace's margin over DRAIN_MAX is asserted above).
     script.write_text(textwrap.dedent(f"""
         import signal, sys, time
-        signal.signal(signal.SIGINT, lambda *_: (time.sleep({DRAIN_MAX} + 0.5), sys.exit(0)))
+        signal.signal(signal.SIGINT, lambda *_: (time.sleep({DRAINING}), sys.exit(0)))
         print("ready", flush=True)
         while True:
             time.sleep(0.1)

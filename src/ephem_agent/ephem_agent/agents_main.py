@@ -14,7 +14,7 @@ import argparse
 import sys
 import time
 
-from ephem_core.cli import (BARRIER_TIMEOUT, DRAIN_MAX, add_transport_argument, add_trial_arguments, load_trial,
+from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
                             positive_seconds, run_main, split_ros_args)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
@@ -95,7 +95,7 @@ def main(argv: list[str]) -> int:
     def finished() -> bool:
         if end.ended is None:
             return False
-        deadline = time.monotonic() + DRAIN_MAX  # one bound for all robots of this process
+        deadline = time.monotonic() + ACK_WAIT  # one bound for all robots of this process
         for node in nodes:
             node.wait_recorded_acked(deadline)
         return True

@@ -24,8 +24,16 @@ BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
 # The recorder, once stopped (the end of the trial or a signal), goes on taking
 # messages off the wire until none came for DRAIN_IDLE s, for DRAIN_MAX s at
 # most; swarm waits that long plus a margin before it would ever SIGKILL it.
+# The drain ends as soon as the wire is quiet, so the bound only matters for a
+# recorder far behind: under a flood on a loaded 2-core machine one was still
+# 26 steps behind after 10 s (its bag then, rightly, incomplete). A minute
+# covers a starved recorder without hiding a dead one for long.
 DRAIN_IDLE = 0.5
-DRAIN_MAX = 10.0
+DRAIN_MAX = 60.0
+# World and agents, at the end, wait this long at most for the recorder's DDS
+# acknowledgements of their last messages (sent by the recorder's DDS thread on
+# receipt, however far behind its Python side is; a dead recorder never sends them).
+ACK_WAIT = 10.0
 SIGNAL_DRAIN = 1.0  # s: the drain after a signal that came before the trial's end
 # Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed
 # part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);

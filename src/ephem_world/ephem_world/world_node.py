@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from ephem_core.ros import convert
-from ephem_core.cli import COMMAND_TIMEOUT, DRAIN_MAX, TRANSPORTS
+from ephem_core.cli import ACK_WAIT, COMMAND_TIMEOUT, TRANSPORTS
 from ephem_core.ros import auth, graph, qos
 from ephem_core.ros.params import declare_read_only
 from ephem_core import topics
@@ -256,7 +256,7 @@ class WorldNode(Node):
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
         for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
-            publisher.wait_for_all_acked(Duration(seconds=DRAIN_MAX))
+            publisher.wait_for_all_acked(Duration(seconds=ACK_WAIT))
 
     def publish_event(self, event: WorldEvent) -> None:
         self.pub_events.publish(convert.event_to_ros(event))
