@@ -12,6 +12,7 @@ from collections import Counter
 import pytest
 
 from ephem_agent.codec import parse
+from ephem_core.cli import DRAIN_MAX
 from ephem_core.errors import SubtreeParseError
 from ephem_agent.subtree import handled_colour
 from ephem_analysis.bags import read_bag
@@ -60,7 +61,9 @@ PEER = ("--lockstep-peer", "rogue")  # the rogue's node name
 def finish_with_rogue(trial, rogue, world_timeout: float) -> dict:
     """World, then recorder (its last look at the publishers sees the rogue), then the rogue, then the rest."""
     trial.world.finish("world", world_timeout)
-    trial.recorder.finish("recorder", 60)
+    # The recorder checks every forgery's code and drains until the wire is quiet, DRAIN_MAX at most:
+    # behind a flood on a loaded machine that takes long, and is not a failure while within its bound.
+    trial.recorder.finish("recorder", DRAIN_MAX + 30)
     sent = rogue_result(rogue)
     finish_trial(trial, 10)
     assert sent["acked"] == sent["last_step"] and sent["waits_given_up"] == 0, sent

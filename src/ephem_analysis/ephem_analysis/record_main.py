@@ -53,7 +53,8 @@ def main(argv: list[str]) -> int:
         print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         signalled = ros_spin.spin([node], done=node.finished,
-                                  activity=node.activity, drain_if=lambda: node.failed is None)
+                                  activity=node.activity, drain_if=lambda: node.failed is None,
+                                  settled=node.holds_everything)
     finally:
         if node is not None:
             node.audit.end = node.end.ended

@@ -63,6 +63,7 @@ class RecordNode(Node):
         self.handled = 0
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
+        self.first_step = 2**62  # the first /clock step this recorder took
         self.end = graph.TrialEndWatch(self, self.iterations)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit)
@@ -103,6 +104,25 @@ class RecordNode(Node):
             self.checked_at_end = True
             self.check_publishers()
         return True
+
+    def holds_everything(self) -> bool:
+        """After the end: the last step's /clock and each robot's final (latched) state recorded.
+
+        The drain goes on until then (DRAIN_MAX at most): a quiet wire is not proof of
+        an empty one while a reliable writer is repairing a lost sample.
+        """
+        if self.end.ended is None:
+            return True  # stopped by a signal: nothing more is due
+        steps = min(self.iterations, int(self.end.ended.get("finished", self.iterations)))
+        # A reliable writer delivers in order: with its last step in, every step that can still
+        # come has come (a late recorder's first steps never will; they make the bag incomplete).
+        if self.last_step < steps - 1:
+            return False
+        # Each robot's final state, if it can still come: not a robot declared missing (dead), and
+        # not a state published before this recorder's first step (a late recorder never gets it).
+        missing = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
+        return all(final in self.audit.states_seen.get(name, ()) for name, final in self.finals.items()
+                   if name not in missing and final[0] >= self.first_step)
 
     def latest_of(self, name: str):
         def callback(message) -> None:
@@ -171,6 +191,7 @@ class RecordNode(Node):
             return
         self.audit.clock(step)
         self.last_step = max(self.last_step, step)
+        self.first_step = min(self.first_step, step)
         self.write(CLOCK, step, step)
 
     def check_publishers(self) -> None:

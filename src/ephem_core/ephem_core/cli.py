@@ -31,8 +31,8 @@ BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
 DRAIN_IDLE = 0.5
 DRAIN_MAX = 60.0
 # World and agents, at the end, wait this long at most for the recorder's DDS
-# acknowledgements of their last messages (sent by the recorder's DDS thread on
-# receipt, however far behind its Python side is; a dead recorder never sends them).
+# acknowledgements of their last messages before their writers (and anything
+# unacknowledged) die; a recorder that already left never sends them.
 ACK_WAIT = 10.0
 SIGNAL_DRAIN = 1.0  # s: the drain after a signal that came before the trial's end
 # Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed

@@ -44,7 +44,7 @@ def init(program: str, ros_args: Sequence[str]) -> None:
 
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
          activity: Callable[[], int] | None = None, drain_idle: float = DRAIN_IDLE, drain_max: float = DRAIN_MAX,
-         drain_if: Callable[[], bool] = lambda: True) -> int:
+         drain_if: Callable[[], bool] = lambda: True, settled: Callable[[], bool] = lambda: True) -> int:
     """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns the signal's number (0: none).
 
     With ``activity`` (a count that grows with every message handled), the
@@ -52,6 +52,10 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     write error): spinning goes on until nothing new has arrived for
     ``drain_idle`` seconds (at most ``drain_max``), so a recorder stopped
     right after the trial still takes the messages already on the wire.
+    Until ``settled()`` (e.g. a recorder holding every step it expects) a
+    quiet wire does not end the drain either: a sample lost on a reliable
+    stream is repaired only at the writer's next heartbeat (seconds), and
+    holds back every later sample of its writer meanwhile.
     Destroys the nodes and shuts rclpy down before returning.
     """
     stop = {"signal": 0}
@@ -70,7 +74,8 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
             # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
             deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
             seen, quiet_since = activity(), time.monotonic()
-            while ok() and time.monotonic() < deadline and time.monotonic() - quiet_since < drain_idle:
+            while ok() and time.monotonic() < deadline and (
+                    time.monotonic() - quiet_since < drain_idle or (not stop["signal"] and not settled())):
                 executor.spin_once(timeout_sec=0.05)
                 if activity() != seen:
                     seen, quiet_since = activity(), time.monotonic()
