@@ -20,7 +20,13 @@ from rclpy.node import Node
 from rclpy.utilities import ok, try_shutdown
 
 from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
+
 from ephem_core.ros import fastdds_profile
+
+# Quiet seconds the drain still waits for what ``settled()`` expects: a few of Fast DDS's
+# 3 s heartbeat periods, for a lost sample's repair; what never comes (a dead or late
+# writer's) then costs this much, not DRAIN_MAX.
+SETTLE_IDLE = 5.0
 
 
 # rclpy's sim time (use_sim_time) subscribes to the absolute /clock. This rule
@@ -75,7 +81,8 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
             deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
             seen, quiet_since = activity(), time.monotonic()
             while ok() and time.monotonic() < deadline and (
-                    time.monotonic() - quiet_since < drain_idle or (not stop["signal"] and not settled())):
+                    time.monotonic() - quiet_since < drain_idle
+                    or (not stop["signal"] and time.monotonic() - quiet_since < SETTLE_IDLE and not settled())):
                 executor.spin_once(timeout_sec=0.05)
                 if activity() != seen:
                     seen, quiet_since = activity(), time.monotonic()
