@@ -181,17 +181,7 @@ class BagWriter:
         message cost the writer beyond rosbags' own work.
         """
         serialised = [(topic, *self._serialise(topic, message)) for topic, message in records]
-        blocked = _block_signals()
-        self._local.depth = getattr(self._local, "depth", 0) + 1
-        try:
-            with self._lock:
-                for topic, msgtype, data in serialised:
-                    self._write_locked(topic, msgtype, int(step), data)
-        finally:
-            self._local.depth -= 1
-            _restore_signals(blocked)
-        if self._close_requested:
-            self.close()
+        self._write_guarded(int(step), serialised)
 
     def _serialise(self, topic: str, message: Any) -> tuple[str, bytes | memoryview]:
         if type(message) is int:  # the /clock step: its 12 bytes directly (types.clock_cdr says why)
@@ -207,11 +197,17 @@ class BagWriter:
 
     def write_serialized(self, topic: str, msgtype: str, step: int, data: bytes | memoryview) -> None:
         """Record an already CDR-serialised message (e.g. from an rclpy ``raw=True`` subscription)."""
+        self._write_guarded(int(step), [(topic, msgtype, data)])
+
+    def _write_guarded(self, step: int, serialised: Sequence[tuple[str, str, bytes | memoryview]]) -> None:
+        """Write messages of one step with signals held and the lock taken once; a close asked
+        for meanwhile (by a signal) happens after."""
         blocked = _block_signals()
         self._local.depth = getattr(self._local, "depth", 0) + 1
         try:
             with self._lock:
-                self._write_locked(topic, msgtype, int(step), data)
+                for topic, msgtype, data in serialised:
+                    self._write_locked(topic, msgtype, step, data)
         finally:
             self._local.depth -= 1
             _restore_signals(blocked)
