@@ -105,9 +105,15 @@ def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tm
     world.wait_for("starting", 60)
     world.finish("world", 90)
     agents.finish("agents", 30)
-    recorder.finish("recorder", 30)
+    # Exit 3 is allowed, and only for the robots' own states: agents without the gate do not wait for
+    # the recorder to match their writers, so a state published at step 0 may reach no recorder (it
+    # says so). What the world gated on, its own topics, must all be there, and nothing perturbed.
+    text = recorder.finish("recorder", 30, codes=(0, 3))
     stop(standin, "standin")
-    assert read_bag(bag).clean
+    result = read_bag(bag)
+    assert result.verdict.perturbed is False, result.verdict
+    assert all(reason.startswith("incomplete: final knowledge state of") for reason in result.verdict.reasons), text
+    assert result.complete == (recorder.process.returncode == 0), text
 
 
 DRAINING = 10.5  # s: longer than the old 10 s kill guard, shorter than DRAIN_MAX

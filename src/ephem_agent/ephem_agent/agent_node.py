@@ -151,6 +151,23 @@ class AgentNode(Node):
                      or self.recorder_gate.subscribed(self, [topics.QUERY, topics.RESPONSE,
                                                              topics.knowledge(self.get_name())])))
 
+    def waiting_for(self) -> str:
+        """What :meth:`connected` still lacks, in a few words ("" once ready): the start-up report's line."""
+        if self.ready:
+            return ""
+        robots = len(self.index_of)
+        counts = [("query readers", self.pub_query.get_subscription_count(), self.listeners),
+                  ("response readers", self.pub_response.get_subscription_count(), self.listeners),
+                  ("query writers", self.sub_query.get_publisher_count(), robots),
+                  ("response writers", self.sub_response.get_publisher_count(), robots),
+                  ("state readers", self.pub_state.get_subscription_count(), self.recorder)]
+        if self.pub_command is not None:
+            counts.append(("command readers", self.pub_command.get_subscription_count(), 1))
+        short = [f"{what} {have}/{need}" for what, have, need in counts if have < need]
+        if not short and self.recorder:
+            short.append(f"the recorder node {graph.RECORDER!r} on the knowledge topics")
+        return ", ".join(short)
+
     def on_ready_check(self) -> None:
         if self.connected():
             self.destroy_timer(self.ready_timer)

@@ -25,6 +25,7 @@ __all__ = ["AgentsHost", "host_name"]
 
 HELLO_PERIOD = 0.1  # s
 BARRIER_CHECK_PERIOD = 0.05  # s
+WAITING_REPORT_PERIOD = 30.0  # s
 
 
 def host_name(indices: list[int]) -> str:
@@ -51,6 +52,9 @@ class AgentsHost(Node):
         # timers at 20 Hz would wake the process a thousand times a second.
         self.create_timer(BARRIER_CHECK_PERIOD, self.on_barrier_timer, clock=steady)
         self.rejected = 0
+        # A start-up that does not connect says what it waits for (a lost discovery shows which
+        # endpoints are short), every WAITING_REPORT_PERIOD seconds until step 0.
+        self.waiting_timer = self.create_timer(WAITING_REPORT_PERIOD, self.on_waiting_timer, clock=steady)
 
     def attach(self, robots: list) -> None:
         self.robots = list(robots)
@@ -80,6 +84,25 @@ class AgentsHost(Node):
             self.destroy_timer(self.hello_timer)
         elif self.connected():
             self.pub.publish(batch_convert.command_batch_to_ros(CommandBatch.hello(self.get_name(), self.indices)))
+
+    def waiting_report(self) -> str:
+        """What this process still waits for before its hello ("" when nothing)."""
+        short = [(robot.get_name(), robot.waiting_for()) for robot in self.robots if not robot.ready]
+        parts = []
+        if short:
+            listed = "; ".join(f"{name}: {what}" for name, what in short[:3])
+            parts.append(f"{len(short)} of {len(self.robots)} robots not connected ({listed}"
+                         f"{'; ...' if len(short) > 3 else ''})")
+        if self.sub.get_publisher_count() < 1:
+            parts.append("the world's observations not matched")
+        return "; ".join(parts)
+
+    def on_waiting_timer(self) -> None:
+        if self.started:
+            self.destroy_timer(self.waiting_timer)
+            return
+        report = self.waiting_report() or "every robot connected, hello sent; no observation batch from the world yet"
+        self.get_logger().warning(f"still waiting to start: {report}")
 
     def on_barrier_timer(self) -> None:
         for robot in self.robots:

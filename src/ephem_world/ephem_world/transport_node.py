@@ -75,6 +75,11 @@ class BatchTransport:
     def ready(self) -> bool:
         return len(self.announced) == self.n and self.pub.get_subscription_count() >= len(self.hosts)
 
+    def waiting_for(self) -> str:
+        """What :meth:`ready` still lacks, for the start-up timeout's error."""
+        return (f"{len(self.announced)} of {self.n} robots announced by {len(self.hosts)} agents process(es); "
+                f"{self.pub.get_subscription_count()} reader(s) of the observations")
+
     def publish(self, batch: ObservationBatch) -> None:
         self.pub.publish(batch_convert.observation_batch_to_ros(batch))
 
@@ -102,6 +107,13 @@ class PerRobotTransport:
                 return False
         return (self.node.count_subscribers(topics.QUERY) >= self.listeners
                 and self.node.count_subscribers(topics.RESPONSE) >= self.listeners)
+
+    def waiting_for(self) -> str:
+        matched = sum(1 for pub, sub in zip(self.pubs, self.subs)
+                      if pub.get_subscription_count() >= 1 and sub.get_publisher_count() >= 1)
+        return (f"{matched} of {len(self.pubs)} robots' observation and command topics matched; "
+                f"{self.node.count_subscribers(topics.QUERY)} and {self.node.count_subscribers(topics.RESPONSE)} "
+                f"of {self.listeners} readers on the knowledge query and response topics")
 
     def publish(self, batch: ObservationBatch) -> None:
         sent = array("I", batch.knowledge_sent)  # one copy for all robots' messages
