@@ -121,3 +121,35 @@ def test_every_honest_command_and_message_passes():
         key = (getattr(m, "asker") if isinstance(m, KnowledgeQuery) else m.responder, m.step)
         per_step[key] = per_step.get(key, 0) + 1
     assert max(per_step.values()) <= validation.max_messages_per_step(len(robots))
+
+
+def test_a_batch_is_clean_exactly_when_each_observation_is():
+    """validation.observations_clean (one check per batch) agrees with observation_problem (one per robot)."""
+    robots, observations = demo_observations(40)
+    sent = [0] * robots
+    steps = [[dataclasses.replace(o, knowledge_sent=sent) for o in observations[i:i + robots]]
+             for i in range(0, len(observations), robots)]
+    assert all(validation.observations_clean(step, robots) for step in steps)
+    honest = steps[-1]
+    with_targets = next(i for i, o in enumerate(honest) if o.target_ids) if any(o.target_ids for o in honest) else 0
+    o = honest[with_targets]
+    forgeries = [
+        dataclasses.replace(o, robot_xy=[1.0]),
+        dataclasses.replace(o, robot_xy=[0.0] * (2 * robots)),
+        dataclasses.replace(o, target_ids=[1, 2], target_colours=[0], target_xy=[0.0, 0.0]),
+        dataclasses.replace(o, x=math.nan), dataclasses.replace(o, y=math.inf), dataclasses.replace(o, theta=math.nan),
+        dataclasses.replace(o, robot_xy=[math.inf, 0.0]),
+        dataclasses.replace(o, target_ids=[1], target_colours=[7], target_xy=[0.0, 0.0]),
+        dataclasses.replace(o, target_ids=[1], target_colours=[0], target_xy=[math.nan, 0.0]),
+        dataclasses.replace(o, carrying=3, carrying_colour=255), dataclasses.replace(o, carrying=-1, carrying_colour=2),
+        dataclasses.replace(o, carrying_colour=9),
+        dataclasses.replace(o, knowledge_sent=[0] * (robots - 1)),
+        dataclasses.replace(o, knowledge_expected=1),
+        dataclasses.replace(o, knowledge_sent=[-1] + [1] * (robots - 1), knowledge_expected=robots - 2),
+        dataclasses.replace(o, knowledge_sent=[10 ** 6] + [0] * (robots - 1), knowledge_expected=10 ** 6),
+    ]
+    for forged in forgeries:
+        batch = honest[:with_targets] + [forged] + honest[with_targets + 1:]
+        each = all(not validation.observation_problem(b, robots, b.knowledge_sent) for b in batch)
+        assert not each, forged
+        assert validation.observations_clean(batch, robots) == each, forged

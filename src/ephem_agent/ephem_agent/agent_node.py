@@ -10,8 +10,10 @@ sorts the inbox canonically, so the arrival order over DDS cannot matter.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -28,7 +30,7 @@ from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_core.config.trial import TrialSpec
-from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
+from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, KnowledgeResponse, Observation
 from ephem_core import validation
 from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
@@ -36,6 +38,23 @@ from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 # a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
+
+
+@functools.lru_cache(maxsize=8)
+def knowledge_reader(from_ros: Callable[[Any], KnowledgeMessage], robots: frozenset[str], n_robots: int
+                     ) -> Callable[[Any], tuple[KnowledgeMessage, str]]:
+    """A received knowledge message -> (its core message, ``validation.knowledge_problem`` of it).
+
+    One function per trial's robots and message type, so every robot node of
+    a process hands the same one to its subscription and shares its results
+    (``ephem_core.ros.read_once``): the check depends on the message and the
+    trial's robots only, not on the robot that received it.
+    """
+    def read(message: Any) -> tuple[KnowledgeMessage, str]:
+        core = from_ros(message)
+        return core, validation.knowledge_problem(core, robots, n_robots)
+
+    return read
 
 
 def ready_check_period(robots: int) -> float:
@@ -103,10 +122,16 @@ class AgentNode(Node):
         self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
         readers = qos.knowledge_readers(len(settings.robot_names))  # bounds a flood's memory (qos.py)
+        # Checked and read once per process for all its robots (shared=True, ephem_core.ros.read_once): each
+        # message reaches every robot node of the process as the same bytes.
         self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
-                                                   readers, key, self.brain.refuse, query_limit)
+                                                   readers, key, self.brain.refuse, query_limit, shared=True,
+                                                   read=knowledge_reader(convert.query_from_ros, self.robot_names,
+                                                                         len(self.index_of)))
         self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
-                                                      readers, key, self.brain.refuse, response_limit)
+                                                      readers, key, self.brain.refuse, response_limit, shared=True,
+                                                      read=knowledge_reader(convert.response_from_ros,
+                                                                            self.robot_names, len(self.index_of)))
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
@@ -178,19 +203,23 @@ class AgentNode(Node):
 
     # -------------------------------------------------------------- callbacks
 
-    def on_query(self, message: ros.KnowledgeQuery) -> None:
-        self.hold(convert.query_from_ros(message), message.asker)
+    def on_query(self, read: tuple[KnowledgeQuery, str]) -> None:
+        message, problem = read
+        self.hold(message, message.asker, problem)
 
-    def on_response(self, message: ros.KnowledgeResponse) -> None:
+    def on_response(self, read: tuple[KnowledgeResponse, str]) -> None:
+        message, problem = read
         if len(message.subtree) > MAX_SUBTREE_LENGTH:
             # Refused before it is buffered: an oversized string never sits in the inbox.
             self.brain.refuse("transport: subtree string longer than the codec's limit")
             return
-        self.hold(convert.response_from_ros(message), message.responder)
+        self.hold(message, message.responder, problem)
 
-    def hold(self, message: KnowledgeMessage, sender: str) -> None:
-        """Keep a heard message for the step after the one it was sent in."""
-        problem = validation.knowledge_problem(message, self.robot_names, len(self.index_of))
+    def hold(self, message: KnowledgeMessage, sender: str, problem: str) -> None:
+        """Keep a heard message for the step after the one it was sent in.
+
+        ``problem``: ``validation.knowledge_problem`` of the message (the process's robots share it).
+        """
         if not problem:
             collecting = self.pending.step if self.pending is not None else (
                 self.last_step + 1 if self.last_step >= 0 else -1)
@@ -214,15 +243,20 @@ class AgentNode(Node):
     def on_observation(self, message: ros.Observation) -> None:
         self.observe(convert.observation_from_ros(message))
 
-    def observe(self, observation: Observation) -> None:
-        """The world's observation for a step (its ``knowledge_sent``: what every robot sent in the one before)."""
+    def observe(self, observation: Observation, checked: bool = False) -> None:
+        """The world's observation for a step (its ``knowledge_sent``: what every robot sent in the one before).
+
+        ``checked``: ``validation.observation_problem`` is known to find nothing (the host checked the
+        whole batch with ``validation.observations_clean``); the lockstep window is still this robot's.
+        """
         last = max(self.last_step, self.pending.step if self.pending is not None else -1)
         if observation.step <= last:
             return  # a repeat of a step already done or pending (the first one stays)
         # Checked before the brain sees it, whatever transport brought it: lengths, ranges,
         # and the lockstep window (a step far ahead of the world's /clock idled the robot).
         clock_step = -1 if self.hosted else self.get_clock().now().nanoseconds // self.dt_ns  # -1: no /clock
-        problem = (validation.observation_problem(observation, len(self.index_of), observation.knowledge_sent)
+        problem = (("" if checked else validation.observation_problem(observation, len(self.index_of),
+                                                                      observation.knowledge_sent))
                    or validation.observation_window(observation.step, last, clock_step))
         if problem:
             self.brain.refuse(f"transport: {problem}")

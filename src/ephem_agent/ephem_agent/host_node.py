@@ -136,5 +136,8 @@ class AgentsHost(Node):
         self.started = True
         self.step = batch.step
         self.commands = {}
-        for robot, observation in zip(self.robots, batch.observations(self.indices)):
-            robot.observe(observation)
+        observations = batch.observations(self.indices)
+        # One check for the whole batch; only if it finds something does each robot check (and refuse) its own.
+        checked = validation.observations_clean(observations, self.n_robots)
+        for robot, observation in zip(self.robots, observations):
+            robot.observe(observation, checked)

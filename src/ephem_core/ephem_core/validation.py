@@ -15,6 +15,7 @@ the protocol allows (``knowledge_window``, ``observation_window``).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -35,6 +36,8 @@ QUERIES_PER_STEP = 4  # one query per colour and step
 MAX_NAME = 64  # characters in a robot's name on the wire
 MAX_SUBTREE = 4096  # characters of a subtree string (the codec's MAX_LENGTH; checked by a test)
 MAX_SPEED = 1e3  # m/s or rad/s: beyond any robot (the world clamps to its own max_speed)
+_COLOURS = frozenset(COLOURS)
+_CARRIED = _COLOURS | {NO_COLOUR}  # a carried target's colour, or none
 
 
 def max_messages_per_step(robots: int) -> int:
@@ -74,6 +77,52 @@ def observation_problem(obs: Observation, robots: int, knowledge_sent: Sequence[
         if obs.knowledge_expected != sum(knowledge_sent):
             return "observation: knowledge_expected is not the sum of knowledge_sent"
     return ""
+
+
+def observations_clean(observations: Sequence[Observation], robots: int) -> bool:
+    """True when :func:`observation_problem` finds nothing in any of ``observations`` (each with its own
+    ``knowledge_sent``): the same checks, made once over a batch's observations instead of once per robot.
+
+    An agents process checks its robots' observations of a step with this;
+    only when it is False does each robot run :func:`observation_problem`
+    itself (and refuse by its reason, as before). One shared
+    ``knowledge_sent`` list, as a batch's observations have, is checked once.
+    """
+    if not observations:
+        return True
+    chain = itertools.chain.from_iterable
+    if not (_finite([o.x for o in observations]) and _finite([o.y for o in observations])
+            and _finite([o.theta for o in observations])):
+        return False
+    robot_values = 2 * max(0, robots - 1)
+    for o in observations:
+        targets = len(o.target_ids)
+        if (len(o.target_colours) != targets or len(o.target_xy) != 2 * targets
+                or len(o.robot_xy) % 2 or len(o.robot_xy) > robot_values):
+            return False
+        if (o.carrying < 0) != (o.carrying_colour == NO_COLOUR):
+            return False
+    if not _finite(list(chain(o.target_xy for o in observations))) or not _finite(
+            list(chain(o.robot_xy for o in observations))):
+        return False
+    if not set(chain(o.target_colours for o in observations)) <= _COLOURS:
+        return False
+    if not {o.carrying_colour for o in observations} <= _CARRIED:
+        return False
+    sums: dict[int, int] = {}  # id of a knowledge_sent list already checked -> its sum
+    for o in observations:
+        sent = o.knowledge_sent
+        if sent is None:
+            continue
+        total = sums.get(id(sent))
+        if total is None:
+            bound = max_messages_per_step(robots)
+            if len(sent) != robots or (sent and not (0 <= min(sent) and max(sent) <= bound)):
+                return False
+            total = sums[id(sent)] = sum(sent)
+        if o.knowledge_expected != total:
+            return False
+    return True
 
 
 def observation_window(step: int, last_step: int, clock_step: int) -> str:

@@ -17,6 +17,7 @@ from types import FrameType
 import rclpy
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 
 from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
@@ -27,6 +28,12 @@ from ephem_core.ros import fastdds_profile
 # 3 s heartbeat periods, for a lost sample's repair; what never comes (a dead or late
 # writer's) then costs this much, not DRAIN_MAX.
 SETTLE_IDLE = 5.0
+
+# Seconds of events the executor runs in C++ between two looks at ``done()`` and the stop flag. One
+# spin_once per event cost a Python round (the call, ``ok()``, ``done()``) for every message: at
+# N = 50 about 70 deliveries per step in an agents process. The end of a trial or a signal is seen
+# at most this much later.
+SPIN_SLICE = 0.02
 
 
 # rclpy's sim time (use_sim_time) subscribes to the absolute /clock. This rule
@@ -73,9 +80,10 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
+    never = Future()  # spin_until_future_complete then runs events for SPIN_SLICE seconds
     try:
         while not stop["signal"] and not done() and ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
         if activity is not None and drain_if():
             # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
             deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
