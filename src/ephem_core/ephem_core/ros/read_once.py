@@ -69,7 +69,7 @@ class Reader:
         return reason, message
 
 
-_readers: dict[tuple, Reader] = {}
+_readers: dict[tuple[Any, ...], Reader] = {}
 
 
 def reader(key: bytes | None, topic: bytes, msg_type: Any, max_size: int | None,
