@@ -153,3 +153,16 @@ def test_a_batch_is_clean_exactly_when_each_observation_is():
         each = all(not validation.observation_problem(b, robots, b.knowledge_sent) for b in batch)
         assert not each, forged
         assert validation.observations_clean(batch, robots) == each, forged
+
+
+def test_a_command_batch_is_clean_exactly_when_each_command_is():
+    """validation.commands_clean (one check per batch) agrees with command_problem (one per command)."""
+    honest = [Command(4, 0.5, -0.2, 1, 3, 2), Command(4, 0.0, 0.0, 0, -1, 0), Command(4, -0.3, 0.1, 2, 5, 40)]
+    assert validation.commands_clean(honest, 4, 10) and validation.commands_clean([], 4, 10)
+    for forged in (Command(4, knowledge_sent=1000), Command(4, knowledge_sent=-1), Command(5), Command(3),
+                   Command(4, linear=math.nan), Command(4, angular=math.inf), Command(4, linear=-2e3),
+                   Command(4, angular=2e3), Command(4, action=9)):
+        for position in range(len(honest) + 1):
+            batch = honest[:position] + [forged] + honest[position:]
+            each = all(not validation.command_problem(c, 4, 10) for c in batch)
+            assert not each and validation.commands_clean(batch, 4, 10) == each, forged

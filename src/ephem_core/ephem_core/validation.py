@@ -38,6 +38,7 @@ MAX_SUBTREE = 4096  # characters of a subtree string (the codec's MAX_LENGTH; ch
 MAX_SPEED = 1e3  # m/s or rad/s: beyond any robot (the world clamps to its own max_speed)
 _COLOURS = frozenset(COLOURS)
 _CARRIED = _COLOURS | {NO_COLOUR}  # a carried target's colour, or none
+_ACTIONS = frozenset((ACTION_NONE, ACTION_PICK, ACTION_DROP))
 
 
 def max_messages_per_step(robots: int) -> int:
@@ -188,3 +189,20 @@ def command_problem(command: Command, step: int, robots: int) -> str:
     if not 0 <= command.knowledge_sent <= max_messages_per_step(robots):
         return f"command: knowledge_sent outside 0..{max_messages_per_step(robots)}"
     return ""
+
+
+def commands_clean(commands: Sequence[Command], step: int, robots: int) -> bool:
+    """True when :func:`command_problem` finds nothing in any of ``commands``: one check for a batch.
+
+    The world checks an agents process's batch with this; only when it is
+    False is each command checked (and refused by its reason) on its own.
+    """
+    if not commands:
+        return True
+    bound = max_messages_per_step(robots)
+    linear = [c.linear for c in commands]
+    angular = [c.angular for c in commands]
+    sent = [c.knowledge_sent for c in commands]
+    return ({c.step for c in commands} == {step} and _finite(linear) and _finite(angular)
+            and max(map(abs, linear)) <= MAX_SPEED and max(map(abs, angular)) <= MAX_SPEED
+            and {c.action for c in commands} <= _ACTIONS and 0 <= min(sent) and max(sent) <= bound)

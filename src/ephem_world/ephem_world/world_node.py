@@ -175,16 +175,21 @@ class WorldNode(Node):
         would make the rest of the batch late, and they would never rejoin.
         """
         complete = False
+        # One check for the batch; only if it finds something is each command checked (and refused) alone.
+        checked = validation.commands_clean([command for _, command in commands], self.step, self.n)
         for index, command in commands:
-            complete = self.take_command(index, command) or complete
+            complete = self.take_command(index, command, checked) or complete
         if complete:
             self.end_step()
 
-    def take_command(self, index: int, command: Command) -> bool:
-        """Keep ``command``; True when the step is complete with it."""
+    def take_command(self, index: int, command: Command, checked: bool = False) -> bool:
+        """Keep ``command``; True when the step is complete with it.
+
+        ``checked``: ``validation.command_problem`` is known to find nothing in it (``commands_clean``).
+        """
         if command.step != self.step or self.commands[index] is not None or self.done:
             return False  # late, duplicate or after the end
-        problem = validation.command_problem(command, self.step, self.n)
+        problem = "" if checked else validation.command_problem(command, self.step, self.n)
         if problem:  # e.g. knowledge_sent=1000 would make every robot wait for messages nobody sent
             self.refuse(problem, f" for {self.names[index]}")
             return False
