@@ -27,6 +27,7 @@ from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
+from ephem_agent.match_watch import MatchWatch, stall_seconds
 from ephem_core.config.trial import TrialSpec
 from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 from ephem_core import validation
@@ -52,7 +53,8 @@ class AgentNode(Node):
     def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: int = 0, clock_of: Node | None = None,
                  send_command: Callable[[int, Command], None] | None = None, key: bytes | None = None,
-                 size_limits: tuple[int, int] | None = None, recorder_gate: graph.SubscribedGate | None = None):
+                 size_limits: tuple[int, int] | None = None, recorder_gate: graph.SubscribedGate | None = None,
+                 match_watch: MatchWatch | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -102,11 +104,9 @@ class AgentNode(Node):
         self.pub_state = self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        readers = qos.knowledge_readers(len(settings.robot_names))  # bounds a flood's memory (qos.py)
-        self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
-                                                   readers, key, self.brain.refuse, query_limit)
-        self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
-                                                      readers, key, self.brain.refuse, response_limit)
+        self.size_limits = (query_limit, response_limit)
+        self.subscribe_knowledge(query=True)
+        self.subscribe_knowledge(query=False)
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
@@ -124,6 +124,8 @@ class AgentNode(Node):
         # The robots of a process share one graph view: the shared topics are looked up once, not once each
         # (with N robots that was N lookups of N endpoints each; 10 s of start-up per process at N = 200).
         self.recorder_gate = recorder_gate or graph.SubscribedGate(graph.RECORDER, self.recorder)
+        # And one view of how far each kind of endpoint got: a lost match is repaired (match_watch.py).
+        self.match_watch = match_watch or MatchWatch(stall_seconds(len(settings.robot_names)))
         self.ready = False
         self.ready_timer = self.create_timer(ready_check_period(len(settings.robot_names)), self.on_ready_check,
                                              clock=steady)
@@ -131,7 +133,19 @@ class AgentNode(Node):
     def signed(self, msg_type, topic: str, profile) -> auth.SignedPublisher:
         return auth.SignedPublisher(self.create_publisher(msg_type, topic, profile), self.key)
 
-    def connected(self) -> bool:
+    def match_counts(self) -> dict[str, tuple[int, int]]:
+        """Per kind of endpoint: (matched, needed) remote ends before this robot can start."""
+        robots = len(self.index_of)
+        counts = {"query readers": (self.pub_query.get_subscription_count(), self.listeners),
+                  "response readers": (self.pub_response.get_subscription_count(), self.listeners),
+                  "query writers": (self.sub_query.get_publisher_count(), robots),
+                  "response writers": (self.sub_response.get_publisher_count(), robots),
+                  "state readers": (self.pub_state.get_subscription_count(), self.recorder)}
+        if self.pub_command is not None:
+            counts["command readers"] = (self.pub_command.get_subscription_count(), 1)
+        return counts
+
+    def connected(self, counts: dict[str, tuple[int, int]] | None = None) -> bool:
         """Every reader of what this robot publishes is matched, and so is every robot's writer it reads.
 
         Both ends: DDS matches a pair on each side separately, and a message
@@ -139,14 +153,8 @@ class AgentNode(Node):
         lost to a volatile reader (seen with 200 robots: the barrier then
         waits for a message that never comes).
         """
-        robots = len(self.index_of)
-        return (self.pub_query.get_subscription_count() >= self.listeners
-                and self.pub_response.get_subscription_count() >= self.listeners
-                and self.sub_query.get_publisher_count() >= robots
-                and self.sub_response.get_publisher_count() >= robots
-                and self.pub_response.get_subscription_count() >= self.listeners
-                and self.pub_state.get_subscription_count() >= self.recorder
-                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1)
+        counts = self.match_counts() if counts is None else counts
+        return (all(have >= need for have, need in counts.values())
                 and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
                      or self.recorder_gate.subscribed(self, [topics.QUERY, topics.RESPONSE,
                                                              topics.knowledge(self.get_name())])))
@@ -155,26 +163,54 @@ class AgentNode(Node):
         """What :meth:`connected` still lacks, in a few words ("" once ready): the start-up report's line."""
         if self.ready:
             return ""
-        robots = len(self.index_of)
-        counts = [("query readers", self.pub_query.get_subscription_count(), self.listeners),
-                  ("response readers", self.pub_response.get_subscription_count(), self.listeners),
-                  ("query writers", self.sub_query.get_publisher_count(), robots),
-                  ("response writers", self.sub_response.get_publisher_count(), robots),
-                  ("state readers", self.pub_state.get_subscription_count(), self.recorder)]
-        if self.pub_command is not None:
-            counts.append(("command readers", self.pub_command.get_subscription_count(), 1))
-        short = [f"{what} {have}/{need}" for what, have, need in counts if have < need]
+        short = [f"{what} {have}/{need}" for what, (have, need) in self.match_counts().items() if have < need]
         if not short and self.recorder:
             short.append(f"the recorder node {graph.RECORDER!r} on the knowledge topics")
         return ", ".join(short)
 
     def on_ready_check(self) -> None:
-        if self.connected():
+        counts = self.match_counts()
+        if self.connected(counts):
             self.destroy_timer(self.ready_timer)
             self.ready = True
             if self.pub_command is not None:
                 auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
                                           self.on_observation, qos.STEP, self.key, self.brain.refuse)
+            return
+        for kind in self.match_watch.stuck(self.get_name(), counts):
+            have, need = counts[kind]
+            self.get_logger().warning(f"{kind} {have}/{need}, unchanged for {self.match_watch.stall:g} s while "
+                                      f"this process's other robots reached {self.match_watch.best[kind]}: a match "
+                                      "lost on one side; the endpoint is recreated (match_watch.py)")
+            self.recreate(kind)
+
+    def recreate(self, kind: str) -> None:
+        """Destroy one endpoint and create it afresh (before step 0: nothing was sent on it yet)."""
+        if kind.endswith("writers"):  # our reader lacks a writer: recreate the reader
+            old = self.sub_query if kind.startswith("query") else self.sub_response
+            self.destroy_subscription(old)
+            self.subscribe_knowledge(query=kind.startswith("query"))
+            return
+        name = self.get_name()
+        made = {"query readers": ("pub_query", ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE),
+                "response readers": ("pub_response", ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE),
+                "state readers": ("pub_state", ros.KnowledgeState, topics.knowledge(name), qos.RECORDED),
+                "command readers": ("pub_command", ros.Command, topics.command(name), qos.STEP)}[kind]
+        attribute, msg_type, topic, profile = made
+        self.destroy_publisher(getattr(self, attribute).publisher)
+        setattr(self, attribute, self.signed(msg_type, topic, profile))
+
+    def subscribe_knowledge(self, query: bool) -> None:
+        """This robot's own reader of the knowledge queries (``query``) or responses."""
+        readers = qos.knowledge_readers(len(self.index_of))  # bounds a flood's memory (qos.py)
+        query_limit, response_limit = self.size_limits
+        if query:
+            self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
+                                                       readers, self.key, self.brain.refuse, query_limit)
+        else:
+            self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE,
+                                                          self.on_response, readers, self.key, self.brain.refuse,
+                                                          response_limit)
 
     # -------------------------------------------------------------- callbacks
 

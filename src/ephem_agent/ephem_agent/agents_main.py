@@ -72,6 +72,7 @@ def main(argv: list[str]) -> int:
     from ephem_core.ros.graph import RECORDER, SubscribedGate, TrialEndWatch
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
+    from ephem_agent.match_watch import MatchWatch, stall_seconds
 
     seeds = robot_seeds(spec.seed, len(spec.kinds))
     ros_spin.init("agents", ros_args)
@@ -82,10 +83,11 @@ def main(argv: list[str]) -> int:
     send = host.send_command if host is not None else None
     recorders = args.recorders if args.wait_for_recorder else 0
     gate = SubscribedGate(RECORDER, recorders)  # shared by the process's robots: one graph view
+    watch = MatchWatch(stall_seconds(len(spec.kinds)))  # and one view of their matches (match_watch.py)
 
     def robot(i: int, clock_of=None) -> AgentNode:
         return AgentNode(spec, i, seeds[i], args.barrier_timeout, recorders, clock_of=clock_of, send_command=send,
-                         key=key, size_limits=limits, recorder_gate=gate)
+                         key=key, size_limits=limits, recorder_gate=gate, match_watch=watch)
 
     first = robot(indices[0])
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
