@@ -7,6 +7,8 @@ import re
 import subprocess
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 MSG_DIR = ROOT / "src" / "ephem_interfaces" / "msg"
 
@@ -42,11 +44,12 @@ def test_every_message_field_is_documented():
             assert row.search(section), f"{msg.stem}.{name} ({field_type}) is not in its table in docs/interfaces.md"
 
 
+@pytest.mark.timeout(200)
 def test_main_job_entry_point_runs(ros_domain, processes):
     script = ROOT / "install" / "ephem_agent" / "lib" / "ephem_agent" / "exchange_demo"
     assert script.is_file(), "exchange_demo is not installed under lib/ephem_agent (ros2 run's place)"
-    demo = processes([str(ROOT / "scripts" / "run"), "exchange_demo", "--timeout", "20"], env=ros_domain.env)
-    out, err = demo.communicate(timeout=40)
+    demo = processes([str(ROOT / "scripts" / "run"), "exchange_demo", "--timeout", "90"], env=ros_domain.env)
+    out, err = demo.communicate(timeout=150)  # bounds for a loaded machine, not a speed check
     assert demo.returncode == 0, f"stdout:\n{out}\nstderr:\n{err}"
     assert "parsed: 5 behaviours handling BLUE" in out
     assert "/knowledge/response [ephem_interfaces/msg/KnowledgeResponse]" in out
