@@ -47,7 +47,11 @@ def test_swarm_keeps_no_log_file_open(tmp_path):
 def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tmp_path):
     processes = swarm.Processes()
     # A world that says nothing for a minute (as one waiting for its robots does)...
-    world = processes.start_piped("world", ["timeit", "-n", "1", "import time; time.sleep(60)"], dict(os.environ))
+    # (SIGINT's default handler set explicitly, as the entry points do (ephem_core.ros.spin): a child
+    # inherits an ignored SIGINT from a shell's background job, and would then sleep on.)
+    world = processes.start_piped("world", ["timeit", "-n", "1", "-r", "1", "-s",
+                                            "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)",
+                                            "import time; time.sleep(60)"], dict(os.environ))
     # ...and an agents process that dies at start-up (json.tool on a missing file exits 2).
     processes.start("agents0", ["json.tool", str(tmp_path / "missing.json")], dict(os.environ),
                     tmp_path / "agents0.log")
