@@ -36,6 +36,9 @@ from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 # a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
+# Seconds a robot's match counts may stand still, short of the gate, with every other end of its
+# topics discovered, before the short endpoints are made anew (AgentNode.repair_stuck).
+STUCK_AFTER = 10.0
 
 
 def ready_check_period(robots: int) -> float:
@@ -96,17 +99,31 @@ class AgentNode(Node):
         query_limit, response_limit = size_limits or auth.knowledge_size_limits(settings.robot_names)
         self.pub_command = None
         if send_command is None:  # --transport per-robot
-            self.pub_command = self.signed(ros.Command, topics.command(name), qos.STEP)
-        self.pub_query = self.signed(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
-        self.pub_response = self.signed(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
-        self.pub_state = self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
+            self.pub_command = self.pub_command_factory()
+        readers = qos.knowledge_readers(len(settings.robot_names))  # bounds a flood's memory (qos.py)
+        # How to make each endpoint the start-up gate counts (so that a stuck one can be made anew,
+        # :meth:`repair_stuck`): attribute, topic, whether it is a writer, factory.
+        self.gated: list[tuple[str, str, bool, Callable[[], object]]] = [
+            ("pub_query", topics.QUERY, True, lambda: self.signed(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)),
+            ("pub_response", topics.RESPONSE, True,
+             lambda: self.signed(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)),
+            ("pub_state", topics.knowledge(name), True,
+             lambda: self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)),
+            ("sub_query", topics.QUERY, False,
+             lambda: auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
+                                               readers, key, self.brain.refuse, query_limit)),
+            ("sub_response", topics.RESPONSE, False,
+             lambda: auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
+                                               readers, key, self.brain.refuse, response_limit)),
+        ]
+        if send_command is None:
+            self.gated.append(("pub_command", topics.command(name), True, lambda: self.pub_command_factory()))
+        for attribute, _, _, make in self.gated[:3]:
+            setattr(self, attribute, make())
         self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        readers = qos.knowledge_readers(len(settings.robot_names))  # bounds a flood's memory (qos.py)
-        self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
-                                                   readers, key, self.brain.refuse, query_limit)
-        self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
-                                                      readers, key, self.brain.refuse, response_limit)
+        for attribute, _, _, make in self.gated[3:5]:
+            setattr(self, attribute, make())
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
@@ -125,11 +142,58 @@ class AgentNode(Node):
         # (with N robots that was N lookups of N endpoints each; 10 s of start-up per process at N = 200).
         self.recorder_gate = recorder_gate or graph.SubscribedGate(graph.RECORDER, self.recorder)
         self.ready = False
+        self.counts: tuple[int, ...] = ()
+        self.counts_since = time.monotonic()
+        self.repaired = 0  # endpoints made anew because their match count was stuck (repair_stuck)
         self.ready_timer = self.create_timer(ready_check_period(len(settings.robot_names)), self.on_ready_check,
                                              clock=steady)
 
     def signed(self, msg_type, topic: str, profile) -> auth.SignedPublisher:
         return auth.SignedPublisher(self.create_publisher(msg_type, topic, profile), self.key)
+
+    def pub_command_factory(self) -> auth.SignedPublisher:
+        return self.signed(ros.Command, topics.command(self.get_name()), qos.STEP)
+
+    def needed(self, attribute: str) -> int:
+        """How many matches the start-up gate wants of one of :attr:`gated`'s endpoints."""
+        return {"pub_query": self.listeners, "pub_response": self.listeners, "pub_state": self.recorder,
+                "pub_command": 1}.get(attribute, len(self.index_of))
+
+    def matched(self, attribute: str) -> int:
+        endpoint = getattr(self, attribute)
+        return endpoint.get_subscription_count() if attribute.startswith("pub") else endpoint.get_publisher_count()
+
+    def repair_stuck(self) -> list[str]:
+        """Make anew each gated endpoint whose match count stands short while the graph shows its other ends.
+
+        rmw_fastrtps counts an endpoint's matches by the GUIDs its listener is
+        told one at a time (``current_count_change == 1``); Fast DDS can match
+        one endpoint from two threads at once (the creating thread pairing the
+        new endpoint with the endpoints it knows, and the discovery thread
+        pairing it with one just discovered), and the two notifications then
+        merge into one with a change of 2 (or 0), which rmw drops: the count
+        stays short for good while the match itself exists (docs/performance.md,
+        "A stuck start-up"). Before the trial nothing is published on these
+        endpoints, so a new one loses nothing; the other ends match it afresh.
+        """
+        made = []
+        for attribute, topic, writer, make in self.gated:
+            need = self.needed(attribute)
+            if self.matched(attribute) >= need:
+                continue
+            others = len(self.get_subscriptions_info_by_topic(topic) if writer
+                         else self.get_publishers_info_by_topic(topic))
+            if others < need:
+                continue  # not discovered yet: not stuck, only slow
+            old = getattr(self, attribute)
+            if writer:
+                self.destroy_publisher(old.publisher)
+            else:
+                self.destroy_subscription(old)
+            setattr(self, attribute, make())
+            made.append(f"{topic} {'writer' if writer else 'reader'}")
+        self.repaired += len(made)
+        return made
 
     def connected(self) -> bool:
         """Every reader of what this robot publishes is matched, and so is every robot's writer it reads.
@@ -169,12 +233,25 @@ class AgentNode(Node):
         return ", ".join(short)
 
     def on_ready_check(self) -> None:
-        if self.connected():
-            self.destroy_timer(self.ready_timer)
-            self.ready = True
-            if self.pub_command is not None:
-                auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
-                                          self.on_observation, qos.STEP, self.key, self.brain.refuse)
+        if not self.connected():
+            # A match count that has not moved for STUCK_AFTER s while its other ends are all discovered is
+            # stuck, not slow (repair_stuck).
+            counts = tuple(self.matched(attribute) for attribute, _, _, _ in self.gated)
+            now = time.monotonic()
+            if counts != self.counts:
+                self.counts, self.counts_since = counts, now
+            elif now - self.counts_since > STUCK_AFTER:
+                self.counts_since = now
+                made = self.repair_stuck()
+                if made:
+                    self.get_logger().warning(f"start-up: match counts stuck for {STUCK_AFTER:g} s with every other "
+                                              f"end discovered; made anew: {', '.join(made)}")
+            return
+        self.destroy_timer(self.ready_timer)
+        self.ready = True
+        if self.pub_command is not None:
+            auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
+                                      self.on_observation, qos.STEP, self.key, self.brain.refuse)
 
     # -------------------------------------------------------------- callbacks
 
