@@ -166,15 +166,12 @@ class AgentNode(Node):
     def repair_stuck(self) -> list[str]:
         """Make anew each gated endpoint whose match count stands short while the graph shows its other ends.
 
-        rmw_fastrtps counts an endpoint's matches by the GUIDs its listener is
-        told one at a time (``current_count_change == 1``); Fast DDS can match
-        one endpoint from two threads at once (the creating thread pairing the
-        new endpoint with the endpoints it knows, and the discovery thread
-        pairing it with one just discovered), and the two notifications then
-        merge into one with a change of 2 (or 0), which rmw drops: the count
-        stays short for good while the match itself exists (docs/performance.md,
-        "A stuck start-up"). Before the trial nothing is published on these
-        endpoints, so a new one loses nothing; the other ends match it afresh.
+        rmw_fastrtps drops a match notification whose count change is not
+        exactly 1, and Fast DDS can notify two matches of one endpoint as one
+        (matched from two threads at once): the count then stays short for
+        good while the match exists (docs/performance.md, "A stuck start-up").
+        Before the trial nothing is published on these endpoints, so a new one
+        loses nothing; the other ends match it afresh.
         """
         made = []
         for attribute, topic, writer, make in self.gated:
