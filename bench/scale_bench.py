@@ -75,6 +75,9 @@ def inproc(n: int, tmp: Path) -> tuple[float, float]:
     return iterations / (time.perf_counter() - start), per_robot
 
 
+START_TIMEOUT: float | None = None
+
+
 def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: int = 2) -> tuple[float, float, float]:
     """(it/s, KiB per robot node, start-up seconds) of a ROS trial of N robots."""
     iterations = ROS_ITERATIONS or max(50, min(1000, 50_000 // n))
@@ -85,7 +88,8 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
     proc = subprocess.Popen(
         [sys.executable, "-m", "ephem_bringup.swarm", "--config", str(config), "--out", str(out), "--no-record",
          "--agent-processes", str(processes), "--domain-id", str(domain), "--command-timeout", "60",
-         *(["--discovery-server"] if discovery == "server" else [])],
+         *(["--discovery-server"] if discovery == "server" else []),
+         *(["--start-timeout", str(START_TIMEOUT)] if START_TIMEOUT else [])],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     peak = 0
@@ -120,14 +124,16 @@ def main() -> int:
                         help="share of M robots (default the study's 0.1; 0.9 keeps the I robots' first burst "
                              "of queries, each heard by all N nodes, from dominating a short ROS run)")
     parser.add_argument("--ros-iterations", type=int, help="iterations of each ROS trial (default 50000 / N)")
+    parser.add_argument("--start-timeout", type=float,
+                        help="the world's start-up timeout (swarm --start-timeout; default 60 s + 0.5 s per robot)")
     args = parser.parse_args()
     if args.domain_id is None:  # hold the lock, so no test or other run takes the domain meanwhile
         from ephem_core.domain_ids import pick_free, try_lock
 
         args.domain_id = pick_free()
         _held = try_lock(args.domain_id)  # noqa: F841 (released when the bench exits)
-    global M_SHARE, ROS_ITERATIONS
-    M_SHARE, ROS_ITERATIONS = args.m_share, args.ros_iterations
+    global M_SHARE, ROS_ITERATIONS, START_TIMEOUT
+    M_SHARE, ROS_ITERATIONS, START_TIMEOUT = args.m_share, args.ros_iterations, args.start_timeout
     rows = []
     runs = [("inproc", "", n) for n in args.inproc.split(",") if n]
     runs += [("ros", mode, n) for mode in args.discovery.split(",") for n in args.ros.split(",") if n]

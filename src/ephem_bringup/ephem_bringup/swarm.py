@@ -226,6 +226,7 @@ def run_trial_ros(
     overrides: list[str] | tuple[str, ...] = (),
     namespace: str | None = None,
     peers: list[str] | tuple[str, ...] = (),
+    start_timeout: float | None = None,
 ) -> Verdict | None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
@@ -235,6 +236,7 @@ def run_trial_ros(
     ``overrides`` are ``--set`` texts, passed on to every process of the trial.
     ``namespace``: the ROS namespace of every process (``-r __ns:=...``).
     ``peers``: node names the world waits for at every step (``world --lockstep-peer``).
+    ``start_timeout``: the world's ``--start-timeout`` (None: its default, 60 s + 0.5 s per robot).
     """
     experiment = load_experiment(config, overrides)
     spec = experiment.spec(condition, trial, iterations)
@@ -276,6 +278,8 @@ def run_trial_ros(
             world_args.append("--wait-for-recorder")
         for peer in peers:
             world_args += ["--lockstep-peer", peer]
+        if start_timeout is not None:
+            world_args += ["--start-timeout", str(start_timeout)]
         world_args += ros_args
         world = processes.start_piped("world", world_args, world_env)
         relay(world, processes, logs / "world.log", spec.name, quiet)
@@ -341,6 +345,8 @@ def main(argv: list[str]) -> int:
                         help="passed on to the world: it also waits for node NODE at start and for its "
                              "acknowledgement of every step (docs/lockstep.md, 'Lockstep peers'); repeatable "
                              "(default: none)")
+    parser.add_argument("--start-timeout", type=float, default=None, metavar="SECONDS",
+                        help="passed on to the world: seconds to wait for the robots (default 60 + 0.5 per robot)")
     args = parser.parse_args(argv)
     if args.namespace is not None:
         check_namespace(args.namespace)
@@ -371,7 +377,8 @@ def main(argv: list[str]) -> int:
         verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                                 args.agent_processes, args.storage, args.command_timeout, log_dir=out,
                                 transport=args.transport, discovery_server=args.discovery_server,
-                                overrides=args.overrides, namespace=args.namespace, peers=args.peers)
+                                overrides=args.overrides, namespace=args.namespace, peers=args.peers,
+                                start_timeout=args.start_timeout)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
