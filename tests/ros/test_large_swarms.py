@@ -76,3 +76,52 @@ def test_robots_poll_their_matches_at_20_hz_in_small_swarms_and_slower_in_large_
 
     assert ready_check_period(10) == ready_check_period(50) == 0.05
     assert ready_check_period(200) == 0.2 and ready_check_period(1000) == 1.0
+
+
+class StuckRobot:
+    """Just what AgentNode.repair_stuck reads: gated endpoints, their match counts, the graph."""
+
+    def __init__(self, matched: dict[str, int], discovered: dict[str, int], need: int):
+        self.matched_counts, self.discovered, self.need = matched, discovered, need
+        self.destroyed: list[object] = []
+        self.repaired = 0
+        self.made = {name: 0 for name in matched}
+        self.gated = [(name, f"/{name}", name.startswith("pub"), self.maker(name)) for name in matched]
+        for name in matched:
+            setattr(self, name, SimpleNamespace(publisher=f"old {name}") if name.startswith("pub") else f"old {name}")
+
+    def maker(self, name: str):
+        def make() -> object:
+            self.made[name] += 1
+            return SimpleNamespace(publisher=f"new {name}") if name.startswith("pub") else f"new {name}"
+        return make
+
+    def needed(self, attribute: str) -> int:
+        return self.need
+
+    def matched(self, attribute: str) -> int:
+        return self.matched_counts[attribute]
+
+    def get_subscriptions_info_by_topic(self, topic: str) -> list[int]:
+        return [0] * self.discovered[topic.lstrip("/")]
+
+    get_publishers_info_by_topic = get_subscriptions_info_by_topic
+
+    def destroy_publisher(self, publisher: object) -> None:
+        self.destroyed.append(publisher)
+
+    destroy_subscription = destroy_publisher
+
+
+def test_a_short_endpoint_is_made_anew_only_once_the_graph_shows_all_its_other_ends():
+    from ephem_agent.agent_node import AgentNode
+
+    robot = StuckRobot(matched={"pub_query": 199, "sub_query": 199, "sub_response": 200},
+                       discovered={"pub_query": 200, "sub_query": 198, "sub_response": 200}, need=200)
+    made = AgentNode.repair_stuck(robot)
+    assert made == ["/pub_query writer"]  # sub_query: not all writers discovered yet, only slow
+    assert robot.destroyed == ["old pub_query"] and robot.pub_query.publisher == "new pub_query"
+    assert robot.made == {"pub_query": 1, "sub_query": 0, "sub_response": 0} and robot.repaired == 1
+    robot.discovered["sub_query"] = 200
+    assert AgentNode.repair_stuck(robot) == ["/pub_query writer", "/sub_query reader"]
+    assert robot.destroyed[1:] == ["new pub_query", "old sub_query"] and robot.repaired == 3
