@@ -27,6 +27,7 @@ from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
+from ephem_agent.match_watch import MatchWatch, stall_seconds
 from ephem_core.config.trial import TrialSpec
 from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation
 from ephem_core import validation
@@ -36,9 +37,6 @@ from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 # a flood stamped far in the past or future cannot grow the buffer.
 STEP_WINDOW = 2
 MAX_MESSAGES_PER_STEP = 100_000
-# Seconds a robot's match counts may stand still, short of the gate, with every other end of its
-# topics discovered, before the short endpoints are made anew (AgentNode.repair_stuck).
-STUCK_AFTER = 10.0
 
 
 def ready_check_period(robots: int) -> float:
@@ -55,7 +53,8 @@ class AgentNode(Node):
     def __init__(self, settings: TrialSpec, index: int, seed: int, barrier_timeout: float = BARRIER_TIMEOUT,
                  recorder: int = 0, clock_of: Node | None = None,
                  send_command: Callable[[int, Command], None] | None = None, key: bytes | None = None,
-                 size_limits: tuple[int, int] | None = None, recorder_gate: graph.SubscribedGate | None = None):
+                 size_limits: tuple[int, int] | None = None, recorder_gate: graph.SubscribedGate | None = None,
+                 match_watch: MatchWatch | None = None):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints),
         # most of a robot node's memory and discovery traffic, and a robot's
@@ -99,31 +98,15 @@ class AgentNode(Node):
         query_limit, response_limit = size_limits or auth.knowledge_size_limits(settings.robot_names)
         self.pub_command = None
         if send_command is None:  # --transport per-robot
-            self.pub_command = self.pub_command_factory()
-        readers = qos.knowledge_readers(len(settings.robot_names))  # bounds a flood's memory (qos.py)
-        # How to make each endpoint the start-up gate counts (so that a stuck one can be made anew,
-        # :meth:`repair_stuck`): attribute, topic, whether it is a writer, factory.
-        self.gated: list[tuple[str, str, bool, Callable[[], object]]] = [
-            ("pub_query", topics.QUERY, True, lambda: self.signed(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)),
-            ("pub_response", topics.RESPONSE, True,
-             lambda: self.signed(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)),
-            ("pub_state", topics.knowledge(name), True,
-             lambda: self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)),
-            ("sub_query", topics.QUERY, False,
-             lambda: auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
-                                               readers, key, self.brain.refuse, query_limit)),
-            ("sub_response", topics.RESPONSE, False,
-             lambda: auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE, self.on_response,
-                                               readers, key, self.brain.refuse, response_limit)),
-        ]
-        if send_command is None:
-            self.gated.append(("pub_command", topics.command(name), True, lambda: self.pub_command_factory()))
-        for attribute, _, _, make in self.gated[:3]:
-            setattr(self, attribute, make())
+            self.pub_command = self.signed(ros.Command, topics.command(name), qos.STEP)
+        self.pub_query = self.signed(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
+        self.pub_response = self.signed(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
+        self.pub_state = self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
-        for attribute, _, _, make in self.gated[3:5]:
-            setattr(self, attribute, make())
+        self.size_limits = (query_limit, response_limit)
+        self.subscribe_knowledge(query=True)
+        self.subscribe_knowledge(query=False)
         # Wall-clock timers: with use_sim_time a default timer runs on /clock,
         # which stands still exactly when these are needed (before step 0,
         # and while the world waits for this robot).
@@ -141,58 +124,28 @@ class AgentNode(Node):
         # The robots of a process share one graph view: the shared topics are looked up once, not once each
         # (with N robots that was N lookups of N endpoints each; 10 s of start-up per process at N = 200).
         self.recorder_gate = recorder_gate or graph.SubscribedGate(graph.RECORDER, self.recorder)
+        # And one view of how far each kind of endpoint got: a lost match is repaired (match_watch.py).
+        self.match_watch = match_watch or MatchWatch(stall_seconds(len(settings.robot_names)))
         self.ready = False
-        self.counts: tuple[int, ...] = ()
-        self.counts_since = time.monotonic()
-        self.repaired = 0  # endpoints made anew because their match count was stuck (repair_stuck)
         self.ready_timer = self.create_timer(ready_check_period(len(settings.robot_names)), self.on_ready_check,
                                              clock=steady)
 
     def signed(self, msg_type, topic: str, profile) -> auth.SignedPublisher:
         return auth.SignedPublisher(self.create_publisher(msg_type, topic, profile), self.key)
 
-    def pub_command_factory(self) -> auth.SignedPublisher:
-        return self.signed(ros.Command, topics.command(self.get_name()), qos.STEP)
+    def match_counts(self) -> dict[str, tuple[int, int]]:
+        """Per kind of endpoint: (matched, needed) remote ends before this robot can start."""
+        robots = len(self.index_of)
+        counts = {"query readers": (self.pub_query.get_subscription_count(), self.listeners),
+                  "response readers": (self.pub_response.get_subscription_count(), self.listeners),
+                  "query writers": (self.sub_query.get_publisher_count(), robots),
+                  "response writers": (self.sub_response.get_publisher_count(), robots),
+                  "state readers": (self.pub_state.get_subscription_count(), self.recorder)}
+        if self.pub_command is not None:
+            counts["command readers"] = (self.pub_command.get_subscription_count(), 1)
+        return counts
 
-    def needed(self, attribute: str) -> int:
-        """How many matches the start-up gate wants of one of :attr:`gated`'s endpoints."""
-        return {"pub_query": self.listeners, "pub_response": self.listeners, "pub_state": self.recorder,
-                "pub_command": 1}.get(attribute, len(self.index_of))
-
-    def matched(self, attribute: str) -> int:
-        endpoint = getattr(self, attribute)
-        return endpoint.get_subscription_count() if attribute.startswith("pub") else endpoint.get_publisher_count()
-
-    def repair_stuck(self) -> list[str]:
-        """Make anew each gated endpoint whose match count stands short while the graph shows its other ends.
-
-        rmw_fastrtps drops a match notification whose count change is not
-        exactly 1, and Fast DDS can notify two matches of one endpoint as one
-        (matched from two threads at once): the count then stays short for
-        good while the match exists (docs/performance.md, "A stuck start-up").
-        Before the trial nothing is published on these endpoints, so a new one
-        loses nothing; the other ends match it afresh.
-        """
-        made = []
-        for attribute, topic, writer, make in self.gated:
-            need = self.needed(attribute)
-            if self.matched(attribute) >= need:
-                continue
-            others = len(self.get_subscriptions_info_by_topic(topic) if writer
-                         else self.get_publishers_info_by_topic(topic))
-            if others < need:
-                continue  # not discovered yet: not stuck, only slow
-            old = getattr(self, attribute)
-            if writer:
-                self.destroy_publisher(old.publisher)
-            else:
-                self.destroy_subscription(old)
-            setattr(self, attribute, make())
-            made.append(f"{topic} {'writer' if writer else 'reader'}")
-        self.repaired += len(made)
-        return made
-
-    def connected(self) -> bool:
+    def connected(self, counts: dict[str, tuple[int, int]] | None = None) -> bool:
         """Every reader of what this robot publishes is matched, and so is every robot's writer it reads.
 
         Both ends: DDS matches a pair on each side separately, and a message
@@ -200,14 +153,8 @@ class AgentNode(Node):
         lost to a volatile reader (seen with 200 robots: the barrier then
         waits for a message that never comes).
         """
-        robots = len(self.index_of)
-        return (self.pub_query.get_subscription_count() >= self.listeners
-                and self.pub_response.get_subscription_count() >= self.listeners
-                and self.sub_query.get_publisher_count() >= robots
-                and self.sub_response.get_publisher_count() >= robots
-                and self.pub_response.get_subscription_count() >= self.listeners
-                and self.pub_state.get_subscription_count() >= self.recorder
-                and (self.pub_command is None or self.pub_command.get_subscription_count() >= 1)
+        counts = self.match_counts() if counts is None else counts
+        return (all(have >= need for have, need in counts.values())
                 and (not self.recorder  # the recorder node itself, not any reader (docs/robustness.md)
                      or self.recorder_gate.subscribed(self, [topics.QUERY, topics.RESPONSE,
                                                              topics.knowledge(self.get_name())])))
@@ -216,39 +163,54 @@ class AgentNode(Node):
         """What :meth:`connected` still lacks, in a few words ("" once ready): the start-up report's line."""
         if self.ready:
             return ""
-        robots = len(self.index_of)
-        counts = [("query readers", self.pub_query.get_subscription_count(), self.listeners),
-                  ("response readers", self.pub_response.get_subscription_count(), self.listeners),
-                  ("query writers", self.sub_query.get_publisher_count(), robots),
-                  ("response writers", self.sub_response.get_publisher_count(), robots),
-                  ("state readers", self.pub_state.get_subscription_count(), self.recorder)]
-        if self.pub_command is not None:
-            counts.append(("command readers", self.pub_command.get_subscription_count(), 1))
-        short = [f"{what} {have}/{need}" for what, have, need in counts if have < need]
+        short = [f"{what} {have}/{need}" for what, (have, need) in self.match_counts().items() if have < need]
         if not short and self.recorder:
             short.append(f"the recorder node {graph.RECORDER!r} on the knowledge topics")
         return ", ".join(short)
 
     def on_ready_check(self) -> None:
-        if not self.connected():
-            # A match count that has not moved for STUCK_AFTER s while its other ends are all discovered is
-            # stuck, not slow (repair_stuck).
-            counts = tuple(self.matched(attribute) for attribute, _, _, _ in self.gated)
-            now = time.monotonic()
-            if counts != self.counts:
-                self.counts, self.counts_since = counts, now
-            elif now - self.counts_since > STUCK_AFTER:
-                self.counts_since = now
-                made = self.repair_stuck()
-                if made:
-                    self.get_logger().warning(f"start-up: match counts stuck for {STUCK_AFTER:g} s with every other "
-                                              f"end discovered; made anew: {', '.join(made)}")
+        counts = self.match_counts()
+        if self.connected(counts):
+            self.destroy_timer(self.ready_timer)
+            self.ready = True
+            if self.pub_command is not None:
+                auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
+                                          self.on_observation, qos.STEP, self.key, self.brain.refuse)
             return
-        self.destroy_timer(self.ready_timer)
-        self.ready = True
-        if self.pub_command is not None:
-            auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
-                                      self.on_observation, qos.STEP, self.key, self.brain.refuse)
+        for kind in self.match_watch.stuck(self.get_name(), counts):
+            have, need = counts[kind]
+            self.get_logger().warning(f"{kind} {have}/{need}, unchanged for {self.match_watch.stall:g} s while "
+                                      f"this process's other robots reached {self.match_watch.best[kind]}: a match "
+                                      "lost on one side; the endpoint is recreated (match_watch.py)")
+            self.recreate(kind)
+
+    def recreate(self, kind: str) -> None:
+        """Destroy one endpoint and create it afresh (before step 0: nothing was sent on it yet)."""
+        if kind.endswith("writers"):  # our reader lacks a writer: recreate the reader
+            old = self.sub_query if kind.startswith("query") else self.sub_response
+            self.destroy_subscription(old)
+            self.subscribe_knowledge(query=kind.startswith("query"))
+            return
+        name = self.get_name()
+        made = {"query readers": ("pub_query", ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE),
+                "response readers": ("pub_response", ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE),
+                "state readers": ("pub_state", ros.KnowledgeState, topics.knowledge(name), qos.RECORDED),
+                "command readers": ("pub_command", ros.Command, topics.command(name), qos.STEP)}[kind]
+        attribute, msg_type, topic, profile = made
+        self.destroy_publisher(getattr(self, attribute).publisher)
+        setattr(self, attribute, self.signed(msg_type, topic, profile))
+
+    def subscribe_knowledge(self, query: bool) -> None:
+        """This robot's own reader of the knowledge queries (``query``) or responses."""
+        readers = qos.knowledge_readers(len(self.index_of))  # bounds a flood's memory (qos.py)
+        query_limit, response_limit = self.size_limits
+        if query:
+            self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query,
+                                                       readers, self.key, self.brain.refuse, query_limit)
+        else:
+            self.sub_response = auth.checked_subscription(self, ros.KnowledgeResponse, topics.RESPONSE,
+                                                          self.on_response, readers, self.key, self.brain.refuse,
+                                                          response_limit)
 
     # -------------------------------------------------------------- callbacks
 
