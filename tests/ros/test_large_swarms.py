@@ -76,4 +76,3 @@ def test_robots_poll_their_matches_at_20_hz_in_small_swarms_and_slower_in_large_
 
     assert ready_check_period(10) == ready_check_period(50) == 0.05
     assert ready_check_period(200) == 0.2 and ready_check_period(1000) == 1.0
-
