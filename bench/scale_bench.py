@@ -76,6 +76,7 @@ def inproc(n: int, tmp: Path) -> tuple[float, float]:
 
 
 START_TIMEOUT: float | None = None
+NO_TEARDOWN = False
 
 
 def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: int = 2) -> tuple[float, float, float]:
@@ -92,18 +93,26 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
          *(["--start-timeout", str(START_TIMEOUT)] if START_TIMEOUT else [])],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
-    peak = 0
+    peak, killed = 0, False
     while proc.poll() is None:
         pids = subprocess.run(["pgrep", "-f", f"agents_main.*{config}"], capture_output=True, text=True).stdout.split()
         try:
             peak = max(peak, sum(rss_kib(p) for p in pids))
         except FileNotFoundError:
             pass
+        if NO_TEARDOWN and not killed and "finished" in _read(out / "world.log"):
+            # The world is done: kill the agents instead of waiting minutes for their nodes to go down
+            # (not measured), then free their shared-memory segments (Fast DDS's `fastdds shm clean`).
+            subprocess.run(["pkill", "-KILL", "-f", f"agents_main.*{config}"], check=False)
+            killed = True
         time.sleep(0.5)
     total = time.monotonic() - began
-    if proc.returncode != 0:
+    log = _read(out / "world.log")
+    if killed:
+        subprocess.run([str(Path(sys.executable).parent / "fastdds"), "shm", "clean"], capture_output=True,
+                       check=False)
+    if proc.returncode != 0 and not (killed and re.search(r"finished \d+ iterations", log)):
         raise RuntimeError(proc.stdout.read())
-    log = (out / "world.log").read_text()
     found = re.findall(r"finished \d+ iterations in ([\d.]+) s, ([\d.]+) it/s", log)
     seconds, rate = (float(found[-1][0]), float(found[-1][1])) if found else (float("nan"), float("nan"))
     # Start-up: launch to the world's first step, from the stamp of its log line (wall clock). Not the
@@ -111,6 +120,10 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
     connected = re.findall(r"\[(\d+\.\d+)\] \[world\]: \d+ robots connected", log)
     startup = float(connected[-1]) - launched if connected else total - seconds
     return rate, peak / n, startup
+
+
+def _read(path: Path) -> str:
+    return path.read_text() if path.is_file() else ""
 
 
 def main() -> int:
@@ -124,6 +137,9 @@ def main() -> int:
                         help="share of M robots (default the study's 0.1; 0.9 keeps the I robots' first burst "
                              "of queries, each heard by all N nodes, from dominating a short ROS run)")
     parser.add_argument("--ros-iterations", type=int, help="iterations of each ROS trial (default 50000 / N)")
+    parser.add_argument("--no-teardown", action="store_true",
+                        help="kill the agents processes once the world has finished (their nodes take minutes to "
+                             "go down at N >= 500, which is not measured), then `fastdds shm clean`")
     parser.add_argument("--start-timeout", type=float,
                         help="the world's start-up timeout (swarm --start-timeout; default 60 s + 0.5 s per robot)")
     args = parser.parse_args()
@@ -132,8 +148,9 @@ def main() -> int:
 
         args.domain_id = pick_free()
         _held = try_lock(args.domain_id)  # noqa: F841 (released when the bench exits)
-    global M_SHARE, ROS_ITERATIONS, START_TIMEOUT
+    global M_SHARE, ROS_ITERATIONS, START_TIMEOUT, NO_TEARDOWN
     M_SHARE, ROS_ITERATIONS, START_TIMEOUT = args.m_share, args.ros_iterations, args.start_timeout
+    NO_TEARDOWN = args.no_teardown
     rows = []
     runs = [("inproc", "", n) for n in args.inproc.split(",") if n]
     runs += [("ros", mode, n) for mode in args.discovery.split(",") for n in args.ros.split(",") if n]
