@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -101,16 +103,17 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
         except FileNotFoundError:
             pass
         if NO_TEARDOWN and not killed and "finished" in _read(out / "world.log"):
-            # The world is done: kill the agents instead of waiting minutes for their nodes to go down
-            # (not measured), then free their shared-memory segments (Fast DDS's `fastdds shm clean`).
-            subprocess.run(["pkill", "-KILL", "-f", f"agents_main.*{config}"], check=False)
+            # The world is done: kill the agents (by pid) instead of waiting minutes for their nodes to go
+            # down (not measured; their Fast DDS shared-memory segments stay behind in /dev/shm).
+            for pid in pids:
+                try:
+                    os.kill(int(pid), signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
             killed = True
         time.sleep(0.5)
     total = time.monotonic() - began
     log = _read(out / "world.log")
-    if killed:
-        subprocess.run([str(Path(sys.executable).parent / "fastdds"), "shm", "clean"], capture_output=True,
-                       check=False)
     if proc.returncode != 0 and not (killed and re.search(r"finished \d+ iterations", log)):
         raise RuntimeError(proc.stdout.read())
     found = re.findall(r"finished \d+ iterations in ([\d.]+) s, ([\d.]+) it/s", log)
@@ -139,7 +142,7 @@ def main() -> int:
     parser.add_argument("--ros-iterations", type=int, help="iterations of each ROS trial (default 50000 / N)")
     parser.add_argument("--no-teardown", action="store_true",
                         help="kill the agents processes once the world has finished (their nodes take minutes to "
-                             "go down at N >= 500, which is not measured), then `fastdds shm clean`")
+                             "go down at N >= 500, which is not measured)")
     parser.add_argument("--start-timeout", type=float,
                         help="the world's start-up timeout (swarm --start-timeout; default 60 s + 0.5 s per robot)")
     args = parser.parse_args()
