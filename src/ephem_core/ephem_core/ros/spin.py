@@ -17,7 +17,6 @@ from types import FrameType
 import rclpy
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 
 from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
@@ -29,11 +28,11 @@ from ephem_core.ros import fastdds_profile
 # writer's) then costs this much, not DRAIN_MAX.
 SETTLE_IDLE = 5.0
 
-# Seconds of events the executor runs in C++ between two looks at ``done()`` and the stop flag. One
-# spin_once per event cost a Python round (the call, ``ok()``, ``done()``) for every message: at
-# N = 50 about 70 deliveries per step in an agents process. The end of a trial or a signal is seen
-# at most this much later.
-SPIN_SLICE = 0.02
+# The main loop takes one event per spin_once and looks at ``done()`` and the stop flag in between.
+# Running events for 20 ms slices in C++ (``spin_until_future_complete`` on a future that never
+# completes) was 1.25-1.5x faster at N = 50, but in 1 of 9 runs a recorder never came back from it
+# after the trial's end: 90 % of a core for 24 min, deaf to SIGINT (a Python signal handler runs only
+# between calls). A hang loses a bag; the slices stay out until that is understood (docs/performance.md).
 
 
 # rclpy's sim time (use_sim_time) subscribes to the absolute /clock. This rule
@@ -80,10 +79,9 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
-    never = Future()  # spin_until_future_complete then runs events for SPIN_SLICE seconds
     try:
         while not stop["signal"] and not done() and ok():
-            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+            executor.spin_once(timeout_sec=0.1)
         if activity is not None and drain_if():
             # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
             deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
