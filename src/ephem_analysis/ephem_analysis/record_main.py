@@ -8,7 +8,10 @@ by itself when the world announces the end of the trial (after taking what
 is still on the wire). The bag's metadata says whether the trial is clean
 (``ephem.integrity``: complete, perturbed, why). Exit status: 0 for a
 finished trial with every step recorded, 3 when steps are missing, 128 +
-the signal's number when a signal stopped it before the end of the trial.
+the signal's number when a signal stopped it before the end of the trial,
+1 when its node could not be taken down within ``TEARDOWN_MAX`` seconds
+(Fast DDS can hang there: ``ephem_core.ros.spin``); the bag is sealed, and
+the verdict printed, before the node is taken down.
 """
 
 from __future__ import annotations
@@ -17,10 +20,13 @@ import argparse
 import json
 import math
 import sys
+from typing import Any
 
 from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, load_trial, output_path, run_main, split_ros_args
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
+
+TEARDOWN_MAX = 30.0  # s: one node's teardown takes well under a second; more is the Fast DDS hang
 
 
 def main(argv: list[str]) -> int:
@@ -46,16 +52,10 @@ def main(argv: list[str]) -> int:
 
     writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
     node = None
-    signalled = 0
-    try:
-        ros_spin.init("record", ros_args)
-        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key)
-        print("recorder ready", file=sys.stderr, flush=True)
-        # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
-        signalled = ros_spin.spin([node], done=node.finished,
-                                  activity=node.activity, drain_if=lambda: node.failed is None,
-                                  settled=node.holds_everything)
-    finally:
+    done: dict[str, Any] = {}  # what finish() concluded
+
+    def finish(signalled: int) -> None:
+        """Seal the bag with its verdict and say it, before the node is destroyed (that can hang)."""
         if node is not None:
             node.audit.end = node.end.ended
             if node.end.ended is not None:  # each robot's latched latest state is its final one
@@ -66,11 +66,26 @@ def main(argv: list[str]) -> int:
                 node.audit.interrupted = f"the recorder was stopped by signal {signalled} before the end"
             verdict = node.audit.verdict(end_required=True)
             writer.set_closing_data("ephem.integrity", json.dumps(verdict.to_dict(), sort_keys=True))
+            done.update(verdict=verdict, signalled=signalled)
         writer.close()
+        if node is not None and node.failed is None:
+            print(f"recorded {node.messages} messages to {args.out}; trial {verdict.status} "
+                  f"({verdict.authentication})" + (": " + "; ".join(verdict.reasons) if verdict.reasons else ""),
+                  file=sys.stderr, flush=True)
+
+    try:
+        ros_spin.init("record", ros_args)
+        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key)
+        print("recorder ready", file=sys.stderr, flush=True)
+        # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
+        ros_spin.spin([node], done=node.finished, activity=node.activity, drain_if=lambda: node.failed is None,
+                      settled=node.holds_everything, before_teardown=finish, teardown_max=TEARDOWN_MAX)
+    finally:
+        if "verdict" not in done:  # start-up failed: no spin, or it raised before finish()
+            finish(0)
     if node.failed is not None:
         raise node.failed
-    print(f"recorded {node.messages} messages to {args.out}; trial {verdict.status} ({verdict.authentication})"
-          + (": " + "; ".join(verdict.reasons) if verdict.reasons else ""), file=sys.stderr, flush=True)
+    verdict, signalled = done["verdict"], done["signalled"]
     if node.end.ended is None:
         return 128 + signalled if signalled else EXIT_NOT_CLEAN
     return 0 if verdict.complete else EXIT_NOT_CLEAN

@@ -18,6 +18,9 @@ from ephem_core import trial_key
 from ephem_world.peers import check_peer_names
 
 
+TEARDOWN_MAX = 30.0  # s: the world's one node goes down in well under a second
+
+
 def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="world", description=__doc__.split("\n\n")[0].replace("``", ""))
@@ -57,7 +60,8 @@ def main(argv: list[str]) -> int:
     start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
     node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
                      transport=args.transport, key=key, peers=peers)
-    ros_spin.spin([node], done=lambda: node.done)
+    # A teardown hung in Fast DDS (ephem_core.ros.spin) ends the world with status 1, not never.
+    ros_spin.spin([node], done=lambda: node.done, teardown_max=TEARDOWN_MAX)
     if node.failed:
         print(f"error: {node.failed}")
         return 1

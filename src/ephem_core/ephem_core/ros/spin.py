@@ -9,6 +9,7 @@ finalises what it owns (the recorder's bag).
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -17,6 +18,7 @@ from types import FrameType
 import rclpy
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.utilities import ok, try_shutdown
 
 from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
@@ -28,11 +30,11 @@ from ephem_core.ros import fastdds_profile
 # writer's) then costs this much, not DRAIN_MAX.
 SETTLE_IDLE = 5.0
 
-# The main loop takes one event per spin_once and looks at ``done()`` and the stop flag in between.
-# Running events for 20 ms slices in C++ (``spin_until_future_complete`` on a future that never
-# completes) was 1.25-1.5x faster at N = 50, but in 1 of 9 runs a recorder never came back from it
-# after the trial's end: 90 % of a core for 24 min, deaf to SIGINT (a Python signal handler runs only
-# between calls). A hang loses a bag; the slices stay out until that is understood (docs/performance.md).
+# Seconds of events the executor runs in C++ between two looks at ``done()`` and the stop flag. One
+# spin_once per event cost a Python round (the call, ``ok()``, ``done()``) for every message: at
+# N = 50 about 70 deliveries per step in an agents process. The end of a trial or a signal is seen
+# at most this much later.
+SPIN_SLICE = 0.02
 
 
 # rclpy's sim time (use_sim_time) subscribes to the absolute /clock. This rule
@@ -56,7 +58,8 @@ def init(program: str, ros_args: Sequence[str]) -> None:
 
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
          activity: Callable[[], int] | None = None, drain_idle: float = DRAIN_IDLE, drain_max: float = DRAIN_MAX,
-         drain_if: Callable[[], bool] = lambda: True, settled: Callable[[], bool] = lambda: True) -> int:
+         drain_if: Callable[[], bool] = lambda: True, settled: Callable[[], bool] = lambda: True,
+         before_teardown: Callable[[int], None] | None = None, teardown_max: float | None = None) -> int:
     """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns the signal's number (0: none).
 
     With ``activity`` (a count that grows with every message handled), the
@@ -68,7 +71,11 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     quiet wire does not end the drain either: a sample lost on a reliable
     stream is repaired only at the writer's next heartbeat (seconds), and
     holds back every later sample of its writer meanwhile.
-    Destroys the nodes and shuts rclpy down before returning.
+    Destroys the nodes and shuts rclpy down before returning; first it calls
+    ``before_teardown(signal number)``, where what must not be lost (a bag)
+    is finished: destroying a node can hang in Fast DDS (below).
+    ``teardown_max``: seconds the teardown may take before the process is
+    ended with exit status 1 and every thread's stack on stderr.
     """
     stop = {"signal": 0}
 
@@ -79,9 +86,10 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
+    never = Future()  # spin_until_future_complete then runs events for SPIN_SLICE seconds
     try:
         while not stop["signal"] and not done() and ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
         if activity is not None and drain_if():
             # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
             deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
@@ -93,11 +101,23 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
                 if activity() != seen:
                     seen, quiet_since = activity(), time.monotonic()
     finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        try_shutdown()
+        try:
+            if before_teardown is not None:
+                before_teardown(stop["signal"])
+        finally:
+            # Seen once in ~20 trials (session 4, gdb): rcl_node_fini -> Fast DDS's destroy_participant
+            # waiting, at full CPU and forever, in set_listener for a discovery callback that waits on a
+            # lock the destroying thread holds, while the trial's other participants leave. Python's
+            # signal handlers never run again; faulthandler's watchdog is a C thread and still can.
+            if teardown_max is not None:
+                faulthandler.dump_traceback_later(teardown_max, exit=True)
+            for node in nodes:
+                executor.remove_node(node)
+                node.destroy_node()
+            executor.shutdown()
+            try_shutdown()
+            if teardown_max is not None:
+                faulthandler.cancel_dump_traceback_later()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return stop["signal"]
