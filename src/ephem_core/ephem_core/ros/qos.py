@@ -39,6 +39,10 @@ KNOWLEDGE = reliable(KNOWLEDGE_DEPTH)  # queries and responses of every robot
 def knowledge_readers(robots: int) -> QoSProfile:
     """The QoS of a robot's own subscriptions to the knowledge topics, in a trial of ``robots`` robots."""
     return reliable(min(KNOWLEDGE_DEPTH, max(KNOWLEDGE_READER_MIN, KNOWLEDGE_READER_PER_ROBOT * robots)))
-RECORDED = reliable(1024)  # knowledge states, events, world state, clock
+# Knowledge states, events, world state, clock. A KEEP_LAST history overwrites a sample its reader
+# has not taken yet: under the rogue flood (every refusal is a state) a recorder behind by 1024 of a
+# robot's states lost one of them, a graft, in a bag still called complete (session 4). Histories
+# grow on demand (fastdds_profile), so the depth costs memory only while a recorder is behind.
+RECORDED = reliable(16384)
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # /robot_<i>/tree
