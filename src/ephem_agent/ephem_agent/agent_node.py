@@ -24,7 +24,7 @@ from std_msgs.msg import String
 from ephem_interfaces import msg as ros
 
 from ephem_core.ros import convert
-from ephem_core.ros import auth, graph, qos
+from ephem_core.ros import auth, graph, qos, timeline
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.cli import BARRIER_TIMEOUT
@@ -241,10 +241,12 @@ class AgentNode(Node):
     # -------------------------------------------------------------- callbacks
 
     def on_query(self, read: tuple[KnowledgeQuery, str]) -> None:
+        timeline.mark("knowledge.delivery")
         message, problem = read
         self.hold(message, message.asker, problem)
 
     def on_response(self, read: tuple[KnowledgeResponse, str]) -> None:
+        timeline.mark("knowledge.delivery")
         message, problem = read
         if len(message.subtree) > MAX_SUBTREE_LENGTH:
             # Refused before it is buffered: an oversized string never sits in the inbox.
@@ -359,7 +361,9 @@ class AgentNode(Node):
         command, outbox, states = self.brain.step(obs, inbox)
         for message in outbox:
             publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
+            timeline.mark("knowledge.publish")
             publisher.publish(convert.knowledge_to_ros(message))
+            timeline.mark("knowledge.published")
         if states:
             messages = [convert.state_to_ros(state) for state in states]
             for message in messages:

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from ephem_core import topics, validation
 from ephem_core.batch import CommandBatch
 from ephem_core.messages import Command
-from ephem_core.ros import auth, batch_convert, graph, qos
+from ephem_core.ros import auth, batch_convert, graph, qos, timeline
 from ephem_interfaces import msg as ros
 
 __all__ = ["AgentsHost", "host_name"]
@@ -66,8 +66,10 @@ class AgentsHost(Node):
         self.commands[index] = command
         if len(self.commands) == len(self.robots):
             robots = self.indices
+            timeline.mark("agents.commands")
             self.pub.publish(batch_convert.command_batch_to_ros(
                 CommandBatch.of(self.step, self.get_name(), robots, [self.commands[i] for i in robots])))
+            timeline.mark("agents.commanded")
             self.commands = {}
 
     def connected(self) -> bool:
@@ -116,6 +118,7 @@ class AgentsHost(Node):
             robot.brain.refuse(reason)
 
     def on_batch(self, message: ros.ObservationBatch) -> None:
+        timeline.mark("agents.observations")
         if not self.robots or not all(robot.ready for robot in self.robots):
             return  # not connected yet (a restarted process): as if not subscribed
         batch = batch_convert.observation_batch_from_ros(message)

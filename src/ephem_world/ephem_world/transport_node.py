@@ -29,7 +29,7 @@ from rclpy.node import Node
 from ephem_core import topics
 from ephem_core.batch import ObservationBatch
 from ephem_core.messages import Command
-from ephem_core.ros import auth, batch_convert, convert, qos
+from ephem_core.ros import auth, batch_convert, convert, qos, timeline
 from ephem_interfaces import msg as ros
 
 __all__ = ["BatchTransport", "PerRobotTransport", "make_transport"]
@@ -52,6 +52,7 @@ class BatchTransport:
         self.complaints: set[str] = set()
 
     def on_batch(self, message: ros.CommandBatch) -> None:
+        timeline.mark("world.commands")
         batch = batch_convert.command_batch_from_ros(message)
         problem = batch.check()
         if problem:
@@ -81,7 +82,9 @@ class BatchTransport:
                 f"{self.pub.get_subscription_count()} reader(s) of the observations")
 
     def publish(self, batch: ObservationBatch) -> None:
+        timeline.mark("world.observations")
         self.pub.publish(batch_convert.observation_batch_to_ros(batch))
+        timeline.mark("world.observed")
 
 
 class PerRobotTransport:
