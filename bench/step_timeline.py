@@ -22,7 +22,9 @@ process) and quiet ones:
 
 A segment is measured between two marks of one process, or from one
 process's mark to another's (CLOCK_MONOTONIC, one clock per machine). The
-first 5 % of the steps (start-up) are left out. A step "with knowledge
+first 5 % of the steps (start-up) are left out. Then each process's CPU
+time per step over the same steps (sampled every 0.1 s, interpolated): a
+step cannot take less than their sum over the machine's CPUs. A step "with knowledge
 messages" published some in it or in the step before (whose deliveries run
 in it); a quiet one did not. The publish calls (the world's observation
 batch, an agents process's command batch) are shown apart: the reader can
@@ -48,24 +50,55 @@ SEGMENTS = ["to the agents", "agents: decode + brains", "agents: knowledge publi
             "world: apply + sense"]
 
 
-def load(folder: Path) -> tuple[dict[str, list[int]], list[dict[str, list[int]]]]:
-    """The world's marks and each agents process's, by mark name (times in ns, ascending)."""
-    world: dict[str, list[int]] = {}
-    agents: list[dict[str, list[int]]] = []
-    for path in sorted(folder.glob("*.json")):
-        marks: dict[str, list[int]] = {}
-        for name, ns in json.loads(path.read_text()):
-            marks.setdefault(name, []).append(ns)
-        if "world.observations" in marks:
-            world = marks
-        elif "agents.observations" in marks:
-            agents.append(marks)
+class Process:
+    """One process's timeline: its marks by name (ns, ascending) and its CPU samples."""
+
+    def __init__(self, path: Path):
+        data = json.loads(path.read_text())
+        self.name: str = data["process"]
+        self.marks: dict[str, list[int]] = {}
+        for name, ns in data["marks"]:
+            self.marks.setdefault(name, []).append(ns)
+        for times in self.marks.values():
+            times.sort()
+        self.cpu: list[tuple[int, int]] = sorted(tuple(sample) for sample in data["cpu"])
+
+    def cpu_at(self, t: int) -> float:
+        """The process's CPU time (ns) at monotonic time ``t``, interpolated between two samples."""
+        samples = self.cpu
+        i = bisect_left(samples, (t, -1))
+        if i == 0:
+            return float(samples[0][1])
+        if i == len(samples):
+            return float(samples[-1][1])
+        (t0, c0), (t1, c1) = samples[i - 1], samples[i]
+        return c0 + (c1 - c0) * (t - t0) / max(1, t1 - t0)
+
+
+def load(folder: Path) -> tuple[dict[str, list[int]], list[dict[str, list[int]]], list[Process]]:
+    """The world's marks, each agents process's, and every process's timeline."""
+    processes = [Process(path) for path in sorted(folder.glob("*.json"))]
+    world = next((p.marks for p in processes if "world.observations" in p.marks), {})
+    agents = [p.marks for p in processes if "agents.observations" in p.marks]
     if not world or not agents:
         raise SystemExit(f"no timeline marks of the world and the agents in {folder}")
-    for marks in [world, *agents]:
-        for times in marks.values():
-            times.sort()
-    return world, agents
+    return world, agents, processes
+
+
+def cpu_per_step(world: dict[str, list[int]], processes: list[Process]) -> dict[str, float]:
+    """Each process's CPU ms per step over the steps :func:`steps` reports (the first 5 % left out)."""
+    published = world["world.observations"]
+    first = len(published) // 20
+    if len(published) - first < 2:
+        return {}
+    t0, t1, count = published[first], published[-1], len(published) - 1 - first
+    out: dict[str, float] = {}
+    for process in processes:
+        name = process.name
+        while name in out:
+            name += "+"  # a second agents process
+        out[name] = (process.cpu_at(t1) - process.cpu_at(t0)) / 1e6 / count
+    return out
 
 
 def first_after(times: list[int], t: int) -> int | None:
@@ -131,7 +164,7 @@ def steps(world: dict[str, list[int]], agents: list[dict[str, list[int]]]) -> li
     return out[len(out) // 20:]
 
 
-def report(rows: list[dict[str, float]], inproc_ms: float) -> None:
+def report(rows: list[dict[str, float]], inproc_ms: float, cpu: dict[str, float] | None = None) -> None:
     groups = [("all steps", rows), ("with knowledge messages", [r for r in rows if not r["quiet"]]),
               ("quiet", [r for r in rows if r["quiet"]])]
     print(f"{'segment (mean ms per step)':<28}" + "".join(f"{label:>26}" for label, _ in groups))
@@ -144,6 +177,11 @@ def report(rows: list[dict[str, float]], inproc_ms: float) -> None:
         cells = [f"{statistics.fmean(r[name] for r in g):.1f}" if g else "-" for _, g in groups]
         print(f"{'knowledge ' + name + ' per step':<28}" + "".join(f"{c:>26}" for c in cells))
     cycle = statistics.fmean(r["cycle"] for r in rows)
+    if cpu:
+        total = sum(cpu.values())
+        print("CPU ms per step: " + ", ".join(f"{name} {ms:.3f}" for name, ms in sorted(cpu.items()))
+              + f"; together {total:.3f}, at least {total / (os.cpu_count() or 1):.3f} ms per step on "
+                f"{os.cpu_count()} CPUs")
     print(f"inproc: {inproc_ms:.3f} ms per step; ROS cycle / inproc = {cycle / inproc_ms:.2f}")
 
 
@@ -189,7 +227,8 @@ def main() -> int:
         return 1
     print(f"trial: {spec.name}, {len(spec.kinds)} robots, {args.iterations} iterations, "
           f"{args.processes} agents process(es), batch transport; load {os.getloadavg()[0]:.1f}")
-    report(steps(*load(marks)), inproc_ms)
+    world, agents, processes = load(marks)
+    report(steps(world, agents), inproc_ms, cpu_per_step(world, processes))
     return 0
 
 

@@ -33,8 +33,11 @@ def test_marks_are_kept_only_when_asked_for(tmp_path):
                         capture_output=True, text=True, check=True)
     assert on.stdout.strip() == "True"
     (written,) = (tmp_path / "t").glob("*.json")
-    marks = json.loads(written.read_text())
+    data = json.loads(written.read_text())
+    marks = data["marks"]
     assert [name for name, _ in marks] == ["a", "b"] and marks[0][1] <= marks[1][1]
+    assert data["process"] == "-c"  # sys.argv[0] of `python -c`; the entry module's name otherwise
+    assert len(data["cpu"]) >= 2 and data["cpu"][-1][1] >= data["cpu"][0][1] > 0  # sampled at start and exit
 
 
 def test_segments_add_up_to_the_cycle():
@@ -79,7 +82,9 @@ def test_a_ros_trial_leaves_the_marks_of_every_process(ros_domain, processes, tm
     process = processes(module("ephem_bringup.swarm", "--config", DEMO, "--condition", "demo", "--iterations", "60",
                                "--out", str(tmp_path / "run")), env=env)
     finish(process, "swarm", 120)
-    world, agents = step_timeline.load(folder)
+    world, agents, timelines = step_timeline.load(folder)
     assert len(world["world.observations"]) == 60 and len(agents) == 1
     rows = step_timeline.steps(world, agents)
     assert len(rows) >= 50 and all(row["cycle"] > 0 for row in rows)
+    cpu = step_timeline.cpu_per_step(world, timelines)
+    assert {"world_main", "agents_main", "record_main"} <= set(cpu) and all(ms > 0 for ms in cpu.values())

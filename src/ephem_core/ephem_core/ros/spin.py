@@ -23,7 +23,7 @@ from rclpy.utilities import ok, try_shutdown
 
 from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
 
-from ephem_core.ros import fastdds_profile
+from ephem_core.ros import fastdds_profile, timeline  # noqa: F401  (timeline: with EPHEM_TIMELINE, every process samples its CPU)
 
 # Quiet seconds the drain still waits for what ``settled()`` expects: a few of Fast DDS's
 # 3 s heartbeat periods, for a lost sample's repair; what never comes (a dead or late
