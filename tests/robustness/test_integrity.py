@@ -7,6 +7,7 @@ forged or left short the way a late, killed or fooled recorder would leave them.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -221,3 +222,54 @@ def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, t
     assert not result.complete and result.verdict.status == "incomplete", result.verdict
     reason = f"final knowledge state of 1 robot(s) missing: robot_1 (step {last['robot_1'][0]})"
     assert any(reason in r for r in result.verdict.reasons), result.verdict
+
+
+# ---------------------------------------------------------------- every knowledge state, not only the last
+
+
+def test_a_lost_knowledge_state_makes_the_bag_incomplete(clean_run, tmp_path):
+    # robot_1 grafts at steps 54, 816 and 1127: its state of step 816 lost (as under the rogue flood, session 4).
+    spec, rows, messages = clean_run
+    lost = [m for _, _, m in messages if getattr(m, "robot", "") == "robot_1" and getattr(m, "step", -1) == 816]
+    assert [m.event for m in lost] == ["graft"]
+    bag = write_bag(tmp_path / "bag", spec, messages, keep=lambda topic, step, m: m is not lost[0])
+    result = read_bag(bag)
+    assert not result.complete and result.verdict.status == "incomplete", result.verdict
+    assert ("incomplete: knowledge states missing for 1 robot(s): robot_1 (between steps 54 and 1127: grafted +2)"
+            in result.verdict.reasons), result.verdict.reasons
+    assert result.verdict.counts["state_gaps"] == {"robot_1": 1}
+
+
+def test_a_forged_knowledge_state_is_out_of_sequence_not_a_loss(clean_run, tmp_path):
+    # A rogue's state of robot_0 one graft ahead at step 500 (tests/peers/rogue_peer.py, per-robot transport),
+    # and one with counters from nowhere: the bag is complete and perturbed.
+    spec, rows, messages = clean_run
+    honest = next(m for _, _, m in messages if getattr(m, "robot", "") == "robot_0" and m.event == "graft")
+    ahead = replace(honest, step=500, grafted=2)
+    wild = replace(honest, step=600, grafted=0xFFFFFFFF)
+    forged = [*messages, ("/robot_0/knowledge", 500, ahead), ("/robot_0/knowledge", 600, wild)]
+    forged.sort(key=lambda item: item[1])
+    result = read_bag(write_bag(tmp_path / "bag", spec, forged))
+    assert result.complete and result.verdict.status == "perturbed", result.verdict
+    (reason,) = [r for r in result.verdict.reasons if "out of sequence" in r]
+    assert reason.startswith("knowledge states out of sequence for 1 robot(s): robot_0"), reason
+
+
+def test_the_chain_check_of_one_robot():
+    from ephem_core.knowledge_chain import COUNTERS, gaps
+
+    def state(step, event, **counters):
+        return step, tuple(counters.get(name, 0) for name in COUNTERS), event
+
+    chain = [state(0, "spawn"), state(3, "graft", grafted=1), state(9, "reject", grafted=1, rejected=4),
+             state(9, "reject", grafted=1, rejected=5), state(20, "forget", grafted=1, rejected=5, forgotten=1)]
+    assert gaps("r", chain) == [] and gaps("r", reversed(chain + chain)) == []  # any order, repeats
+    assert gaps("r", chain, final=(20, 7)) == []
+    without_graft = [s for s in chain if s[2] != "graft"]
+    (gap,) = gaps("r", without_graft)
+    assert gap.missing and (gap.after, gap.step, gap.changes) == (0, 9, (("grafted", 1),))
+    (behind,) = gaps("r", [*chain, state(25, "graft", grafted=1, rejected=5, forgotten=1)])
+    assert not behind.missing and behind.changes == (("grafted", 0),)  # a graft that grafted nothing
+    assert [g.missing for g in gaps("r", [*chain, state(30, "graft", grafted=2)])] == [False]  # counters went down
+    (late,) = gaps("r", [*chain, state(40, "graft", grafted=2, rejected=5, forgotten=1)], final=(20, 7))
+    assert not late.missing and late.describe() == "r (step 40: after its final state)"

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ephem_core.integrity import state_order
+from ephem_core.knowledge_chain import MAX_PER_STEP
 from ephem_core.messages import (
     COLOUR_LETTERS,
     DELIVERY,
@@ -61,7 +62,6 @@ INNATE = {"I": 0b0000, "M": 0b1111, "R": 0b0001, "G": 0b0010, "Y": 0b0100, "B": 
 # bounded by the messages a step can carry). A state claiming more is not the
 # robot's (a forged KnowledgeState once set `grafted` to 4294967318): refused
 # and counted in `refused`, never taken as the largest total.
-MAX_PER_STEP = {"grafted": 4, "forgotten": 4, "evicted": 4, "rejected": 1_000_000, "duplicates": 1_000_000}
 
 
 def _event_total(state: KnowledgeState) -> int:

@@ -11,12 +11,14 @@ knowledge state: the last ``KnowledgeState`` a robot publishes (a robot
 publishes one only when its knowledge changes, and latches the last one on
 ``/robot_<i>/knowledge/latest``; the recorder reads those at the end of the
 trial and writes each robot's final (step, order) into the bag's verdict,
-``counts["final_states"]``, which the reader checks against the bag). It is **perturbed**
+``counts["final_states"]``, which the reader checks against the bag), and
+every state before it (each state's running counters account for the one
+before, ``ephem_core.knowledge_chain``). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
 world declared missing, a lockstep peer the world declared missing
 (``world --lockstep-peer``; the world names it in its end-of-trial
 announcement), a robot's barrier timeout, messages a robot or the
-recorder refused as foreign, a publisher of an unexpected name, or a
+recorder refused as foreign, a knowledge state out of its robot's sequence, a publisher of an unexpected name, or a
 process stopped before the world announced the end. A clean trial is
 complete and not perturbed; the analysis leaves the others out by default.
 """
@@ -28,6 +30,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ephem_core import knowledge_chain
 from ephem_core.messages import ROBOT_MISSING, KnowledgeState, WorldEvent
 
 # Reasons of KnowledgeState "reject" events that say something foreign reached a
@@ -143,6 +146,7 @@ class TrialAudit:
         self.world_refused: dict[str, int] = {}  # commands the world refused, by reason (from a recorded verdict)
         self.peers_missing: dict[str, int] = {}  # lockstep peer -> first step missed (from the announcement)
         self.states_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, order) of its states fed
+        self.chains: dict[str, set[knowledge_chain.Entry]] = {}  # robot -> its states, as the chain check keeps them
         self.finals: dict[str, tuple[int, int]] = {}  # robot -> (step, order) of its final state, when known
         self.interrupted = ""  # how the recording was stopped before the end, if it was
         self.authentication = ""  # Verdict.authentication, as the live recorder knew it
@@ -170,6 +174,7 @@ class TrialAudit:
             self.refuse_foreign(f"knowledge state of {state.robot[:40]!r}, not a robot of this trial")
             return
         self.states_seen.setdefault(state.robot, set()).add((state.step, state_order(state)))
+        self.chains.setdefault(state.robot, set()).add(knowledge_chain.entry(state))
         previous = self.last_rejected.get(state.robot, 0)
         self.last_rejected[state.robot] = max(previous, state.rejected)
         if state.event == "reject" and state.reason.startswith(PERTURBING_REASONS):
@@ -230,6 +235,14 @@ class TrialAudit:
             reasons.append(f"incomplete: final knowledge state of {len(unrecorded)} robot(s) missing: {listed}"
                            f"{', ...' if len(unrecorded) > LISTED else ''}")
             counts["final_states_missing"] = len(unrecorded)
+        chains = {name: knowledge_chain.gaps(name, self.chains[name], self.finals.get(name)) for name in self.chains}
+        short = {name: [g for g in found if g.missing] for name, found in sorted(chains.items())}
+        short = {name: found for name, found in short.items() if found}
+        if short:
+            listed = ", ".join(found[0].describe() for found in list(short.values())[:LISTED])
+            reasons.append(f"incomplete: knowledge states missing for {len(short)} robot(s): {listed}"
+                           f"{', ...' if len(short) > LISTED else ''}")
+            counts["state_gaps"] = {name: len(found) for name, found in short.items()}
         if self.finals:
             counts["final_states"] = {name: list(final) for name, final in sorted(self.finals.items())}
         if end_required and self.end is None and not self.interrupted:
@@ -273,6 +286,13 @@ class TrialAudit:
             perturbed_reasons.append(f"foreign messages refused by robots: {total} ("
                                      + "; ".join(f"{r}: {n}" for r, n in top) + ")")
             counts["refused_by_robots"] = dict(sorted(refused.items()))
+        odd = {name: [g for g in found if not g.missing] for name, found in sorted(chains.items())}
+        odd = {name: found for name, found in odd.items() if found}
+        if odd:
+            listed = ", ".join(found[0].describe() for found in list(odd.values())[:LISTED])
+            perturbed_reasons.append(f"knowledge states out of sequence for {len(odd)} robot(s): {listed}"
+                                     f"{', ...' if len(odd) > LISTED else ''}")
+            counts["states_out_of_sequence"] = {name: len(found) for name, found in odd.items()}
         foreign = dict(self.foreign)
         if self.clock_repeats or self.clock_outside:
             foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
