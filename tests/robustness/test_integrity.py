@@ -273,3 +273,8 @@ def test_the_chain_check_of_one_robot():
     assert [g.missing for g in gaps("r", [*chain, state(30, "graft", grafted=2)])] == [False]  # counters went down
     (late,) = gaps("r", [*chain, state(40, "graft", grafted=2, rejected=5, forgotten=1)], final=(20, 7))
     assert not late.missing and late.describe() == "r (step 40: after its final state)"
+    # Restarted at step 30 (its agents process killed, tests/robustness/test_dead_robots.py): a new chain.
+    again = [state(30, "spawn"), state(31, "graft", grafted=1), state(35, "forget", grafted=1, forgotten=1)]
+    assert gaps("r", chain + again) == [] and gaps("r", chain + again, final=(35, 2)) == []
+    (lost,) = gaps("r", chain + again[::2], final=(35, 2))
+    assert lost.missing and (lost.after, lost.step) == (30, 35)

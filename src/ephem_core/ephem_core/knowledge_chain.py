@@ -23,9 +23,12 @@ Two findings, kept apart:
   perturbed); such states are left out of the chain, so a forgery does not
   pass for a loss.
 
-What this cannot see: a lost ``reject`` state directly followed by another
-``reject`` (the number of messages refused per state is free), and a lost
-first state (``spawn`` changes no counter). The final state itself is
+A ``spawn`` state begins a robot's chain afresh: a robot whose agents
+process died and was restarted begins again at 0 (the world reports the
+restart, ``ROBOT_MISSING`` and ``ROBOT_REJOINED``). What this cannot see: a
+lost ``reject`` state directly followed by another ``reject`` (the number
+of messages refused per state is free), and a lost ``spawn`` (it changes
+no counter). The final state itself is
 checked by the audit (``ephem_core.integrity``).
 """
 
@@ -101,22 +104,30 @@ def _judge(event: str, before: tuple[int, ...], after: tuple[int, ...],
 def gaps(robot: str, entries: Iterable[Entry], final: tuple[int, int] | None = None) -> list[Gap]:
     """Where ``robot``'s recorded states (their :func:`entry`, any order, repeats allowed) are not a whole chain.
 
-    ``final``: the (step, order) of the robot's final state, when the recorder knew it; states after it, or
-    with a counter above its, are out of sequence.
+    A ``spawn`` state begins a chain afresh (a robot restarted after its agents process died begins again
+    with every counter at 0; its restart is reported by the world, ROBOT_MISSING). ``final``: the (step,
+    order) of the robot's final state, when the recorder knew it; states after it, or with a counter
+    above its, are out of sequence.
     """
     ordered = sorted(set(entries), key=lambda e: (e[0], sum(e[1]), e[2]))
+    lives: list[list[Entry]] = [[]]
+    for e in ordered:
+        if e[2] in NO_CHANGE and not any(e[1]) and lives[-1]:
+            lives.append([])
+        lives[-1].append(e)
     out: list[Gap] = []
     if final is not None:
-        last = next((e for e in ordered if (e[0], sum(e[1])) == final), None)
+        last = next((e for e in lives[-1] if (e[0], sum(e[1])) == final), None)
         if last is not None:
-            beyond = [e for e in ordered if (e[0], sum(e[1])) > final or any(a > b for a, b in zip(e[1], last[1]))]
+            beyond = [e for e in lives[-1] if (e[0], sum(e[1])) > final or any(a > b for a, b in zip(e[1], last[1]))]
             out += [Gap(robot, -1, e[0], (), False) for e in beyond]
-            ordered = [e for e in ordered if e not in beyond]
-    after, before = -1, ZERO
-    for step, counters, event in ordered:
-        changes, missing = _judge(event, before, counters, step - max(0, after) + 1)
-        if changes:
-            out.append(Gap(robot, after, step, changes, missing))
-        if missing:  # an out-of-sequence state is left out: the next one is judged against the last good one
-            after, before = step, counters
+            lives[-1] = [e for e in lives[-1] if e not in beyond]
+    for life in lives:
+        after, before = -1, ZERO
+        for step, counters, event in life:
+            changes, missing = _judge(event, before, counters, step - max(0, after) + 1)
+            if changes:
+                out.append(Gap(robot, after, step, changes, missing))
+            if missing:  # an out-of-sequence state is left out: the next one is judged against the last good one
+                after, before = step, counters
     return out
