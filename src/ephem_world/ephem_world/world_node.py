@@ -43,6 +43,19 @@ from ephem_world.peers_node import LockstepPeers
 from ephem_world.transport_node import make_transport
 
 
+TICK = 0.02  # s between two looks at the step's deadline
+# A tick this late means the world itself was not running (a blocked publish, a stopped process): the robots'
+# commands that arrived meanwhile wait in the executor's queue, behind this tick. It then ends no step: the
+# next tick, a TICK later, comes after them. (The seen cause: Fast DDS removing a SIGKILLed process's
+# participant held every process of the trial for 2-2.5 s under load, tests/robustness/test_dead_robots.py.)
+FROZEN = 0.5
+
+
+def step_overdue(now: float, step_started: float, previous_tick: float, command_timeout: float) -> bool:
+    """Whether a tick at ``now`` ends the step for the robots still missing (monotonic seconds)."""
+    return now - step_started > command_timeout and now - previous_tick <= FROZEN
+
+
 class WorldNode(Node):
     def __init__(
         self,
@@ -93,7 +106,8 @@ class WorldNode(Node):
         self.timeouts = 0  # robots declared missing: each makes the run depart from lockstep
         self.failed = ""
         self.said_waiting = False
-        self.create_timer(0.02, self.on_timer)
+        self.last_tick = time.monotonic()
+        self.create_timer(TICK, self.on_timer)
 
     # -------------------------------------------------------------- start-up
 
@@ -124,6 +138,7 @@ class WorldNode(Node):
 
     def on_timer(self) -> None:
         now = time.monotonic()
+        previous_tick, self.last_tick = self.last_tick, now
         if self.done:
             return
         if self.step < 0:
@@ -142,7 +157,7 @@ class WorldNode(Node):
                 self.done = True
             return
         waiting = self.waiting_for or self.nobody_present or (self.peers is not None and self.peers.waiting)
-        if waiting and now - self.step_started > self.command_timeout:
+        if waiting and step_overdue(now, self.step_started, previous_tick, self.command_timeout):
             self.end_step()
 
     # -------------------------------------------------------------- lockstep
@@ -151,7 +166,6 @@ class WorldNode(Node):
         self.step = step
         self.commands = [None] * self.n
         self.waiting_for = sum(1 for m in self.missing if not m)
-        self.step_started = time.monotonic()
         if self.peers is not None:
             self.peers.begin(step)
         batch = self.runner.sense(step, sum(knowledge_sent))
@@ -163,6 +177,9 @@ class WorldNode(Node):
         stamp = step * self.dt_ns
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self.pub_clock.publish(clock)
+        # The robots' time starts once they can have the observations: a publish that blocks (Fast DDS
+        # removing a dead process's participant held the world for 2 s under load) is not theirs.
+        self.step_started = time.monotonic()
         # With every robot missing the step lasts command_timeout (ended by the
         # timer): the world keeps stepping, slowly enough for robots to come
         # back, and never recurses begin_step -> end_step -> begin_step.
