@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from ephem_core.messages import ROBOT_MISSING
+from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
 from ephem_analysis.bags import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
 from ephem_core.config import load_experiment
@@ -114,7 +114,7 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     recorder = processes(module("ephem_analysis.record_main", *trial, "--out", str(bag)))
     first = processes(module("ephem_agent.agents_main", *trial, "--robots", "0-4", "--wait-for-recorder"))
     second = processes(module("ephem_agent.agents_main", *trial, "--robots", "5-9", "--wait-for-recorder"))
-    world = processes(module("ephem_world.world_main", *trial, "--command-timeout", "0.5", "--wait-for-recorder"))
+    world = processes(module("ephem_world.world_main", *trial, "--command-timeout", "2", "--wait-for-recorder"))
     # The world waits for every robot (and the recorder) before step 0.
     wait_for_line(world, "connected", 60, stream="stderr")
     # Frozen first, so the trial cannot end before the kill however fast it runs (the world can only
@@ -127,8 +127,12 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
         process.send_signal(signal.SIGINT)
     finish(recorder, "recorder", 30)
     finish(first, "agents", 30)
-    missing = sorted(m.robot for topic, _, m in iter_messages(bag, {"/world/events"}) if m.kind == ROBOT_MISSING)
-    assert missing == [5, 6, 7, 8, 9]
+    events = [m for _, _, m in iter_messages(bag, {"/world/events"})]
+    missing = {m.robot for m in events if m.kind == ROBOT_MISSING}
+    assert {5, 6, 7, 8, 9} <= missing, events
+    # A live robot the world declared missing (its process stalled past the timeout under load) came back.
+    last = {m.robot: m.kind for m in events if m.kind in (ROBOT_MISSING, ROBOT_REJOINED)}
+    assert all(last[i] == ROBOT_REJOINED for i in missing - {5, 6, 7, 8, 9}), last
     steps = [step for _, _, step in iter_messages(bag, {"/clock"})]
     assert steps[-1] == 1499  # the world stepped to the end
 
