@@ -7,8 +7,8 @@ it reads both bags (``ephem_analysis.bags.read_bag``) and compares every
 metric row, every column, exactly; it also compares each bag's verdict. It
 prints one line per condition (trials, rows, how many equal) and every
 trial that differs, is not clean, or is in one folder only, and then the
-analysis CSVs the two folders have in common (``conditions/``, ``tidy/``,
-``summary.csv``), byte for byte.
+analysis CSVs the two folders have in common (``analysis/**/*.csv``), byte
+for byte.
 
 Exit status: 0 every common trial equal and clean, and at least one; 1 otherwise.
 """
@@ -48,8 +48,8 @@ def compare(pair: tuple[Path, Path]) -> tuple[str, int, str]:
 
 
 def analysis_files(run: Path) -> dict[str, Path]:
-    names = [*run.glob("summary.csv"), *run.glob("conditions/*.csv"), *run.glob("tidy/*.csv")]
-    return {path.relative_to(run).as_posix(): path for path in names}
+    """Every CSV the sweep's analysis wrote (``RUN/analysis/**``)."""
+    return {path.relative_to(run).as_posix(): path for path in sorted((run / "analysis").rglob("*.csv"))}
 
 
 def main() -> int:
