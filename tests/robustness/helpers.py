@@ -153,6 +153,12 @@ def finish_trial(trial: Trial, world_timeout: float) -> None:
         # two callbacks); after a flood it may be seconds behind.
         wait_idle(trial.recorder.process.pid)
     for i, agents in enumerate(trial.agents):
+        # They exit by themselves on the world's end; a SIGINT sent while one is in its last C++ teardown
+        # (after Python restored the default handler) killed it with -2 (seen once, test_two_hosts).
+        try:
+            agents.process.wait(15)
+        except subprocess.TimeoutExpired:
+            pass
         stop(agents, f"agents{i}")
     if trial.recorder is not None:
         stop(trial.recorder, "recorder")
