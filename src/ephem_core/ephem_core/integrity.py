@@ -236,13 +236,10 @@ class TrialAudit:
                            f"{', ...' if len(unrecorded) > LISTED else ''}")
             counts["final_states_missing"] = len(unrecorded)
         chains = {name: knowledge_chain.gaps(name, self.chains[name], self.finals.get(name)) for name in self.chains}
-        short = {name: [g for g in found if g.missing] for name, found in sorted(chains.items())}
-        short = {name: found for name, found in short.items() if found}
-        if short:
-            listed = ", ".join(found[0].describe() for found in list(short.values())[:LISTED])
-            reasons.append(f"incomplete: knowledge states missing for {len(short)} robot(s): {listed}"
-                           f"{', ...' if len(short) > LISTED else ''}")
-            counts["state_gaps"] = {name: len(found) for name, found in short.items()}
+        finding = _chain_finding(chains, True, "incomplete: knowledge states missing")
+        if finding:
+            reasons.append(finding[0])
+            counts["state_gaps"] = finding[1]
         if self.finals:
             counts["final_states"] = {name: list(final) for name, final in sorted(self.finals.items())}
         if end_required and self.end is None and not self.interrupted:
@@ -286,13 +283,10 @@ class TrialAudit:
             perturbed_reasons.append(f"foreign messages refused by robots: {total} ("
                                      + "; ".join(f"{r}: {n}" for r, n in top) + ")")
             counts["refused_by_robots"] = dict(sorted(refused.items()))
-        odd = {name: [g for g in found if not g.missing] for name, found in sorted(chains.items())}
-        odd = {name: found for name, found in odd.items() if found}
-        if odd:
-            listed = ", ".join(found[0].describe() for found in list(odd.values())[:LISTED])
-            perturbed_reasons.append(f"knowledge states out of sequence for {len(odd)} robot(s): {listed}"
-                                     f"{', ...' if len(odd) > LISTED else ''}")
-            counts["states_out_of_sequence"] = {name: len(found) for name, found in odd.items()}
+        finding = _chain_finding(chains, False, "knowledge states out of sequence")
+        if finding:
+            perturbed_reasons.append(finding[0])
+            counts["states_out_of_sequence"] = finding[1]
         foreign = dict(self.foreign)
         if self.clock_repeats or self.clock_outside:
             foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
@@ -302,6 +296,18 @@ class TrialAudit:
                                      + "; ".join(f"{r}: {n}" for r, n in top) + ")")
             counts["foreign"] = dict(sorted(foreign.items()))
         return Verdict(complete, bool(perturbed_reasons), reasons + perturbed_reasons, counts, self.authentication)
+
+
+def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]], missing: bool,
+                   what: str) -> tuple[str, dict[str, int]] | None:
+    """The reason naming the robots whose chains have gaps of this kind (``Gap.missing``), and their counts."""
+    by_robot = {name: [g for g in found if g.missing == missing] for name, found in sorted(chains.items())}
+    by_robot = {name: found for name, found in by_robot.items() if found}
+    if not by_robot:
+        return None
+    listed = ", ".join(found[0].describe() for found in list(by_robot.values())[:LISTED])
+    return (f"{what} for {len(by_robot)} robot(s): {listed}{', ...' if len(by_robot) > LISTED else ''}",
+            {name: len(found) for name, found in by_robot.items()})
 
 
 def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
