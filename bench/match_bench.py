@@ -59,13 +59,21 @@ def child(n: int, first: int, last: int) -> int:
     nodes = []
     began = time.monotonic()
     readers = qos.knowledge_readers(n)
+    writer_qos = qos.KNOWLEDGE
+    best_effort = os.environ.get("EPHEM_BENCH_BEST_EFFORT", "")
+    if best_effort:  # no reliable state per pair: no timers, no acknacks
+        from rclpy.qos import ReliabilityPolicy
+
+        readers = type(readers)(depth=readers.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+        if best_effort == "all":  # else the writers stay reliable (a recorder's reader would still be)
+            writer_qos = type(readers)(depth=qos.KNOWLEDGE.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
     order = os.environ.get("EPHEM_BENCH_ORDER", "writers")
     for i in range(first, last):
         name = f"robot_{i}"
         node = Node(name, start_parameter_services=False, parameter_overrides=[graph.NO_TYPE_DESCRIPTION_SERVICE])
         def writers() -> list:
-            return [node.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE),
-                    node.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)]
+            return [node.create_publisher(ros.KnowledgeQuery, topics.QUERY, writer_qos),
+                    node.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, writer_qos)]
 
         def subs() -> list:
             return [node.create_subscription(ros.KnowledgeQuery, topics.QUERY, lambda m: None, readers),
@@ -172,6 +180,12 @@ VARIANTS: dict[str, tuple[str | None, dict[str, str]]] = {
                          reader_times=f"<times><initialAcknackDelay>{ms(1000)}</initialAcknackDelay></times>"), {}),
     "subsfirst": (None, {"EPHEM_BENCH_ORDER": "subscriptions"}),
     "repair": (None, {"EPHEM_BENCH_REPAIR": "1"}),
+    # The knowledge topics best-effort (ephem's are reliable: the lockstep barrier needs every message):
+    # what the reliable pairs' timers and acknacks cost at start-up.
+    "besteffort": (None, {"EPHEM_BENCH_BEST_EFFORT": "all"}),
+    # Reliable writers, best-effort robot readers: the pairs between robots are best-effort, while a
+    # reliable reader (the recorder's) would still get every message.
+    "bereaders": (None, {"EPHEM_BENCH_BEST_EFFORT": "readers"}),
 }
 
 

@@ -6,11 +6,15 @@ once it holds all of them (or ``barrier_timeout`` seconds have passed), then
 publishes its knowledge messages, its knowledge state (when changed), its
 tree (when changed) and finally its command for step k. The brain itself
 sorts the inbox canonically, so the arrival order over DDS cannot matter.
+Its knowledge readers are best-effort: a lost delivery is repaired by the
+senders' copies (ephem_agent.resend), which the inbox drops (ephem_agent.inbox).
 """
 
 from __future__ import annotations
 
 import functools
+import os
+import random
 import time
 from collections.abc import Callable
 from typing import Any
@@ -27,6 +31,8 @@ from ephem_core.ros import convert
 from ephem_core.ros import auth, graph, qos, timeline
 from ephem_core import topics
 from ephem_agent.brain import Brain
+from ephem_agent.inbox import Inbox
+from ephem_agent.resend import Resender
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_agent.match_watch import MatchWatch, stall_seconds
@@ -35,10 +41,9 @@ from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Knowl
 from ephem_core import validation
 from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
-# Knowledge messages are kept only for steps this close to the robot's own:
-# a flood stamped far in the past or future cannot grow the buffer.
-STEP_WINDOW = 2
-MAX_MESSAGES_PER_STEP = 100_000
+# Fault injection for the repair's test (docs/robustness.md): drop this fraction of the knowledge
+# deliveries, copies included, as a lossy network would.
+DROP_ENV = "EPHEM_DROP_KNOWLEDGE"
 
 
 @functools.lru_cache(maxsize=8)
@@ -103,7 +108,10 @@ class AgentNode(Node):
         self.pending_sent: list[int] = []  # per robot: messages it sent in the pending step - 1
         self.pending_since = 0.0
         self.last_step = -1
-        self.inbox: dict[int, dict[tuple[str, int], KnowledgeMessage]] = {}
+        self.inbox = Inbox()
+        self.resender = Resender(time.monotonic())
+        drop = float(os.environ.get(DROP_ENV, "0") or 0)
+        self.drop = (random.Random(seed), drop) if drop > 0 else None
         self.barrier_timeouts = 0
         self.tree_text = ""
 
@@ -255,28 +263,19 @@ class AgentNode(Node):
         self.hold(message, message.responder, problem)
 
     def hold(self, message: KnowledgeMessage, sender: str, problem: str) -> None:
-        """Keep a heard message for the step after the one it was sent in.
+        """Keep a heard message for the step after the one it was sent in (ephem_agent.inbox).
 
         ``problem``: ``validation.knowledge_problem`` of the message (the process's robots share it).
         """
+        if self.drop is not None and self.drop[0].random() < self.drop[1]:
+            return  # lost on the way (fault injection)
         if not problem:
             collecting = self.pending.step if self.pending is not None else (
                 self.last_step + 1 if self.last_step >= 0 else -1)
-            problem = validation.knowledge_window(message.step, collecting)
+            problem = self.inbox.add(message, sender, collecting)
         if problem:
             self.brain.refuse(problem)
             return
-        if message.step not in self.inbox and len(self.inbox) > 2 * STEP_WINDOW:
-            del self.inbox[min(self.inbox)]  # before the first observation: keep the newest steps only
-        bucket = self.inbox.setdefault(message.step, {})
-        key = (sender, message.seq)
-        if key in bucket:
-            self.brain.refuse("transport: repeated sender and sequence number")
-            return
-        if len(bucket) >= MAX_MESSAGES_PER_STEP:
-            self.brain.refuse("transport: too many messages in one step")
-            return
-        bucket[key] = message
         self.try_step()
 
     def on_observation(self, message: ros.Observation) -> None:
@@ -300,8 +299,10 @@ class AgentNode(Node):
         if problem:
             self.brain.refuse(f"transport: {problem}")
             return
+        now = time.monotonic()
+        self.resender.observed(observation.step, now)
         if self.pending is None:
-            self.pending_since = time.monotonic()
+            self.pending_since = now
         # else: the world moved on without us (we were too slow or restarted);
         # take the newer step, and keep the barrier clock running.
         self.pending = observation
@@ -309,8 +310,14 @@ class AgentNode(Node):
         self.try_step()
 
     def on_barrier_timer(self) -> None:
-        if self.pending is not None and time.monotonic() - self.pending_since > self.barrier_timeout:
-            held = len(self.expected_messages()[0])
+        now = time.monotonic()
+        if self.resender.due(now):  # the world stands still: someone may lack one of our messages
+            copies = self.resender.resend(now)
+            if self.resender.rounds <= 3 or self.resender.rounds % 100 == 0:
+                self.get_logger().info(f"no new step for a while: {copies} knowledge messages sent again "
+                                       f"(round {self.resender.rounds}, ephem_agent.resend)")
+        if self.pending is not None and now - self.pending_since > self.barrier_timeout:
+            held = len(self.inbox.announced(self.pending.step - 1, self.pending_sent, self.index_of)[0])
             self.get_logger().warning(
                 f"step {self.pending.step}: {held} of {self.pending.knowledge_expected} knowledge "
                 f"messages after {self.barrier_timeout} s; going on without the rest"
@@ -322,47 +329,28 @@ class AgentNode(Node):
 
     # -------------------------------------------------------------- the step
 
-    def expected_messages(self) -> tuple[list[KnowledgeMessage], int]:
-        """The messages of step k-1 the world announced, and how many others were heard.
-
-        Robot i's messages of a step are numbered 1..n_i and the world says
-        n_i; anything else stamped with that step (a rogue's, or a robot's
-        that the world gave up waiting for) is not part of the step.
-        """
-        sent = self.pending_sent
-        names = self.index_of
-        expected: list[KnowledgeMessage] = []
-        others = 0
-        for (sender, seq), message in self.inbox.get(self.pending.step - 1, {}).items():
-            i = names[sender]
-            if i < len(sent) and 1 <= seq <= sent[i]:
-                expected.append(message)
-            else:
-                others += 1
-        return expected, others
-
     def try_step(self, force: bool = False) -> None:
         obs = self.pending
         if obs is None:
             return
-        if not force and len(self.inbox.get(obs.step - 1, ())) < obs.knowledge_expected:
+        collected = obs.step - 1
+        if not force and self.inbox.held(collected) < obs.knowledge_expected:
             return  # cannot be complete yet: no scan per arriving message (that is M^2 in a busy step)
-        inbox, others = self.expected_messages()
-        if len(inbox) < obs.knowledge_expected and not force:
+        if not force and len(self.inbox.announced(collected, self.pending_sent, self.index_of)[0]) \
+                < obs.knowledge_expected:
             return
-        if others:
-            self.brain.refuse("transport: not announced for its step (unknown sequence number)", others)
+        inbox, refusals = self.inbox.take(collected, self.pending_sent, self.index_of)
+        for reason, count in refusals:
+            self.brain.refuse(reason, count)
         self.pending = None
         self.last_step = obs.step
-        for step in [s for s in self.inbox if s < obs.step]:
-            if step < obs.step - 1:  # arrived after its step had been processed
-                self.brain.refuse("transport: arrived after its step", len(self.inbox[step]))
-            del self.inbox[step]
         command, outbox, states = self.brain.step(obs, inbox)
         for message in outbox:
             publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
             timeline.mark("knowledge.publish")
-            publisher.publish(convert.knowledge_to_ros(message))
+            ros_message = convert.knowledge_to_ros(message)
+            publisher.publish(ros_message)
+            self.resender.published(message.step, publisher, ros_message)
             timeline.mark("knowledge.published")
         if states:
             messages = [convert.state_to_ros(state) for state in states]

@@ -107,8 +107,8 @@ class AgentsHost(Node):
         self.get_logger().warning(f"still waiting to start: {report}")
 
     def on_barrier_timer(self) -> None:
-        for robot in self.robots:
-            if robot.pending is not None:
+        if self.started:  # every robot: a waiting one's barrier, and anyone's copies (ephem_agent.resend)
+            for robot in self.robots:
                 robot.on_barrier_timer()
 
     def refuse(self, reason: str) -> None:

@@ -42,6 +42,9 @@ from ephem_interfaces import msg as ros
 from ephem_analysis.bags import BagError
 
 CLOCK = topics.recorded(topics.CLOCK)
+# Steps of knowledge messages the recorder remembers to write a copy once (ephem_agent.resend: copies
+# are of the last two steps of a world that stands still).
+COPY_STEPS = 8
 
 
 class RecordNode(Node):
@@ -61,6 +64,9 @@ class RecordNode(Node):
         # Every message taken off the wire, written or refused: what the drain at the end watches, so a
         # recorder behind a flood of refused forgeries does not stop with genuine messages still queued.
         self.handled = 0
+        # Knowledge messages written, per step stamped, for the last COPY_STEPS steps: a copy a robot
+        # sent again (ephem_agent.resend) is written once, as inproc has it once.
+        self.knowledge_written: dict[int, dict[tuple[str, str, int], object]] = {}
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.first_step = 2**62  # the first /clock step this recorder took
@@ -154,6 +160,8 @@ class RecordNode(Node):
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace
 
+        knowledge = topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE))
+
         def callback(message) -> None:
             self.handled += 1
             data = from_ros(message)
@@ -161,10 +169,24 @@ class RecordNode(Node):
             if reason:
                 self.audit.refuse_foreign(reason)
                 return
+            if knowledge and self.is_copy(topic, data):
+                return
             self.audit.message(topic, data)
             self.write(topic, data.step, data)
 
         return callback
+
+    def is_copy(self, topic: str, data) -> bool:
+        """Whether ``data`` is byte for byte a knowledge message already written (and, if not, remember it)."""
+        written = self.knowledge_written
+        step = written.setdefault(data.step, {})
+        key = (topic, sender_of(data), data.seq)
+        if step.get(key) == data:
+            return True
+        step.setdefault(key, data)  # a different message with the same key (a rogue's) is written too
+        if len(written) > COPY_STEPS:
+            del written[min(written)]
+        return False
 
     def activity(self) -> int:
         """Messages handled so far, written or refused: the drain at the end goes on while either grows

@@ -1,9 +1,20 @@
 """QoS profiles of ephem's topics (ROS shell only).
 
 Lockstep needs every message: all per-step and knowledge topics are
-reliable. A topic that collects messages from N robots in one step needs a
-history of at least N (BRIEF section 4), so the knowledge topics keep
-``KNOWLEDGE_DEPTH`` messages per reader.
+reliable, except a robot's own readers of the knowledge topics (below). A
+topic that collects messages from N robots in one step needs a history of at
+least N (BRIEF section 4), so the knowledge topics keep ``KNOWLEDGE_DEPTH``
+messages per reader.
+
+A robot's knowledge readers are best-effort: the 2 N^2 pairs between the
+robots' knowledge writers and readers are what a swarm's start-up spends its
+time on, and a reliable pair costs Fast DDS timers and acknowledgements of
+its own (6x the start-up of best-effort pairs at N = 600, bench/match_bench.py).
+The lockstep itself makes them reliable: a robot knows which messages of a
+step it waits for (the world's ``knowledge_sent``), and a robot whose world
+stands still sends its last two steps' messages again (ephem_agent.resend),
+until the barrier has them all. The writers stay reliable, so the recorder's
+reliable readers still get every message once.
 """
 
 from __future__ import annotations
@@ -38,7 +49,9 @@ KNOWLEDGE = reliable(KNOWLEDGE_DEPTH)  # queries and responses of every robot
 
 def knowledge_readers(robots: int) -> QoSProfile:
     """The QoS of a robot's own subscriptions to the knowledge topics, in a trial of ``robots`` robots."""
-    return reliable(min(KNOWLEDGE_DEPTH, max(KNOWLEDGE_READER_MIN, KNOWLEDGE_READER_PER_ROBOT * robots)))
+    depth = min(KNOWLEDGE_DEPTH, max(KNOWLEDGE_READER_MIN, KNOWLEDGE_READER_PER_ROBOT * robots))
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 # Knowledge states, events, world state, clock. A KEEP_LAST history overwrites a sample its reader
 # has not taken yet: under the rogue flood (every refusal is a state) a recorder behind by 1024 of a
 # robot's states lost one of them, a graft, in a bag still called complete (session 4). Histories
