@@ -18,6 +18,7 @@ import argparse
 import re
 import subprocess
 import sys
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -75,7 +76,9 @@ def main() -> int:
             )
             total = time.perf_counter() - began
             if proc.returncode != 0:
-                print(proc.stdout, proc.stderr)
+                kept = Path(tempfile.mkdtemp(prefix="backends_bench_failed_"))
+                shutil.copytree(out, kept, dirs_exist_ok=True)  # the logs outlive the temporary folder
+                print(proc.stdout, proc.stderr, f"(logs kept in {kept})")
                 return 1
             log = (out / "world.log").read_text()
             rates = [float(r) for r in re.findall(r"finished \d+ iterations in [\d.]+ s, ([\d.]+) it/s", log)]

@@ -63,3 +63,21 @@ def test_the_stall_grows_with_the_swarm():
     assert stall_seconds(10) == 15.0
     assert stall_seconds(200) == 15.0
     assert stall_seconds(1000) == 50.0
+
+
+def test_the_best_count_comes_from_robots_that_connected_too():
+    """A robot reports the check at which it connects: the others' last match may be seen only there."""
+    clock = FakeClock()
+    watch = MatchWatch(stall=15.0, clock=clock)
+    for robot in ("robot_1", "robot_2"):  # both short of the recorder first, then connected in one check
+        watch.stuck(robot, {"response readers": (200, 201)})
+        watch.stuck(robot, {"response readers": (201, 201)})
+    watch.stuck("robot_3", {"response readers": (200, 201)})
+    clock.now = 15.0
+    assert watch.stuck("robot_3", {"response readers": (200, 201)}) == ["response readers"]
+    # Had the connecting checks gone unreported, 200 would be the best: no robot would lag.
+    blind = MatchWatch(stall=15.0, clock=clock)
+    for robot in ("robot_1", "robot_2", "robot_3"):
+        blind.stuck(robot, {"response readers": (200, 201)})
+    clock.now = 100.0
+    assert blind.stuck("robot_3", {"response readers": (200, 201)}) == []

@@ -197,6 +197,10 @@ class AgentNode(Node):
 
     def on_ready_check(self) -> None:
         counts = self.match_counts()
+        # Every check is reported, the one at which this robot connects too: a process whose other robots
+        # all connected in the check that first saw their last match would otherwise never show the watch
+        # that count, and a robot stuck one short of it would never be repaired (N = 200, session 6).
+        stuck = self.match_watch.stuck(self.get_name(), counts)
         if self.connected(counts):
             self.destroy_timer(self.ready_timer)
             self.ready = True
@@ -204,7 +208,7 @@ class AgentNode(Node):
                 auth.checked_subscription(self, ros.Observation, topics.observation(self.get_name()),
                                           self.on_observation, qos.STEP, self.key, self.brain.refuse)
             return
-        for kind in self.match_watch.stuck(self.get_name(), counts):
+        for kind in stuck:
             have, need = counts[kind]
             self.get_logger().warning(f"{kind} {have}/{need}, unchanged for {self.match_watch.stall:g} s while "
                                       f"this process's other robots reached {self.match_watch.best[kind]}: a match "
