@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import pytest
 
-from ephem_agent.agent_node import DROP_ENV
+from ephem_agent.resend import DROP_ENV, drop_fraction
 from ephem_analysis.bags import read_bag
 from ephem_bringup.engine import run_trial
 from ephem_core.config import load_experiment
+from ephem_core.errors import ConfigError
 from tests.ros.swarm_helpers import DEMO, finish, module
 
 ITERATIONS = 800
@@ -37,3 +38,17 @@ def test_a_trial_that_loses_deliveries_equals_inproc(ros_domain, processes, tmp_
     logs = "".join(path.read_text() for path in tmp_path.glob("agents*.log"))
     assert "knowledge messages sent again" in logs  # deliveries were lost, and repaired
     assert "going on without the rest" not in logs
+
+
+@pytest.mark.parametrize("text", ["x", "1", "-0.1", "nan"])
+def test_a_bad_drop_fraction_is_named(monkeypatch, text):
+    monkeypatch.setenv(DROP_ENV, text)
+    with pytest.raises(ConfigError, match=DROP_ENV):
+        drop_fraction()
+
+
+def test_no_drop_fraction_means_none(monkeypatch):
+    monkeypatch.delenv(DROP_ENV, raising=False)
+    assert drop_fraction() == 0.0
+    monkeypatch.setenv(DROP_ENV, "0.25")
+    assert drop_fraction() == 0.25

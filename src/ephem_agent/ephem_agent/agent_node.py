@@ -13,7 +13,6 @@ senders' copies (ephem_agent.resend), which the inbox drops (ephem_agent.inbox).
 from __future__ import annotations
 
 import functools
-import os
 import random
 import time
 from collections.abc import Callable
@@ -32,7 +31,7 @@ from ephem_core.ros import auth, graph, qos, timeline
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_agent.inbox import Inbox
-from ephem_agent.resend import Resender
+from ephem_agent.resend import Resender, drop_fraction
 from ephem_core.cli import BARRIER_TIMEOUT
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 from ephem_agent.match_watch import MatchWatch, stall_seconds
@@ -41,9 +40,6 @@ from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Knowl
 from ephem_core import validation
 from ephem_core.integrity import BARRIER_TIMEOUT_REASON
 
-# Fault injection for the repair's test (docs/robustness.md): drop this fraction of the knowledge
-# deliveries, copies included, as a lossy network would.
-DROP_ENV = "EPHEM_DROP_KNOWLEDGE"
 
 
 @functools.lru_cache(maxsize=8)
@@ -110,7 +106,7 @@ class AgentNode(Node):
         self.last_step = -1
         self.inbox = Inbox()
         self.resender = Resender(time.monotonic())
-        drop = float(os.environ.get(DROP_ENV, "0") or 0)
+        drop = drop_fraction()
         self.drop = (random.Random(seed), drop) if drop > 0 else None
         self.barrier_timeouts = 0
         self.tree_text = ""

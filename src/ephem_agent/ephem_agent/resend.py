@@ -20,9 +20,12 @@ the last resort (the trial is then perturbed, and says so).
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
-__all__ = ["Resender", "RESEND_AFTER", "RESEND_MAX"]
+from ephem_core.errors import ConfigError
+
+__all__ = ["DROP_ENV", "Resender", "RESEND_AFTER", "RESEND_MAX", "drop_fraction"]
 
 RESEND_AFTER = 0.25  # s without a new step before the first copies
 RESEND_MAX = 2.0  # s: the longest wait, between rounds of copies too
@@ -66,3 +69,20 @@ class Resender:
         self.last_change = now
         self.wait = min(RESEND_MAX, 2 * self.wait)
         return count
+
+
+# Fault injection for the repair's test (docs/robustness.md): drop this fraction of the knowledge
+# deliveries, copies included, as a lossy network would.
+DROP_ENV = "EPHEM_DROP_KNOWLEDGE"
+
+
+def drop_fraction() -> float:
+    """``EPHEM_DROP_KNOWLEDGE`` as a fraction in [0, 1) (0 when unset)."""
+    text = os.environ.get(DROP_ENV, "").strip()
+    try:
+        value = float(text) if text else 0.0
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value < 1.0:
+        raise ConfigError(f"{DROP_ENV}: a fraction of deliveries to drop, 0 <= f < 1, got {text[:40]!r}")
+    return value
