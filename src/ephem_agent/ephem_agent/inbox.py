@@ -78,31 +78,25 @@ class Inbox:
 
     def announced(self, step: int, sent: list[int], names: dict[str, int]) -> tuple[list[KnowledgeMessage], int]:
         """The messages of ``step`` the world announced (``sent`` per robot index), and how many others."""
-        expected: list[KnowledgeMessage] = []
-        others = 0
-        for (sender, seq), message in self.steps.get(step, {}).items():
-            i = names[sender]
-            if i < len(sent) and 1 <= seq <= sent[i]:
-                expected.append(message)
-            else:
-                others += 1
-        return expected, others
+        bucket = self.steps.get(step, {})
+        announced = _announced(bucket, sent, names)
+        return list(announced.values()), len(bucket) - len(announced)
 
     def take(self, step: int, sent: list[int], names: dict[str, int]
              ) -> tuple[list[KnowledgeMessage], list[tuple[str, int]]]:
         """Empty the inbox up to ``step``: (its announced messages, the refusals as (reason, count))."""
         refusals: list[tuple[str, int]] = []
-        expected, others = self.announced(step, sent, names)
-        if others:
-            refusals.append((NOT_ANNOUNCED, others))
         bucket = self.steps.get(step, {})
+        announced = _announced(bucket, sent, names)
+        if len(bucket) > len(announced):
+            refusals.append((NOT_ANNOUNCED, len(bucket) - len(announced)))
         copies = self.copies.get(step)
         if copies:
-            unannounced = sum(n for key, n in copies.items() if not _is_announced(key, sent, names))
+            unannounced = sum(n for key, n in copies.items() if key not in announced)
             if unannounced:
                 refusals.append((REPEATED, unannounced))
-        if bucket:
-            self.used[step] = {key: m for key, m in bucket.items() if _is_announced(key, sent, names)}
+        if announced:
+            self.used[step] = announced
         for old in [s for s in self.used if s <= step - USED_STEPS]:
             del self.used[old]
         for old in [s for s in self.steps if s <= step]:
@@ -111,9 +105,15 @@ class Inbox:
             del self.steps[old]
         for old in [s for s in self.copies if s <= step]:
             del self.copies[old]
-        return expected, refusals
+        return list(announced.values()), refusals
 
 
-def _is_announced(key: Key, sent: list[int], names: dict[str, int]) -> bool:
-    i = names[key[0]]
-    return i < len(sent) and 1 <= key[1] <= sent[i]
+def _announced(bucket: dict[Key, KnowledgeMessage], sent: list[int], names: dict[str, int]
+               ) -> dict[Key, KnowledgeMessage]:
+    """The messages of ``bucket`` the world announced: robot i's numbered 1..sent[i]."""
+    out = {}
+    for key, message in bucket.items():
+        i = names[key[0]]
+        if i < len(sent) and 1 <= key[1] <= sent[i]:
+            out[key] = message
+    return out
