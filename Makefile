@@ -3,7 +3,7 @@
 # and reuses both afterwards; see scripts/bootstrap.
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
-.PHONY: help bootstrap demo test shell lint clean distclean
+.PHONY: help bootstrap demo test test-stress shell lint clean distclean
 
 # Extra pytest arguments, e.g. make test PYTEST_ARGS="-k exchange -x"
 PYTEST_ARGS ?=
@@ -11,6 +11,7 @@ PYTEST_ARGS ?=
 help:
 	@echo "make demo       run the main job: a short swarm trial on ROS 2, recorded and analysed (scripts/demo)"
 	@echo "make test       run the test suite"
+	@echo "make test-stress  the DDS tests (tests/ros, tests/robustness) with every core kept busy by the run itself"
 	@echo "make shell      a bash shell with everything sourced (same as: source scripts/env.sh)"
 	@echo "make bootstrap  create .venv and build the workspace (done by the others when needed)"
 	@echo "make lint       ruff over the repository, mypy --strict over ephem_core (mypy.ini)"
@@ -25,6 +26,11 @@ demo:
 
 test:
 	@source scripts/env.sh && python -m pytest $(PYTEST_ARGS)
+
+# The DDS tiers under a load of their own (one busy process per core, tests/stress_load.py): a test
+# whose verdict depends on the machine's speed or load fails here before it fails in CI.
+test-stress:
+	@source scripts/env.sh && python -m pytest --stress-load tests/ros tests/robustness $(PYTEST_ARGS)
 
 shell:
 	@source scripts/env.sh && exec bash --rcfile <(echo '[ -f ~/.bashrc ] && source ~/.bashrc; source "$$EPHEM_ROOT/scripts/env.sh"; PS1="(ephem) $${PS1:-\$$ }"') -i

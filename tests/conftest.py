@@ -44,6 +44,7 @@ from ephem_core.domain_ids import HIGHEST, PRIVATE_FIRST, try_lock  # noqa: E402
 # default, so tests stay in 1..101.
 DOMAIN_FIRST, DOMAIN_LAST = PRIVATE_FIRST, HIGHEST
 _domains_taken = itertools.count()
+_STRESS = pytest.StashKey[list]()  # the stress tier's load processes (--stress-load)
 
 
 @dataclass
@@ -115,6 +116,31 @@ def processes() -> Iterator[Callable[..., subprocess.Popen]]:
             process.communicate(timeout=10)
         except (subprocess.TimeoutExpired, ValueError):
             pass
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--stress-load", action="store_true",
+                     help="keep every core busy for the whole run (make test-stress; tests/stress_load.py)")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if config.getoption("--stress-load"):
+        import stress_load
+
+        config.stash[_STRESS] = stress_load.start()
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    load = config.stash.get(_STRESS, None)
+    if load is not None:
+        import stress_load
+
+        stress_load.stop(load)
+
+
+def pytest_report_header(config: pytest.Config) -> str | None:
+    load = config.stash.get(_STRESS, None)
+    return None if load is None else f"stress load: {len(load)} busy processes, one per core, for the whole run"
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

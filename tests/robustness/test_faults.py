@@ -106,13 +106,19 @@ def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tm
     world.finish("world", 90)
     agents.finish("agents", 30)
     # Exit 3 is allowed, and only for the robots' own states: agents without the gate do not wait for
-    # the recorder to match their writers, so a state published at step 0 may reach no recorder (it
-    # says so). What the world gated on, its own topics, must all be there, and nothing perturbed.
+    # the recorder to match their writers, so states published before that match reach no recorder,
+    # and the verdict says exactly that of each (never "missing": that is a loss inside the trial).
+    # What the world gated on, its own topics, must all be there, and nothing perturbed.
     text = recorder.finish("recorder", 30, codes=(0, 3))
     stop(standin, "standin")
     result = read_bag(bag)
     assert result.verdict.perturbed is False, result.verdict
-    assert all(reason.startswith("incomplete: final knowledge state of") for reason in result.verdict.reasons), text
+    before_match = ("incomplete: final knowledge state of", "incomplete: knowledge states published before the "
+                    "recorder matched their writer")
+    for reason in result.verdict.reasons:
+        assert reason.startswith(before_match) and "missing" not in reason, text
+    late = result.verdict.counts.get("matched_late", {})
+    assert all(name in late for name in result.verdict.counts.get("state_gaps_before_match", {})), result.verdict
     assert result.complete == (recorder.process.returncode == 0), text
 
 

@@ -59,8 +59,10 @@ def test_a_world_whose_peer_never_comes_does_not_start(ros_domain, processes):
     world = start(processes, module("ephem_world.world_main", *trial_args(THREE, "in_range", 50),
                                     "--start-timeout", "5", "--lockstep-peer", "nobody"))
     out = world.finish("world", 60, codes=(1,))
-    assert "error: lockstep peers nobody did not connect within 5.0 s" in out, out
-    stop(agents, "agents", codes=(0, 1, 130))
+    assert f"world: lockstep peers nobody did not connect on domain {ros_domain.domain_id} within 5 s" in out, out
+    # The agents then see the world leave without an end, and say so (exit 1), within their grace.
+    text = agents.finish("agents", 30, codes=(1,))
+    assert f"agents: the world on domain {ros_domain.domain_id} left without announcing the end of the trial" in text
 
 
 def test_bad_peer_names_fail_with_one_clear_line():

@@ -4,8 +4,10 @@
 
 All nodes share one ``rclpy.experimental.EventsExecutor`` (about 10x the
 single-threaded executor's throughput here, BRIEF section 10). Exits 0 when
-the world announces the end of the trial; 128 + the signal's number when a
-signal stops it before that (the trial lost its robots: not a success).
+the world announces the end of the trial; 1 when no world appeared within
+``--world-timeout`` or the world left without announcing the end; 128 + the
+signal's number when a signal stops it before that (the trial lost its
+robots: not a success).
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ import argparse
 import sys
 import time
 
-from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
-                            positive_seconds, run_main, split_ros_args)
+from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments,
+                            add_world_timeout_argument, load_trial, positive_seconds, run_main, split_ros_args,
+                            start_wait)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
 from ephem_core.seeding import robot_seeds
@@ -58,10 +61,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     add_transport_argument(parser)
+    add_world_timeout_argument(parser)
     args = parser.parse_args(own)
     spec = load_trial(args)
     indices = parse_robots(args.robots, len(spec.kinds))
     positive_seconds(args.barrier_timeout, "--barrier-timeout")
+    positive_seconds(args.world_timeout, "--world-timeout")
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
     key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
@@ -93,8 +98,12 @@ def main(argv: list[str]) -> int:
     nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
     if host is not None:
         host.attach(nodes)
-    end = TrialEndWatch(first, spec.iterations)
+    world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
+    end = TrialEndWatch(first, spec.iterations, world_timeout)
+
     def finished() -> bool:
+        if end.failure is not None:
+            return True
         if end.ended is None:
             return False
         deadline = time.monotonic() + ACK_WAIT  # one bound for all robots of this process
@@ -103,6 +112,9 @@ def main(argv: list[str]) -> int:
         return True
 
     signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=finished)
+    if end.ended is None and not signalled and end.failure is not None:
+        print(f"agents: {end.failure}", file=sys.stderr, flush=True)
+        return 1
     if end.ended is None:
         # Stopped before the world announced the end: the trial lost these robots.
         print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)

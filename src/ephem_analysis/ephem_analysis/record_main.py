@@ -7,7 +7,10 @@ The bag is finalised on SIGINT and SIGTERM; it is flushed every
 by itself when the world announces the end of the trial (after taking what
 is still on the wire). The bag's metadata says whether the trial is clean
 (``ephem.integrity``: complete, perturbed, why). Exit status: 0 for a
-finished trial with every step recorded, 3 when steps are missing, 128 +
+finished trial with every step recorded, 3 when steps are missing (also
+when the trial ended before the recorder joined), 1 when no world appeared
+within ``--world-timeout`` or the world left without announcing the end
+(the bag is sealed, its verdict says so), 128 +
 the signal's number when a signal stopped it before the end of the trial,
 1 when its node could not be taken down within ``TEARDOWN_MAX`` seconds
 (Fast DDS can hang there: ``ephem_core.ros.spin``); the bag is sealed, and
@@ -22,7 +25,8 @@ import math
 import sys
 from typing import Any
 
-from ephem_core.cli import EXIT_NOT_CLEAN, add_trial_arguments, load_trial, output_path, run_main, split_ros_args
+from ephem_core.cli import (EXIT_NOT_CLEAN, add_trial_arguments, add_world_timeout_argument, load_trial, output_path,
+                            positive_seconds, run_main, split_ros_args, start_wait)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
 
@@ -37,7 +41,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--flush-every", type=int, default=1000, metavar="N",
                         help="iterations between flushes; a killed recorder loses at most this many (default 1000)")
+    add_world_timeout_argument(parser)
     args = parser.parse_args(own)
+    positive_seconds(args.world_timeout, "--world-timeout")
     if args.flush_every <= 0:  # 0 or less would never flush: a SIGKILL would lose everything
         raise ConfigError(f"--flush-every: must be an integer > 0, got {args.flush_every}")
     output_path(args.out)
@@ -47,6 +53,7 @@ def main(argv: list[str]) -> int:
         print(f"record: no {trial_key.KEY_ENV}: recording unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
+    from ephem_core.ros.graph import where
     from ephem_analysis.bags import BagWriter
     from ephem_analysis.record_node import RecordNode
 
@@ -64,6 +71,8 @@ def main(argv: list[str]) -> int:
                 node.audit.iterations = node.end.ended["finished"]
             if node.end.ended is None and signalled:
                 node.audit.interrupted = f"the recorder was stopped by signal {signalled} before the end"
+            elif node.end.failure is not None:
+                node.audit.interrupted = node.end.failure
             verdict = node.audit.verdict(end_required=True)
             writer.set_closing_data("ephem.integrity", json.dumps(verdict.to_dict(), sort_keys=True))
             done.update(verdict=verdict, signalled=signalled)
@@ -75,7 +84,9 @@ def main(argv: list[str]) -> int:
 
     try:
         ros_spin.init("record", ros_args)
-        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key)
+        world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
+        node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key,
+                          world_timeout)
         print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         ros_spin.spin([node], done=node.finished, activity=node.activity, drain_if=lambda: node.failed is None,
@@ -87,7 +98,14 @@ def main(argv: list[str]) -> int:
         raise node.failed
     verdict, signalled = done["verdict"], done["signalled"]
     if node.end.ended is None:
-        return 128 + signalled if signalled else EXIT_NOT_CLEAN
+        if signalled:
+            return 128 + signalled
+        if node.end.failure is not None:
+            print(f"record: {node.end.failure}", file=sys.stderr, flush=True)
+            return 1
+        return EXIT_NOT_CLEAN
+    if node.last_step < 0:  # the latched end reached a recorder that never saw a step
+        print(f"record: the trial on {where(node)} ended before this recorder joined", file=sys.stderr, flush=True)
     return 0 if verdict.complete else EXIT_NOT_CLEAN
 
 

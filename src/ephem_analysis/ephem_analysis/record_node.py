@@ -29,6 +29,7 @@ from __future__ import annotations
 import re
 
 from rclpy.clock import Clock as WallClock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -49,7 +50,7 @@ COPY_STEPS = 8
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float, iterations: int | None = None,
-                 state_period: int = 100, key: bytes | None = None):
+                 state_period: int = 100, key: bytes | None = None, world_timeout: float | None = None):
         super().__init__(graph.RECORDER)
         self.writer = writer
         self.dt_ns = int(round(dt * 1e9))
@@ -70,7 +71,8 @@ class RecordNode(Node):
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.first_step = 2**62  # the first /clock step this recorder took
-        self.end = graph.TrialEndWatch(self, self.iterations)
+        self.end = graph.TrialEndWatch(self, self.iterations, world_timeout)
+        self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit)
         self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE, response_limit)
@@ -81,7 +83,8 @@ class RecordNode(Node):
         for name in robot_names:
             topic = topics.knowledge(name)
             self.expected[topic] = {name}
-            self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED)
+            self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED,
+                        matched=self.matched_state_writer(name))
         # Not recorded: each robot's latched latest state, its final one once the trial ended. The audit
         # then checks that the final state of every robot is among the recorded ones (integrity.py).
         self.finals: dict[str, tuple[int, int]] = {}
@@ -102,7 +105,7 @@ class RecordNode(Node):
     def finished(self) -> bool:
         """Whether to stop (a write failed, or the world announced the end); at the end, one last look
         at the publishers: a trial shorter than the check's period would otherwise never be looked at."""
-        if self.failed is not None:
+        if self.failed is not None or self.end.failure is not None:
             return True
         if self.end.ended is None:
             return False
@@ -125,10 +128,12 @@ class RecordNode(Node):
         if self.last_step < steps - 1:
             return False
         # Each robot's final state, if it can still come: not a robot declared missing (dead), and
-        # not a state published before this recorder's first step (a late recorder never gets it).
+        # not a state published before this recorder's first step or its match of the robot's writer
+        # (a late recorder never gets it).
         missing = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
         return all(final in self.audit.states_seen.get(name, ()) for name, final in self.finals.items()
-                   if name not in missing and final[0] >= self.first_step)
+                   if name not in missing and final[0] >= self.first_step
+                   and not self.audit.before_match(name, final[0]))
 
     def latest_of(self, name: str):
         def callback(message) -> None:
@@ -146,16 +151,31 @@ class RecordNode(Node):
 
         return refuse
 
-    def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None) -> None:
-        """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising."""
+    def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None, matched=None) -> None:
+        """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising.
+
+        ``matched``: called with DDS's matched status when a writer comes or goes.
+        """
         shown = topics.recorded(topic)
 
         def refuse(reason: str) -> None:
             self.handled += 1
             self.audit.refuse_foreign(f"{shown}: {reason}")
 
+        events = SubscriptionEventCallbacks(matched=matched) if matched is not None else None
         auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key, refuse,
-                                  max_size)
+                                  max_size, event_callbacks=events)
+
+    def matched_state_writer(self, name: str):
+        """The first match of robot ``name``'s state writer: once the trial is under way, a late match
+        (the audit names the states published before it, ``TrialAudit.matched_late``)."""
+        def on_matched(status) -> None:
+            if status.current_count > 0 and name not in self.writers_matched:
+                self.writers_matched.add(name)
+                if self.last_step >= 0:
+                    self.audit.matched_late[name] = self.last_step
+
+        return on_matched
 
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace

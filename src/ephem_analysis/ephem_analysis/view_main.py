@@ -18,7 +18,8 @@ import sys
 import threading
 from pathlib import Path
 
-from ephem_core.cli import add_trial_arguments, run_main, split_ros_args
+from ephem_core.cli import (add_trial_arguments, add_world_timeout_argument, positive_seconds, run_main,
+                            split_ros_args, start_wait)
 from ephem_core.errors import ConfigError
 
 
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--port", type=int, default=8780, help="TCP port on 127.0.0.1 (default 8780; 0: any free)")
     parser.add_argument("--open", action="store_true", help="also open the page in the default browser (default: no)")
     parser.add_argument("--verbose", action="store_true", help="log every HTTP request (default: errors only)")
+    add_world_timeout_argument(parser)
     return parser
 
 
@@ -111,15 +113,19 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     store = FrameStore(meta, lambda: status_of["node"].status() if "node" in status_of else {"state": "waiting"})
     server = _make_server(store, args.port, args.verbose)
     ros_spin.init("view", ros_args)
-    node = ViewNode(spec.robot_names, model, store)
+    world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
+    node = ViewNode(spec.robot_names, model, store, spec.iterations, world_timeout)
     status_of["node"] = node
     server.start()
     _announce(server, f"live: {spec.name}, {len(spec.kinds)} robots", args.open)
     try:
-        ros_spin.spin([node])
+        ros_spin.spin([node], done=node.gave_up)
     finally:
         server.shutdown()
         server.server_close()
+    if node.gave_up():
+        print(f"view: {node.end.failure}", file=sys.stderr, flush=True)
+        return 1
     return 0
 
 
@@ -127,6 +133,7 @@ def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
     parser = build_parser()
     args = parser.parse_args(own)
+    positive_seconds(args.world_timeout, "--world-timeout")
     if args.bag is not None:
         if args.config is not None:
             parser.error("--bag replays a bag; --config is for a live trial: give one of them")

@@ -34,6 +34,7 @@ from rosgraph_msgs.msg import Clock
 from ephem_core.batch import READY
 from ephem_core.ros import convert
 from ephem_core.ros import qos
+from ephem_core.ros.graph import TrialEndWatch
 from ephem_core import topics
 from ephem_interfaces import msg as ros
 
@@ -51,8 +52,12 @@ COMMANDS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64, reliability
 
 
 class ViewNode(Node):
-    def __init__(self, robot_names: list[str], model: ViewModel, store: FrameStore):
+    def __init__(self, robot_names: list[str], model: ViewModel, store: FrameStore, iterations: int = 1,
+                 world_timeout: float | None = None):
         super().__init__(f"viewer_{os.getpid()}", start_parameter_services=False)
+        # A viewer gives up on a world that never appears (a trial ended, or started on another domain);
+        # one that has seen its trial stays, showing the last frames.
+        self.end = TrialEndWatch(self, iterations, world_timeout)
         self.names = robot_names
         self.model = model
         self.store = store
@@ -80,6 +85,10 @@ class ViewNode(Node):
             self.announced.update(int(i) for i in message.robots)
         else:
             self.stepping = True
+
+    def gave_up(self) -> bool:
+        """No world appeared within the wait: nothing will ever come to show."""
+        return self.end.failure is not None and not self.end.world_seen
 
     def robots_ready(self) -> bool:
         if self.stepping or len(self.announced & set(range(len(self.names)))) == len(self.names):

@@ -35,6 +35,23 @@ DRAIN_MAX = 60.0
 # unacknowledged) die; a recorder that already left never sends them.
 ACK_WAIT = 10.0
 SIGNAL_DRAIN = 1.0  # s: the drain after a signal that came before the trial's end
+# Seconds a process waits for the other side of its trial to appear before it gives up with one line
+# naming what it waited for: the world for robots to connect, everyone else for the world. DDS
+# discovery grows with the number of nodes (about 6 s at N = 200 and minutes at N = 1000,
+# docs/performance.md), so the bound does too.
+START_WAIT_BASE = 60.0
+START_WAIT_PER_ROBOT = 0.5
+
+
+def start_wait(robots: int) -> float:
+    """The default start-up bound, in seconds, for a trial of ``robots`` robots."""
+    return START_WAIT_BASE + START_WAIT_PER_ROBOT * robots
+
+
+def add_world_timeout_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--world-timeout", type=float, default=None, metavar="SECONDS",
+                        help=f"seconds to wait for the world of the trial to appear on the domain before giving up "
+                             f"with exit status 1 (default: {START_WAIT_BASE:g} + {START_WAIT_PER_ROBOT:g} per robot)")
 # Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed
 # part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
 # 128 + signal number for a process stopped by a signal before the trial's end.

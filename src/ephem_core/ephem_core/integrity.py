@@ -148,6 +148,11 @@ class TrialAudit:
         self.states_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, order) of its states fed
         self.chains: dict[str, set[knowledge_chain.Entry]] = {}  # robot -> its states, as the chain check keeps them
         self.finals: dict[str, tuple[int, int]] = {}  # robot -> (step, order) of its final state, when known
+        # robot -> the last /clock step the recorder had taken when its reader matched the robot's state
+        # writer, for robots matched only once the trial was under way (a recorder the robots did not wait
+        # for: ``agents`` without --wait-for-recorder). A reliable reader gets every state published after
+        # the match, in order: states missing before the first recorded one were published before it.
+        self.matched_late: dict[str, int] = {}
         self.interrupted = ""  # how the recording was stopped before the end, if it was
         self.authentication = ""  # Verdict.authentication, as the live recorder knew it
 
@@ -198,6 +203,40 @@ class TrialAudit:
 
     # -------------------------------------------------------------- verdict
 
+    def before_match(self, name: str, step: int) -> bool:
+        """Whether a state of ``name`` at ``step`` can have been published before the recorder matched it."""
+        return step <= self.matched_late.get(name, -1)
+
+    def _missing_states(self, chains: Mapping[str, list[knowledge_chain.Gap]], counts: dict[str, Any]) -> list[str]:
+        """The reasons for knowledge states not in the recording: lost in the trial, or published
+        before the recorder matched their writer (not a loss in the trial, and not a whole recording)."""
+        reasons: list[str] = []
+        unrecorded = sorted(name for name, final in self.finals.items()
+                            if final not in self.states_seen.get(name, ()))
+        early = [name for name in unrecorded if self.before_match(name, self.finals[name][0])]
+        lost = [name for name in unrecorded if name not in early]
+        for names, what, key in ((lost, "missing", "final_states_missing"),
+                                 (early, "published before the recorder matched its writer",
+                                  "final_states_before_match")):
+            if names:
+                listed = ", ".join(f"{name} (step {self.finals[name][0]})" for name in names[:LISTED])
+                reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}"
+                               f"{', ...' if len(names) > LISTED else ''}")
+                counts[key] = len(names)
+        early_gaps = {name: [g for g in found if g.missing and g.after < 0 and name in self.matched_late]
+                      for name, found in chains.items()}
+        lost_gaps = {name: [g for g in found if g not in early_gaps[name]] for name, found in chains.items()}
+        for found, what, key in ((lost_gaps, "incomplete: knowledge states missing", "state_gaps"),
+                                 (early_gaps, "incomplete: knowledge states published before the recorder matched "
+                                  "their writer", "state_gaps_before_match")):
+            finding = _chain_finding(found, True, what)
+            if finding:
+                reasons.append(finding[0])
+                counts[key] = finding[1]
+        if self.matched_late:
+            counts["matched_late"] = dict(sorted(self.matched_late.items()))
+        return reasons
+
     def gaps(self) -> list[tuple[int, int]]:
         """Missing ``/clock`` steps of 0 .. N-1 as [first, last] ranges."""
         out: list[tuple[int, int]] = []
@@ -228,18 +267,8 @@ class TrialAudit:
         if states_missing and not gaps:
             reasons.append(f"incomplete: {states_missing} of {len(expected_states)} world states missing")
             counts["states_missing"] = states_missing
-        unrecorded = sorted(name for name, final in self.finals.items()
-                            if final not in self.states_seen.get(name, ()))
-        if unrecorded:
-            listed = ", ".join(f"{name} (step {self.finals[name][0]})" for name in unrecorded[:LISTED])
-            reasons.append(f"incomplete: final knowledge state of {len(unrecorded)} robot(s) missing: {listed}"
-                           f"{', ...' if len(unrecorded) > LISTED else ''}")
-            counts["final_states_missing"] = len(unrecorded)
         chains = {name: knowledge_chain.gaps(name, self.chains[name], self.finals.get(name)) for name in self.chains}
-        finding = _chain_finding(chains, True, "incomplete: knowledge states missing")
-        if finding:
-            reasons.append(finding[0])
-            counts["state_gaps"] = finding[1]
+        reasons += self._missing_states(chains, counts)
         if self.finals:
             counts["final_states"] = {name: list(final) for name, final in sorted(self.finals.items())}
         if end_required and self.end is None and not self.interrupted:
@@ -327,6 +356,10 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
             if (name in audit.names and isinstance(final, list) and len(final) == 2
                     and all(isinstance(v, int) for v in final)):
                 audit.finals.setdefault(name, (final[0], final[1]))
+        late = recorded.counts.get("matched_late", {})
+        for name, step in (late.items() if isinstance(late, dict) else ()):
+            if name in audit.names and isinstance(step, int):
+                audit.matched_late.setdefault(name, step)
         peers = recorded.counts.get("peers_missing", {})
         for name, step in (peers.items() if isinstance(peers, dict) else ()):
             if isinstance(step, int):

@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_core.cli import (COMMAND_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
-                            positive_seconds, run_main, split_ros_args)
+from ephem_core.cli import (COMMAND_TIMEOUT, START_WAIT_BASE, START_WAIT_PER_ROBOT, add_transport_argument,
+                            add_trial_arguments, load_trial, positive_seconds, run_main, split_ros_args, start_wait)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
 from ephem_world.peers import check_peer_names
@@ -28,7 +28,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help=f"seconds to wait for a robot's command before treating it as idle (default {COMMAND_TIMEOUT:g})")
     parser.add_argument("--start-timeout", type=float, default=None,
-                        help="seconds to wait for every robot to connect (default: 60 + 0.5 per robot; "
+                        help=f"seconds to wait for every robot to connect (default: {START_WAIT_BASE:g} + "
+                             f"{START_WAIT_PER_ROBOT:g} per robot; "
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until the recorder node (named 'recorder') reads every recorded topic "
@@ -57,13 +58,13 @@ def main(argv: list[str]) -> int:
     from ephem_world.world_node import WorldNode
 
     ros_spin.init("world", ros_args)
-    start_timeout = args.start_timeout if args.start_timeout is not None else 60.0 + 0.5 * len(spec.kinds)
+    start_timeout = args.start_timeout if args.start_timeout is not None else start_wait(len(spec.kinds))
     node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
                      transport=args.transport, key=key, peers=peers)
     # A teardown hung in Fast DDS (ephem_core.ros.spin) ends the world with status 1, not never.
     ros_spin.spin([node], done=lambda: node.done, teardown_max=TEARDOWN_MAX)
     if node.failed:
-        print(f"error: {node.failed}")
+        print(f"world: {node.failed}", file=sys.stderr, flush=True)
         return 1
     return 0 if node.done else 130
 

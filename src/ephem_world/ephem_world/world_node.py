@@ -147,12 +147,12 @@ class WorldNode(Node):
                 self.get_logger().info(f"{self.n} robots connected; starting {self.spec.iterations} iterations")
                 self.begin_step(0, [0] * self.n)
             elif now - self.created > self.start_timeout:
-                self.failed = f"robots did not connect within {self.start_timeout} s ({self.transport.waiting_for()})"
+                on = f"on {graph.where(self)} within {self.start_timeout:g} s"
+                self.failed = f"robots did not connect {on} ({self.transport.waiting_for()})"
                 if self.wait_for_recorder and self.transport.ready():
-                    self.failed = f"the recorder node {graph.RECORDER!r} did not connect within {self.start_timeout} s"
+                    self.failed = f"the recorder node {graph.RECORDER!r} did not connect {on}"
                 if self.peers is not None and self.transport.ready() and self.peers.unready():
-                    self.failed = (f"lockstep peers {', '.join(self.peers.unready())} did not connect within "
-                                   f"{self.start_timeout} s")
+                    self.failed = f"lockstep peers {', '.join(self.peers.unready())} did not connect {on}"
                 self.get_logger().error(self.failed)
                 self.done = True
             return

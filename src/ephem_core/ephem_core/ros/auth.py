@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
@@ -71,7 +72,8 @@ class SignedPublisher:
 def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
                          qos_profile: QoSProfile, key: bytes | None, refuse: Callable[[str], None],
                          max_size: int | None = None, shared: bool = False,
-                         read: Callable[[Any], Any] | None = None) -> Subscription:
+                         read: Callable[[Any], Any] | None = None,
+                         event_callbacks: SubscriptionEventCallbacks | None = None) -> Subscription:
     """Subscribe to raw bytes: size, code (with a key), then deserialise and hand ``callback`` the message.
 
     ``refuse(reason)`` gets every refusal, before anything is deserialised.
@@ -105,7 +107,7 @@ def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callab
         callback(message)
 
     subscription = node.create_subscription(msg_type, topic, on_raw_shared if shared else on_raw, qos_profile,
-                                            raw=True)
+                                            raw=True, event_callbacks=event_callbacks)
     names["topic"] = subscription.topic_name.encode()
     readers["reader"] = read_once.reader(key, names["topic"], msg_type, max_size, read)
     return subscription

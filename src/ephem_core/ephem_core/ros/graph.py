@@ -9,21 +9,31 @@ topic with a publisher of an unexpected name is a perturbed trial.
 from __future__ import annotations
 
 import os
+import time
+from typing import Any
 
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.timer import Timer
 from std_msgs.msg import String
 
 from ephem_core import topics
+from ephem_core.domain_ids import domain_id_from_env
 from ephem_core.integrity import parse_trial_end
 from ephem_core.ros import qos
 
 RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
 WORLD = "world"  # the world's node name (ephem_world.world_node)
 UNKNOWN = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint whose node is not discovered yet
+# Seconds a world may be gone from the graph, without its end heard, before a process says so: the
+# world waits for its readers' acknowledgement of the end before it leaves (ACK_WAIT), so a reader
+# that saw it leave without the end will not hear it; the grace only covers the order in which the
+# unmatch and the last sample are handed to the callbacks.
+WORLD_GONE_GRACE = 3.0
+WORLD_CHECK_PERIOD = 0.25  # s between two looks at the world's deadline (steady clock)
 # A node parameter override: no ~/get_type_description service (2 endpoints per
 # node, for tools meeting an unknown type; ephem's types ship with ephem).
 NO_TYPE_DESCRIPTION_SERVICE = Parameter("start_type_description_service", value=False)
@@ -78,23 +88,66 @@ class SubscribedGate:
         return True
 
 
+def where(node: Node) -> str:
+    """The node's domain (and namespace, if not the root): what a start-up failure names."""
+    namespace = node.get_namespace()
+    return f"domain {domain_id_from_env()}" + (f" (namespace {namespace})" if namespace != "/" else "")
+
+
 class TrialEndWatch:
     """Subscribes one node to the world's end-of-trial announcement (``topics.STATUS``).
 
     ``ended`` is set when the node named ``world`` (and no one else is
     publishing there) announced the end of a trial of ``iterations`` steps;
     a foreign announcement is counted in ``refused`` and ignored.
+
+    With ``world_timeout`` (seconds) the watch also bounds the wait for the
+    world, by the matches of its status writer (DDS's own graph events):
+    ``failure`` says why this process should give up, once no world
+    appeared within ``world_timeout``, or the world left without the end.
     """
 
-    def __init__(self, node: Node, iterations: int):
+    def __init__(self, node: Node, iterations: int, world_timeout: float | None = None):
         self.node = node
         self.iterations = iterations
         self.ended: dict[str, int] | None = None
         self.refused = 0
         self.received: String | None = None
         self.retry: Timer | None = None
-        node.create_subscription(String, topics.STATUS, self.on_status, qos.LATCHED)
+        self.failure: str | None = None
+        self.world_timeout = world_timeout
+        self.world_seen = False
+        self.world_publishers = 0
+        self.changed = time.monotonic()  # when the world's writers last came or went (or the watch began)
+        self.subscription = node.create_subscription(
+            String, topics.STATUS, self.on_status, qos.LATCHED,
+            event_callbacks=SubscriptionEventCallbacks(matched=self.on_matched))
+        self.deadline_timer: Timer | None = None
+        if world_timeout is not None:
+            self.deadline_timer = node.create_timer(WORLD_CHECK_PERIOD, self.check_world,
+                                                    clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def on_matched(self, status: Any) -> None:  # rmw_matched_status_t (rclpy's pybind type, untyped)
+        if status.current_count > 0 and not self.world_seen:
+            self.node.get_logger().info(f"found the world on {where(self.node)}")
+        self.world_publishers = status.current_count
+        self.world_seen = self.world_seen or status.current_count > 0
+        self.changed = time.monotonic()
+
+    def check_world(self) -> None:
+        """Give up on a world that never came, or that left without announcing the end."""
+        if self.ended is not None or self.failure is not None:
+            if self.deadline_timer is not None:
+                self.node.destroy_timer(self.deadline_timer)
+                self.deadline_timer = None
+            return
+        if self.world_publishers > 0 or self.world_timeout is None:
+            return
+        waited = time.monotonic() - self.changed
+        if not self.world_seen and waited > self.world_timeout:
+            self.failure = f"no world on {where(self.node)} after {self.world_timeout:g} s"
+        elif self.world_seen and waited > WORLD_GONE_GRACE:
+            self.failure = f"the world on {where(self.node)} left without announcing the end of the trial"
     def on_status(self, message: String) -> None:
         self.received = message
         self.decide()
