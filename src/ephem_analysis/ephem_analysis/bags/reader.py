@@ -40,6 +40,7 @@ from ephem_core.errors import BagError
 from ephem_core.integrity import TrialAudit, Verdict, merge
 from ephem_core.messages import DELIVERY, KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
+from ephem_analysis.bags.digest import TopicDigests
 from ephem_analysis.bags.provenance import decode_custom_data
 from ephem_analysis.bags.recovery import is_unfinished
 from ephem_analysis.bags.types import CLOCK_TYPE, TYPE_DATACLASSES, dt_ns_of, from_ros
@@ -176,11 +177,13 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
     world = spec.get("world") if isinstance(spec.get("world"), dict) else {}
     audit = TrialAudit(iterations, [f"robot_{i}" for i in range(len(kinds))], int(world.get("state_period", 100)))
     count = 0
+    digests = TopicDigests()  # checked against what the writer stored (bags.digest)
     try:
         with AnyReader([path]) as reader:
             wanted = [c for c in reader.connections if c.msgtype in _METRIC_TYPES]
             for connection, _timestamp, raw in reader.messages(connections=wanted):
                 count += 1
+                digests.add(connection.topic, raw)
                 if connection.msgtype == CLOCK_TYPE:
                     audit.clock(from_ros(CLOCK_TYPE, reader.deserialize(raw, CLOCK_TYPE), dt_ns))
                     continue
@@ -232,7 +235,27 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         audit.refuse_foreign(reason, count)
     if metrics.refused:
         verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
+    edited = edited_topics(info, digests)
+    if edited:  # whatever the messages now say, they are not what was recorded
+        complete = False
+        verdict = Verdict(False, True, [f"edited: the bytes of {len(edited)} topic(s) differ from what was recorded: "
+                                        + "; ".join(edited)] + verdict.reasons, verdict.counts, verdict.authentication)
     return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, stopped, verdict)
+
+
+def edited_topics(info: dict[str, Any], digests: TopicDigests) -> list[str]:
+    """The topics whose bytes no longer match the digests the writer stored (none stored: not checked,
+    a bag recovered from a killed writer, or one older than the digests)."""
+    recorded = info.get("digests")
+    if recorded is None:
+        return []
+    try:
+        stored = json.loads(recorded)
+    except (TypeError, ValueError):
+        return ["ephem.digests (unreadable)"]
+    if not isinstance(stored, dict):
+        return ["ephem.digests (unreadable)"]
+    return digests.changed_topics(stored)
 
 
 def stopped_by_condition(spec: dict[str, Any], steps: int, messages: list[Any]) -> bool:

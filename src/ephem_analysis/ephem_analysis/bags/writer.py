@@ -58,12 +58,14 @@ import yaml
 
 from ephem_core.errors import BagError
 
+from ephem_analysis.bags.digest import TopicDigests, with_chunk_crcs
 from ephem_analysis.bags.provenance import custom_data_for
 from ephem_analysis.bags.types import CLOCK_TYPE, clock_cdr, dt_ns_of, to_ros, typestore
 
 __all__ = ["PARTIAL_FILE", "BagWriter", "storage_plugin"]
 
 PARTIAL_FILE = "ephem_partial.yaml"
+ROS_DISTRO = "jazzy"  # the distro ephem's bags are for (metadata.yaml's ros_distro)
 
 def storage_plugin(storage: str) -> Any:
     from rosbags.rosbag2 import StoragePlugin
@@ -126,6 +128,7 @@ class BagWriter:
         self._local = threading.local()  # .depth > 0 while this thread is inside write()
         self._close_requested = False
         self._closing_data: dict[str, str] = {}  # custom_data written when the bag is finalised
+        self._digests = TopicDigests()  # what each topic's bytes are: ephem.digests, checked by the reader
         self._closed = False
         self._failed = False
         plugin = storage_plugin(storage)
@@ -137,6 +140,8 @@ class BagWriter:
             for key, value in self.custom_data.items():
                 self._writer.set_custom_data(key, value)
             self._writer.open()
+            if hasattr(self._writer.storage, "close_chunk"):  # mcap: every chunk with its CRC
+                with_chunk_crcs(self._writer.storage)
         except WriterError as error:
             raise BagError(f"{self.path}: cannot create bag ({error})") from None
         except OSError as error:
@@ -242,6 +247,7 @@ class BagWriter:
                 f"{self.path}: write failed ({_describe(error)}); the bag holds what was flushed "
                 f"before step {step}, recover it with `analyze --recover {self.path}`"
             ) from None
+        self._digests.add(topic, data)
         self.message_count += 1
         self.last_step = max(self.last_step, step)
 
@@ -318,6 +324,7 @@ class BagWriter:
             self._closed = True  # a second signal during close returns at once
             self._writer.set_custom_data("ephem.last_step", str(self.last_step))
             self._writer.set_custom_data("ephem.closed", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+            self._writer.set_custom_data("ephem.digests", self._digests.to_json())
             for key, value in self._closing_data.items():
                 self._writer.set_custom_data(key, value)
             try:
@@ -329,10 +336,24 @@ class BagWriter:
                     f"{self.path}: cannot finalise bag ({_describe(error)}); "
                     f"recover with `analyze --recover {self.path}`"
                 ) from None
+            self._name_the_distro()
             try:
                 (self.path / PARTIAL_FILE).unlink(missing_ok=True)
             except OSError:
                 pass  # harmless: metadata.yaml exists, readers ignore the file
+
+    def _name_the_distro(self) -> None:
+        """``ros_distro: jazzy`` in metadata.yaml, as rosbag2 on Jazzy writes it (rosbags writes its own
+        name there, and has no option for it); the copy inside the storage file keeps rosbags'."""
+        meta = self.path / "metadata.yaml"
+        try:
+            text = meta.read_text(encoding="utf-8")
+            tmp = meta.with_suffix(".yaml.tmp")  # replaced in one step, as rosbags writes it
+            tmp.write_text(text.replace("\n  ros_distro: rosbags\n", f"\n  ros_distro: {ROS_DISTRO}\n"),
+                           encoding="utf-8")
+            tmp.replace(meta)
+        except OSError:
+            pass  # harmless: the bag is whole, its metadata names rosbags as the distro
 
     def _fail(self) -> None:
         self._failed = True
