@@ -53,7 +53,6 @@ def main(argv: list[str]) -> int:
         print(f"record: no {trial_key.KEY_ENV}: recording unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
-    from ephem_core.ros.graph import where
     from ephem_analysis.bags import BagWriter
     from ephem_analysis.record_node import RecordNode
 
@@ -69,10 +68,7 @@ def main(argv: list[str]) -> int:
                 node.audit.finals = dict(node.finals)
             if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
                 node.audit.iterations = node.end.ended["finished"]
-            if node.end.ended is None and signalled:
-                node.audit.interrupted = f"the recorder was stopped by signal {signalled} before the end"
-            elif node.end.failure is not None:
-                node.audit.interrupted = node.end.failure
+            node.audit.interrupted = interruption(node, signalled)
             verdict = node.audit.verdict(end_required=True)
             writer.set_closing_data("ephem.integrity", json.dumps(verdict.to_dict(), sort_keys=True))
             done.update(verdict=verdict, signalled=signalled)
@@ -96,7 +92,22 @@ def main(argv: list[str]) -> int:
             finish(0)
     if node.failed is not None:
         raise node.failed
-    verdict, signalled = done["verdict"], done["signalled"]
+    return exit_status(node, done["verdict"], done["signalled"])
+
+
+def interruption(node, signalled: int) -> str:
+    """Why the recording stopped before the end of the trial ("" if it did not)."""
+    if node.end.ended is not None:
+        return ""
+    if signalled:
+        return f"the recorder was stopped by signal {signalled} before the end"
+    return node.end.failure or ""
+
+
+def exit_status(node, verdict, signalled: int) -> int:
+    """The recorder's exit status (the module doc), with the line that says why when it gave up."""
+    from ephem_core.ros.graph import where
+
     if node.end.ended is None:
         if signalled:
             return 128 + signalled

@@ -339,6 +339,13 @@ def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]], missing: boo
             {name: len(found) for name, found in by_robot.items()})
 
 
+def _merge_robot_steps(audit: TrialAudit, recorded: object, into: dict[str, int]) -> None:
+    """A recorded ``{robot: step}`` count (as read back from JSON: checked) joined into the audit's."""
+    for name, step in (recorded.items() if isinstance(recorded, dict) else ()):
+        if name in audit.names and isinstance(step, int):
+            into.setdefault(name, step)
+
+
 def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
     """The reader's verdict: its audit of the messages, plus what only the live recorder saw.
 
@@ -356,10 +363,7 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
             if (name in audit.names and isinstance(final, list) and len(final) == 2
                     and all(isinstance(v, int) for v in final)):
                 audit.finals.setdefault(name, (final[0], final[1]))
-        late = recorded.counts.get("matched_late", {})
-        for name, step in (late.items() if isinstance(late, dict) else ()):
-            if name in audit.names and isinstance(step, int):
-                audit.matched_late.setdefault(name, step)
+        _merge_robot_steps(audit, recorded.counts.get("matched_late", {}), audit.matched_late)
         peers = recorded.counts.get("peers_missing", {})
         for name, step in (peers.items() if isinstance(peers, dict) else ()):
             if isinstance(step, int):

@@ -235,12 +235,18 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         audit.refuse_foreign(reason, count)
     if metrics.refused:
         verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
-    edited = edited_topics(info, digests)
-    if edited:  # whatever the messages now say, they are not what was recorded
-        complete = False
-        verdict = Verdict(False, True, [f"edited: the bytes of {len(edited)} topic(s) differ from what was recorded: "
-                                        + "; ".join(edited)] + verdict.reasons, verdict.counts, verdict.authentication)
+    verdict = marked_if_edited(verdict, edited_topics(info, digests))
+    complete = complete and verdict.complete
     return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, stopped, verdict)
+
+
+def marked_if_edited(verdict: Verdict, edited: list[str]) -> Verdict:
+    """``verdict``, not complete and perturbed if topics were ``edited``: whatever their messages now
+    say, they are not what was recorded."""
+    if not edited:
+        return verdict
+    reason = f"edited: the bytes of {len(edited)} topic(s) differ from what was recorded: " + "; ".join(edited)
+    return Verdict(False, True, [reason, *verdict.reasons], verdict.counts, verdict.authentication)
 
 
 def edited_topics(info: dict[str, Any], digests: TopicDigests) -> list[str]:
