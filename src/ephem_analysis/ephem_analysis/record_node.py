@@ -73,6 +73,7 @@ class RecordNode(Node):
         self.first_step = 2**62  # the first /clock step this recorder took
         self.end = graph.TrialEndWatch(self, self.iterations, world_timeout)
         self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
+        self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit)
         self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE, response_limit)
@@ -118,22 +119,25 @@ class RecordNode(Node):
         """After the end: the last step's /clock and each robot's final (latched) state recorded.
 
         The drain goes on until then (DRAIN_MAX at most): a quiet wire is not proof of
-        an empty one while a reliable writer is repairing a lost sample.
+        an empty one while a reliable writer is repairing a lost sample. What a writer that has
+        left the graph still owes will never come: it is not waited for.
         """
         if self.end.ended is None:
             return True  # stopped by a signal: nothing more is due
         steps = min(self.iterations, int(self.end.ended.get("finished", self.iterations)))
         # A reliable writer delivers in order: with its last step in, every step that can still
         # come has come (a late recorder's first steps never will; they make the bag incomplete).
-        if self.last_step < steps - 1:
+        # A world that has left owes nothing more (it waited for this recorder's acknowledgements).
+        if self.last_step < steps - 1 and self.end.world_publishers > 0:
             return False
-        # Each robot's final state, if it can still come: not a robot declared missing (dead), and
-        # not a state published before this recorder's first step or its match of the robot's writer
-        # (a late recorder never gets it).
-        missing = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
-        return all(final in self.audit.states_seen.get(name, ()) for name, final in self.finals.items()
-                   if name not in missing and final[0] >= self.first_step
-                   and not self.audit.before_match(name, final[0]))
+        # Each robot's final state, while its writer is still matched (an agents process waits for
+        # this recorder's acknowledgements before it leaves, so what it owes comes first): not a
+        # robot declared missing (dead), and not a state published before this recorder's first
+        # step or its match of the robot's writer (a late recorder never gets it).
+        dead = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
+        return all(self.state_writers.get(name, 0) == 0 for name, final in self.finals.items()
+                   if name not in dead and final[0] >= self.first_step and not self.audit.before_match(name, final[0])
+                   and final not in self.audit.states_seen.get(name, ()))
 
     def latest_of(self, name: str):
         def callback(message) -> None:
@@ -170,6 +174,7 @@ class RecordNode(Node):
         """The first match of robot ``name``'s state writer: once the trial is under way, a late match
         (the audit names the states published before it, ``TrialAudit.matched_late``)."""
         def on_matched(status) -> None:
+            self.state_writers[name] = status.current_count
             if status.current_count > 0 and name not in self.writers_matched:
                 self.writers_matched.add(name)
                 if self.last_step >= 0:

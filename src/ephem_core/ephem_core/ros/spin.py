@@ -25,11 +25,6 @@ from ephem_core.cli import DRAIN_IDLE, DRAIN_MAX, SIGNAL_DRAIN
 
 from ephem_core.ros import fastdds_profile, timeline  # noqa: F401  (timeline: with EPHEM_TIMELINE, every process samples its CPU)
 
-# Quiet seconds the drain still waits for what ``settled()`` expects: a few of Fast DDS's
-# 3 s heartbeat periods, for a lost sample's repair; what never comes (a dead or late
-# writer's) then costs this much, not DRAIN_MAX.
-SETTLE_IDLE = 5.0
-
 # Seconds of events the executor runs in C++ between two looks at ``done()`` and the stop flag. One
 # spin_once per event cost a Python round (the call, ``ok()``, ``done()``) for every message: at
 # N = 50 about 70 deliveries per step in an agents process. The end of a trial or a signal is seen
@@ -67,10 +62,12 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     write error): spinning goes on until nothing new has arrived for
     ``drain_idle`` seconds (at most ``drain_max``), so a recorder stopped
     right after the trial still takes the messages already on the wire.
-    Until ``settled()`` (e.g. a recorder holding every step it expects) a
-    quiet wire does not end the drain either: a sample lost on a reliable
-    stream is repaired only at the writer's next heartbeat (seconds), and
-    holds back every later sample of its writer meanwhile.
+    Until ``settled()`` a quiet wire does not end the drain either (at most
+    ``drain_max``): a sample lost on a reliable stream is repaired only at
+    the writer's next heartbeat (seconds), and holds back every later sample
+    of its writer meanwhile. ``settled()`` says when nothing more is owed
+    (a recorder: every step and final state it expects is in, or the writer
+    that owes it has left the graph), not a guess at how long a repair takes.
     Destroys the nodes and shuts rclpy down before returning; first it calls
     ``before_teardown(signal number)``, where what must not be lost (a bag)
     is finished: destroying a node can hang in Fast DDS (below).
@@ -95,8 +92,7 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
             deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
             seen, quiet_since = activity(), time.monotonic()
             while ok() and time.monotonic() < deadline and (
-                    time.monotonic() - quiet_since < drain_idle
-                    or (not stop["signal"] and time.monotonic() - quiet_since < SETTLE_IDLE and not settled())):
+                    time.monotonic() - quiet_since < drain_idle or (not stop["signal"] and not settled())):
                 executor.spin_once(timeout_sec=0.05)
                 if activity() != seen:
                     seen, quiet_since = activity(), time.monotonic()
