@@ -378,10 +378,10 @@ class AgentNode(Node):
         for its own topics before it announces the end).
         """
         for publisher in (self.pub_state, self.pub_latest, self.pub_query, self.pub_response):
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return
-            publisher.wait_for_all_acked(Duration(seconds=left))
+            left = max(0.0, deadline - time.monotonic())  # past the deadline: a look, no wait
+            if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{publisher.topic_name}: not acknowledged by every reader at the end "
+                                          f"of the trial; what they lack is lost with this process")
 
     def destroy_node(self) -> None:
         self.brain.close()
