@@ -59,7 +59,7 @@ def test_an_unknown_parameter_is_refused(module):
                           "brain.memory_duraton:=5"], capture_output=True, text=True, timeout=60,
                          env=dict(os.environ), stdin=subprocess.DEVNULL)
     assert out.returncode == 2, out.stderr
-    assert out.stderr.startswith("error: ") and "memory_duraton" in out.stderr and "memory_duration" in out.stderr
+    assert out.stderr.startswith(f"{module.split('.')[1].removesuffix('_main')}: ") and "memory_duraton" in out.stderr and "memory_duration" in out.stderr
     assert "Traceback" not in out.stderr
 
 

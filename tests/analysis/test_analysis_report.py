@@ -145,7 +145,7 @@ def test_reference_data_gives_the_briefs_figures():
     assert {t.n_robots for t in nl} == {40} and set(np.unique(nl[0].knowledge_pct)) == {25.0}
 
 
-def _fake_condition(name, duration, size, knowledge, targets, sharing=True, trials=4):
+def _fake_condition(name, duration, size, knowledge, targets, sharing=True, trials=5):
     from ephem_analysis.aggregate import Condition
     from ephem_analysis.bags import TrialResult
 
@@ -183,4 +183,18 @@ def test_finding_rules_on_synthetic_conditions():
     found = finding_baseline(world)
     assert found.verdict == "supported" and "gap" in found.rule
     assert finding_baseline({"T1K": rising["T1K"]}).verdict == "not tested"
+
+
+def test_below_the_trials_a_rule_needs_the_verdict_says_so():
+    from ephem_analysis.report import finding_baseline, finding_duration, finding_size
+
+    rising = {n: _fake_condition(n, d, 4, k, g, trials=2) for n, d, k, g in
+              (("T1K", 1000, 30, 40), ("T20K", 20000, 70, 80))}
+    found = finding_duration(rising)
+    assert found.verdict == "not enough trials (n = 2; this rule needs ≥ 5)"
+    assert "T1K 2" in found.sentence and "not supported" not in found.sentence.lower()
+    sizes = {n: _fake_condition(n, 20000, s, 50, 60, trials=t) for n, s, t in (("M1", 1, 5), ("M2", 2, 3), ("M4", 4, 5))}
+    assert finding_size(sizes).verdict == "not enough trials (n = 3; this rule needs ≥ 5)"
+    world = {"BL": _fake_condition("BL", 20000, 4, 100, 90, trials=2), "T1K": rising["T1K"]}
+    assert finding_baseline(world).verdict.startswith("not enough trials (n = 2;")
 

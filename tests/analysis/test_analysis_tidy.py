@@ -52,7 +52,7 @@ def test_steps_table_has_every_trial_and_iteration(analysed):
 def test_trials_table_matches_the_per_trial_csvs(analysed):
     trials = pd.read_parquet(analysed / "trials.parquet")
     assert len(trials) == len(CONDITIONS) * TRIALS
-    assert list(trials.columns)[:3] == KEY_COLUMNS and set(TRIAL_FIGURES) <= set(trials.columns)
+    assert list(trials.columns)[:4] == KEY_COLUMNS and set(TRIAL_FIGURES) <= set(trials.columns)
     assert trials["complete"].all() and (trials["steps"] == 300).all()
     assert sorted(trials["bag"]) == sorted(f"{c}/{c}_trial{t:02d}" for c in CONDITIONS for t in range(TRIALS))
     steps = pd.read_parquet(analysed / "steps.parquet")

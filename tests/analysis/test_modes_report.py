@@ -7,7 +7,7 @@ from pathlib import Path
 from ephem_analysis.metrics import COLUMNS
 
 
-def _condition(name, mode, knowledge, targets, per_trial_messages, duration=None, size=None, trials=4,
+def _condition(name, mode, knowledge, targets, per_trial_messages, duration=None, size=None, trials=5,
                learned=("learned_direct",), kinds="I" * 9 + "M"):
     from ephem_analysis.aggregate import Condition
     from ephem_analysis.bags import TrialResult
@@ -58,17 +58,33 @@ def test_groups_table_and_findings(tmp_path):
     assert "### 1. Acting on an answer without keeping it (qra)" in report
     finding = report.split("### 3.")[1].split("### 4.")[0]
     assert "**Holds** (1 of 1 groups)" in finding  # eu: more knowledge, fewer messages per subtree
-    assert "mean_knowledge +10.00 ± 0.00 (paired, n=4/4; holds)" in finding
+    assert "mean_knowledge +10.00 ± 0.00 (paired, n=5/5; holds)" in finding
     memory = report.split("### 7.")[1].split("###")[0]
     # Same seeds: paired by seed; the synthetic trials differ by a constant, so the CI is 0 wide.
-    assert "qru: unlimited minus T5K, size 4 = +5.0 ± 0.0 Knowledge% (paired, n=4/4; holds)" in memory
-    # The synthetic qra trials 1..3 rise above innate (their wobble): the rule catches it.
+    assert "qru: unlimited minus T5K, size 4 = +5.0 ± 0.0 Knowledge% (paired, n=5/5; holds)" in memory
+    # The synthetic qra trials 1..4 rise above innate (their wobble): the rule catches it.
     assert "**Does not hold** in qra_U." in report
     flat = {"none_U": conditions["none_U"], "qra_U": _condition("qra_U", "qra", 10, 30, 100, trials=1,
                                                                 learned=("borrowed",))}
     assert "**Holds** in every qra trial." in write_modes_report(tmp_path / "flat", flat).read_text()
     for name in ("knowledge.png", "targets.png", "learning.png", "modes_table.csv"):
         assert (tmp_path / "modes" / name).stat().st_size > 0
+
+
+def test_below_the_trials_a_rule_needs_no_mode_comparison_holds_or_fails(tmp_path):
+    from ephem_analysis.modes_report import write_modes_report
+
+    few = {c.name: c for c in (_condition("qru_U", "qru", 40, 50, 100, trials=2),
+                               _condition("eu_U", "eu", 60, 55, 100, trials=2,
+                                          learned=("learned_direct", "learned_passive")),
+                               _condition("qru_T5K", "qru", 30, 45, 100, duration=5000, size=4, trials=2))}
+    report = write_modes_report(tmp_path / "modes", few).read_text()
+    eu = report.split("### 3.")[1].split("### 4.")[0]
+    assert "**Not enough trials (n = 2; this rule needs ≥ 5)** (1 group(s) compared)." in eu
+    memory = report.split("### 7.")[1].split("###")[0]
+    assert "n=2/2; not enough trials (n = 2; this rule needs ≥ 5))" in memory
+    findings = report.split("## Findings")[1].split("### qra")[0]
+    assert "does not hold" not in findings.lower() and "**holds**" not in findings.lower()
 
 
 def test_a_run_with_one_mode_gets_no_modes_report():

@@ -87,7 +87,7 @@ def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
                           str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=60,
                          env={**os.environ, **env}, stdin=subprocess.DEVNULL)
     assert out.returncode == 2, out.stderr
-    assert out.stderr.startswith("error: ") and needle in out.stderr and "Traceback" not in out.stderr
+    assert out.stderr.startswith("swarm: ") and needle in out.stderr and "Traceback" not in out.stderr
     assert not (tmp_path / "out").exists()
 
 

@@ -28,7 +28,7 @@ CONFIGS = {
     "unknown_section": ("robots: 3", "unknown section 'robots'"),
 }
 ENTRY_POINTS = ("swarm", "world", "agents", "record", "sweep")
-PREFIX = {"swarm": "error:", "world": "error:", "agents": "error:", "record": "error:",
+PREFIX = {"swarm": "swarm:", "world": "world:", "agents": "agents:", "record": "record:",
           "sweep": "sweep:", "analyze": "analyze:"}
 # record needs no world package (packages are layered: ephem_analysis does not
 # import ephem_world), so it cannot check the world's geometry: it waits for a
@@ -189,11 +189,11 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
                            capture_output=True, text=True, timeout=100)
     text = swarm.stdout + swarm.stderr
     assert swarm.returncode != 0 and "Traceback" not in text, text
-    errors = [line for line in text.splitlines() if line.startswith("error:")]
+    errors = [line for line in text.splitlines() if line.startswith("swarm:")]
     assert len(errors) == 1 and "recorder exited with 2" in errors[0], text
     log = (out / "recorder.log").read_text()
     assert "Traceback" not in log and "Error occurred" not in log, log
-    recorder_errors = [line for line in log.splitlines() if line.startswith("error:")]
+    recorder_errors = [line for line in log.splitlines() if line.startswith("record:")]
     assert len(recorder_errors) == 1 and "disk full" in recorder_errors[0], log
     # What was recorded before is intact.
     assert read_bag(first).rows == rows

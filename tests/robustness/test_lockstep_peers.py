@@ -59,7 +59,7 @@ def test_a_world_whose_peer_never_comes_does_not_start(ros_domain, processes):
     world = start(processes, module("ephem_world.world_main", *trial_args(THREE, "in_range", 50),
                                     "--start-timeout", "5", "--lockstep-peer", "nobody"))
     out = world.finish("world", 60, codes=(1,))
-    assert "error: lockstep peers nobody did not connect within 5.0 s" in out, out
+    assert "world: lockstep peers nobody did not connect within 5.0 s" in out, out
     stop(agents, "agents", codes=(0, 1, 130))
 
 
@@ -71,4 +71,5 @@ def test_bad_peer_names_fail_with_one_clear_line():
                                   capture_output=True, text=True, timeout=60)
             assert done.returncode == 2, (program, done.stdout, done.stderr)
             lines = done.stderr.strip().splitlines()
-            assert len(lines) == 1 and lines[0].startswith("error: --lockstep-peer") and message in lines[0], lines
+            prefix = {"ephem_world.world_main": "world", "ephem_bringup.swarm": "swarm"}[program]
+            assert len(lines) == 1 and lines[0].startswith(f"{prefix}: --lockstep-peer") and message in lines[0], lines

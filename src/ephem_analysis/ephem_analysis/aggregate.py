@@ -7,6 +7,7 @@ import math
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,7 @@ import numpy as np
 from ephem_analysis.bags import TrialResult
 from ephem_analysis.discover import Failure
 from ephem_analysis.metrics import COLUMNS
+from ephem_analysis.runs import fingerprint
 from ephem_analysis.stats import mean_ci
 from ephem_analysis.study import condition_sort_key
 
@@ -95,8 +97,11 @@ class Condition:
     figures: list[TrialFigures] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
     series: dict[str, list[list[float]]] = field(default_factory=dict)  # column -> per iteration, trial values
+    source: str = ""  # the trials' condition in their experiment file (default: ``name``)
+    label: str = ""  # the run's label in a multi-run analysis
 
     def __post_init__(self) -> None:
+        self.source = self.source or self.name
         self.figures = [trial_figures(t) for t in self.trials]
         by_iteration: dict[int, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
         end = max((int(t.rows[-1]["iteration"]) for t in self.trials if t.rows), default=0)
@@ -176,49 +181,103 @@ def identical_settings(conditions: Sequence[Condition]) -> dict[str, str]:
 
 
 def group_conditions(results: Sequence[TrialResult], include_perturbed: bool = False,
+                     labels: Mapping[Path, str] | None = None, order: Sequence[str] = (),
                      ) -> tuple[dict[str, Condition], list[Failure], list[str]]:
     """Conditions of the clean, distinct trials; duplicates fail, incomplete and perturbed trials are noted.
+
+    Bags are told apart by their run's label, condition and configuration
+    fingerprint (:func:`~ephem_analysis.runs.fingerprint`, seed included): the
+    same three twice is the same trial, kept once. The trials of one condition
+    and label that share a configuration but their seed form one group; a
+    condition holding several such groups (other ``--set`` values, another
+    run) names each ``<condition>@<label>`` (``#k`` if a label has several).
+    ``order`` lists conditions first (the experiment files' order).
 
     A perturbed trial (complete, but robots missing, barrier timeouts, foreign
     messages, ...: :class:`~ephem_core.integrity.Verdict`) is left out of the
     statistics too, unless ``include_perturbed``; incomplete ones always are.
     """
-    seen: dict[tuple[str, int], TrialResult] = {}
+    labels = labels or {}
+    seen: dict[tuple[str, str, str], TrialResult] = {}
     failures: list[Failure] = []
     notes: list[str] = []
-    grouped: dict[str, list[TrialResult]] = defaultdict(list)
+    grouped: dict[tuple[str, str, str], list[TrialResult]] = defaultdict(list)
     for result in results:
-        key = (result.condition, result.trial)
+        label = labels.get(result.path, "")
+        key = (label, result.condition, fingerprint(result.spec))
         if key in seen:
-            failures.append(Failure(result.path, f"{result.path}: duplicate of {seen[key].path} "
-                                                 f"(condition {key[0]}, trial {key[1]}): skipped"))
+            failures.append(Failure(result.path, f"{result.path}: duplicate of {seen[key].path} (condition "
+                                                 f"{result.condition}, the same configuration {key[2]}): skipped"))
             continue
         seen[key] = result
-        why = "; ".join(result.verdict.reasons)
-        if result.verdict.authentication == "unauthenticated":
-            why += "; unauthenticated (recorded without a trial key: docs/robustness.md)"
-        if not result.complete:
-            notes.append(f"{result.path}: incomplete ({result.steps} of {result.spec.get('iterations')} steps held "
-                         f"from step 0; {why}): its per-trial CSV is written, it is left out of the condition "
-                         "statistics")
-            continue
-        if not result.clean:
-            if not include_perturbed:
-                notes.append(f"{result.path}: perturbed ({why}): its per-trial CSV is written, it is left out of "
-                             "the condition statistics (--include-perturbed keeps it)")
-                continue
-            notes.append(f"{result.path}: perturbed ({why}): INCLUDED in the statistics (--include-perturbed)")
-        grouped[result.condition].append(result)
-    ordered = sorted(grouped.items(), key=lambda kv: condition_sort_key(kv[0]))
-    conditions = {name: Condition(name, trials) for name, trials in ordered}
+        if _statistics_note(result, include_perturbed, notes):
+            grouped[(label, result.condition, fingerprint(result.spec, without=("seed", "iterations")))].append(result)
+    names = _group_names(list(grouped), notes)
+    position = {c: i for i, c in enumerate(condition_order_of(order, {k[1] for k in grouped}))}
+    label_rank = {label: i for i, label in enumerate(dict.fromkeys(labels.values()))}
+    ordered = sorted(grouped, key=lambda k: (position[k[1]], label_rank.get(k[0], 0), names[k]))
+    conditions = {names[k]: Condition(names[k], grouped[k], source=k[1], label=k[0]) for k in ordered}
     for name, condition in conditions.items():
-        lengths = {int(t.spec.get("iterations", 0)) for t in condition.trials}
-        if len(lengths) > 1:
-            notes.append(f"condition {name} mixes trials of different lengths ({sorted(lengths)} iterations)")
-        stopped = [t for t in condition.trials if t.stopped_early]
-        if stopped:
-            percent = stopped[0].spec.get("stop_at_delivered")
-            notes.append(f"condition {name}: {len(stopped)} of {len(condition.trials)} trials stopped early "
-                         f"({percent:g} % of the targets delivered, after "
-                         f"{', '.join(str(t.steps) for t in stopped)} iterations); their curves hold their last value")
+        _length_notes(name, condition, notes)
     return conditions, failures, notes
+
+
+def condition_order_of(order: Sequence[str], names: set[str]) -> list[str]:
+    """``names`` in ``order`` first, then in the study's order and by name (numbers as numbers)."""
+    first = [c for c in dict.fromkeys(order) if c in names]
+    return first + sorted(names - set(first), key=condition_sort_key)
+
+
+def _statistics_note(result: TrialResult, include_perturbed: bool, notes: list[str]) -> bool:
+    """True if the trial enters the statistics; else (and for an included perturbed one) a note says why."""
+    why = "; ".join(result.verdict.reasons)
+    if result.verdict.authentication == "unauthenticated":
+        why += "; unauthenticated (recorded without a trial key: docs/robustness.md)"
+    if not result.complete:
+        notes.append(f"{result.path}: incomplete ({result.steps} of {result.spec.get('iterations')} steps held "
+                     f"from step 0; {why}): its per-trial CSV is written, it is left out of the condition "
+                     "statistics")
+        return False
+    if not result.clean:
+        if not include_perturbed:
+            notes.append(f"{result.path}: perturbed ({why}): its per-trial CSV is written, it is left out of "
+                         "the condition statistics (--include-perturbed keeps it)")
+            return False
+        notes.append(f"{result.path}: perturbed ({why}): INCLUDED in the statistics (--include-perturbed)")
+    return True
+
+
+def _group_names(keys: Sequence[tuple[str, str, str]], notes: list[str]) -> dict[tuple[str, str, str], str]:
+    """Each (label, condition, configuration) group's name: the condition's, unless it has several groups."""
+    names: dict[tuple[str, str, str], str] = {}
+    by_condition: dict[str, list[tuple[str, str, str]]] = defaultdict(list)
+    for key in keys:
+        by_condition[key[1]].append(key)
+    for condition, group in by_condition.items():
+        if len(group) == 1:
+            names[group[0]] = condition
+            continue
+        per_label: dict[str, int] = defaultdict(int)
+        for label, _, _ in group:
+            per_label[label] += 1
+        counters: dict[str, int] = defaultdict(int)
+        for key in group:
+            label = key[0]
+            counters[label] += 1
+            name = f"{condition}@{label}" if label else condition
+            names[key] = name if per_label[label] == 1 else f"{name}#{counters[label]}"
+        notes.append(f"condition {condition} holds trials of {len(group)} configurations (other settings or "
+                     f"runs): analysed apart as {', '.join(names[k] for k in group)}")
+    return names
+
+
+def _length_notes(name: str, condition: Condition, notes: list[str]) -> None:
+    lengths = {int(t.spec.get("iterations", 0)) for t in condition.trials}
+    if len(lengths) > 1:
+        notes.append(f"condition {name} mixes trials of different lengths ({sorted(lengths)} iterations)")
+    stopped = [t for t in condition.trials if t.stopped_early]
+    if stopped:
+        percent = stopped[0].spec.get("stop_at_delivered")
+        notes.append(f"condition {name}: {len(stopped)} of {len(condition.trials)} trials stopped early "
+                     f"({percent:g} % of the targets delivered, after "
+                     f"{', '.join(str(t.steps) for t in stopped)} iterations); their curves hold their last value")

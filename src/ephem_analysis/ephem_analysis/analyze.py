@@ -54,19 +54,19 @@ says so). Outputs in ``OUT_DIR``:
 
 from __future__ import annotations
 
-import sys
-import time
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ephem_core.errors import BagError
+from ephem_core.progress import stderr_progress
 
-from ephem_analysis.aggregate import Condition, group_conditions
+from ephem_analysis.aggregate import Condition, condition_order_of, group_conditions
 from ephem_analysis.bags import TrialResult
 from ephem_analysis.discover import Failure, find_bags, read_bags
 from ephem_analysis.modes_report import modes_compared, write_modes_report
 from ephem_analysis.reference_format import write_reference_format
+from ephem_analysis.runs import Run, read_run, unique_labels
 from ephem_analysis.report import Finding, finding_baseline, finding_duration, finding_size, write_plots, write_report
 from ephem_analysis.tables import write_condition_csv, write_summary_csv, write_trial_csv
 from ephem_analysis.tidy import write_tidy
@@ -82,48 +82,78 @@ class Analysis:
     notes: list[str]
     conditions: dict[str, Condition]
     findings: list[Finding]
+    reports: list[Path]  # the report to read first (the learning modes' for a modes study), then the others
+
+    @property
+    def report(self) -> Path:
+        return self.reports[0]
 
 
-def _stderr_progress(label: str) -> Callable[[int, int], None]:
-    state = {"last": 0.0}
-
-    def report(done: int, total: int) -> None:
-        now = time.monotonic()
-        if done == total or now - state["last"] >= 2.0:
-            state["last"] = now
-            print(f"[analyze] {label} {done}/{total}", file=sys.stderr, flush=True)
-
-    return report
-
-
-def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: int = 1,
+def analyze_run(run_dir: str | Path | Sequence[str | Path], out_dir: str | Path | None = None, jobs: int = 1,
                 quiet: bool = False, include_perturbed: bool = False) -> Analysis:
-    """Analyse every bag below ``run_dir`` and write the outputs to ``out_dir`` (see the module doc).
+    """Analyse every bag below ``run_dir`` (one folder, or several runs) into ``out_dir`` (see the module doc).
 
-    Raises :class:`BagError` only when no bag at all can be analysed.
+    Several run folders make one set of tables, keyed by condition, trial,
+    seed, label and every parameter that differs anywhere in the set; they
+    need ``out_dir``. Raises :class:`BagError` only when no bag at all can be
+    analysed (or the folders are unusable).
     """
-    run_dir = Path(run_dir)
-    out = Path(out_dir) if out_dir is not None else run_dir / "analysis"
-    if not run_dir.is_dir():
-        raise BagError(f"{run_dir}: no such run folder")
+    run_dirs = [Path(run_dir)] if isinstance(run_dir, (str, Path)) else [Path(r) for r in run_dir]
+    if not run_dirs:
+        raise BagError("give at least one run folder")
+    if len(run_dirs) > 1 and out_dir is None:
+        raise BagError(f"{len(run_dirs)} run folders: give --out OUT_DIR for their common analysis")
+    out = Path(out_dir) if out_dir is not None else run_dirs[0] / "analysis"
+    for folder in run_dirs:
+        if not folder.is_dir():
+            raise BagError(f"{folder}: no such run folder")
     try:  # before reading anything: an unusable output folder is a user error, said at once
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise BagError(f"{out}: cannot create the output folder ({error.strerror or error})") from None
-    bags = find_bags(run_dir, exclude=[out])
+    runs = unique_labels([read_run(folder) for folder in run_dirs])
+    bags, labels = _bags_of(runs, out)
     if not bags:
-        raise BagError(f"{run_dir}: no bags found (looked for folders with metadata.yaml, .mcap or .db3)")
-    results, failures = read_bags(bags, jobs, None if quiet else _stderr_progress("bags read"))
-    conditions, duplicates, notes = group_conditions(results, include_perturbed)
+        raise BagError(f"{', '.join(str(r) for r in run_dirs)}: no bags found (looked for folders with "
+                       "metadata.yaml, .mcap or .db3)")
+    results, failures = read_bags(bags, jobs, None if quiet else stderr_progress("analyze", "bags read"))
+    order = [c for run in runs for c in run.conditions]
+    conditions, duplicates, notes = group_conditions(results, include_perturbed, labels, order)
     failures = failures + duplicates
     if not results:
-        raise BagError(f"{run_dir}: none of the {len(bags)} bag(s) could be read:\n  "
+        raise BagError(f"{', '.join(str(r) for r in run_dirs)}: none of the {len(bags)} bag(s) could be read:\n  "
                        + "\n  ".join(f.message for f in failures))
     duplicate_paths = {f.path for f in duplicates}
-    distinct = [r for r in results if r.path not in duplicate_paths]
+    position = {c: i for i, c in enumerate(condition_order_of(order, {r.condition for r in results}))}
+    rank = {run.label: i for i, run in enumerate(runs)}
+    distinct = sorted((r for r in results if r.path not in duplicate_paths),
+                      key=lambda r: (position[r.condition], rank[labels[r.path]], r.trial, str(r.path)))
+    several = len(runs) > 1
     for result in distinct:
-        write_trial_csv(out / "trials" / result.condition / f"{result.name}.csv", result)
-    write_tidy(out, distinct, run_dir)
+        folder = out / "trials" / labels[result.path] if several else out / "trials"
+        write_trial_csv(folder / result.condition / f"{result.name}.csv", result)
+    write_tidy(out, distinct, run_dirs[0] if not several else None, labels, order)
+    return _write_outputs(out, runs, conditions, results, failures, notes)
+
+
+def _bags_of(runs: Sequence[Run], out: Path) -> tuple[list[Path], dict[Path, str]]:
+    """Every bag of the runs (a bag reached twice, e.g. a run given twice, once) and its run's label."""
+    bags: list[Path] = []
+    labels: dict[Path, str] = {}
+    seen: set[Path] = set()
+    for run in runs:
+        for bag in find_bags(run.path, exclude=[out]):
+            if bag.resolve() in seen:
+                continue
+            seen.add(bag.resolve())
+            bags.append(bag)
+            labels[bag] = run.label
+    return bags, labels
+
+
+def _write_outputs(out: Path, runs: Sequence[Run], conditions: dict[str, Condition], results: list[TrialResult],
+                   failures: list[Failure], notes: list[str]) -> Analysis:
+    """Per-condition tables, plots, the findings and the reports."""
     for condition in conditions.values():
         write_condition_csv(out / "conditions" / f"{condition.name}.csv", condition)
         write_reference_format(out / "reference_format", condition)
@@ -133,10 +163,13 @@ def analyze_run(run_dir: str | Path, out_dir: str | Path | None = None, jobs: in
         write_summary_csv(out / "summary.csv", conditions)
         plots = write_plots(out, conditions)
         findings = [finding_duration(conditions), finding_size(conditions), finding_baseline(conditions)]
-    write_report(out / "report.md", run_dir, conditions, results, failures, notes, plots, findings)
-    if conditions and modes_compared(conditions):  # several learning modes: their own report (modes/)
+    modes = bool(conditions) and modes_compared(conditions)
+    if modes:  # several learning modes: their own report (modes/), linked from report.md
         write_modes_report(out / "modes", conditions)
-    return Analysis(out, results, failures, notes, conditions, findings)
+    write_report(out / "report.md", runs, conditions, results, failures, notes, plots, findings,
+                 ["modes/report.md"] if modes else [])
+    reports = [out / "modes" / "report.md", out / "report.md"] if modes else [out / "report.md"]
+    return Analysis(out, results, failures, notes, conditions, findings, reports)
 
 
 if __name__ == "__main__":  # `python -m ephem_analysis.analyze` is the command line too

@@ -3,6 +3,7 @@
 Usage::
 
     analyze RUN_DIR [--out OUT_DIR] [--jobs N]     # default OUT_DIR: RUN_DIR/analysis
+    analyze RUN1 RUN2 ... --out OUT_DIR            # several runs in one set of tables
     analyze --recover BAG [BAG ...]                # make bags of killed writers readable
     analyze --movie OUT.gif BAG                    # the trial as an animated GIF (MP4 with ffmpeg)
 
@@ -38,9 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
         "2 nothing to analyse or bad arguments, 3 no clean trial left for the statistics (every trial "
         "incomplete or perturbed; each is named with why).",
     )
-    parser.add_argument("run_dir", nargs="?", type=Path, help="folder holding the bags (searched recursively)")
+    parser.add_argument("run_dirs", nargs="*", type=Path, metavar="RUN_DIR",
+                        help="folder holding the bags (searched recursively); several run folders make one set of "
+                        "tables keyed by condition, trial, seed, label (sweep --label, else the folder's name) and "
+                        "every parameter that differs anywhere in them, and need --out")
     parser.add_argument("--out", type=Path, default=None, metavar="OUT_DIR",
-                        help="output folder (default: RUN_DIR/analysis)")
+                        help="output folder (default: RUN_DIR/analysis with one run folder)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N", help="bags read in parallel (default 1)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr (default: progress shown)")
     parser.add_argument("--include-perturbed", action="store_true",
@@ -97,14 +101,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 print(f"{bag}: already complete, left as it is")
         return status
-    if args.run_dir is None:
+    if not args.run_dirs:
         parser.error("RUN_DIR is required (or --recover BAG)")
     if args.movie is not None:
+        if len(args.run_dirs) > 1:
+            parser.error("--movie renders one bag: give one RUN_DIR")
+        args.run_dir = args.run_dirs[0]
         return movie_main(args)
+    if len(args.run_dirs) > 1 and args.out is None:
+        parser.error(f"{len(args.run_dirs)} run folders: give --out OUT_DIR for their common analysis")
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
     try:
-        analysis = analyze_run(args.run_dir, args.out, jobs=args.jobs, quiet=args.quiet,
+        runs = args.run_dirs if len(args.run_dirs) > 1 else args.run_dirs[0]
+        analysis = analyze_run(runs, args.out, jobs=args.jobs, quiet=args.quiet,
                                include_perturbed=args.include_perturbed)
     except BagError as error:
         print(f"analyze: {error}", file=sys.stderr)
@@ -114,10 +124,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     for note in analysis.notes:
         print(f"analyze: note: {note}", file=sys.stderr)
     if not args.quiet:
+        others = ", ".join(str(r) for r in analysis.reports[1:])
         print(f"[analyze] {len(analysis.results)} bag(s) analysed, {len(analysis.failures)} failed; "
-              f"report: {analysis.out_dir / 'report.md'}", file=sys.stderr)
+              f"report: {analysis.report}" + (f" (and {others})" if others else ""), file=sys.stderr)
         for finding in analysis.findings:
-            print(f"[analyze] finding {finding.number}: {finding.verdict}", file=sys.stderr)
+            if finding.verdict != "not tested":
+                print(f"[analyze] finding {finding.number}: {finding.verdict}", file=sys.stderr)
     if analysis.results and not analysis.conditions:
         print(f"analyze: no clean trial left for the statistics ({len(analysis.results)} read, every one "
               "incomplete or perturbed: see the notes above)", file=sys.stderr)
@@ -129,7 +141,7 @@ def entry_point() -> None:
     """Console script ``analyze``."""
     from ephem_core.cli import run_main
 
-    run_main(main)
+    run_main(main, prog="analyze")
 
 
 if __name__ == "__main__":

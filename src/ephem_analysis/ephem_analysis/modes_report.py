@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ephem_analysis.aggregate import Condition
-from ephem_analysis.stats import mean_ci, welch
+from ephem_analysis.stats import mean_ci, not_enough, welch
 
 __all__ = ["EFFICIENCY", "MODE_ORDER", "learning_mode", "modes_compared", "write_modes_report"]
 
@@ -210,9 +210,19 @@ def _difference(group: Group, comparison: Comparison) -> tuple[list[str], bool] 
         diff, half, method = difference(a, b, figure)
         passed = math.isfinite(diff) and math.isfinite(half) and sign * diff > half
         ok = ok and passed
+        too_few = not_enough(min(len(a.trials), len(b.trials)))
         parts.append(f"{figure} {diff:+.2f} ± {half:.2f} ({method}, n={len(a.trials)}/{len(b.trials)}; "
-                     + ("holds)" if passed else "does not hold)"))
+                     + (f"{too_few})" if too_few else "holds)" if passed else "does not hold)"))
     return parts, ok
+
+
+def group_verdict(groups: Sequence[Group], held: Sequence[bool], modes: Sequence[str]) -> str:
+    """holds / partly holds / does not hold, or not enough trials when a group compared has too few."""
+    n = min(len(g.by_mode[m].trials) for g in groups for m in modes if m in g.by_mode)
+    too_few = not_enough(n)
+    if too_few:
+        return too_few
+    return "holds" if all(held) else ("partly holds" if any(held) else "does not hold")
 
 
 def findings(groups: Sequence[Group]) -> list[str]:
@@ -227,8 +237,10 @@ def findings(groups: Sequence[Group]) -> list[str]:
             lines += ["Not tested: no group has both modes.", ""]
             continue
         held = [ok for _, (_, ok) in results]
-        verdict = "holds" if all(held) else ("partly holds" if any(held) else "does not hold")
-        lines.append(f"**{verdict.capitalize()}** ({sum(held)} of {len(held)} groups).")
+        verdict = group_verdict([g for g, _ in results], held, (comparison.better, comparison.worse))
+        counted = f"{sum(held)} of {len(held)} groups" if verdict.startswith(("holds", "partly", "does")) \
+            else f"{len(held)} group(s) compared"
+        lines.append(f"**{verdict[0].upper() + verdict[1:]}** ({counted}).")
         lines.append("")
         lines += [f"- {g.title}: " + "; ".join(parts) for g, (parts, _) in results]
         lines.append("")
@@ -259,9 +271,10 @@ def memory_findings(groups: Sequence[Group]) -> list[str]:
                 diff, half, method = difference(u, c, "mean_knowledge")
                 expected_zero = mode in ("none", "qra")
                 ok = (diff == 0.0) if expected_zero else (math.isfinite(half) and diff > half)
+                too_few = None if expected_zero else not_enough(min(len(u.trials), len(c.trials)))
                 lines.append(f"- {comp}, {mode}: unlimited minus {memory} = {diff:+.1f} ± {half:.1f} "
                              f"Knowledge% ({method}, n={len(u.trials)}/{len(c.trials)}; "
-                             f"{'holds' if ok else 'does not hold'})")
+                             f"{too_few or ('holds' if ok else 'does not hold')})")
     if not tested:
         lines.append("Not tested: no composition has both memory settings.")
     return lines + [""]

@@ -16,7 +16,18 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from scipy import stats as scipy_stats
 
-__all__ = ["mean_ci", "spearman", "t_quantile", "welch"]
+__all__ = ["MIN_TRIALS", "mean_ci", "not_enough", "spearman", "t_quantile", "welch"]
+
+# The fewest trials per condition a report's rule is judged on. Below it the
+# 95 % t interval of a mean is at least t(0.975, 3) = 3.18 standard errors
+# wide, and a rank correlation over so few trials swings with one of them:
+# the verdict would say more about the trial count than about the model.
+MIN_TRIALS = 5
+
+
+def not_enough(n: int, needed: int = MIN_TRIALS) -> str | None:
+    """The verdict when a rule has too few trials: ``not enough trials (n = 2; this rule needs ≥ 5)``."""
+    return f"not enough trials (n = {n}; this rule needs ≥ {needed})" if n < needed else None
 
 
 @functools.lru_cache(maxsize=256)

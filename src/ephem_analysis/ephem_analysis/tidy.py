@@ -1,12 +1,18 @@
 """Tidy tables of a run: one row per trial and sampled iteration (``steps``), one row per trial (``trials``).
 
-Both carry the same keys: ``condition``, ``trial``, ``seed`` and the
-parameters that differ between the run's conditions (dotted keys of the
+Both carry the same keys: ``condition``, ``trial``, ``seed``, ``label`` (the
+run's: ``sweep --label``, else its folder's name) and every parameter that
+differs anywhere in the set of runs analysed together (dotted keys of the
 trial's settings, e.g. ``brain.memory_duration``; the robot kinds as
-``robots_<kind>`` counts), so every trial of a run loads into pandas at once::
+``robots_<kind>`` counts), so every trial of one or several runs loads into
+pandas at once::
 
     import pandas as pd
     steps = pd.read_parquet("runs/x/analysis/steps.parquet")
+
+``condition`` and ``label`` are ordered categoricals: conditions in their
+experiment file's order (T1K before T10K), labels in the order the runs were
+given, so ``groupby`` and plots keep that order.
 
 ``steps`` columns after the keys: ``iteration``, ``time_s`` (iteration x the
 trial's ``world.dt``), ``targets`` and ``targets_<colour>`` (delivered),
@@ -31,7 +37,7 @@ from typing import Any
 
 from ephem_core.messages import COLOUR_LETTERS
 
-from ephem_analysis.aggregate import settings_of, trial_figures
+from ephem_analysis.aggregate import condition_order_of, settings_of, trial_figures
 from ephem_analysis.bags import TrialResult, dt_ns_of
 from ephem_analysis.metrics import COLUMNS
 from ephem_analysis.modes_report import EFFICIENCY
@@ -39,7 +45,7 @@ from ephem_analysis.modes_report import EFFICIENCY
 __all__ = ["KEY_COLUMNS", "STEP_COLUMNS", "TRIAL_FIGURES", "differing_parameters", "steps_frame", "trials_frame",
            "write_tidy"]
 
-KEY_COLUMNS = ["condition", "trial", "seed"]
+KEY_COLUMNS = ["condition", "trial", "seed", "label"]
 
 # steps column <- metrics column
 _NAMED = {
@@ -84,8 +90,22 @@ def _uniform(frame: Any, parameters: Sequence[str]) -> Any:
     return frame
 
 
-def _keys(result: TrialResult, parameters: Sequence[str], settings: Mapping[str, Any]) -> dict[str, Any]:
-    row: dict[str, Any] = {"condition": result.condition, "trial": result.trial, "seed": result.spec.get("seed")}
+def _ordered(frame: Any, labels: Mapping[Path, str] | None, order: Sequence[str] | None) -> Any:
+    """``condition`` and ``label`` as ordered categoricals (experiment order; the runs' order)."""
+    import pandas as pd
+
+    conditions = condition_order_of(order or (), set(frame["condition"]))
+    frame["condition"] = pd.Categorical(frame["condition"], categories=conditions, ordered=True)
+    runs = list(dict.fromkeys((labels or {}).values())) or sorted(set(frame["label"]))
+    runs += sorted(set(frame["label"]) - set(runs))
+    frame["label"] = pd.Categorical(frame["label"], categories=runs, ordered=True)
+    return frame
+
+
+def _keys(result: TrialResult, parameters: Sequence[str], settings: Mapping[str, Any],
+          labels: Mapping[Path, str] | None = None) -> dict[str, Any]:
+    row: dict[str, Any] = {"condition": result.condition, "trial": result.trial, "seed": result.spec.get("seed"),
+                           "label": (labels or {}).get(result.path, "")}
     for key in parameters:
         value = settings.get(key)
         if key.startswith("robots_") and value is None:
@@ -94,14 +114,15 @@ def _keys(result: TrialResult, parameters: Sequence[str], settings: Mapping[str,
     return row
 
 
-def steps_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None) -> Any:
-    """The ``steps`` table (a pandas DataFrame) of the trials."""
+def steps_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None,
+                labels: Mapping[Path, str] | None = None, order: Sequence[str] | None = None) -> Any:
+    """The ``steps`` table (a pandas DataFrame) of the trials; ``labels``: bag path -> its run's label."""
     import pandas as pd
 
     parameters = differing_parameters(results) if parameters is None else list(parameters)
     records = []
     for result in results:
-        keys = _keys(result, parameters, settings_of(result.spec))
+        keys = _keys(result, parameters, settings_of(result.spec), labels)
         dt = dt_ns_of(result.spec) / 1e9
         for row in result.rows:
             record = dict(keys)
@@ -110,8 +131,8 @@ def steps_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None
             for source, column in _RENAMED.items():
                 record[column] = row[source]
             records.append(record)
-    return _uniform(pd.DataFrame.from_records(records, columns=[*KEY_COLUMNS, *parameters, *STEP_COLUMNS]),
-                    parameters)
+    frame = pd.DataFrame.from_records(records, columns=[*KEY_COLUMNS, *parameters, *STEP_COLUMNS])
+    return _ordered(_uniform(frame, parameters), labels, order)
 
 
 def _relative(path: Path, run_dir: Path | None) -> str:
@@ -124,7 +145,8 @@ def _relative(path: Path, run_dir: Path | None) -> str:
 
 
 def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | None = None,
-                 run_dir: Path | None = None) -> Any:
+                 run_dir: Path | None = None, labels: Mapping[Path, str] | None = None,
+                 order: Sequence[str] | None = None) -> Any:
     """The ``trials`` table (a pandas DataFrame): one row per trial, the report's per-trial figures.
 
     ``bag`` is the bag's folder relative to ``run_dir`` when below it (so two
@@ -137,7 +159,7 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
     for result in results:
         figures = trial_figures(result)
         dt = dt_ns_of(result.spec) / 1e9
-        record = _keys(result, parameters, settings_of(result.spec))
+        record = _keys(result, parameters, settings_of(result.spec), labels)
         record.update({
             "bag": _relative(result.path, run_dir),
             "complete": bool(result.complete),
@@ -164,15 +186,20 @@ def trials_frame(results: Sequence[TrialResult], parameters: Sequence[str] | Non
         })
         records.append(record)
     columns = [*KEY_COLUMNS, *parameters, "bag", "complete", "steps", *TRIAL_FIGURES]
-    return _uniform(pd.DataFrame.from_records(records, columns=columns), parameters)
+    return _ordered(_uniform(pd.DataFrame.from_records(records, columns=columns), parameters), labels, order)
 
 
-def write_tidy(out: Path, results: Sequence[TrialResult], run_dir: Path | None = None) -> list[Path]:
-    """Write ``steps`` and ``trials`` as ``.parquet`` and ``.csv`` into ``out``; the paths written."""
+def write_tidy(out: Path, results: Sequence[TrialResult], run_dir: Path | None = None,
+               labels: Mapping[Path, str] | None = None, order: Sequence[str] | None = None) -> list[Path]:
+    """Write ``steps`` and ``trials`` as ``.parquet`` and ``.csv`` into ``out``; the paths written.
+
+    ``labels`` maps each bag's path to its run's label; ``order`` lists the
+    conditions in their experiment files' order.
+    """
     parameters = differing_parameters(results)
     written = []
-    for name, frame in (("steps", steps_frame(results, parameters)),
-                        ("trials", trials_frame(results, parameters, run_dir))):
+    for name, frame in (("steps", steps_frame(results, parameters, labels, order)),
+                        ("trials", trials_frame(results, parameters, run_dir, labels, order))):
         frame.to_parquet(out / f"{name}.parquet", index=False)
         frame.to_csv(out / f"{name}.csv", index=False)
         written += [out / f"{name}.parquet", out / f"{name}.csv"]

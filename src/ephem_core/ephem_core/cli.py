@@ -172,12 +172,20 @@ def _params_file_overrides(path: str) -> list[str]:
     return texts
 
 
-def run_main(main: Callable[[list[str]], int], argv: list[str] | None = None) -> None:
-    """Run a CLI main; an ephem user error prints one line and exits 2, no traceback."""
+def program_name(prog: str | None = None) -> str:
+    """The entry point's name, which starts its error lines: ``world``, ``sweep``, ..."""
+    if prog:
+        return prog
+    name = Path(sys.argv[0]).stem.removesuffix("_main") if sys.argv and sys.argv[0] else ""  # python -m x.world_main
+    return name if name and name not in ("__main__", "-c") else "ephem"
+
+
+def run_main(main: Callable[[list[str]], int], argv: list[str] | None = None, prog: str | None = None) -> None:
+    """Run a CLI main; an ephem user error prints one ``PROG: ...`` line and exits 2, no traceback."""
     try:
         code = main(sys.argv[1:] if argv is None else argv)
     except EphemError as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"{program_name(prog)}: {error}", file=sys.stderr)
         code = 2
     except KeyboardInterrupt:
         code = 130

@@ -63,7 +63,7 @@ def main(argv: list[str]) -> int:
     # A teardown hung in Fast DDS (ephem_core.ros.spin) ends the world with status 1, not never.
     ros_spin.spin([node], done=lambda: node.done, teardown_max=TEARDOWN_MAX)
     if node.failed:
-        print(f"error: {node.failed}")
+        print(f"world: {node.failed}")
         return 1
     return 0 if node.done else 130
 

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from ephem_analysis.aggregate import Condition
-from ephem_analysis.stats import mean_ci, spearman, welch
+from ephem_analysis.stats import MIN_TRIALS, mean_ci, not_enough, spearman, welch
 from ephem_analysis.study import DURATION_CONDITIONS, SIZE_CONDITIONS
 
 __all__ = ["TABLE_HEADER", "Finding", "table_row", "finding_baseline", "finding_duration", "finding_size"]
@@ -18,7 +18,7 @@ class Finding:
     number: int
     claim: str
     rule: str
-    verdict: str  # supported / partly supported / not supported / not tested
+    verdict: str  # supported / partly supported / not supported / not tested / not enough trials (n = ...)
     sentence: str
     table: list[list[str]]
     header: list[str]
@@ -64,6 +64,18 @@ def _significant(diff: float, half: float) -> bool:
     return math.isfinite(diff) and math.isfinite(half) and abs(diff) > half
 
 
+def _too_few(number: int, claim: str, rule: str, group: Sequence[Condition], rows: list[list[str]],
+             header: list[str]) -> Finding | None:
+    """The finding's verdict when a condition it compares has fewer trials than its rule needs."""
+    n = min(len(c.trials) for c in group)
+    verdict = not_enough(n)
+    if verdict is None:
+        return None
+    short = ", ".join(f"{c.name} {len(c.trials)}" for c in group if len(c.trials) < MIN_TRIALS)
+    return Finding(number, claim, rule, verdict, f"Trials per condition: {short}; run more trials (sweep --trials "
+                   f"{MIN_TRIALS} resumes the run and adds them) to judge finding {number}.", rows, header)
+
+
 def _verdict(passed: Sequence[bool]) -> str:
     if all(passed):
         return "supported"
@@ -85,6 +97,9 @@ def finding_duration(conditions: dict[str, Condition]) -> Finding:
         return Finding(1, claim, rule, "not tested",
                        f"It needs at least two of {', '.join(DURATION_CONDITIONS)}, the run has "
                        f"{', '.join(c.name for c in group) or 'none'}.", rows, header)
+    too_few = _too_few(1, claim, rule, group, rows, header)
+    if too_few is not None:
+        return too_few
     passed, details = [], []
     for figure, label in (("final_knowledge", "final Knowledge%"), ("mean_targets", "mean targets")):
         x = [c.spec["brain"]["memory_duration"] for c in group for _ in c.figures]
@@ -121,6 +136,9 @@ def finding_size(conditions: dict[str, Condition]) -> Finding:
         return Finding(2, claim, rule, "not tested",
                        f"It needs M1, M2 and at least one of M3, M4; the run has "
                        f"{', '.join(sorted(names)) or 'none'}.", rows, header)
+    too_few = _too_few(2, claim, rule, group, rows, header)
+    if too_few is not None:
+        return too_few
     m1 = conditions["M1"]
     rest = [c for c in group if c.name != "M1"]
     passed, details = [], []
@@ -173,6 +191,9 @@ def finding_baseline(conditions: dict[str, Condition]) -> Finding:
     if bl is None or not sharing:
         return Finding(3, claim, rule, "not tested",
                        "It needs BL and at least one sharing condition.", rows, header)
+    too_few = _too_few(3, claim, rule, [bl, *sharing, *([nl] if nl else [])], rows, header)
+    if too_few is not None:
+        return too_few
     passed, details = [], []
     for c in sharing:
         rises = [f.final_knowledge - f.initial_knowledge for f in c.figures]

@@ -10,6 +10,7 @@ from pathlib import Path
 from ephem_core.cli import EXIT_NOT_CLEAN, add_set_argument
 from ephem_core.errors import ConfigError, EphemError
 
+from ephem_bringup.sweep.grid import parse_seeds
 from ephem_bringup.sweep.jobs import DOMAIN_BASE, MAX_DOMAIN, Backend, Storage
 from ephem_bringup.sweep.layout import ANALYSIS_DIR, SweepError
 from ephem_bringup.sweep.run import run_sweep
@@ -29,6 +30,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="run folder, created if missing (required)")
     parser.add_argument("--conditions", metavar="A,B", help="comma-separated conditions (default: all)")
     parser.add_argument("--trials", type=int, metavar="N", help="trials per condition (default: the config's)")
+    parser.add_argument("--seeds", metavar="S", help="the trials' seeds, a list or a range: 1,2,5 or 1-10 or 1-3,7; "
+                        "seed = trial.base_seed + trial, so seed s is trial s - base_seed (default: --trials' "
+                        "seeds, base_seed on)")
+    parser.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
+                        help="cross every condition with these values of a parameter (a --set key), e.g. "
+                        "--grid brain.comm_range=1.0,2.0; repeatable (every combination); conditions are named "
+                        "from their values (T1K_comm_range-1p0) and written to RUN_DIR/grid/<experiment>.yaml "
+                        "(default: no grid)")
+    parser.add_argument("--label", metavar="NAME",
+                        help="the run's name in a multi-run analysis (analyze RUN1 RUN2 ...), kept in "
+                        "RUN_DIR/sweep.yaml (default: the run folder's name)")
     parser.add_argument("--iterations", type=int, metavar="N", help="iterations per trial (default: the config's)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
                         help="trials run in parallel on this machine, and bags read in parallel by the analysis "
@@ -65,6 +77,8 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[st
         parser.error("--trials must be >= 1")
     if args.iterations is not None and args.iterations < 1:
         parser.error("--iterations must be >= 1")
+    if args.label is not None and not args.label.strip():
+        parser.error("--label: give a name")
     if not args.conditions:
         return None
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
@@ -79,9 +93,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     conditions = _check(parser, args)
     try:
         command = " ".join(["sweep", *(sys.argv[1:] if argv is None else argv)])
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else None
         outcomes = run_sweep(args.experiment, args.out, conditions, args.trials, args.iterations, args.jobs,
                              args.backend, args.storage, command=command, domain_base=args.domain_base,
-                             dask=args.dask, overrides=args.overrides)
+                             dask=args.dask, overrides=args.overrides, grid=args.grid, seeds=seeds,
+                             label=args.label)
     except KeyboardInterrupt:
         print("\n[sweep] interrupted; finished trials are kept, rerun the same command to resume",
               file=sys.stderr)
@@ -115,7 +131,8 @@ def analyse(run_dir: Path, jobs: int) -> int:
         return 1
     for failure in analysis.failures:
         print(f"sweep: analysis: FAILED {failure.message}", file=sys.stderr)
-    print(f"[sweep] report: {analysis.out_dir / 'report.md'}", file=sys.stderr)
+    others = ", ".join(str(r) for r in analysis.reports[1:])
+    print(f"[sweep] report: {analysis.report}" + (f" (and {others})" if others else ""), file=sys.stderr)
     if analysis.failures:
         return 1
     # A trial that ran but is not clean (incomplete, perturbed) is left out of
@@ -131,4 +148,4 @@ def entry_point() -> None:
     """Console script ``sweep``."""
     from ephem_core.cli import run_main
 
-    run_main(main)
+    run_main(main, prog="sweep")

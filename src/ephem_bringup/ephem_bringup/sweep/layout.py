@@ -133,9 +133,29 @@ def lock_run_dir(run_dir: Path) -> IO[str]:
     return handle
 
 
+def check_manifest(run_dir: Path, experiment_path: Path) -> None:
+    """SweepError if RUN_DIR holds the sweep of another experiment file (its ``sweep.yaml`` says which)."""
+    manifest = run_dir / MANIFEST_FILE
+    if not manifest.is_file():
+        return
+    try:
+        stored = yaml.safe_load(manifest.read_text(encoding="utf-8")) or {}
+    except (OSError, yaml.YAMLError) as error:
+        raise SweepError(f"{manifest}: unreadable ({error}); move it away or use another --out") from None
+    before = stored.get("experiment") if isinstance(stored, dict) else None
+    now = str(experiment_path.resolve())
+    if before is not None and before != now:
+        raise SweepError(f"{run_dir} holds a sweep of {before} ({manifest}), not of {now}: use another --out")
+
+
 def write_manifest(run_dir: Path, experiment_path: Path, specs: Sequence[TrialSpec], backend: str,
-                   storage: str, command: str | None, runner: str) -> None:
-    """``RUN_DIR/sweep.yaml``: how the run was made (its last invocation)."""
+                   storage: str, command: str | None, runner: str, run: dict[str, Any] | None = None) -> None:
+    """``RUN_DIR/sweep.yaml``: how the run was made (its last invocation).
+
+    ``run`` adds what names and shapes the run: its ``label``, the ``--set``
+    ``overrides``, the ``grid`` and the crossed experiment file (``grid_file``),
+    which the analysis reports.
+    """
     conditions: dict[str, dict[str, int]] = {}
     for s in specs:
         entry = conditions.setdefault(s.condition, {"trials": 0, "iterations": s.iterations})
@@ -146,6 +166,7 @@ def write_manifest(run_dir: Path, experiment_path: Path, specs: Sequence[TrialSp
         "backend": backend,
         "storage": storage,
         "runner": runner,
+        **(run or {}),
         "conditions": conditions,
         "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

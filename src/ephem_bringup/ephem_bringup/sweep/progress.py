@@ -6,12 +6,9 @@ import sys
 import time
 from typing import Any
 
+from ephem_core.progress import clock as _clock
+
 from ephem_bringup.sweep.jobs import TrialOutcome
-
-
-def _clock(seconds: float) -> str:
-    seconds = max(0, int(seconds))
-    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
 
 
 def trial_line(outcome: TrialOutcome) -> str:

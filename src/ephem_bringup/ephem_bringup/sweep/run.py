@@ -6,10 +6,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ephem_core.config import load_experiment
+from ephem_core.config import Experiment, TrialSpec, load_experiment
+from ephem_core.errors import ConfigError
 
 from ephem_bringup.sweep.jobs import DOMAIN_BASE, Backend, Storage, TrialJob, TrialOutcome, plan_jobs
-from ephem_bringup.sweep.layout import SweepError, is_finished, lock_run_dir, tidy_partials, write_manifest
+from ephem_bringup.sweep.grid import Grid, parse_grid
+from ephem_bringup.sweep.layout import (SweepError, check_manifest, is_finished, lock_run_dir, tidy_partials,
+                                        write_manifest)
 from ephem_bringup.sweep.local_pool import run_pool, run_serial
 from ephem_bringup.sweep.progress import Progress
 
@@ -28,16 +31,27 @@ def run_sweep(
     domain_base: int = DOMAIN_BASE,
     dask: str | None = None,
     overrides: Sequence[str] = (),
+    grid: Sequence[str] = (),
+    seeds: Sequence[int] | None = None,
+    label: str | None = None,
 ) -> list[TrialOutcome]:
     """Run every unfinished trial; returns the outcomes of the trials run (not of those skipped).
 
     ``dask`` is a scheduler address (``tcp://host:8786``) or ``local:N``;
     without it the trials run here, ``jobs`` at a time. ``overrides`` are
-    ``--set KEY=VALUE`` texts (ephem_core.config.overrides), given to every trial.
+    ``--set KEY=VALUE`` texts (ephem_core.config.overrides), given to every trial;
+    ``grid`` the ``--grid KEY=V1,V2`` texts (:mod:`~ephem_bringup.sweep.grid`),
+    ``seeds`` the seeds to run (instead of ``trials``), ``label`` the run's
+    name in a multi-run analysis (kept in ``sweep.yaml``).
     """
     backend, storage = Backend(backend), Storage(storage)
-    experiment = load_experiment(experiment_path, overrides)
-    specs = experiment.all_specs(conditions, trials, iterations)
+    crossed = Grid.build(experiment_path, parse_grid(grid), overrides) if grid else None
+    if crossed is None:
+        experiment = load_experiment(experiment_path, overrides)
+    else:
+        experiment = crossed.load(Path(experiment_path).stem, overrides)
+        conditions = crossed.select(conditions) if conditions else None
+    specs = _specs(experiment, conditions, trials, iterations, seeds)
     target = None
     if dask is not None:
         from ephem_bringup.sweep.dask_runner import DaskTarget
@@ -50,10 +64,14 @@ def run_sweep(
     run_dir = run_dir.resolve()
     lock = lock_run_dir(run_dir)
     try:
+        check_manifest(run_dir, Path(experiment_path))
+        file = experiment_path if crossed is None else crossed.write(run_dir, Path(experiment_path).stem, command)
         todo = [s for s in specs if not is_finished(run_dir, s)]
         write_manifest(run_dir, experiment_path, specs, backend.value, storage.value, command,
-                       "local" if target is None else f"dask {target}")
-        work = plan_jobs(todo, run_dir, experiment_path, backend, storage, domain_base, tuple(overrides))
+                       "local" if target is None else f"dask {target}",
+                       {"label": label, "overrides": list(overrides), "grid": list(grid),
+                        "grid_file": None if crossed is None else str(file)})
+        work = plan_jobs(todo, run_dir, Path(file), backend, storage, domain_base, tuple(overrides))
         progress = Progress(len(todo), sum(s.iterations for s in todo), len(specs) - len(todo), stream)
         outcomes: list[TrialOutcome] = []
 
@@ -79,3 +97,22 @@ def run_sweep(
         return outcomes
     finally:
         lock.close()
+
+
+def _specs(experiment: Experiment, conditions: Sequence[str] | None, trials: int | None, iterations: int | None,
+           seeds: Sequence[int] | None) -> list[TrialSpec]:
+    """The trials to run: ``trials`` per condition, or one per seed (seed = base_seed + trial)."""
+    if seeds is None:
+        return experiment.all_specs(conditions, trials, iterations)
+    if trials is not None:
+        raise ConfigError("--seeds and --trials: give one of them (--seeds names the trials)")
+    specs = []
+    for name in conditions or experiment.condition_names():
+        base = experiment.condition(name).trial.base_seed
+        below = [s for s in seeds if s < base]
+        if below:
+            raise ConfigError(f"--seeds: seed {below[0]} is below {experiment.where(name)}'s trial.base_seed "
+                              f"({base}); a trial's seed is base_seed + trial, so its seeds start at {base} "
+                              "(--set trial.base_seed=N lowers it)")
+        specs += [experiment.spec(name, seed - base, iterations) for seed in seeds]
+    return specs
