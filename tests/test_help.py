@@ -47,3 +47,12 @@ def test_help_explains_every_option_with_its_default(name, module, monkeypatch, 
         assert action.help, f"{name} {option}: no help text"
         if action.default not in (None, False) and not action.required:
             assert "default" in action.help, f"{name} {option}: default {action.default!r} not said"
+
+
+@pytest.mark.parametrize("name, module", [e for e in ENTRY_POINTS if e[0] != "analyze"],
+                         ids=[e[0] for e in ENTRY_POINTS if e[0] != "analyze"])
+def test_the_trial_entry_points_say_how_to_start_a_trial_by_hand(name, module, monkeypatch, capsys):
+    _parser(module, monkeypatch)
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--ros-args" in text and "EPHEM_TRIAL_KEY" in text and "use_sim_time" in text
+    assert "start record (first), agents" in text and "then world (last)" in text

@@ -53,6 +53,71 @@ def test_malformed_parameters_are_config_errors(tail, needle):
         split_ros_args(["--ros-args", *tail])
 
 
+def test_standard_node_parameters_and_rcl_options_go_to_rclpy(tmp_path):
+    own, ros = split_ros_args(["--config", THREE, "--ros-args", "-p", "use_sim_time:=true", "--param",
+                               "qos_overrides./clock.publisher.depth:=5", "-e", "/enclave", "--disable-rosout-logs",
+                               "--", "--iterations", "9"])
+    assert own == ["--config", THREE, "--iterations", "9"]  # -- ends the ROS arguments
+    assert ros == ["--ros-args", "-p", "use_sim_time:=true", "--param", "qos_overrides./clock.publisher.depth:=5",
+                   "-e", "/enclave", "--disable-rosout-logs"]
+    params = tmp_path / "params.yaml"
+    params.write_text("world:\n  ros__parameters:\n    use_sim_time: true\n    brain: {comm_range: 2.0}\n")
+    own, ros = split_ros_args(["--ros-args", "--params-file", str(params)])
+    assert own == ["--set", "brain.comm_range=2.0"] and ros[:2] == ["--ros-args", "--params-file"]
+    assert Path(ros[2]).read_text() == '{"/**": {"ros__parameters": {"use_sim_time": true}}}'
+
+
+@pytest.mark.parametrize("tail, needle", [
+    (["--set", "brain.comm_range=2"], "--ros-args: '--set' is not a ROS argument"),
+    (["--iterations", "5"], "--ros-args: '--iterations' is not a ROS argument"),
+    (["-p", "brain.comm_rang:=1"], "--ros-args -p brain.comm_rang:=1: unknown parameter 'brain.comm_rang'; did you "
+                                   "mean 'brain.comm_range'?"),
+    (["--param", "brain.comm_range:=far"], "--ros-args --param brain.comm_range:=far: must be a number"),
+])
+def test_ros_argument_errors_name_the_option_as_given(tail, needle):
+    with pytest.raises(ConfigError) as caught:
+        split_ros_args(["--config", THREE, "--ros-args", *tail])
+    assert str(caught.value).startswith(needle) and "--set" not in str(caught.value).removeprefix(needle[:14])
+
+
+def test_a_params_file_error_names_the_file_and_key(tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    brain: {memory_size: many}\n")
+    with pytest.raises(ConfigError) as caught:
+        split_ros_args(["--ros-args", "--params-file", str(params)])
+    assert str(caught.value).startswith(f"--params-file {params}: brain.memory_size: ") and "--set" not in str(
+        caught.value)
+
+
+@pytest.mark.parametrize("module", ["ephem_world.world_main", "ephem_agent.agents_main",
+                                    "ephem_analysis.record_main", "ephem_analysis.view_main"])
+def test_every_ros_entry_point_refuses_an_option_after_ros_args(module):
+    import importlib
+
+    main = importlib.import_module(module).main
+    with pytest.raises(ConfigError, match="'--robots' is not a ROS argument"):
+        main(["--config", THREE, "--ros-args", "--robots", "0-2"])
+
+
+def test_declared_parameters_are_the_config_keys_and_take_a_p_back():
+    import json
+
+    from ephem_core.config.overrides import all_keys
+    from ephem_core.ros.params import config_parameters
+
+    spec = load_experiment(THREE, ["brain.comm_range=1.5"]).spec(None, 2, None)
+    parameters = config_parameters(spec.to_dict())
+    assert parameters["trial.iterations"] == spec.iterations and "iterations" not in parameters
+    assert (parameters["run.trial"], parameters["run.seed"], parameters["trial.base_seed"]) == (2, spec.seed,
+                                                                                                spec.seed - 2)
+    settings = {k: v for k, v in parameters.items() if not k.startswith("run.")}
+    assert set(settings) <= set(all_keys())
+    texts = [f"{k}:={v if isinstance(v, str) else json.dumps(v)}" for k, v in settings.items()]
+    own, _ = split_ros_args(["--ros-args", *[a for t in texts for a in ("-p", t)]])
+    again = load_experiment(THREE, own[1::2]).spec(None, 2, None)
+    assert again.to_dict() == spec.to_dict()  # what ros2 param get shows, given back with -p, is the same trial
+
+
 @pytest.mark.parametrize("module", ["ephem_world.world_main", "ephem_agent.agents_main"])
 def test_an_unknown_parameter_is_refused(module):
     out = subprocess.run([sys.executable, "-m", module, "--config", THREE, "--ros-args", "-p",
@@ -74,7 +139,8 @@ def test_the_world_node_declares_its_effective_config(ros_domain):
         "node = WorldNode(spec)\n"
         "print(node.get_parameter('brain.comm_range').value, node.get_parameter('world.target_counts').value.tolist()"
         " if hasattr(node.get_parameter('world.target_counts').value, 'tolist')"
-        " else list(node.get_parameter('world.target_counts').value), node.get_parameter('trial').value)\n"
+        " else list(node.get_parameter('world.target_counts').value), node.get_parameter('run.trial').value,"
+        " node.get_parameter('trial.iterations').value)\n"
         "from rclpy.parameter import Parameter\n"
         "print(node.set_parameters([Parameter('brain.comm_range', value=9.0)])[0].successful)\n"
         "node.destroy_node(); rclpy.shutdown()\n"
@@ -82,4 +148,5 @@ def test_the_world_node_declares_its_effective_config(ros_domain):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          env=ros_domain.env, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split("\n")[:2] == ["1.5 [3, 3, 3, 3] 0", "False"]
+    iterations = load_experiment(THREE).spec(None, 0, None).iterations
+    assert out.stdout.split("\n")[:2] == [f"1.5 [3, 3, 3, 3] 0 {iterations}", "False"]

@@ -75,5 +75,5 @@ def test_world_and_agents_refuse_unknown_ros_parameters(entry, tmp_path):
                                (["--params-file", str(fifo)], "not a regular file (a FIFO)"),
                                (["-p", "max_speed:=2"], "unknown section 'max_speed'")):
         done = run([entry, "--config", str(THREE), "--ros-args", *ros_args], 60)
-        lines = [line for line in (done.stdout + done.stderr).splitlines() if line.startswith("error:")]
+        lines = [line for line in (done.stdout + done.stderr).splitlines() if line.startswith(entry.split(".")[1].removesuffix("_main") + ":")]
         assert done.returncode == 2 and len(lines) == 1 and fragment in lines[0], done.stdout + done.stderr

@@ -6,8 +6,8 @@ import argparse
 import math
 import os
 import sys
-from pathlib import Path
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ephem_core.errors import ConfigError, EphemError
@@ -43,7 +43,21 @@ EXIT_NOT_CLEAN = 3
 NAME_MAX = 255  # bytes in one file name (Linux file systems)
 
 
+# The ROS habits of a trial's processes, in every --help that takes trial arguments.
+TRIAL_HELP = (
+    "A trial by hand: on one ROS_DOMAIN_ID, start record (first), agents (every robot, in one or more processes), "
+    "then world (last), all with --wait-for-recorder and the same --config, --condition, --trial and --set; swarm "
+    "does this for one trial. Give them the same EPHEM_TRIAL_KEY in the environment (64 hex digits, e.g. "
+    "python3 -c 'import secrets; print(secrets.token_hex(32))'; without it the trial runs unauthenticated). "
+    "After --ros-args: -p KEY:=VALUE and --params-file FILE set parameters as --set does (plus the standard node "
+    "parameters such as use_sim_time), -r FROM:=TO remaps (-r __ns:=/swarm_a), --log-level LEVEL; ephem's own "
+    "options go before --ros-args. docs/ros_cli.md has the details."
+)
+
+
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that name a trial (config, condition, trial, iterations, --set), and the ROS habits in --help."""
+    parser.epilog = f"{parser.epilog} {TRIAL_HELP}" if parser.epilog else TRIAL_HELP
     parser.add_argument("--config", required=True, help="experiment YAML file, e.g. config/demo.yaml")
     parser.add_argument("--condition", help="condition name in the file (default: its first)")
     parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial (default 0)")
@@ -107,47 +121,105 @@ def add_transport_argument(parser: argparse.ArgumentParser) -> None:
                              "every process of a trial must use the same")
 
 
+# rcl's own arguments after --ros-args (ros2/rcl arguments.c): a value follows each in VALUED,
+# the FLAGS stand alone. Anything else there is refused naming it (rclpy would raise
+# UnknownROSArgsError with a traceback).
+ROS_VALUED = ("-r", "--remap", "-e", "--enclave", "--log-level", "--log-config-file", "--log-file-name")
+ROS_FLAGS = ("--enable-rosout-logs", "--disable-rosout-logs", "--enable-stdout-logs", "--disable-stdout-logs",
+             "--enable-external-lib-logs", "--disable-external-lib-logs")
+# Parameters every ROS node takes, given to rclpy as they are (not ephem settings).
+NODE_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")
+NODE_PARAMETER_PREFIXES = ("qos_overrides.",)
+
+
+def is_node_parameter(key: str) -> bool:
+    """A standard ROS node parameter (``use_sim_time``, ``qos_overrides./topic...``), not an ephem setting."""
+    return key in NODE_PARAMETERS or key.startswith(NODE_PARAMETER_PREFIXES)
+
+
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     """Our own arguments, and the ``--ros-args ...`` tail that rclpy parses.
 
     ROS parameters in the tail (``-p KEY:=VALUE``, ``--param KEY:=VALUE``,
-    ``--params-file FILE``) mean what ``--set KEY=VALUE`` means: they join our
-    own arguments as ``--set`` options (after any given there), so an unknown
-    key is refused like an unknown ``--set`` key, never silently ignored; the
-    rest of the tail (remappings, log levels, ...) goes to rclpy.
+    ``--params-file FILE``) with ephem's keys mean what ``--set KEY=VALUE``
+    means: they are checked here (an error names the ``-p`` or the file) and
+    join our own arguments as ``--set`` options, so an unknown key is refused,
+    never silently ignored. The standard node parameters (``use_sim_time``,
+    ``qos_overrides.*``), remappings, log options and enclaves go to rclpy;
+    ``--`` ends the tail; any other option there is a ConfigError naming it.
     """
     if "--ros-args" not in argv:
         return argv, []
     i = argv.index("--ros-args")
-    own, tail = list(argv[:i]), argv[i:]
-    ros: list[str] = []
+    own, tail = list(argv[:i]), argv[i + 1:]
+    ros: list[str] = ["--ros-args"]
     j = 0
     while j < len(tail):
         arg = tail[j]
-        if arg in ("-p", "--param", "--params-file"):
-            if j + 1 >= len(tail):
-                raise ConfigError(f"--ros-args {arg}: needs a value")
-            value = tail[j + 1]
-            texts = _params_file_overrides(value) if arg == "--params-file" else [_param_override(arg, value)]
-            own += [option for text in texts for option in ("--set", text)]
-            j += 2
+        if arg == "--ros-args":
+            j += 1
             continue
-        ros.append(arg)
-        j += 1
-    return own, ros
+        if arg == "--":  # the end of the ROS arguments: what follows is ours again
+            own += tail[j + 1:]
+            break
+        if arg in ("-p", "--param", "--params-file", *ROS_VALUED) and j + 1 >= len(tail):
+            raise ConfigError(f"--ros-args {arg}: needs a value")
+        if arg in ("-p", "--param"):
+            key, text = _param_override(arg, tail[j + 1])
+            if is_node_parameter(key):
+                ros += [arg, tail[j + 1]]
+            else:
+                own += ["--set", text]
+        elif arg == "--params-file":
+            texts, node_file = _params_file_overrides(tail[j + 1])
+            own += [option for text in texts for option in ("--set", text)]
+            ros += ["--params-file", node_file] if node_file else []
+        elif arg in ROS_VALUED:
+            ros += [arg, tail[j + 1]]
+        elif arg in ROS_FLAGS:
+            ros.append(arg)
+            j += 1
+            continue
+        else:
+            raise ConfigError(f"--ros-args: {arg!r} is not a ROS argument (after --ros-args come -p KEY:=VALUE, "
+                              "--params-file FILE, -r FROM:=TO, --log-level LEVEL, ...; put ephem's own options "
+                              "before --ros-args, or end the ROS arguments with --)")
+        j += 2
+    return own, ros if len(ros) > 1 else []
 
 
-def _param_override(option: str, text: str) -> str:
+def _param_override(option: str, text: str) -> tuple[str, str]:
+    """(key, ``--set`` text) of ``-p KEY:=VALUE``, the key checked like ``--set``'s but named as ``-p``."""
     key, sep, value = text.partition(":=")
     if not sep or not key:
         raise ConfigError(f"--ros-args {option} {text}: expected KEY:=VALUE, e.g. -p brain.comm_range:=2.0")
-    return f"{key}={value}"
+    if not is_node_parameter(key):
+        _check_parameter(f"{key}={value}", f"--ros-args {option} {text}")
+    return key, f"{key}={value}"
 
 
-def _params_file_overrides(path: str) -> list[str]:
-    """``--set`` texts of a ROS parameters file: every ``ros__parameters`` section (any node name), nested keys dotted."""
+def _check_parameter(text: str, where: str) -> None:
+    """A ROS parameter with an ephem key, checked as ``--set`` would, its error worded for ``where``."""
+    from ephem_core.config.overrides import parse_override
+
+    try:
+        parse_override(text)
+    except ConfigError as error:
+        message = str(error)
+        head = f"--set {text}: "
+        raise ConfigError(f"{where}: {message.removeprefix(head)}") from None
+
+
+def _params_file_overrides(path: str) -> tuple[list[str], str | None]:
+    """A ROS parameters file: the ``--set`` texts of its ephem keys, and a file of its node parameters for rclpy.
+
+    Every ``ros__parameters`` section counts (any node name); nested keys are
+    dotted, as ROS itself reads them. Standard node parameters
+    (``use_sim_time``, ...) are written to a file of their own for rclpy
+    (None: there are none).
+    """
     import json
-    from pathlib import Path
+    import tempfile
 
     from ephem_core.config.loading import read_config_file
 
@@ -159,17 +231,26 @@ def _params_file_overrides(path: str) -> list[str]:
                                                   for v in document.values()):
         raise ConfigError(f"--params-file {path}: expected NODE: {{ros__parameters: {{KEY: VALUE, ...}}}}")
     texts: list[str] = []
+    node: dict[str, object] = {}
 
     def flatten(prefix: str, values: object) -> None:
-        if isinstance(values, dict):  # nested keys are dotted, as ROS itself reads them
+        if isinstance(values, dict) and not is_node_parameter(prefix):
             for key, value in values.items():
                 flatten(f"{prefix}.{key}" if prefix else str(key), value)
+        elif is_node_parameter(prefix):
+            node[prefix] = values
         else:
-            texts.append(f"{prefix}={json.dumps(values)}")
+            text = f"{prefix}={json.dumps(values)}"
+            _check_parameter(text, f"--params-file {path}: {prefix}")
+            texts.append(text)
 
     for section in document.values():
         flatten("", section["ros__parameters"])
-    return texts
+    if not node:
+        return texts, None
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", prefix="ephem-node-params-", delete=False) as handle:
+        json.dump({"/**": {"ros__parameters": node}}, handle)  # JSON is YAML
+    return texts, handle.name
 
 
 def program_name(prog: str | None = None) -> str:
