@@ -11,6 +11,7 @@
   <exec_depend>ephem_core</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <!-- rosdep keys; pip-only dependencies (rosbags) are pinned in requirements.lock -->
   <exec_depend>py_trees</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

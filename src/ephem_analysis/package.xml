@@ -13,10 +13,18 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosdep keys; pip-only dependencies (rosbags) are pinned in requirements.lock -->
+  <!-- rosdep keys (the versions used are pinned in requirements.lock) -->
   <exec_depend>py_trees</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-pandas</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <!-- rosdep has no Debian-packaged key for these: pip keys (rosdep installs them with pip) -->
+  <exec_depend>python3-pyarrow-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

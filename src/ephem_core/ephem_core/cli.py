@@ -55,10 +55,41 @@ TRIAL_HELP = (
 )
 
 
+# The package whose share folder holds the installed experiment files (setup.py installs config/ there).
+CONFIG_PACKAGE = "ephem_bringup"
+
+
+def find_config(text: str) -> str:
+    """An experiment file as given, or else by NAME in the installed configs: ``demo`` or ``demo.yaml``.
+
+    A path that exists is taken as it is (relative to the current folder);
+    a bare name that does not is looked up in ``share/ephem_bringup/config``
+    of the ROS install (ament's index), as ``ros2 launch`` finds launch files.
+    Not found anywhere: the text as given, whose reader then names it.
+    """
+    path = Path(os.path.expanduser(text))
+    if path.exists() or os.sep in text:
+        return text
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:
+        return text
+    try:
+        share = Path(get_package_share_directory(CONFIG_PACKAGE)) / "config"
+    except (PackageNotFoundError, ValueError, LookupError):
+        return text
+    for name in (text, f"{text}.yaml"):
+        if (share / name).is_file():
+            return str(share / name)
+    return text
+
+
 def add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     """The options that name a trial (config, condition, trial, iterations, --set), and the ROS habits in --help."""
     parser.epilog = f"{parser.epilog} {TRIAL_HELP}" if parser.epilog else TRIAL_HELP
-    parser.add_argument("--config", required=True, help="experiment YAML file, e.g. config/demo.yaml")
+    parser.add_argument("--config", required=True, type=find_config,
+                        help="experiment YAML file, e.g. config/demo.yaml, or the NAME of an installed one (demo, "
+                        "study, modes: share/ephem_bringup/config)")
     parser.add_argument("--condition", help="condition name in the file (default: its first)")
     parser.add_argument("--trial", type=int, default=0, help="0-based trial index; seed = base_seed + trial (default 0)")
     parser.add_argument("--iterations", type=int, help="override the trial's iterations (default: the config's)")

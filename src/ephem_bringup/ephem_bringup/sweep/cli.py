@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ephem_core.cli import EXIT_NOT_CLEAN, add_set_argument
+from ephem_core.cli import EXIT_NOT_CLEAN, add_set_argument, find_config
 from ephem_core.errors import ConfigError, EphemError
 
 from ephem_bringup.sweep.grid import parse_seeds
@@ -25,7 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
         "ran but are not clean (incomplete or perturbed: named with why, left out of the statistics), "
         "130 interrupted (rerun the same command to resume). Trials on a Dask cluster: docs/cluster.md.",
     )
-    parser.add_argument("experiment", type=Path, help="experiment YAML file, e.g. config/study.yaml")
+    parser.add_argument("experiment", type=lambda text: Path(find_config(text)),
+                        help="experiment YAML file, e.g. config/study.yaml, or the NAME of an installed one (study, "
+                        "modes, demo: share/ephem_bringup/config)")
     parser.add_argument("--out", type=Path, required=True, metavar="RUN_DIR",
                         help="run folder, created if missing (required)")
     parser.add_argument("--conditions", metavar="A,B", help="comma-separated conditions (default: all)")
