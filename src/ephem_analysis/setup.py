@@ -23,7 +23,7 @@ setup(
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
             "record = ephem_analysis.record_main:entry_point",
-            "analyze = ephem_analysis.analyze_main:main",
+            "analyze = ephem_analysis.analyze_main:entry_point",
             "view = ephem_analysis.view_main:entry_point",
         ],
     },

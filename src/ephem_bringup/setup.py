@@ -15,6 +15,8 @@ setup(
         # config/, installed to share/ephem_bringup/config so that an installed
         # ephem finds them with ament_index_python.get_package_share_directory.
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        # ros2 launch ephem_bringup swarm.launch.py config:=demo out:=BAG
+        ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -27,7 +29,7 @@ setup(
         # script for each, and a missing module fails at run time, not here.
         "console_scripts": [
             "swarm = ephem_bringup.swarm:entry_point",
-            "sweep = ephem_bringup.sweep:main",
+            "sweep = ephem_bringup.sweep.cli:entry_point",
         ],
     },
 )

@@ -2,7 +2,8 @@
 
 Usage (``sweep --help`` has every option)::
 
-    sweep EXPERIMENT.yaml --out RUN_DIR [--conditions A,B] [--trials N] [--iterations N]
+    sweep EXPERIMENT.yaml --out RUN_DIR [--conditions A,B] [--trials N | --seeds 1-10] [--iterations N]
+          [--grid KEY=V1,V2 ...] [--label NAME] [--set KEY=VALUE ...]
           [--jobs N | --dask ADDRESS|local:N] [--backend inproc|ros] [--domain-base N]
           [--storage mcap|sqlite3] [--no-analysis]
 
@@ -12,7 +13,8 @@ Layout of ``RUN_DIR``::
     RUN_DIR/<condition>/.partial/<name>/         a trial being written
     RUN_DIR/analysis/                            the analysis (``analyze``), at the end
     RUN_DIR/logs/<name>/                         process logs of ``--backend ros`` trials
-    RUN_DIR/sweep.yaml                           how the run was made (last invocation)
+    RUN_DIR/grid/<experiment>.yaml               with --grid: the conditions crossed with the grid
+    RUN_DIR/sweep.yaml                           how the run was made (last invocation), its label
 
 A trial is written under ``.partial`` and renamed into place only once its
 bag is closed, so a finished-looking bag is always complete. Rerunning the
