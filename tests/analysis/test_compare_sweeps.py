@@ -143,3 +143,30 @@ def test_a_bag_given_twice_is_a_duplicate_by_its_fingerprint(tmp_path, capsys):
     assert analyze_main.main([str(run), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "duplicate of" in err and "the same configuration" in err
+
+
+def test_progress_lines_carry_an_eta(capsys):
+    from ephem_core.progress import Eta, stderr_progress, with_eta
+
+    assert with_eta("progress 1000/21000 100 it/s") == "progress 1000/21000 100 it/s, ETA 0:03:20"
+    assert with_eta("progress 2000/2000 100 it/s") == "progress 2000/2000 100 it/s"  # done: no ETA
+    assert with_eta("trial clean") == "trial clean"
+    clock = iter([0.0, 10.0, 10.0, 10.0])
+    eta = Eta(40, now=lambda: next(clock))
+    assert eta.text(10) == "elapsed 0:00:10, ETA 0:00:30"  # 10 of 40 in 10 s: 30 s to go
+    report = stderr_progress("analyze", "bags read", every=0.0)
+    report(1, 4)
+    report(4, 4)
+    lines = capsys.readouterr().err.splitlines()
+    assert [line.split(",")[0] for line in lines] == ["[analyze] bags read 1/4", "[analyze] bags read 4/4"]
+    assert "ETA" not in lines[1]  # done
+
+
+def test_analyze_prints_its_progress_with_an_eta(tmp_path, capsys):
+    from ephem_bringup.sweep import run_sweep
+
+    run = tmp_path / "run"
+    run_sweep(DEMO, run, trials=2, iterations=100, stream=io.StringIO())
+    assert analyze_main.main([str(run)]) == 0
+    err = capsys.readouterr().err
+    assert "[analyze] bags read 2/2, elapsed 0:00:0" in err

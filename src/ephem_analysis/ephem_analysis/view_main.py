@@ -13,13 +13,18 @@ curves, the step and the speed. See docs/viewer.md.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ephem_core.cli import add_trial_arguments, run_main, split_ros_args
 from ephem_core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from ephem_core.config import TrialSpec
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -95,6 +100,20 @@ def replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def start_hint(args: argparse.Namespace, spec: TrialSpec, domain: str | None) -> str:
+    """What to start for the trial this viewer waits for, and on which ROS domain (console and page)."""
+    import shlex
+
+    from ephem_core.cli import set_arguments
+
+    command = ["swarm", "--config", str(args.config), "--condition", spec.condition, "--trial",
+               str(args.trial), *(["--iterations", str(args.iterations)] if args.iterations is not None else []),
+               *set_arguments(list(args.overrides)), "--out", "BAG"]
+    where = f"ROS_DOMAIN_ID={domain}" if domain else "ROS_DOMAIN_ID unset (domain 0)"
+    return (f"start the trial on the same domain ({where}): {shlex.join(command)}; or by hand, record, agents, "
+            "then world with the same --config, --condition, --trial and EPHEM_TRIAL_KEY (world --help)")
+
+
 def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     from ephem_core.cli import load_trial
 
@@ -103,6 +122,8 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
 
     spec = load_trial(args)
     meta = trial_meta(spec.to_dict(), "live")
+    hint = start_hint(args, spec, os.environ.get("ROS_DOMAIN_ID"))
+    meta["start_hint"] = hint
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.view_node import ViewNode
 
@@ -115,6 +136,7 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     status_of["node"] = node
     server.start()
     _announce(server, f"live: {spec.name}, {len(spec.kinds)} robots", args.open)
+    print(f"view: waiting for the trial: {hint}", file=sys.stderr, flush=True)
     try:
         ros_spin.spin([node])
     finally:
@@ -137,7 +159,7 @@ def main(argv: list[str]) -> int:
 
 
 def entry_point() -> None:
-    run_main(main)
+    run_main(main, prog="view")
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ from ephem_core import trial_key
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
+from ephem_core.progress import with_eta
 from ephem_core.topics import check_namespace
 
 from ephem_core.config import load_experiment
@@ -192,7 +193,7 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
                     # One line rewritten in place on a terminal, a line each in a log.
                     tty = sys.stderr.isatty()
                     start, end = ("\r", "") if tty else ("", "\n")
-                    print(f"{start}{label}: {line.strip()}", end=end, file=sys.stderr, flush=True)
+                    print(f"{start}{label}: {with_eta(line.strip())}", end=end, file=sys.stderr, flush=True)
             if not stopping and processes.dead_helper("world") is not None:
                 stopping = True
                 processes.interrupt("world")

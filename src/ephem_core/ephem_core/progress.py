@@ -7,11 +7,12 @@ what a user can check against the clock.
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 from collections.abc import Callable
 
-__all__ = ["Eta", "clock", "stderr_progress"]
+__all__ = ["Eta", "clock", "stderr_progress", "with_eta"]
 
 
 def clock(seconds: float) -> str:
@@ -61,3 +62,17 @@ def stderr_progress(program: str, what: str, every: float = 2.0) -> Callable[[in
             print(f"[{program}] {what} {done}/{total}, {eta.text(done)}", file=sys.stderr, flush=True)
 
     return report
+
+
+_WORLD_PROGRESS = re.compile(r"progress (\d+)/(\d+) (\d+(?:\.\d+)?) it/s")
+
+
+def with_eta(line: str) -> str:
+    """The world's ``progress 1000/20000 350 it/s`` line with the ETA at that rate (others as they are)."""
+    match = _WORLD_PROGRESS.match(line)
+    if not match:
+        return line
+    done, total, rate = int(match.group(1)), int(match.group(2)), float(match.group(3))
+    if rate <= 0 or done >= total:
+        return line
+    return f"{line}, ETA {clock((total - done) / rate)}"

@@ -190,7 +190,8 @@
     if (state.error) { st.textContent = state.error; st.className = "status stopped"; }
     else if (state.meta.mode === "live") {
       const s = state.status.state || "waiting";
-      const text = { waiting: "live · waiting for the trial", running: "live · running", stopped: "live · the world stopped" };
+      const waiting = "live · waiting for the trial" + (state.meta.start_hint ? ": " + state.meta.start_hint : "");
+      const text = { waiting: waiting, running: "live · running", stopped: "live · the world stopped" };
       st.textContent = text[s] || s; st.className = "status " + s;
     } else {
       st.textContent = "replay of " + (state.meta.bag || "a bag") + " · " + state.frames.length + " frames";
