@@ -11,6 +11,7 @@ signal stops it before that (the trial lost its robots: not a success).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -71,6 +72,7 @@ def main(argv: list[str]) -> int:
     from ephem_core.ros import spin as ros_spin
     from ephem_core.ros.graph import RECORDER, SubscribedGate, TrialEndWatch
     from ephem_agent.agent_node import AgentNode
+    from ephem_agent.robot_log import robot_end_line, robots_start_line
     from ephem_agent.host_node import AgentsHost
     from ephem_agent.match_watch import MatchWatch, stall_seconds
 
@@ -102,7 +104,11 @@ def main(argv: list[str]) -> int:
             node.wait_recorded_acked(deadline)
         return True
 
+    print(robots_start_line(spec, indices, os.environ.get("ROS_DOMAIN_ID")), file=sys.stderr, flush=True)
     signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=finished)
+    for node in nodes:
+        print(robot_end_line(node.brain.name, node.brain.counts, None if end.ended is None else end.ended["finished"]),
+              file=sys.stderr, flush=True)
     if end.ended is None:
         # Stopped before the world announced the end: the trial lost these robots.
         print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)
