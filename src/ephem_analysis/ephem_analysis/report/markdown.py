@@ -51,6 +51,11 @@ def _runs_section(runs: Sequence[Run]) -> list[str]:
     return lines
 
 
+def _value(value: object) -> str:
+    """A setting as the config file writes it (None is ``null``: unset, e.g. unlimited memory)."""
+    return "null" if value is None else str(value)
+
+
 def _conditions_section(conditions: dict[str, Condition], several_runs: bool) -> list[str]:
     """A row per condition: trials, iterations, robots and every parameter that differs between conditions."""
     specs = [c.spec for c in conditions.values()]
@@ -64,7 +69,7 @@ def _conditions_section(conditions: dict[str, Condition], several_runs: bool) ->
         kinds = c.spec.get("kinds", "")
         robots = ", ".join(f"{kinds.count(k)} {k}" for k in "IMRGYB" if kinds.count(k))
         rows.append([c.name, *([c.label] if several_runs else []), str(len(c.trials)), str(c.spec.get("iterations")),
-                     robots, *(str(settings.get(k, "–")) for k in differing)])
+                     robots, *(_value(settings.get(k, "–")) for k in differing)])
     lines = ["## Conditions", ""]
     if not differing and len(conditions) > 1:
         lines += ["The conditions have the same settings (but their robots)."
