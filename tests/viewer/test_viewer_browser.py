@@ -104,7 +104,7 @@ def test_replay_page_plays_pauses_and_seeks(processes, browser, five_robot_bag, 
     url = view_url(viewer)
     chrome = browser()
     chrome.navigate(url)
-    chrome.wait_for("(window.ephemState || {}).robots === 5 && window.ephemState.frames === 150", 20)
+    chrome.wait_for("(window.ephemState || {}).robots === 5 && window.ephemState.frames === 151", 20)
     first = page_state(chrome)
     assert first["mode"] == "replay" and first["playing"] == "true"
     # Playing: the step counter advances on its own.

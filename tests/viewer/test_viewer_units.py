@@ -185,7 +185,8 @@ def test_bag_frames_agree_with_the_analysis(five_robot_bag):
     from ephem_analysis.view_model import load_bag
 
     meta, frames, steps = load_bag(five_robot_bag)
-    assert steps == 1500 and len(frames) == 150 and meta["robots"] == [f"robot_{i}" for i in range(5)]
+    # a state every 10 steps, and the last step's (1499): the world publishes its final state
+    assert steps == 1500 and len(frames) == 151 and frames[-1]["step"] == 1499 and meta["robots"] == [f"robot_{i}" for i in range(5)]
     assert meta["kinds"] == "IIIIM" and meta["arena"] == {"width": 8.0, "height": 8.0, "zone_size": 2.0}
     rows = read_bag(five_robot_bag, sample_period=1).rows
     for frame in frames:  # frame of step s = the state after step s = analysis row s + 1

@@ -122,7 +122,7 @@ def run_trial(
     that step.
     """
     writers = [step_writer(sink) for sink in sinks]
-    runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered)
+    runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered, spec.iterations)
     brains = make_brains(spec, runner.robot_seeds)
     metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
 

@@ -41,7 +41,6 @@ from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
 from ephem_core.progress import with_eta
 from ephem_core.topics import check_namespace
-
 from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
 from ephem_world.peers import check_peer_names

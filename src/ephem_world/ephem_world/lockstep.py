@@ -5,7 +5,10 @@ a step, and what it publishes, cannot differ between them::
 
     observations = runner.begin(step, knowledge_expected)
     ...robots think...
-    events, state = runner.end(step, commands)   # state every state_period steps, else None
+    events, state = runner.end(step, commands)   # state every state_period steps and at the end, else None
+
+The state of a trial's last step is published too (whatever its period), so
+the viewer, the movie and the report all end on the same figures.
 """
 
 from __future__ import annotations
@@ -22,10 +25,12 @@ from ephem_world.world import World
 
 
 class WorldRunner:
-    def __init__(self, config: WorldConfig, seed: int, stop_at_delivered: float | None = None):
+    def __init__(self, config: WorldConfig, seed: int, stop_at_delivered: float | None = None,
+                 iterations: int | None = None):
         world_rng, self.robot_seeds = trial_seeds(seed, config.n_robots)
         self.world = World(config, world_rng)
         self.state_period = config.state_period
+        self.last_step = None if iterations is None else iterations - 1  # its state is published, period or not
         # KT-BT's "Target % Stop": delivered targets that end the trial (None: never).
         self.stop_count = (None if stop_at_delivered is None
                            else math.ceil(stop_at_delivered / 100.0 * self.world.n_targets - 1e-9))
@@ -49,5 +54,6 @@ class WorldRunner:
 
     def end(self, step: int, commands: Sequence[Command | None]) -> tuple[list[WorldEvent], WorldState | None]:
         events = self.world.apply(step, commands)
-        state = self.world.state(step) if step % self.state_period == 0 else None
+        last = step == self.last_step or self.finished(step)
+        state = self.world.state(step) if step % self.state_period == 0 or last else None
         return events, state

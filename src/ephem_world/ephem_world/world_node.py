@@ -74,7 +74,7 @@ class WorldNode(Node):
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
-        self.runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered)
+        self.runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered, spec.iterations)
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.wait_for_recorder = wait_for_recorder

@@ -30,7 +30,7 @@ go to stderr, and a line per finished trial.
 The modules: :mod:`.layout` (RUN_DIR, resume, lock, manifest), :mod:`.jobs`
 (the typed plan), :mod:`.trial` (one trial), :mod:`.local_pool` (this
 machine's runner), :mod:`.dask_runner` and :mod:`.dask_task` (the Dask
-client's side and the workers'), :mod:`.progress`, :mod:`.run` (the sweep)
+client's side and the workers'), :mod:`.progress`, :mod:`.grid` (--grid and --seeds), :mod:`.run` (the sweep)
 and :mod:`.cli`.
 
 Exit status: 0 done, 1 some trials (or bags in the analysis) failed,
