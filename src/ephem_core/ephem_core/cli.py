@@ -52,7 +52,7 @@ def add_world_timeout_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world-timeout", type=float, default=None, metavar="SECONDS",
                         help=f"seconds to wait for the world of the trial to appear on the domain before giving up "
                              f"with exit status 1 (default: {START_WAIT_BASE:g} + {START_WAIT_PER_ROBOT:g} per robot)")
-# Exit codes (docs/robustness.md): 2 a user error (one `error:` line) or a failed
+# Exit codes (docs/robustness.md): 2 a user error (one `PROGRAM:` line) or a failed
 # part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
 # 128 + signal number for a process stopped by a signal before the trial's end.
 EXIT_USAGE = 2
