@@ -59,7 +59,10 @@ def check(entry: str, args: list, keyword: str, code: int | None = None, timeout
     except subprocess.TimeoutExpired:
         return f"{entry} {args[2:]}: did not fail within {timeout} s (it waits instead of refusing)"
     text = done.stdout + done.stderr
-    lines = [line for line in text.splitlines() if line.startswith(PREFIX[entry]) or " error: " in line]
+    # An error line starts with the entry point's name; so does its notice of running without a trial key.
+    notice = f"{PREFIX[entry]} no EPHEM_TRIAL_KEY:"
+    lines = [line for line in text.splitlines()
+             if (line.startswith(PREFIX[entry]) and not line.startswith(notice)) or " error: " in line]
     problems = []
     if done.returncode == 0 or (code is not None and done.returncode != code):
         problems.append(f"exit {done.returncode}")

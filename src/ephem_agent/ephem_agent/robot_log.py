@@ -1,5 +1,8 @@
 """What an agents process says in its log: its robots' start, their end, and what they refused.
 
+These are ``[agents] ...`` lines, as ``sweep`` says ``[sweep] ...``; an
+error is one ``agents: ...`` line.
+
 ``swarm`` keeps each agents process's output as ``agents<i>.log``; these
 lines make that file say which robots ran there, on which domain, how far
 each got, and how many messages or subtrees each refused (the reasons are in
@@ -34,7 +37,7 @@ def _ranges(indices: Sequence[int]) -> str:
 def robots_start_line(spec: TrialSpec, indices: Sequence[int], domain: str | None) -> str:
     kinds = [spec.kinds[i] for i in indices]
     mix = ", ".join(f"{kinds.count(k)} {k}" for k in dict.fromkeys(kinds))
-    return (f"agents: starting robots {_ranges(indices)} ({len(indices)}: {mix}) of {spec.name}, "
+    return (f"[agents] starting robots {_ranges(indices)} ({len(indices)}: {mix}) of {spec.name}, "
             f"{spec.iterations} iterations, on ROS_DOMAIN_ID {domain or '0 (unset)'}")
 
 
@@ -45,4 +48,4 @@ def robot_end_line(name: str, counts: Mapping[str, int], ended: int | None) -> s
                         ("queries_sent", "responses_sent", "grafted", "forgotten", "evicted"))
     refused = counts.get("rejected", 0)
     said = f"{refused} refused (the reasons: its reject states in the bag)" if refused else "nothing refused"
-    return f"agents: {name} stopped {when}: {figures}; {said}"
+    return f"[agents] {name} stopped {when}: {figures}; {said}"

@@ -139,7 +139,7 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     status_of["node"] = node
     server.start()
     _announce(server, f"live: {spec.name}, {len(spec.kinds)} robots", args.open)
-    print(f"view: waiting for the trial: {hint}", file=sys.stderr, flush=True)
+    print(f"[view] waiting for the trial: {hint}", file=sys.stderr, flush=True)
     try:
         ros_spin.spin([node], done=node.gave_up)
     finally:
