@@ -73,4 +73,5 @@ def test_bad_peer_names_fail_with_one_clear_line():
                                   capture_output=True, text=True, timeout=60)
             assert done.returncode == 2, (program, done.stdout, done.stderr)
             lines = done.stderr.strip().splitlines()
-            assert len(lines) == 1 and lines[0].startswith("error: --lockstep-peer") and message in lines[0], lines
+            prefix = {"ephem_world.world_main": "world", "ephem_bringup.swarm": "swarm"}[program]
+            assert len(lines) == 1 and lines[0].startswith(f"{prefix}: --lockstep-peer") and message in lines[0], lines
