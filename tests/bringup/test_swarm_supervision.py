@@ -115,3 +115,59 @@ def test_demo_picks_a_private_domain_no_test_holds():
     finally:
         for fd in held.values():
             os.close(fd)
+
+
+def test_the_barrier_timeout_follows_the_command_timeout_and_swarm_forwards_it(tmp_path, monkeypatch):
+    """Issue 24, defect 1: the barrier gave up after 10 s, as the world did: it could never fire first."""
+    from ephem_core import cli
+
+    assert cli.BARRIER_TIMEOUT < cli.COMMAND_TIMEOUT
+    assert cli.barrier_timeout(120.0) == 60.0
+    with pytest.raises(ConfigError, match="must be below --command-timeout"):
+        cli.check_barrier_timeout(10.0, 10.0)
+    with pytest.raises(ConfigError, match="must be below --command-timeout"):
+        swarm.main(["--config", THREE, "--command-timeout", "5", "--barrier-timeout", "6", "--out", str(tmp_path)])
+    started: dict[str, list[str]] = {}
+
+    class Stop(Exception):
+        pass
+
+    def start(self, name, args, env, log):
+        started[name] = args
+        if name.startswith("agents"):
+            raise Stop
+
+    monkeypatch.setattr(swarm.Processes, "start", start)
+    for given, forwarded in ((None, "60.0"), (7.5, "7.5")):
+        with pytest.raises(Stop):
+            swarm.run_trial_ros(THREE, "in_range", 0, None, 77, command_timeout=120.0, log_dir=tmp_path,
+                                barrier_timeout=given)
+        agents = started["agents0"]
+        assert agents[agents.index("--barrier-timeout") + 1] == forwarded
+
+
+def test_children_forked_by_a_thread_that_ends_live_on(tmp_path):
+    """Issue 24, defect 2: PR_SET_PDEATHSIG fires when the forking *thread* exits (a Dask task's)."""
+    import threading
+
+    from ephem_bringup import spawn
+
+    if spawn._STOP_WITH_PARENT is None or not Path("/proc/self/task").is_dir():
+        pytest.skip("no prctl or /proc (not Linux)")
+    # The child says when it is ready, reports any SIGINT, and exits at the end of its stdin.
+    code = ("import signal, sys\n"
+            "signal.signal(signal.SIGINT, lambda *a: print('SIGINT', flush=True))\n"
+            "print('ready', flush=True)\n"
+            "sys.stdin.read()\n")
+    out: list[subprocess.Popen] = []
+    thread = threading.Thread(target=lambda: out.append(spawn.popen(
+        [sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)))
+    thread.start()
+    thread.join()
+    [child] = out
+    assert child.stdout.readline() == "ready\n"
+    # The kernel sends the parent-death signal as the forking thread exits, before its task leaves /proc.
+    while (Path("/proc/self/task") / str(thread.native_id)).exists():
+        threading.Event().wait(0.01)
+    rest, _ = child.communicate("", timeout=60)  # a signal already sent is handled before the end of stdin
+    assert rest == "" and child.returncode == 0

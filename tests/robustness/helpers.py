@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 THREE = ROOT / "tests" / "data" / "three_robots.yaml"
 DEMO = ROOT / "config" / "demo.yaml"
 ROGUE = ROOT / "tests" / "peers" / "rogue_peer.py"
+SCRIPTS = ROOT / "scripts"
 
 # Columns that a rogue's traffic changes by design: messages claiming a
 # robot's name are counted from the topics, and every refusal is a rejection.
@@ -274,3 +275,8 @@ def alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
     except OSError:
         return False
+
+
+def on(host: str) -> tuple[str, ...]:
+    """The prefix that runs a command on ``host`` (scripts/netns-exec)."""
+    return (str(SCRIPTS / "netns-exec"), host)

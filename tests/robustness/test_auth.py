@@ -160,35 +160,3 @@ def test_the_commands_the_world_refused_are_in_the_verdict():
         reader.clock(step)
         reader.world_state(step)
     assert merge(recorded, reader).counts["refused_by_world"] == {tk.BAD_MAC: 7}
-
-
-def test_read_once_checks_each_distinct_message_once_and_refuses_every_delivery_of_a_forgery():
-    """ephem_core.ros.read_once: the N deliveries of one message in a process share one check and one read."""
-    from ephem_core.ros import read_once
-
-    reader = read_once.Reader(KEY, RESPONSE, ros.KnowledgeResponse, 10_000, read=lambda m: (m.responder, m.step))
-    genuine = signed(response())
-    for _ in range(50):  # 50 robot nodes of a process hear it
-        assert reader.verdict(bytes(genuine)) == ("", ("robot_3", 7))
-    assert reader.checks == 1
-    forged = bytearray(genuine)
-    forged[-8] ^= 1  # a changed payload under the genuine code
-    for _ in range(50):
-        assert reader.verdict(bytes(forged)) == (tk.BAD_MAC, None)  # every delivery is refused, by its reason
-    assert reader.checks == 2
-    assert reader.verdict(signed(response(), key=OTHER_KEY))[0] == tk.BAD_MAC
-    assert reader.verdict(b"\x00\x01\x00\x00" + bytes(40))[0] == tk.BAD_MAC
-    assert read_once.Reader(KEY, RESPONSE, ros.KnowledgeResponse, 16).verdict(genuine)[0] == tk.OVERSIZED
-    # The cache is bounded: a flood of distinct forgeries cannot grow it, and what fell out is checked again.
-    for i in range(2 * read_once.KEEP):
-        reader.verdict(genuine + i.to_bytes(4, "little"))
-    assert len(reader.verdicts) <= read_once.KEEP
-    before = reader.checks
-    assert reader.verdict(genuine) == ("", ("robot_3", 7)) and reader.checks == before + 1
-    # One reader per topic, key, limit and reading in a process; another topic's bytes are another reader's.
-    assert read_once.reader(KEY, RESPONSE, ros.KnowledgeResponse, 10) is read_once.reader(
-        KEY, RESPONSE, ros.KnowledgeResponse, 10)
-    assert read_once.reader(KEY, QUERY, ros.KnowledgeResponse, 10) is not read_once.reader(
-        KEY, RESPONSE, ros.KnowledgeResponse, 10)
-    assert read_once.reader(KEY, QUERY, ros.KnowledgeResponse, 10).verdict(genuine)[0] in (tk.BAD_MAC,
-                                                                                           tk.OVERSIZED)

@@ -1,54 +1,59 @@
-"""Lost knowledge deliveries are repaired: a trial whose robots lose some of what they hear equals inproc.
+"""Packets lost below DDS are repaired by DDS: a trial over a lossy cable equals inproc, and is clean.
 
-A robot's knowledge readers are best-effort (ephem_core.ros.qos); a lost
-delivery leaves a robot short of an announced message, the world stands
-still, and every robot sends its last messages again (ephem_agent.resend)
-until the robot has them. ``EPHEM_DROP_KNOWLEDGE`` makes every robot node
-drop that fraction of its deliveries, copies included, as a lossy network
-would: the results must not change, and no copy may count as a refusal.
+Two hosts (network namespaces, scripts/netns-up): world, recorder and robots
+0-4 on one, robots 5-9 on the other, so every knowledge message crosses the
+cable. A kernel rule on each side (scripts/netns-loss) drops a fraction of
+the UDP packets that arrive over it, discovery and data alike. The lockstep
+topics are reliable (ephem_core.ros.qos): DDS resends what was lost, and no
+barrier ever gives up.
 """
 
 from __future__ import annotations
 
+import subprocess
+
 import pytest
 
-from ephem_agent.resend import DROP_ENV, drop_fraction
 from ephem_analysis.bags import read_bag
-from ephem_bringup.engine import run_trial
-from ephem_core.config import load_experiment
-from ephem_core.errors import ConfigError
-from tests.ros.swarm_helpers import DEMO, finish, module
 
-ITERATIONS = 800
+from .helpers import DEMO, SCRIPTS, Trial, finish_trial, inproc, module, on, start, trial_args
+
+ITERATIONS = 600
+LOSS = 5  # % of the packets arriving on each host over the cable
 
 
+def loss(host: str, what: str) -> str:
+    done = subprocess.run([str(SCRIPTS / "netns-loss"), host, what], capture_output=True, text=True, timeout=300)
+    if done.returncode != 0:
+        pytest.skip(f"cannot drop packets in a network namespace here: {(done.stderr or done.stdout).strip()[-300:]}")
+    return done.stdout
+
+
+@pytest.mark.slow
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize("transport", ["batch", "per-robot"])
-def test_a_trial_that_loses_deliveries_equals_inproc(ros_domain, processes, tmp_path, monkeypatch, transport):
-    monkeypatch.setenv(DROP_ENV, "0.02")
-    swarm = processes(module("ephem_bringup.swarm", "--config", DEMO, "--condition", "demo", "--out", str(tmp_path),
-                             "--iterations", str(ITERATIONS), "--agent-processes", "2", "--transport", transport))
-    finish(swarm, "swarm", 200)
-    spec = load_experiment(DEMO).spec("demo", 0, ITERATIONS)
-    result = read_bag(tmp_path / spec.name)
-    inproc = run_trial(spec)
-    assert inproc[-1]["grafted"] > 0  # knowledge was exchanged
-    assert result.rows == inproc
-    assert result.clean, result.verdict  # no copy was refused, no barrier timed out
-    logs = "".join(path.read_text() for path in tmp_path.glob("agents*.log"))
-    assert "knowledge messages sent again" in logs  # deliveries were lost, and repaired
-    assert "going on without the rest" not in logs
-
-
-@pytest.mark.parametrize("text", ["x", "1", "-0.1", "nan"])
-def test_a_bad_drop_fraction_is_named(monkeypatch, text):
-    monkeypatch.setenv(DROP_ENV, text)
-    with pytest.raises(ConfigError, match=DROP_ENV):
-        drop_fraction()
-
-
-def test_no_drop_fraction_means_none(monkeypatch):
-    monkeypatch.delenv(DROP_ENV, raising=False)
-    assert drop_fraction() == 0.0
-    monkeypatch.setenv(DROP_ENV, "0.25")
-    assert drop_fraction() == 0.25
+def test_a_trial_over_a_lossy_cable_equals_inproc(ros_domain, processes, tmp_path, hosts, transport):
+    here, there = hosts
+    spec, rows, _ = inproc(DEMO, "demo", ITERATIONS)
+    assert rows[-1]["grafted"] > 0  # knowledge is exchanged
+    for host in hosts:
+        loss(host, str(LOSS))
+    common = [*trial_args(DEMO, "demo", ITERATIONS), "--transport", transport]
+    bag = tmp_path / "bag"
+    trial = Trial()
+    trial.recorder = start(processes, list(on(here)) + module("ephem_analysis.record_main", *common[:-2], "--out",
+                                                              bag))
+    trial.recorder.wait_for("recorder ready", 60)
+    for host, robots in ((here, "0-4"), (there, "5-9")):
+        trial.agents.append(start(processes, list(on(host)) + module(
+            "ephem_agent.agents_main", *common, "--robots", robots, "--wait-for-recorder")))
+    trial.world = start(processes, list(on(here)) + module("ephem_world.world_main", *common, "--wait-for-recorder"))
+    finish_trial(trial, 200)
+    dropped = [int(loss(host, "show").split()[-1]) for host in hosts]
+    result = read_bag(bag)
+    assert result.rows == rows
+    assert result.clean, result.verdict
+    logs = "".join(agents.all() for agents in trial.agents)
+    assert "going on without the rest" not in logs  # no barrier gave up: DDS repaired every loss
+    assert min(dropped) > 0, dropped  # and there were losses to repair, on both sides
+    print(f"\nLOSS {LOSS} %: packets dropped {dropped}; ROS rows == inproc rows ({len(rows)} rows)")

@@ -7,8 +7,6 @@ Skipped, with the reason, where the machine does not allow namespaces.
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 import time
 
@@ -17,31 +15,8 @@ import pytest
 from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
 from ephem_analysis.bags import iter_messages, read_bag
 
-from .helpers import DEMO, ROOT, finish_trial, inproc, start_trial
+from .helpers import DEMO, SCRIPTS, finish_trial, inproc, on, start_trial
 
-SCRIPTS = ROOT / "scripts"
-
-
-@pytest.fixture
-def hosts():
-    if os.geteuid() != 0:
-        pytest.skip("network namespaces need root (CAP_NET_ADMIN, CAP_SYS_ADMIN)")
-    if shutil.which("ip") is None and shutil.which("apt-get") is None:
-        pytest.skip("no iproute2 (`ip`) and no apt-get to install it")
-    tag = f"{os.getpid() % 100000}"
-    a, b = f"eph{tag}a", f"eph{tag}b"
-    up = subprocess.run([str(SCRIPTS / "netns-up"), a, b], capture_output=True, text=True, timeout=300)
-    if up.returncode != 0:
-        subprocess.run([str(SCRIPTS / "netns-down"), a, b], capture_output=True)
-        pytest.skip(f"cannot create network namespaces here: {(up.stderr or up.stdout).strip()[-300:]}")
-    try:
-        yield a, b
-    finally:
-        subprocess.run([str(SCRIPTS / "netns-down"), a, b], capture_output=True, timeout=60)
-
-
-def on(host: str) -> tuple[str, ...]:
-    return (str(SCRIPTS / "netns-exec"), host)
 
 
 def link(host: str, state: str) -> None:

@@ -65,8 +65,11 @@ def test_command_batch_round_trip_and_hello():
     back = crossed(batch)
     assert back.check() == "" and back.robots == [3, 4, 5, 6] and back.host == "agents_3_6"
     assert back.commands() == commands
-    hello = crossed(CommandBatch.hello("agents_0_2", [0, 1, 2]))
+    hello = crossed(CommandBatch.hello("agents_0_2", [0, 1, 2], [3, 3, 2]))
     assert hello.is_hello and hello.check() == "" and hello.robots == [0, 1, 2] and hello.commands() == []
+    assert list(hello.knowledge_sent) == [3, 3, 2]  # in a hello: the readers each robot's writers matched
+    hello.knowledge_sent = [3]
+    assert "differ in length" in hello.check()
     short = crossed(batch)
     short.linear = short.linear[:2]
     assert "differ in length" in short.check()

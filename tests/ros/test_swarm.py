@@ -123,10 +123,11 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     wait_for_line(world, "sent no command", 60, stream="stderr")
     os.killpg(second.pid, signal.SIGKILL)
     finish(world, "world", 90)
-    for process in (first, recorder):
-        process.send_signal(signal.SIGINT)
-    finish(recorder, "recorder", 30)
-    finish(first, "agents", 30)
+    # Both exit by themselves on the world's end. (Not sent SIGINT: the agents wait, up to ACK_WAIT, for the
+    # killed process's reliable knowledge readers to acknowledge, as the world does for its status reader, and
+    # a SIGINT that lands in a process's interpreter shutdown kills it with -2.)
+    finish(recorder, "recorder", 60)
+    finish(first, "agents", 60)
     events = [m for _, _, m in iter_messages(bag, {"/world/events"})]
     missing = {m.robot for m in events if m.kind == ROBOT_MISSING}
     assert {5, 6, 7, 8, 9} <= missing, events

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments, load_trial,
                             positive_seconds, run_main, split_ros_args)
@@ -33,6 +32,8 @@ def parse_robots(text: str | None, n: int) -> list[int]:
                 for i in (first, last):  # before the range is built: '0-100000000000' is no list to make
                     if not 0 <= i < n:
                         raise ConfigError(f"--robots: robot {i} does not exist (the trial has robots 0..{n - 1})")
+                if last < first:
+                    raise ConfigError(f"--robots: the range {part!r} is empty (write the lower index first)")
                 indices += range(first, last + 1)
             elif part:
                 indices.append(int(part))
@@ -52,7 +53,9 @@ def main(argv: list[str]) -> int:
     add_trial_arguments(parser)
     parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
     parser.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,
-                        help=f"seconds to wait for a step's knowledge messages before going on (default {BARRIER_TIMEOUT:g})")
+                        help="seconds to wait for a step's knowledge messages before going on; below the world's "
+                             f"--command-timeout, so that it fires first (default {BARRIER_TIMEOUT:g}, "
+                             "swarm passes half its --command-timeout)")
     parser.add_argument("--wait-for-recorder", action="store_true",
                         help="do not start until a recorder listens to this robot's topics (default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
@@ -69,40 +72,27 @@ def main(argv: list[str]) -> int:
         print(f"agents: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
 
     from ephem_core.ros import spin as ros_spin
-    from ephem_core.ros.graph import RECORDER, SubscribedGate, TrialEndWatch
+    from ephem_core.ros.graph import TrialEndWatch
     from ephem_agent.agent_node import AgentNode
     from ephem_agent.host_node import AgentsHost
-    from ephem_agent.match_watch import MatchWatch, stall_seconds
 
     seeds = robot_seeds(spec.seed, len(spec.kinds))
     ros_spin.init("agents", ros_args)
-    from ephem_core.ros import auth
-
-    limits = auth.knowledge_size_limits(spec.robot_names)
-    host = AgentsHost(indices, len(spec.kinds), key) if args.transport == "batch" else None
-    send = host.send_command if host is not None else None
+    batch = args.transport == "batch"
     recorders = args.recorders if args.wait_for_recorder else 0
-    gate = SubscribedGate(RECORDER, recorders)  # shared by the process's robots: one graph view
-    watch = MatchWatch(stall_seconds(len(spec.kinds)))  # and one view of their matches (match_watch.py)
+    host = AgentsHost(spec, indices, args.barrier_timeout, batch, key, recorders)
+    nodes = [AgentNode(spec, i, seeds[i], host, key, batch) for i in indices]
+    host.attach(nodes)
+    end = TrialEndWatch(host, spec.iterations)
 
-    def robot(i: int, clock_of=None) -> AgentNode:
-        return AgentNode(spec, i, seeds[i], args.barrier_timeout, recorders, clock_of=clock_of, send_command=send,
-                         key=key, size_limits=limits, recorder_gate=gate, match_watch=watch)
-
-    first = robot(indices[0])
-    nodes = [first] + [robot(i, clock_of=first) for i in indices[1:]]
-    if host is not None:
-        host.attach(nodes)
-    end = TrialEndWatch(first, spec.iterations)
     def finished() -> bool:
         if end.ended is None:
             return False
-        deadline = time.monotonic() + ACK_WAIT  # one bound for all robots of this process
-        for node in nodes:
-            node.wait_recorded_acked(deadline)
+        # One bound for all robots of this process.
+        ros_spin.wait_all_acked([p for node in nodes for p in node.recorded_publishers()], ACK_WAIT)
         return True
 
-    signalled = ros_spin.spin(nodes + ([host] if host is not None else []), done=finished)
+    signalled = ros_spin.spin([host] + nodes, done=finished)
     if end.ended is None:
         # Stopped before the world announced the end: the trial lost these robots.
         print(f"agents: stopped by signal {signalled} before the end of the trial", file=sys.stderr, flush=True)

@@ -42,20 +42,22 @@ from ephem_interfaces import msg as ros
 from ephem_analysis.bags import BagError
 
 CLOCK = topics.recorded(topics.CLOCK)
-# Steps of knowledge messages the recorder remembers to write a copy once (ephem_agent.resend: copies
-# are of the last two steps of a world that stands still).
-COPY_STEPS = 8
+# An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
+HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
 
 
 class RecordNode(Node):
-    def __init__(self, writer, robot_names: list[str], dt: float, iterations: int | None = None,
+    def __init__(self, writer, robot_names: list[str], dt: float, iterations: int,
                  state_period: int = 100, key: bytes | None = None):
+        # The trial's length is needed: the audit checks every one of its steps (an unbounded one never ends).
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise ValueError(f"RecordNode: iterations must be a positive int, got {iterations!r}")
         super().__init__(graph.RECORDER)
         self.writer = writer
         self.dt_ns = int(round(dt * 1e9))
         self.names = list(robot_names)
         self.robots = set(robot_names)
-        self.iterations = iterations if iterations is not None else 2**62
+        self.iterations = iterations
         self.audit = TrialAudit(self.iterations, robot_names, state_period)
         self.audit.authentication = "authenticated" if key is not None else "unauthenticated"
         self.key = key
@@ -64,9 +66,6 @@ class RecordNode(Node):
         # Every message taken off the wire, written or refused: what the drain at the end watches, so a
         # recorder behind a flood of refused forgeries does not stop with genuine messages still queued.
         self.handled = 0
-        # Knowledge messages written, per step stamped, for the last COPY_STEPS steps: a copy a robot
-        # sent again (ephem_agent.resend) is written once, as inproc has it once.
-        self.knowledge_written: dict[int, dict[tuple[str, str, int], object]] = {}
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.first_step = 2**62  # the first /clock step this recorder took
@@ -91,7 +90,7 @@ class RecordNode(Node):
         # Not recorded, but watched: who may publish the lockstep's own topics.
         self.expected[topics.STATUS] = {graph.WORLD}
         self.expected[topics.OBSERVATIONS] = {graph.WORLD}
-        self.expected[topics.COMMANDS] = set()  # the agents processes' hosts: agents_<first>_<last>
+        self.expected[topics.COMMANDS] = set()  # the agents processes' hosts: HOST_NAME
         for name in robot_names:
             self.expected[topics.observation(name)] = {graph.WORLD}
             self.expected[topics.command(name)] = {name}
@@ -160,8 +159,6 @@ class RecordNode(Node):
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace
 
-        knowledge = topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE))
-
         def callback(message) -> None:
             self.handled += 1
             data = from_ros(message)
@@ -169,24 +166,10 @@ class RecordNode(Node):
             if reason:
                 self.audit.refuse_foreign(reason)
                 return
-            if knowledge and self.is_copy(topic, data):
-                return
             self.audit.message(topic, data)
             self.write(topic, data.step, data)
 
         return callback
-
-    def is_copy(self, topic: str, data) -> bool:
-        """Whether ``data`` is byte for byte a knowledge message already written (and, if not, remember it)."""
-        written = self.knowledge_written
-        step = written.setdefault(data.step, {})
-        key = (topic, sender_of(data), data.seq)
-        if step.get(key) == data:
-            return True
-        step.setdefault(key, data)  # a different message with the same key (a rogue's) is written too
-        if len(written) > COPY_STEPS:
-            del written[min(written)]
-        return False
 
     def activity(self) -> int:
         """Messages handled so far, written or refused: the drain at the end goes on while either grows
@@ -227,7 +210,7 @@ class RecordNode(Node):
             for name in set(names):
                 if name == graph.UNKNOWN:
                     continue  # its node's name is not discovered yet: looked at again in a second
-                expected = name in allowed or (topic == topics.COMMANDS and re.fullmatch(r"agents_[0-9]+_[0-9]+", name))
+                expected = name in allowed or (topic == topics.COMMANDS and HOST_NAME.fullmatch(name))
                 if expected and names.count(name) == 1:
                     continue
                 if (topic, name) not in self.foreign_publishers:

@@ -20,7 +20,7 @@ import numpy as np
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.config.brain import BrainConfig
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order
+from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order, numbered
 from ephem_analysis.metrics import MetricsAccumulator
 
 from ephem_core.config.trial import TrialSpec
@@ -140,6 +140,7 @@ def run_trial(
 
     knowledge_topic = {brain.name: topics.recorded(topics.knowledge(brain.name)) for brain in brains}
     bus = RangeBus(spec.brain)
+    numbers = {brain.name: 0 for brain in brains}  # each robot's next knowledge state number
     inbox: list[KnowledgeMessage] = []
     step = 0
     try:
@@ -155,6 +156,8 @@ def run_trial(
                 command, sent, states = brain.step(observation, messages, ordered=True)
                 commands.append(command)
                 if states:
+                    states = numbered(states, numbers[brain.name])  # KnowledgeState.seq, as the ROS shell does
+                    numbers[brain.name] += len(states)
                     for state in states:
                         metrics.knowledge_state(state)
                         emit((knowledge_topic[brain.name], state))

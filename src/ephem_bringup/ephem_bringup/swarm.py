@@ -34,7 +34,8 @@ from pathlib import Path
 from typing import IO
 
 from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
-                            add_trial_arguments, load_trial, output_path, positive_seconds, run_main, set_arguments)
+                            add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
+                            load_trial, output_path, positive_seconds, run_main, set_arguments)
 from ephem_core import trial_key
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
@@ -43,6 +44,7 @@ from ephem_core.topics import check_namespace
 
 from ephem_core.config import load_experiment
 from ephem_bringup.discovery import DiscoveryServer
+from ephem_bringup.spawn import popen
 from ephem_world.peers import check_peer_names
 
 
@@ -59,20 +61,6 @@ class SwarmError(EphemError):
     """A process of the trial failed."""
 
 
-def _stop_with_parent() -> None:
-    """``preexec_fn`` of every child: SIGINT when swarm dies, even by SIGKILL (Linux).
-
-    So a killed swarm leaves no orphans running, and its recorder still
-    finalises the bag (it handles SIGINT like Ctrl-C).
-    """
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: children outlive a killed swarm
-        pass
-
-
 @dataclass
 class Processes:
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
@@ -82,16 +70,15 @@ class Processes:
     def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
         """``python -m args`` with stdout and stderr to ``log`` (the child holds the file; we close our copy)."""
         with open(log, "w") as handle:
-            proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, preexec_fn=_stop_with_parent)
+            proc = popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
+                         stdin=subprocess.DEVNULL)
         self.procs[name] = proc
         return proc
 
     def start_piped(self, name: str, args: list[str], env: dict[str, str]) -> subprocess.Popen:
         """``python -m args`` with its output (text) on a pipe to us: the world, whose progress we relay."""
-        proc = subprocess.Popen([sys.executable, "-m", *args], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
-                                preexec_fn=_stop_with_parent)
+        proc = popen([sys.executable, "-m", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                     stdin=subprocess.DEVNULL, text=True)
         self.procs[name] = proc
         return proc
 
@@ -227,6 +214,7 @@ def run_trial_ros(
     namespace: str | None = None,
     peers: list[str] | tuple[str, ...] = (),
     start_timeout: float | None = None,
+    barrier_timeout: float | None = None,
 ) -> Verdict | None:
     """Run one ROS trial to completion; raises SwarmError if a part failed.
 
@@ -236,6 +224,8 @@ def run_trial_ros(
     ``overrides`` are ``--set`` texts, passed on to every process of the trial.
     ``namespace``: the ROS namespace of every process (``-r __ns:=...``).
     ``peers``: node names the world waits for at every step (``world --lockstep-peer``).
+    ``barrier_timeout``: the agents' ``--barrier-timeout`` (None: ``cli.barrier_timeout(command_timeout)``,
+    so that the barrier gives up before the world does).
     ``start_timeout``: the world's ``--start-timeout`` (None: its default, 60 s + 0.5 s per robot).
     """
     experiment = load_experiment(config, overrides)
@@ -253,6 +243,7 @@ def run_trial_ros(
         common += ["--iterations", str(iterations)]
     # Last on every command line: each process passes its --ros-args tail to rclpy.
     ros_args = [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
+    barrier = barrier_timeout_of(command_timeout) if barrier_timeout is None else barrier_timeout
     processes = Processes()
     interrupted = False
     log_error = ""
@@ -270,7 +261,7 @@ def run_trial_ros(
         recording = ["--wait-for-recorder"] if bag_path is not None else []
         for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
             processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
-                                                "--transport", transport, *ros_args],
+                                           "--barrier-timeout", str(barrier), "--transport", transport, *ros_args],
                             env, logs / f"agents{i}.log")
         world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
                       "--transport", transport]
@@ -345,6 +336,9 @@ def main(argv: list[str]) -> int:
                         help="passed on to the world: it also waits for node NODE at start and for its "
                              "acknowledgement of every step (docs/lockstep.md, 'Lockstep peers'); repeatable "
                              "(default: none)")
+    parser.add_argument("--barrier-timeout", type=float, default=None, metavar="SECONDS",
+                        help="passed on to the agents: seconds a step waits for its knowledge messages "
+                             "(default: half the --command-timeout, so that it gives up first)")
     parser.add_argument("--start-timeout", type=float, default=None, metavar="SECONDS",
                         help="passed on to the world: seconds to wait for the robots (default 60 + 0.5 per robot)")
     args = parser.parse_args(argv)
@@ -354,6 +348,8 @@ def main(argv: list[str]) -> int:
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
     positive_seconds(args.command_timeout, "--command-timeout")
+    if args.barrier_timeout is not None:
+        check_barrier_timeout(args.barrier_timeout, args.command_timeout)
     out = output_path(args.out)
     spec = load_trial(args)
     check_peer_names(args.peers, spec.robot_names)
@@ -378,7 +374,7 @@ def main(argv: list[str]) -> int:
                                 args.agent_processes, args.storage, args.command_timeout, log_dir=out,
                                 transport=args.transport, discovery_server=args.discovery_server,
                                 overrides=args.overrides, namespace=args.namespace, peers=args.peers,
-                                start_timeout=args.start_timeout)
+                                start_timeout=args.start_timeout, barrier_timeout=args.barrier_timeout)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "

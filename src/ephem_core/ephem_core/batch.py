@@ -115,9 +115,14 @@ class CommandBatch:
                    [c.knowledge_sent for c in commands])
 
     @classmethod
-    def hello(cls, host: str, robots: Sequence[int]) -> CommandBatch:
-        """What an agents process repeats until step 0: these robots are connected and ready."""
-        return cls.of(READY, host, robots, [])
+    def hello(cls, host: str, robots: Sequence[int], readers: Sequence[int]) -> CommandBatch:
+        """What an agents process repeats until step 0: these robots are connected and ready.
+
+        ``readers``: per robot, how many readers its knowledge writers have matched (the fewer of its
+        query and response writers), in ``knowledge_sent``: the world starts once every robot's writers
+        reach every agents process and the recorders (docs/lockstep.md, "Start-up").
+        """
+        return cls(READY, host, list(robots), [], [], [], [], list(readers))
 
     @property
     def is_hello(self) -> bool:
@@ -125,8 +130,13 @@ class CommandBatch:
 
     def check(self) -> str:
         """'' when every array has an entry per robot (or, in a hello, none), else what is wrong."""
-        lengths = {len(a) for a in (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent)}
-        if lengths != {0 if self.is_hello else len(self.robots)} and (self.robots or lengths != {0}):
+        columns = (self.linear, self.angular, self.action, self.target_id)
+        lengths = {len(a) for a in columns}
+        if self.is_hello:
+            wrong = lengths != {0} or len(self.knowledge_sent) != len(self.robots)
+        else:
+            wrong = lengths | {len(self.knowledge_sent)} != {len(self.robots)}
+        if wrong:
             return f"command batch from {self.host or '?'}: arrays differ in length"
         return ""
 

@@ -20,7 +20,27 @@ if TYPE_CHECKING:
 # ticked without all its messages), so they are for dead robots and links,
 # not for a slow machine: generous by default, logged when they fire.
 COMMAND_TIMEOUT = 10.0  # world: wait this long for a robot's command
-BARRIER_TIMEOUT = 10.0  # robot: wait this long for a step's knowledge messages
+
+
+def barrier_timeout(command_timeout: float) -> float:
+    """A robot's wait for a step's knowledge messages, from the world's wait for its command: half of it.
+
+    The barrier must give up first: a robot still waiting when the world's
+    timeout fires is declared missing, a worse outcome than a step taken
+    without a lost message (both are reported).
+    """
+    return command_timeout / 2
+
+
+def check_barrier_timeout(barrier: float, command: float) -> None:
+    """A ConfigError unless the barrier timeout is positive and below the command timeout."""
+    positive_seconds(barrier, "--barrier-timeout")
+    if barrier >= command:
+        raise ConfigError(f"--barrier-timeout {barrier:g} must be below --command-timeout {command:g}: "
+                          "the world would declare the robots missing first")
+
+
+BARRIER_TIMEOUT = barrier_timeout(COMMAND_TIMEOUT)  # the agents' default, for the world's default
 # The recorder, once stopped (the end of the trial or a signal), goes on taking
 # messages off the wire until none came for DRAIN_IDLE s, for DRAIN_MAX s at
 # most; swarm waits that long plus a margin before it would ever SIGKILL it.

@@ -9,7 +9,7 @@ both backends see bit-identical numbers.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 RED, GREEN, YELLOW, BLUE = 0, 1, 2, 3
 COLOURS: tuple[int, ...] = (RED, GREEN, YELLOW, BLUE)
@@ -128,6 +128,9 @@ class KnowledgeState:
     overheard: int = 0
     buffer_dropped: int = 0
     buffer_mask: int = 0
+    # The robot's number for this state, 0, 1, 2, ... in the order it made them (its shell numbers them:
+    # ``numbered``): a gap in a recording is a lost state, a first state above 0 one recorded late.
+    seq: int = 0
 
     @property
     def known_mask(self) -> int:
@@ -157,3 +160,8 @@ class WorldState:
     target_colours: list[int]
     target_status: list[int]  # 0 free, 1 carried, 2 delivered
     delivered: list[int]  # 4 cumulative counts
+
+
+def numbered(states: list[KnowledgeState], first: int) -> list[KnowledgeState]:
+    """``states`` (one robot's, in the order made) numbered ``first``, ``first + 1``, ... (``KnowledgeState.seq``)."""
+    return [replace(state, seq=first + i) for i, state in enumerate(states)]

@@ -3,6 +3,7 @@
 
 uint8[16] mac               # per-trial authentication code over the rest of the message (docs/robustness.md); zeros in bags
 uint32 step
+uint32 seq                  # the robot's number for this state: 0, 1, 2, ... in the order it made them (a gap is a lost state)
 string robot
 string kind                 # I, M, R, G, Y or B
 uint8 innate_mask           # colours known from birth (never forgotten)

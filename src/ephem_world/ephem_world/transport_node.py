@@ -4,14 +4,17 @@
   ``/world/observations``, read by every agents process, and one
   ``CommandBatch`` per agents process and step back on ``/world/commands``.
   An agents process says hello (a ``CommandBatch`` stamped ``READY``)
-  until step 0, once each of its robots is connected to every reader of
-  what it publishes; the world starts when every robot has been announced
-  and every announcing process reads the observations.
+  until step 0, once its host reads every robot's knowledge writers; the
+  hello says how many readers each of its robots' knowledge writers has
+  matched. The world starts when every robot has been announced, its
+  writers reach every announcing process's host and the recorders, and
+  every announcing process reads the observations.
 - :class:`PerRobotTransport`: ``/robot_<i>/observation`` and
   ``/robot_<i>/command`` for every robot, two messages per robot and step;
-  the world starts when every one of them is matched and the knowledge
-  topics have a reader per robot (graph introspection, which needs simple
-  discovery or a super client).
+  the world starts when every one of them is matched (a robot reads its
+  observation once its process is connected) and the knowledge topics have
+  a host's reader and the recorders' (graph introspection, which needs
+  simple discovery or a super client).
 
 Both hand the commands that arrive together to ``on_commands([(robot index, Command), ...])``,
 sign what they publish with the trial key and check what they read before
@@ -39,15 +42,16 @@ Refuse = Callable[[str], None]
 
 
 class BatchTransport:
-    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int,
+    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, recorders: int,
                  key: bytes | None = None, refuse: Refuse = lambda reason: None):
         self.node = node
         self.n = len(names)
+        self.recorders = recorders
         self.on_commands = on_commands
         self.pub = auth.SignedPublisher(node.create_publisher(ros.ObservationBatch, topics.OBSERVATIONS, qos.BATCH),
                                         key)
         auth.checked_subscription(node, ros.CommandBatch, topics.COMMANDS, self.on_batch, qos.BATCH, key, refuse)
-        self.announced: set[int] = set()
+        self.announced: dict[int, int] = {}  # robot -> readers its knowledge writers matched (its last hello)
         self.hosts: set[str] = set()
         self.complaints: set[str] = set()
 
@@ -63,22 +67,28 @@ class BatchTransport:
             self.complain(f"command batch from {batch.host or '?'}: robot index out of range")
             return
         if batch.is_hello:
-            self.announced.update(robots)
+            self.announced.update(zip(robots, batch.knowledge_sent, strict=True))
             self.hosts.add(batch.host)
             return
-        self.on_commands(list(zip(robots, batch.commands())))
+        self.on_commands(list(zip(robots, batch.commands(), strict=True)))
 
     def complain(self, what: str) -> None:
         if what not in self.complaints:  # once each: a flood must not flood the log
             self.complaints.add(what)
             self.node.get_logger().warning(f"{what}; ignored")
 
+    def readers_needed(self) -> int:
+        return len(self.hosts) + self.recorders
+
     def ready(self) -> bool:
-        return len(self.announced) == self.n and self.pub.get_subscription_count() >= len(self.hosts)
+        return (len(self.announced) == self.n and self.pub.get_subscription_count() >= len(self.hosts)
+                and min(self.announced.values()) >= self.readers_needed())
 
     def waiting_for(self) -> str:
         """What :meth:`ready` still lacks, for the start-up timeout's error."""
-        return (f"{len(self.announced)} of {self.n} robots announced by {len(self.hosts)} agents process(es); "
+        short = sum(1 for readers in self.announced.values() if readers < self.readers_needed())
+        return (f"{len(self.announced)} of {self.n} robots announced by {len(self.hosts)} agents process(es), "
+                f"{short} of them with fewer than {self.readers_needed()} knowledge readers; "
                 f"{self.pub.get_subscription_count()} reader(s) of the observations")
 
     def publish(self, batch: ObservationBatch) -> None:
@@ -88,10 +98,10 @@ class BatchTransport:
 
 
 class PerRobotTransport:
-    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, listeners: int,
+    def __init__(self, node: Node, names: list[str], on_commands: OnCommands, recorders: int,
                  key: bytes | None = None, refuse: Refuse = lambda reason: None):
         self.node = node
-        self.listeners = listeners
+        self.listeners = 1 + recorders  # a host's reader, and the recorders
         self.pubs = [auth.SignedPublisher(node.create_publisher(ros.Observation, topics.observation(name), qos.STEP),
                                           key) for name in names]
         self.subs = [auth.checked_subscription(node, ros.Command, topics.command(name), self._callback(i, on_commands),
@@ -105,27 +115,28 @@ class PerRobotTransport:
         return callback
 
     def ready(self) -> bool:
-        for pub, sub in zip(self.pubs, self.subs):
+        for pub, sub in zip(self.pubs, self.subs, strict=True):
             if pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1:
                 return False
         return (self.node.count_subscribers(topics.QUERY) >= self.listeners
                 and self.node.count_subscribers(topics.RESPONSE) >= self.listeners)
 
     def waiting_for(self) -> str:
-        matched = sum(1 for pub, sub in zip(self.pubs, self.subs)
+        matched = sum(1 for pub, sub in zip(self.pubs, self.subs, strict=True)
                       if pub.get_subscription_count() >= 1 and sub.get_publisher_count() >= 1)
         return (f"{matched} of {len(self.pubs)} robots' observation and command topics matched; "
                 f"{self.node.count_subscribers(topics.QUERY)} and {self.node.count_subscribers(topics.RESPONSE)} "
-                f"of {self.listeners} readers on the knowledge query and response topics")
+                f"of at least {self.listeners} readers on the knowledge query and response topics")
 
     def publish(self, batch: ObservationBatch) -> None:
         sent = array("I", batch.knowledge_sent)  # one copy for all robots' messages
-        for publisher, observation in zip(self.pubs, batch.observations()):
+        for publisher, observation in zip(self.pubs, batch.observations(), strict=True):
             observation.knowledge_sent = sent
             publisher.publish(convert.observation_to_ros(observation))
 
 
-def make_transport(kind: str, node: Node, names: list[str], on_commands: OnCommands, listeners: int,
+def make_transport(kind: str, node: Node, names: list[str], on_commands: OnCommands, recorders: int,
                    key: bytes | None = None, refuse: Refuse = lambda reason: None) -> BatchTransport | PerRobotTransport:
-    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_commands, listeners, key,
+    """``recorders``: how many recorder nodes every robot's knowledge writers must reach before step 0."""
+    return (PerRobotTransport if kind == "per-robot" else BatchTransport)(node, names, on_commands, recorders, key,
                                                                           refuse)

@@ -21,7 +21,6 @@ import json
 import sys
 import time
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -29,6 +28,7 @@ from std_msgs.msg import String
 from ephem_core.ros import convert
 from ephem_core.cli import ACK_WAIT, COMMAND_TIMEOUT, TRANSPORTS
 from ephem_core.ros import auth, graph, qos
+from ephem_core.ros.spin import wait_all_acked
 from ephem_core.ros.params import declare_read_only
 from ephem_core import topics
 from ephem_core import validation
@@ -88,9 +88,9 @@ class WorldNode(Node):
         self.pub_state = auth.SignedPublisher(self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED), key)
         self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
-        listeners = self.n + (recorders if wait_for_recorder else 0)
         self.refused: dict[str, int] = {}  # commands refused, by reason
-        self.transport = make_transport(transport, self, self.names, self.on_commands, listeners, key, self.refuse)
+        self.transport = make_transport(transport, self, self.names, self.on_commands,
+                                        recorders if wait_for_recorder else 0, key, self.refuse)
         # None without --lockstep-peer: the step's hot path then tests one attribute, nothing more.
         self.peers = LockstepPeers(self, peers, self.on_peers_done) if peers else None
 
@@ -281,8 +281,8 @@ class WorldNode(Node):
         self.pub_status.publish(String(data=end))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
-        for publisher in (self.pub_clock, self.pub_events, self.pub_state, self.pub_status):
-            publisher.wait_for_all_acked(Duration(seconds=ACK_WAIT))
+        # One bound for all four publishers (ACK_WAIT in all, not each).
+        wait_all_acked([self.pub_clock, self.pub_events, self.pub_state, self.pub_status], ACK_WAIT)
 
     def publish_event(self, event: WorldEvent) -> None:
         self.pub_events.publish(convert.event_to_ros(event))

@@ -19,7 +19,6 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 
-from ephem_core.ros import read_once
 from ephem_core.trial_key import UNREADABLE, padded, problem, sign
 from ephem_core.validation import MAX_SUBTREE
 from ephem_interfaces import msg as ros
@@ -70,20 +69,12 @@ class SignedPublisher:
 
 def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
                          qos_profile: QoSProfile, key: bytes | None, refuse: Callable[[str], None],
-                         max_size: int | None = None, shared: bool = False,
-                         read: Callable[[Any], Any] | None = None) -> Subscription:
+                         max_size: int | None = None) -> Subscription:
     """Subscribe to raw bytes: size, code (with a key), then deserialise and hand ``callback`` the message.
 
     ``refuse(reason)`` gets every refusal, before anything is deserialised.
-    ``read`` turns the deserialised message into what ``callback`` gets.
-    ``shared``: the verdict on each message's bytes is computed once per
-    process for every subscription of the same topic, key, limit and
-    ``read`` (``ephem_core.ros.read_once``; the robots' knowledge topics,
-    where one message reaches every robot node of the process); ``read``'s
-    result is then shared between the callbacks, so it must not be changed.
     """
     names: dict[str, bytes] = {}
-    readers: dict[str, read_once.Reader] = {}
 
     def on_raw(data: bytes) -> None:
         reason = problem(key, names["topic"], data, max_size)
@@ -95,17 +86,8 @@ def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callab
         if reason:
             refuse(reason)
             return
-        callback(message if read is None else read(message))
-
-    def on_raw_shared(data: bytes) -> None:
-        reason, message = readers["reader"].verdict(data)
-        if reason:
-            refuse(reason)
-            return
         callback(message)
 
-    subscription = node.create_subscription(msg_type, topic, on_raw_shared if shared else on_raw, qos_profile,
-                                            raw=True)
+    subscription = node.create_subscription(msg_type, topic, on_raw, qos_profile, raw=True)
     names["topic"] = subscription.topic_name.encode()
-    readers["reader"] = read_once.reader(key, names["topic"], msg_type, max_size, read)
     return subscription

@@ -115,6 +115,7 @@ def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
     return ros.KnowledgeState(
         check_fields=False,
         step=s.step,
+        seq=s.seq,
         robot=s.robot,
         kind=s.kind,
         innate_mask=s.innate_mask,
@@ -143,6 +144,7 @@ def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
 
 def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
     return core.KnowledgeState(
+        seq=m.seq,
         step=m.step,
         robot=m.robot,
         kind=m.kind,

@@ -121,3 +121,21 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return stop["signal"]
+
+
+def wait_all_acked(publishers: Sequence[object], seconds: float, deadline: float | None = None) -> bool:
+    """Block until every reader acknowledged every publisher's messages, at most ``seconds`` in all
+    (or until ``deadline``, monotonic s, if given); whether they all did.
+
+    Reliable data a reader has not acknowledged dies with its writer: a process
+    that exits at once after its last message would lose it to a lagging reader.
+    One bound for the publishers together, not one each.
+    """
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + seconds if deadline is None else deadline
+    for publisher in publishers:
+        left = end - time.monotonic()
+        if left <= 0 or not publisher.wait_for_all_acked(Duration(seconds=left)):  # type: ignore[attr-defined]
+            return False
+    return True
