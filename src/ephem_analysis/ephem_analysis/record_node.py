@@ -29,6 +29,7 @@ from __future__ import annotations
 import re
 
 from rclpy.clock import Clock as WallClock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -48,7 +49,7 @@ HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float, iterations: int,
-                 state_period: int = 100, key: bytes | None = None):
+                 state_period: int = 100, key: bytes | None = None, world_timeout: float | None = None):
         # The trial's length is needed: the audit checks every one of its steps (an unbounded one never ends).
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise ValueError(f"RecordNode: iterations must be a positive int, got {iterations!r}")
@@ -69,7 +70,9 @@ class RecordNode(Node):
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.first_step = 2**62  # the first /clock step this recorder took
-        self.end = graph.TrialEndWatch(self, self.iterations)
+        self.end = graph.TrialEndWatch(self, self.iterations, world_timeout)
+        self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
+        self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit)
         self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE, response_limit)
@@ -80,7 +83,8 @@ class RecordNode(Node):
         for name in robot_names:
             topic = topics.knowledge(name)
             self.expected[topic] = {name}
-            self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED)
+            self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED,
+                        matched=self.matched_state_writer(name))
         # Not recorded: each robot's latched latest state, its final one once the trial ended. The audit
         # then checks that the final state of every robot is among the recorded ones (integrity.py).
         self.finals: dict[str, tuple[int, int]] = {}
@@ -101,7 +105,7 @@ class RecordNode(Node):
     def finished(self) -> bool:
         """Whether to stop (a write failed, or the world announced the end); at the end, one last look
         at the publishers: a trial shorter than the check's period would otherwise never be looked at."""
-        if self.failed is not None:
+        if self.failed is not None or self.end.failure is not None:
             return True
         if self.end.ended is None:
             return False
@@ -114,20 +118,25 @@ class RecordNode(Node):
         """After the end: the last step's /clock and each robot's final (latched) state recorded.
 
         The drain goes on until then (DRAIN_MAX at most): a quiet wire is not proof of
-        an empty one while a reliable writer is repairing a lost sample.
+        an empty one while a reliable writer is repairing a lost sample. What a writer that has
+        left the graph still owes will never come: it is not waited for.
         """
         if self.end.ended is None:
             return True  # stopped by a signal: nothing more is due
         steps = min(self.iterations, int(self.end.ended.get("finished", self.iterations)))
         # A reliable writer delivers in order: with its last step in, every step that can still
         # come has come (a late recorder's first steps never will; they make the bag incomplete).
-        if self.last_step < steps - 1:
+        # A world that has left owes nothing more (it waited for this recorder's acknowledgements).
+        if self.last_step < steps - 1 and self.end.world_publishers > 0:
             return False
-        # Each robot's final state, if it can still come: not a robot declared missing (dead), and
-        # not a state published before this recorder's first step (a late recorder never gets it).
-        missing = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
-        return all(final in self.audit.states_seen.get(name, ()) for name, final in self.finals.items()
-                   if name not in missing and final[0] >= self.first_step)
+        # Each robot's final state, while its writer is still matched (an agents process waits for
+        # this recorder's acknowledgements before it leaves, so what it owes comes first): not a
+        # robot declared missing (dead), and not a state published before this recorder's first
+        # step or its match of the robot's writer (a late recorder never gets it).
+        dead = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
+        return all(self.state_writers.get(name, 0) == 0 for name, final in self.finals.items()
+                   if name not in dead and final[0] >= self.first_step and not self.audit.before_match(name, final[0])
+                   and final not in self.audit.states_seen.get(name, ()))
 
     def latest_of(self, name: str):
         def callback(message) -> None:
@@ -145,16 +154,32 @@ class RecordNode(Node):
 
         return refuse
 
-    def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None) -> None:
-        """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising."""
+    def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None, matched=None) -> None:
+        """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising.
+
+        ``matched``: called with DDS's matched status when a writer comes or goes.
+        """
         shown = topics.recorded(topic)
 
         def refuse(reason: str) -> None:
             self.handled += 1
             self.audit.refuse_foreign(f"{shown}: {reason}")
 
+        events = SubscriptionEventCallbacks(matched=matched) if matched is not None else None
         auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key, refuse,
-                                  max_size)
+                                  max_size, event_callbacks=events)
+
+    def matched_state_writer(self, name: str):
+        """The first match of robot ``name``'s state writer: once the trial is under way, a late match
+        (the audit names the states published before it, ``TrialAudit.matched_late``)."""
+        def on_matched(status) -> None:
+            self.state_writers[name] = status.current_count
+            if status.current_count > 0 and name not in self.writers_matched:
+                self.writers_matched.add(name)
+                if self.last_step >= 0:
+                    self.audit.matched_late[name] = self.last_step
+
+        return on_matched
 
     def _make(self, topic: str, from_ros):
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
@@ -69,7 +70,8 @@ class SignedPublisher:
 
 def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
                          qos_profile: QoSProfile, key: bytes | None, refuse: Callable[[str], None],
-                         max_size: int | None = None) -> Subscription:
+                         max_size: int | None = None,
+                         event_callbacks: SubscriptionEventCallbacks | None = None) -> Subscription:
     """Subscribe to raw bytes: size, code (with a key), then deserialise and hand ``callback`` the message.
 
     ``refuse(reason)`` gets every refusal, before anything is deserialised.
@@ -88,6 +90,7 @@ def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callab
             return
         callback(message)
 
-    subscription = node.create_subscription(msg_type, topic, on_raw, qos_profile, raw=True)
+    subscription = node.create_subscription(msg_type, topic, on_raw, qos_profile, raw=True,
+                                            event_callbacks=event_callbacks)
     names["topic"] = subscription.topic_name.encode()
     return subscription
