@@ -31,13 +31,19 @@ __all__ = ["ENV", "PROFILE_XML", "apply", "profile_path"]
 ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x (Jazzy); 3.x reads FASTDDS_DEFAULT_PROFILES_FILE too
 ENV_V3 = "FASTDDS_DEFAULT_PROFILES_FILE"
 INITIAL_SAMPLES = 1
+# A reliable writer's heartbeat while some reader has not acknowledged a sample: a reader asks for a lost
+# sample only when a heartbeat says it exists, so a lost last message of a lockstep step waited for the
+# default period, 3 s. Fast DDS sends no periodic heartbeat once all is acknowledged, so a short one costs
+# nothing on a clean link (docs/architecture.md, "DDS-coping code": the loss test below DDS).
+HEARTBEAT_NS = 100_000_000
 
 PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
-<!-- ephem (ephem_core.ros.fastdds_profile): allocate history and proxy room on demand -->
+<!-- ephem (ephem_core.ros.fastdds_profile): allocate history and proxy room on demand; a short heartbeat -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <data_writer profile_name="ephem_writer" is_default_profile="true">
       <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>{HEARTBEAT_NS}</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="ephem_reader" is_default_profile="true">
       <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
