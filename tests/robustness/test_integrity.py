@@ -235,9 +235,36 @@ def test_a_lost_knowledge_state_makes_the_bag_incomplete(clean_run, tmp_path):
     bag = write_bag(tmp_path / "bag", spec, messages, keep=lambda topic, step, m: m is not lost[0])
     result = read_bag(bag)
     assert not result.complete and result.verdict.status == "incomplete", result.verdict
-    assert ("incomplete: knowledge states missing for 1 robot(s): robot_1 (between steps 54 and 1127: grafted +2)"
+    # Named by the states' own numbers (KnowledgeState.seq): state 2 of robot_1 is not in the bag.
+    assert ("incomplete: knowledge states missing for 1 robot(s): robot_1 (state 2, between steps 54 and 1127)"
             in result.verdict.reasons), result.verdict.reasons
     assert result.verdict.counts["state_gaps"] == {"robot_1": 1}
+
+
+def test_states_before_a_late_match_are_named_apart_from_states_lost_in_the_trial():
+    """A robot's first recorded state numbered above 0: published before the recorder had its writer when the
+    recorder matched it late (issue 29), a loss otherwise; a hole between recorded numbers is always a loss."""
+    from ephem_core.integrity import TrialAudit
+    from ephem_core.messages import KnowledgeState
+
+    def state(robot: str, seq: int, step: int) -> KnowledgeState:
+        return KnowledgeState(step, robot, "I", 0, 0, [-1] * 4, "spawn" if seq == 0 else "reject", 255, "",
+                              0, 0, 0, 0, 0, seq, 0, seq=seq)
+
+    audit = TrialAudit(100, ["robot_0", "robot_1", "robot_2"], 100)
+    for robot, numbers in (("robot_0", [0, 1, 2]), ("robot_1", [3, 4, 6]), ("robot_2", [2, 3])):
+        for seq in numbers:
+            audit.knowledge_state(state(robot, seq, 10 * seq))
+    audit.matched_late["robot_1"] = 25
+    lost, early = audit.state_gaps()
+    assert sorted(lost) == ["robot_1", "robot_2"] and list(early) == ["robot_1"]
+    assert early["robot_1"][0].describe() == "states 0-2, before step 30"
+    assert lost["robot_1"][0].describe() == "state 5, between steps 40 and 60"
+    assert lost["robot_2"][0].describe() == "states 0-1, before step 20"  # matched in time: lost
+    reasons = audit.verdict().reasons
+    assert any(r.startswith("incomplete: knowledge states published before the recorder matched their writer "
+                            "for 1 robot(s): robot_1 (states 0-2") for r in reasons), reasons
+    assert any(r.startswith("incomplete: knowledge states missing for 2 robot(s): robot_1 (state 5") for r in reasons)
 
 
 def test_a_forged_knowledge_state_is_out_of_sequence_not_a_loss(clean_run, tmp_path):

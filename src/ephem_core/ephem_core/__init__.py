@@ -10,5 +10,5 @@ palette, domain_ids, lazy, integrity (is a recorded trial clean), knowledge_chai
 messages' authentication code), and ros.
 """
 
-__all__ = ["arena", "batch", "cli", "config", "domain", "domain_ids", "errors", "integrity", "knowledge_chain", "lazy",
+__all__ = ["arena", "batch", "cli", "config", "domain", "domain_ids", "errors", "integrity", "knowledge_chain", "lazy", "state_numbers",
            "messages", "palette", "ros", "seeding", "topics", "trial_key", "validation"]

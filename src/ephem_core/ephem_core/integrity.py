@@ -12,8 +12,10 @@ publishes one only when its knowledge changes, and latches the last one on
 ``/robot_<i>/knowledge/latest``; the recorder reads those at the end of the
 trial and writes each robot's final (step, order) into the bag's verdict,
 ``counts["final_states"]``, which the reader checks against the bag), and
-every state before it (each state's running counters account for the one
-before, ``ephem_core.knowledge_chain``). It is **perturbed**
+every state before it (a robot numbers its states, ``KnowledgeState.seq``:
+a number missing between recorded ones is a lost state, numbers below the
+first recorded one states published before the recorder matched the robot's
+writer, :meth:`TrialAudit.state_gaps`). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
 world declared missing, a lockstep peer the world declared missing
 (``world --lockstep-peer``; the world names it in its end-of-trial
@@ -30,7 +32,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ephem_core import knowledge_chain
+from ephem_core import knowledge_chain, state_numbers
+from ephem_core.state_numbers import StateGap
 from ephem_core.messages import ROBOT_MISSING, KnowledgeState, WorldEvent
 
 # Reasons of KnowledgeState "reject" events that say something foreign reached a
@@ -153,6 +156,7 @@ class TrialAudit:
         # for: ``agents`` without --wait-for-recorder). A reliable reader gets every state published after
         # the match, in order: states missing before the first recorded one were published before it.
         self.matched_late: dict[str, int] = {}
+        self.numbers: dict[str, dict[int, int]] = {}  # robot -> {KnowledgeState.seq: its step} of the states fed
         self.interrupted = ""  # how the recording was stopped before the end, if it was
         self.authentication = ""  # Verdict.authentication, as the live recorder knew it
 
@@ -180,6 +184,7 @@ class TrialAudit:
             return
         self.states_seen.setdefault(state.robot, set()).add((state.step, state_order(state)))
         self.chains.setdefault(state.robot, set()).add(knowledge_chain.entry(state))
+        self.numbers.setdefault(state.robot, {}).setdefault(state.seq, state.step)
         previous = self.last_rejected.get(state.robot, 0)
         self.last_rejected[state.robot] = max(previous, state.rejected)
         if state.event == "reject" and state.reason.startswith(PERTURBING_REASONS):
@@ -223,19 +228,22 @@ class TrialAudit:
                 reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}"
                                f"{', ...' if len(names) > LISTED else ''}")
                 counts[key] = len(names)
-        early_gaps = {name: [g for g in found if g.missing and g.after < 0 and name in self.matched_late]
-                      for name, found in chains.items()}
-        lost_gaps = {name: [g for g in found if g not in early_gaps[name]] for name, found in chains.items()}
-        for found, what, key in ((lost_gaps, "incomplete: knowledge states missing", "state_gaps"),
-                                 (early_gaps, "incomplete: knowledge states published before the recorder matched "
+        lost_states, early_states = self.state_gaps()
+        for by_robot, what, key in ((lost_states, "incomplete: knowledge states missing", "state_gaps"),
+                                 (early_states, "incomplete: knowledge states published before the recorder matched "
                                   "their writer", "state_gaps_before_match")):
-            finding = _chain_finding(found, True, what)
-            if finding:
-                reasons.append(finding[0])
-                counts[key] = finding[1]
+            if by_robot:
+                listed = ", ".join(f"{name} ({found[0].describe()})" for name, found in list(by_robot.items())[:LISTED])
+                more = ", ..." if len(by_robot) > LISTED else ""
+                reasons.append(f"{what} for {len(by_robot)} robot(s): {listed}{more}")
+                counts[key] = {name: len(found) for name, found in by_robot.items()}
         if self.matched_late:
             counts["matched_late"] = dict(sorted(self.matched_late.items()))
         return reasons
+
+    def state_gaps(self) -> tuple[dict[str, list[StateGap]], dict[str, list[StateGap]]]:
+        """The knowledge states missing by their own numbers: (lost, published before the match)."""
+        return state_numbers.by_robot(self.numbers, set(self.missing), self.matched_late)
 
     def gaps(self) -> list[tuple[int, int]]:
         """Missing ``/clock`` steps of 0 .. N-1 as [first, last] ranges."""
