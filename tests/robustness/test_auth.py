@@ -47,7 +47,7 @@ def test_the_code_sits_right_after_the_cdr_header(msg_type):
     assert data[tk.MAC_START:tk.MAC_END] == bytes(range(200, 216))
     # And a signed message deserialises with its code in that field.
     back = deserialize_message(tk.sign(KEY, b"/t", data), getattr(ros, msg_type))
-    assert bytes(back.mac) == tk.mac_of(KEY, b"/t", tk.padded(data))
+    assert bytes(back.mac) == tk.mac_of(KEY, b"/t", tk.padded(data)) == tk.mac_of(KEY, b"/t", data)
 
 
 def test_a_genuine_message_passes_and_reads_back():
@@ -66,11 +66,21 @@ def test_forgeries_are_refused():
         flipped = bytearray(genuine)
         flipped[at] ^= 0x01
         assert tk.problem(KEY, RESPONSE, bytes(flipped)) == tk.BAD_MAC, at
-    # Truncated: by one byte, and to less than the header plus the code.
-    assert tk.problem(KEY, RESPONSE, genuine[:-1]) == tk.BAD_MAC
-    assert len(genuine) % 4 == 0  # padded as Fast DDS pads a payload on the wire: the same bytes arrive
+    # Truncated: by its last byte that is not zero, and to less than the header plus the code.
+    assert tk.problem(KEY, RESPONSE, genuine.rstrip(b"\0")[:-1]) == tk.BAD_MAC
     assert tk.problem(KEY, RESPONSE, genuine[:tk.MAC_END - 1]) == tk.TRUNCATED
     assert tk.problem(None, RESPONSE, b"") == tk.TRUNCATED
+
+
+def test_the_code_does_not_depend_on_how_a_transport_pads_the_payload():
+    """Issue 24, defect 4: the code assumed Fast DDS's 4-byte padding; another path refused every message."""
+    for message in (response(), ros.KnowledgeQuery(asker="robot_12345")):
+        data = serialize_message(message)
+        signed_bytes = tk.sign(KEY, RESPONSE, data)
+        for wire in (signed_bytes, tk.padded(signed_bytes), signed_bytes + bytes(8)):
+            assert tk.problem(KEY, RESPONSE, wire) == "", len(wire)
+            assert deserialize_message(wire, type(message)) == deserialize_message(signed_bytes, type(message))
+        assert tk.problem(KEY, RESPONSE, signed_bytes + b"\x01") == tk.BAD_MAC  # a byte that is not padding
 
 
 def test_a_genuine_message_replayed_for_another_sender_or_topic_is_refused():

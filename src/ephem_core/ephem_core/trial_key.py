@@ -76,28 +76,31 @@ def key_from_env(environ: Mapping[str, str] = os.environ) -> bytes | None:
 
 
 def mac_of(key: bytes, topic: bytes, data: bytes | memoryview) -> bytes:
-    """The code of a serialised message on ``topic``: over the topic name and every byte but the code's own."""
+    """The code of a serialised message on ``topic``: over the topic name and every byte but the code's own,
+    trailing zero bytes left out.
+
+    A transport may pad a payload with zeros (Fast DDS aligns it to 4 bytes: a
+    61-byte query arrives as 64) or not: the code is the same either way. What
+    the code then does not cover, zeros added or taken at the end, changes no
+    field a reader gets: CDR ignores bytes after the last field, and a payload
+    cut short does not deserialise (UNREADABLE).
+    """
     view = memoryview(data)
     digest = hashlib.blake2b(topic, digest_size=MAC_SIZE, key=key)
     digest.update(b"\0")  # no topic name holds a NUL: the name's end is unambiguous
     digest.update(view[:MAC_START])
-    digest.update(view[MAC_END:])
+    digest.update(bytes(view[MAC_END:]).rstrip(b"\0"))
     return digest.digest()
 
 
 def padded(data: bytes) -> bytes:
-    """``data`` with zeros up to a multiple of 4 bytes.
-
-    Fast DDS pads a serialised payload that way on the wire (RTPS aligns it:
-    measured, a 61-byte query arrives as 64 bytes), so the code covers the
-    padded bytes, which both ends then see alike.
-    """
+    """``data`` with zeros up to a multiple of 4 bytes: its size on the wire through Fast DDS (RTPS aligns
+    a payload: measured, a 61-byte query arrives as 64 bytes), what a size limit must allow."""
     return data + bytes(-len(data) % 4)
 
 
 def sign(key: bytes, topic: bytes, data: bytes) -> bytes:
-    """``data`` (a serialised message) padded (:func:`padded`) and with its code patched in."""
-    data = padded(data)
+    """``data`` (a serialised message) with its code patched in."""
     return data[:MAC_START] + mac_of(key, topic, data) + data[MAC_END:]
 
 
