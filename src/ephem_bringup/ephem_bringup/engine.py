@@ -12,6 +12,7 @@ same content.
 from __future__ import annotations
 
 import contextlib
+import itertools
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
@@ -99,13 +100,13 @@ class RangeBus:
         )
         offsets, items = near.offsets.tolist(), near.item.tolist()
         # Keep the canonical order of the inbox: indices ascending.
-        return [[inbox[j] for j in sorted(items[a:b])] for a, b in zip(offsets, offsets[1:])]
+        return [[inbox[j] for j in sorted(items[a:b])] for a, b in itertools.pairwise(offsets)]
 
 
 def make_brains(spec: TrialSpec, robot_seeds: list[int]) -> list[Brain]:
     return [
         Brain(name, kind, spec.brain, spec.arena, seed)
-        for name, kind, seed in zip(spec.robot_names, spec.kinds, robot_seeds)
+        for name, kind, seed in zip(spec.robot_names, spec.kinds, robot_seeds, strict=True)
     ]
 
 
@@ -151,7 +152,7 @@ def run_trial(
             heard = bus.heard_by(observations, inbox)
             outbox: list[KnowledgeMessage] = []
             commands = []
-            for brain, observation, messages in zip(brains, observations, heard):
+            for brain, observation, messages in zip(brains, observations, heard, strict=True):
                 # Every list in heard is in canonical order already: the brain need not sort it again.
                 command, sent, states = brain.step(observation, messages, ordered=True)
                 commands.append(command)

@@ -22,6 +22,7 @@ timeouts, foreign messages, steps missing: the reasons are printed); 130 /
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import queue
 import signal
@@ -193,7 +194,7 @@ def split_robots(n: int, groups: int) -> list[str]:
     """Contiguous robot ranges for ``groups`` processes, e.g. ['0-24', '25-49']."""
     groups = max(1, min(groups, n))
     bounds = [round(i * n / groups) for i in range(groups + 1)]
-    return [f"{a}-{b - 1}" for a, b in zip(bounds, bounds[1:]) if b > a]
+    return [f"{a}-{b - 1}" for a, b in itertools.pairwise(bounds) if b > a]
 
 
 def run_trial_ros(
