@@ -185,8 +185,10 @@ class Rogue:
     # ------------------------------------------------------------ peering
 
     def matched(self) -> bool:
-        """Every reader this rogue attacks is matched: robots and recorders on the knowledge topics, ...."""
-        knowledge = self.robots + self.recorders
+        """Every reader this rogue attacks is matched: each agents process's host and the recorders on the
+        knowledge topics (every such reader the graph shows, at least one host), ...."""
+        knowledge = max(1 + self.recorders, self.node.count_subscribers(self.pub_q.topic_name),
+                        self.node.count_subscribers(self.pub_r.topic_name))
         if min(self.pub_q.get_subscription_count(), self.pub_r.get_subscription_count()) < knowledge:
             return False
         if self.mode == "forge":  # robot_1, the world, and the recorder on the recorded topics
