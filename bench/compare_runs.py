@@ -10,7 +10,8 @@ trial that differs, is not clean, or is in one folder only, and then the
 analysis CSVs the two folders have in common (``analysis/**/*.csv``), byte
 for byte.
 
-Exit status: 0 every common trial equal and clean, and at least one; 1 otherwise.
+Exit status: 0 when every trial is in both folders, equal (same seed, same rows) and clean,
+and the common analysis CSVs are byte-identical; 1 otherwise.
 """
 
 from __future__ import annotations
@@ -41,8 +42,11 @@ def compare(pair: tuple[Path, Path]) -> tuple[str, int, str]:
     for label, result in (("A", a), ("B", b)):
         if not result.clean:
             problems.append(f"{label} not clean: {'; '.join(result.verdict.reasons) or 'incomplete'}")
+    if a.spec.get("seed") != b.spec.get("seed"):  # a bag of another trial in its place: rows may agree by chance
+        problems.append(f"seeds differ ({a.spec.get('seed')} against {b.spec.get('seed')})")
     if a.rows != b.rows:
-        first = next((i for i, (x, y) in enumerate(zip(a.rows, b.rows)) if x != y), min(len(a.rows), len(b.rows)))
+        first = next((i for i, (x, y) in enumerate(zip(a.rows, b.rows, strict=False)) if x != y),
+                     min(len(a.rows), len(b.rows)))
         problems.append(f"rows differ from row {first} ({len(a.rows)} against {len(b.rows)} rows)")
     return a_path.name, len(a.rows), "; ".join(problems)
 
@@ -84,7 +88,7 @@ def main() -> int:
     if shared:
         print(f"analysis CSVs: {len(shared)} in both, {len(shared) - len(differ)} byte-identical"
               + (f"; differ: {', '.join(differ)}" if differ else ""))
-    ok = bool(results) and all(not problem for *_, problem in results)
+    ok = bool(results) and not only and not differ and all(not problem for *_, problem in results)
     return 0 if ok else 1
 
 

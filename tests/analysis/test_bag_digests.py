@@ -1,7 +1,8 @@
 """Bags say when their bytes changed (issue 27, item 2): chunk CRCs, and a digest per topic.
 
-The attack: three DELIVERY events edited in place (the same size), which read as a clean trial
-with fewer targets. A changed mcap chunk now fails its CRC; one whose CRC was written again to
+The attack: DELIVERY events edited in place (the same size), which read as a clean trial with fewer
+targets; here any event that is not a COLLISION is turned into one (the short demo trial may hold
+no delivery yet). A changed mcap chunk now fails its CRC; one whose CRC was written again to
 match, or a changed sqlite3 row, no longer matches its topic's digest, and the bag is marked.
 """
 
@@ -21,14 +22,14 @@ from ephem_core.errors import BagError
 
 EVENTS = "/world/events"
 KIND = 4 + 16 + 4  # CDR header, mac[16], step: then WorldEvent.kind
-DELIVERY, COLLISION = 2, 3
+COLLISION = 3
 
 
-def delivery_rows(db: Path) -> list[tuple[int, bytes]]:
+def event_rows(db: Path) -> list[tuple[int, bytes]]:
     with sqlite3.connect(db) as conn:
         (topic_id,) = conn.execute("SELECT id FROM topics WHERE name = ?", (EVENTS,)).fetchone()
         rows = conn.execute("SELECT id, data FROM messages WHERE topic_id = ? ORDER BY id", (topic_id,)).fetchall()
-    return [(row_id, bytes(data)) for row_id, data in rows if data[KIND] == DELIVERY]
+    return [(row_id, bytes(data)) for row_id, data in rows if data[KIND] != COLLISION]
 
 
 def as_collision(data: bytes) -> bytes:
@@ -67,8 +68,8 @@ def test_a_bag_as_written_matches_its_digests(demo_bags):
 def test_edited_rows_of_a_sqlite3_bag_mark_it(demo_bags, tmp_path):
     bag = copy_bag(demo_bags[2]["sqlite3"], tmp_path)
     db = next(bag.glob("*.db3"))
-    deliveries = delivery_rows(db)[:3]
-    assert deliveries  # (the short demo trial has one or more)
+    deliveries = event_rows(db)[:3]
+    assert deliveries
     with sqlite3.connect(db) as conn:
         for row_id, data in deliveries:
             conn.execute("UPDATE messages SET data = ? WHERE id = ?", (as_collision(data), row_id))
@@ -83,7 +84,7 @@ def test_an_edited_mcap_chunk_fails_its_crc(demo_bags, tmp_path):
     mcap = next(bag.glob("*.mcap"))
     original = mcap.read_bytes()
     edited = original
-    for _, data in delivery_rows(next(demo_bags[2]["sqlite3"].glob("*.db3")))[:3]:
+    for _, data in event_rows(next(demo_bags[2]["sqlite3"].glob("*.db3")))[:3]:
         assert data in edited  # uncompressed chunks: the message's bytes as written
         edited = edited.replace(data, as_collision(data), 1)
     assert len(edited) == len(original) and edited != original

@@ -31,5 +31,5 @@ def test_a_run_equals_its_copy_and_a_swapped_or_missing_bag_is_named(study_run, 
     shutil.rmtree(copy / "NL" / "NL_trial01")
     differ = compare(study_run, copy)
     assert differ.returncode == 1
-    assert "T1K_trial00: rows differ from row" in differ.stdout
+    assert "T1K_trial00: seeds differ" in differ.stdout
     assert "NL_trial01: only in A" in differ.stdout

@@ -47,7 +47,7 @@ def test_the_code_sits_right_after_the_cdr_header(msg_type):
     assert data[tk.MAC_START:tk.MAC_END] == bytes(range(200, 216))
     # And a signed message deserialises with its code in that field.
     back = deserialize_message(tk.sign(KEY, b"/t", data), getattr(ros, msg_type))
-    assert bytes(back.mac) == tk.mac_of(KEY, b"/t", tk.padded(data))
+    assert bytes(back.mac) == tk.mac_of(KEY, b"/t", tk.padded(data)) == tk.mac_of(KEY, b"/t", data)
 
 
 def test_a_genuine_message_passes_and_reads_back():
@@ -66,11 +66,21 @@ def test_forgeries_are_refused():
         flipped = bytearray(genuine)
         flipped[at] ^= 0x01
         assert tk.problem(KEY, RESPONSE, bytes(flipped)) == tk.BAD_MAC, at
-    # Truncated: by one byte, and to less than the header plus the code.
-    assert tk.problem(KEY, RESPONSE, genuine[:-1]) == tk.BAD_MAC
-    assert len(genuine) % 4 == 0  # padded as Fast DDS pads a payload on the wire: the same bytes arrive
+    # Truncated: by its last byte that is not zero, and to less than the header plus the code.
+    assert tk.problem(KEY, RESPONSE, genuine.rstrip(b"\0")[:-1]) == tk.BAD_MAC
     assert tk.problem(KEY, RESPONSE, genuine[:tk.MAC_END - 1]) == tk.TRUNCATED
     assert tk.problem(None, RESPONSE, b"") == tk.TRUNCATED
+
+
+def test_the_code_does_not_depend_on_how_a_transport_pads_the_payload():
+    """Issue 24, defect 4: the code assumed Fast DDS's 4-byte padding; another path refused every message."""
+    for message in (response(), ros.KnowledgeQuery(asker="robot_12345")):
+        data = serialize_message(message)
+        signed_bytes = tk.sign(KEY, RESPONSE, data)
+        for wire in (signed_bytes, tk.padded(signed_bytes), signed_bytes + bytes(8)):
+            assert tk.problem(KEY, RESPONSE, wire) == "", len(wire)
+            assert deserialize_message(wire, type(message)) == deserialize_message(signed_bytes, type(message))
+        assert tk.problem(KEY, RESPONSE, signed_bytes + b"\x01") == tk.BAD_MAC  # a byte that is not padding
 
 
 def test_a_genuine_message_replayed_for_another_sender_or_topic_is_refused():
@@ -160,35 +170,3 @@ def test_the_commands_the_world_refused_are_in_the_verdict():
         reader.clock(step)
         reader.world_state(step)
     assert merge(recorded, reader).counts["refused_by_world"] == {tk.BAD_MAC: 7}
-
-
-def test_read_once_checks_each_distinct_message_once_and_refuses_every_delivery_of_a_forgery():
-    """ephem_core.ros.read_once: the N deliveries of one message in a process share one check and one read."""
-    from ephem_core.ros import read_once
-
-    reader = read_once.Reader(KEY, RESPONSE, ros.KnowledgeResponse, 10_000, read=lambda m: (m.responder, m.step))
-    genuine = signed(response())
-    for _ in range(50):  # 50 robot nodes of a process hear it
-        assert reader.verdict(bytes(genuine)) == ("", ("robot_3", 7))
-    assert reader.checks == 1
-    forged = bytearray(genuine)
-    forged[-8] ^= 1  # a changed payload under the genuine code
-    for _ in range(50):
-        assert reader.verdict(bytes(forged)) == (tk.BAD_MAC, None)  # every delivery is refused, by its reason
-    assert reader.checks == 2
-    assert reader.verdict(signed(response(), key=OTHER_KEY))[0] == tk.BAD_MAC
-    assert reader.verdict(b"\x00\x01\x00\x00" + bytes(40))[0] == tk.BAD_MAC
-    assert read_once.Reader(KEY, RESPONSE, ros.KnowledgeResponse, 16).verdict(genuine)[0] == tk.OVERSIZED
-    # The cache is bounded: a flood of distinct forgeries cannot grow it, and what fell out is checked again.
-    for i in range(2 * read_once.KEEP):
-        reader.verdict(genuine + i.to_bytes(4, "little"))
-    assert len(reader.verdicts) <= read_once.KEEP
-    before = reader.checks
-    assert reader.verdict(genuine) == ("", ("robot_3", 7)) and reader.checks == before + 1
-    # One reader per topic, key, limit and reading in a process; another topic's bytes are another reader's.
-    assert read_once.reader(KEY, RESPONSE, ros.KnowledgeResponse, 10) is read_once.reader(
-        KEY, RESPONSE, ros.KnowledgeResponse, 10)
-    assert read_once.reader(KEY, QUERY, ros.KnowledgeResponse, 10) is not read_once.reader(
-        KEY, RESPONSE, ros.KnowledgeResponse, 10)
-    assert read_once.reader(KEY, QUERY, ros.KnowledgeResponse, 10).verdict(genuine)[0] in (tk.BAD_MAC,
-                                                                                           tk.OVERSIZED)

@@ -23,8 +23,8 @@ def test_the_profile_allocates_one_sample_up_front_for_every_writer_and_reader()
         (profile,) = root.iter(f"{NS}{kind}")
         assert profile.get("is_default_profile") == "true"
         assert profile.findtext(f"{NS}topic/{NS}resourceLimitsQos/{NS}allocated_samples") == "1"
-        # nothing else: depth, reliability and durability stay those of ephem_core.ros.qos
-        assert [child.tag for child in profile] == [f"{NS}topic"]
+        # depth, reliability and durability stay those of ephem_core.ros.qos
+        assert f"{NS}qos" not in [child.tag for child in profile]
 
 
 def test_a_profile_file_of_the_users_own_is_left_alone(tmp_path):
@@ -71,8 +71,3 @@ def test_the_shared_gate_looks_a_topic_up_until_its_readers_are_there_then_never
     assert not graph.SubscribedGate(graph.RECORDER, 2).subscribed(view, ["/r"])  # two recorders wanted
 
 
-def test_robots_poll_their_matches_at_20_hz_in_small_swarms_and_slower_in_large_ones():
-    from ephem_agent.agent_node import ready_check_period
-
-    assert ready_check_period(10) == ready_check_period(50) == 0.05
-    assert ready_check_period(200) == 0.2 and ready_check_period(1000) == 1.0

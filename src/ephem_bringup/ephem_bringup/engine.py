@@ -12,6 +12,7 @@ same content.
 from __future__ import annotations
 
 import contextlib
+import itertools
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
@@ -20,7 +21,7 @@ import numpy as np
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.config.brain import BrainConfig
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order
+from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order, numbered
 from ephem_analysis.metrics import MetricsAccumulator
 
 from ephem_core.config.trial import TrialSpec
@@ -99,13 +100,13 @@ class RangeBus:
         )
         offsets, items = near.offsets.tolist(), near.item.tolist()
         # Keep the canonical order of the inbox: indices ascending.
-        return [[inbox[j] for j in sorted(items[a:b])] for a, b in zip(offsets, offsets[1:])]
+        return [[inbox[j] for j in sorted(items[a:b])] for a, b in itertools.pairwise(offsets)]
 
 
 def make_brains(spec: TrialSpec, robot_seeds: list[int]) -> list[Brain]:
     return [
         Brain(name, kind, spec.brain, spec.arena, seed)
-        for name, kind, seed in zip(spec.robot_names, spec.kinds, robot_seeds)
+        for name, kind, seed in zip(spec.robot_names, spec.kinds, robot_seeds, strict=True)
     ]
 
 
@@ -140,6 +141,7 @@ def run_trial(
 
     knowledge_topic = {brain.name: topics.recorded(topics.knowledge(brain.name)) for brain in brains}
     bus = RangeBus(spec.brain)
+    numbers = {brain.name: 0 for brain in brains}  # each robot's next knowledge state number
     inbox: list[KnowledgeMessage] = []
     step = 0
     try:
@@ -150,11 +152,13 @@ def run_trial(
             heard = bus.heard_by(observations, inbox)
             outbox: list[KnowledgeMessage] = []
             commands = []
-            for brain, observation, messages in zip(brains, observations, heard):
+            for brain, observation, messages in zip(brains, observations, heard, strict=True):
                 # Every list in heard is in canonical order already: the brain need not sort it again.
                 command, sent, states = brain.step(observation, messages, ordered=True)
                 commands.append(command)
                 if states:
+                    states = numbered(states, numbers[brain.name])  # KnowledgeState.seq, as the ROS shell does
+                    numbers[brain.name] += len(states)
                     for state in states:
                         metrics.knowledge_state(state)
                         emit((knowledge_topic[brain.name], state))

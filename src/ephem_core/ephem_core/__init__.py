@@ -11,4 +11,4 @@ messages' authentication code), and ros.
 """
 
 __all__ = ["arena", "batch", "cli", "config", "domain", "domain_ids", "errors", "integrity", "knowledge_chain", "lazy",
-           "messages", "palette", "progress", "ros", "seeding", "topics", "trial_key", "validation"]
+           "messages", "palette", "progress", "ros", "seeding", "state_numbers", "topics", "trial_key", "validation"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import faulthandler
 import signal
+import sys
 import time
 from collections.abc import Callable, Sequence
 from types import FrameType
@@ -117,3 +118,28 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return stop["signal"]
+
+
+def wait_all_acked(publishers: Sequence[object], seconds: float, deadline: float | None = None) -> bool:
+    """Block until every reader acknowledged every publisher's messages, at most ``seconds`` in all
+    (or until ``deadline``, monotonic s, if given); whether they all did.
+
+    Reliable data a reader has not acknowledged dies with its writer: a process
+    that exits at once after its last message would lose it to a lagging reader.
+    One bound for the publishers together, not one each: past it, each remaining
+    publisher is looked at without waiting, and every one not acknowledged is
+    named on stderr (what its readers lack is lost with this process).
+    """
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + seconds if deadline is None else deadline
+    unacknowledged = []
+    for publisher in publishers:
+        left = max(0.0, end - time.monotonic())
+        if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):  # type: ignore[attr-defined]
+            unacknowledged.append(str(getattr(publisher, "topic_name", publisher)))
+    if unacknowledged:
+        listed = ", ".join(unacknowledged[:5]) + (", ..." if len(unacknowledged) > 5 else "")
+        print(f"{len(unacknowledged)} writer(s) not acknowledged by every reader at the end of the trial; what "
+              f"their readers lack is lost with this process: {listed}", file=sys.stderr, flush=True)
+    return not unacknowledged
