@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 
 import pytest
+from cli_parsers import parser_of
 
 # (entry point, module); each module's main(argv) parses its arguments before doing anything else.
 ENTRY_POINTS = [
@@ -20,18 +20,7 @@ ENTRY_POINTS = [
 
 def _parser(module: str, monkeypatch) -> argparse.ArgumentParser:
     """The parser a main builds, caught as it parses --help."""
-    caught: list[argparse.ArgumentParser] = []
-    original = argparse.ArgumentParser.parse_args
-
-    def spy(self, *args, **kwargs):
-        caught.append(self)
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", spy)
-    with pytest.raises(SystemExit) as exit_info:
-        importlib.import_module(module).main(["--help"])
-    assert exit_info.value.code == 0
-    return caught[0]
+    return parser_of(module, monkeypatch)
 
 
 @pytest.mark.parametrize("name, module", ENTRY_POINTS, ids=[e[0] for e in ENTRY_POINTS])

@@ -6,13 +6,12 @@ install ``ros2 launch ephem_bringup swarm.launch.py`` runs them.
 
 from __future__ import annotations
 
-import argparse
 import ast
-import importlib
 import re
 from pathlib import Path
 
 import pytest
+from cli_parsers import parser_of
 
 from ephem_core.cli import find_config
 
@@ -27,18 +26,7 @@ def console_scripts(package: str) -> dict[str, str]:
 
 
 def options_of(module: str, monkeypatch) -> set[str]:
-    caught: list[argparse.ArgumentParser] = []
-    original = argparse.ArgumentParser.parse_args
-
-    def spy(self, *args, **kwargs):
-        caught.append(self)
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", spy)
-    with pytest.raises(SystemExit):
-        importlib.import_module(module).main(["--help"])
-    monkeypatch.undo()
-    return {o for action in caught[0]._actions for o in action.option_strings}
+    return {o for action in parser_of(module, monkeypatch)._actions for o in action.option_strings}
 
 
 def nodes(tree: ast.AST) -> list[tuple[str, str, set[str]]]:
