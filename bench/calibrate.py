@@ -1,49 +1,42 @@
-"""Calibrate ephem's world against the KT-BT reference simulator's logs.
+"""Compare ephem's default model with the KT-BT reference simulator's logs: fidelity without fitting.
 
 Runs ephem's versions of the two reference configurations of
 ``config/calibration.yaml`` (``EL_25_25``: 25 I + 25 M, memory 20000 /
 size 2; ``NL``: 10 R, 10 G, 10 Y, 10 B robots, targets 45/18/19/18, no
-sharing) with the in-process engine, loads the reference logs of
-``../shared/reference/ktbt-simdata`` and prints, per figure, ours beside the
-reference with the +-25 % verdict:
+learning) with the in-process engine and the model's defaults (the
+reference's mechanisms and numbers, KTBT-MECHANISMS.md; nothing fitted),
+reads the reference logs from the grid ephem ships
+(``data/reference/ktbt/grid.csv.gz``) and prints, per figure, ours beside the
+reference with the verdict. A figure passes when our mean is within +-15 %
+of the reference mean, or inside the reference's trial-to-trial 95 %
+interval (mean +- t sd) where that is wider:
 
-* iterations to 50 % and to 90 % of the targets collected (both configurations)
-  and to 100 % (NL),
-* EL_25_25's Knowledge% at 0 (first logged row, 100), 1k, 5k and 10k iterations,
-* EL_25_25's cumulative queries and responses by iteration 12700 (the end of
-  the shortest reference trial),
-* information only: EL_25_25's Knowledge% above the innate floor (the +-25 %
-  window on Knowledge% itself is wide) and its grafts.
+* iterations to 50 %, 90 % and 100 % of the targets collected (a reference
+  figure some trial never reached is information only),
+* Knowledge% at 1k, 2k, 5k and 10k iterations,
+* cumulative queries and responses by iteration 12700 (the end of the
+  shortest reference EL trial),
+* the open-query count (``Cur. Lrn Req.``), as its mean over iterations
+  100-10000.
 
-It writes ``docs/calibration/calibration.png``: targets collected (%) vs
-iterations for both configurations, ours (mean, 95 % band) beside the
-reference (mean, 95 % band), and EL_25_25's Knowledge% vs iterations.
+It writes ``docs/calibration/calibration.png``: targets collected (%),
+Knowledge% and open queries vs iterations, ours (mean, 95 % band) beside the
+reference (mean, 95 % band).
 
 Usage (after ``source scripts/env.sh``)::
 
-    python bench/calibrate.py                      # 10 trials each, 2 workers, table + plot
-    python bench/calibrate.py --trials 20 --jobs 2
-    python bench/calibrate.py --set world.arena_width=22 --set brain.comm_range=4 --no-plot
-    python bench/calibrate.py --search world.sensing_range=1.5,2,3 brain.comm_range=3,5
+    python bench/calibrate.py                          # 10 trials each, 2 workers, table + plot
+    python bench/calibrate.py --conditions EL_25_25    # one configuration
+    python bench/calibrate.py --set brain.answers=any_knower --no-plot
 
-``--set`` and ``--search`` override the defaults (as if written in
-``config/defaults.yaml``) through a temporary experiment file; they never
-edit a config file. ``--search`` runs the product of the listed values with
-early stopping (a trial ends once its last goal fraction of the targets is
-collected, 90 % for EL and 100 % for NL, and ``--min-iterations`` have passed), prints one row per point with its
-verdicts, and a total error (sum of squared relative errors).
-
-A trial ends early once every target is collected (nothing changes after
-that in these two configurations: no target is left to see, so no query,
-and nothing learned can expire before 20000 iterations); its rows are then
-padded with the last one. Exit status 0 when every goal figure passes, 1
-otherwise.
+``--set`` overrides a default (as if written in ``config/defaults.yaml``)
+through a temporary experiment file, for comparing models (never to fit one).
+Exit status 0 when every goal figure passes, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import math
 import os
 import sys
@@ -66,29 +59,24 @@ for _pkg in ("ephem_core", "ephem_agent", "ephem_world", "ephem_analysis", "ephe
 from ephem_core import topics  # noqa: E402
 from ephem_core.messages import DELIVERY  # noqa: E402
 from ephem_analysis.metrics import MetricsAccumulator  # noqa: E402
-from ephem_analysis.reference import load_reference  # noqa: E402
+from ephem_analysis.reference import ReferenceTrial, load_grid  # noqa: E402
 from ephem_bringup.engine import run_trial  # noqa: E402
 from ephem_core.config import load_experiment  # noqa: E402
 
 CONFIG = ROOT / "config" / "calibration.yaml"
-# ../shared next to the repository (a worktree under wt/ looks one level further up).
-REFERENCE = next((base / "shared" / "reference" / "ktbt-simdata" for base in (ROOT.parent, ROOT.parent.parent)
-                  if (base / "shared" / "reference" / "ktbt-simdata").is_dir()),
-                 ROOT.parent / "shared" / "reference" / "ktbt-simdata")
+GRID = ROOT / "data" / "reference" / "ktbt" / "grid.csv.gz"  # bench/reference_grid.py wrote it
 PLOT = ROOT / "docs" / "calibration" / "calibration.png"
-REFERENCE_FOLDERS = {
-    "EL_25_25": "EL_25_25_0_0_0_0_N_25_25_25_25_200_20000",
-    "NL": "NL_0_0_10_10_10_10_N_45_18_19_18_200_-1",
-}
-TOLERANCE = 0.25
-# Fractions of the targets whose collection time is a goal figure, per configuration.
-FRACTIONS = {"EL_25_25": (0.5, 0.9), "NL": (0.5, 0.9, 1.0)}
-KNOWLEDGE_AT = (1000, 5000, 10000)  # goal figures, with "0" (the first logged row, 100)
-KEEP = ("iteration", "delivered", "knowledge_pct", "queries_sent", "responses_sent", "grafted")
+REFERENCE_TARGETS = {"EL_25_25": 100, "NL": 100}  # from the folder names: 25/25/25/25 and 45/18/19/18
+TOLERANCE = 0.15
+FRACTIONS = (0.5, 0.9, 1.0)  # of the targets: collection times
+KNOWLEDGE_AT = (1000, 2000, 5000, 10000)
+OPEN_QUERIES_OVER = (100, 10000)  # the open-query count's mean over these iterations
+KEEP = ("iteration", "delivered", "knowledge_pct", "queries_sent", "responses_sent", "grafted", "open_queries")
 # Iterations (per configuration) every report run covers at least, so every
 # figure and the plot's range exist: EL's knowledge at 10k and its traffic at
 # the shortest reference trial's end (12700); NL's reference 90 % + 25 %.
 REPORT_ITERATIONS = {"EL_25_25": 15000, "NL": 100000}
+MIN_ITERATIONS = 12700  # a trial stops early (all collected) only after the figures' last iteration
 TRAFFIC_AT = {"EL_25_25": 12700}  # every reference EL trial has reached this row
 
 
@@ -96,12 +84,12 @@ TRAFFIC_AT = {"EL_25_25": 12700}  # every reference EL trial has reached this ro
 # reference logs
 
 
-def parse_reference(folder: Path) -> list[dict[str, np.ndarray]]:
-    """Trials of a reference data set as arrays, through ``ephem_analysis.reference``.
+def parse_reference(trials: list[ReferenceTrial]) -> list[dict[str, np.ndarray]]:
+    """Trials of a reference data set as arrays.
 
     Keys: iteration, delivered (all colours), knowledge_pct (from the ``Cur.
     Known St.`` columns), queries_sent (``Cum. Lrn. Req.``), responses_sent
-    (``Cum. Teach. Resp.``).
+    (``Cum. Teach. Resp.``), open_queries (``Cur. Lrn Req.``).
     """
     return [
         {
@@ -110,15 +98,10 @@ def parse_reference(folder: Path) -> list[dict[str, np.ndarray]]:
             "knowledge_pct": t.knowledge_pct,
             "queries_sent": t.column("Cum. Lrn. Req."),
             "responses_sent": t.column("Cum. Teach. Resp."),
+            "open_queries": t.column("Cur. Lrn Req."),
         }
-        for t in load_reference(folder)
+        for t in trials
     ]
-
-
-def reference_targets(folder: Path) -> int:
-    """The data set's target count, from its folder name (``…_<tR>_<tG>_<tY>_<tB>_<Range>_<Mem>``)."""
-    fields_ = folder.name.split("_")
-    return sum(int(x) for x in fields_[-6:-2])
 
 
 # ---------------------------------------------------------------------------
@@ -144,6 +127,14 @@ class _StopSink:
     stop_at: int
     min_iterations: int
     delivered: int = 0
+    asked: dict[tuple[str, int], int] = field(default_factory=dict)  # (asker, query id) -> first announced
+
+    def open_queries(self, iterations: list[float], window: int) -> list[float]:
+        """Robots with a query window open after each row's iterations (the reference's Cur. Lrn Req.)."""
+        starts = np.sort(np.fromiter(self.asked.values(), dtype=float, count=len(self.asked)))
+        last = np.asarray(iterations, dtype=float) - 1.0  # row i describes the swarm after step i - 1
+        return (np.searchsorted(starts, last, side="right") - np.searchsorted(starts, last - window, side="right")
+                ).astype(float).tolist()
 
     def write(self, topic: str, step: int, message: Any) -> None:
         if topic == topics.recorded(topics.CLOCK):
@@ -156,6 +147,8 @@ class _StopSink:
                 self.delivered += 1
         elif topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
             self.metrics.knowledge_message(message)
+            if topic == topics.recorded(topics.QUERY):
+                self.asked.setdefault((message.asker, message.query_id), step)
         elif topic.endswith("/knowledge"):
             self.metrics.knowledge_state(message)
 
@@ -172,7 +165,9 @@ def run_one(job: tuple[str, str, int, int, int, float]) -> dict[str, list[float]
     except _Stop:
         pass
     rows = metrics.finish()
-    return {key: [row[key] for row in rows] for key in KEEP} | {"n_targets": n_targets}
+    out = {key: [row[key] for row in rows] for key in KEEP if key != "open_queries"}
+    out["open_queries"] = sink.open_queries(out["iteration"], spec.brain.query_timeout)
+    return out | {"n_targets": n_targets}
 
 
 def experiment_file(base: Path, overrides: dict[str, Any], tmpdir: Path) -> Path:
@@ -216,17 +211,13 @@ def collect(results: list[dict[str, list[float]]], pad: bool) -> Runs:
 
 
 def run_configurations(path: Path, conditions: list[str], trials: int, jobs: int,
-                       report: bool, min_iterations: int, spec_iterations: dict[str, int]) -> dict[str, Runs]:
-    """Run every trial (``jobs`` worker processes); ``report`` runs cover REPORT_ITERATIONS."""
+                       min_iterations: int, spec_iterations: dict[str, int]) -> dict[str, Runs]:
+    """Run every trial (``jobs`` worker processes), each to ``spec_iterations`` or until all is collected."""
     work = []
     for condition in conditions:
         for t in range(trials):
-            if report:
-                # run to the report length, stopping only once all is collected
-                work.append((str(path), condition, t, spec_iterations[condition], 0, 1.0))
-            else:
-                need = min_iterations if condition == "EL_25_25" else 0
-                work.append((str(path), condition, t, spec_iterations[condition], need, max(FRACTIONS[condition])))
+            # run to the report length, stopping early only once all is collected and the figures are in
+            work.append((str(path), condition, t, spec_iterations[condition], min_iterations, 1.0))
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             results = list(pool.map(run_one, work))
@@ -235,7 +226,7 @@ def run_configurations(path: Path, conditions: list[str], trials: int, jobs: int
     out = {}
     for condition in conditions:
         mine = [r for job, r in zip(work, results) if job[1] == condition]
-        out[condition] = collect(mine, pad=report)
+        out[condition] = collect(mine, pad=True)
     return out
 
 
@@ -286,32 +277,31 @@ class Figure:
         return (self.ours_mean - self.ref_mean) / self.ref_mean
 
     @property
+    def ref_interval(self) -> tuple[float, float]:
+        """The reference's trial-to-trial 95 % interval, mean +- t(0.975, n - 1) sd (NaN for < 2 trials)."""
+        n = len(self.ref)
+        if n < 2 or math.isnan(self.ref_mean):
+            return (math.nan, math.nan)
+        half = t975(n - 1) * self._sd(self.ref)
+        return (self.ref_mean - half, self.ref_mean + half)
+
+    @property
     def ok(self) -> bool:
-        return not math.isnan(self.error) and abs(self.error) <= TOLERANCE
+        if math.isnan(self.error):
+            return False
+        low, high = self.ref_interval
+        return abs(self.error) <= TOLERANCE or (low <= self.ours_mean <= high)
 
 
 def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) -> list[Figure]:
     out = []
     for condition, runs in ours.items():
         trials = ref.get(condition, [])
-        n_ref = reference_targets(REFERENCE / REFERENCE_FOLDERS[condition])
-        for frac in FRACTIONS[condition]:
-            o = [crossing(runs.iteration, d, frac * runs.n_targets) for d in runs.data["delivered"]]
-            r = [crossing(t["iteration"], t["delivered"], frac * n_ref) for t in trials]
-            out.append(Figure(f"{condition} {int(frac * 100)} % collected at", o, r))
-        if condition == "EL_25_25":
-            for at in (100, *KNOWLEDGE_AT):
-                o = [value_at(runs.iteration, k, at) for k in runs.data["knowledge_pct"]]
-                r = [value_at(t["iteration"], t["knowledge_pct"], at) for t in trials]
-                label = "0 (row 100)" if at == 100 else f"{at // 1000}k"
-                out.append(Figure(f"{condition} Knowledge% at {label}", o, r))
-            # The +-25 % window on Knowledge% is wide (the innate floor is 50):
-            # show the learned part above the floor too (information only).
-            floor = float(runs.data["knowledge_pct"][0, 0])
-            for at in KNOWLEDGE_AT:
-                o = [value_at(runs.iteration, k, at) - floor for k in runs.data["knowledge_pct"]]
-                r = [value_at(t["iteration"], t["knowledge_pct"], at) - floor for t in trials]
-                out.append(Figure(f"{condition} Knowledge% - floor at {at // 1000}k", o, r, goal=False))
+        out += collection_figures(condition, runs, trials)
+        for at in KNOWLEDGE_AT:
+            o = [value_at(runs.iteration, k, at) for k in runs.data["knowledge_pct"]]
+            r = [value_at(t["iteration"], t["knowledge_pct"], at) for t in trials]
+            out.append(Figure(f"{condition} Knowledge% at {at // 1000}k", o, r))
         at = TRAFFIC_AT.get(condition)
         if at is not None:
             for key, label in (("queries_sent", "queries"), ("responses_sent", "responses")):
@@ -321,7 +311,29 @@ def figures(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]]) 
             o = [value_at(runs.iteration, v, at) for v in runs.data["grafted"]]
             out.append(Figure(f"{condition} grafts by {at}", o, [value_at(t["iteration"], t["responses_sent"], at)
                                                                    for t in trials], goal=False))
+            low, high = OPEN_QUERIES_OVER
+            o = [mean_over(runs.iteration, v, low, high) for v in runs.data["open_queries"]]
+            r = [mean_over(t["iteration"], t["open_queries"], low, high) for t in trials]
+            out.append(Figure(f"{condition} open queries, mean {low}-{high // 1000}k", o, r))
     return out
+
+
+def collection_figures(condition: str, runs: Runs, trials: list[dict[str, np.ndarray]]) -> list[Figure]:
+    """Iterations to 50, 90 and 100 % collected; information only where a reference trial never got there."""
+    out = []
+    for frac in FRACTIONS:
+        o = [crossing(runs.iteration, d, frac * runs.n_targets) for d in runs.data["delivered"]]
+        r = [crossing(t["iteration"], t["delivered"], frac * REFERENCE_TARGETS[condition]) for t in trials]
+        reached = all(not math.isnan(v) for v in r)
+        out.append(Figure(f"{condition} {int(frac * 100)} % collected at", o, r, goal=reached))
+    return out
+
+
+def mean_over(iteration: np.ndarray, values: np.ndarray, low: float, high: float) -> float:
+    """Mean of the rows logged at iterations ``low .. high``."""
+    keep = (np.asarray(iteration) >= low) & (np.asarray(iteration) <= high)
+    chosen = np.asarray(values, dtype=float)[keep]
+    return float(chosen.mean()) if chosen.size and not np.isnan(chosen).any() else math.nan
 
 
 def fmt(mean: float, values: list[float]) -> str:
@@ -335,14 +347,14 @@ def fmt(mean: float, values: list[float]) -> str:
 
 
 def print_table(figs: list[Figure], trials: dict[str, int], ref_trials: dict[str, int]) -> None:
-    head = f"{'figure':34s} {'ours (mean ± sd)':>20s} {'reference':>20s} {'error':>8s}  verdict"
+    head = f"{'figure':40s} {'ours (mean ± sd)':>20s} {'reference':>20s} {'error':>8s}  verdict"
     print(head)
     print("-" * len(head))
     for f in figs:
         err = f.error
         e = "   n/a" if math.isnan(err) else f"{100 * err:+6.1f} %"
         verdict = ("PASS" if f.ok else "FAIL") if f.goal else "(info)"
-        print(f"{f.name:34s} {fmt(f.ours_mean, f.ours):>20s} {fmt(f.ref_mean, f.ref):>20s} {e:>8s}  {verdict}")
+        print(f"{f.name:40s} {fmt(f.ours_mean, f.ours):>20s} {fmt(f.ref_mean, f.ref):>20s} {e:>8s}  {verdict}")
     print("trials: " + ", ".join(f"{c}: ours {trials[c]}, reference {ref_trials.get(c, 0)}" for c in trials))
 
 
@@ -391,49 +403,44 @@ def reference_grid(trials: list[dict[str, np.ndarray]], key: str, scale: float =
     return grid, table
 
 
+PANELS = (("delivered", "targets collected (%)"), ("knowledge_pct", "Knowledge%"),
+          ("open_queries", "open queries (Cur. Lrn Req.)"))
+
+
 def plot(ours: dict[str, Runs], ref: dict[str, list[dict[str, np.ndarray]]], out: Path) -> None:
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    panels = [(c, "delivered") for c in ours] + [("EL_25_25", "knowledge_pct")] * ("EL_25_25" in ours)
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
-    for ax, (condition, key) in zip(axes[0], panels):
-        runs = ours[condition]
-        n_ref = reference_targets(REFERENCE / REFERENCE_FOLDERS[condition])
-        scale_ours = 100.0 / runs.n_targets if key == "delivered" else 1.0
-        scale_ref = 100.0 / n_ref if key == "delivered" else 1.0
-        m, lo, hi = band(runs.data[key] * scale_ours)
-        ax.plot(runs.iteration, m, color="tab:blue", label=f"ephem (mean, 95 % band, {runs.data[key].shape[0]} trials)")
-        ax.fill_between(runs.iteration, lo, hi, color="tab:blue", alpha=0.25, linewidth=0)
-        trials = ref.get(condition, [])
-        if trials:
-            grid, table = reference_grid(trials, key, scale_ref)
-            m, lo, hi = band(table)
-            ax.plot(grid, m, color="tab:red", label=f"KT-BT reference (mean, 95 % band, {len(trials)} trials)")
-            ax.fill_between(grid, lo, hi, color="tab:red", alpha=0.2, linewidth=0)
-        if key == "delivered":
-            for frac in FRACTIONS[condition]:
-                ax.axhline(100 * frac, color="grey", linewidth=0.6, linestyle=":")
-            ax.set_ylabel("targets collected (%)")
-            ax.set_ylim(0, 102)
-            ax.set_title(f"{condition}: targets collected")
-        else:
-            ax.axhline(50, color="grey", linewidth=0.6, linestyle=":")
-            ax.axhline(75, color="grey", linewidth=0.6, linestyle=":")
-            for at in KNOWLEDGE_AT:
-                ax.axvline(at, color="grey", linewidth=0.6, linestyle=":")
-            ax.set_ylabel("Knowledge% (innate floor 50, size-2 cap 75)")
-            ax.set_title(f"{condition}: Knowledge%")
-        ax.set_xlabel("iterations (0.01 s each)")
-        ax.set_xlim(0, REPORT_ITERATIONS.get(condition, runs.iteration[-1]))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
+    rows = list(ours)
+    fig, axes = plt.subplots(len(rows), len(PANELS), figsize=(5.0 * len(PANELS), 3.8 * len(rows)), squeeze=False)
+    for row, condition in zip(axes, rows, strict=True):
+        for ax, (key, label) in zip(row, PANELS, strict=True):
+            draw_panel(ax, condition, key, label, ours[condition], ref.get(condition, []))
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=110)
     plt.close(fig)
+
+
+def draw_panel(ax: Any, condition: str, key: str, label: str, runs: Runs, trials: list[dict[str, np.ndarray]]) -> None:
+    """One curve of ours (mean, 95 % band) beside the reference's."""
+    scale_ours = 100.0 / runs.n_targets if key == "delivered" else 1.0
+    scale_ref = 100.0 / REFERENCE_TARGETS[condition] if key == "delivered" else 1.0
+    m, lo, hi = band(runs.data[key] * scale_ours)
+    ax.plot(runs.iteration, m, color="tab:blue", label=f"ephem ({runs.data[key].shape[0]} trials)")
+    ax.fill_between(runs.iteration, lo, hi, color="tab:blue", alpha=0.25, linewidth=0)
+    if trials:
+        grid, table = reference_grid(trials, key, scale_ref)
+        m, lo, hi = band(table)
+        ax.plot(grid, m, color="tab:red", label=f"KT-BT reference ({len(trials)} trials)")
+        ax.fill_between(grid, lo, hi, color="tab:red", alpha=0.2, linewidth=0)
+    ax.set_title(f"{condition}: {label}")
+    ax.set_xlabel("iterations (0.02 s each)")
+    ax.set_xlim(0, REPORT_ITERATIONS.get(condition, runs.iteration[-1]))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
 
 
 # ---------------------------------------------------------------------------
@@ -455,44 +462,8 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
 
 
 def load_references(conditions: list[str]) -> dict[str, list[dict[str, np.ndarray]]]:
-    return {c: parse_reference(REFERENCE / REFERENCE_FOLDERS[c]) for c in conditions}
-
-
-def search(args: argparse.Namespace, base: dict[str, Any], refs: dict[str, Any], tmpdir: Path) -> int:
-    axes = []
-    for item in args.search:
-        key, sep, values = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--search {item!r}: expected section.KEY=V1,V2,...")
-        axes.append((key, [parse_value(v) for v in values.split(",")]))
-    points = list(itertools.product(*[values for _, values in axes]))
-    print(f"search: {len(points)} points x {args.trials} trials x {len(args.conditions)} configurations "
-          f"(base overrides: {base or 'none'})", flush=True)
-    best = None
-    for point in points:
-        overrides = dict(base) | {key: value for (key, _), value in zip(axes, point)}
-        path = experiment_file(CONFIG, overrides, tmpdir)
-        start = time.perf_counter()
-        try:
-            iters = {c: args.cap.get(c, 40000) for c in args.conditions}
-            ours = run_configurations(path, args.conditions, args.trials, args.jobs, False,
-                                      args.min_iterations, iters)
-        except Exception as error:  # a bad combination (e.g. a constraint): report and go on
-            print(f"{point}: {type(error).__name__}: {error}", flush=True)
-            continue
-        figs = [f for f in figures(ours, refs) if f.goal]
-        score = sum(min(f.error, 9.0) ** 2 if not math.isnan(f.error) else 9.0 for f in figs)
-        label = " ".join(f"{k.split('.', 1)[1]}={v}" for (k, _), v in zip(axes, point))
-        cells = " ".join(
-            f"{f.name.replace('EL_25_25 ', 'EL ').replace(' collected at', '').replace('Knowledge% at ', 'K')}="
-            f"{f.ours_mean:.0f}{'' if f.ok else '!'}" for f in figs
-        )
-        print(f"{label:40s} score={score:6.3f}  {cells}  [{time.perf_counter() - start:.0f} s]", flush=True)
-        if best is None or score < best[0]:
-            best = (score, label)
-    if best:
-        print(f"best: {best[1]} (score {best[0]:.3f})")
-    return 0
+    grid = load_grid(GRID)
+    return {c: parse_reference(grid[c]) for c in conditions}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -503,29 +474,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--conditions", default="EL_25_25,NL", help="comma-separated (default EL_25_25,NL)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a default (world.* or brain.*), repeatable")
-    parser.add_argument("--search", nargs="+", metavar="SECTION.KEY=V1,V2",
-                        help="explore the product of these values (early-stopped trials)")
-    parser.add_argument("--min-iterations", type=int, default=12700,
-                        help="search: EL trials run at least this long (its traffic at 12700)")
+    parser.add_argument("--iterations", type=int, help="run this long instead (a smoke test: figures past it are n/a)")
     parser.add_argument("--out", type=Path, default=PLOT, help=f"plot path (default {PLOT.relative_to(ROOT)})")
     parser.add_argument("--no-plot", action="store_true")
     parser.add_argument("--markdown", action="store_true", help="also print the table as markdown")
     args = parser.parse_args(argv)
     args.conditions = [c for c in args.conditions.split(",") if c]
-    args.cap = {"EL_25_25": 20000, "NL": 100000}
     for c in args.conditions:
-        if c not in REFERENCE_FOLDERS:
-            raise SystemExit(f"--conditions: {c!r} has no reference data (known: {', '.join(REFERENCE_FOLDERS)})")
+        if c not in REFERENCE_TARGETS:
+            raise SystemExit(f"--conditions: {c!r} has no reference data (known: {', '.join(REFERENCE_TARGETS)})")
     base = parse_sets(args.set)
     refs = load_references(args.conditions)
     with tempfile.TemporaryDirectory(prefix="ephem_calibrate_") as tmp:
         tmpdir = Path(tmp)
-        if args.search:
-            return search(args, base, refs, tmpdir)
         path = experiment_file(CONFIG, base, tmpdir)
         start = time.perf_counter()
-        ours = run_configurations(path, args.conditions, args.trials, args.jobs, True, 0,
-                                  {c: REPORT_ITERATIONS[c] for c in args.conditions})
+        length = {c: args.iterations or REPORT_ITERATIONS[c] for c in args.conditions}
+        ours = run_configurations(path, args.conditions, args.trials, args.jobs, min(MIN_ITERATIONS, *length.values()),
+                                  length)
         elapsed = time.perf_counter() - start
     figs = figures(ours, refs)
     print(f"ephem vs KT-BT reference ({elapsed:.0f} s; overrides: {base or 'none, config/defaults.yaml'})")

@@ -4,35 +4,46 @@
 # src/ephem_core/ephem_core/config/ and regenerate.
 description: ephem defaults
 world:
-  arena_width: 20.0  # m
-  arena_height: 20.0  # m
-  zone_size: 3.0  # m
-  dt: 0.01  # s
-  max_speed: 0.7  # m/s
-  max_turn: 3.0  # rad/s
-  robot_radius: 0.15  # m
-  sensing_range: 0.5  # m
-  reach: 0.3  # m
+  arena_width: 79.6  # m
+  arena_height: 79.6  # m
+  zone_size: 10.0  # m
+  zone_margin: 6.8  # m
+  spawn_size: 40.0  # m
+  obstacles: false
+  dt: 0.02  # s
+  max_speed: 3.0  # m/s
+  max_turn: 3.490658503988659  # rad/s
+  robot_radius: 0.33  # m
+  sensing_range: 0.7  # m
+  robot_sensing_range: 1.5  # m
+  reach: 0.7  # m
   target_counts: [25, 25, 25, 25]  # targets
   state_period: 100  # iterations
 brain:
   learning_mode: qru
   buffer_duration: 2000  # iterations
   buffer_size: 2  # subtrees
-  comm_range: 1.0  # m
-  query_timeout: 500  # iterations
-  query_repeat_period: 20  # iterations
+  comm_range: 6.33  # m
+  answers: free_teacher
+  wait_iterations: 501  # iterations
+  cooldown_iterations: 500  # iterations
+  query_timeout: 501  # iterations
+  query_repeat_period: 1  # iterations
+  forgetting: idle_walk
   memory_duration: 20000  # iterations
   memory_size: 4  # colours
-  ask_when_full: false
-  eviction: oldest
+  ask_when_full: true
+  eviction: reject
+  sensing: on_entry
+  motion: reference
   check_period: 100  # iterations
   walk_turn_period: 10  # iterations
-  avoid_distance: 0.4  # m
+  avoid_distance: 1.5  # m
   avoid_patience: 200  # iterations
   wall_margin: 0.5  # m
-  deliver_radius: 0.75  # m
-  pick_reach: 0.25  # m
+  wall_avoid_distance: 0.75  # m
+  deliver_radius: 4.9  # m
+  pick_reach: 0.69  # m
   link_loss: 0.0
   link_delay: 0.0
   link_max_delay: 50  # iterations

@@ -5,11 +5,13 @@ world:
   arena_width: 10.0
   arena_height: 10.0
   zone_size: 2.0
+  zone_margin: 1.0     # zones 1 m from the walls of this small arena (clear of wall avoidance)
+  spawn_size: null     # robots and targets anywhere outside the zones
   target_counts: [8, 8, 8, 8]
-  max_speed: 1.0       # a lively demo: faster than the calibrated 0.7 m/s
-  sensing_range: 3.0   # m; and far-sighted (the calibrated 0.5 m makes a 2000-iteration demo too quiet)
+  sensing_range: 3.0   # m; far-sighted (the reference's 0.7 m makes a 2000-iteration demo in 10 m too quiet)
 brain:
-  comm_range: 3.0      # m; the calibrated 1.0 m makes a 2000-iteration demo too quiet
+  comm_range: 3.0      # m
+  deliver_radius: 0.75 # m, within the small zones
 trial:
   iterations: 2000
   robots: {I: 8, M: 2}

@@ -11,7 +11,7 @@ from typing import Callable, Iterable
 from ephem_core.arena import ArenaGeometry
 from ephem_agent.brain import Brain
 from ephem_agent.codec import serialize
-from ephem_core.config.brain import BrainConfig
+from ephem_core.config.brain import OPEN_WINDOW_MODEL, BrainConfig
 from ephem_core.messages import (
     NO_COLOUR,
     NO_TARGET,
@@ -24,9 +24,11 @@ from ephem_agent.subtree import colour_handler
 
 ARENA = ArenaGeometry(width=20.0, height=20.0, zone_size=2.0)
 REACH = 0.3
-# The scenarios of these tests were written for a 5 m radio and a 1 m/s robot
-# (the model's defaults are the calibrated 0.9 m and 0.55 m/s).
-CONFIG = BrainConfig(comm_range=5.0, cruise_speed=1.0, walk_turn_period=100)
+# The scenarios of these tests were written for ephem's open-window model (OPEN_WINDOW_MODEL: answers
+# from any knower, no wait, forgetting by subtree age, sensing in view, smooth motion), a 5 m radio
+# and a 1 m/s robot; tests of the reference model's rules build their own configs (REFERENCE).
+CONFIG = BrainConfig(**{**OPEN_WINDOW_MODEL, "comm_range": 5.0, "cruise_speed": 1.0, "walk_turn_period": 100})
+REFERENCE = BrainConfig(comm_range=5.0)
 
 
 def config(**changes) -> BrainConfig:

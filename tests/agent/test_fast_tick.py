@@ -10,7 +10,7 @@ import pytest
 from ephem_agent import fast_tick
 from ephem_core.arena import ArenaGeometry
 from ephem_agent.brain import Brain
-from ephem_core.config.brain import BrainConfig
+from ephem_core.config.brain import OPEN_WINDOW_MODEL, BrainConfig
 from ephem_core.messages import NO_COLOUR, NO_TARGET, KnowledgeResponse, Observation
 from ephem_agent.subtree import colour_handler
 from ephem_agent.codec import serialize
@@ -117,7 +117,7 @@ def sticky_observation(rng: random.Random, step: int, previous: Observation | No
 @pytest.mark.parametrize("seed", [1, 2])
 def test_steady_ticks_match_py_trees(kind: str, seed: int) -> None:
     """Long runs of walking and carrying steps: the replayed ticks (ephem_agent.steady) leave py_trees' statuses."""
-    config = BrainConfig(comm_range=100.0)
+    config = BrainConfig(**{**OPEN_WINDOW_MODEL, "comm_range": 100.0})  # the replay serves this model only
     fast = Brain(f"robot_{seed}0", kind, config, ARENA, seed)
     slow = Brain(f"robot_{seed}1", kind, config, ARENA, seed)
     slow.py_trees_tick = True

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 
-from agent_helpers import Bus, config, handler_string, observe, response_to, teach
+from agent_helpers import CONFIG, Bus, config, handler_string, observe, response_to, teach
 from ephem_core.config.brain import BrainConfig
 from ephem_core.errors import ConfigError
 from ephem_core.messages import ACTION_PICK, BLUE, GREEN, RED, YELLOW, KnowledgeQuery, KnowledgeResponse
@@ -74,11 +74,11 @@ def test_a_query_closes_unanswered_after_its_lifetime(brains):
     assert responses(bus.sent) == [] and i.known == set() and not i.queries
 
 
-def test_the_default_lifetime_is_the_reference_500(brains):
-    assert BrainConfig().query_timeout == 500
+def test_the_open_window_lifetime_is_500(brains):
+    assert CONFIG.query_timeout == 500
     i = brains("robot_1", "I")
     sent = [k for k in range(1200) if i.step(observe(k, targets=[(3, RED, 12.0, 10.0)] if k == 0 else []), [])[1]]
-    assert sent[0] == 0 and sent[-1] < 500 and len(sent) == 1 + (499 // BrainConfig().query_repeat_period)
+    assert sent[0] == 0 and sent[-1] < 500 and len(sent) == 1 + (499 // CONFIG.query_repeat_period)
 
 
 def test_each_robot_answers_a_query_once_however_often_it_is_announced(brains):

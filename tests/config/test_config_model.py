@@ -42,7 +42,7 @@ def test_stale_doc_is_detected(tmp_path):
     assert main(["--write", "--root", str(tmp_path)]) == 0
     assert main(["--check", "--root", str(tmp_path)]) == 0
     doc = tmp_path / "docs" / "parameters.md"
-    doc.write_text(doc.read_text().replace("0.15", "5.0"))
+    doc.write_text(doc.read_text().replace("0.33", "5.0"))
     assert main(["--check", "--root", str(tmp_path)]) == 1
 
 
@@ -58,14 +58,14 @@ def test_every_parameter_is_documented_with_unit_range_and_meaning():
 
 
 def test_an_empty_file_gives_the_defaults_yaml_values(tmp_path):
-    """No extends, nothing set: the trial equals one that extends config/defaults.yaml (the calibrated values)."""
+    """No extends, nothing set: the trial equals one that extends config/defaults.yaml (the reference's values)."""
     bare = load_experiment(write(tmp_path / "bare.yaml", "conditions: {c: {}}\n")).spec("c", 0)
     extended = load_experiment(write(tmp_path / "ext.yaml", f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"
                                                             "conditions: {c: {}}\n")).spec("c", 0)
     assert bare.world == extended.world and bare.brain == extended.brain and bare.kinds == extended.kinds
     values = yaml.safe_load((ROOT / "config" / "defaults.yaml").read_text())
-    assert (bare.brain.comm_range, bare.world.sensing_range, bare.brain.walk_turn_period) == (1.0, 0.5, 10)
-    assert values["brain"]["comm_range"] == 1.0 and values["world"]["sensing_range"] == 0.5
+    assert (bare.brain.comm_range, bare.world.sensing_range, bare.brain.wait_iterations) == (6.33, 0.7, 501)
+    assert values["brain"]["comm_range"] == 6.33 and values["world"]["sensing_range"] == 0.7
 
 
 def test_speed_and_turn_are_one_parameter_each(tmp_path):
@@ -86,10 +86,10 @@ def test_spec_dict_is_the_effective_config_and_round_trips(tmp_path):
     spec = load_experiment(config).spec("c", 2)
     data = spec.to_dict()
     assert data["world"]["target_counts"] == [25, 25, 25, 25]  # from the model, not from any file
-    assert set(data["world"]) == {"arena_width", "arena_height", "zone_size", "dt", "max_speed", "max_turn",
-                                  "robot_radius", "sensing_range", "reach", "target_counts", "state_period",
-                                  "n_robots"}
-    assert data["brain"]["comm_range"] == 1.0 and data["brain"]["cruise_speed"] == data["world"]["max_speed"]
+    assert set(data["world"]) == {"arena_width", "arena_height", "zone_size", "zone_margin", "spawn_size", "obstacles",
+                                  "dt", "max_speed", "max_turn", "robot_radius", "sensing_range",
+                                  "robot_sensing_range", "reach", "target_counts", "state_period", "n_robots"}
+    assert data["brain"]["comm_range"] == 6.33 and data["brain"]["cruise_speed"] == data["world"]["max_speed"]
     assert (data["seed"], data["kinds"], data["iterations"]) == (3, "IIIM", 300)
     assert TrialSpec.from_dict(data) == spec
     with pytest.raises(ConfigError, match=r"trial metadata: brain\.memory_size: must be >= 1"):
@@ -162,8 +162,8 @@ def test_bad_set_is_refused_naming_it(override, fragment):
 
 
 def test_set_is_validated_with_the_rest_of_the_trial():
-    with pytest.raises(ConfigError, match=r"condition T1K: brain\.pick_reach \(0\.35\) must be < world\.reach"):
-        load_experiment(STUDY, ["brain.pick_reach=0.35"])
+    with pytest.raises(ConfigError, match=r"condition T1K: brain\.pick_reach \(0\.75\) must be < world\.reach"):
+        load_experiment(STUDY, ["brain.pick_reach=0.75"])
 
 
 # ------------------------------------------------------------ files, extends, names
@@ -217,3 +217,15 @@ def test_exponent_floats_are_numbers_and_extends_errors_name_the_chain(tmp_path)
     assert str(error.value) == (f"{child}: extends: {tmp_path / 'parent.yaml'}: brain.comm_rnage: unknown parameter; "
                                 "did you mean 'comm_range'?")
 
+
+
+def test_the_earlier_model_file_holds_the_named_options():
+    """config/earlier_model.yaml is EARLIER_WORLD and OPEN_WINDOW_MODEL: one fact, two places, checked."""
+    from ephem_core.config.brain import OPEN_WINDOW_MODEL
+    from ephem_core.config.world import EARLIER_WORLD
+
+    values = yaml.safe_load((ROOT / "config" / "earlier_model.yaml").read_text())
+    assert values["world"] == EARLIER_WORLD and values["brain"] == OPEN_WINDOW_MODEL
+    spec = load_experiment(ROOT / "config" / "earlier_model.yaml").spec(None)
+    assert (spec.brain.answers, spec.brain.wait_iterations, spec.brain.forgetting) == ("any_knower", 0, "subtree_age")
+    assert (spec.world.arena_width, spec.world.dt, spec.brain.dt) == (20.0, 0.01, 0.01)

@@ -7,8 +7,11 @@ world:
   arena_width: 6.0
   arena_height: 6.0
   zone_size: 2.0
+  zone_margin: 1.0  # zones 1 m from the walls of this small arena (a robot in a zone clears the walls)
+  spawn_size: null
   target_counts: [4, 4, 4, 4]
 brain:
+  deliver_radius: 0.75  # the small zones (< zone_size / 2)
   comm_range: 2.5
   memory_duration: 400
   memory_size: 4

@@ -6,8 +6,12 @@ world:
   arena_width: 6.0
   arena_height: 6.0
   zone_size: 2.0
+  zone_margin: 1.0  # zones 1 m from the walls of this small arena (a robot in a zone clears the walls)
+  spawn_size: null
   target_counts: [3, 3, 3, 3]
 brain:
+  answers: any_knower  # the M robot answers even while busy: an exchange within a short trial
+  deliver_radius: 0.75  # the small zones (< zone_size / 2)
   comm_range: 100.0
 trial:
   iterations: 1500

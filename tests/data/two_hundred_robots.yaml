@@ -5,6 +5,8 @@
 description: two hundred robots (tests)
 extends: ../../config/defaults.yaml
 world:
+  zone_margin: 1.0  # zones 1 m from the walls of this small arena (a robot in a zone clears the walls)
+  spawn_size: null
   arena_width: 40.0
   arena_height: 40.0
   target_counts: [100, 100, 100, 100]

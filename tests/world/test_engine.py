@@ -54,10 +54,10 @@ def test_messages_of_a_step_reach_brains_next_step():
     queries = [(s, m) for t, s, m in sink.messages if t == "/knowledge/query"]
     responses = [(s, m) for t, s, m in sink.messages if t == "/knowledge/response"]
     assert queries and responses
-    asked = {(m.asker, m.query_id): s for s, m in queries}
+    announced = {(m.asker, m.query_id, s) for s, m in queries}
     for step, response in responses:
-        # An answer is sent exactly one step after the query it answers.
-        assert asked[(response.asker, response.query_id)] == step - 1
+        # An answer is sent exactly one step after an announcement of the query it answers.
+        assert (response.asker, response.query_id, step - 1) in announced
     assert all(isinstance(m, KnowledgeQuery) and m.step == s for s, m in queries)
 
 

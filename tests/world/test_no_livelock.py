@@ -28,7 +28,7 @@ from ephem_core.messages import DELIVERY, DROP, PICKUP
 from test_engine import ROOT
 
 DENSE = """\
-extends: {defaults}
+extends: {defaults}  # ephem's earlier model: this is a test of its sidestep
 world: {{arena_width: 6.0, arena_height: 6.0, zone_size: 2.0, target_counts: [30, 30, 30, 30], max_speed: 2.0}}
 brain: {{comm_range: 1.0}}  # the brain drives at world.max_speed
 trial: {{iterations: 2500, robots: {{I: 0, M: 20}}, trials: 1}}
@@ -66,7 +66,7 @@ class CarryClock:
 @pytest.fixture(scope="module")
 def dense(tmp_path_factory):
     path = tmp_path_factory.mktemp("dense") / "dense.yaml"
-    path.write_text(DENSE.format(defaults=ROOT / "config" / "defaults.yaml"))
+    path.write_text(DENSE.format(defaults=ROOT / "config" / "earlier_model.yaml"))
     return load_experiment(path)
 
 

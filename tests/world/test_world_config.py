@@ -15,17 +15,20 @@ def from_dict(data, prefix="world", n_robots=50):
 
 
 def test_defaults_are_the_documented_ones():
-    # The calibrated values (docs/calibration.md); docs/parameters.md is generated from the same fields.
+    # The reference's values (KTBT-MECHANISMS.md section 6, 1 u = 1 cm); docs/parameters.md is generated
+    # from the same fields.
     c = WorldConfig()
-    assert (c.arena_width, c.arena_height, c.zone_size) == (20.0, 20.0, 3.0)
-    assert (c.dt, c.max_speed, c.max_turn) == (0.01, 0.7, 3.0)
-    assert (c.robot_radius, c.sensing_range, c.reach) == (0.15, 0.5, 0.3)
+    assert (c.arena_width, c.arena_height, c.zone_size, c.zone_margin, c.spawn_size) == (79.6, 79.6, 10.0, 6.8, 40.0)
+    assert (c.dt, c.max_speed, c.max_turn) == (0.02, 3.0, pytest.approx(math.radians(200)))
+    assert (c.robot_radius, c.sensing_range, c.robot_sensing_range, c.reach) == (0.33, 0.7, 1.5, 0.7)
+    assert c.zone_centre(RED) == pytest.approx((11.8, 11.8)) and c.zone_centre(YELLOW) == pytest.approx((67.8, 67.8))
+    assert c.spawn_bounds() == pytest.approx((19.8, 19.8, 59.8, 59.8)) and not c.obstacles
     assert c.target_counts == (25, 25, 25, 25) and c.n_targets == 100
     assert (c.n_robots, c.state_period) == (50, 100)
 
 
 def test_zones_sit_at_their_corners():
-    c = WorldConfig(arena_width=20.0, arena_height=10.0, zone_size=2.0)
+    c = WorldConfig(arena_width=20.0, arena_height=10.0, zone_size=2.0, zone_margin=0.0)
     assert c.zone_bounds(RED) == (0.0, 0.0, 2.0, 2.0)
     assert c.zone_bounds(GREEN) == (18.0, 0.0, 20.0, 2.0)
     assert c.zone_bounds(YELLOW) == (18.0, 8.0, 20.0, 10.0)
@@ -42,7 +45,7 @@ def test_zones_sit_at_their_corners():
 
 
 def test_zones_agree_with_the_brains_arena_geometry():
-    c = WorldConfig(arena_width=17.0, arena_height=12.0, zone_size=2.5)
+    c = WorldConfig(arena_width=17.0, arena_height=12.0, zone_size=2.5, zone_margin=1.0)
     arena = c.arena
     for colour in (RED, GREEN, YELLOW, BLUE):
         assert arena.zone_bounds(colour) == c.zone_bounds(colour)
@@ -58,8 +61,8 @@ def test_zone_centre_is_inside_its_zone_and_no_other():
 
 
 def test_from_dict_round_trip_and_int_for_float():
-    c = from_dict({"arena_width": 30, "target_counts": [1, 2, 3, 4]}, n_robots=7)
-    assert c.arena_width == 30.0 and isinstance(c.arena_width, float)
+    c = from_dict({"arena_width": 50, "target_counts": [1, 2, 3, 4]}, n_robots=7)
+    assert c.arena_width == 50.0 and isinstance(c.arena_width, float)
     assert c.target_counts == (1, 2, 3, 4) and c.n_targets == 10 and c.n_robots == 7
     data = c.to_dict()
     assert data.pop("n_robots") == 7 and from_dict(data, n_robots=7) == c
@@ -103,15 +106,15 @@ def test_prefix_and_non_mapping():
     with pytest.raises(ConfigError, match=r"^exp\.world\.reach: "):
         from_dict({"reach": -2}, prefix="exp.world")
     with pytest.raises(ConfigError, match=r"^exp: world\.zone_size: zones overlap"):
-        from_dict({"zone_size": 11}, prefix="exp: world")
+        from_dict({"zone_size": 34}, prefix="exp: world")
     with pytest.raises(ConfigError, match=r"^world: must be a mapping"):
         from_dict([1, 2])
-    with pytest.raises(ConfigError, match=r"^world\.n_robots: 5000 robots"):
-        WorldConfig(n_robots=5000)
+    with pytest.raises(ConfigError, match=r"^world\.n_robots: 20000 robots"):
+        WorldConfig(n_robots=20000)
 
 
 def test_touching_zones_allowed_and_direct_construction_validated():
-    c = WorldConfig(arena_width=6.0, arena_height=8.0, zone_size=3.0, n_robots=5)
+    c = WorldConfig(arena_width=6.0, arena_height=8.0, zone_size=3.0, zone_margin=0.0, n_robots=5)
     assert c.zone_bounds(RED)[2] == c.zone_bounds(GREEN)[0] == 3.0
     with pytest.raises(ConfigError, match=r"^world\.robot_radius: must be > 0"):
         WorldConfig(robot_radius=-0.1)

@@ -3,10 +3,15 @@
 import numpy as np
 import pytest
 
-from ephem_core.config.world import WorldConfig
+from ephem_core.config.world import EARLIER_WORLD, WorldConfig
 from ephem_core.messages import Command
 from ephem_world.grid import query_radius
 from ephem_world.world import World, _clip
+
+
+def earlier_world(**changes):
+    """The world these tests were written for (EARLIER_WORLD: a 20 m arena, corner zones), with changes."""
+    return WorldConfig(**{**EARLIER_WORLD, **changes})
 
 
 def reference_contacts(w: World) -> np.ndarray:
@@ -18,14 +23,14 @@ def reference_contacts(w: World) -> np.ndarray:
 
 
 def reference_robots_seen(w: World):
-    nb = query_radius(w.robot_x, w.robot_y, w.robot_x, w.robot_y, w.config.sensing_range, exclude_self=True)
+    nb = query_radius(w.robot_x, w.robot_y, w.robot_x, w.robot_y, w.config.robot_sensing_range, exclude_self=True)
     return nb.offsets, np.column_stack((w.robot_x[nb.item], w.robot_y[nb.item])).ravel()
 
 
 def crowded_world(n: int, seed: int) -> World:
     # A small arena, so that contacts are common.
-    config = WorldConfig(n_robots=n, target_counts=(5, 5, 5, 5), arena_width=4.0 + n / 10, arena_height=4.0 + n / 10,
-                         zone_size=0.5, sensing_range=1.5)
+    config = earlier_world(n_robots=n, target_counts=(5, 5, 5, 5), arena_width=4.0 + n / 10, arena_height=4.0 + n / 10,
+                         zone_size=0.5, robot_sensing_range=1.5)
     return World(config, np.random.default_rng(seed))
 
 

@@ -16,9 +16,14 @@ from ephem_core.messages import (
     PICKUP,
     Command,
 )
-from ephem_core.config.world import WorldConfig
+from ephem_core.config.world import EARLIER_WORLD, WorldConfig
 from ephem_core.seeding import trial_seeds
 from ephem_world.world import CARRIED, DELIVERED, FREE, World
+
+
+def earlier_world(**changes):
+    """The world these tests were written for (EARLIER_WORLD: a 20 m arena, corner zones), with changes."""
+    return WorldConfig(**{**EARLIER_WORLD, **changes})
 
 SMALL = dict(
     arena_width=8.0,
@@ -100,7 +105,7 @@ def forager(w: World, obs, rng: np.random.Generator, step: int) -> list[Command]
 
 
 def run(trial_seed: int, steps: int, record_obs: bool = False):
-    cfg = WorldConfig(**SMALL)
+    cfg = earlier_world(**SMALL)
     world_rng, robot_seeds = trial_seeds(trial_seed, cfg.n_robots)
     w = World(cfg, world_rng)
     rng = np.random.default_rng(robot_seeds[0])
@@ -138,14 +143,14 @@ def test_same_seed_same_events_and_observations_different_seed_differs():
 
 
 def test_initial_state_is_a_function_of_the_rng_only():
-    cfg = WorldConfig()
+    cfg = earlier_world()
     a = World(cfg, np.random.default_rng(1)).state(0)
     b = World(cfg, np.random.default_rng(1)).state(0)
     c = World(cfg, np.random.default_rng(2)).state(0)
     assert a == b and a != c
 
 
-TINY = WorldConfig(
+TINY = earlier_world(
     arena_width=3.0,
     arena_height=3.0,
     zone_size=0.6,

@@ -23,13 +23,18 @@ from ephem_core.messages import (
     Command,
     WorldEvent,
 )
-from ephem_core.config.world import WorldConfig
+from ephem_core.config.world import EARLIER_WORLD, WorldConfig
 from ephem_world.world import CARRIED, DELIVERED, FREE, World, wrap_angle
+
+
+def earlier_world(**changes):
+    """The world these tests were written for (EARLIER_WORLD: a 20 m arena, corner zones), with changes."""
+    return WorldConfig(**{**EARLIER_WORLD, **changes})
 
 def make_world(n_robots=3, target_counts=(2, 2, 2, 2), seed=0, **kw):
     # The rules below were written for a 1 m/s robot that senses 2 m (the calibrated defaults: 0.55, 3).
-    kw = {"max_speed": 1.0, "sensing_range": 2.0, **kw}
-    cfg = WorldConfig(n_robots=n_robots, target_counts=target_counts, **kw)
+    kw = {"max_speed": 1.0, "sensing_range": 2.0, "robot_sensing_range": 2.0, **kw}
+    cfg = earlier_world(n_robots=n_robots, target_counts=target_counts, **kw)
     return World(cfg, np.random.default_rng(seed))
 
 

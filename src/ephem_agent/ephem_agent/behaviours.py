@@ -22,73 +22,43 @@ Walk       never                     always                  never
 Ask comes first in the tree, so a robot notes every unknown colour it sees
 whatever else it does (KT-BT: "an agent facing an unknown set of conditions
 broadcasts a question"); the brain decides which of them become queries.
+Hold (in trees with a wait, ``brain.wait_iterations`` > 0) stands still while
+the robot waits: RUNNING then, else FAILURE.
+
+``brain.sensing`` and ``brain.motion`` choose between two readings of the same
+behaviours (KTBT-MECHANISMS.md sections 2 and 6 for ``on_entry`` and
+``reference``):
+
+- sensing ``on_entry``: Sense, Fetch and Ask look at the one target the robot
+  latched when it entered range (``RobotContext.latched``, set by the brain),
+  and Fetch picks it at once; ``in_view``: at every target in range, and Fetch
+  drives to the nearest.
+- motion ``reference``: steering turns in place while the heading error is at
+  least 5 degrees, else drives straight at full speed; Walk re-aims every
+  1-5 s at a random far point; Avoid deflects 70-79 degrees left of the sum of
+  the repulsions of robots and walls in its collision sphere; Deliver heads
+  for the zone centre with a -4..+5 degree jitter and drops once within
+  ``deliver_radius`` per axis. ``smooth``: ephem's earlier proportional
+  steering, turn-rate walk and sidestep.
 """
 
 from __future__ import annotations
 
 import math
-import random
-from dataclasses import dataclass, field
 
 import py_trees
 from py_trees.common import Access, Status
 
-from ephem_core.arena import ArenaGeometry
-from ephem_core.config.brain import BrainConfig
-from ephem_core.messages import ACTION_DROP, ACTION_NONE, ACTION_PICK, NO_TARGET, Observation
+from ephem_agent.context import CONTEXT_KEY, RobotContext, wrap as _wrap
+from ephem_agent.repulsion import repulsion
+from ephem_core.messages import ACTION_DROP, ACTION_PICK, NO_COLOUR, NO_TARGET, Observation
 
-CONTEXT_KEY = "context"
-
-
-@dataclass(slots=True)
-class RobotContext:
-    """Everything the behaviours of one robot read and write during a tick."""
-
-    name: str
-    config: BrainConfig
-    arena: ArenaGeometry
-    rng: random.Random
-    known: set[int] = field(default_factory=set)  # colours with a subtree (innate or learned)
-    obs: Observation | None = None
-    # The command being built by this tick.
-    linear: float = 0.0
-    angular: float = 0.0
-    action: int = ACTION_NONE
-    target_id: int = NO_TARGET
-    # Side outputs of this tick.
-    asked: list[int] = field(default_factory=list)  # unknown colours seen (Ask)
-    sensed: set[int] = field(default_factory=set)  # colours whose condition held (Sense)
-    # Random-walk state.
-    walk_countdown: int = 0
-    walk_turn: float = 0.0
-    # Avoid state: consecutive steps spent sidestepping, and steps left in
-    # which robots ahead are ignored after sidestepping too long.
-    avoid_run: int = 0
-    avoid_rest: int = 0
-
-    def reset_command(self) -> None:
-        self.linear = 0.0
-        self.angular = 0.0
-        self.action = ACTION_NONE
-        self.target_id = NO_TARGET
-        self.asked.clear()
-        self.sensed.clear()
-
-    def steer_to(self, tx: float, ty: float, speed: float | None = None) -> float:
-        """Point the command at (tx, ty); returns the distance to it."""
-        obs = self.obs
-        dx, dy = tx - obs.x, ty - obs.y
-        error = _wrap(math.atan2(dy, dx) - obs.theta)
-        # Turn within one step at most; drive only when roughly facing the goal.
-        dt_turn = self.config.max_turn
-        self.angular = max(-dt_turn, min(dt_turn, error * 100.0))
-        cruise = self.config.cruise_speed if speed is None else speed
-        self.linear = cruise * max(0.0, math.cos(error))
-        return math.hypot(dx, dy)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+# KTBT section 6, "Random walk": re-aim every U[1, 5) s (the first interval U[0, 5), standing still),
+# at an integer point of [-10000, 9999]^2 u about the arena centre (1 u = 1 cm).
+WALK_INTERVAL_S = (1.0, 5.0)
+WALK_AIM_U = (-10000, 9999)
+AVOID_TURN_DEG = (70, 79)  # KTBT section 6, "Collision avoidance": a random integer each tick
+DELIVER_JITTER_DEG = (-4, 5)  # KTBT section 6, "Walk to zone": a random integer each tick
 
 
 class RobotBehaviour(py_trees.behaviour.Behaviour):
@@ -139,6 +109,8 @@ class Avoid(RobotBehaviour):
 
     def update(self) -> Status:
         ctx = self.ctx
+        if ctx.config.motion == "reference":
+            return self._deflect()
         cfg, obs = ctx.config, ctx.obs
         if ctx.avoid_rest > 0:
             ctx.avoid_rest -= 1
@@ -161,6 +133,17 @@ class Avoid(RobotBehaviour):
         ctx.steer_to(tx, ty)
         return Status.RUNNING
 
+    def _deflect(self) -> Status:
+        """Motion reference: head 70-79 degrees left of the summed repulsion; the walk keeps that heading."""
+        ctx = self.ctx
+        push = repulsion(ctx.obs, ctx.config.avoid_distance, ctx.config.wall_avoid_distance, ctx.arena)
+        if push is None:
+            return Status.FAILURE
+        heading = math.atan2(push[1], push[0]) + math.radians(ctx.rng.randint(*AVOID_TURN_DEG))
+        ctx.walk_heading = heading
+        ctx.steer_heading(heading)
+        return Status.RUNNING
+
     @staticmethod
     def _aside(x: float, y: float, dx: float, dy: float, side: float) -> tuple[float, float]:
         """A point one metre away at a right angle to (dx, dy): side +1 to its left, -1 to its right."""
@@ -180,9 +163,14 @@ class Sense(RobotBehaviour):
         self.colour = colour
 
     def update(self) -> Status:
-        obs = self.ctx.obs
-        if obs.carrying_colour == self.colour or (obs.carrying == NO_TARGET and self.colour in obs.target_colours):
-            self.ctx.sensed.add(self.colour)
+        ctx = self.ctx
+        obs = ctx.obs
+        if ctx.config.sensing == "on_entry":
+            seen = ctx.latched_colour == self.colour
+        else:
+            seen = self.colour in obs.target_colours
+        if obs.carrying_colour == self.colour or (obs.carrying == NO_TARGET and seen):
+            ctx.sensed.add(self.colour)
             return Status.SUCCESS
         return Status.FAILURE
 
@@ -198,10 +186,24 @@ class Deliver(RobotBehaviour):
         ctx = self.ctx
         if ctx.obs.carrying_colour != self.colour:
             return Status.FAILURE
+        if ctx.config.motion == "reference":
+            return self._to_zone()
         if ctx.steer_to(self.x, self.y) <= self.radius:
             ctx.linear = ctx.angular = 0.0
             ctx.action = ACTION_DROP
             return Status.SUCCESS
+        return Status.RUNNING
+
+
+    def _to_zone(self) -> Status:
+        """Motion reference: drop once within ``radius`` of the centre per axis, else head there with jitter."""
+        ctx = self.ctx
+        dx, dy = self.x - ctx.obs.x, self.y - ctx.obs.y
+        if max(abs(dx), abs(dy)) <= self.radius:
+            ctx.linear = ctx.angular = 0.0
+            ctx.action = ACTION_DROP
+            return Status.SUCCESS
+        ctx.steer_heading(math.atan2(dy, dx) + math.radians(ctx.rng.randint(*DELIVER_JITTER_DEG)))
         return Status.RUNNING
 
 
@@ -217,6 +219,8 @@ class Fetch(RobotBehaviour):
         obs = ctx.obs
         if obs.carrying != NO_TARGET:
             return Status.FAILURE
+        if ctx.config.sensing == "on_entry":
+            return self._pick_latched()
         colours = obs.target_colours
         try:
             i = colours.index(self.colour)  # targets are nearest first
@@ -230,25 +234,69 @@ class Fetch(RobotBehaviour):
         return Status.RUNNING
 
 
+    def _pick_latched(self) -> Status:
+        """Sensing on_entry: the latched target, at once when within reach (KTBT section 6, "Pick-up")."""
+        ctx = self.ctx
+        if ctx.latched_colour != self.colour:
+            return Status.FAILURE
+        obs = ctx.obs
+        i = obs.target_ids.index(ctx.latched)
+        if ctx.steer_to(obs.target_xy[2 * i], obs.target_xy[2 * i + 1]) <= self.reach:
+            ctx.linear = ctx.angular = 0.0
+            ctx.action = ACTION_PICK
+            ctx.target_id = ctx.latched
+        return Status.RUNNING
+
+
 class Ask(RobotBehaviour):
-    """Note every visible colour the robot has no subtree for; the brain turns them into queries."""
+    """Note every visible colour the robot has no subtree for; the brain turns them into queries.
+
+    Sensing on_entry: the colour of the latched target only, when the robot carries nothing.
+    """
 
     def update(self) -> Status:
         ctx = self.ctx
+        if ctx.config.sensing == "on_entry":
+            colour = ctx.latched_colour
+            if colour != NO_COLOUR and colour not in ctx.known and ctx.obs.carrying == NO_TARGET:
+                ctx.asked.append(colour)
+            return Status.FAILURE
         for colour in ctx.obs.target_colours:
             if colour not in ctx.known and colour not in ctx.asked:
                 ctx.asked.append(colour)
         return Status.FAILURE
 
 
-class Walk(RobotBehaviour):
-    """Random walk: a new random turn rate every ``walk_turn_period`` steps, away from walls."""
-
-    def initialise(self) -> None:
-        self.ctx.walk_countdown = 0
+class Hold(RobotBehaviour):
+    """Stand still while the robot waits (KTBT section 2, "Window": StopWalk turns towards +x)."""
 
     def update(self) -> Status:
         ctx = self.ctx
+        if not ctx.waiting:
+            return Status.FAILURE
+        cfg = ctx.config
+        error = _wrap(0.0 - ctx.obs.theta)
+        ctx.linear = 0.0
+        ctx.angular = max(-cfg.max_turn, min(cfg.max_turn, error / cfg.dt))
+        return Status.RUNNING
+
+
+class Walk(RobotBehaviour):
+    """Random walk: motion reference re-aims every 1-5 s; smooth draws a turn rate every walk_turn_period steps.
+
+    With motion reference the timer advances only on ticks that walk, so it
+    survives other branches (KTBT section 6, "Random walk").
+    """
+
+    def initialise(self) -> None:
+        if self.ctx.config.motion != "reference":
+            self.ctx.walk_countdown = 0
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        ctx.walked = True
+        if ctx.config.motion == "reference":
+            return self._reference_walk()
         cfg, obs, arena = ctx.config, ctx.obs, ctx.arena
         margin = cfg.wall_margin
         if not (margin <= obs.x <= arena.width - margin and margin <= obs.y <= arena.height - margin):
@@ -261,4 +309,24 @@ class Walk(RobotBehaviour):
         ctx.walk_countdown -= 1
         ctx.linear = cfg.cruise_speed
         ctx.angular = ctx.walk_turn
+        return Status.RUNNING
+
+    def _reference_walk(self) -> Status:
+        ctx = self.ctx
+        cfg, obs = ctx.config, ctx.obs
+        if ctx.walk_countdown <= 0:
+            if ctx.walk_heading is None and not ctx.walk_started:  # the first interval: stand still
+                ctx.walk_started = True
+                ctx.walk_countdown = max(1, round(ctx.rng.uniform(0.0, WALK_INTERVAL_S[1]) / cfg.dt))
+            else:
+                cx, cy = ctx.arena.centre
+                px = cx + ctx.rng.randint(*WALK_AIM_U) / 100.0
+                py = cy + ctx.rng.randint(*WALK_AIM_U) / 100.0
+                ctx.walk_heading = math.atan2(py - obs.y, px - obs.x)
+                ctx.walk_countdown = max(1, round(ctx.rng.uniform(*WALK_INTERVAL_S) / cfg.dt))
+        ctx.walk_countdown -= 1
+        if ctx.walk_heading is None:
+            ctx.linear = ctx.angular = 0.0
+        else:
+            ctx.steer_heading(ctx.walk_heading)
         return Status.RUNNING

@@ -51,18 +51,21 @@ from py_trees.common import Access, Status
 
 from ephem_agent import fast_tick
 from ephem_agent.behaviours import CONTEXT_KEY, RobotContext
-from ephem_agent.exchange import LATE, UNSOLICITED, OpenQuery, QueryBook
-from ephem_agent.knowledge import KnowledgeStore
+from ephem_agent.entry_sensing import EntrySensor
+from ephem_agent.exchange import DELIVERY, LATE, QUERY, TEACH, UNSOLICITED, OpenQuery, Pause, QueryBook
+from ephem_agent.knowledge import KnowledgeStore, KnowledgeViews
 from ephem_agent.learning import Learning, parse_answer
 from ephem_agent.link import LossyLink
-from ephem_agent.memory import EphemeralMemory
 from ephem_agent.steady import SteadyTicks
 from ephem_agent.subtree import Node, harm
 from ephem_agent.trees import robot_tree
 from ephem_core.arena import ArenaGeometry
 from ephem_core.config.brain import BrainConfig
 from ephem_core.messages import (
+    ACTION_DROP,
+    ACTION_PICK,
     NO_COLOUR,
+    NO_TARGET,
     Command,
     KnowledgeMessage,
     KnowledgeQuery,
@@ -75,7 +78,7 @@ from ephem_core.messages import (
 __all__ = ["Brain", "OpenQuery"]
 
 
-class Brain:
+class Brain(KnowledgeViews):
     """Everything one robot thinks. No ROS: the nodes and the engine drive it."""
 
     def __init__(
@@ -94,13 +97,21 @@ class Brain:
         self.store = KnowledgeStore(name, kind, config, arena, config.pick_reach if reach is None else reach,
                                     self.ctx.known)
         self.book = QueryBook(config)
+        self.pause = Pause(config.wait_iterations, config.cooldown_iterations)
+        self.pauses = config.wait_iterations + config.cooldown_iterations > 0
+        self.teaches = config.answers == "free_teacher"
+        self.entry = EntrySensor() if config.sensing == "on_entry" else None
+        self.idle_walk = 0  # consecutive random-walk ticks since the last pickup or learning (forgetting idle_walk)
+        self._grafted_seen = 0
         namespace = "/" + name
         self._blackboard = py_trees.blackboard.Client(name=name, namespace=namespace)
         self._blackboard.register_key(key=CONTEXT_KEY, access=Access.WRITE)
         self._blackboard.set(CONTEXT_KEY, self.ctx, overwrite=True)
-        self.tree, self.knowledge = robot_tree(name, namespace)
+        self.tree, self.knowledge = robot_tree(name, namespace, hold=config.wait_iterations > 0)
         self.tree.setup()
         self.steady = SteadyTicks(self.tree.root.children[0], self.tree.root.children[-1], config.avoid_distance)
+        # The steady replay knows the earlier behaviours only (ephem_agent.steady).
+        self.replayable = (config.sensing, config.motion, config.wait_iterations) == ("in_view", "smooth", 0)
         self.namespace = namespace
         self.learning = Learning(config, self.store, self.book, self.in_use)
         self.running: set[int] = set()  # colours whose branch was RUNNING at the last tick
@@ -114,64 +125,6 @@ class Brain:
         # gives the same statuses and commands at a fraction of the cost.
         self.py_trees_tick = False
         self.store.attach(self.tree, self.knowledge, namespace, self.steady.tree_changed)
-
-    # ------------------------------------------------------- knowledge (views)
-
-    @property
-    def innate(self) -> frozenset[int]:
-        return self.store.innate
-
-    @property
-    def capacity(self) -> int | None:
-        return self.store.capacity
-
-    @property
-    def memory(self) -> EphemeralMemory:
-        return self.store.memory
-
-    @property
-    def handlers(self) -> dict[int, py_trees.behaviour.Behaviour]:
-        return self.store.handlers
-
-    @property
-    def strings(self) -> dict[int, str]:
-        return self.store.strings
-
-    @property
-    def counts(self) -> dict[str, int]:
-        return self.store.counts
-
-    @property
-    def known(self) -> set[int]:
-        return self.ctx.known
-
-    @property
-    def queries(self) -> dict[int, OpenQuery]:
-        return self.book.queries
-
-    @property
-    def sighted(self) -> set[int]:
-        return self.book.sighted
-
-    @property
-    def late_answers(self) -> int:
-        return self.book.late_answers
-
-    @property
-    def repeats_sent(self) -> int:
-        return self.book.repeats_sent
-
-    def innate_subtree(self, colour: int) -> Node:
-        return self.store.innate_subtree(colour)
-
-    def learned_mask(self) -> int:
-        return self.store.learned_mask()
-
-    def innate_mask(self) -> int:
-        return self.store.innate_mask()
-
-    def state(self, step: int, event: str, colour: int = NO_COLOUR, reason: str = "") -> KnowledgeState:
-        return self.store.state(step, event, colour, reason)
 
     def in_use(self) -> set[int]:
         obs = self.ctx.obs
@@ -201,7 +154,9 @@ class Brain:
         self.book.expire(step)
         self._hear(step, inbox, ordered, outbox, states)
         self._upkeep(step, states)
+        self._perceive(obs, step)
         self._tick(obs)
+        self._after_tick(obs, step, states)
         if self.learning.rules.interacts:
             self._ask_unknown(obs, step, outbox, states)
         command = Command(step, self.ctx.linear, self.ctx.angular, self.ctx.action, self.ctx.target_id, len(outbox))
@@ -226,12 +181,56 @@ class Brain:
         if not inbox or not self.learning.rules.interacts:
             return
         known = self.strings  # the same dict as _on_query's: a graft earlier in this inbox shows
+        requests: list[KnowledgeQuery] = []
         for message in inbox if ordered else canonical_order(inbox):
             if isinstance(message, KnowledgeQuery):
-                if message.colour in known:  # _on_query answers nothing else (checked here: most are not)
+                if self.teaches:
+                    requests.append(message)
+                elif message.colour in known:  # _on_query answers nothing else (checked here: most are not)
                     self._on_query(message, step, outbox)
             else:
                 self._on_response(message, step, states)
+        if requests:
+            self._teach_first(requests, step, outbox)
+
+    def _teach_first(self, requests: list[KnowledgeQuery], step: int, outbox: list[KnowledgeMessage]) -> None:
+        """Answers free_teacher: a free robot teaches the first requester in range, if it knows its colour.
+
+        Free = not asking, waiting, cooling down or carrying. The first
+        requester is the first in canonical order (lowest robot id), whatever
+        colour it asked for (KTBT section 2, "Who answers").
+        """
+        obs = self.ctx.obs
+        if obs.carrying != NO_TARGET or (self.pauses and self.pause.paused(step)):
+            return
+        first = next((q for q in requests if q.asker != self.name and self._in_range(q.x, q.y)), None)
+        if first is not None and first.colour in self.strings:
+            self._on_query(first, step, outbox)
+    def _perceive(self, obs: Observation, step: int) -> None:
+        """What the behaviours read besides the observation: the pause and the latched target."""
+        ctx = self.ctx
+        ctx.waiting = self.pauses and self.pause.waiting(step)
+        if self.entry is not None:
+            enabled = obs.carrying == NO_TARGET and not (self.pauses and self.pause.cooling(step))
+            ctx.latched, ctx.latched_colour = self.entry.update(obs, enabled)
+
+    def _after_tick(self, obs: Observation, step: int, states: list[KnowledgeState]) -> None:
+        """A delivery starts a pause; idle forgetting counts random-walk ticks and may reset the memory."""
+        ctx = self.ctx
+        if self.pauses and ctx.action == ACTION_DROP and obs.carrying != NO_TARGET:
+            self.pause.start(step, DELIVERY)
+        if self.config.forgetting != "idle_walk" or self.config.memory_duration is None:
+            return
+        grafted = self.counts["grafted"]
+        if grafted != self._grafted_seen or obs.carrying != NO_TARGET or ctx.action == ACTION_PICK:
+            self._grafted_seen = grafted
+            self.idle_walk = 0  # KTBT section 4: a pickup or a learning resets the clock
+        elif ctx.walked:
+            self.idle_walk += 1
+        if self.idle_walk >= self.config.memory_duration and self.memory.held:
+            for colour in self.store.forget_all_learned():
+                self.store.record(states, step, "forget", colour, counter="forgotten")
+            self.idle_walk = 0
 
     def _upkeep(self, step: int, states: list[KnowledgeState]) -> None:
         """The memory manager's turn: forget expired subtrees, expire buffered ones, end borrowings."""
@@ -251,7 +250,7 @@ class Brain:
         ctx.reset_command()
         # A tick from a steady state (walking, or carrying to the zone) into the same
         # one changes no status: only its effects are applied (ephem_agent.steady).
-        replayed = self.steady.advance(obs, ctx, replay=not self.py_trees_tick)
+        replayed = self.steady.advance(obs, ctx, replay=self.replayable and not self.py_trees_tick)
         if self.py_trees_tick:
             for _ in self.tree.root.tick():
                 pass
@@ -267,12 +266,38 @@ class Brain:
         """Turn unknown colours seen into queries, and announce open ones again."""
         book = self.book
         book.in_view(obs.target_colours)
-        if self.ctx.asked:
+        if self.ctx.asked and not (self.pauses and self.pause.paused(step)):
+            asking = self._ask_requester if self.teaches else self._ask_open_window
             for colour in self.learning.to_ask(self.ctx.asked, step, states):
-                if book.may_ask(colour) and self.may_learn():
-                    self._send_query(book.ask(colour, step), step, outbox)
+                asking(colour, step, outbox)
         for query in book.due(step):
             self._send_query(query, step, outbox, first=False)
+
+    def _ask_open_window(self, colour: int, step: int, outbox: list[KnowledgeMessage]) -> None:
+        """Answers any_knower: ask once per sighting, if a graft could follow."""
+        if self.book.may_ask(colour) and self.may_learn():
+            self._send_query(self.book.ask(colour, step), step, outbox)
+            if self.pauses:
+                self.pause.start(step, QUERY)
+
+    def _ask_requester(self, colour: int, step: int, outbox: list[KnowledgeMessage]) -> None:
+        """Answers free_teacher: one query at a time, then the wait (a full robot still asks).
+
+        A full robot cannot be taught (the teacher checks the learner's room,
+        KTBT section 2), which ephem's query carries no field for: its query
+        is announced once, so it counts, and never repeated.
+        """
+        if self.pause.requesting(step) or colour in self.book.queries:
+            return
+        query = self.book.ask(colour, step)
+        if not self.has_room():
+            query.next_announce = query.expires
+        self._send_query(query, step, outbox)
+        self.pause.start(step, QUERY)
+
+    def has_room(self) -> bool:
+        """Whether one more learned colour fits the memory size (innate colours counted)."""
+        return self.capacity is None or len(self.memory.held) < self.capacity
 
     # ----------------------------------------------------------------- protocol
 
@@ -318,6 +343,8 @@ class Brain:
             )
         )
         self.counts["responses_sent"] += 1
+        if self.pauses:
+            self.pause.start(step, TEACH)
 
     def _on_response(self, response: KnowledgeResponse, step: int, states: list[KnowledgeState]) -> None:
         if response.responder == self.name or not self._in_range(response.x, response.y):

@@ -18,6 +18,7 @@ heard concerns it; it builds and reads the messages itself. The rules
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from ephem_core.config.brain import BrainConfig
@@ -129,3 +130,67 @@ class QueryBook:
         # which was at or before this one: forgetting it this long after is safe.
         self.answered[key] = step + self.timeout
         return True
+
+
+# ---------------------------------------------------------------------------
+# The reference's pauses (KTBT-MECHANISMS.md section 2, "Window")
+
+QUERY, TEACH, DELIVERY = "query", "teach", "delivery"
+
+
+class Pause:
+    """The wait and cooldown that follow a query, a teaching act and a delivery.
+
+    Started at step ``k``, the robot *waits* (stands still, unless avoiding a
+    collision) during steps ``k + 1 .. k + wait``, then *cools down* (walks
+    with target sensing off) during the next ``cooldown`` steps. A query's
+    window is its wait: the robot is *requesting* while it waits after asking,
+    *teaching* while it waits after teaching. Nothing cuts a pause short, an
+    answer included. ``wait`` and ``cooldown`` 0 is no pause at all.
+    """
+
+    __slots__ = ("cooldown", "cool_until", "reason", "wait", "wait_until")
+
+    def __init__(self, wait: int, cooldown: int):
+        self.wait = wait
+        self.cooldown = cooldown
+        self.wait_until = -1  # last step of the current wait
+        self.cool_until = -1  # last step of the current cooldown
+        self.reason = ""  # QUERY, TEACH or DELIVERY: what started the current pause
+
+    def start(self, step: int, reason: str) -> None:
+        self.wait_until = step + self.wait
+        self.cool_until = self.wait_until + self.cooldown
+        self.reason = reason
+
+    def waiting(self, step: int) -> bool:
+        return step <= self.wait_until
+
+    def cooling(self, step: int) -> bool:
+        return self.wait_until < step <= self.cool_until
+
+    def paused(self, step: int) -> bool:
+        """Waiting or cooling down: the robot neither asks nor teaches."""
+        return step <= self.cool_until
+
+    def requesting(self, step: int) -> bool:
+        return self.reason == QUERY and self.waiting(step)
+
+    def sensing(self, step: int) -> bool:
+        """Whether a target entering range is seen (off during the cooldown)."""
+        return not self.cooling(step)
+
+
+def first_requester(queries: list[tuple[str, int]], in_range: Callable[[str], bool]) -> tuple[str, int] | None:
+    """The requester a free teacher serves: the first in canonical order (lowest robot id) in range.
+
+    ``queries`` are (asker, colour) in canonical order. The reference's teacher
+    takes the first requester of its range list, whatever colour it asked
+    for, and teaches it only if it knows that colour (the caller's test). The
+    range list's order is Unity's order of entering range, which ephem cannot
+    reproduce step for step; the lowest robot id is the deterministic rule.
+    """
+    for asker, colour in queries:
+        if in_range(asker):
+            return asker, colour
+    return None

@@ -19,7 +19,9 @@ from collections.abc import Callable
 
 import py_trees
 
+from ephem_agent.behaviours import RobotContext
 from ephem_agent.codec import serialize
+from ephem_agent.exchange import OpenQuery, QueryBook
 from ephem_agent.memory import EphemeralMemory
 from ephem_agent.subtree import Node, colour_handler
 from ephem_agent.trees import build, handler_name, innate_colours
@@ -46,7 +48,9 @@ class KnowledgeStore:
         self.innate = innate_colours(kind)
         # memory_size counts every colour known: k innate colours leave size - k learned slots.
         self.capacity = None if config.memory_size is None else max(0, config.memory_size - len(self.innate))
-        self.memory = EphemeralMemory(config.memory_duration, self.capacity, config.eviction, config.check_period)
+        # Forgetting idle_walk is the brain's (it counts walk ticks); the memory manager ages subtrees.
+        duration = config.memory_duration if config.forgetting == "subtree_age" else None
+        self.memory = EphemeralMemory(duration, self.capacity, config.eviction, config.check_period)
         self.known = known  # the behaviours' set (RobotContext.known): colours with a subtree
         self.handlers: dict[int, py_trees.behaviour.Behaviour] = {}
         self.strings: dict[int, str] = {}  # canonical subtree string per known colour
@@ -140,3 +144,72 @@ class KnowledgeStore:
 
     def reject(self, states: list[KnowledgeState], step: int, colour: int, reason: str) -> None:
         self.record(states, step, "reject", colour if 0 <= colour < 4 else NO_COLOUR, reason, "rejected")
+
+
+class KnowledgeViews:
+    """Read-only views of a robot's knowledge and queries, for whoever holds its brain (tests, tools, nodes).
+
+    The brain keeps the facts in its knowledge store (``store``), its query
+    book (``book``) and its context (``ctx``); these name them as before the split.
+    """
+
+    store: KnowledgeStore
+    book: QueryBook
+    ctx: RobotContext
+
+
+    @property
+    def innate(self) -> frozenset[int]:
+        return self.store.innate
+
+    @property
+    def capacity(self) -> int | None:
+        return self.store.capacity
+
+    @property
+    def memory(self) -> EphemeralMemory:
+        return self.store.memory
+
+    @property
+    def handlers(self) -> dict[int, py_trees.behaviour.Behaviour]:
+        return self.store.handlers
+
+    @property
+    def strings(self) -> dict[int, str]:
+        return self.store.strings
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return self.store.counts
+
+    @property
+    def known(self) -> set[int]:
+        return self.ctx.known
+
+    @property
+    def queries(self) -> dict[int, OpenQuery]:
+        return self.book.queries
+
+    @property
+    def sighted(self) -> set[int]:
+        return self.book.sighted
+
+    @property
+    def late_answers(self) -> int:
+        return self.book.late_answers
+
+    @property
+    def repeats_sent(self) -> int:
+        return self.book.repeats_sent
+
+    def innate_subtree(self, colour: int) -> Node:
+        return self.store.innate_subtree(colour)
+
+    def learned_mask(self) -> int:
+        return self.store.learned_mask()
+
+    def innate_mask(self) -> int:
+        return self.store.innate_mask()
+
+    def state(self, step: int, event: str, colour: int = NO_COLOUR, reason: str = "") -> KnowledgeState:
+        return self.store.state(step, event, colour, reason)

@@ -5,6 +5,7 @@
     robot_<i>            Selector (memory=False)
     ├── ask              Ask: notes unknown colours in sight, always fails
     ├── avoid            Avoid
+    ├── hold             Hold: stands still while waiting (only with brain.wait_iterations > 0)
     ├── knowledge        Selector (memory=False): one subtree per colour known
     │   ├── handle_R     seq(sense, sel(deliver, fetch))   innate, then learned,
     │   └── ...                                            each in colour order
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 import py_trees
 
-from ephem_agent.behaviours import Ask, Avoid, Deliver, Fetch, Sense, Walk
+from ephem_agent.behaviours import Ask, Avoid, Deliver, Fetch, Hold, Sense, Walk
 from ephem_core.domain import KINDS, innate_colours
 from ephem_core.messages import COLOUR_LETTERS
 from ephem_agent.subtree import Node
@@ -49,9 +50,12 @@ def handler_name(colour: int) -> str:
     return f"handle_{COLOUR_LETTERS[colour]}"
 
 
-def robot_tree(name: str, namespace: str) -> tuple[py_trees.trees.BehaviourTree, py_trees.composites.Selector]:
-    """The tree of a robot with no colour subtrees yet, and its knowledge selector."""
+def robot_tree(name: str, namespace: str,
+               hold: bool = False) -> tuple[py_trees.trees.BehaviourTree, py_trees.composites.Selector]:
+    """The tree of a robot with no colour subtrees yet, and its knowledge selector (``hold``: with Hold)."""
     knowledge = py_trees.composites.Selector("knowledge", memory=False)
     root = py_trees.composites.Selector(name, memory=False)
-    root.add_children([Ask("ask", namespace), Avoid("avoid", namespace), knowledge, Walk("walk", namespace)])
+    waits = [Hold("hold", namespace)] if hold else []
+    root.add_children([Ask("ask", namespace), Avoid("avoid", namespace), *waits, knowledge,
+                       Walk("walk", namespace)])
     return py_trees.trees.BehaviourTree(root), knowledge

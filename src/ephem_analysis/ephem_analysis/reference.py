@@ -4,7 +4,9 @@ Format (see ``SOURCE.md`` there): one header line, a trailing comma on every
 line, blank lines between some rows, a row every 100 or 10 iterations, and
 24 columns (2021 files) or 35 (2022 files: 11 ``Known St. <colours>``
 columns, each name with a leading blank). One exact duplicate row occurs;
-rows whose iteration repeats are dropped (the first is kept).
+rows whose iteration repeats are dropped (the first is kept). The 2022
+files' RG, RY and RB columns hold RY, RB and RG (``MISLABELLED``): read
+data are under the names of what they count.
 
 Used by the analysis (to write our results in the same columns) and by the
 calibration (to compare with the reference figures)::
@@ -62,6 +64,11 @@ REFERENCE_COLUMNS: tuple[str, ...] = (
     " Known St. RGYB",
 )
 REFERENCE_COLUMNS_2021 = REFERENCE_COLUMNS[:24]
+
+# The build writes the first three two-colour counts in the order RY, RB, RG under the header's RG, RY, RB
+# (KTBT-MECHANISMS.md section 7, "Header/data mismatch"): the column labelled RG holds RY, RY holds RB and
+# RB holds RG. Reading puts each value under the name of what it counts.
+MISLABELLED = {"Known St. RY": "Known St. RG", "Known St. RB": "Known St. RY", "Known St. RG": "Known St. RB"}
 
 COLLECTED = REFERENCE_COLUMNS[1:5]
 KNOWN = REFERENCE_COLUMNS[15:19]
@@ -141,6 +148,8 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
     _, first = np.unique(table[:, 0], return_index=True)
     table = table[np.sort(first)]
     data = {name: table[:, j] for j, name in enumerate(columns)}
+    # what each mislabelled column counts <- the column it is written under
+    data.update({truth: data[label] for truth, label in MISLABELLED.items() if label in data})
     match = re.search(r"_Tr_(\d+)\.csv$", path.name)
     return ReferenceTrial(path, int(match.group(1)) if match else 0, tuple(columns), data)
 
@@ -163,3 +172,53 @@ def load_reference(folder: str | Path) -> list[ReferenceTrial]:
     if not trials:
         raise ReferenceDataError(f"{folder}: no trial logs (*_Tr_N.csv) with rows")
     return sorted(trials, key=lambda t: t.trial)
+
+
+# ---------------------------------------------------------------------------
+# the compact grid shipped with ephem (data/reference/ktbt, bench/reference_grid.py)
+
+GRID_STEP = 100  # iterations between the grid's rows (the 2021 logs' own row interval)
+
+
+def write_grid(sets: dict[str, list[ReferenceTrial]], path: str | Path) -> int:
+    """Write the reference trials on the 100-iteration grid as one CSV (gzip if ``path`` ends in .gz); rows written.
+
+    Columns: ``set``, ``trial`` and every log column (corrected names), a
+    row per trial and grid iteration the log has. Columns a log lacks (the
+    2021 files have no two-colour counts) are empty.
+    """
+    import pandas as pd
+
+    names = [name.strip() for name in REFERENCE_COLUMNS]
+    frames = []
+    for set_name, trials in sets.items():
+        for trial in trials:
+            keep = (trial.iteration % GRID_STEP) == 0
+            frame = pd.DataFrame({name: trial.data[name][keep] if name in trial.data else np.nan for name in names})
+            frame.insert(0, "trial", trial.trial)
+            frame.insert(0, "set", set_name)
+            frames.append(frame)
+    table = pd.concat(frames, ignore_index=True)
+    table.to_csv(path, index=False, float_format="%.10g")
+    return len(table)
+
+
+def load_grid(path: str | Path) -> dict[str, list[ReferenceTrial]]:
+    """The shipped grid: per data set, its trials (``ReferenceTrial``, columns as read from the logs)."""
+    import pandas as pd
+
+    path = Path(path)
+    try:
+        table = pd.read_csv(path)
+    except (OSError, ValueError) as error:
+        raise ReferenceDataError(f"{path}: cannot read the reference grid ({error})") from None
+    missing = {"set", "trial", "Iteration"} - set(table.columns)
+    if missing:
+        raise ReferenceDataError(f"{path}: not a reference grid (missing {', '.join(sorted(missing))})")
+    out: dict[str, list[ReferenceTrial]] = {}
+    for (set_name, number), rows in table.groupby(["set", "trial"], sort=True):
+        data = {name: rows[name].to_numpy(dtype=float) for name in table.columns[2:]
+                if not rows[name].isna().all()}
+        columns = tuple(name for name in (n.strip() for n in REFERENCE_COLUMNS) if name in data)
+        out.setdefault(str(set_name), []).append(ReferenceTrial(path, int(number), columns, data))
+    return out

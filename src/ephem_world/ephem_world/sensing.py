@@ -33,9 +33,9 @@ def sense(world: World, step: int, knowledge_expected: int) -> ObservationBatch:
     tid = free[tn.item]
     d2 = world.robot_distances()  # shared with the contacts of the step before (same poses)
     if d2 is not None:
-        rn = neighbours_within(d2, float(c.sensing_range), exclude_self=True)
+        rn = neighbours_within(d2, float(c.robot_sensing_range), exclude_self=True)
     else:
-        rn = query_radius(rx, ry, rx, ry, c.sensing_range, exclude_self=True)
+        rn = query_radius(rx, ry, rx, ry, c.robot_sensing_range, exclude_self=True)
 
     carrying = world.carrying
     if world.n_targets:  # a free robot's -1 reads the last target's colour, which where() discards

@@ -18,8 +18,9 @@ the first ``target_counts[RED]`` ids are red, then green, yellow, blue.
 Initial placement (from the ``rng`` passed in, in this order)
 -------------------------------------------------------------
 1. target positions, 2. robot positions, 3. robot headings.
-Positions are uniform over ``[r, W - r] x [r, H - r]`` (``r`` = robot
-radius) outside every zone, by batched rejection sampling: each round draws
+Positions are uniform over the spawn square (``WorldConfig.spawn_bounds``:
+the central ``spawn_size`` square, or ``[r, W - r] x [r, H - r]`` with ``r``
+the robot radius) outside every zone, by batched rejection sampling: each round draws
 ``k`` x-coordinates, then ``k`` y-coordinates (``k`` = points still missing)
 and keeps, in draw order, those outside all zones. Headings are uniform in
 ``[-pi, pi)``. Robots may start overlapping one another; pairs already in
@@ -64,7 +65,7 @@ Sensing: :meth:`World.observations`
 -----------------------------------
 For each robot: its pose, its carried target and that target's colour, the
 FREE targets within ``sensing_range`` (centre to centre, ``<=``), nearest
-first, ties by target id, and the other robots within ``sensing_range``,
+first, ties by target id, and the other robots within ``robot_sensing_range``,
 nearest first, ties by index. All values are Python ints and floats.
 """
 
@@ -152,14 +153,13 @@ class World:
     def _sample_outside_zones(
         self, rng: np.random.Generator, k: int
     ) -> tuple[np.ndarray, np.ndarray]:
-        c = self.config
-        r = c.robot_radius
+        x0, y0, x1, y1 = self.config.spawn_bounds()
         xs: list[np.ndarray] = []
         ys: list[np.ndarray] = []
         missing = k
         while missing > 0:
-            bx = rng.uniform(r, c.arena_width - r, missing)
-            by = rng.uniform(r, c.arena_height - r, missing)
+            bx = rng.uniform(x0, x1, missing)
+            by = rng.uniform(y0, y1, missing)
             ok = self.zone_of(bx, by) < 0
             xs.append(bx[ok])
             ys.append(by[ok])

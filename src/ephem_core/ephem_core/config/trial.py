@@ -89,7 +89,7 @@ def world_config(values: Any, n_robots: int, prefix: str) -> WorldConfig:
 
 def brain_config(values: Any, world: WorldConfig, prefix: str) -> BrainConfig:
     """The ``brain:`` section; the brain drives at the world's speed and turn limits."""
-    return build(BrainConfig, values, prefix, cruise_speed=world.max_speed, max_turn=world.max_turn)
+    return build(BrainConfig, values, prefix, cruise_speed=world.max_speed, max_turn=world.max_turn, dt=world.dt)
 
 
 @dataclass(frozen=True)
@@ -110,8 +110,9 @@ class TrialSpec:
         world, brain = self.world, self.brain
         if world.n_robots != len(self.kinds):
             raise ConfigError(f"world.n_robots ({world.n_robots}) must equal the number of robots ({len(self.kinds)})")
-        if (brain.cruise_speed, brain.max_turn) != (world.max_speed, world.max_turn):
-            raise ConfigError("brain.cruise_speed and brain.max_turn must equal world.max_speed and world.max_turn")
+        if (brain.cruise_speed, brain.max_turn, brain.dt) != (world.max_speed, world.max_turn, world.dt):
+            raise ConfigError("brain.cruise_speed, brain.max_turn and brain.dt must equal world.max_speed, "
+                              "world.max_turn and world.dt")
         if brain.pick_reach >= world.reach:
             raise ConfigError(f"brain.pick_reach ({brain.pick_reach:g}) must be < world.reach ({world.reach:g})")
         if brain.deliver_radius >= world.zone_size / 2:
