@@ -37,6 +37,7 @@ Exit status 0 when every goal figure passes, 1 otherwise.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -210,12 +211,17 @@ def collect(results: list[dict[str, list[float]]], pad: bool) -> Runs:
     return Runs(int(results[0]["n_targets"]), grid, data)
 
 
-def run_configurations(path: Path, conditions: list[str], trials: int, jobs: int,
-                       min_iterations: int, spec_iterations: dict[str, int]) -> dict[str, Runs]:
-    """Run every trial (``jobs`` worker processes), each to ``spec_iterations`` or until all is collected."""
+def run_configurations(path: Path, conditions: list[str], trials: range, jobs: int,
+                       min_iterations: int, spec_iterations: dict[str, int],
+                       saved: list[dict[str, Any]] | None = None) -> tuple[dict[str, Runs], list[dict[str, Any]]]:
+    """Run every trial (``jobs`` worker processes), each to ``spec_iterations`` or until all is collected.
+
+    ``saved`` are trials run before (``--save`` of an earlier chunk): they join the new ones.
+    Returns the runs per condition and every trial's rows (what ``--save`` writes).
+    """
     work = []
     for condition in conditions:
-        for t in range(trials):
+        for t in trials:
             # run to the report length, stopping early only once all is collected and the figures are in
             work.append((str(path), condition, t, spec_iterations[condition], min_iterations, 1.0))
     if jobs > 1:
@@ -223,11 +229,11 @@ def run_configurations(path: Path, conditions: list[str], trials: int, jobs: int
             results = list(pool.map(run_one, work))
     else:
         results = [run_one(job) for job in work]
+    done = list(saved or []) + [r | {"condition": job[1], "trial": job[2]} for job, r in zip(work, results, strict=True)]
     out = {}
-    for condition in conditions:
-        mine = [r for job, r in zip(work, results) if job[1] == condition]
-        out[condition] = collect(mine, pad=True)
-    return out
+    for condition in sorted({r["condition"] for r in done}, key=list(REFERENCE_TARGETS).index):
+        out[condition] = collect([r for r in done if r["condition"] == condition], pad=True)
+    return out, done
 
 
 # ---------------------------------------------------------------------------
@@ -474,12 +480,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--conditions", default="EL_25_25,NL", help="comma-separated (default EL_25_25,NL)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="override a default (world.* or brain.*), repeatable")
+    parser.add_argument("--first-trial", type=int, default=0, help="index of the first trial to run (chunks)")
+    parser.add_argument("--save", type=Path, help="write every trial's rows here (JSON), to join a later chunk")
+    parser.add_argument("--load", type=Path, action="append", default=[],
+                        help="trials saved by an earlier chunk (--save), joined to this run's; repeatable")
     parser.add_argument("--iterations", type=int, help="run this long instead (a smoke test: figures past it are n/a)")
     parser.add_argument("--out", type=Path, default=PLOT, help=f"plot path (default {PLOT.relative_to(ROOT)})")
     parser.add_argument("--no-plot", action="store_true")
     parser.add_argument("--markdown", action="store_true", help="also print the table as markdown")
     args = parser.parse_args(argv)
     args.conditions = [c for c in args.conditions.split(",") if c]
+    if args.load:  # the saved chunks' conditions are compared too
+        args.conditions = list(dict.fromkeys(args.conditions + [
+            t["condition"] for file in args.load for t in json.loads(file.read_text(encoding="utf-8"))]))
     for c in args.conditions:
         if c not in REFERENCE_TARGETS:
             raise SystemExit(f"--conditions: {c!r} has no reference data (known: {', '.join(REFERENCE_TARGETS)})")
@@ -490,12 +503,16 @@ def main(argv: list[str] | None = None) -> int:
         path = experiment_file(CONFIG, base, tmpdir)
         start = time.perf_counter()
         length = {c: args.iterations or REPORT_ITERATIONS[c] for c in args.conditions}
-        ours = run_configurations(path, args.conditions, args.trials, args.jobs, min(MIN_ITERATIONS, *length.values()),
-                                  length)
+        saved = [trial for file in args.load for trial in json.loads(file.read_text(encoding="utf-8"))]
+        trials = range(args.first_trial, args.first_trial + args.trials)
+        ours, done = run_configurations(path, args.conditions, trials, args.jobs,
+                                        min(MIN_ITERATIONS, *length.values()), length, saved)
         elapsed = time.perf_counter() - start
+    if args.save:
+        args.save.write_text(json.dumps(done), encoding="utf-8")
     figs = figures(ours, refs)
     print(f"ephem vs KT-BT reference ({elapsed:.0f} s; overrides: {base or 'none, config/defaults.yaml'})")
-    print_table(figs, {c: args.trials for c in args.conditions}, {c: len(refs[c]) for c in args.conditions})
+    print_table(figs, {c: ours[c].data["delivered"].shape[0] for c in ours}, {c: len(refs[c]) for c in refs})
     if args.markdown:
         print()
         print(markdown_table(figs))

@@ -391,3 +391,24 @@ def test_events_ordered_by_phase_then_robot_index():
 def test_wrap_angle_just_below_minus_pi():
     theta = wrap_angle(np.array([np.nextafter(-math.pi, -np.inf)]))
     assert -math.pi <= theta[0] < math.pi
+
+
+# ------------------------------------------------------------------ obstacles
+
+
+def test_obstacle_walls_stop_a_robot_at_its_body_radius():
+    from ephem_core.arena import OBSTACLE_THICKNESS
+    from ephem_core.config.world import WorldConfig
+
+    cfg = WorldConfig(obstacles=True, n_robots=2, target_counts=(0, 0, 0, 0))
+    w = World(cfg, np.random.default_rng(0))
+    x0, y0, x1, y1 = cfg.arena.obstacles[13]  # a 4 m wall, nearly along x
+    mid_x, mid_y = (x0 + x1) / 2, (y0 + y1) / 2
+    w.robot_x[:] = [mid_x, 10.0]
+    w.robot_y[:] = [mid_y + 1.0, 10.0]
+    w.robot_theta[:] = [-math.pi / 2, 0.0]  # straight at the wall
+    for k in range(40):
+        w.apply(k, [Command(k, linear=cfg.max_speed), Command(k)])
+    gap = cfg.robot_radius + OBSTACLE_THICKNESS / 2
+    assert w.robot_y[0] > mid_y + 0.98 * gap and w.robot_y[0] < mid_y + gap + 0.07
+    assert w.robot_x[1] == 10.0 and len(cfg.arena.obstacles) == 16

@@ -49,8 +49,9 @@ steps is the caller's job). The phases, in order:
    ``w = clip(angular, -max_turn, max_turn)``; ``theta += w dt`` (wrapped to
    ``[-pi, pi)``), then ``x += v cos(theta) dt``, ``y += v sin(theta) dt``;
    ``x`` and ``y`` are clipped to ``[r, W - r]`` and ``[r, H - r]`` (walls
-   stop a robot without turning it). A carried target sits at its carrier's
-   centre.
+   stop a robot without turning it); with ``world.obstacles`` a robot is then
+   pushed out of any obstacle wall it entered (``World._push_out_of_walls``).
+   A carried target sits at its carrier's centre.
 4. collisions: a ``COLLISION`` event (``robot`` < ``other``) for every pair
    whose centres come within ``2 r`` after the motion and were not in
    contact after the previous step. Robots are not blocked physically: they
@@ -93,6 +94,7 @@ from ephem_core.messages import (
     WorldState,
 )
 
+from ephem_core.arena import OBSTACLE_THICKNESS
 from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
 from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius, squared_distances
@@ -146,6 +148,8 @@ class World:
         self._everyone.flags.writeable = False
         self._present = self._everyone.copy()
         self._pair_d2: tuple[bytes, np.ndarray] | None = None  # robot_distances' cache: (poses, matrix)
+        walls = config.arena.obstacles
+        self._walls = np.array(walls, dtype=np.float64) if walls else None  # (k, 4) centre lines
         self._contacts = self._contact_keys()
 
     # ----------------------------------------------------------- placement
@@ -323,6 +327,8 @@ class World:
         self.robot_theta = theta
         self.robot_x = rx = _clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
         self.robot_y = ry = _clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        if self._walls is not None:
+            rx, ry = self._push_out_of_walls()
         carriers = (carrying >= 0).nonzero()[0]
         if carriers.size:
             held = carrying[carriers]
@@ -342,6 +348,32 @@ class World:
                 events.append(WorldEvent(step, COLLISION, robot=i, other=j))
         self._contacts = keys
         return events
+
+    def _push_out_of_walls(self) -> tuple[np.ndarray, np.ndarray]:
+        """Obstacle walls are solid: a robot closer to a wall's centre line than r + half its thickness is put back.
+
+        Pushed along the line from the nearest point of the centre line
+        (walls are ``OBSTACLE_THICKNESS`` thick, capsule-shaped at the ends),
+        one wall after the other in wall order. The reference's walls are
+        physical boxes the robots collide with (KTBT section 6, "Obstacles").
+        """
+        assert self._walls is not None
+        reach = self.config.robot_radius + OBSTACLE_THICKNESS / 2.0
+        x, y = self.robot_x, self.robot_y
+        for x0, y0, x1, y1 in self._walls.tolist():
+            ex, ey = x1 - x0, y1 - y0
+            t = np.clip(((x - x0) * ex + (y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+            dx, dy = x - (x0 + t * ex), y - (y0 + t * ey)
+            d = np.hypot(dx, dy)
+            inside = d < reach
+            if inside.any():
+                scale = np.where(d[inside] > 0.0, reach / np.where(d[inside] > 0.0, d[inside], 1.0), 1.0)
+                x = x.copy()
+                y = y.copy()
+                x[inside] = (x0 + t[inside] * ex) + dx[inside] * scale
+                y[inside] = (y0 + t[inside] * ey) + dy[inside] * scale + np.where(d[inside] > 0.0, 0.0, reach)
+        self.robot_x, self.robot_y = x, y
+        return x, y
 
     def _contact_keys(self) -> np.ndarray:
         """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""

@@ -65,7 +65,7 @@ def markdown() -> str:
         f"Generated from the config model (`src/ephem_core/ephem_core/config/`) by `{GENERATED}`;",
         "do not edit by hand. Every experiment file (`config/*.yaml`) may set any of these in its",
         "`world:`, `brain:` and `trial:` sections and in each condition; what no file sets takes the default",
-        "below. One iteration is `world.dt` of simulated time (0.01 s by default).",
+        "below. One iteration is `world.dt` of simulated time (0.02 s by default, the reference's FixedUpdate).",
         "",
         "On the command line, every entry point that takes a config also takes `--set KEY=VALUE`",
         "(repeatable; it wins over the file and its conditions), e.g.",
