@@ -238,13 +238,24 @@ class World:
         n = self.n_robots
         if len(commands) != n:
             raise ValueError(f"expected {n} commands (one per robot), got {len(commands)}")
-        c = self.config
         step = int(step)
         events: list[WorldEvent] = []
+        present, lin, ang, action, want = self._read_commands(commands)
+        self._presence(step, present, events)
+        acting = bool(action.any())  # ACTION_NONE is 0: without a pick or a drop, phases 1 and 2 do nothing
+        if acting:
+            self._drops(step, action, events)
+            self._picks(step, action, want, events)
+        self._move(lin, ang)
+        self._collisions(step, events)
+        return events
 
+    def _read_commands(self, commands: Sequence[Command | None]) -> tuple[np.ndarray, ...]:
+        """(present, linear, angular, action, target id) per robot; a non-finite speed reads as 0."""
+        n = self.n_robots
         # One flat list: numpy reads it 3-4 times faster than a list of 4-tuples (same values).
-        # Below, the common case (everyone present, finite speeds, no pick or drop) skips
-        # what would find nothing: at N = 50 numpy's per-call cost is most of the step.
+        # The common case (everyone present, finite speeds, no pick or drop) skips what would
+        # find nothing: at N = 50 numpy's per-call cost is most of the step.
         flat: list[float] = []
         missing = 0
         for command in commands:
@@ -264,78 +275,80 @@ class World:
             finite = np.isfinite(cmd[:, :2])
             lin = np.where(finite[:, 0], lin, 0.0)
             ang = np.where(finite[:, 1], ang, 0.0)
-        action = cmd[:, 2]
-        want = cmd[:, 3]
+        return present, lin, ang, cmd[:, 2], cmd[:, 3]
 
-        # (0) presence transitions
-        if present is not self._present:
-            changed = (present != self._present).nonzero()[0]
-            for i in changed.tolist():
-                kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
-                events.append(WorldEvent(step, kind, robot=i))
-            self._present = present
+    def _presence(self, step: int, present: np.ndarray, events: list[WorldEvent]) -> None:
+        """(0) presence transitions."""
+        if present is self._present:
+            return
+        changed = (present != self._present).nonzero()[0]
+        for i in changed.tolist():
+            kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
+            events.append(WorldEvent(step, kind, robot=i))
+        self._present = present
 
-        rx, ry = self.robot_x, self.robot_y
-        carrying = self.carrying
-        status = self.target_status
+    def _drops(self, step: int, action: np.ndarray, events: list[WorldEvent]) -> None:
+        """(1) drops and deliveries."""
+        rx, ry, carrying = self.robot_x, self.robot_y, self.carrying
+        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0]
+        if not droppers.size:
+            return
+        tids = carrying[droppers]
+        cols = self.target_colour[tids]
+        delivered = self.in_zone(cols, rx[droppers], ry[droppers])
+        self.target_status[tids] = np.where(delivered, DELIVERED, FREE).astype(np.int8)
+        self.target_x[tids] = rx[droppers]
+        self.target_y[tids] = ry[droppers]
+        self.target_carrier[tids] = -1
+        carrying[droppers] = NO_TARGET
+        self._delivered += np.bincount(cols[delivered], minlength=4)
+        for i, t, col, d in zip(droppers.tolist(), tids.tolist(), cols.tolist(), delivered.tolist(), strict=True):
+            kind = DELIVERY if d else DROP
+            events.append(WorldEvent(step, kind, robot=i, target=t, colour=col))
 
-        # (1) drops and deliveries
-        acting = bool(action.any())  # ACTION_NONE is 0: without a pick or a drop, phases 1 and 2 do nothing
-        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0] if acting else _NOBODY
-        if droppers.size:
-            tids = carrying[droppers]
-            cols = self.target_colour[tids]
-            delivered = self.in_zone(cols, rx[droppers], ry[droppers])
-            status[tids] = np.where(delivered, DELIVERED, FREE).astype(np.int8)
-            self.target_x[tids] = rx[droppers]
-            self.target_y[tids] = ry[droppers]
-            self.target_carrier[tids] = -1
-            carrying[droppers] = NO_TARGET
-            self._delivered += np.bincount(cols[delivered], minlength=4)
-            for i, t, col, d in zip(
-                droppers.tolist(), tids.tolist(), cols.tolist(), delivered.tolist()
-            ):
-                kind = DELIVERY if d else DROP
-                events.append(WorldEvent(step, kind, robot=i, target=t, colour=col))
+    def _picks(self, step: int, action: np.ndarray, want: np.ndarray, events: list[WorldEvent]) -> None:
+        """(2) picks, lowest robot index wins a contested target."""
+        carrying, status, reach = self.carrying, self.target_status, self.config.reach
+        pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < self.n_targets)).nonzero()[0]
+        if not pickers.size:
+            return
+        tg = want[pickers].astype(np.int64)
+        dx = self.robot_x[pickers] - self.target_x[tg]
+        dy = self.robot_y[pickers] - self.target_y[tg]
+        ok = (status[tg] == FREE) & (dx * dx + dy * dy <= reach * reach)
+        pickers, tg = pickers[ok], tg[ok]
+        _, first = np.unique(tg, return_index=True)  # pickers ascending: first = lowest index
+        first.sort()
+        pickers, tg = pickers[first], tg[first]
+        status[tg] = CARRIED
+        self.target_carrier[tg] = pickers
+        carrying[pickers] = tg
+        cols = self.target_colour[tg]
+        for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist(), strict=True):
+            events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
 
-        # (2) picks, lowest robot index wins a contested target
-        nt = self.n_targets
-        pickers = _NOBODY
-        if acting:
-            pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)).nonzero()[0]
-        if pickers.size:
-            tg = want[pickers].astype(np.int64)
-            dx = rx[pickers] - self.target_x[tg]
-            dy = ry[pickers] - self.target_y[tg]
-            ok = (status[tg] == FREE) & (dx * dx + dy * dy <= c.reach * c.reach)
-            pickers, tg = pickers[ok], tg[ok]
-            _, first = np.unique(tg, return_index=True)  # pickers ascending: first = lowest index
-            first.sort()
-            pickers, tg = pickers[first], tg[first]
-            status[tg] = CARRIED
-            self.target_carrier[tg] = pickers
-            carrying[pickers] = tg
-            cols = self.target_colour[tg]
-            for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist()):
-                events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
-
-        # (3) motion; _clip is np.clip on these finite values, without its Python-level overhead
+    def _move(self, lin: np.ndarray, ang: np.ndarray) -> None:
+        """(3) motion; _clip is np.clip on these finite values, without its Python-level overhead."""
+        c = self.config
         v = _clip(lin, 0.0, c.max_speed)
         w = _clip(ang, -c.max_turn, c.max_turn)
         theta = wrap_angle(self.robot_theta + w * c.dt)
         r = c.robot_radius
         self.robot_theta = theta
-        self.robot_x = rx = _clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
-        self.robot_y = ry = _clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        self.robot_x = rx = _clip(self.robot_x + v * np.cos(theta) * c.dt, r, c.arena_width - r)
+        self.robot_y = ry = _clip(self.robot_y + v * np.sin(theta) * c.dt, r, c.arena_height - r)
         if self._walls is not None:
             rx, ry = self._push_out_of_walls()
+        carrying = self.carrying
         carriers = (carrying >= 0).nonzero()[0]
         if carriers.size:
             held = carrying[carriers]
             self.target_x[held] = rx[carriers]
             self.target_y[held] = ry[carriers]
 
-        # (4) collisions: contacts that are new since the previous step
+    def _collisions(self, step: int, events: list[WorldEvent]) -> None:
+        """(4) collisions: contacts that are new since the previous step."""
+        n = self.n_robots
         keys = self._contact_keys()
         prev = self._contacts
         if keys.size:
@@ -344,10 +357,9 @@ class World:
                 new = keys[prev[pos] != keys]
             else:
                 new = keys
-            for i, j in zip((new // n).tolist(), (new % n).tolist()):
+            for i, j in zip((new // n).tolist(), (new % n).tolist(), strict=True):
                 events.append(WorldEvent(step, COLLISION, robot=i, other=j))
         self._contacts = keys
-        return events
 
     def _push_out_of_walls(self) -> tuple[np.ndarray, np.ndarray]:
         """Obstacle walls are solid: a robot closer to a wall's centre line than r + half its thickness is put back.

@@ -182,27 +182,31 @@ def _coerce(kind: Any, value: Any, name: str) -> Any:
             return _coerce(inner, value, name)
         except ConfigError:
             raise ConfigError(f"{name}: must be {_type_name(kind)}, got {type(value).__name__} {value!r}") from None
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-    elif kind is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif kind is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not math.isfinite(value):
-                raise ConfigError(f"{name}: must be a finite number, got {value!r}")
-            return float(value)
-    elif kind is str:
-        if isinstance(value, str):
-            return value
-    elif typing.get_origin(kind) is tuple:
+    if typing.get_origin(kind) is tuple:
         args = typing.get_args(kind)
         if isinstance(value, (list, tuple)) and (Ellipsis in args or len(value) == len(args)):
             return tuple(_coerce(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
+    elif kind in _SCALARS:
+        if _SCALARS[kind](value):
+            return _finite(value, name) if kind is float else value
     else:  # pragma: no cover - every declared type is listed above
         raise TypeError(f"{name}: unsupported parameter type {kind!r}")
     raise ConfigError(f"{name}: must be {_type_name(kind)}, got {type(value).__name__} {value!r}")
+
+
+# Which values each scalar type accepts (ints for floats; never a bool for a number).
+_SCALARS: dict[Any, Any] = {
+    bool: lambda v: isinstance(v, bool),
+    int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+    float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+    str: lambda v: isinstance(v, str),
+}
+
+
+def _finite(value: Any, name: str) -> float:
+    if not math.isfinite(value):
+        raise ConfigError(f"{name}: must be a finite number, got {value!r}")
+    return float(value)
 
 
 def _check_range(spec: Param, value: Any, name: str) -> None:
