@@ -1,5 +1,5 @@
-# The two reference configurations of ../shared/reference/ktbt-simdata,
-# used to calibrate the world's defaults (docs/calibration.md).
+# The two reference configurations whose logs ephem ships (data/reference/ktbt), to compare the
+# default model with the reference simulator (docs/calibration.md; nothing is fitted to them).
 # Run: python bench/calibrate.py (table ours vs reference, docs/calibration/calibration.png).
 description: calibration against the KT-BT reference simulator
 extends: defaults.yaml
