@@ -98,31 +98,12 @@ from ephem_core.arena import OBSTACLE_THICKNESS
 from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
 from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius, squared_distances
+from ephem_world.motion import _clip, push_out_of_walls, sample_outside, wrap_angle
 from ephem_world.sensing import sense
 
 FREE, CARRIED, DELIVERED = 0, 1, 2
 
-_TWO_PI = 2.0 * math.pi
 _IDLE = (0.0, 0.0, float(ACTION_NONE), float(NO_TARGET))
-_NOBODY = np.zeros(0, dtype=np.int64)  # no robot index (read only)
-_NOBODY.flags.writeable = False
-
-
-def _clip(values: np.ndarray, low: float, high: float) -> np.ndarray:
-    """``np.clip(values, low, high)`` for finite values, as its documentation defines it (2-3x cheaper at N = 50).
-
-    The one difference: a -0.0 clipped at a bound of 0.0 becomes 0.0 (np.clip
-    keeps -0.0). The motion cannot tell: a zero speed moves a robot by a zero
-    of either sign, which leaves its (positive) coordinate as it was.
-    """
-    return np.minimum(np.maximum(values, low), high)
-
-
-def wrap_angle(theta: np.ndarray) -> np.ndarray:
-    """Wrap angles to ``[-pi, pi)``."""
-    out = np.mod(theta + math.pi, _TWO_PI) - math.pi
-    # np.mod can round up to exactly 2 pi for tiny negative inputs.
-    return np.where(out >= math.pi, out - _TWO_PI, out)
 
 
 class World:
@@ -154,23 +135,8 @@ class World:
 
     # ----------------------------------------------------------- placement
 
-    def _sample_outside_zones(
-        self, rng: np.random.Generator, k: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        x0, y0, x1, y1 = self.config.spawn_bounds()
-        xs: list[np.ndarray] = []
-        ys: list[np.ndarray] = []
-        missing = k
-        while missing > 0:
-            bx = rng.uniform(x0, x1, missing)
-            by = rng.uniform(y0, y1, missing)
-            ok = self.zone_of(bx, by) < 0
-            xs.append(bx[ok])
-            ys.append(by[ok])
-            missing -= int(ok.sum())
-        if not xs:
-            return np.zeros(0), np.zeros(0)
-        return np.concatenate(xs), np.concatenate(ys)
+    def _sample_outside_zones(self, rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
+        return sample_outside(rng, k, self.config.spawn_bounds(), lambda x, y: self.zone_of(x, y) < 0)
 
     # ------------------------------------------------------------ geometry
 
@@ -362,30 +328,11 @@ class World:
         self._contacts = keys
 
     def _push_out_of_walls(self) -> tuple[np.ndarray, np.ndarray]:
-        """Obstacle walls are solid: a robot closer to a wall's centre line than r + half its thickness is put back.
-
-        Pushed along the line from the nearest point of the centre line
-        (walls are ``OBSTACLE_THICKNESS`` thick, capsule-shaped at the ends),
-        one wall after the other in wall order. The reference's walls are
-        physical boxes the robots collide with (KTBT section 6, "Obstacles").
-        """
+        """Obstacle walls are solid (``ephem_world.motion.push_out_of_walls``)."""
         assert self._walls is not None
-        reach = self.config.robot_radius + OBSTACLE_THICKNESS / 2.0
-        x, y = self.robot_x, self.robot_y
-        for x0, y0, x1, y1 in self._walls.tolist():
-            ex, ey = x1 - x0, y1 - y0
-            t = np.clip(((x - x0) * ex + (y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
-            dx, dy = x - (x0 + t * ex), y - (y0 + t * ey)
-            d = np.hypot(dx, dy)
-            inside = d < reach
-            if inside.any():
-                scale = np.where(d[inside] > 0.0, reach / np.where(d[inside] > 0.0, d[inside], 1.0), 1.0)
-                x = x.copy()
-                y = y.copy()
-                x[inside] = (x0 + t[inside] * ex) + dx[inside] * scale
-                y[inside] = (y0 + t[inside] * ey) + dy[inside] * scale + np.where(d[inside] > 0.0, 0.0, reach)
-        self.robot_x, self.robot_y = x, y
-        return x, y
+        self.robot_x, self.robot_y = push_out_of_walls(self.robot_x, self.robot_y, self._walls,
+                                                       self.config.robot_radius + OBSTACLE_THICKNESS / 2.0)
+        return self.robot_x, self.robot_y
 
     def _contact_keys(self) -> np.ndarray:
         """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""
