@@ -64,7 +64,7 @@ def test_metadata_is_rosbag2_v9_with_the_trial(demo_bags, demo_spec, storage):
     assert meta["version"] == 9
     assert meta["storage_identifier"] == storage
     assert meta["message_count"] == len(written)
-    assert meta["duration"]["nanoseconds"] == (ITERATIONS - 1) * 10_000_000  # step * dt
+    assert meta["duration"]["nanoseconds"] == (ITERATIONS - 1) * round(demo_spec.world.dt * 1e9)  # step * dt
     custom = meta["custom_data"]
     assert all(isinstance(v, str) for v in custom.values())
     assert json.loads(custom["ephem.spec"]) == json.loads(json.dumps(demo_spec.to_dict()))

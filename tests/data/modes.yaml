@@ -26,4 +26,6 @@ conditions:
   qra:  {brain: {learning_mode: qra}}
   qru:  {brain: {learning_mode: qru}}
   eu:   {brain: {learning_mode: eu}}
-  ebu:  {brain: {learning_mode: ebu}}
+  # ebu without the wait and cooldown: with them, no robot of this 1000-iteration trial meets a
+  # buffered colour while free (the mode works as tested in tests/agent/test_modes.py)
+  ebu:  {brain: {learning_mode: ebu, wait_iterations: 0, cooldown_iterations: 0}}
