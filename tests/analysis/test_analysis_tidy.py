@@ -37,7 +37,7 @@ def test_steps_table_has_every_trial_and_iteration(analysed):
     assert sorted(steps["condition"].unique()) == sorted(CONDITIONS)
     assert steps.groupby(["condition", "trial"]).size().eq(ROWS_PER_TRIAL).all()
     assert sorted(steps["iteration"].unique()) == [0, 100, 200, 300]
-    assert (steps["time_s"] == steps["iteration"] * 0.02).all()  # demo.yaml: dt = 0.02 s (the default)
+    assert (steps["time_s"] == steps["iteration"] * 0.02).all()  # dt = 0.02 s (KTBT-MECHANISMS.md §6)
     bl = steps[steps["condition"] == "BL"]
     assert (bl["robots_I"] == 0).all() and (bl["robots_M"] == 10).all() and (bl["knowledge_pct"] == 100).all()
     assert not steps[steps["condition"] == "NL"]["brain.sharing"].any()

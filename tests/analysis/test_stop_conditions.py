@@ -21,7 +21,7 @@ extends: {demo}
 trial: {{iterations: 3000, trials: 2}}
 conditions:
   full: {{}}
-  quarter: {{trial: {{stop_at_delivered: 25}}}}
+  early: {{trial: {{stop_at_delivered: 5}}}}  # 2 of 32 targets: the demo delivers its second near step 1800
 """
 
 
@@ -36,9 +36,9 @@ def test_a_trial_stops_at_the_first_hundred_past_its_percentage(stopping):
     from ephem_bringup.engine import run_trial
 
     experiment = load_experiment(stopping)
-    stopped = run_trial(experiment.spec("quarter", 0))
+    stopped = run_trial(experiment.spec("early", 0))
     full = run_trial(experiment.spec("full", 0))
-    need = 0.25 * 32
+    need = 0.05 * 32
     end = stopped[-1]["iteration"]
     assert end % 100 == 0 and end < 3000
     assert stopped[-1]["delivered"] >= need and stopped[-2]["delivered"] < need
@@ -52,9 +52,9 @@ def test_the_stop_condition_is_validated(stopping, tmp_path):
         path.write_text(f"extends: {DEMO}\ntrial: {{stop_at_delivered: {bad!r}}}\nconditions: {{c: {{}}}}\n")
         with pytest.raises(ConfigError, match=r"trial\.stop_at_delivered(\[0\])?: must be (> 0|<= 100|a number or null)"):
             load_experiment(path)
-    spec = load_experiment(stopping).spec("quarter", 1)
-    assert spec.stop_at_delivered == 25.0
-    assert type(spec).from_dict(spec.to_dict()).stop_at_delivered == 25.0
+    spec = load_experiment(stopping).spec("early", 1)
+    assert spec.stop_at_delivered == 5.0
+    assert type(spec).from_dict(spec.to_dict()).stop_at_delivered == 5.0
 
 
 def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_path):
@@ -64,7 +64,7 @@ def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_pa
 
     run = tmp_path / "run"
     run_sweep(stopping, run, stream=io.StringIO())
-    bags = sorted((run / "quarter").glob("quarter_trial*"))
+    bags = sorted((run / "early").glob("early_trial*"))
     assert len(bags) == 2
     for bag in bags:
         result = read_bag(bag)
@@ -72,11 +72,11 @@ def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_pa
         assert result.rows[-1]["iteration"] == result.steps
     assert not read_bag(run / "full" / "full_trial00").stopped_early
     analysis = analyze_run(run)
-    quarter = analysis.conditions["quarter"]
+    early = analysis.conditions["early"]
     # Both trials count, and the curves run to the longer one, the shorter holding its last value.
-    assert len(quarter.trials) == 2
+    assert len(early.trials) == 2
     lengths = sorted(read_bag(b).steps for b in bags)
-    assert quarter.iterations[-1] == lengths[-1]
+    assert early.iterations[-1] == lengths[-1]
     report = (analysis.out_dir / "report.md").read_text()
-    assert "quarter: 2 of 2 trials stopped early (25 % of the targets delivered" in report
+    assert "early: 2 of 2 trials stopped early (5 % of the targets delivered" in report
     assert "their curves hold their last value" in report

@@ -22,7 +22,8 @@ CONFIGS = {
                          "brain.comm_range"),
     "negative_count": ("trial: {iterations: 100, robots: {I: -3, M: 1}}", "trial.robots.I"),
     "zero_robots": ("trial: {iterations: 100, robots: {I: 0, M: 0}}", "needs at least one robot"),
-    "too_crowded": ("world: {arena_width: 2.0, arena_height: 2.0, zone_size: 0.5, target_counts: [1, 1, 1, 1]}\n"
+    "too_crowded": ("world: {arena_width: 2.0, arena_height: 2.0, zone_size: 0.5, zone_margin: 0.1, "
+                    "target_counts: [1, 1, 1, 1]}\n"
                     "trial: {iterations: 100, robots: {I: 200, M: 1}}", "n_robots"),
     "bad_yaml": ("trial: {iterations: [", "not valid YAML"),
     "unknown_section": ("robots: 3", "unknown section 'robots'"),

@@ -6,6 +6,8 @@ forged or left short the way a late, killed or fooled recorder would leave them.
 
 from __future__ import annotations
 
+from ephem_core.messages import KnowledgeState
+
 import json
 from dataclasses import replace
 
@@ -227,18 +229,23 @@ def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, t
 # ---------------------------------------------------------------- every knowledge state, not only the last
 
 
-def test_a_lost_knowledge_state_makes_the_bag_incomplete(clean_run, tmp_path):
-    # robot_1 grafts at steps 54, 816 and 1127: its state of step 816 lost (as under the rogue flood, session 4).
-    spec, rows, messages = clean_run
-    lost = [m for _, _, m in messages if getattr(m, "robot", "") == "robot_1" and getattr(m, "step", -1) == 816]
-    assert [m.event for m in lost] == ["graft"]
-    bag = write_bag(tmp_path / "bag", spec, messages, keep=lambda topic, step, m: m is not lost[0])
+def test_a_lost_knowledge_state_makes_the_bag_incomplete(tmp_path):
+    # A state with states of its robot before and after it lost (as under the rogue flood): the three-robot
+    # trial run long enough for an I robot to graft and forget (4 states each by step 4000).
+    spec, rows, messages = inproc(THREE, "in_range", 4000)
+    states: dict[str, list] = {}
+    for _, _, m in messages:
+        if isinstance(m, KnowledgeState):
+            states.setdefault(m.robot, []).append(m)
+    robot, chain = next((name, found) for name, found in sorted(states.items()) if len(found) >= 3)
+    before, lost, after = chain[0], chain[1], chain[2]
+    bag = write_bag(tmp_path / "bag", spec, messages, keep=lambda topic, step, m: m is not lost)
     result = read_bag(bag)
     assert not result.complete and result.verdict.status == "incomplete", result.verdict
-    # Named by the states' own numbers (KnowledgeState.seq): state 2 of robot_1 is not in the bag.
-    assert ("incomplete: knowledge states missing for 1 robot(s): robot_1 (state 2, between steps 54 and 1127)"
-            in result.verdict.reasons), result.verdict.reasons
-    assert result.verdict.counts["state_gaps"] == {"robot_1": 1}
+    # Named by the states' own numbers (KnowledgeState.seq): that state of the robot is not in the bag.
+    assert (f"incomplete: knowledge states missing for 1 robot(s): {robot} (state {lost.seq}, between steps "
+            f"{before.step} and {after.step})" in result.verdict.reasons), result.verdict.reasons
+    assert result.verdict.counts["state_gaps"] == {robot: 1}
 
 
 def test_states_before_a_late_match_are_named_apart_from_states_lost_in_the_trial():

@@ -6,10 +6,16 @@ import pytest
 
 from ephem_analysis.bags import iter_messages, read_bag
 
-from .helpers import DEMO, inproc, module, start
+from .helpers import ROOT, inproc, module, start
+
+EARLIER = ROOT / "config" / "earlier_model.yaml"
 
 LOSSY = """\
-extends: {demo}
+# The earlier (open-window) model, where a lost answer leaves the query open to be announced again, on
+# the demo's 10 m arena and team.
+extends: {earlier}
+world: {{arena_width: 10.0, arena_height: 10.0, zone_size: 2.0, target_counts: [8, 8, 8, 8]}}
+trial: {{iterations: 2000, robots: {{I: 8, M: 2}}}}
 conditions:
   clean: {{}}
   lossy: {{brain: {{link_loss: 0.3, link_delay: 0.1, link_max_delay: 50}}}}
@@ -19,7 +25,7 @@ conditions:
 @pytest.mark.timeout(150)
 def test_lossy_link_ros_equals_inproc_and_queries_retry(ros_domain, processes, tmp_path):
     config = tmp_path / "lossy.yaml"
-    config.write_text(LOSSY.format(demo=DEMO))
+    config.write_text(LOSSY.format(earlier=EARLIER))
     spec, lossy_rows, _ = inproc(config, "lossy")
     _, clean_rows, _ = inproc(config, "clean")
     out = tmp_path / "run"

@@ -13,7 +13,7 @@ from ephem_analysis.bags import iter_messages, read_bag
 from ephem_bringup.engine import run_trial
 from ephem_core.config import load_experiment
 
-from .swarm_helpers import DEMO, THREE, finish, module, wait_for_line
+from .swarm_helpers import DEMO, ROOT, THREE, finish, module, wait_for_line
 
 
 def run_swarm(processes, config: str, condition: str, out, *extra: str, timeout: float = 90.0):
@@ -71,11 +71,13 @@ def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, trans
 
 
 OPEN_WINDOW = """\
-extends: {demo}
-# A short comm range: most answers come while a query is open, from knowers that
-# came within range after it was first announced; and a stop condition.
+# The earlier (open-window) model on the demo's 10 m arena and team: a short comm range, so most answers
+# come while a query is open, from knowers that came within range after it was first announced; and a
+# stop condition (15 % of 32 targets: 5, delivered by step 2400 of 3000).
+extends: {earlier}
+world: {{arena_width: 10.0, arena_height: 10.0, zone_size: 2.0, target_counts: [8, 8, 8, 8]}}
 brain: {{comm_range: 1.0}}
-trial: {{iterations: 3000, stop_at_delivered: 20}}
+trial: {{iterations: 3000, stop_at_delivered: 15, robots: {{I: 8, M: 2}}}}
 conditions:
   window: {{}}
 """
@@ -84,13 +86,13 @@ conditions:
 @pytest.mark.timeout(180)
 def test_ros_equals_inproc_with_the_open_window_and_a_stop_condition(ros_domain, processes, tmp_path):
     config = tmp_path / "window.yaml"
-    config.write_text(OPEN_WINDOW.format(demo=DEMO))
+    config.write_text(OPEN_WINDOW.format(earlier=ROOT / "config" / "earlier_model.yaml"))
     spec, bag = run_swarm(processes, str(config), "window", tmp_path, "--agent-processes", "2", timeout=150)
     sink = Recorder()
     inproc = run_trial(spec, sinks=[sink])
     result = read_bag(bag)
     assert result.stopped_early and result.rows == inproc
-    assert inproc[-1]["iteration"] < spec.iterations and inproc[-1]["delivered"] >= 0.2 * spec.world.n_targets
+    assert inproc[-1]["iteration"] < spec.iterations and inproc[-1]["delivered"] >= 0.15 * spec.world.n_targets
     first_announced: dict[tuple[str, int], int] = {}
     for topic, step, message in sink.messages:
         if topic == "/knowledge/query":
