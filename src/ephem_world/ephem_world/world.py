@@ -18,8 +18,9 @@ the first ``target_counts[RED]`` ids are red, then green, yellow, blue.
 Initial placement (from the ``rng`` passed in, in this order)
 -------------------------------------------------------------
 1. target positions, 2. robot positions, 3. robot headings.
-Positions are uniform over ``[r, W - r] x [r, H - r]`` (``r`` = robot
-radius) outside every zone, by batched rejection sampling: each round draws
+Positions are uniform over the spawn square (``WorldConfig.spawn_bounds``:
+the central ``spawn_size`` square, or ``[r, W - r] x [r, H - r]`` with ``r``
+the robot radius) outside every zone, by batched rejection sampling: each round draws
 ``k`` x-coordinates, then ``k`` y-coordinates (``k`` = points still missing)
 and keeps, in draw order, those outside all zones. Headings are uniform in
 ``[-pi, pi)``. Robots may start overlapping one another; pairs already in
@@ -48,8 +49,9 @@ steps is the caller's job). The phases, in order:
    ``w = clip(angular, -max_turn, max_turn)``; ``theta += w dt`` (wrapped to
    ``[-pi, pi)``), then ``x += v cos(theta) dt``, ``y += v sin(theta) dt``;
    ``x`` and ``y`` are clipped to ``[r, W - r]`` and ``[r, H - r]`` (walls
-   stop a robot without turning it). A carried target sits at its carrier's
-   centre.
+   stop a robot without turning it); with ``world.obstacles`` a robot is then
+   pushed out of any obstacle wall it entered (``World._push_out_of_walls``).
+   A carried target sits at its carrier's centre.
 4. collisions: a ``COLLISION`` event (``robot`` < ``other``) for every pair
    whose centres come within ``2 r`` after the motion and were not in
    contact after the previous step. Robots are not blocked physically: they
@@ -64,7 +66,7 @@ Sensing: :meth:`World.observations`
 -----------------------------------
 For each robot: its pose, its carried target and that target's colour, the
 FREE targets within ``sensing_range`` (centre to centre, ``<=``), nearest
-first, ties by target id, and the other robots within ``sensing_range``,
+first, ties by target id, and the other robots within ``robot_sensing_range``,
 nearest first, ties by index. All values are Python ints and floats.
 """
 
@@ -92,34 +94,16 @@ from ephem_core.messages import (
     WorldState,
 )
 
+from ephem_core.arena import OBSTACLE_THICKNESS
 from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
 from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius, squared_distances
+from ephem_world.motion import _clip, push_out_of_walls, sample_outside, wrap_angle
 from ephem_world.sensing import sense
 
 FREE, CARRIED, DELIVERED = 0, 1, 2
 
-_TWO_PI = 2.0 * math.pi
 _IDLE = (0.0, 0.0, float(ACTION_NONE), float(NO_TARGET))
-_NOBODY = np.zeros(0, dtype=np.int64)  # no robot index (read only)
-_NOBODY.flags.writeable = False
-
-
-def _clip(values: np.ndarray, low: float, high: float) -> np.ndarray:
-    """``np.clip(values, low, high)`` for finite values, as its documentation defines it (2-3x cheaper at N = 50).
-
-    The one difference: a -0.0 clipped at a bound of 0.0 becomes 0.0 (np.clip
-    keeps -0.0). The motion cannot tell: a zero speed moves a robot by a zero
-    of either sign, which leaves its (positive) coordinate as it was.
-    """
-    return np.minimum(np.maximum(values, low), high)
-
-
-def wrap_angle(theta: np.ndarray) -> np.ndarray:
-    """Wrap angles to ``[-pi, pi)``."""
-    out = np.mod(theta + math.pi, _TWO_PI) - math.pi
-    # np.mod can round up to exactly 2 pi for tiny negative inputs.
-    return np.where(out >= math.pi, out - _TWO_PI, out)
 
 
 class World:
@@ -145,28 +129,14 @@ class World:
         self._everyone.flags.writeable = False
         self._present = self._everyone.copy()
         self._pair_d2: tuple[bytes, np.ndarray] | None = None  # robot_distances' cache: (poses, matrix)
+        walls = config.arena.obstacles
+        self._walls = np.array(walls, dtype=np.float64) if walls else None  # (k, 4) centre lines
         self._contacts = self._contact_keys()
 
     # ----------------------------------------------------------- placement
 
-    def _sample_outside_zones(
-        self, rng: np.random.Generator, k: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        c = self.config
-        r = c.robot_radius
-        xs: list[np.ndarray] = []
-        ys: list[np.ndarray] = []
-        missing = k
-        while missing > 0:
-            bx = rng.uniform(r, c.arena_width - r, missing)
-            by = rng.uniform(r, c.arena_height - r, missing)
-            ok = self.zone_of(bx, by) < 0
-            xs.append(bx[ok])
-            ys.append(by[ok])
-            missing -= int(ok.sum())
-        if not xs:
-            return np.zeros(0), np.zeros(0)
-        return np.concatenate(xs), np.concatenate(ys)
+    def _sample_outside_zones(self, rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
+        return sample_outside(rng, k, self.config.spawn_bounds(), lambda x, y: self.zone_of(x, y) < 0)
 
     # ------------------------------------------------------------ geometry
 
@@ -234,13 +204,24 @@ class World:
         n = self.n_robots
         if len(commands) != n:
             raise ValueError(f"expected {n} commands (one per robot), got {len(commands)}")
-        c = self.config
         step = int(step)
         events: list[WorldEvent] = []
+        present, lin, ang, action, want = self._read_commands(commands)
+        self._presence(step, present, events)
+        acting = bool(action.any())  # ACTION_NONE is 0: without a pick or a drop, phases 1 and 2 do nothing
+        if acting:
+            self._drops(step, action, events)
+            self._picks(step, action, want, events)
+        self._move(lin, ang)
+        self._collisions(step, events)
+        return events
 
+    def _read_commands(self, commands: Sequence[Command | None]) -> tuple[np.ndarray, ...]:
+        """(present, linear, angular, action, target id) per robot; a non-finite speed reads as 0."""
+        n = self.n_robots
         # One flat list: numpy reads it 3-4 times faster than a list of 4-tuples (same values).
-        # Below, the common case (everyone present, finite speeds, no pick or drop) skips
-        # what would find nothing: at N = 50 numpy's per-call cost is most of the step.
+        # The common case (everyone present, finite speeds, no pick or drop) skips what would
+        # find nothing: at N = 50 numpy's per-call cost is most of the step.
         flat: list[float] = []
         missing = 0
         for command in commands:
@@ -260,76 +241,80 @@ class World:
             finite = np.isfinite(cmd[:, :2])
             lin = np.where(finite[:, 0], lin, 0.0)
             ang = np.where(finite[:, 1], ang, 0.0)
-        action = cmd[:, 2]
-        want = cmd[:, 3]
+        return present, lin, ang, cmd[:, 2], cmd[:, 3]
 
-        # (0) presence transitions
-        if present is not self._present:
-            changed = (present != self._present).nonzero()[0]
-            for i in changed.tolist():
-                kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
-                events.append(WorldEvent(step, kind, robot=i))
-            self._present = present
+    def _presence(self, step: int, present: np.ndarray, events: list[WorldEvent]) -> None:
+        """(0) presence transitions."""
+        if present is self._present:
+            return
+        changed = (present != self._present).nonzero()[0]
+        for i in changed.tolist():
+            kind = ROBOT_REJOINED if present[i] else ROBOT_MISSING
+            events.append(WorldEvent(step, kind, robot=i))
+        self._present = present
 
-        rx, ry = self.robot_x, self.robot_y
-        carrying = self.carrying
-        status = self.target_status
+    def _drops(self, step: int, action: np.ndarray, events: list[WorldEvent]) -> None:
+        """(1) drops and deliveries."""
+        rx, ry, carrying = self.robot_x, self.robot_y, self.carrying
+        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0]
+        if not droppers.size:
+            return
+        tids = carrying[droppers]
+        cols = self.target_colour[tids]
+        delivered = self.in_zone(cols, rx[droppers], ry[droppers])
+        self.target_status[tids] = np.where(delivered, DELIVERED, FREE).astype(np.int8)
+        self.target_x[tids] = rx[droppers]
+        self.target_y[tids] = ry[droppers]
+        self.target_carrier[tids] = -1
+        carrying[droppers] = NO_TARGET
+        self._delivered += np.bincount(cols[delivered], minlength=4)
+        for i, t, col, d in zip(droppers.tolist(), tids.tolist(), cols.tolist(), delivered.tolist(), strict=True):
+            kind = DELIVERY if d else DROP
+            events.append(WorldEvent(step, kind, robot=i, target=t, colour=col))
 
-        # (1) drops and deliveries
-        acting = bool(action.any())  # ACTION_NONE is 0: without a pick or a drop, phases 1 and 2 do nothing
-        droppers = ((action == ACTION_DROP) & (carrying >= 0)).nonzero()[0] if acting else _NOBODY
-        if droppers.size:
-            tids = carrying[droppers]
-            cols = self.target_colour[tids]
-            delivered = self.in_zone(cols, rx[droppers], ry[droppers])
-            status[tids] = np.where(delivered, DELIVERED, FREE).astype(np.int8)
-            self.target_x[tids] = rx[droppers]
-            self.target_y[tids] = ry[droppers]
-            self.target_carrier[tids] = -1
-            carrying[droppers] = NO_TARGET
-            self._delivered += np.bincount(cols[delivered], minlength=4)
-            for i, t, col, d in zip(
-                droppers.tolist(), tids.tolist(), cols.tolist(), delivered.tolist()
-            ):
-                kind = DELIVERY if d else DROP
-                events.append(WorldEvent(step, kind, robot=i, target=t, colour=col))
+    def _picks(self, step: int, action: np.ndarray, want: np.ndarray, events: list[WorldEvent]) -> None:
+        """(2) picks, lowest robot index wins a contested target."""
+        carrying, status, reach = self.carrying, self.target_status, self.config.reach
+        pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < self.n_targets)).nonzero()[0]
+        if not pickers.size:
+            return
+        tg = want[pickers].astype(np.int64)
+        dx = self.robot_x[pickers] - self.target_x[tg]
+        dy = self.robot_y[pickers] - self.target_y[tg]
+        ok = (status[tg] == FREE) & (dx * dx + dy * dy <= reach * reach)
+        pickers, tg = pickers[ok], tg[ok]
+        _, first = np.unique(tg, return_index=True)  # pickers ascending: first = lowest index
+        first.sort()
+        pickers, tg = pickers[first], tg[first]
+        status[tg] = CARRIED
+        self.target_carrier[tg] = pickers
+        carrying[pickers] = tg
+        cols = self.target_colour[tg]
+        for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist(), strict=True):
+            events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
 
-        # (2) picks, lowest robot index wins a contested target
-        nt = self.n_targets
-        pickers = _NOBODY
-        if acting:
-            pickers = ((action == ACTION_PICK) & (carrying < 0) & (want >= 0) & (want < nt)).nonzero()[0]
-        if pickers.size:
-            tg = want[pickers].astype(np.int64)
-            dx = rx[pickers] - self.target_x[tg]
-            dy = ry[pickers] - self.target_y[tg]
-            ok = (status[tg] == FREE) & (dx * dx + dy * dy <= c.reach * c.reach)
-            pickers, tg = pickers[ok], tg[ok]
-            _, first = np.unique(tg, return_index=True)  # pickers ascending: first = lowest index
-            first.sort()
-            pickers, tg = pickers[first], tg[first]
-            status[tg] = CARRIED
-            self.target_carrier[tg] = pickers
-            carrying[pickers] = tg
-            cols = self.target_colour[tg]
-            for i, t, col in zip(pickers.tolist(), tg.tolist(), cols.tolist()):
-                events.append(WorldEvent(step, PICKUP, robot=i, target=t, colour=col))
-
-        # (3) motion; _clip is np.clip on these finite values, without its Python-level overhead
+    def _move(self, lin: np.ndarray, ang: np.ndarray) -> None:
+        """(3) motion; _clip is np.clip on these finite values, without its Python-level overhead."""
+        c = self.config
         v = _clip(lin, 0.0, c.max_speed)
         w = _clip(ang, -c.max_turn, c.max_turn)
         theta = wrap_angle(self.robot_theta + w * c.dt)
         r = c.robot_radius
         self.robot_theta = theta
-        self.robot_x = rx = _clip(rx + v * np.cos(theta) * c.dt, r, c.arena_width - r)
-        self.robot_y = ry = _clip(ry + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        self.robot_x = rx = _clip(self.robot_x + v * np.cos(theta) * c.dt, r, c.arena_width - r)
+        self.robot_y = ry = _clip(self.robot_y + v * np.sin(theta) * c.dt, r, c.arena_height - r)
+        if self._walls is not None:
+            rx, ry = self._push_out_of_walls()
+        carrying = self.carrying
         carriers = (carrying >= 0).nonzero()[0]
         if carriers.size:
             held = carrying[carriers]
             self.target_x[held] = rx[carriers]
             self.target_y[held] = ry[carriers]
 
-        # (4) collisions: contacts that are new since the previous step
+    def _collisions(self, step: int, events: list[WorldEvent]) -> None:
+        """(4) collisions: contacts that are new since the previous step."""
+        n = self.n_robots
         keys = self._contact_keys()
         prev = self._contacts
         if keys.size:
@@ -338,10 +323,16 @@ class World:
                 new = keys[prev[pos] != keys]
             else:
                 new = keys
-            for i, j in zip((new // n).tolist(), (new % n).tolist()):
+            for i, j in zip((new // n).tolist(), (new % n).tolist(), strict=True):
                 events.append(WorldEvent(step, COLLISION, robot=i, other=j))
         self._contacts = keys
-        return events
+
+    def _push_out_of_walls(self) -> tuple[np.ndarray, np.ndarray]:
+        """Obstacle walls are solid (``ephem_world.motion.push_out_of_walls``)."""
+        assert self._walls is not None
+        self.robot_x, self.robot_y = push_out_of_walls(self.robot_x, self.robot_y, self._walls,
+                                                       self.config.robot_radius + OBSTACLE_THICKNESS / 2.0)
+        return self.robot_x, self.robot_y
 
     def _contact_keys(self) -> np.ndarray:
         """Sorted keys ``i * n + j`` (``i < j``) of robot pairs within ``2 r``."""
