@@ -138,6 +138,9 @@ RACE_AHEAD = 4  # steps ahead the race mode pre-places spoofs (the robots keep +
 RACE_SENDERS = 1  # the last robot (the M robot of the test configs, which does the answering)
 OURS = -1234.5  # the x of every flood message: how the rogue tells its own from the robots'
 READY = 0xFFFFFFFF  # CommandBatch.READY: an agents process's hello
+# The rogue floods without flow control: its writers drop their oldest unacknowledged sample rather
+# than wait for a slow reader (a robot's knowledge writer keeps every sample: ephem_core.ros.qos).
+FLOOD = qos.reliable(4096)
 WAIT_LIMIT = 20.0  # s a step's acknowledgement waits for what it needs before the rogue gives up on it
 
 
@@ -159,8 +162,8 @@ class Rogue:
         self.announced: list[int] = []  # knowledge_sent of the last observation of robot_0
         self.sent: dict[str, int] = {}
         self.heard = 0
-        self.pub_q = node.create_publisher(KnowledgeQuery, "/knowledge/query", qos.KNOWLEDGE)
-        self.pub_r = node.create_publisher(KnowledgeResponse, "/knowledge/response", qos.KNOWLEDGE)
+        self.pub_q = node.create_publisher(KnowledgeQuery, "/knowledge/query", FLOOD)
+        self.pub_r = node.create_publisher(KnowledgeResponse, "/knowledge/response", FLOOD)
         self.listening = False
         self.trees: set[str] = set()  # robots whose latched tree arrived (their writers reach us)
         self.heard_at: dict[int, int] = {}  # step -> genuine knowledge messages heard stamped with it

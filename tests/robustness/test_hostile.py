@@ -19,7 +19,6 @@ from ephem_analysis.bags import read_bag
 
 from .helpers import (
     DEMO,
-    ROOT,
     ROGUE,
     THREE,
     RssSampler,
@@ -57,13 +56,6 @@ def rogue_args(spec, *extra: str) -> list[str]:
 
 
 PEER = ("--lockstep-peer", "rogue")  # the rogue's node name
-FLOODED = """\
-extends: {earlier}
-world: {{arena_width: 10.0, arena_height: 10.0, zone_size: 2.0, target_counts: [8, 8, 8, 8]}}
-trial: {{iterations: 2000, robots: {{I: 8, M: 2}}}}
-conditions:
-  demo: {{}}
-"""
 
 
 def finish_with_rogue(trial, rogue, world_timeout: float) -> dict:
@@ -94,14 +86,7 @@ def valid_for(subtree: str, colour: int) -> bool:
 @pytest.mark.slow
 @pytest.mark.timeout(200)
 def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_path):
-    # The demo's team and arena on the earlier (open-window) model, as this test was written for. Under the
-    # reference model's defaults the 10 m demo is quiet, its ROS trial steps faster, and the flood (a size
-    # per step) then comes faster than the recorder takes it: more than its 4096-deep knowledge readers
-    # hold, so the oldest genuine queries are dropped from the bag (the trial itself still equals inproc,
-    # and the bag is marked perturbed). That limit is open (docs/robustness.md, "Open problems").
-    config = tmp_path / "flood.yaml"
-    config.write_text(FLOODED.format(earlier=ROOT / "config" / "earlier_model.yaml"))
-    spec, clean_rows, clean = inproc(config, "demo")
+    spec, clean_rows, clean = inproc(DEMO, "demo")
     bag = tmp_path / "bag"
     n = len(spec.kinds)
     # The flood's unannounced spoofs use seq 4N, which no robot of this trial reaches.
@@ -112,7 +97,7 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     # The rogue is a lockstep peer: the world starts when it reads /clock and
     # waits for its acknowledgement of every step, so it attacks every step.
     rogue = start(processes, rogue_args(spec, "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)))
-    trial = start_trial(processes, config, "demo", bag, ["0-4", "5-9"],
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"],
                         world_extra=("--command-timeout", "30", *PEER), agents_extra=("--barrier-timeout", "30"))
     rogue.wait_for("rogue attacking", 120)
     pids = [a.process.pid for a in trial.agents]

@@ -3,7 +3,7 @@
 Lockstep needs every message: every per-step and knowledge topic is
 reliable, and DDS repairs a lost delivery. A topic that collects messages
 from N robots in one step needs a history of at least a step's messages
-(BRIEF section 4): the knowledge writers keep ``KNOWLEDGE_DEPTH``, and each
+(BRIEF section 4): the knowledge writers keep every sample (``KNOWLEDGE``), and each
 agents process's host reads the knowledge topics once for all its robots
 (ephem_agent.host_node) with a history sized for the largest step.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-KNOWLEDGE_DEPTH = 4096
+KNOWLEDGE_DEPTH = 4096  # the largest host reader (knowledge_readers)
 # A host's knowledge readers. Every message a flood sends sits in the reader's
 # history until its callback takes it, and a history slot keeps the size of
 # the largest sample it held: memory under a flood is depth x message size.
@@ -35,7 +35,15 @@ STEP = reliable(16)  # observation, command: one message per step and robot
 # The world reads every agents process's command batch on one topic: a reader's
 # history is shared by its writers, so it holds a step of every process.
 BATCH = reliable(256)
-KNOWLEDGE = reliable(KNOWLEDGE_DEPTH)  # queries and responses of every robot
+# The robots' knowledge writers and the recorder's knowledge readers keep every sample: DDS's own flow
+# control. A reader behind (a recorder under a flood of refused forgeries) then holds its writers back,
+# and a writer keeps a sample until every reader has it, so a flood costs time, never the recording.
+# With KEEP_LAST 4096 a recorder more than 4096 messages behind dropped the oldest, genuine queries
+# included, in a bag still called complete (test_hostile.py's flood on the 10 m demo, every run; it
+# passes with KEEP_ALL, quiet and under `make test-stress`). The hosts' readers stay KEEP_LAST
+# (knowledge_readers): they are in the lockstep, at most two steps behind.
+KNOWLEDGE = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)  # queries and responses of every robot
 
 
 def knowledge_readers(robots: int) -> QoSProfile:
