@@ -14,7 +14,7 @@ help:
 	@echo "make test-stress  the DDS tests (tests/ros, tests/robustness) with every core kept busy by the run itself"
 	@echo "make shell      a bash shell with everything sourced (same as: source scripts/env.sh)"
 	@echo "make bootstrap  create .venv and build the workspace (done by the others when needed)"
-	@echo "make lint       ruff over the repository, mypy --strict over ephem_core (mypy.ini)"
+	@echo "make lint       ruff over the repository, mypy --strict over the five Python packages (mypy.ini)"
 	@echo "make clean      remove build/ install/ log/ (keeps .venv); make distclean also removes .venv"
 	@echo "scripts/run <entry_point> [args]   run any entry point (like ros2 run)"
 
@@ -36,9 +36,9 @@ shell:
 	@source scripts/env.sh && exec bash --rcfile <(echo '[ -f ~/.bashrc ] && source ~/.bashrc; source "$$EPHEM_ROOT/scripts/env.sh"; PS1="(ephem) $${PS1:-\$$ }"') -i
 
 # ruff over every Python file of the repository (ruff.toml), mypy --strict over
-# the typed core (mypy.ini); .ci/run runs it before the tests.
+# every Python package (mypy.ini); .ci/run runs it before the tests.
 lint:
-	@source scripts/env.sh && ruff check . && mypy --strict -p ephem_core
+	@source scripts/env.sh && ruff check . && mypy --strict -p ephem_core -p ephem_agent -p ephem_world -p ephem_analysis -p ephem_bringup
 
 clean:
 	rm -rf build install log

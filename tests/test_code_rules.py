@@ -1,7 +1,8 @@
 """Rules of the code base that no single feature test would notice breaking (issue 12).
 
-- ephem_core passes ``mypy --strict`` (mypy.ini), and CI lints before it tests;
-- no module under src/ is longer than 400 lines (static web assets aside).
+- every Python package passes ``mypy --strict`` (mypy.ini), and CI lints before it tests;
+- every function under src/ is shorter than 60 lines (ruff's C901 bounds its complexity at 12,
+  ruff.toml); a module holds one concept, whatever its length.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MAX_LINES = 400
+MAX_FUNCTION_LINES = 60
+PACKAGES_TYPED = ["ephem_core", "ephem_agent", "ephem_world", "ephem_analysis", "ephem_bringup"]
 
 
 def test_ci_lints_then_tests():
@@ -22,26 +24,42 @@ def test_ci_lints_then_tests():
     commands = [line for line in lines if "make " in line]
     assert commands == ["make lint", "exec make test"]
     lint = (ROOT / "Makefile").read_text().split("\nlint:\n", 1)[1].split("\n\n", 1)[0]
-    assert "ruff check ." in lint and "mypy --strict -p ephem_core" in lint
+    assert "ruff check ." in lint
+    assert "mypy --strict " + " ".join(f"-p {p}" for p in PACKAGES_TYPED) in lint
 
 
 @pytest.mark.slow
-def test_core_passes_mypy_strict():
-    out = subprocess.run([sys.executable, "-m", "mypy", "--strict", "-p", "ephem_core"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)
+def test_every_package_passes_mypy_strict():
+    command = [sys.executable, "-m", "mypy", "--strict", *(f"-p{p}" for p in PACKAGES_TYPED)]
+    out = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
 
 
-def test_no_module_over_400_lines():
+def long_functions(root: Path) -> dict[str, int]:
+    """``path:line name`` -> length in lines, for every function of 60 lines or more under ``root``."""
+    import ast
+
     long = {}
-    for path in sorted((ROOT / "src").rglob("*.py")):
-        relative = path.relative_to(ROOT / "src").as_posix()
+    for path in sorted(root.rglob("*.py")):
         if any(part in ("build", "install", "static") for part in path.parts):
             continue
-        lines = len(path.read_text().splitlines())
-        if lines > MAX_LINES:
-            long[relative] = lines
-    assert long == {}, f"split these (at most {MAX_LINES} lines each): {long}"
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1  # type: ignore[operator]
+                if lines >= MAX_FUNCTION_LINES:
+                    long[f"{path.relative_to(root).as_posix()}:{node.lineno} {node.name}"] = lines
+    return long
+
+
+def test_the_length_rule_finds_a_long_function(tmp_path):
+    body = "".join(f"    x{i} = {i}\n" for i in range(MAX_FUNCTION_LINES))
+    (tmp_path / "m.py").write_text(f"def short():\n    return 1\n\n\ndef long():\n{body}")
+    assert long_functions(tmp_path) == {"m.py:5 long": MAX_FUNCTION_LINES + 1}
+
+
+def test_no_function_of_60_lines_or_more():
+    long = long_functions(ROOT / "src")
+    assert long == {}, f"split these along their seams (under {MAX_FUNCTION_LINES} lines each): {long}"
 
 
 # Every package's __init__ names its public API.

@@ -83,3 +83,84 @@ def test_packages_are_layered():
                 offenders += [f"{path.relative_to(root)}: {n}" for n in names
                               if n.startswith("ephem_") and n.split(".")[0] not in ok]
     assert offenders == []
+
+
+def module_imports() -> dict[str, set[str]]:
+    """Every module of src/ -> the ephem modules it imports, at its top or inside a function.
+
+    ``from package import name`` counts as an import of ``package.name`` when that
+    is a module, else of ``package``. Imports under ``if TYPE_CHECKING:`` run
+    only for the type checker and are left out.
+    """
+    import ast
+
+    modules = set(all_modules())
+    graph: dict[str, set[str]] = {}
+    for path in sorted(SRC.glob("ephem_*/ephem_*/**/*.py")):
+        parts = path.relative_to(SRC).with_suffix("").parts[1:]
+        if parts[-1] == "__main__":
+            continue
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        package = name if parts[-1] == "__init__" else name.rsplit(".", 1)[0]
+        tree = ast.parse(path.read_text())
+        checking = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If)
+                    and "TYPE_CHECKING" in ast.unparse(block.test) for stmt in block.body for n in ast.walk(stmt)}
+        targets: set[str] = set()
+        for node in ast.walk(tree):
+            if id(node) in checking:
+                continue
+            if isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join(anchor + ([base] if base else []))
+                targets |= {f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names}
+        graph[name] = {t for t in targets if t in modules and t != name}
+    return graph
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for target in sorted(graph.get(node, ())):
+            if target not in index:
+                visit(target)
+                low[node] = min(low[node], low[target])
+            elif target in on_stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                group.append(member)
+                if member == node:
+                    break
+            if len(group) > 1:
+                circles.append(sorted(group))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return circles
+
+
+def test_the_circle_finder_finds_a_circle():
+    assert import_circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_module_imports_one_that_imports_it_back():
+    """Directly or through others: a circle means two modules that are one concept, or a piece in the wrong one."""
+    assert import_circles(module_imports()) == []
