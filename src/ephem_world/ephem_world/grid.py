@@ -35,6 +35,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
 
 _INFLATE = 1.0 + 1e-9
 _DX = np.array([-1, 0, 1], dtype=np.int64)
@@ -68,7 +71,9 @@ def _empty(m: int) -> Neighbours:
     return Neighbours(np.zeros(m + 1, dtype=np.int64), empty_i, empty_i.copy(), np.zeros(0))
 
 
-def _checked(qx, qy, px, py, radius):
+def _checked(
+    qx: npt.ArrayLike, qy: npt.ArrayLike, px: npt.ArrayLike, py: npt.ArrayLike, radius: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
     """The inputs as float64 arrays, or ValueError naming what is wrong."""
     radius = float(radius)
     if not (radius > 0.0 and np.isfinite(radius)):
@@ -107,11 +112,26 @@ def query_radius(
     if method != "grid":
         raise ValueError(f"unknown method {method!r}, expected 'auto', 'grid' or 'brute'")
     qx, qy, px, py, radius = _checked(qx, qy, px, py, radius)
-    m, n = qx.size, px.size
-    if m == 0 or n == 0:
+    m = qx.size
+    if m == 0 or px.size == 0:
         return _empty(m)
+    candidates = _grid_candidates(qx, qy, px, py, radius * _INFLATE)
+    if candidates is None:
+        return _empty(m)
+    cand_q, cand_i = candidates
+    dx = qx[cand_q] - px[cand_i]
+    dy = qy[cand_q] - py[cand_i]
+    d2 = dx * dx + dy * dy
+    keep = d2 <= radius * radius
+    if exclude_self:
+        keep &= cand_q != cand_i
+    return _sorted_neighbours(cand_q[keep], cand_i[keep], np.sqrt(d2[keep]), m)
 
-    cell = radius * _INFLATE
+
+def _grid_candidates(
+    qx: np.ndarray, qy: np.ndarray, px: np.ndarray, py: np.ndarray, cell: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Steps 1-4 of the method: every (query, item) pair of neighbouring cells, or None if there is none."""
     x0 = min(qx.min(), px.min())
     y0 = min(qy.min(), py.min())
     pcx = np.floor((px - x0) / cell).astype(np.int64)
@@ -134,23 +154,16 @@ def query_radius(
     counts = end - start
     total = int(counts.sum())
     if total == 0:
-        return _empty(m)
+        return None
 
     run_begin = np.cumsum(counts) - counts
     pos = np.arange(total, dtype=np.int64) + np.repeat(start - run_begin, counts)
-    cand_q = np.repeat(np.repeat(np.arange(m, dtype=np.int64), 3), counts)
-    cand_i = order[pos]
+    cand_q = np.repeat(np.repeat(np.arange(qx.size, dtype=np.int64), 3), counts)
+    return cand_q, order[pos]
 
-    dx = qx[cand_q] - px[cand_i]
-    dy = qy[cand_q] - py[cand_i]
-    d2 = dx * dx + dy * dy
-    keep = d2 <= radius * radius
-    if exclude_self:
-        keep &= cand_q != cand_i
-    q = cand_q[keep]
-    it = cand_i[keep]
-    dist = np.sqrt(d2[keep])
 
+def _sorted_neighbours(q: np.ndarray, it: np.ndarray, dist: np.ndarray, m: int) -> Neighbours:
+    """Step 5 of the method: the kept pairs of ``m`` queries in (query, distance, item) order, in CSR form."""
     srt = _order_by_query_distance_item(q, dist, it, m)
     q, it, dist = q[srt], it[srt], dist[srt]
     offsets = np.zeros(m + 1, dtype=np.int64)
@@ -199,7 +212,7 @@ def query_radius_brute(
     return neighbours_within(squared_distances(qx, qy, px, py), radius, exclude_self=exclude_self)
 
 
-def squared_distances(qx: np.ndarray, qy: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+def squared_distances(qx: FloatArray, qy: FloatArray, px: FloatArray, py: FloatArray) -> FloatArray:
     """``d2[i, j] = dx*dx + dy*dy`` with ``dx = qx[i] - px[j]``: brute force's matrix (float64 1-D inputs).
 
     Exactly symmetric when the queries are the items (``a - b == -(b - a)``
@@ -223,9 +236,4 @@ def neighbours_within(d2: np.ndarray, radius: float, *, exclude_self: bool = Fal
             keep[np.arange(k), np.arange(k)] = False
     q, it = keep.nonzero()
     q, it = q.astype(np.int64, copy=False), it.astype(np.int64, copy=False)
-    dist = np.sqrt(d2[q, it])
-    srt = _order_by_query_distance_item(q, dist, it, m)
-    q, it, dist = q[srt], it[srt], dist[srt]
-    offsets = np.zeros(m + 1, dtype=np.int64)
-    np.cumsum(np.bincount(q, minlength=m), out=offsets[1:])
-    return Neighbours(offsets, q, it, dist)
+    return _sorted_neighbours(q, it, np.sqrt(d2[q, it]), m)

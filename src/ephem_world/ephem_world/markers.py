@@ -27,12 +27,19 @@ Every array starts with a ``DELETEALL`` marker, so delivered targets vanish.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from ephem_core.arena import ArenaGeometry
 from ephem_core.messages import WorldState
 from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, innate_mask, knowledge_pct, popcount
+
+if TYPE_CHECKING:  # names for the annotations only: importing this module stays ROS-free
+    from rclpy.node import Node
+    from visualization_msgs.msg import MarkerArray
+
+    from ephem_core.config.trial import TrialSpec
+    from ephem_interfaces.msg import KnowledgeState
 
 TOPIC = "world/markers"  # relative, like every ephem topic (ephem_core.topics)
 FRAME_ID = "map"  # RViz2's default fixed frame: markers show with no tf at all
@@ -74,7 +81,7 @@ def build_markers(
     target_size = max(0.12, 1.2 * robot_radius)
     for colour in range(4):
         points = [(state.target_xy[2 * t], state.target_xy[2 * t + 1], target_size / 2)
-                  for t, (c, status) in enumerate(zip(state.target_colours, state.target_status))
+                  for t, (c, status) in enumerate(zip(state.target_colours, state.target_status, strict=True))
                   if c == colour and status == 0]
         markers.append(_marker("targets", colour, SPHERE_LIST, (0.0, 0.0, 0.0), (target_size,) * 3,
                                (*TARGET_RGB[colour], 1.0), points=points))
@@ -100,7 +107,7 @@ def build_markers(
     return markers
 
 
-def to_marker_array(markers: Sequence[dict[str, Any]], frame_id: str = FRAME_ID):
+def to_marker_array(markers: Sequence[dict[str, Any]], frame_id: str = FRAME_ID) -> MarkerArray:
     """A ``visualization_msgs/MarkerArray`` of :func:`build_markers`' dicts (stamp 0: "latest")."""
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import Marker, MarkerArray
@@ -135,7 +142,7 @@ class MarkerPublisher:
     check, so watching a run cannot change when it starts.
     """
 
-    def __init__(self, node, spec) -> None:
+    def __init__(self, node: Node, spec: TrialSpec) -> None:
         from visualization_msgs.msg import MarkerArray
 
         from ephem_interfaces.msg import KnowledgeState
@@ -151,8 +158,8 @@ class MarkerPublisher:
             node.create_subscription(KnowledgeState, topics.knowledge_latest(name), self._state_callback(i),
                                      qos.LATCHED)
 
-    def _state_callback(self, index: int):
-        def callback(message) -> None:  # an ephem_interfaces KnowledgeState
+    def _state_callback(self, index: int) -> Callable[[KnowledgeState], None]:
+        def callback(message: KnowledgeState) -> None:
             self.known[index] = (message.innate_mask | message.learned_mask) & 0b1111
 
         return callback
@@ -160,6 +167,6 @@ class MarkerPublisher:
     def publish(self, state: WorldState) -> None:
         if self.publisher.get_subscription_count() == 0:
             return
-        learned = [k & ~i for k, i in zip(self.known, self.innate)]
+        learned = [k & ~i for k, i in zip(self.known, self.innate, strict=True)]
         self.publisher.publish(to_marker_array(build_markers(state, self.arena, self.known, learned,
                                                              self.robot_radius)))

@@ -9,13 +9,14 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["_clip", "push_out_of_walls", "sample_outside", "wrap_angle"]
 
 _TWO_PI = 2.0 * math.pi
 
 
-def _clip(values: np.ndarray, low: float, high: float) -> np.ndarray:
+def _clip(values: npt.NDArray[np.float64], low: float, high: float) -> npt.NDArray[np.float64]:
     """``np.clip(values, low, high)`` for finite values, as its documentation defines it (2-3x cheaper at N = 50).
 
     The one difference: a -0.0 clipped at a bound of 0.0 becomes 0.0 (np.clip

@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from ephem_core import topics
 from ephem_core.ros import graph, qos
@@ -45,7 +46,7 @@ class LockstepPeers:
         self.ignored = 0  # acknowledgements of no peer, or of another step
         self.sub = node.create_subscription(ros.PeerAck, topics.PEER_ACK, self.on_ack, qos.STEP)
 
-    def ready(self, clock_publisher) -> bool:
+    def ready(self, clock_publisher: Publisher) -> bool:
         """Every peer reads ``/clock`` and publishes acknowledgements, and both ends are matched.
 
         The world's ``/clock`` writer must have matched every ``/clock``

@@ -108,7 +108,7 @@ class PerRobotTransport:
                                                qos.STEP, key, refuse) for i, name in enumerate(names)]
 
     @staticmethod
-    def _callback(index: int, on_commands: OnCommands):
+    def _callback(index: int, on_commands: OnCommands) -> Callable[[ros.Command], None]:
         def callback(message: ros.Command) -> None:
             on_commands([(index, convert.command_from_ros(message))])
 
@@ -131,8 +131,10 @@ class PerRobotTransport:
     def publish(self, batch: ObservationBatch) -> None:
         sent = array("I", batch.knowledge_sent)  # one copy for all robots' messages
         for publisher, observation in zip(self.pubs, batch.observations(), strict=True):
-            observation.knowledge_sent = sent
-            publisher.publish(convert.observation_to_ros(observation))
+            observation.knowledge_sent = []  # the message takes the one array instead of converting a list
+            message = convert.observation_to_ros(observation)
+            message.knowledge_sent = sent
+            publisher.publish(message)
 
 
 def make_transport(kind: str, node: Node, names: list[str], on_commands: OnCommands, recorders: int,

@@ -231,10 +231,7 @@ class World:
             else:
                 flat += (command.linear, command.angular, command.action, command.target_id)
         cmd = np.array(flat, dtype=np.float64).reshape(n, 4)
-        if missing:
-            present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n)
-        else:
-            present = self._everyone
+        present = np.fromiter((cm is not None for cm in commands), dtype=bool, count=n) if missing else self._everyone
         lin, ang = cmd[:, 0], cmd[:, 1]
         # A non-finite speed makes the sum non-finite (an overflow of finite ones only takes the slow path).
         if not math.isfinite(sum(flat)):

@@ -21,6 +21,7 @@ import json
 import sys
 import time
 
+from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -70,6 +71,8 @@ class WorldNode(Node):
         peers: list[str] | tuple[str, ...] = (),
     ):
         super().__init__("world")
+        # Node.get_logger is unannotated, and mypy takes a call through ``self`` for this class's own.
+        self.logger: RcutilsLogger = Node.get_logger(self)
         declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
         self.spec = spec
         self.names = spec.robot_names
@@ -144,7 +147,7 @@ class WorldNode(Node):
         if self.step < 0:
             if self.graph_ready():
                 self.started_at = now
-                self.get_logger().info(f"{self.n} robots connected; starting {self.spec.iterations} iterations")
+                self.logger.info(f"{self.n} robots connected; starting {self.spec.iterations} iterations")
                 self.begin_step(0, [0] * self.n)
             elif now - self.created > self.start_timeout:
                 on = f"on {graph.where(self)} within {self.start_timeout:g} s"
@@ -153,7 +156,7 @@ class WorldNode(Node):
                     self.failed = f"the recorder node {graph.RECORDER!r} did not connect {on}"
                 if self.peers is not None and self.transport.ready() and self.peers.unready():
                     self.failed = f"lockstep peers {', '.join(self.peers.unready())} did not connect {on}"
-                self.get_logger().error(self.failed)
+                self.logger.error(self.failed)
                 self.done = True
             return
         waiting = self.waiting_for or self.nobody_present or (self.peers is not None and self.peers.waiting)
@@ -214,7 +217,7 @@ class WorldNode(Node):
         if self.missing[index]:
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
-            self.get_logger().info(f"{self.names[index]} rejoined at step {self.step}")
+            self.logger.info(f"{self.names[index]} rejoined at step {self.step}")
             return self.nobody_present and self.peers_done()
         self.waiting_for -= 1
         return self.waiting_for == 0 and self.peers_done()
@@ -231,7 +234,7 @@ class WorldNode(Node):
         """A command (or command batch) refused: counted by reason, logged once per reason."""
         self.refused[reason] = self.refused.get(reason, 0) + 1
         if self.refused[reason] == 1:
-            self.get_logger().warning(f"refused a command{whose}: {reason}")
+            self.logger.warning(f"refused a command{whose}: {reason}")
 
     def end_step(self) -> None:
         step = self.step
@@ -240,7 +243,7 @@ class WorldNode(Node):
                 # The world core emits ROBOT_MISSING when it gets None for a robot.
                 self.missing[i] = True
                 self.timeouts += 1
-                self.get_logger().warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
+                self.logger.warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
         self.waiting_for = 0
         self.nobody_present = False
         if self.peers is not None:
@@ -264,7 +267,7 @@ class WorldNode(Node):
             if stopped:
                 note += f"; stopped: {self.spec.stop_at_delivered:g} % of the targets delivered"
             seconds = time.monotonic() - self.started_at
-            self.get_logger().info(f"trial finished after {step + 1} iterations{note}")
+            self.logger.info(f"trial finished after {step + 1} iterations{note}")
             print(f"finished {step + 1} iterations in {seconds:.3f} s, {(step + 1) / seconds:.1f} it/s",
                   file=sys.stderr, flush=True)
             if self.refused:
