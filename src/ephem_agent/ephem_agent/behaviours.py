@@ -3,7 +3,7 @@
 Every behaviour reads the robot's :class:`RobotContext` (observation in,
 command out). The context lives on the py_trees blackboard under the
 robot's namespace (``/robot_<i>/context``), so many robots can share one
-process; each behaviour resolves it once in ``setup`` and keeps the
+process; each behaviour resolves it once, when it is built, and keeps the
 reference, which keeps blackboard look-ups out of the per-tick path.
 
 Statuses, per behaviour:
@@ -67,12 +67,10 @@ class RobotBehaviour(py_trees.behaviour.Behaviour):
     def __init__(self, name: str, namespace: str):
         super().__init__(name)
         self.namespace = namespace
-        self.ctx: RobotContext | None = None
-
-    def setup(self, **kwargs) -> None:
-        client = self.attach_blackboard_client(name=self.name, namespace=self.namespace)
+        client = self.attach_blackboard_client(name=name, namespace=namespace)
         client.register_key(key=CONTEXT_KEY, access=Access.READ)
-        self.ctx = client.get(CONTEXT_KEY)
+        # The brain puts the context on the blackboard before it builds any behaviour of the robot.
+        self.ctx: RobotContext = client.get(CONTEXT_KEY)
 
 
 def robot_too_close(obs: Observation, limit: float) -> bool:

@@ -50,7 +50,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from ephem_agent import fast_tick
-from ephem_agent.behaviours import CONTEXT_KEY, RobotContext
+from ephem_agent.context import CONTEXT_KEY, RobotContext
 from ephem_agent.entry_sensing import EntrySensor
 from ephem_agent.exchange import DELIVERY, LATE, QUERY, TEACH, UNSOLICITED, OpenQuery, Pause, QueryBook
 from ephem_agent.knowledge import KnowledgeStore, KnowledgeViews
@@ -94,8 +94,6 @@ class Brain(KnowledgeViews):
         self.kind = kind
         self.config = config
         self.ctx = RobotContext(name=name, config=config, arena=arena, rng=random.Random(seed))
-        self.store = KnowledgeStore(name, kind, config, arena, config.pick_reach if reach is None else reach,
-                                    self.ctx.known)
         self.book = QueryBook(config)
         self.pause = Pause(config.wait_iterations, config.cooldown_iterations)
         self.pauses = config.wait_iterations + config.cooldown_iterations > 0
@@ -107,9 +105,12 @@ class Brain(KnowledgeViews):
         self._blackboard = py_trees.blackboard.Client(name=name, namespace=namespace)
         self._blackboard.register_key(key=CONTEXT_KEY, access=Access.WRITE)
         self._blackboard.set(CONTEXT_KEY, self.ctx, overwrite=True)
-        self.tree, self.knowledge = robot_tree(name, namespace, hold=config.wait_iterations > 0)
+        robot = robot_tree(name, namespace, hold=config.wait_iterations > 0)
+        self.tree, self.knowledge = robot.tree, robot.knowledge
         self.tree.setup()
-        self.steady = SteadyTicks(self.tree.root.children[0], self.tree.root.children[-1], config.avoid_distance)
+        self.steady = SteadyTicks(robot.ask, robot.walk, config.avoid_distance)
+        self.store = KnowledgeStore(name, kind, config, arena, config.pick_reach if reach is None else reach,
+                                    self.ctx.known, robot, namespace, self.steady.tree_changed)
         # The steady replay knows the earlier behaviours only (ephem_agent.steady).
         self.replayable = (config.sensing, config.motion, config.wait_iterations) == ("in_view", "smooth", 0)
         self.namespace = namespace
@@ -124,13 +125,12 @@ class Brain(KnowledgeViews):
         # True ticks through py_trees' own generators; the default, fast_tick,
         # gives the same statuses and commands at a fraction of the cost.
         self.py_trees_tick = False
-        self.store.attach(self.tree, self.knowledge, namespace, self.steady.tree_changed)
 
     def in_use(self) -> set[int]:
-        obs = self.ctx.obs
+        carried = self.ctx.obs.carrying_colour
         used = set(self.running)
-        if obs is not None and obs.carrying_colour != NO_COLOUR:
-            used.add(obs.carrying_colour)
+        if carried != NO_COLOUR:
+            used.add(carried)
         return used
 
     def tree_text(self) -> str:

@@ -27,7 +27,7 @@ import re
 
 from ephem_core.errors import SubtreeParseError
 from ephem_core.messages import COLOUR_LETTERS
-from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, ParamValue
+from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, ParamKind, ParamValue
 
 VERSION = "ephem/1"
 MAX_LENGTH = 4096  # characters in a subtree string
@@ -171,7 +171,7 @@ class _Parser:
             raise self.fail(f"{kind!r} is missing parameter {missing[0]!r}", start)
         return tuple(sorted(values.items()))
 
-    def value(self, kind: str, key: str, spec: object) -> ParamValue:
+    def value(self, kind: str, key: str, spec: ParamKind) -> ParamValue:
         pos = self.pos
         if spec == "colour":
             char = self.text[pos : pos + 1]
@@ -188,7 +188,7 @@ class _Parser:
         if len(literal) > MAX_NUMBER_LENGTH:
             raise self.fail(f"{kind}.{key}: number longer than {MAX_NUMBER_LENGTH} characters")
         number = float(literal)
-        _, low, high = spec  # type: ignore[misc]
+        _, low, high = spec
         if not math.isfinite(number) or not low <= number <= high:
             raise self.fail(f"{kind}.{key}: {literal} is outside [{low}, {high}]")
         self.pos = match.end()

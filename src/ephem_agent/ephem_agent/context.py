@@ -15,11 +15,21 @@ from ephem_core.arena import ArenaGeometry
 from ephem_core.config.brain import BrainConfig
 from ephem_core.messages import ACTION_NONE, NO_COLOUR, NO_TARGET, Observation
 
-__all__ = ["CONTEXT_KEY", "TURN_IN_PLACE", "RobotContext", "wrap"]
+__all__ = ["CONTEXT_KEY", "TURN_IN_PLACE", "RobotContext", "no_observation", "wrap"]
 
 CONTEXT_KEY = "context"
 # KTBT section 6, "Motion": the robot turns in place while its heading error is at least this.
 TURN_IN_PLACE = math.radians(5.0)
+
+
+def no_observation() -> Observation:
+    """What a context holds before its robot's first step: step -1, at the origin, carrying and seeing nothing.
+
+    Behaviours tick only inside ``Brain.step``, which puts the step's
+    observation in the context first; before that, only the brain looks, at
+    what the robot carries (nothing, as here).
+    """
+    return Observation(step=-1, knowledge_expected=0, x=0.0, y=0.0, theta=0.0)
 
 
 @dataclass(slots=True)
@@ -31,7 +41,8 @@ class RobotContext:
     arena: ArenaGeometry
     rng: random.Random
     known: set[int] = field(default_factory=set)  # colours with a subtree (innate or learned)
-    obs: Observation | None = None
+    # The observation of the step being ticked (no_observation() before the brain's first step).
+    obs: Observation = field(default_factory=no_observation)
     # The command being built by this tick.
     linear: float = 0.0
     angular: float = 0.0

@@ -16,17 +16,18 @@ own tick on random runs.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
-from py_trees.composites import Selector, Sequence
+from py_trees.composites import Composite, Selector, Sequence
 
 RUNNING, SUCCESS, FAILURE, INVALID = Status.RUNNING, Status.SUCCESS, Status.FAILURE, Status.INVALID
 
 
 def stop(node: Behaviour, new_status: Status) -> None:
     """``Behaviour.stop`` / ``Composite.stop`` without logging."""
-    if new_status is INVALID and node.children:
+    if new_status is INVALID and node.children and isinstance(node, Composite):
         node.current_child = None
         for child in node.children:
             if child.status is not INVALID:
@@ -41,7 +42,7 @@ def tick(node: Behaviour) -> Status:
     return _TICKERS[type(node)](node)
 
 
-class _Hooks(dict[type, tuple[bool, bool]]):
+class _Hooks(dict[type[Behaviour], tuple[bool, bool]]):
     """Per class: whether it overrides ``initialise``, ``terminate``.
 
     py_trees' own are empty (``pass``), so not calling them changes nothing;
@@ -49,16 +50,21 @@ class _Hooks(dict[type, tuple[bool, bool]]):
     of a tick.
     """
 
-    def __missing__(self, cls: type) -> tuple[bool, bool]:
+    def __missing__(self, cls: type[Behaviour]) -> tuple[bool, bool]:
         hooks = (cls.initialise is not Behaviour.initialise, cls.terminate is not Behaviour.terminate)
         self[cls] = hooks
         return hooks
 
 
-class _Tickers(dict[type, Callable[[Behaviour], Status]]):
+# The tick function of exactly one class takes an instance of that class: its
+# argument's type depends on the key, which the type of a dict cannot say.
+Ticker = Callable[[Any], Status]
+
+
+class _Tickers(dict[type[Behaviour], Ticker]):
     """The tick function per class: a composite's, or one for leaves of that class (made once)."""
 
-    def __missing__(self, cls: type) -> Callable[[Behaviour], Status]:
+    def __missing__(self, cls: type[Behaviour]) -> Ticker:
         ticker = _leaf_ticker(*_HOOKS[cls])
         self[cls] = ticker
         return ticker

@@ -19,12 +19,12 @@ from collections.abc import Callable
 
 import py_trees
 
-from ephem_agent.behaviours import RobotContext
+from ephem_agent.context import RobotContext
 from ephem_agent.codec import serialize
 from ephem_agent.exchange import OpenQuery, QueryBook
 from ephem_agent.memory import EphemeralMemory
 from ephem_agent.subtree import Node, colour_handler
-from ephem_agent.trees import build, handler_name, innate_colours
+from ephem_agent.trees import RobotTree, build, handler_name, innate_colours
 from ephem_core.arena import ArenaGeometry
 from ephem_core.config.brain import BrainConfig
 from ephem_core.messages import COLOURS, NO_COLOUR, KnowledgeState
@@ -39,7 +39,9 @@ class KnowledgeStore:
     """One robot's colour subtrees, its learned memory and its knowledge record."""
 
     def __init__(self, name: str, kind: str, config: BrainConfig, arena: ArenaGeometry, reach: float,
-                 known: set[int]):
+                 known: set[int], tree: RobotTree, namespace: str,
+                 tree_changed: Callable[[dict[int, py_trees.behaviour.Behaviour]], None]):
+        """``tree``: the robot's, whose knowledge selector this store fills (the innate subtrees grafted here)."""
         self.name = name
         self.kind = kind
         self.config = config
@@ -56,16 +58,8 @@ class KnowledgeStore:
         self.strings: dict[int, str] = {}  # canonical subtree string per known colour
         self.counts = dict.fromkeys(COUNTERS, 0)
         self.buffer_mask: Callable[[], int] = lambda: 0  # the learning mode's eavesdrop buffer, if any
-        self._tree: py_trees.trees.BehaviourTree | None = None
-        self._selector_id = None
-        self._namespace = ""
-        self._tree_changed: Callable[[dict[int, py_trees.behaviour.Behaviour]], None] = lambda handlers: None
-
-    def attach(self, tree: py_trees.trees.BehaviourTree, selector: py_trees.composites.Selector, namespace: str,
-               tree_changed: Callable[[dict[int, py_trees.behaviour.Behaviour]], None]) -> None:
-        """The tree whose knowledge selector this store fills; grafts the innate subtrees."""
-        self._tree = tree
-        self._selector_id = selector.id
+        self._tree = tree.tree
+        self._selector_id = tree.knowledge.id
         self._namespace = namespace
         self._tree_changed = tree_changed
         for colour in sorted(self.innate):
@@ -96,7 +90,6 @@ class KnowledgeStore:
         colour conditions exclude one another, so the order decides nothing
         but the tree's printout.
         """
-        assert self._tree is not None, "KnowledgeStore.attach first"
         behaviour = build(node, self._namespace, handler_name(colour))
         py_trees.trees.setup(behaviour)
         index = sum(1 for c in self.handlers if (c in self.innate, -c) > (colour in self.innate, -colour))
@@ -108,7 +101,6 @@ class KnowledgeStore:
 
     def prune(self, colour: int) -> None:
         """Remove a colour's subtree (and its memory entry, if learned)."""
-        assert self._tree is not None, "KnowledgeStore.attach first"
         behaviour = self.handlers.pop(colour)
         self._tree.prune_subtree(behaviour.id)
         self._tree_changed(self.handlers)

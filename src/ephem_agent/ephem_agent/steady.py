@@ -34,7 +34,8 @@ import math
 import py_trees
 from py_trees.composites import Selector, Sequence
 
-from ephem_agent.behaviours import Ask, Deliver, Fetch, RobotContext, Sense, Walk, robot_too_close
+from ephem_agent.behaviours import Ask, Deliver, Fetch, Sense, Walk, robot_too_close
+from ephem_agent.context import RobotContext
 from ephem_core.messages import NO_TARGET, Observation
 
 WALKING = -1  # the walking state; a carrying state is the carried colour (0..3)

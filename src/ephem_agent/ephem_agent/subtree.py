@@ -14,20 +14,22 @@ ask, walk) are deliberately absent: a peer can only share foraging skills.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Union
+from typing import Literal
 
 from ephem_core.arena import ArenaGeometry
 from ephem_core.errors import SubtreeParseError
 from ephem_core.messages import COLOUR_LETTERS
 
-ParamValue = Union[int, float]  # colours are ints 0..3, distances floats
+ParamValue = int | float  # colours are ints 0..3, distances floats
 
 COMPOSITES = ("seq", "sel")
 
 # Parameter kinds: "colour" (written R/G/Y/B) or ("float", min, max).
-COORD = ("float", -1.0e4, 1.0e4)
-SCHEMA: dict[str, dict[str, object]] = {
+ParamKind = Literal["colour"] | tuple[Literal["float"], float, float]
+COORD: ParamKind = ("float", -1.0e4, 1.0e4)
+SCHEMA: dict[str, dict[str, ParamKind]] = {
     # SUCCESS when carrying a target of `colour`, or free and seeing one; else FAILURE.
     "sense": {"colour": "colour"},
     # Carrying `colour`: RUNNING while steering to (x, y), SUCCESS once the drop is
@@ -51,7 +53,8 @@ class Node:
                 return value
         raise KeyError(name)
 
-    def walk(self):
+    def walk(self) -> Iterator[Node]:
+        """This node and every node below it, depth first, in order."""
         yield self
         for child in self.children:
             yield from child.walk()
@@ -87,7 +90,7 @@ def handled_colour(node: Node) -> int:
     """
     if node.kind != "seq" or not node.children or node.children[0].kind != "sense":
         raise SubtreeParseError("a knowledge subtree must be seq(sense(...), ...)", 0)
-    colours = {value for n in node.walk() for key, value in n.params if key == "colour"}
+    colours = {int(value) for n in node.walk() for key, value in n.params if key == "colour"}
     if len(colours) != 1:
         letters = "".join(sorted(COLOUR_LETTERS[c] for c in colours))
         raise SubtreeParseError(f"a knowledge subtree must handle one colour, found {letters!r}", 0)

@@ -18,6 +18,8 @@ into live behaviours; it knows only the whitelisted types.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import py_trees
 
 from ephem_agent.behaviours import Ask, Avoid, Deliver, Fetch, Hold, Sense, Walk
@@ -25,7 +27,8 @@ from ephem_core.domain import KINDS, innate_colours
 from ephem_core.messages import COLOUR_LETTERS
 from ephem_agent.subtree import Node
 
-__all__ = ["KINDS", "build", "handler_name", "innate_colours", "robot_tree"]
+__all__ = ["KINDS", "RobotTree", "build", "handler_name", "innate_colours", "robot_tree"]
+
 
 def build(node: Node, namespace: str, name: str | None = None) -> py_trees.behaviour.Behaviour:
     """Live py_trees behaviours for a subtree description."""
@@ -50,12 +53,21 @@ def handler_name(colour: int) -> str:
     return f"handle_{COLOUR_LETTERS[colour]}"
 
 
-def robot_tree(name: str, namespace: str,
-               hold: bool = False) -> tuple[py_trees.trees.BehaviourTree, py_trees.composites.Selector]:
-    """The tree of a robot with no colour subtrees yet, and its knowledge selector (``hold``: with Hold)."""
+@dataclass(frozen=True, slots=True)
+class RobotTree:
+    """A robot's tree, and the behaviours in it that its brain reaches for by name."""
+
+    tree: py_trees.trees.BehaviourTree
+    knowledge: py_trees.composites.Selector  # the colour subtrees' selector
+    ask: Ask
+    walk: Walk
+
+
+def robot_tree(name: str, namespace: str, hold: bool = False) -> RobotTree:
+    """The tree of a robot with no colour subtrees yet (``hold``: with Hold)."""
     knowledge = py_trees.composites.Selector("knowledge", memory=False)
     root = py_trees.composites.Selector(name, memory=False)
     waits = [Hold("hold", namespace)] if hold else []
-    root.add_children([Ask("ask", namespace), Avoid("avoid", namespace), *waits, knowledge,
-                       Walk("walk", namespace)])
-    return py_trees.trees.BehaviourTree(root), knowledge
+    ask, avoid, walk = Ask("ask", namespace), Avoid("avoid", namespace), Walk("walk", namespace)
+    root.add_children([ask, avoid, *waits, knowledge, walk])
+    return RobotTree(py_trees.trees.BehaviourTree(root), knowledge, ask, walk)
