@@ -13,7 +13,10 @@ own ``/robot_<i>/command``.
 
 from __future__ import annotations
 
+from typing import Any, Protocol
+
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from std_msgs.msg import String
 
 from ephem_interfaces import msg as ros
@@ -23,11 +26,23 @@ from ephem_core.ros import auth, graph, qos, timeline
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.config.trial import TrialSpec
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, numbered
+from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation, numbered
+
+
+class RobotHost(Protocol):
+    """What a robot node needs of its process's host (ephem_agent.host_node.AgentsHost)."""
+
+    recorders: int  # recorder nodes every robot's state writer must reach before step 0
+
+    def observe(self, index: int, observation: Observation) -> None:
+        """Per-robot transport: robot ``index``'s observation, for the lockstep barrier."""
+
+    def send_command(self, index: int, command: Command) -> None:
+        """Batch transport: robot ``index``'s command, for the process's command batch."""
 
 
 class AgentNode(Node):
-    def __init__(self, settings: TrialSpec, index: int, seed: int, host, key: bytes | None = None,
+    def __init__(self, settings: TrialSpec, index: int, seed: int, host: RobotHost, key: bytes | None = None,
                  batch: bool = True):
         name = settings.robot_names[index]
         # No parameter services: they are 6 DDS services per node (12 endpoints), most of a robot
@@ -51,14 +66,15 @@ class AgentNode(Node):
         self.tree_text = ""
         self.publish_tree()
 
-    def signed(self, msg_type, topic: str, profile) -> auth.SignedPublisher:
+    def signed(self, msg_type: type[Any], topic: str, profile: QoSProfile) -> auth.SignedPublisher:
         return auth.SignedPublisher(self.create_publisher(msg_type, topic, profile), self.key)
 
     # -------------------------------------------------------------- start-up
 
     def knowledge_readers(self) -> int:
         """Readers matched by both knowledge writers of this robot (the fewer)."""
-        return min(self.pub_query.get_subscription_count(), self.pub_response.get_subscription_count())
+        return min(self.pub_query.publisher.get_subscription_count(),
+                   self.pub_response.publisher.get_subscription_count())
 
     def waiting_for(self, readers: int) -> str:
         """What this robot's writers still lack ("" when nothing); ``readers``: what the knowledge writers need.
@@ -111,10 +127,12 @@ class AgentNode(Node):
             self.tree_text = text
             self.pub_tree.publish(String(data=text))
 
-    def recorded_publishers(self) -> list:
+    def recorded_publishers(self) -> list[auth.SignedPublisher]:
         """What the recorder must have acknowledged before this robot's process exits (spin.wait_all_acked)."""
         return [self.pub_state, self.pub_latest, self.pub_query, self.pub_response]
 
     def destroy_node(self) -> None:
         self.brain.close()
-        super().destroy_node()
+        # Named, not super(): rclpy leaves destroy_node unannotated, and mypy takes a call through
+        # super() for this class's own (which the untyped_calls_exclude for rclpy does not cover).
+        Node.destroy_node(self)

@@ -19,6 +19,7 @@ import sys
 from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments,
                             add_world_timeout_argument, load_trial, positive_seconds, run_main, split_ros_args,
                             start_wait)
+from ephem_core.config.trial import TrialSpec
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
 from ephem_core.seeding import robot_seeds
@@ -51,9 +52,8 @@ def parse_robots(text: str | None, n: int) -> list[int]:
     return sorted(set(indices))
 
 
-def main(argv: list[str]) -> int:
-    own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="agents", description=__doc__.split("\n\n")[0].replace("``", ""))
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="agents", description=(__doc__ or "").split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--robots", help="robot indices to host, e.g. '0-24' (default: all)")
     parser.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,
@@ -66,7 +66,12 @@ def main(argv: list[str]) -> int:
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
     add_transport_argument(parser)
     add_world_timeout_argument(parser)
-    args = parser.parse_args(own)
+    return parser
+
+
+def main(argv: list[str]) -> int:
+    own, ros_args = split_ros_args(argv)
+    args = _parser().parse_args(own)
     spec = load_trial(args)
     indices = parse_robots(args.robots, len(spec.kinds))
     positive_seconds(args.barrier_timeout, "--barrier-timeout")
@@ -76,7 +81,12 @@ def main(argv: list[str]) -> int:
     key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
     if key is None:
         print(f"agents: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
+    return host_robots(spec, args, indices, key, ros_args)
 
+
+def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], key: bytes | None,
+                ros_args: list[str]) -> int:
+    """The ROS part of ``main``: spin the host and its robots' nodes until the trial ends; the exit status."""
     from ephem_core.ros import spin as ros_spin
     from ephem_core.ros.graph import TrialEndWatch
     from ephem_agent.agent_node import AgentNode
@@ -103,7 +113,7 @@ def main(argv: list[str]) -> int:
         return True
 
     print(robots_start_line(spec, indices, os.environ.get("ROS_DOMAIN_ID")), file=sys.stderr, flush=True)
-    signalled = ros_spin.spin([host] + nodes, done=finished)
+    signalled = ros_spin.spin([host, *nodes], done=finished)
     for node in nodes:
         print(robot_end_line(node.brain.name, node.brain.counts, None if end.ended is None else end.ended["finished"]),
               file=sys.stderr, flush=True)

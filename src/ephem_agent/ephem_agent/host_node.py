@@ -23,7 +23,9 @@ from __future__ import annotations
 import zlib
 from collections.abc import Sequence
 
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
+from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMessage
 
@@ -35,6 +37,7 @@ from ephem_core.messages import Command, KnowledgeMessage, Observation, sender_o
 from ephem_core.ros import auth, batch_convert, convert, graph, qos, timeline
 from ephem_interfaces import msg as ros
 
+from ephem_agent.agent_node import AgentNode
 from ephem_agent.barrier import Barrier, Release
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
 
@@ -69,8 +72,10 @@ class AgentsHost(Node):
         self.names = list(spec.robot_names)
         self.n_robots = len(self.names)
         self.trial_robots = frozenset(self.names)
-        self.robots: list = []  # AgentNode, in the order of indices; set by attach()
-        self.by_index: dict[int, object] = {}
+        # Node.get_logger is unannotated, and mypy takes a call through ``self`` for this class's own.
+        self.logger: RcutilsLogger = Node.get_logger(self)
+        self.robots: list[AgentNode] = []  # in the order of indices; set by attach()
+        self.by_index: dict[int, AgentNode] = {}
         self.barrier = Barrier(self.names, barrier_timeout)
         self.recorders = recorders
         self.gate = graph.SubscribedGate(graph.RECORDER, recorders)
@@ -99,7 +104,7 @@ class AgentsHost(Node):
         # A start-up that does not connect says what it waits for, every WAITING_REPORT_PERIOD s until step 0.
         self.waiting_timer = self.create_timer(WAITING_REPORT_PERIOD, self.on_waiting_timer, clock=steady)
 
-    def attach(self, robots: list) -> None:
+    def attach(self, robots: list[AgentNode]) -> None:
         self.robots = list(robots)
         self.by_index = dict(zip(self.indices, self.robots, strict=True))
 
@@ -152,7 +157,7 @@ class AgentsHost(Node):
             self.destroy_timer(self.waiting_timer)
             return
         report = "; ".join(self.short()) or "every robot connected; no observation from the world yet"
-        self.get_logger().warning(f"still waiting to start: {report}")
+        self.logger.warning(f"still waiting to start: {report}")
 
     # -------------------------------------------------------------- knowledge
 
@@ -208,7 +213,7 @@ class AgentsHost(Node):
 
     def take(self, release: Release) -> None:
         if release.timed_out:
-            self.get_logger().warning(
+            self.logger.warning(
                 f"step {release.step}: {release.held} of {release.expected} knowledge messages after "
                 f"{self.barrier.timeout:g} s; going on without the rest")
         for reason, count in release.refusals:
@@ -241,7 +246,7 @@ class AgentsHost(Node):
         if problem:
             self.rejected += 1
             if self.rejected == 1:
-                self.get_logger().warning(f"observation batch for step {batch.step}: {problem}; ignored")
+                self.logger.warning(f"observation batch for step {batch.step}: {problem}; ignored")
             return
         if batch.step <= self.step:
             return  # a repeat
