@@ -213,11 +213,11 @@ class Learning:
             return colours
         left = []
         for colour in colours:
-            if colour not in self.buffer or not self.has_room_unasked(colour):
+            entry = self.buffer.entries.get(colour)
+            if entry is None or not self.has_room_unasked(colour):
                 left.append(colour)  # no room: it stays buffered (and the brain will not ask either)
                 continue
-            entry = self.buffer.take(colour)
-            assert entry is not None
+            self.buffer.take(colour)
             self.learn(entry.node, colour, step, states, "buffered")
         return left
 

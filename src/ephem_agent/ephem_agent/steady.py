@@ -64,15 +64,16 @@ class SteadyTicks:
         self.walk = walk
         self.avoid_distance = avoid_distance
         self.last: int | None = None  # WALKING, a carried colour, or None (no steady state)
-        # Each handler's deliver leaf by colour; None when a handler is not of the canonical shape.
-        self.deliverers: dict[int, Deliver] | None = {}
+        # Each handler's deliver leaf by colour; none at all when a handler is not of the canonical shape
+        # (then no carrying state is steady).
+        self.deliverers: dict[int, Deliver] = {}
 
     def tree_changed(self, handlers: dict[int, py_trees.behaviour.Behaviour]) -> None:
         """After a graft or a prune: the next tick is a full one."""
         self.last = None
         found = {colour: deliverer(handler, colour) for colour, handler in handlers.items()}
         canonical = all(d is not None for d in found.values())
-        self.deliverers = {c: d for c, d in found.items() if d is not None} if canonical else None
+        self.deliverers = {c: d for c, d in found.items() if d is not None} if canonical else {}
 
     def advance(self, obs: Observation, ctx: RobotContext, replay: bool = True) -> bool:
         """Note the steady state this step's tick ends in; replay the tick if it can be (``replay``).
@@ -91,7 +92,7 @@ class SteadyTicks:
         if obs.carrying == NO_TARGET:
             return WALKING if ctx.known.isdisjoint(obs.target_colours) else None
         colour = obs.carrying_colour
-        deliver = self.deliverers.get(colour) if self.deliverers is not None else None
+        deliver = self.deliverers.get(colour)
         # Deliver.update's own test (ctx.steer_to's distance), without its effects.
         if deliver is None or math.hypot(deliver.x - obs.x, deliver.y - obs.y) <= deliver.radius:
             return None
@@ -107,7 +108,6 @@ class SteadyTicks:
         if state == WALKING:
             self.walk.update()
             return True
-        assert self.deliverers is not None  # a carrying state is only found with deliverers
         ctx.sensed.add(state)  # Sense.update of the carried colour
         self.deliverers[state].update()  # RUNNING: not arrived (state())
         return True

@@ -301,7 +301,7 @@ class World:
         self.robot_x = rx = _clip(self.robot_x + v * np.cos(theta) * c.dt, r, c.arena_width - r)
         self.robot_y = ry = _clip(self.robot_y + v * np.sin(theta) * c.dt, r, c.arena_height - r)
         if self._walls is not None:
-            rx, ry = self._push_out_of_walls()
+            rx, ry = self._push_out_of_walls(self._walls)
         carrying = self.carrying
         carriers = (carrying >= 0).nonzero()[0]
         if carriers.size:
@@ -324,10 +324,9 @@ class World:
                 events.append(WorldEvent(step, COLLISION, robot=i, other=j))
         self._contacts = keys
 
-    def _push_out_of_walls(self) -> tuple[np.ndarray, np.ndarray]:
-        """Obstacle walls are solid (``ephem_world.motion.push_out_of_walls``)."""
-        assert self._walls is not None
-        self.robot_x, self.robot_y = push_out_of_walls(self.robot_x, self.robot_y, self._walls,
+    def _push_out_of_walls(self, walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Obstacle walls are solid (``ephem_world.motion.push_out_of_walls``); ``walls`` are the world's."""
+        self.robot_x, self.robot_y = push_out_of_walls(self.robot_x, self.robot_y, walls,
                                                        self.config.robot_radius + OBSTACLE_THICKNESS / 2.0)
         return self.robot_x, self.robot_y
 
