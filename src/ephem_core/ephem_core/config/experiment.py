@@ -31,7 +31,7 @@ from ephem_core.config.brain import BrainConfig
 from ephem_core.config.loading import read_config_file
 from ephem_core.config.overrides import SECTION_CLASSES, Override, parse_overrides
 from ephem_core.config.params import did_you_mean, settable, unknown_hint
-from ephem_core.config.trial import MAX_ITERATIONS, TrialConfig, TrialSpec, brain_config, trial_config, world_config
+from ephem_core.config.trial import MAX_ITERATIONS, MAX_SEED, TrialConfig, TrialSpec, brain_config, trial_config, world_config
 from ephem_core.config.world import WorldConfig
 from ephem_core.errors import ConfigError
 
@@ -88,6 +88,9 @@ class Experiment:
         c = self.condition(condition)
         if isinstance(trial, bool) or not isinstance(trial, int) or trial < 0:
             raise ConfigError(f"--trial: must be an integer >= 0, got {trial!r}")
+        if c.trial.base_seed + trial > MAX_SEED:  # the seed is a 64-bit integer (numpy's SeedSequence, the bag)
+            raise ConfigError(f"--trial: must be <= {MAX_SEED - c.trial.base_seed} (seed = base_seed + trial "
+                              f"must fit in 64 bits), got {trial!r}")
         if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int)
                                        or not 0 < iterations <= MAX_ITERATIONS):
             raise ConfigError(f"--iterations: must be an integer in 1..{MAX_ITERATIONS}, got {iterations!r}")

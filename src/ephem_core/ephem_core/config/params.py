@@ -209,6 +209,12 @@ def _finite(value: Any, name: str) -> float:
     return float(value)
 
 
+# The largest integer a parameter without a bound of its own may take: what the
+# trial's uint32 message fields (steps, sequence numbers) and a C int hold, so
+# no value that validates can overflow in the world or the messages.
+INT_LIMIT = 2**31 - 1
+
+
 def _check_range(spec: Param, value: Any, name: str) -> None:
     if spec.choices and value not in spec.choices:
         raise ConfigError(f"{name}: must be one of {', '.join(spec.choices)}, got {value!r}"
@@ -224,6 +230,9 @@ def _check_range(spec: Param, value: Any, name: str) -> None:
             raise ConfigError(f"{where}: must be {'>' if spec.low_open else '>='} {spec.low:g}, got {item!r}")
         if spec.high is not None and item > spec.high:
             raise ConfigError(f"{where}: must be <= {spec.high:g}, got {item!r}")
+        if spec.high is None and isinstance(item, int) and item > INT_LIMIT:
+            raise ConfigError(f"{where}: must be <= {INT_LIMIT} (the largest integer the trial's messages carry), "
+                              f"got {item!r}")
 
 
 def _type_name(kind: Any) -> str:
