@@ -233,3 +233,19 @@ def test_bad_dask_addresses_fail_clearly(two_by_two, tmp_path, capsys):
         assert sweep.main([str(two_by_two), "--out", str(tmp_path / "r"), "--dask", address]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+
+
+def test_a_worker_killed_while_the_local_cluster_starts_is_one_sweep_line(two_by_two, tmp_path, monkeypatch, capsys):
+    """Issue 27, 9: a worker that dies while LocalCluster starts gave two tracebacks and no `sweep:` line."""
+    from ephem_bringup.sweep import dask_runner
+
+    (tmp_path / "killed_at_start.py").write_text("import os, signal\nos.kill(os.getpid(), signal.SIGKILL)\n")
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(dask_runner, "PRELOAD", ("killed_at_start",))
+    code = sweep.main([str(two_by_two), "--out", str(tmp_path / "run"), "--dask", "local:1", "--no-analysis"])
+    err = capsys.readouterr().err
+    assert code != 0
+    lines = [line for line in err.splitlines() if line.startswith("sweep:")]
+    assert lines == ["sweep: --dask local:1: the local Dask cluster did not start (Nanny failed to start.)"], err
+    assert "Traceback" not in err

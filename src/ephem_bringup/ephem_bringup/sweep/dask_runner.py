@@ -30,6 +30,10 @@ Record = Callable[[TrialOutcome, TrialJob], None]
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls|ws|wss|inproc|ucx)://)?[\w.\-\[\]:]+:\d+$")
 
 
+# What every worker imports when it starts (the trial's code, before the first task).
+PRELOAD = ("ephem_bringup.sweep.dask_task",)
+
+
 @dataclass(frozen=True)
 class DaskTarget:
     """A scheduler to connect to, or the number of workers of a LocalCluster to start here."""
@@ -61,9 +65,11 @@ def _connect(target: DaskTarget) -> tuple[Any, Any]:
     if target.address is None:
         # One thread per worker: a trial is pure Python, two in one process would share the GIL.
         # Quiet workers: a failed trial comes back as its outcome; the rest is shutdown chatter.
-        cluster = LocalCluster(n_workers=target.local_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.CRITICAL,
-                               preload=["ephem_bringup.sweep.dask_task"])
+        try:
+            cluster = LocalCluster(n_workers=target.local_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.CRITICAL, preload=list(PRELOAD))
+        except (RuntimeError, OSError, TimeoutError) as error:  # a worker that died starting: "Nanny failed to start."
+            raise SweepError(f"--dask {target}: the local Dask cluster did not start ({error})") from None
         return Client(cluster), cluster
     try:
         return Client(target.address, timeout=30), None
