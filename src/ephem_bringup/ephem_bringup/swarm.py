@@ -30,6 +30,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -38,6 +39,7 @@ from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPOR
                             add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
                             load_trial, output_path, positive_seconds, run_main, set_arguments)
 from ephem_core import trial_key
+from ephem_core import domain_ids
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
@@ -320,7 +322,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs (default runs/swarm)")
     parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into (default 1)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID of every process of the trial, 0..101 (default: $ROS_DOMAIN_ID or 0)")
+                        help="ROS_DOMAIN_ID of every process of the trial, 0..101, held with its lock for the "
+                             "trial (default: $ROS_DOMAIN_ID if set, else a free one of 1..101)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help=f"seconds the world waits for a robot's command before treating it as idle "
@@ -345,7 +348,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if args.namespace is not None:
         check_namespace(args.namespace)
-    domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
+    domain_claim = domain_of(args.domain_id)
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
     positive_seconds(args.command_timeout, "--command-timeout")
@@ -371,11 +374,13 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
-                                args.agent_processes, args.storage, args.command_timeout, log_dir=out,
-                                transport=args.transport, discovery_server=args.discovery_server,
-                                overrides=args.overrides, namespace=args.namespace, peers=args.peers,
-                                start_timeout=args.start_timeout, barrier_timeout=args.barrier_timeout)
+        with domain_claim as domain_id:
+            print(f"[swarm] {spec.name} on ROS domain {domain_id}", file=sys.stderr, flush=True)
+            verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
+                                    args.agent_processes, args.storage, args.command_timeout, log_dir=out,
+                                    transport=args.transport, discovery_server=args.discovery_server,
+                                    overrides=args.overrides, namespace=args.namespace, peers=args.peers,
+                                    start_timeout=args.start_timeout, barrier_timeout=args.barrier_timeout)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
@@ -387,6 +392,17 @@ def main(argv: list[str]) -> int:
         print(f"{spec.name}: the trial is {verdict.status}: " + "; ".join(verdict.reasons), file=sys.stderr)
         return EXIT_NOT_CLEAN
     return 0
+
+
+def domain_of(chosen: int | None) -> AbstractContextManager[int]:
+    """The trial's ROS domain, held with its lock (ephem_core.domain_ids) while the trial runs: ``--domain-id``
+    or ``$ROS_DOMAIN_ID`` if given (refused at once, naming the holder, if another trial holds it), else a
+    free one of 1..101, as ``sweep`` takes. Two trials on one domain hear each other's messages."""
+    if chosen is None and not os.environ.get("ROS_DOMAIN_ID", "").strip():
+        return domain_ids.claimed(domain_ids.PRIVATE_FIRST)
+    if chosen is None:
+        return domain_ids.held(domain_id_from_env(), "ROS_DOMAIN_ID")
+    return domain_ids.held(check_domain_id(chosen))
 
 
 def entry_point() -> None:

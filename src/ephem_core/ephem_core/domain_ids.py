@@ -23,8 +23,8 @@ from pathlib import Path
 
 from ephem_core.errors import ConfigError
 
-__all__ = ["DEFAULT", "HIGHEST", "LOWEST", "PRIVATE_FIRST", "check_domain_id", "domain_id_from_env", "pick_free",
-           "try_lock"]
+__all__ = ["DEFAULT", "HIGHEST", "LOWEST", "PRIVATE_FIRST", "check_domain_id", "claimed", "domain_id_from_env",
+           "held", "holder", "pick_free", "try_lock"]
 
 LOWEST = 0
 HIGHEST = 101
@@ -52,15 +52,76 @@ def domain_id_from_env(environ: dict[str, str] | None = None) -> int:
     return check_domain_id(value, "ROS_DOMAIN_ID")
 
 
+def lock_path(domain: int) -> Path:
+    return LOCK_DIR / f"ephem-ros-domain-{domain}.lock"
+
+
 def try_lock(domain: int) -> int | None:
-    """Take the lock file of ``domain``: its fd (held until closed), or None if another process holds it."""
-    fd = os.open(LOCK_DIR / f"ephem-ros-domain-{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+    """Take the lock file of ``domain``: its fd (held until closed), or None if another process holds it.
+
+    The holder writes its pid into the file, so that a refusal can name it (:func:`holder`).
+    """
+    fd = os.open(lock_path(domain), os.O_CREAT | os.O_RDWR, 0o666)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
         os.close(fd)
         return None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
     return fd
+
+
+def holder(domain: int) -> int | None:
+    """The pid of the process holding ``domain``'s lock, as it wrote it (None if unknown)."""
+    try:
+        return int(lock_path(domain).read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _ancestors() -> set[int]:
+    """This process and the processes that started it (from /proc; just this one where there is none)."""
+    found = {os.getpid()}
+    pid = os.getppid()
+    while pid > 1 and pid not in found:
+        found.add(pid)
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    return found
+
+
+def _process_name(pid: int | None) -> str:
+    if pid is None:
+        return "a process that did not write its pid"
+    try:
+        command = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+    except OSError:
+        command = ""
+    return f"pid {pid}" + (f": {command[:120]}" if command else "")
+
+
+@contextmanager
+def held(domain: int, what: str = "--domain-id") -> Iterator[int]:
+    """Hold ``domain``'s lock while the block runs, or a ConfigError naming the process that holds it.
+
+    A domain held by a process that started this one (a test, ``scripts/demo``) was
+    taken for this run: it is used as it is.
+    """
+    fd = try_lock(domain)
+    if fd is None:
+        pid = holder(domain)
+        if pid is not None and pid in _ancestors():
+            yield domain
+            return
+        raise ConfigError(f"{what} {domain}: another trial holds this ROS domain ({_process_name(pid)}); "
+                          "choose another id, or leave it out to take a free one")
+    try:
+        yield domain
+    finally:
+        os.close(fd)
 
 
 @contextmanager
