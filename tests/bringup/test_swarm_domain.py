@@ -19,11 +19,11 @@ def lock_dir(tmp_path, monkeypatch):
     return tmp_path
 
 
-def hold_in_another_process(lock_dir, domain: int) -> subprocess.Popen[str]:
+def hold_in_another_process(lock_dir, domain: int, namespace: str = "") -> subprocess.Popen[str]:
     """A process that is not an ancestor of this one, holding ``domain``'s lock until its stdin closes."""
     code = ("import sys\nfrom pathlib import Path\nfrom ephem_core import domain_ids\n"
             f"domain_ids.LOCK_DIR = Path({str(lock_dir)!r})\n"
-            f"assert domain_ids.try_lock({domain}) is not None\nprint('held', flush=True)\nsys.stdin.read()\n")
+            f"assert domain_ids.try_lock({domain}, {namespace!r}) is not None\nprint('held', flush=True)\nsys.stdin.read()\n")
     holder = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert holder.stdout is not None
     assert holder.stdout.readline().strip() == "held"
@@ -71,3 +71,17 @@ def test_a_domain_held_by_the_process_that_started_swarm_is_its_own(lock_dir, mo
             assert domain == 17
     finally:
         os.close(fd)
+
+
+def test_trials_in_different_namespaces_share_a_domain(lock_dir, monkeypatch):
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    holders = [hold_in_another_process(lock_dir, 42), hold_in_another_process(lock_dir, 42, "/swarm_a")]
+    try:
+        with swarm.domain_of(42, "/swarm_b") as domain:
+            assert domain == 42
+        with pytest.raises(ConfigError, match="another trial holds namespace /swarm_a of this ROS domain"), \
+                swarm.domain_of(42, "/swarm_a"):
+            pass
+    finally:
+        for holder in holders:
+            holder.communicate("")

@@ -348,7 +348,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if args.namespace is not None:
         check_namespace(args.namespace)
-    domain_claim = domain_of(args.domain_id)
+    domain_claim = domain_of(args.domain_id, args.namespace or "")
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
     positive_seconds(args.command_timeout, "--command-timeout")
@@ -394,15 +394,16 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-def domain_of(chosen: int | None) -> AbstractContextManager[int]:
+def domain_of(chosen: int | None, namespace: str = "") -> AbstractContextManager[int]:
     """The trial's ROS domain, held with its lock (ephem_core.domain_ids) while the trial runs: ``--domain-id``
-    or ``$ROS_DOMAIN_ID`` if given (refused at once, naming the holder, if another trial holds it), else a
-    free one of 1..101, as ``sweep`` takes. Two trials on one domain hear each other's messages."""
+    or ``$ROS_DOMAIN_ID`` if given (refused at once, naming the holder, if another trial holds it; with
+    ``--namespace``, the lock of that namespace in the domain), else a free one of 1..101, as ``sweep``
+    takes. Two trials on one domain and namespace hear each other's messages."""
     if chosen is None and not os.environ.get("ROS_DOMAIN_ID", "").strip():
         return domain_ids.claimed(domain_ids.PRIVATE_FIRST)
     if chosen is None:
-        return domain_ids.held(domain_id_from_env(), "ROS_DOMAIN_ID")
-    return domain_ids.held(check_domain_id(chosen))
+        return domain_ids.held(domain_id_from_env(), "ROS_DOMAIN_ID", namespace)
+    return domain_ids.held(check_domain_id(chosen), namespace=namespace)
 
 
 def entry_point() -> None:

@@ -52,16 +52,19 @@ def domain_id_from_env(environ: dict[str, str] | None = None) -> int:
     return check_domain_id(value, "ROS_DOMAIN_ID")
 
 
-def lock_path(domain: int) -> Path:
-    return LOCK_DIR / f"ephem-ros-domain-{domain}.lock"
+def lock_path(domain: int, namespace: str = "") -> Path:
+    """The lock file of ``domain``, or of one ROS namespace in it (trials in different namespaces
+    share a domain without hearing each other)."""
+    inside = namespace.strip("/").replace("/", ".")
+    return LOCK_DIR / (f"ephem-ros-domain-{domain}-{inside}.lock" if inside else f"ephem-ros-domain-{domain}.lock")
 
 
-def try_lock(domain: int) -> int | None:
+def try_lock(domain: int, namespace: str = "") -> int | None:
     """Take the lock file of ``domain``: its fd (held until closed), or None if another process holds it.
 
     The holder writes its pid into the file, so that a refusal can name it (:func:`holder`).
     """
-    fd = os.open(lock_path(domain), os.O_CREAT | os.O_RDWR, 0o666)
+    fd = os.open(lock_path(domain, namespace), os.O_CREAT | os.O_RDWR, 0o666)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -72,10 +75,10 @@ def try_lock(domain: int) -> int | None:
     return fd
 
 
-def holder(domain: int) -> int | None:
+def holder(domain: int, namespace: str = "") -> int | None:
     """The pid of the process holding ``domain``'s lock, as it wrote it (None if unknown)."""
     try:
-        return int(lock_path(domain).read_text().split()[0])
+        return int(lock_path(domain, namespace).read_text().split()[0])
     except (OSError, ValueError, IndexError):
         return None
 
@@ -104,19 +107,20 @@ def _process_name(pid: int | None) -> str:
 
 
 @contextmanager
-def held(domain: int, what: str = "--domain-id") -> Iterator[int]:
+def held(domain: int, what: str = "--domain-id", namespace: str = "") -> Iterator[int]:
     """Hold ``domain``'s lock while the block runs, or a ConfigError naming the process that holds it.
 
     A domain held by a process that started this one (a test, ``scripts/demo``) was
     taken for this run: it is used as it is.
     """
-    fd = try_lock(domain)
+    fd = try_lock(domain, namespace)
     if fd is None:
-        pid = holder(domain)
+        pid = holder(domain, namespace)
         if pid is not None and pid in _ancestors():
             yield domain
             return
-        raise ConfigError(f"{what} {domain}: another trial holds this ROS domain ({_process_name(pid)}); "
+        where = f"namespace {namespace} of this ROS domain" if namespace.strip("/") else "this ROS domain"
+        raise ConfigError(f"{what} {domain}: another trial holds {where} ({_process_name(pid)}); "
                           "choose another id, or leave it out to take a free one")
     try:
         yield domain
