@@ -153,6 +153,7 @@ class WorldNode(Node):
                     self.failed = f"the recorder node {graph.RECORDER!r} did not connect {on}"
                 if self.peers is not None and self.transport.ready() and self.peers.unready():
                     self.failed = f"lockstep peers {', '.join(self.peers.unready())} did not connect {on}"
+                self.failed += auth.key_mismatch()
                 self.get_logger().error(self.failed)
                 self.done = True
             return

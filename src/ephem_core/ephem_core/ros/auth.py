@@ -10,6 +10,7 @@ size is checked.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -20,11 +21,27 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 
-from ephem_core.trial_key import UNREADABLE, padded, problem, sign
+from ephem_core.trial_key import BAD_MAC, KEY_ENV, MAC_END, MAC_START, UNREADABLE, ZERO_MAC, padded, problem, sign
 from ephem_core.validation import MAX_SUBTREE
 from ephem_interfaces import msg as ros
 
-__all__ = ["SignedPublisher", "checked_subscription", "size_limit", "knowledge_size_limits"]
+__all__ = ["SignedPublisher", "checked_subscription", "key_mismatch", "size_limit", "knowledge_size_limits"]
+
+# Messages this process refused by their code, by what the code was: the code of another key, or none
+# (zeros: a process started without the trial key). Named in a start-up failure line (key_mismatch):
+# processes of one trial started by hand with different keys otherwise only time out.
+OTHER_KEY = "signed with another trial key"
+NO_KEY = "without a trial key"
+REFUSED_CODES: Counter[str] = Counter()
+
+
+def key_mismatch() -> str:
+    """``"; another trial key is in use on this domain (N messages) ..."`` for a failure line, or ""."""
+    if not REFUSED_CODES:
+        return ""
+    heard = ", ".join(f"{n} message(s) {what}" for what, n in sorted(REFUSED_CODES.items()))
+    return (f"; another trial key is in use on this domain ({heard}): every process of one trial needs "
+            f"the same ${KEY_ENV}")
 
 
 def size_limit(largest: Iterable[Any]) -> int:
@@ -86,6 +103,8 @@ def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callab
             except Exception:  # noqa: BLE001  rclpy raises several types for bad CDR
                 reason = UNREADABLE
         if reason:
+            if reason == BAD_MAC:
+                REFUSED_CODES[NO_KEY if data[MAC_START:MAC_END] == ZERO_MAC else OTHER_KEY] += 1
             refuse(reason)
             return
         callback(message)

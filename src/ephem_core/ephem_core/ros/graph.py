@@ -23,7 +23,7 @@ from std_msgs.msg import String
 from ephem_core import topics
 from ephem_core.domain_ids import domain_id_from_env
 from ephem_core.integrity import parse_trial_end
-from ephem_core.ros import qos
+from ephem_core.ros import auth, qos
 
 RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
 WORLD = "world"  # the world's node name (ephem_world.world_node)
@@ -145,9 +145,10 @@ class TrialEndWatch:
             return
         waited = time.monotonic() - self.changed
         if not self.world_seen and waited > self.world_timeout:
-            self.failure = f"no world on {where(self.node)} after {self.world_timeout:g} s"
+            self.failure = f"no world on {where(self.node)} after {self.world_timeout:g} s{auth.key_mismatch()}"
         elif self.world_seen and waited > WORLD_GONE_GRACE:
-            self.failure = f"the world on {where(self.node)} left without announcing the end of the trial"
+            self.failure = (f"the world on {where(self.node)} left without announcing the end of the trial"
+                            f"{auth.key_mismatch()}")
     def on_status(self, message: String) -> None:
         self.received = message
         self.decide()
