@@ -25,9 +25,10 @@ def msg_field_names(path: Path) -> list[str]:
     return names
 
 
-# PeerAck: a lockstep peer's acknowledgement to the world node (world --lockstep-peer); it never
-# reaches a brain or the world core, so it has no core dataclass.
-SHELL_ONLY = {"PeerAck"}
+# PeerAck: a lockstep peer's acknowledgement to the world node (world --lockstep-peer); TrialStatus: the
+# world's signed end-of-trial text (ephem_core.integrity.trial_end_text). Neither reaches a brain or the
+# world core, so neither has a core dataclass.
+SHELL_ONLY = {"PeerAck", "TrialStatus"}
 
 
 @pytest.mark.parametrize("msg", sorted(p.stem for p in MSG_DIR.glob("*.msg") if p.stem not in SHELL_ONLY))

@@ -20,6 +20,7 @@ set(msg_files
   "msg/WorldEvent.msg"
   "msg/WorldState.msg"
   "msg/PeerAck.msg"
+  "msg/TrialStatus.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

@@ -63,6 +63,26 @@ def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tm
     assert "agents0 exited with 2" in processes.failures()
 
 
+def test_a_child_that_leaves_before_the_world_finished_stops_the_world(tmp_path, capsys):
+    """Issue 27, 3: an agents process that exits 0 (it took a forged end) while the world runs."""
+    processes = swarm.Processes()
+    world = processes.start_piped("world", ["timeit", "-n", "1", "-r", "1", "-s",
+                                            "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)",
+                                            "import time; time.sleep(60)"], dict(os.environ))
+    processes.start("agents0", ["json.tool", "--help"], dict(os.environ), tmp_path / "agents0.log")  # exits 0
+    swarm.relay(world, processes, tmp_path / "world.log", "t", quiet=True)
+    assert processes.signalled == {"world"}
+    assert "t: agents0 left before the world finished the trial" in capsys.readouterr().err
+
+
+def test_children_that_leave_after_the_world_finished_are_not_dead():
+    processes = swarm.Processes()
+    processes.procs["agents0"] = subprocess.Popen([sys.executable, "-c", "pass"])
+    processes.procs["agents0"].wait()
+    assert processes.dead_helper("world", main_finished=True) is None
+    assert processes.dead_helper("world", main_finished=False) == "agents0"
+
+
 def test_domain_id_rule_is_one_range():
     assert (domain_ids.LOWEST, domain_ids.HIGHEST) == (0, 101)
     assert domain_ids.check_domain_id(101) == 101

@@ -70,7 +70,7 @@ class RecordNode(Node):
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.first_step = 2**62  # the first /clock step this recorder took
-        self.end = graph.TrialEndWatch(self, self.iterations, world_timeout)
+        self.end = graph.TrialEndWatch(self, self.iterations, world_timeout, key)
         self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
         self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)

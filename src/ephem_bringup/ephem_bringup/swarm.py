@@ -85,11 +85,14 @@ class Processes:
         self.procs[name] = proc
         return proc
 
-    def dead_helper(self, main: str) -> str | None:
-        """A child other than ``main`` that has exited non-zero, if any."""
+    def dead_helper(self, main: str, main_finished: bool = True) -> str | None:
+        """A child other than ``main`` that has exited non-zero, if any; before ``main`` has finished,
+        one that has exited at all (agents or a recorder that took a forged end of the trial)."""
         for name, proc in self.procs.items():
             code = proc.poll()
-            if name != main and code not in (None, 0) and not (name == "recorder" and code == EXIT_NOT_CLEAN):
+            if name == main or code is None:
+                continue
+            if not main_finished or (code != 0 and not (name == "recorder" and code == EXIT_NOT_CLEAN)):
                 return name  # (a recorder's 3 is its bag's verdict, said once the trial is over)
         return None
 
@@ -167,6 +170,8 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
     lines: queue.Queue[str | None] = queue.Queue()
     threading.Thread(target=_read_lines, args=(world.stdout, lines), daemon=True).start()
     stopping = False
+    finished = False  # the world printed "finished N iterations"
+    early_exit: float | None = None  # when a child was first seen gone before that
     # Line-buffered: the log shows the trial as it goes (tail -f world.log).
     with open(log, "w", buffering=1) as world_log:
         while True:
@@ -183,13 +188,24 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
                     tty = sys.stderr.isatty()
                     start, end = ("\r", "") if tty else ("", "\n")
                     print(f"{start}{label}: {with_eta(line.strip())}", end=end, file=sys.stderr, flush=True)
+            finished = finished or line.startswith("finished ")
             if not stopping and processes.dead_helper("world") is not None:
                 stopping = True
                 processes.interrupt("world")
+            elif not stopping and not finished and processes.dead_helper("world", finished) is not None:
+                # A child left while the world runs: the world prints "finished" before it announces the
+                # end, so a child that took the genuine end finds that line here within moments.
+                early_exit = early_exit or time.monotonic()
+                if time.monotonic() - early_exit > EARLY_EXIT_GRACE:
+                    print(f"{label}: {processes.dead_helper('world', finished)} left before the world "
+                          "finished the trial (a forged end of the trial?); stopping the world", file=sys.stderr)
+                    stopping = True
+                    processes.interrupt("world")
     world.wait()
 
 
 STOP_GRACE = 60.0  # s: how long swarm waits for the world and agents to exit by themselves
+EARLY_EXIT_GRACE = 5.0  # s a child may be gone before the world's "finished" line is read
 
 
 def split_robots(n: int, groups: int) -> list[str]:

@@ -28,7 +28,7 @@ STATE = "world/state"
 # namespaced swarms do not share one clock. A tool outside ephem that wants a
 # namespaced swarm's sim time remaps it the same way: -r /clock:=/swarm_a/clock.
 CLOCK = "clock"
-# The world announces the end of the trial here (latched, std_msgs/String, JSON:
+# The world announces the end of the trial here (latched, ephem_interfaces/TrialStatus, signed; JSON:
 # ephem_core.integrity.trial_end_text); agents and recorder exit on it.
 STATUS = "world/status"
 # The batch transport (the default, docs/lockstep.md): one observation message per step

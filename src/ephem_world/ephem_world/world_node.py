@@ -23,7 +23,6 @@ import time
 
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from ephem_core.ros import convert
 from ephem_core.cli import ACK_WAIT, COMMAND_TIMEOUT, TRANSPORTS
@@ -86,7 +85,7 @@ class WorldNode(Node):
         # Signed with the trial key (ephem_core.trial_key; None: unauthenticated), as are the observations.
         self.pub_events = auth.SignedPublisher(self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED), key)
         self.pub_state = auth.SignedPublisher(self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED), key)
-        self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
+        self.pub_status = auth.SignedPublisher(self.create_publisher(ros.TrialStatus, topics.STATUS, qos.LATCHED), key)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         self.refused: dict[str, int] = {}  # commands refused, by reason
         self.transport = make_transport(transport, self, self.names, self.on_commands,
@@ -279,7 +278,7 @@ class WorldNode(Node):
         peers_missing = self.peers.first_missing if self.peers is not None else None
         # With the commands it refused (a forged batch's bad code, ...): the recorder puts them in the verdict.
         end = trial_end_text(steps, self.timeouts, self.spec.iterations, peers_missing, self.refused)
-        self.pub_status.publish(String(data=end))
+        self.pub_status.publish(ros.TrialStatus(data=end))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
         # One bound for all four publishers (ACK_WAIT in all, not each).

@@ -18,12 +18,12 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.timer import Timer
-from std_msgs.msg import String
 
 from ephem_core import topics
 from ephem_core.domain_ids import domain_id_from_env
 from ephem_core.integrity import parse_trial_end
 from ephem_core.ros import auth, qos
+from ephem_interfaces import msg as ros
 
 RECORDER = "recorder"  # the recorder's node name (ephem_analysis.record_node)
 WORLD = "world"  # the world's node name (ephem_world.world_node)
@@ -97,9 +97,11 @@ def where(node: Node) -> str:
 class TrialEndWatch:
     """Subscribes one node to the world's end-of-trial announcement (``topics.STATUS``).
 
-    ``ended`` is set when the node named ``world`` (and no one else is
-    publishing there) announced the end of a trial of ``iterations`` steps;
-    a foreign announcement is counted in ``refused`` and ignored.
+    ``ended`` is set when the world announced the end of a trial of
+    ``iterations`` steps: with the trial's ``key``, an announcement whose code
+    is the trial's; without one, an announcement of the node named ``world``
+    while no one else publishes there. A foreign announcement is counted in
+    ``refused`` and ignored.
 
     With ``world_timeout`` (seconds) the watch also bounds the wait for the
     world, by the matches of its status writer (DDS's own graph events):
@@ -107,20 +109,22 @@ class TrialEndWatch:
     appeared within ``world_timeout``, or the world left without the end.
     """
 
-    def __init__(self, node: Node, iterations: int, world_timeout: float | None = None):
+    def __init__(self, node: Node, iterations: int, world_timeout: float | None = None, key: bytes | None = None):
         self.node = node
         self.iterations = iterations
+        self.key = key
         self.ended: dict[str, int] | None = None
         self.refused = 0
-        self.received: String | None = None
+        self.received: Any = None  # the TrialStatus not decided yet
         self.retry: Timer | None = None
         self.failure: str | None = None
         self.world_timeout = world_timeout
         self.world_seen = False
         self.world_publishers = 0
         self.changed = time.monotonic()  # when the world's writers last came or went (or the watch began)
-        self.subscription = node.create_subscription(
-            String, topics.STATUS, self.on_status, qos.LATCHED,
+        # Signed like every ephem message: with the trial's key only a process of the trial can end it.
+        self.subscription = auth.checked_subscription(
+            node, ros.TrialStatus, topics.STATUS, self.on_status, qos.LATCHED, key, self.refuse,
             event_callbacks=SubscriptionEventCallbacks(matched=self.on_matched))
         self.deadline_timer: Timer | None = None
         if world_timeout is not None:
@@ -149,9 +153,14 @@ class TrialEndWatch:
         elif self.world_seen and waited > WORLD_GONE_GRACE:
             self.failure = (f"the world on {where(self.node)} left without announcing the end of the trial"
                             f"{auth.key_mismatch()}")
-    def on_status(self, message: String) -> None:
+    def on_status(self, message: Any) -> None:  # ros.TrialStatus, its code checked
         self.received = message
         self.decide()
+
+    def refuse(self, reason: str) -> None:
+        """A status message that is not the trial's (its code, its size): counted, never taken."""
+        self.refused += 1
+        self.node.get_logger().warning(f"ignored a message on {topics.STATUS}: {reason}")
 
     def decide(self) -> None:
         """Take or refuse the announcement once the graph knows who publishes it."""
@@ -159,6 +168,10 @@ class TrialEndWatch:
         if message is None or self.ended is not None:
             return
         end = parse_trial_end(message.data, self.iterations)
+        if self.key is not None and end is not None:
+            self.received = None  # its code is the trial's: whoever else publishes here cannot end it
+            self.ended = end
+            return
         publishers = publisher_nodes(self.node, topics.STATUS)
         if UNKNOWN in publishers and end is not None:
             # A latched message can reach a late reader before the writer's node name
