@@ -21,6 +21,7 @@ set(msg_files
   "msg/WorldState.msg"
   "msg/PeerAck.msg"
   "msg/TrialStatus.msg"
+  "msg/TrialConfig.msg"
 )
 
 rosidl_generate_interfaces(${PROJECT_NAME}

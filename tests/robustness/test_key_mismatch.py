@@ -20,9 +20,16 @@ pytestmark = pytest.mark.ros
 START = 6  # s the world waits for its robots: they never connect, whatever the machine's speed
 
 
-@pytest.mark.parametrize(("agents_key", "heard"), [("other", "signed with another trial key"),
-                                                   ("none", "without a trial key")])
-def test_processes_with_different_keys_say_so(ros_domain, processes, agents_key, heard):
+def mismatch_note(heard: str) -> str:
+    return (rf"another trial key is in use on this domain \((\d+) message\(s\) {heard}\): every process "
+            rf"of one trial needs the same \${KEY_ENV}")
+
+
+@pytest.mark.parametrize("agents_key", ["other", "none"])
+def test_processes_with_different_keys_say_so(ros_domain, processes, agents_key):
+    """Another key: the agents refuse the world's configuration by its code and never join; they say so
+    when the world leaves. No key: the agents check nothing and join; the world refuses their hellos
+    and says so."""
     world_env = dict(ros_domain.env, **{KEY_ENV: key_text(new_key())})
     agents_env = {k: v for k, v in ros_domain.env.items() if k != KEY_ENV}
     if agents_key == "other":
@@ -32,10 +39,12 @@ def test_processes_with_different_keys_say_so(ros_domain, processes, agents_key,
                    env=agents_env)
     agents.wait_for("starting robots", 60)
     world = start(processes, module("ephem_world.world_main", *common, "--start-timeout", str(START)), env=world_env)
-    text = world.finish("world", 60 + START, codes=(1,))
-    line = next(line for line in text.splitlines() if "robots did not connect" in line)
-    found = re.search(rf"another trial key is in use on this domain \((\d+) message\(s\) {heard}\): every process "
-                      rf"of one trial needs the same \${KEY_ENV}", line)
-    assert found and int(found[1]) > 0, line
-    agents.finish("agents", 30, codes=(1,))
-    assert "left without announcing the end of the trial" in agents.all()
+    world_text = world.finish("world", 60 + START, codes=(1,))
+    agents_text = agents.finish("agents", 30, codes=(1,))
+    world_line = next(line for line in world_text.splitlines() if "robots did not connect" in line)
+    agents_line = next(line for line in agents_text.splitlines() if "left without announcing the end" in line)
+    line = agents_line if agents_key == "other" else world_line
+    heard = "signed with another trial key" if agents_key == "other" else "without a trial key"
+    found = re.search(mismatch_note(heard), line)
+    assert found, (world_line, agents_line)
+    assert int(found[1]) > 0

@@ -91,7 +91,8 @@ def main(argv: list[str]) -> int:
     nodes = [AgentNode(spec, i, seeds[i], host, key, batch) for i in indices]
     host.attach(nodes)
     world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
-    end = TrialEndWatch(host, spec.iterations, world_timeout, key)
+    end = TrialEndWatch(host, spec.iterations, world_timeout, key, spec.to_dict())  # one trial, one config
+    host.start_gate = lambda: end.world_config is not None and end.failure is None
 
     def finished() -> bool:
         if end.failure is not None:

@@ -21,7 +21,7 @@ own command; the host reads ``/clock`` for the robots' lockstep window.
 from __future__ import annotations
 
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -75,6 +75,9 @@ class AgentsHost(Node):
         self.recorders = recorders
         self.gate = graph.SubscribedGate(graph.RECORDER, recorders)
         self.started = False
+        # Set by agents_main: whether the world's configuration was heard and equals this process's
+        # (graph.TrialEndWatch); no hello before it, so a process with another configuration never joins.
+        self.start_gate: Callable[[], bool] | None = None
         self.step = -1
         self.clock_step = -1  # the world's newest /clock step (per-robot transport), -1: none
         self.commands: dict[int, Command] = {}
@@ -125,6 +128,8 @@ class AgentsHost(Node):
             listed = "; ".join(f"{name}: {what}" for name, what in lagging[:3])
             out.append(f"{len(lagging)} of {len(self.robots)} robots not connected ({listed}"
                        f"{'; ...' if len(lagging) > 3 else ''})")
+        if not out and self.start_gate is not None and not self.start_gate():
+            out.append("the world's configuration")
         if not out and self.recorders:
             recorded = [topics.QUERY, topics.RESPONSE] + [topics.knowledge(self.names[i]) for i in self.indices]
             if not self.gate.subscribed(self, recorded):

@@ -54,6 +54,7 @@ def main(argv: list[str]) -> int:
 
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bags import BagWriter
+    from ephem_analysis.bags.reader import marked_if_other_config
     from ephem_analysis.record_node import RecordNode
 
     writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
@@ -69,8 +70,11 @@ def main(argv: list[str]) -> int:
             if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
                 node.audit.iterations = node.end.ended["finished"]
             node.audit.interrupted = interruption(node, signalled)
-            verdict = node.audit.verdict(end_required=True)
+            verdict = marked_if_other_config(node.audit.verdict(end_required=True), node.end.world_config,
+                                             spec.to_dict())
             writer.set_closing_data("ephem.integrity", json.dumps(verdict.to_dict(), sort_keys=True))
+            if node.end.world_config is not None:  # the world's configuration, as it announced it
+                writer.set_closing_data("ephem.world_config", node.end.world_config)
             done.update(verdict=verdict, signalled=signalled)
         writer.close()
         if node is not None and node.failed is None:
@@ -82,10 +86,12 @@ def main(argv: list[str]) -> int:
         ros_spin.init("record", ros_args)
         world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
         node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key,
-                          world_timeout)
+                          world_timeout, spec.to_dict())
         print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
-        ros_spin.spin([node], done=node.finished, activity=node.activity, drain_if=lambda: node.failed is None,
+        # No drain for a recorder that refused the world's configuration: nothing of that trial is its to keep.
+        ros_spin.spin([node], done=node.finished, activity=node.activity,
+                      drain_if=lambda: node.failed is None and node.end.config_differs is None,
                       settled=node.holds_everything, before_teardown=finish, teardown_max=TEARDOWN_MAX)
     finally:
         if "verdict" not in done:  # start-up failed: no spin, or it raised before finish()

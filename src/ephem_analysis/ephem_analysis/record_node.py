@@ -27,6 +27,7 @@ the trial perturbed. Without a key the bag says ``unauthenticated``.
 from __future__ import annotations
 
 import re
+from typing import Any
 
 from rclpy.clock import Clock as WallClock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -49,7 +50,8 @@ HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8
 
 class RecordNode(Node):
     def __init__(self, writer, robot_names: list[str], dt: float, iterations: int,
-                 state_period: int = 100, key: bytes | None = None, world_timeout: float | None = None):
+                 state_period: int = 100, key: bytes | None = None, world_timeout: float | None = None,
+                 config: dict[str, Any] | None = None):
         # The trial's length is needed: the audit checks every one of its steps (an unbounded one never ends).
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise ValueError(f"RecordNode: iterations must be a positive int, got {iterations!r}")
@@ -70,7 +72,8 @@ class RecordNode(Node):
         self.failed: BagError | None = None  # the write error that stopped the recording
         self.last_step = -1
         self.first_step = 2**62  # the first /clock step this recorder took
-        self.end = graph.TrialEndWatch(self, self.iterations, world_timeout, key)
+        # With this recorder's config: a world with another one is refused before step 0 (one trial, one config).
+        self.end = graph.TrialEndWatch(self, self.iterations, world_timeout, key, config)
         self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
         self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
@@ -129,6 +132,8 @@ class RecordNode(Node):
         # A world that has left owes nothing more (it waited for this recorder's acknowledgements).
         if self.last_step < steps - 1 and self.end.world_publishers > 0:
             return False
+        if self.end.config is not None and self.end.world_config is None and self.end.world_publishers > 0:
+            return False  # the world's configuration, latched, is still owed: the bag keeps its fingerprint
         # Each robot's final state, while its writer is still matched (an agents process waits for
         # this recorder's acknowledgements before it leaves, so what it owes comes first): not a
         # robot declared missing (dead), and not a state published before this recorder's first

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
+from ephem_core.cli import (ACK_WAIT, COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
                             add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
                             load_trial, output_path, positive_seconds, run_main, set_arguments)
 from ephem_core import trial_key
@@ -204,7 +204,9 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
     world.wait()
 
 
-STOP_GRACE = 60.0  # s: how long swarm waits for the world and agents to exit by themselves
+# s: how long swarm waits for the world and agents to exit by themselves (they wait up to ACK_WAIT for the
+# recorder's acknowledgements of their last messages first)
+STOP_GRACE = ACK_WAIT + STOP_MARGIN
 EARLY_EXIT_GRACE = 5.0  # s a child may be gone before the world's "finished" line is read
 
 

@@ -52,8 +52,12 @@ DRAIN_IDLE = 0.5
 DRAIN_MAX = 60.0
 # World and agents, at the end, wait this long at most for the recorder's DDS
 # acknowledgements of their last messages before their writers (and anything
-# unacknowledged) die; a recorder that already left never sends them.
-ACK_WAIT = 10.0
+# unacknowledged) die; a recorder that already left never sends them. As long
+# as the recorder's own drain: a writer that left while the recorder was still
+# entitled to take its last samples lost them (the flood test under
+# `make test-stress`: every robot's final state, with 10 s here while the
+# recorder, behind 200 000 refusal states, drained within its 60 s).
+ACK_WAIT = DRAIN_MAX
 SIGNAL_DRAIN = 1.0  # s: the drain after a signal that came before the trial's end
 # Seconds a process waits for the other side of its trial to appear before it gives up with one line
 # naming what it waited for: the world for robots to connect, everyone else for the world. DDS

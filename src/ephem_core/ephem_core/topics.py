@@ -31,6 +31,9 @@ CLOCK = "clock"
 # The world announces the end of the trial here (latched, ephem_interfaces/TrialStatus, signed; JSON:
 # ephem_core.integrity.trial_end_text); agents and recorder exit on it.
 STATUS = "world/status"
+# The world's effective configuration and its fingerprint (latched, ephem_interfaces/TrialConfig, signed),
+# before step 0: agents and recorder refuse to start on a difference (ephem_core.config.fingerprint).
+CONFIG = "world/config"
 # The batch transport (the default, docs/lockstep.md): one observation message per step
 # for every agents process, one command message back from each.
 OBSERVATIONS = "world/observations"

@@ -21,6 +21,7 @@ import json
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -29,6 +30,7 @@ from ephem_core.cli import ACK_WAIT, COMMAND_TIMEOUT, TRANSPORTS
 from ephem_core.ros import auth, graph, qos
 from ephem_core.ros.spin import wait_all_acked
 from ephem_core.ros.params import declare_read_only
+from ephem_core.config.fingerprint import fingerprint
 from ephem_core import topics
 from ephem_core import validation
 from ephem_core.integrity import trial_end_text
@@ -70,6 +72,10 @@ class WorldNode(Node):
     ):
         super().__init__("world")
         declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
+        # Before step 0, latched: agents and recorder refuse to start with another configuration.
+        self.pub_config = auth.SignedPublisher(self.create_publisher(ros.TrialConfig, topics.CONFIG, qos.LATCHED), key)
+        self.pub_config.publish(ros.TrialConfig(fingerprint=fingerprint(spec.to_dict()),
+                                                config=json.dumps(spec.to_dict(), sort_keys=True, default=str)))
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
@@ -122,10 +128,14 @@ class WorldNode(Node):
         if self.peers is not None and not self.peers.ready(self.pub_clock):
             return False
         if self.wait_for_recorder:
-            if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
+            publishers = (self.pub_events, self.pub_state, self.pub_clock, self.pub_config)
+            # The configuration acknowledged, not only matched: the recorder holds it before step 0.
+            if min(p.get_subscription_count() for p in publishers) >= 1 and self.pub_config.wait_for_all_acked(
+                    Duration(nanoseconds=0)):
                 # The topics the world publishes (a discovery server's client knows only the endpoints it
-                # matches); the robots check the recorder on theirs.
-                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE]
+                # matches); the robots check the recorder on theirs. The configuration too: a recorder with
+                # another one refuses before step 0.
+                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.CONFIG]
                 if graph.subscribed(self, recorded, graph.RECORDER, self.recorders):
                     return True
             if not self.said_waiting:

@@ -37,6 +37,7 @@ from typing import Any
 import yaml
 
 from ephem_core.errors import BagError
+from ephem_core.config.fingerprint import fingerprint
 from ephem_core.integrity import TrialAudit, Verdict, merge
 from ephem_core.messages import DELIVERY, KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent, WorldState
 
@@ -236,6 +237,7 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
     if metrics.refused:
         verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
     verdict = marked_if_edited(verdict, edited_topics(info, digests))
+    verdict = marked_if_other_config(verdict, info.get("world_config"), spec)
     complete = complete and verdict.complete
     return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, stopped, verdict)
 
@@ -247,6 +249,16 @@ def marked_if_edited(verdict: Verdict, edited: list[str]) -> Verdict:
         return verdict
     reason = f"edited: the bytes of {len(edited)} topic(s) differ from what was recorded: " + "; ".join(edited)
     return Verdict(False, True, [reason, *verdict.reasons], verdict.counts, verdict.authentication)
+
+
+def marked_if_other_config(verdict: Verdict, world_config: Any, spec: dict[str, Any]) -> Verdict:
+    """``verdict``, perturbed if the world that ran the trial had another configuration than the bag's
+    ``ephem.spec`` (the recorder stores the world's fingerprint; an inproc bag has none)."""
+    if not isinstance(world_config, str) or world_config == fingerprint(spec):
+        return verdict
+    reason = (f"config: the world ran another configuration (fingerprint {world_config}) than this bag's "
+              f"ephem.spec ({fingerprint(spec)})")
+    return Verdict(verdict.complete, True, [*verdict.reasons, reason], verdict.counts, verdict.authentication)
 
 
 def edited_topics(info: dict[str, Any], digests: TopicDigests) -> list[str]:

@@ -8,8 +8,10 @@ topic with a publisher of an unexpected name is a perturbed trial.
 
 from __future__ import annotations
 
+import json
 import os
 import time
+from collections.abc import Mapping
 from typing import Any
 
 from rclpy.clock import Clock
@@ -20,6 +22,7 @@ from rclpy.parameter import Parameter
 from rclpy.timer import Timer
 
 from ephem_core import topics
+from ephem_core.config import fingerprint as config_fingerprint
 from ephem_core.domain_ids import domain_id_from_env
 from ephem_core.integrity import parse_trial_end
 from ephem_core.ros import auth, qos
@@ -109,7 +112,8 @@ class TrialEndWatch:
     appeared within ``world_timeout``, or the world left without the end.
     """
 
-    def __init__(self, node: Node, iterations: int, world_timeout: float | None = None, key: bytes | None = None):
+    def __init__(self, node: Node, iterations: int, world_timeout: float | None = None, key: bytes | None = None,
+                 config: Mapping[str, Any] | None = None):
         self.node = node
         self.iterations = iterations
         self.key = key
@@ -126,6 +130,13 @@ class TrialEndWatch:
         self.subscription = auth.checked_subscription(
             node, ros.TrialStatus, topics.STATUS, self.on_status, qos.LATCHED, key, self.refuse,
             event_callbacks=SubscriptionEventCallbacks(matched=self.on_matched))
+        # With this process's ``config`` (TrialSpec.to_dict()): the world's must be the same (one trial, one config).
+        self.config = config
+        self.world_config: str | None = None  # the fingerprint of the world's configuration, once heard
+        self.config_differs: str | None = None  # the keys that differ, when this process refused to start on them
+        if config is not None:
+            auth.checked_subscription(node, ros.TrialConfig, topics.CONFIG, self.on_config, qos.LATCHED, key,
+                                      self.refuse_config)
         self.deadline_timer: Timer | None = None
         if world_timeout is not None:
             self.deadline_timer = node.create_timer(WORLD_CHECK_PERIOD, self.check_world,
@@ -156,6 +167,27 @@ class TrialEndWatch:
     def on_status(self, message: Any) -> None:  # ros.TrialStatus, its code checked
         self.received = message
         self.decide()
+
+    def on_config(self, message: Any) -> None:  # ros.TrialConfig, its code checked
+        """Compare the world's effective configuration with this process's: a difference is a failure."""
+        if self.config is None:
+            return
+        try:
+            theirs = json.loads(message.config)
+        except ValueError:
+            theirs = None
+        if not isinstance(theirs, dict) or config_fingerprint.fingerprint(theirs) != message.fingerprint:
+            self.refuse_config("transport: a configuration that does not match its fingerprint")
+            return
+        self.world_config = message.fingerprint
+        differ = config_fingerprint.differences(theirs, self.config)
+        # After the end it is too late to refuse: the bag keeps the world's fingerprint, and its verdict says.
+        if differ and self.failure is None and self.ended is None:
+            self.config_differs = differ
+            self.failure = f"the world on {where(self.node)} runs another configuration than this process: {differ}"
+
+    def refuse_config(self, reason: str) -> None:
+        self.node.get_logger().warning(f"ignored a message on {topics.CONFIG}: {reason}")
 
     def refuse(self, reason: str) -> None:
         """A status message that is not the trial's (its code, its size): counted, never taken."""
