@@ -21,6 +21,16 @@ pytestmark = pytest.mark.ros
 START = 8  # s the world waits for its robots: the refusing ones never connect
 
 
+def bag_is_complete(bag) -> bool:
+    """Whether the bag reads as complete; a bag refused before step 0 holds no /clock (read_bag says so)."""
+    try:
+        return read_bag(bag).complete
+    except BagError as error:
+        if "bag holds no /clock message" not in str(error):
+            raise
+        return False
+
+
 def test_the_differences_are_named():
     world = {"experiment": "a", "brain": {"comm_range": 3.0, "memory_size": 4}, "iterations": 10}
     mine = {"experiment": "b", "brain": {"comm_range": 1.5, "memory_size": 4}, "iterations": 10}
@@ -51,10 +61,7 @@ def test_a_process_with_another_config_refuses_to_start(ros_domain, processes, t
     assert "here 1.5)" in line, line
     if process == "recorder":  # refused at once (the world waits for it to hold the configuration)
         assert "interrupted: the world on domain" in text  # the bag is sealed with why
-        try:
-            assert not read_bag(bag).complete
-        except BagError as error:  # refused before it took step 0
-            assert "bag holds no /clock message" in str(error)
+        assert not bag_is_complete(bag)
     world.process.kill()
 
 
@@ -64,4 +71,5 @@ def test_a_clean_trial_records_the_worlds_fingerprint(ros_domain, processes, tmp
     finish_trial(trial, 120)
     result = read_bag(bag)
     assert result.info["world_config"] == fingerprint(result.spec)
-    assert result.complete and not result.verdict.perturbed, result.verdict
+    assert result.complete, result.verdict
+    assert not result.verdict.perturbed, result.verdict
