@@ -30,14 +30,16 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
-from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
+from ephem_core.cli import (ACK_WAIT, COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
                             add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
                             load_trial, output_path, positive_seconds, run_main, set_arguments)
 from ephem_core import trial_key
+from ephem_core import domain_ids
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
@@ -83,11 +85,14 @@ class Processes:
         self.procs[name] = proc
         return proc
 
-    def dead_helper(self, main: str) -> str | None:
-        """A child other than ``main`` that has exited non-zero, if any."""
+    def dead_helper(self, main: str, main_finished: bool = True) -> str | None:
+        """A child other than ``main`` that has exited non-zero, if any; before ``main`` has finished,
+        one that has exited at all (agents or a recorder that took a forged end of the trial)."""
         for name, proc in self.procs.items():
             code = proc.poll()
-            if name != main and code not in (None, 0) and not (name == "recorder" and code == EXIT_NOT_CLEAN):
+            if name == main or code is None:
+                continue
+            if not main_finished or (code != 0 and not (name == "recorder" and code == EXIT_NOT_CLEAN)):
                 return name  # (a recorder's 3 is its bag's verdict, said once the trial is over)
         return None
 
@@ -165,6 +170,8 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
     lines: queue.Queue[str | None] = queue.Queue()
     threading.Thread(target=_read_lines, args=(world.stdout, lines), daemon=True).start()
     stopping = False
+    finished = False  # the world printed "finished N iterations"
+    early_exit: float | None = None  # when a child was first seen gone before that
     # Line-buffered: the log shows the trial as it goes (tail -f world.log).
     with open(log, "w", buffering=1) as world_log:
         while True:
@@ -181,13 +188,26 @@ def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, 
                     tty = sys.stderr.isatty()
                     start, end = ("\r", "") if tty else ("", "\n")
                     print(f"{start}{label}: {with_eta(line.strip())}", end=end, file=sys.stderr, flush=True)
+            finished = finished or line.startswith("finished ")
             if not stopping and processes.dead_helper("world") is not None:
                 stopping = True
                 processes.interrupt("world")
+            elif not stopping and not finished and processes.dead_helper("world", finished) is not None:
+                # A child left while the world runs: the world prints "finished" before it announces the
+                # end, so a child that took the genuine end finds that line here within moments.
+                early_exit = early_exit or time.monotonic()
+                if time.monotonic() - early_exit > EARLY_EXIT_GRACE:
+                    print(f"{label}: {processes.dead_helper('world', finished)} left before the world "
+                          "finished the trial (a forged end of the trial?); stopping the world", file=sys.stderr)
+                    stopping = True
+                    processes.interrupt("world")
     world.wait()
 
 
-STOP_GRACE = 60.0  # s: how long swarm waits for the world and agents to exit by themselves
+# s: how long swarm waits for the world and agents to exit by themselves (they wait up to ACK_WAIT for the
+# recorder's acknowledgements of their last messages first)
+STOP_GRACE = ACK_WAIT + STOP_MARGIN
+EARLY_EXIT_GRACE = 5.0  # s a child may be gone before the world's "finished" line is read
 
 
 def split_robots(n: int, groups: int) -> list[str]:
@@ -320,7 +340,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs (default runs/swarm)")
     parser.add_argument("--agent-processes", type=int, default=1, help="processes the robots are split into (default 1)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID of every process of the trial, 0..101 (default: $ROS_DOMAIN_ID or 0)")
+                        help="ROS_DOMAIN_ID of every process of the trial, 0..101, held with its lock for the "
+                             "trial (default: $ROS_DOMAIN_ID if set, else a free one of 1..101)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
                         help=f"seconds the world waits for a robot's command before treating it as idle "
@@ -345,7 +366,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if args.namespace is not None:
         check_namespace(args.namespace)
-    domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
+    domain_claim = domain_of(args.domain_id, args.namespace or "")
     if args.agent_processes < 1:
         raise ConfigError(f"--agent-processes: must be >= 1, got {args.agent_processes}")
     positive_seconds(args.command_timeout, "--command-timeout")
@@ -371,11 +392,13 @@ def main(argv: list[str]) -> int:
 
     signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
-                                args.agent_processes, args.storage, args.command_timeout, log_dir=out,
-                                transport=args.transport, discovery_server=args.discovery_server,
-                                overrides=args.overrides, namespace=args.namespace, peers=args.peers,
-                                start_timeout=args.start_timeout, barrier_timeout=args.barrier_timeout)
+        with domain_claim as domain_id:
+            print(f"[swarm] {spec.name} on ROS domain {domain_id}", file=sys.stderr, flush=True)
+            verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
+                                    args.agent_processes, args.storage, args.command_timeout, log_dir=out,
+                                    transport=args.transport, discovery_server=args.discovery_server,
+                                    overrides=args.overrides, namespace=args.namespace, peers=args.peers,
+                                    start_timeout=args.start_timeout, barrier_timeout=args.barrier_timeout)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "
               f"{time.monotonic() - start:.1f} s; the trial is incomplete; "
@@ -387,6 +410,18 @@ def main(argv: list[str]) -> int:
         print(f"{spec.name}: the trial is {verdict.status}: " + "; ".join(verdict.reasons), file=sys.stderr)
         return EXIT_NOT_CLEAN
     return 0
+
+
+def domain_of(chosen: int | None, namespace: str = "") -> AbstractContextManager[int]:
+    """The trial's ROS domain, held with its lock (ephem_core.domain_ids) while the trial runs: ``--domain-id``
+    or ``$ROS_DOMAIN_ID`` if given (refused at once, naming the holder, if another trial holds it; with
+    ``--namespace``, the lock of that namespace in the domain), else a free one of 1..101, as ``sweep``
+    takes. Two trials on one domain and namespace hear each other's messages."""
+    if chosen is None and not os.environ.get("ROS_DOMAIN_ID", "").strip():
+        return domain_ids.claimed(domain_ids.PRIVATE_FIRST)
+    if chosen is None:
+        return domain_ids.held(domain_id_from_env(), "ROS_DOMAIN_ID", namespace)
+    return domain_ids.held(check_domain_id(chosen), namespace=namespace)
 
 
 def entry_point() -> None:
