@@ -33,7 +33,7 @@ def test_harmful_subtrees_are_named(text, why):
 def test_the_brain_refuses_a_harmful_answer_and_keeps_asking():
     """A forged answer that freezes (bare sense) or sends away (far deliver point) is rejected, not grafted."""
     from ephem_agent.brain import Brain
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
     from ephem_core.messages import KnowledgeResponse, Observation
 
     from tests.robustness.helpers import THREE

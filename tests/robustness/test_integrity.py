@@ -154,7 +154,7 @@ def _analyze(*args):
 @pytest.mark.timeout(240)
 def test_analyze_leaves_unclean_trials_out_and_says_why(clean_run, tmp_path):
     """Item 1: analyze exited 0 and used a bag missing its first 786 steps; now it is left out, with why."""
-    from ephem_core.config.trial import load_experiment
+    from ephem_core.config import load_experiment
 
     spec, _, messages = clean_run
     experiment = load_experiment(THREE)

@@ -13,7 +13,7 @@ import math
 from ephem_agent.codec import MAX_LENGTH
 from ephem_bringup.engine import run_trial
 from ephem_core import validation
-from ephem_core.config.trial import load_experiment
+from ephem_core.config import load_experiment
 from ephem_core.messages import Command, KnowledgeQuery, KnowledgeResponse, Observation
 from ephem_world.lockstep import WorldRunner
 

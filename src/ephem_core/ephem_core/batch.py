@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Any
 
 from ephem_core.messages import Command, Observation
@@ -58,7 +59,7 @@ class ObservationBatch:
                                               ("robot", self.robot_offsets, len(self.robot_xy), 2)):
             if len(offsets) != n + 1 or offsets[0] != 0 or offsets[-1] * width != length:
                 return f"{name}_offsets do not span the {name} arrays"
-            if any(b < a for a, b in zip(offsets, offsets[1:])):
+            if any(b < a for a, b in pairwise(offsets)):
                 return f"{name}_offsets decrease"
         if len(self.target_colours) != len(self.target_ids) or len(self.target_xy) != 2 * len(self.target_ids):
             return "target arrays differ in length"
@@ -78,10 +79,12 @@ class ObservationBatch:
         sent = _plain(self.knowledge_sent)  # one list, shared: no brain changes it
         xs, ys, ths = pose[0::3], pose[1::3], pose[2::3]
         if indices is None:  # every robot: one zip instead of ten indexings per robot (run every step inproc)
+            # not strict: each offsets array has one entry more than there are robots (robot i spans
+            # offsets[i]:offsets[i + 1]); zip stops at the last robot
             return [Observation(step, expected, x, y, th, c, cc, t_ids[a:b], t_col[a:b], t_xy[2 * a:2 * b],
                                 r_xy[2 * ra:2 * rb], sent)
                     for x, y, th, c, cc, a, b, ra, rb in zip(xs, ys, ths, carrying, colour, t_off, t_off[1:],
-                                                             r_off, r_off[1:])]
+                                                             r_off, r_off[1:], strict=False)]
         out = []
         for i in indices:
             a, b = t_off[i], t_off[i + 1]
@@ -143,4 +146,4 @@ class CommandBatch:
     def commands(self) -> list[Command]:
         step = int(self.step)
         columns = (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent)
-        return [Command(step, *values) for values in zip(*(_plain(column) for column in columns))]
+        return [Command(step, *values) for values in zip(*(_plain(column) for column in columns), strict=True)]

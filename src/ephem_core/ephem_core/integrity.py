@@ -212,7 +212,7 @@ class TrialAudit:
         """Whether a state of ``name`` at ``step`` can have been published before the recorder matched it."""
         return step <= self.matched_late.get(name, -1)
 
-    def _missing_states(self, chains: Mapping[str, list[knowledge_chain.Gap]], counts: dict[str, Any]) -> list[str]:
+    def _missing_states(self, counts: dict[str, Any]) -> list[str]:
         """The reasons for knowledge states not in the recording: lost in the trial, or published
         before the recorder matched their writer (not a loss in the trial, and not a whole recording)."""
         reasons: list[str] = []
@@ -261,78 +261,96 @@ class TrialAudit:
 
     def verdict(self, end_required: bool = False) -> Verdict:
         """``end_required``: a live recorder also needs the world's announcement of the end."""
-        reasons: list[str] = []
         counts: dict[str, Any] = {}
-        gaps = self.gaps()
-        if gaps:
-            lost = sum(b - a + 1 for a, b in gaps)
-            listed = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in gaps[:LISTED])
-            reasons.append(f"incomplete: {lost} of {self.iterations} steps missing on /clock ({listed}"
-                           f"{', ...' if len(gaps) > LISTED else ''})")
-            counts["steps_missing"] = lost
-        expected_states = set(range(0, self.iterations, self.state_period))
-        states_missing = len(expected_states - self.state_steps)
-        if states_missing and not gaps:
-            reasons.append(f"incomplete: {states_missing} of {len(expected_states)} world states missing")
-            counts["states_missing"] = states_missing
         chains = {name: knowledge_chain.gaps(name, self.chains[name], self.finals.get(name)) for name in self.chains}
-        reasons += self._missing_states(chains, counts)
+        incomplete = self._incomplete(counts, end_required)
+        perturbed = self._perturbed(chains, counts)
+        return Verdict(not incomplete, bool(perturbed), incomplete + perturbed, counts, self.authentication)
+
+    def _incomplete(self, counts: dict[str, Any], end_required: bool) -> list[str]:
+        """The reasons the recording is not whole: steps, world states, knowledge states, the end."""
+        reasons = self._steps_missing(counts)
+        reasons += self._missing_states(counts)
         if self.finals:
             counts["final_states"] = {name: list(final) for name, final in sorted(self.finals.items())}
         if end_required and self.end is None and not self.interrupted:
             reasons.append("incomplete: the world never announced the end of the trial")
-        complete = not reasons
-        perturbed_reasons: list[str] = []
-        if self.interrupted:
-            perturbed_reasons.append(f"interrupted: {self.interrupted}")
-        if self.missing:
-            robots = ", ".join(f"robot_{i} at step {s}" for i, s in sorted(self.missing.items())[:LISTED])
-            more = ", ..." if len(self.missing) > LISTED else ""
-            perturbed_reasons.append(f"robots missing: {len(self.missing)} ({robots}{more})")
-            counts["robots_missing"] = len(self.missing)
-            counts["robot_missing_events"] = self.missing_events
-        peers = dict(self.peers_missing)
-        if self.end is not None:
-            for name, step in dict(self.end.get("peers_missing", {})).items():
-                peers.setdefault(name, step)
-        if peers:
-            listed = ", ".join(f"{name} at step {s}" for name, s in sorted(peers.items())[:LISTED])
-            more = ", ..." if len(peers) > LISTED else ""
-            perturbed_reasons.append(f"lockstep peers missing: {len(peers)} ({listed}{more})")
-            counts["peers_missing"] = dict(sorted(peers.items()))
-        world_refused = dict(self.world_refused)
-        if self.end is not None:
-            for reason, n in dict(self.end.get("refused_commands", {})).items():
-                world_refused.setdefault(reason, n)
+        return reasons
+
+    def _steps_missing(self, counts: dict[str, Any]) -> list[str]:
+        """Steps missing on ``/clock``; world states missing, when every step is there."""
+        gaps = self.gaps()
+        if gaps:
+            lost = sum(b - a + 1 for a, b in gaps)
+            listed = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in gaps[:LISTED])
+            counts["steps_missing"] = lost
+            return [f"incomplete: {lost} of {self.iterations} steps missing on /clock ({listed}"
+                    f"{', ...' if len(gaps) > LISTED else ''})"]
+        expected_states = set(range(0, self.iterations, self.state_period))
+        states_missing = len(expected_states - self.state_steps)
+        if states_missing:
+            counts["states_missing"] = states_missing
+            return [f"incomplete: {states_missing} of {len(expected_states)} world states missing"]
+        return []
+
+    def _perturbed(self, chains: Mapping[str, list[knowledge_chain.Gap]], counts: dict[str, Any]) -> list[str]:
+        """The reasons the trial left the deterministic protocol, in the order a verdict lists them."""
+        reasons = [f"interrupted: {self.interrupted}"] if self.interrupted else []
+        reasons += self._absent(counts)
+        world_refused = self._with_announced(self.world_refused, "refused_commands")
         if world_refused:
-            top = sorted(world_refused.items(), key=lambda item: -item[1])[:LISTED]
-            perturbed_reasons.append(f"commands refused by the world: {sum(world_refused.values())} ("
-                                     + "; ".join(f"{r}: {n}" for r, n in top) + ")")
+            reasons.append(_tally("commands refused by the world", world_refused, LISTED))
             counts["refused_by_world"] = dict(sorted(world_refused.items()))
         barrier = sum(n for r, n in self.refused.items() if r.startswith(BARRIER_TIMEOUT_REASON))
         if barrier:
-            perturbed_reasons.append(f"barrier timeouts: {barrier}")
+            reasons.append(f"barrier timeouts: {barrier}")
             counts["barrier_timeouts"] = barrier
         refused = {r: n for r, n in self.refused.items() if not r.startswith(BARRIER_TIMEOUT_REASON)}
         if refused:
-            total = sum(refused.values())
-            top = sorted(refused.items(), key=lambda item: -item[1])[:LISTED]
-            perturbed_reasons.append(f"foreign messages refused by robots: {total} ("
-                                     + "; ".join(f"{r}: {n}" for r, n in top) + ")")
+            reasons.append(_tally("foreign messages refused by robots", refused, LISTED))
             counts["refused_by_robots"] = dict(sorted(refused.items()))
         finding = _chain_finding(chains, False, "knowledge states out of sequence")
         if finding:
-            perturbed_reasons.append(finding[0])
+            reasons.append(finding[0])
             counts["states_out_of_sequence"] = finding[1]
         foreign = dict(self.foreign)
         if self.clock_repeats or self.clock_outside:
             foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
         if foreign:
-            top = sorted(foreign.items(), key=lambda item: -item[1])  # a few kinds: every one is named
-            perturbed_reasons.append(f"foreign messages in the recording: {sum(foreign.values())} ("
-                                     + "; ".join(f"{r}: {n}" for r, n in top) + ")")
+            reasons.append(_tally("foreign messages in the recording", foreign))  # a few kinds: every one is named
             counts["foreign"] = dict(sorted(foreign.items()))
-        return Verdict(complete, bool(perturbed_reasons), reasons + perturbed_reasons, counts, self.authentication)
+        return reasons
+
+    def _absent(self, counts: dict[str, Any]) -> list[str]:
+        """The robots the world declared missing, and the lockstep peers."""
+        reasons: list[str] = []
+        if self.missing:
+            robots = ", ".join(f"robot_{i} at step {s}" for i, s in sorted(self.missing.items())[:LISTED])
+            more = ", ..." if len(self.missing) > LISTED else ""
+            reasons.append(f"robots missing: {len(self.missing)} ({robots}{more})")
+            counts["robots_missing"] = len(self.missing)
+            counts["robot_missing_events"] = self.missing_events
+        peers = self._with_announced(self.peers_missing, "peers_missing")
+        if peers:
+            listed = ", ".join(f"{name} at step {s}" for name, s in sorted(peers.items())[:LISTED])
+            more = ", ..." if len(peers) > LISTED else ""
+            reasons.append(f"lockstep peers missing: {len(peers)} ({listed}{more})")
+            counts["peers_missing"] = dict(sorted(peers.items()))
+        return reasons
+
+    def _with_announced(self, known: Mapping[str, int], key: str) -> dict[str, int]:
+        """``known``, joined by the entries of the world's end-of-trial announcement under ``key``."""
+        out = dict(known)
+        if self.end is not None:
+            for name, value in dict(self.end.get(key, {})).items():
+                out.setdefault(name, value)
+        return out
+
+
+def _tally(what: str, counted: Mapping[str, int], listed: int | None = None) -> str:
+    """``what: total (reason: n; ...)``, the ``listed`` most frequent reasons named (None: all of them)."""
+    top = sorted(counted.items(), key=lambda item: -item[1])[:listed]
+    return f"{what}: {sum(counted.values())} (" + "; ".join(f"{r}: {n}" for r, n in top) + ")"
 
 
 def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]], missing: bool,
@@ -354,6 +372,36 @@ def _merge_robot_steps(audit: TrialAudit, recorded: object, into: dict[str, int]
             into.setdefault(name, step)
 
 
+def _merge_finals(audit: TrialAudit, recorded: object) -> None:
+    """The recorded ``{robot: [step, order]}`` of the robots' final states (checked) joined into the audit's."""
+    for name, final in (recorded.items() if isinstance(recorded, dict) else ()):
+        if (name in audit.names and isinstance(final, list) and len(final) == 2
+                and all(isinstance(v, int) for v in final)):
+            audit.finals.setdefault(name, (final[0], final[1]))
+
+
+def _merge_counted(recorded: object, into: dict[str, int]) -> None:
+    """A recorded ``{name: count}`` (as read back from JSON: checked) joined into one of the audit's."""
+    for name, n in (recorded.items() if isinstance(recorded, dict) else ()):
+        if isinstance(n, int):
+            into.setdefault(str(name), n)
+
+
+def _absorb(recorded: Verdict, audit: TrialAudit) -> None:
+    """What only the live recorder saw, from its verdict, joined into the reader's audit."""
+    for reason, count in dict(recorded.counts.get("foreign", {})).items():
+        if reason not in audit.foreign and isinstance(count, int):
+            audit.foreign[reason] = count
+    _merge_finals(audit, recorded.counts.get("final_states", {}))
+    _merge_robot_steps(audit, recorded.counts.get("matched_late", {}), audit.matched_late)
+    _merge_counted(recorded.counts.get("peers_missing", {}), audit.peers_missing)
+    _merge_counted(recorded.counts.get("refused_by_world", {}), audit.world_refused)
+    for reason in recorded.reasons:
+        if reason.startswith("interrupted: "):
+            audit.interrupted = reason.removeprefix("interrupted: ")
+    audit.authentication = recorded.authentication
+
+
 def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
     """The reader's verdict: its audit of the messages, plus what only the live recorder saw.
 
@@ -362,32 +410,11 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
     heard the end (and the lockstep peers the world declared missing);
     those join the reader's own counts.
     """
-    if recorded is not None:
-        for reason, count in dict(recorded.counts.get("foreign", {})).items():
-            if reason not in audit.foreign and isinstance(count, int):
-                audit.foreign[reason] = count
-        finals = recorded.counts.get("final_states", {})
-        for name, final in (finals.items() if isinstance(finals, dict) else ()):
-            if (name in audit.names and isinstance(final, list) and len(final) == 2
-                    and all(isinstance(v, int) for v in final)):
-                audit.finals.setdefault(name, (final[0], final[1]))
-        _merge_robot_steps(audit, recorded.counts.get("matched_late", {}), audit.matched_late)
-        peers = recorded.counts.get("peers_missing", {})
-        for name, step in (peers.items() if isinstance(peers, dict) else ()):
-            if isinstance(step, int):
-                audit.peers_missing.setdefault(str(name), step)
-        refused = recorded.counts.get("refused_by_world", {})
-        for reason, n in (refused.items() if isinstance(refused, dict) else ()):
-            if isinstance(n, int):
-                audit.world_refused.setdefault(str(reason), n)
-        for reason in recorded.reasons:
-            if reason.startswith("interrupted: "):
-                audit.interrupted = reason.removeprefix("interrupted: ")
-        audit.authentication = recorded.authentication
+    if recorded is None:
+        return audit.verdict()
+    _absorb(recorded, audit)
     verdict = audit.verdict()
-    if recorded is not None:
-        late = [r for r in recorded.reasons if r.startswith("incomplete: the world never announced")]
-        if late:
-            verdict = Verdict(False, verdict.perturbed, late + verdict.reasons, verdict.counts,
-                              verdict.authentication)
+    late = [r for r in recorded.reasons if r.startswith("incomplete: the world never announced")]
+    if late:
+        verdict = Verdict(False, verdict.perturbed, late + verdict.reasons, verdict.counts, verdict.authentication)
     return verdict

@@ -88,7 +88,7 @@ def _judge(event: str, before: tuple[int, ...], after: tuple[int, ...],
 
     ``steps``: how many steps the two states span (both counted), what lost states could have filled.
     """
-    deltas = {name: b - a for name, a, b in zip(COUNTERS, before, after)}
+    deltas = {name: b - a for name, a, b in zip(COUNTERS, before, after, strict=True)}
     own = EVENT_COUNTER.get(event)
     impossible = {n: d for n, d in deltas.items() if d < 0 or d > MAX_PER_STEP.get(n, 1_000_000) * steps}
     if impossible:
@@ -119,7 +119,8 @@ def gaps(robot: str, entries: Iterable[Entry], final: tuple[int, int] | None = N
     if final is not None:
         last = next((e for e in lives[-1] if (e[0], sum(e[1])) == final), None)
         if last is not None:
-            beyond = [e for e in lives[-1] if (e[0], sum(e[1])) > final or any(a > b for a, b in zip(e[1], last[1]))]
+            beyond = [e for e in lives[-1]
+                      if (e[0], sum(e[1])) > final or any(a > b for a, b in zip(e[1], last[1], strict=True))]
             out += [Gap(robot, -1, e[0], (), False) for e in beyond]
             lives[-1] = [e for e in lives[-1] if e not in beyond]
     for life in lives:

@@ -73,7 +73,7 @@ def observation_problem(obs: Observation, robots: int, knowledge_sent: Sequence[
             return f"observation: knowledge_sent of {len(knowledge_sent)} robots, not {robots}"
         bound = max_messages_per_step(robots)
         # min/max run in C: every robot checks the whole swarm's list each step (N^2 per step)
-        if knowledge_sent and not (0 <= min(knowledge_sent) and max(knowledge_sent) <= bound):
+        if knowledge_sent and not (min(knowledge_sent) >= 0 and max(knowledge_sent) <= bound):
             return f"observation: a robot's knowledge_sent outside 0..{bound}"
         if obs.knowledge_expected != sum(knowledge_sent):
             return "observation: knowledge_expected is not the sum of knowledge_sent"
@@ -89,8 +89,11 @@ def observations_clean(observations: Sequence[Observation], robots: int) -> bool
     itself (and refuse by its reason, as before). One shared
     ``knowledge_sent`` list, as a batch's observations have, is checked once.
     """
-    if not observations:
-        return True
+    return not observations or (_sensed_clean(observations, robots) and _knowledge_sent_clean(observations, robots))
+
+
+def _sensed_clean(observations: Sequence[Observation], robots: int) -> bool:
+    """What the world sensed for each robot: its pose, the targets and robots it sees, what it carries."""
     chain = itertools.chain.from_iterable
     if not (_finite([o.x for o in observations]) and _finite([o.y for o in observations])
             and _finite([o.theta for o in observations])):
@@ -108,8 +111,12 @@ def observations_clean(observations: Sequence[Observation], robots: int) -> bool
         return False
     if not set(chain(o.target_colours for o in observations)) <= _COLOURS:
         return False
-    if not {o.carrying_colour for o in observations} <= _CARRIED:
-        return False
+    return {o.carrying_colour for o in observations} <= _CARRIED
+
+
+def _knowledge_sent_clean(observations: Sequence[Observation], robots: int) -> bool:
+    """Each observation's ``knowledge_sent`` in bounds and summing to its ``knowledge_expected``; a list
+    shared by several observations (a batch's) is checked once."""
     sums: dict[int, int] = {}  # id of a knowledge_sent list already checked -> its sum
     for o in observations:
         sent = o.knowledge_sent
@@ -118,7 +125,7 @@ def observations_clean(observations: Sequence[Observation], robots: int) -> bool
         total = sums.get(id(sent))
         if total is None:
             bound = max_messages_per_step(robots)
-            if len(sent) != robots or (sent and not (0 <= min(sent) and max(sent) <= bound)):
+            if len(sent) != robots or (sent and not (min(sent) >= 0 and max(sent) <= bound)):
                 return False
             total = sums[id(sent)] = sum(sent)
         if o.knowledge_expected != total:
@@ -205,4 +212,4 @@ def commands_clean(commands: Sequence[Command], step: int, robots: int) -> bool:
     sent = [c.knowledge_sent for c in commands]
     return ({c.step for c in commands} == {step} and _finite(linear) and _finite(angular)
             and max(map(abs, linear)) <= MAX_SPEED and max(map(abs, angular)) <= MAX_SPEED
-            and {c.action for c in commands} <= _ACTIONS and 0 <= min(sent) and max(sent) <= bound)
+            and {c.action for c in commands} <= _ACTIONS and min(sent) >= 0 and max(sent) <= bound)

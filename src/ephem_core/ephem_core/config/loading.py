@@ -103,9 +103,7 @@ def _check_depth(text: str, path: Path) -> None:
 
 def _check_size(data: Any, path: Path) -> None:
     """Count nodes as merging would copy them (aliases expanded), stopping at MAX_NODES."""
-    count = 0
-    for _ in _walk(data):
-        count += 1
+    for count, _ in enumerate(_walk(data), 1):
         if count > MAX_NODES:
             raise ConfigError(f"{path}: more than {MAX_NODES} values once aliases are expanded")
 

@@ -75,10 +75,7 @@ def parse_override(text: str) -> Override:
         raise ConfigError(f"{where}: unknown parameter {dotted!r}{did_you_mean(dotted, all_keys())} "
                           f"(docs/parameters.md lists them all)")
     info = known[name]
-    if name == "robots":
-        value = _robots(keys, raw, where)
-    else:
-        value = check_value(info, _typed(info, raw, where), where)
+    value = _robots(keys, raw, where) if name == "robots" else check_value(info, _typed(info, raw, where), where)
     return Override(text, condition, section, keys, value)
 
 

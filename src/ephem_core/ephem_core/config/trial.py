@@ -53,12 +53,12 @@ class TrialConfig:
     @property
     def kinds(self) -> tuple[str, ...]:
         """The kind of robot_0, robot_1, ..."""
-        return tuple(kind for kind, count in zip(KINDS, self.robots) for _ in range(count))
+        return tuple(kind for kind, count in zip(KINDS, self.robots, strict=True) for _ in range(count))
 
 
 def robots_text(counts: tuple[int, ...]) -> str:
     """``{I: 45, M: 5}``: the YAML form of a robots tuple, kinds with no robot left out."""
-    return "{" + ", ".join(f"{kind}: {n}" for kind, n in zip(KINDS, counts) if n) + "}"
+    return "{" + ", ".join(f"{kind}: {n}" for kind, n in zip(KINDS, counts, strict=True) if n) + "}"
 
 
 def robot_counts(robots: Any, name: str) -> list[Any]:
@@ -181,12 +181,3 @@ def _parameters_only(cls: type, values: Any) -> dict[str, Any]:
     derived = {p.name for p in parameters(cls) if p.spec.derived_from}
     return {k: v for k, v in dict(values).items() if k not in derived}
 
-
-def __getattr__(name: str) -> Any:
-    # load_experiment lived here before the one model; it is ephem_core.config.load_experiment
-    # now (imported lazily: ephem_core.config.experiment imports this module).
-    if name == "load_experiment":
-        from ephem_core.config.experiment import load_experiment
-
-        return load_experiment
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -23,7 +23,7 @@ __all__ = ["observation_batch_to_ros", "observation_batch_from_ros", "command_ba
            "command_batch_from_ros"]
 
 
-def _array(code: str, values: Any, dtype: Any) -> "array[Any]":
+def _array(code: str, values: Any, dtype: Any) -> array[Any]:
     out = array(code)
     out.frombytes(np.ascontiguousarray(values, dtype=dtype).tobytes())
     return out
