@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from types import FrameType
 
 import rclpy
+from rclpy.executors import Executor
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
@@ -71,7 +72,7 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     that owes it has left the graph), not a guess at how long a repair takes.
     Destroys the nodes and shuts rclpy down before returning; first it calls
     ``before_teardown(signal number)``, where what must not be lost (a bag)
-    is finished: destroying a node can hang in Fast DDS (below).
+    is finished: destroying a node can hang in Fast DDS (:func:`_teardown`).
     ``teardown_max``: seconds the teardown may take before the process is
     ended with exit status 1 and every thread's stack on stderr.
     """
@@ -90,34 +91,46 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
             executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
         if activity is not None and drain_if():
             # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
-            deadline = time.monotonic() + (min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max)
-            seen, quiet_since = activity(), time.monotonic()
-            while ok() and time.monotonic() < deadline and (
-                    time.monotonic() - quiet_since < drain_idle or (not stop["signal"] and not settled())):
-                executor.spin_once(timeout_sec=0.05)
-                if activity() != seen:
-                    seen, quiet_since = activity(), time.monotonic()
+            seconds = min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max
+            # after a signal nothing more is owed: the drain ends once the wire is quiet
+            _drain(executor, activity, seconds, drain_idle, settled=lambda: bool(stop["signal"]) or settled())
     finally:
         try:
             if before_teardown is not None:
                 before_teardown(stop["signal"])
         finally:
-            # Seen once in ~20 trials (session 4, gdb): rcl_node_fini -> Fast DDS's destroy_participant
-            # waiting, at full CPU and forever, in set_listener for a discovery callback that waits on a
-            # lock the destroying thread holds, while the trial's other participants leave. Python's
-            # signal handlers never run again; faulthandler's watchdog is a C thread and still can.
-            if teardown_max is not None:
-                faulthandler.dump_traceback_later(teardown_max, exit=True)
-            for node in nodes:
-                executor.remove_node(node)
-                node.destroy_node()
-            executor.shutdown()
-            try_shutdown()
-            if teardown_max is not None:
-                faulthandler.cancel_dump_traceback_later()
+            _teardown(executor, nodes, teardown_max)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return stop["signal"]
+
+
+def _drain(executor: Executor, activity: Callable[[], int], seconds: float, idle: float,
+           settled: Callable[[], bool]) -> None:
+    """Run events until nothing new has arrived for ``idle`` seconds and ``settled()``, at most ``seconds``."""
+    deadline = time.monotonic() + seconds
+    seen, quiet_since = activity(), time.monotonic()
+    while ok() and time.monotonic() < deadline and (time.monotonic() - quiet_since < idle or not settled()):
+        executor.spin_once(timeout_sec=0.05)
+        if activity() != seen:
+            seen, quiet_since = activity(), time.monotonic()
+
+
+def _teardown(executor: Executor, nodes: Sequence[Node], teardown_max: float | None) -> None:
+    """Destroy the nodes and shut rclpy down; past ``teardown_max`` seconds, end the process (status 1)."""
+    # Seen once in ~20 trials (gdb): rcl_node_fini -> Fast DDS's destroy_participant waiting, at
+    # full CPU and forever, in set_listener for a discovery callback that waits on a lock the
+    # destroying thread holds, while the trial's other participants leave. Python's signal
+    # handlers never run again; faulthandler's watchdog is a C thread and still can.
+    if teardown_max is not None:
+        faulthandler.dump_traceback_later(teardown_max, exit=True)
+    for node in nodes:
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+    try_shutdown()
+    if teardown_max is not None:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def wait_all_acked(publishers: Sequence[object], seconds: float, deadline: float | None = None) -> bool:
