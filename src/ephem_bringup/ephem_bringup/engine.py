@@ -21,7 +21,7 @@ import numpy as np
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_core.config.brain import BrainConfig
-from ephem_core.messages import KnowledgeMessage, KnowledgeQuery, Observation, canonical_order, numbered
+from ephem_core.messages import Command, KnowledgeMessage, KnowledgeQuery, Observation, canonical_order, numbered
 from ephem_analysis.metrics import MetricsAccumulator
 
 from ephem_core.config.trial import TrialSpec
@@ -110,6 +110,70 @@ def make_brains(spec: TrialSpec, robot_seeds: list[int]) -> list[Brain]:
     ]
 
 
+class StepRecords:
+    """A step's recorded messages, in the order they arise, handed to the sinks at the end of the step
+    (one write_step each: the bag writer then holds its signals and lock once per step, not per message)."""
+
+    def __init__(self, sinks: Iterable[TrialSink]):
+        self.writers = [step_writer(sink) for sink in sinks]
+        self.records: list[tuple[str, Any]] = []
+        self.emit: Callable[[tuple[str, Any]], None] = self.records.append if self.writers else _ignore
+
+    def hand_over(self, step: int) -> None:
+        batch = self.records.copy()
+        self.records.clear()  # first: a sink that fails is not handed the same messages again
+        for write in self.writers:
+            write(step, batch)
+
+
+class Swarm:
+    """The brains of one trial, stepped as the agent nodes step them, their messages recorded."""
+
+    def __init__(self, brains: list[Brain], metrics: MetricsAccumulator, emit: Callable[[tuple[str, Any]], None]):
+        self.brains = brains
+        self.metrics = metrics
+        self.emit = emit
+        self.knowledge_topic = {brain.name: topics.recorded(topics.knowledge(brain.name)) for brain in brains}
+        self.numbers = {brain.name: 0 for brain in brains}  # each robot's next knowledge state number
+
+    def step(self, observations: list[Observation],
+             heard: list[list[KnowledgeMessage]]) -> tuple[list[Command], list[KnowledgeMessage]]:
+        """Every brain's step: (their commands, the knowledge messages they sent, in canonical order)."""
+        outbox: list[KnowledgeMessage] = []
+        commands = []
+        for brain, observation, messages in zip(self.brains, observations, heard, strict=True):
+            # Every list in heard is in canonical order already: the brain need not sort it again.
+            command, sent, states = brain.step(observation, messages, ordered=True)
+            commands.append(command)
+            if states:
+                states = numbered(states, self.numbers[brain.name])  # KnowledgeState.seq, as the ROS shell does
+                self.numbers[brain.name] += len(states)
+                for state in states:
+                    self.metrics.knowledge_state(state)
+                    self.emit((self.knowledge_topic[brain.name], state))
+            if sent:
+                outbox += sent
+        for message in outbox:
+            self.metrics.knowledge_message(message)
+            self.emit((message_topic(message), message))
+        return commands, outbox
+
+    def close(self) -> None:
+        for brain in self.brains:
+            brain.close()
+
+
+def end_step(runner: WorldRunner, step: int, commands: list[Command], metrics: MetricsAccumulator,
+             emit: Callable[[tuple[str, Any]], None]) -> None:
+    """The world applies the step's commands; its events and (every state_period steps) its state recorded."""
+    events, world_state = runner.end(step, commands)
+    for event in events:
+        metrics.world_event(event)
+        emit((EVENTS, event))
+    if world_state is not None:
+        emit((STATE, world_state))
+
+
 def run_trial(
     spec: TrialSpec,
     sinks: Iterable[TrialSink] = (),
@@ -122,26 +186,12 @@ def run_trial(
     condition (``trial.stop_at_delivered``) is met: the rows then end at
     that step.
     """
-    writers = [step_writer(sink) for sink in sinks]
+    recorded = StepRecords(sinks)
+    emit = recorded.emit
     runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered, spec.iterations)
-    brains = make_brains(spec, runner.robot_seeds)
     metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
-
-    # A step's recorded messages, in the order they arise, handed to the
-    # sinks at the end of the step (one write_step each: the bag writer then
-    # holds its signals and lock once per step, not per message).
-    records: list[tuple[str, Any]] = []
-    emit = records.append if writers else _ignore
-
-    def hand_over(step: int) -> None:
-        batch = records.copy()
-        records.clear()  # first: a sink that fails is not handed the same messages again
-        for write in writers:
-            write(step, batch)
-
-    knowledge_topic = {brain.name: topics.recorded(topics.knowledge(brain.name)) for brain in brains}
+    swarm = Swarm(make_brains(spec, runner.robot_seeds), metrics, emit)
     bus = RangeBus(spec.brain)
-    numbers = {brain.name: 0 for brain in brains}  # each robot's next knowledge state number
     inbox: list[KnowledgeMessage] = []
     step = 0
     try:
@@ -149,31 +199,9 @@ def run_trial(
             emit((CLOCK, step))
             observations = runner.begin(step, len(inbox))
             inbox = canonical_order(inbox)
-            heard = bus.heard_by(observations, inbox)
-            outbox: list[KnowledgeMessage] = []
-            commands = []
-            for brain, observation, messages in zip(brains, observations, heard, strict=True):
-                # Every list in heard is in canonical order already: the brain need not sort it again.
-                command, sent, states = brain.step(observation, messages, ordered=True)
-                commands.append(command)
-                if states:
-                    states = numbered(states, numbers[brain.name])  # KnowledgeState.seq, as the ROS shell does
-                    numbers[brain.name] += len(states)
-                    for state in states:
-                        metrics.knowledge_state(state)
-                        emit((knowledge_topic[brain.name], state))
-                if sent:
-                    outbox += sent
-            for message in outbox:
-                metrics.knowledge_message(message)
-                emit((message_topic(message), message))
-            events, world_state = runner.end(step, commands)
-            for event in events:
-                metrics.world_event(event)
-                emit((EVENTS, event))
-            if world_state is not None:
-                emit((STATE, world_state))
-            hand_over(step)
+            commands, outbox = swarm.step(observations, bus.heard_by(observations, inbox))
+            end_step(runner, step, commands, metrics, emit)
+            recorded.hand_over(step)
             inbox = outbox
             if progress is not None and (step + 1) % progress_every == 0:
                 progress(step + 1, spec.iterations)
@@ -183,13 +211,12 @@ def run_trial(
     except BaseException:
         # A step cut short (an error, ^C) still hands over what it recorded,
         # as it did when every message went to the sinks at once.
-        if records:
+        if recorded.records:
             with contextlib.suppress(Exception):
-                hand_over(step)
+                recorded.hand_over(step)
         raise
     finally:
-        for brain in brains:
-            brain.close()
+        swarm.close()
     return metrics.finish()
 
 
