@@ -60,7 +60,7 @@ class DiscoveryServer:
         self.listen = listen or address
         self.port = free_udp_port(self.listen if self.listen != "0.0.0.0" else "127.0.0.1")
         self.log = log
-        self.process: subprocess.Popen | None = None
+        self.process: subprocess.Popen[bytes] | None = None
 
     @property
     def environment(self) -> dict[str, str]:

@@ -36,12 +36,12 @@ def _load_prctl() -> Callable[[], None] | None:
 
 
 _STOP_WITH_PARENT = _load_prctl()
-_requests: queue.Queue[tuple[list[str], dict[str, Any], queue.Queue[Any]]] = queue.Queue()
+_requests: queue.Queue[tuple[list[str], dict[str, Any], queue.Queue[subprocess.Popen[Any] | BaseException]]] = queue.Queue()
 _spawner: list[threading.Thread] = []
 _lock = threading.Lock()
 
 
-def _fork(args: list[str], kwargs: dict[str, Any]) -> subprocess.Popen:
+def _fork(args: list[str], kwargs: dict[str, Any]) -> subprocess.Popen[Any]:
     return subprocess.Popen(args, preexec_fn=_STOP_WITH_PARENT, **kwargs)
 
 
@@ -54,7 +54,7 @@ def _serve() -> None:
             reply.put(error)
 
 
-def popen(args: list[str], **kwargs: Any) -> subprocess.Popen:
+def popen(args: list[str], **kwargs: Any) -> subprocess.Popen[Any]:
     """``subprocess.Popen(args, **kwargs)``, forked by a thread that lives as long as this process."""
     if threading.current_thread() is threading.main_thread():
         return _fork(args, kwargs)
@@ -62,7 +62,7 @@ def popen(args: list[str], **kwargs: Any) -> subprocess.Popen:
         if not _spawner:
             _spawner.append(threading.Thread(target=_serve, name="ephem-spawner", daemon=True))
             _spawner[0].start()
-    reply: queue.Queue[Any] = queue.Queue()
+    reply: queue.Queue[subprocess.Popen[Any] | BaseException] = queue.Queue()
     _requests.put((args, kwargs, reply))
     result = reply.get()
     if isinstance(result, BaseException):

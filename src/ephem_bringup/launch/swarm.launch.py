@@ -67,7 +67,7 @@ def _processes(context, *args, **kwargs):
         actions.append(Node(package="ephem_analysis", executable="record", output="screen",
                             arguments=[*trial, "--out", out, "--storage",
                                        LaunchConfiguration("storage").perform(context)]))
-    for i, robots in enumerate(_robot_ranges(context)):
+    for robots in _robot_ranges(context):
         actions.append(Node(package="ephem_agent", executable="agents", output="screen",
                             arguments=[*trial, "--robots", robots, "--transport", transport, *recording]))
     actions.append(Node(package="ephem_world", executable="world", output="screen",

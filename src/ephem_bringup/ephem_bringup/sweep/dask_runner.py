@@ -11,6 +11,7 @@ retries it).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import shutil
@@ -20,11 +21,14 @@ import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ephem_bringup.sweep.jobs import TrialJob, TrialOutcome
 from ephem_bringup.sweep.layout import SHARE_FILE, SweepError, partial_path, publish
 from ephem_bringup.sweep.progress import Progress
+
+if TYPE_CHECKING:
+    from ephem_bringup.sweep.dask_task import TaskResult
 
 Record = Callable[[TrialOutcome, TrialJob], None]
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls|ws|wss|inproc|ucx)://)?[\w.\-\[\]:]+:\d+$")
@@ -61,12 +65,13 @@ def _connect(target: DaskTarget) -> tuple[Any, Any]:
     if target.address is None:
         # One thread per worker: a trial is pure Python, two in one process would share the GIL.
         # Quiet workers: a failed trial comes back as its outcome; the rest is shutdown chatter.
-        cluster = LocalCluster(n_workers=target.local_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.CRITICAL,
+        # distributed's constructors have no annotations (mypy: no-untyped-call), like rclpy's (mypy.ini)
+        cluster = LocalCluster(n_workers=target.local_workers, threads_per_worker=1,  # type: ignore[no-untyped-call]
+                               processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
                                preload=["ephem_bringup.sweep.dask_task"])
-        return Client(cluster), cluster
+        return Client(cluster), cluster  # type: ignore[no-untyped-call]
     try:
-        return Client(target.address, timeout=30), None
+        return Client(target.address, timeout=30), None  # type: ignore[no-untyped-call]
     except (OSError, TimeoutError) as error:
         raise SweepError(f"--dask {target}: cannot reach the scheduler ({error})") from None
 
@@ -128,7 +133,7 @@ def _drain(events: queue.Queue[Any], progress: Progress) -> None:
 def _collect(future: Any, job: TrialJob, token: str) -> TrialOutcome:
     """The trial's outcome, its streamed bag written and put in place."""
     try:
-        result = future.result()
+        result: TaskResult = future.result()
     except Exception as error:  # noqa: BLE001  lost workers (KilledWorker), or a task that raised
         return TrialOutcome(job.name, job.spec.condition, False, 0.0, 0,
                             f"{job.name}: on Dask: {type(error).__name__}: {error}", trial=job.spec.trial)
@@ -155,12 +160,8 @@ def _write(folder: Path, files: dict[str, bytes]) -> None:
 
 
 def _close(client: Any, cluster: Any) -> None:
-    try:
+    with contextlib.suppress(Exception):  # closing is best effort: the trials' bags are safe already
         client.close(timeout=10)
-    except Exception:  # noqa: BLE001  closing is best effort: the trials' bags are safe already
-        pass
     if cluster is not None:
-        try:
+        with contextlib.suppress(Exception):
             cluster.close(timeout=20)
-        except Exception:  # noqa: BLE001
-            pass

@@ -25,7 +25,7 @@ import socket
 import tempfile
 import time
 import uuid
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -61,7 +61,7 @@ def sees_run_dir(job: TrialJob, share_token: str) -> bool:
         return False
 
 
-def claimed_domain(base: int):
+def claimed_domain(base: int) -> AbstractContextManager[int]:
     """The first ROS domain from ``base`` that no process on this host holds (ephem_core.domain_ids' locks)."""
     return domain_ids.claimed(base, MAX_DOMAIN)
 

@@ -153,7 +153,8 @@ class Grid:
 
     def text(self, command: str | None) -> str:
         head = f"# Written by sweep ({command or 'sweep --grid'}): the conditions crossed with the grid.\n"
-        return head + yaml.safe_dump(self.document, sort_keys=False, default_flow_style=None)
+        body: str = yaml.safe_dump(self.document, sort_keys=False, default_flow_style=None)
+        return head + body
 
     def load(self, stem: str, overrides: Sequence[str]) -> Experiment:
         """The crossed experiment validated, from a scratch copy (nothing is written to RUN_DIR yet)."""

@@ -9,6 +9,7 @@ the same host, which take the same locks.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import queue as queue_module
@@ -76,10 +77,8 @@ def _init_worker(progress_queue: Any) -> None:
 
 
 def _report(name: str, done: int, total: int) -> None:
-    try:
+    with contextlib.suppress(Exception):  # progress is best effort
         _progress_queue.put_nowait((name, done, total))
-    except Exception:  # noqa: BLE001  progress is best effort
-        pass
 
 
 def _pool_trial(job: TrialJob) -> TrialOutcome:
