@@ -22,6 +22,7 @@ timeouts, foreign messages, steps missing: the reasons are printed); 130 /
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import os
 import queue
@@ -32,7 +33,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from types import FrameType
+from typing import IO, Any, NoReturn
 
 from ephem_core.cli import (COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
                             add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
@@ -43,7 +45,7 @@ from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
 from ephem_core.progress import with_eta
 from ephem_core.topics import check_namespace
-from ephem_core.config import load_experiment
+from ephem_core.config import TrialSpec, load_experiment
 from ephem_bringup.discovery import DiscoveryServer
 from ephem_bringup.spawn import popen
 from ephem_world.peers import check_peer_names
@@ -64,11 +66,11 @@ class SwarmError(EphemError):
 
 @dataclass
 class Processes:
-    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+    procs: dict[str, subprocess.Popen[Any]] = field(default_factory=dict)
     signalled: set[str] = field(default_factory=set)
     killed: set[str] = field(default_factory=set)  # by stop(), after its timeout
 
-    def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen:
+    def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
         """``python -m args`` with stdout and stderr to ``log`` (the child holds the file; we close our copy)."""
         with open(log, "w") as handle:
             proc = popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
@@ -76,7 +78,7 @@ class Processes:
         self.procs[name] = proc
         return proc
 
-    def start_piped(self, name: str, args: list[str], env: dict[str, str]) -> subprocess.Popen:
+    def start_piped(self, name: str, args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
         """``python -m args`` with its output (text) on a pipe to us: the world, whose progress we relay."""
         proc = popen([sys.executable, "-m", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                      stdin=subprocess.DEVNULL, text=True)
@@ -124,10 +126,8 @@ class Processes:
         for name in names:
             proc = self.procs.get(name)
             if proc is not None:
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     proc.wait(max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    pass
 
     def failures(self, finished: bool = False) -> list[str]:
         """Children that failed; after a finished trial, one we stopped with SIGINT did not fail,
@@ -154,7 +154,7 @@ def _read_lines(stream: IO[str], lines: queue.Queue[str | None]) -> None:
     lines.put(None)  # end of file: the world has exited (or closed its output)
 
 
-def relay(world: subprocess.Popen, processes: Processes, log: Path, label: str, quiet: bool) -> None:
+def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: str, quiet: bool) -> None:
     """Copy the world's output to ``log`` and its progress to stderr until it exits.
 
     Every ``POLL`` seconds, whether or not the world printed anything, the
@@ -229,74 +229,128 @@ def run_trial_ros(
     so that the barrier gives up before the world does).
     ``start_timeout``: the world's ``--start-timeout`` (None: its default, 60 s + 0.5 s per robot).
     """
-    experiment = load_experiment(config, overrides)
-    spec = experiment.spec(condition, trial, iterations)
+    spec = load_experiment(config, overrides).spec(condition, trial, iterations)
     check_domain_id(domain_id)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    # A fresh key per trial, for every child and no one else (in the environment: a command line shows in
-    # `ps`): what a process without it publishes is refused (ephem_core.trial_key, docs/robustness.md).
-    env[trial_key.KEY_ENV] = trial_key.key_text(trial_key.new_key())
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
     logs.mkdir(parents=True, exist_ok=True)
     common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
     if iterations is not None:
         common += ["--iterations", str(iterations)]
-    # Last on every command line: each process passes its --ros-args tail to rclpy.
-    ros_args = [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
     barrier = barrier_timeout_of(command_timeout) if barrier_timeout is None else barrier_timeout
+    launch = Launch(common, _ros_arguments(namespace), bag_path, storage, transport, barrier, command_timeout,
+                    tuple(peers), start_timeout)
     processes = Processes()
     interrupted = False
     log_error = ""
-    server = None
-    world_env = env
-    if discovery_server is not None:
-        server = DiscoveryServer(discovery_server, logs / "discovery.log").__enter__()
-        env.update(server.environment)
-        # per-robot: the world reads the knowledge topics' readers off the graph
-        world_env = dict(env, ROS_SUPER_CLIENT="TRUE") if transport == "per-robot" else env
+    env = trial_environment(domain_id)
+    server, world_env = _with_discovery_server(discovery_server, env, transport, logs)
     try:
-        if bag_path is not None:
-            processes.start("recorder", ["ephem_analysis.record_main", *common, "--out", str(bag_path),
-                                         "--storage", storage, *ros_args], env, logs / "recorder.log")
-        recording = ["--wait-for-recorder"] if bag_path is not None else []
-        for i, robots in enumerate(split_robots(len(spec.kinds), agent_processes)):
-            processes.start(f"agents{i}", ["ephem_agent.agents_main", *common, "--robots", robots, *recording,
-                                           "--barrier-timeout", str(barrier), "--transport", transport, *ros_args],
-                            env, logs / f"agents{i}.log")
-        world_args = ["ephem_world.world_main", *common, "--command-timeout", str(command_timeout),
-                      "--transport", transport]
-        if bag_path is not None:
-            world_args.append("--wait-for-recorder")
-        for peer in peers:
-            world_args += ["--lockstep-peer", peer]
-        if start_timeout is not None:
-            world_args += ["--start-timeout", str(start_timeout)]
-        world_args += ros_args
-        world = processes.start_piped("world", world_args, world_env)
-        relay(world, processes, logs / "world.log", spec.name, quiet)
-        if not quiet and sys.stderr.isatty():
-            print(file=sys.stderr)
+        start_and_relay(processes, launch.command_lines(len(spec.kinds), agent_processes), env, world_env, logs,
+                        spec.name, quiet)
     except KeyboardInterrupt:
         interrupted = True
     except OSError as error:  # our own log files (e.g. a full disk); the children are stopped below
         log_error = f"cannot write the logs in {logs} ({error.strerror or error})"
     finally:
-        names = [n for n in processes.procs if n.startswith("agents")]
-        world_proc = processes.procs.get("world")
-        finished = world_proc is not None and world_proc.poll() == 0 and not interrupted
-        if finished:  # the world announced the end: agents and recorder exit by themselves
-            processes.wait_for_exit(names, AGENTS_GRACE + 0.1 * len(spec.kinds))
-            processes.wait_for_exit(["recorder"], RECORDER_GRACE)
-        # An agents process takes its robot nodes down one by one, each
-        # endpoint's removal announced to every participant: seconds per
-        # hundred robots, and tens of seconds for ten robots on a machine
-        # loaded many times over (seen: 13 s was not enough). The kill is a
-        # hang guard, not a speed limit, so it waits far longer than that.
-        processes.stop(["world", *names], timeout=STOP_GRACE + 0.5 * len(spec.kinds))
-        processes.stop(["recorder"], timeout=RECORDER_GRACE)
+        finished = stop_all(processes, len(spec.kinds), interrupted)
         if server is not None:
             server.stop()
+    return _outcome(processes, finished, interrupted, log_error, spec, logs, bag_path)
+
+
+@dataclass(frozen=True)
+class Launch:
+    """What the processes of one ROS trial are started with: their ``python -m`` command lines."""
+
+    common: list[str]  # the trial (--config, --condition, --trial, --set, --iterations), the same for all
+    ros_args: list[str]  # last on every command line: each process passes its --ros-args tail to rclpy
+    bag_path: str | Path | None
+    storage: str
+    transport: str
+    barrier_timeout: float
+    command_timeout: float
+    peers: tuple[str, ...]
+    start_timeout: float | None
+
+    def command_lines(self, robots: int, agent_processes: int) -> dict[str, list[str]]:
+        """Process name -> its command line, in the order they start: the recorder, the agents, the world."""
+        lines: dict[str, list[str]] = {}
+        if self.bag_path is not None:
+            lines["recorder"] = ["ephem_analysis.record_main", *self.common, "--out", str(self.bag_path),
+                                 "--storage", self.storage, *self.ros_args]
+        recording = ["--wait-for-recorder"] if self.bag_path is not None else []
+        for i, span in enumerate(split_robots(robots, agent_processes)):
+            lines[f"agents{i}"] = ["ephem_agent.agents_main", *self.common, "--robots", span, *recording,
+                                   "--barrier-timeout", str(self.barrier_timeout), "--transport", self.transport,
+                                   *self.ros_args]
+        world = ["ephem_world.world_main", *self.common, "--command-timeout", str(self.command_timeout),
+                 "--transport", self.transport, *recording]
+        for peer in self.peers:
+            world += ["--lockstep-peer", peer]
+        if self.start_timeout is not None:
+            world += ["--start-timeout", str(self.start_timeout)]
+        lines["world"] = world + self.ros_args
+        return lines
+
+
+def _ros_arguments(namespace: str | None) -> list[str]:
+    return [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
+
+
+def trial_environment(domain_id: int) -> dict[str, str]:
+    """The environment of every process of a trial: its domain, and a fresh key for it and no one else."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # In the environment: a command line shows in `ps`. What a process without the key publishes is
+    # refused (ephem_core.trial_key, docs/robustness.md).
+    env[trial_key.KEY_ENV] = trial_key.key_text(trial_key.new_key())
+    return env
+
+
+def _with_discovery_server(address: str | None, env: dict[str, str], transport: str,
+                           logs: Path) -> tuple[DiscoveryServer | None, dict[str, str]]:
+    """(the trial's discovery server, started, or None; the world's environment); ``env`` made its clients'."""
+    if address is None:
+        return None, env
+    server = DiscoveryServer(address, logs / "discovery.log").__enter__()
+    env.update(server.environment)
+    # per-robot: the world reads the knowledge topics' readers off the graph
+    return server, (dict(env, ROS_SUPER_CLIENT="TRUE") if transport == "per-robot" else env)
+
+
+def start_and_relay(processes: Processes, lines: dict[str, list[str]], env: dict[str, str],
+                    world_env: dict[str, str], logs: Path, label: str, quiet: bool) -> None:
+    """Start every process of the trial (the world last), then relay the world's output until it exits."""
+    for name, args in lines.items():
+        if name != "world":
+            processes.start(name, args, env, logs / f"{name}.log")
+    world = processes.start_piped("world", lines["world"], world_env)
+    relay(world, processes, logs / "world.log", label, quiet)
+    if not quiet and sys.stderr.isatty():
+        print(file=sys.stderr)
+
+
+def stop_all(processes: Processes, robots: int, interrupted: bool) -> bool:
+    """Every child ended, in order (the recorder last); whether the world finished the trial."""
+    names = [n for n in processes.procs if n.startswith("agents")]
+    world_proc = processes.procs.get("world")
+    finished = world_proc is not None and world_proc.poll() == 0 and not interrupted
+    if finished:  # the world announced the end: agents and recorder exit by themselves
+        processes.wait_for_exit(names, AGENTS_GRACE + 0.1 * robots)
+        processes.wait_for_exit(["recorder"], RECORDER_GRACE)
+    # An agents process takes its robot nodes down one by one, each
+    # endpoint's removal announced to every participant: seconds per
+    # hundred robots, and tens of seconds for ten robots on a machine
+    # loaded many times over (seen: 13 s was not enough). The kill is a
+    # hang guard, not a speed limit, so it waits far longer than that.
+    processes.stop(["world", *names], timeout=STOP_GRACE + 0.5 * robots)
+    processes.stop(["recorder"], timeout=RECORDER_GRACE)
+    return finished
+
+
+def _outcome(processes: Processes, finished: bool, interrupted: bool, log_error: str, spec: TrialSpec, logs: Path,
+             bag_path: str | Path | None) -> Verdict | None:
+    """The bag's verdict; SwarmError if a part failed, KeyboardInterrupt if the trial was interrupted."""
     # Ctrl-C reaches the whole process group: a child that ended by SIGINT
     # before we saw ours is the same interruption, not a failure.
     if interrupted or processes.interrupted_by_user():
@@ -314,7 +368,8 @@ def run_trial_ros(
         raise SwarmError(f"{spec.name}: {error}") from None
 
 
-def main(argv: list[str]) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``swarm``."""
     parser = argparse.ArgumentParser(prog="swarm", description=__doc__.split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--out", default="runs/swarm", help="output folder: the bag and the logs (default runs/swarm)")
@@ -342,7 +397,11 @@ def main(argv: list[str]) -> int:
                              "(default: half the --command-timeout, so that it gives up first)")
     parser.add_argument("--start-timeout", type=float, default=None, metavar="SECONDS",
                         help="passed on to the world: seconds to wait for the robots (default 60 + 0.5 per robot)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def checked_arguments(args: argparse.Namespace) -> tuple[int, Path, TrialSpec, Path | None]:
+    """(domain id, output folder (created), trial spec, bag path or None); ConfigError names a bad argument."""
     if args.namespace is not None:
         check_namespace(args.namespace)
     domain_id = domain_id_from_env() if args.domain_id is None else check_domain_id(args.domain_id)
@@ -361,10 +420,16 @@ def main(argv: list[str]) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ConfigError(f"--out {out}: cannot create ({error.strerror})") from None
+    return domain_id, out, spec, bag
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    domain_id, out, spec, bag = checked_arguments(args)
     start = time.monotonic()
     terminated: list[int] = []
 
-    def on_sigterm(signum, frame) -> None:
+    def on_sigterm(signum: int, frame: FrameType | None) -> NoReturn:
         # SIGTERM stops the trial like Ctrl-C: children stopped, bag finalised.
         terminated.append(signum)
         raise KeyboardInterrupt
