@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ephem_core.config import Experiment, TrialSpec, load_experiment
 from ephem_core.errors import ConfigError
@@ -15,6 +15,9 @@ from ephem_bringup.sweep.layout import (SweepError, check_manifest, is_finished,
                                         write_manifest)
 from ephem_bringup.sweep.local_pool import run_pool, run_serial
 from ephem_bringup.sweep.progress import Progress
+
+if TYPE_CHECKING:
+    from ephem_bringup.sweep.dask_runner import DaskTarget
 
 
 def run_sweep(
@@ -45,23 +48,10 @@ def run_sweep(
     name in a multi-run analysis (kept in ``sweep.yaml``).
     """
     backend, storage = Backend(backend), Storage(storage)
-    crossed = Grid.build(experiment_path, parse_grid(grid), overrides) if grid else None
-    if crossed is None:
-        experiment = load_experiment(experiment_path, overrides)
-    else:
-        experiment = crossed.load(Path(experiment_path).stem, overrides)
-        conditions = crossed.select(conditions) if conditions else None
+    experiment, crossed, conditions = _experiment(experiment_path, overrides, grid, conditions)
     specs = _specs(experiment, conditions, trials, iterations, seeds)
-    target = None
-    if dask is not None:
-        from ephem_bringup.sweep.dask_runner import DaskTarget
-
-        target = DaskTarget.parse(dask)  # a bad address fails before anything is written
-    try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise SweepError(f"{run_dir}: cannot create run folder ({error.strerror or error})") from None
-    run_dir = run_dir.resolve()
+    target = _dask_target(dask)  # a bad address fails before anything is written
+    run_dir = _created(run_dir)
     lock = lock_run_dir(run_dir)
     try:
         check_manifest(run_dir, Path(experiment_path))
@@ -82,21 +72,53 @@ def run_sweep(
         where = f"on {min(jobs, max(1, len(todo)))} job(s)" if target is None else f"on Dask ({target})"
         progress.say(f"[sweep] {experiment.name}: {len(specs)} trials, {len(specs) - len(todo)} already done, "
                      f"running {len(todo)} {where}, backend {backend.value}, storage {storage.value}")
-        if not work:
-            pass
-        elif target is not None:
-            from ephem_bringup.sweep.dask_runner import run_dask
-
-            run_dask(work, target, progress, record)
-        elif jobs <= 1 or len(work) <= 1:
-            run_serial(work, progress, record)
-        else:
-            run_pool(work, jobs, progress, record)
+        _run(work, jobs, target, progress, record)
         progress.close()
         tidy_partials(run_dir, specs)
         return outcomes
     finally:
         lock.close()
+
+
+def _experiment(path: Path, overrides: Sequence[str], grid: Sequence[str],
+                conditions: list[str] | None) -> tuple[Experiment, Grid | None, list[str] | None]:
+    """(the experiment, crossed with ``grid`` if given; the grid; the conditions to run, named as crossed)."""
+    if not grid:
+        return load_experiment(path, overrides), None, conditions
+    crossed = Grid.build(path, parse_grid(grid), overrides)
+    return crossed.load(Path(path).stem, overrides), crossed, crossed.select(conditions) if conditions else None
+
+
+def _dask_target(dask: str | None) -> DaskTarget | None:
+    if dask is None:
+        return None
+    from ephem_bringup.sweep.dask_runner import DaskTarget
+
+    return DaskTarget.parse(dask)
+
+
+def _created(run_dir: Path) -> Path:
+    """The run folder, made if need be, as an absolute path."""
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SweepError(f"{run_dir}: cannot create run folder ({error.strerror or error})") from None
+    return run_dir.resolve()
+
+
+def _run(work: list[TrialJob], jobs: int, target: DaskTarget | None, progress: Progress,
+         record: Callable[[TrialOutcome, TrialJob], None]) -> None:
+    """The jobs on Dask (``target``), in a pool of ``jobs`` processes, or one after the other here."""
+    if not work:
+        return
+    if target is not None:
+        from ephem_bringup.sweep.dask_runner import run_dask
+
+        run_dask(work, target, progress, record)
+    elif jobs <= 1 or len(work) <= 1:
+        run_serial(work, progress, record)
+    else:
+        run_pool(work, jobs, progress, record)
 
 
 def _specs(experiment: Experiment, conditions: Sequence[str] | None, trials: int | None, iterations: int | None,
