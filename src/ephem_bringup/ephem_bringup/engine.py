@@ -139,6 +139,7 @@ class Swarm:
     def step(self, observations: list[Observation],
              heard: list[list[KnowledgeMessage]]) -> tuple[list[Command], list[KnowledgeMessage]]:
         """Every brain's step: (their commands, the knowledge messages they sent, in canonical order)."""
+        metrics, emit, numbers = self.metrics, self.emit, self.numbers  # locals: looked up per robot and message
         outbox: list[KnowledgeMessage] = []
         commands = []
         for brain, observation, messages in zip(self.brains, observations, heard, strict=True):
@@ -146,16 +147,16 @@ class Swarm:
             command, sent, states = brain.step(observation, messages, ordered=True)
             commands.append(command)
             if states:
-                states = numbered(states, self.numbers[brain.name])  # KnowledgeState.seq, as the ROS shell does
-                self.numbers[brain.name] += len(states)
+                states = numbered(states, numbers[brain.name])  # KnowledgeState.seq, as the ROS shell does
+                numbers[brain.name] += len(states)
                 for state in states:
-                    self.metrics.knowledge_state(state)
-                    self.emit((self.knowledge_topic[brain.name], state))
+                    metrics.knowledge_state(state)
+                    emit((self.knowledge_topic[brain.name], state))
             if sent:
                 outbox += sent
         for message in outbox:
-            self.metrics.knowledge_message(message)
-            self.emit((message_topic(message), message))
+            metrics.knowledge_message(message)
+            emit((message_topic(message), message))
         return commands, outbox
 
     def close(self) -> None:
