@@ -21,15 +21,16 @@ import json
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import String
 
 from ephem_core.ros import convert
 from ephem_core.cli import ACK_WAIT, COMMAND_TIMEOUT, TRANSPORTS
 from ephem_core.ros import auth, graph, qos
 from ephem_core.ros.spin import wait_all_acked
 from ephem_core.ros.params import declare_read_only
+from ephem_core.config.fingerprint import fingerprint
 from ephem_core import topics
 from ephem_core import validation
 from ephem_core.integrity import trial_end_text
@@ -71,6 +72,10 @@ class WorldNode(Node):
     ):
         super().__init__("world")
         declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
+        # Before step 0, latched: agents and recorder refuse to start with another configuration.
+        self.pub_config = auth.SignedPublisher(self.create_publisher(ros.TrialConfig, topics.CONFIG, qos.LATCHED), key)
+        self.pub_config.publish(ros.TrialConfig(fingerprint=fingerprint(spec.to_dict()),
+                                                config=json.dumps(spec.to_dict(), sort_keys=True, default=str)))
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
@@ -86,7 +91,7 @@ class WorldNode(Node):
         # Signed with the trial key (ephem_core.trial_key; None: unauthenticated), as are the observations.
         self.pub_events = auth.SignedPublisher(self.create_publisher(ros.WorldEvent, topics.EVENTS, qos.RECORDED), key)
         self.pub_state = auth.SignedPublisher(self.create_publisher(ros.WorldState, topics.STATE, qos.RECORDED), key)
-        self.pub_status = self.create_publisher(String, topics.STATUS, qos.LATCHED)
+        self.pub_status = auth.SignedPublisher(self.create_publisher(ros.TrialStatus, topics.STATUS, qos.LATCHED), key)
         self.markers = MarkerPublisher(self, spec)  # /world/markers for RViz2 / Foxglove (docs/viewer.md)
         self.refused: dict[str, int] = {}  # commands refused, by reason
         self.transport = make_transport(transport, self, self.names, self.on_commands,
@@ -123,10 +128,14 @@ class WorldNode(Node):
         if self.peers is not None and not self.peers.ready(self.pub_clock):
             return False
         if self.wait_for_recorder:
-            if min(p.get_subscription_count() for p in (self.pub_events, self.pub_state, self.pub_clock)) >= 1:
+            publishers = (self.pub_events, self.pub_state, self.pub_clock, self.pub_config)
+            # The configuration acknowledged, not only matched: the recorder holds it before step 0.
+            if min(p.get_subscription_count() for p in publishers) >= 1 and self.pub_config.wait_for_all_acked(
+                    Duration(nanoseconds=0)):
                 # The topics the world publishes (a discovery server's client knows only the endpoints it
-                # matches); the robots check the recorder on theirs.
-                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE]
+                # matches); the robots check the recorder on theirs. The configuration too: a recorder with
+                # another one refuses before step 0.
+                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.CONFIG]
                 if graph.subscribed(self, recorded, graph.RECORDER, self.recorders):
                     return True
             if not self.said_waiting:
@@ -153,6 +162,7 @@ class WorldNode(Node):
                     self.failed = f"the recorder node {graph.RECORDER!r} did not connect {on}"
                 if self.peers is not None and self.transport.ready() and self.peers.unready():
                     self.failed = f"lockstep peers {', '.join(self.peers.unready())} did not connect {on}"
+                self.failed += auth.key_mismatch()
                 self.get_logger().error(self.failed)
                 self.done = True
             return
@@ -278,7 +288,7 @@ class WorldNode(Node):
         peers_missing = self.peers.first_missing if self.peers is not None else None
         # With the commands it refused (a forged batch's bad code, ...): the recorder puts them in the verdict.
         end = trial_end_text(steps, self.timeouts, self.spec.iterations, peers_missing, self.refused)
-        self.pub_status.publish(String(data=end))
+        self.pub_status.publish(ros.TrialStatus(data=end))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
         # One bound for all four publishers (ACK_WAIT in all, not each).
