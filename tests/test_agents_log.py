@@ -25,4 +25,5 @@ def test_the_end_line_says_when_and_what_was_refused():
     assert line.startswith("[agents] robot_3 stopped at the end of the trial (step 2000): 4 queries sent")
     assert line.endswith("; 3 refused (the reasons: its reject states in the bag)")
     early = robot_end_line("robot_3", dict(counts, rejected=0), None)
-    assert "before the end of the trial" in early and early.endswith("nothing refused")
+    assert "before the end of the trial" in early
+    assert early.endswith("nothing refused")

@@ -43,5 +43,8 @@ def test_help_explains_every_option_with_its_default(name, module, monkeypatch, 
 def test_the_trial_entry_points_say_how_to_start_a_trial_by_hand(name, module, monkeypatch, capsys):
     _parser(module, monkeypatch)
     text = " ".join(capsys.readouterr().out.split())
-    assert "--ros-args" in text and "EPHEM_TRIAL_KEY" in text and "use_sim_time" in text
-    assert "start record (first), agents" in text and "then world (last)" in text
+    assert "--ros-args" in text
+    assert "EPHEM_TRIAL_KEY" in text
+    assert "use_sim_time" in text
+    assert "start record (first), agents" in text
+    assert "then world (last)" in text

@@ -68,7 +68,8 @@ def test_every_launch_argument_used_is_declared_and_the_default_config_exists(pa
                     if isinstance(node, ast.Assign) and getattr(node.targets[0], "id", "") == "ARGUMENTS")
     used = {c.args[0].value for c in ast.walk(tree) if isinstance(c, ast.Call)
             and getattr(c.func, "id", None) == "LaunchConfiguration" and isinstance(c.args[0], ast.Constant)}
-    assert used <= set(declared) and "config" in used
+    assert used <= set(declared)
+    assert "config" in used
     config = declared["config"][0]
     assert Path(find_config(config)).is_file() or (ROOT / "config" / f"{config}.yaml").is_file()
     from ephem_core.config import load_experiment

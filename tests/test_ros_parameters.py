@@ -40,7 +40,8 @@ def test_a_parameter_means_what_set_means():
     by_param = load_experiment(THREE, texts).spec(None, 0, None)
     by_set = load_experiment(THREE, ["brain.memory_duration=700", "world.dt=0.02"]).spec(None, 0, None)
     assert by_param.to_dict() == by_set.to_dict()
-    assert by_param.brain.memory_duration == 700 and by_param.world.dt == 0.02
+    assert by_param.brain.memory_duration == 700
+    assert by_param.world.dt == 0.02
 
 
 @pytest.mark.parametrize("tail, needle", [
@@ -63,7 +64,8 @@ def test_standard_node_parameters_and_rcl_options_go_to_rclpy(tmp_path):
     params = tmp_path / "params.yaml"
     params.write_text("world:\n  ros__parameters:\n    use_sim_time: true\n    brain: {comm_range: 2.0}\n")
     own, ros = split_ros_args(["--ros-args", "--params-file", str(params)])
-    assert own == ["--set", "brain.comm_range=2.0"] and ros[:2] == ["--ros-args", "--params-file"]
+    assert own == ["--set", "brain.comm_range=2.0"]
+    assert ros[:2] == ["--ros-args", "--params-file"]
     assert Path(ros[2]).read_text() == '{"/**": {"ros__parameters": {"use_sim_time": true}}}'
 
 
@@ -77,7 +79,8 @@ def test_standard_node_parameters_and_rcl_options_go_to_rclpy(tmp_path):
 def test_ros_argument_errors_name_the_option_as_given(tail, needle):
     with pytest.raises(ConfigError) as caught:
         split_ros_args(["--config", THREE, "--ros-args", *tail])
-    assert str(caught.value).startswith(needle) and "--set" not in str(caught.value).removeprefix(needle[:14])
+    assert str(caught.value).startswith(needle)
+    assert "--set" not in str(caught.value).removeprefix(needle[:14])
 
 
 def test_a_params_file_error_names_the_file_and_key(tmp_path):
@@ -85,7 +88,8 @@ def test_a_params_file_error_names_the_file_and_key(tmp_path):
     params.write_text("/**:\n  ros__parameters:\n    brain: {memory_size: many}\n")
     with pytest.raises(ConfigError) as caught:
         split_ros_args(["--ros-args", "--params-file", str(params)])
-    assert str(caught.value).startswith(f"--params-file {params}: brain.memory_size: ") and "--set" not in str(
+    assert str(caught.value).startswith(f"--params-file {params}: brain.memory_size: ")
+    assert "--set" not in str(
         caught.value)
 
 
@@ -107,7 +111,8 @@ def test_declared_parameters_are_the_config_keys_and_take_a_p_back():
 
     spec = load_experiment(THREE, ["brain.comm_range=1.5"]).spec(None, 2, None)
     parameters = config_parameters(spec.to_dict())
-    assert parameters["trial.iterations"] == spec.iterations and "iterations" not in parameters
+    assert parameters["trial.iterations"] == spec.iterations
+    assert "iterations" not in parameters
     assert (parameters["run.trial"], parameters["run.seed"], parameters["trial.base_seed"]) == (2, spec.seed,
                                                                                                 spec.seed - 2)
     settings = {k: v for k, v in parameters.items() if not k.startswith("run.")}
@@ -124,7 +129,9 @@ def test_an_unknown_parameter_is_refused(module):
                           "brain.memory_duraton:=5"], capture_output=True, text=True, timeout=60,
                          env=dict(os.environ), stdin=subprocess.DEVNULL)
     assert out.returncode == 2, out.stderr
-    assert out.stderr.startswith(f"{module.split('.')[1].removesuffix('_main')}: ") and "memory_duraton" in out.stderr and "memory_duration" in out.stderr
+    assert out.stderr.startswith(f"{module.split('.')[1].removesuffix('_main')}: ")
+    assert "memory_duraton" in out.stderr
+    assert "memory_duration" in out.stderr
     assert "Traceback" not in out.stderr
 
 

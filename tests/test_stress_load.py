@@ -21,7 +21,8 @@ def test_the_load_keeps_its_cores_busy_and_stops():
         assert stress_load.busy(load)
         deadline = time.monotonic() + 30
         while min(cpu_seconds(p.pid) for p in load) < 0.3:  # a condition, not a sleep: each has spun a while
-            assert time.monotonic() < deadline and stress_load.busy(load)
+            assert time.monotonic() < deadline
+            assert stress_load.busy(load)
             time.sleep(0.05)
     finally:
         stress_load.stop(load)

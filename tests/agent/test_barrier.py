@@ -40,16 +40,20 @@ def test_robots_step_once_every_announced_message_is_held():
     assert b.ready() == []  # robot_2's first message is still out
     assert b.hear(query("robot_2", 3, 1), "robot_2") == ""
     [release] = b.ready()
-    assert [i for i, _ in release.robots] == [0, 1, 2] and not release.timed_out
+    assert [i for i, _ in release.robots] == [0, 1, 2]
+    assert not release.timed_out
     assert sorted((m.asker, m.seq) for m in release.messages) == [("robot_0", 1), ("robot_2", 1), ("robot_2", 2)]
-    assert release.refusals == [] and b.pending == {} and b.ready() == []
+    assert release.refusals == []
+    assert b.pending == {}
+    assert b.ready() == []
 
 
 def test_a_step_without_messages_releases_at_once_and_a_repeat_observation_is_ignored():
     b, _ = barrier()
     b.observe(0, observation(0, [0, 0, 0]))
     [release] = b.ready()
-    assert release.step == 0 and release.messages == []
+    assert release.step == 0
+    assert release.messages == []
     assert b.observe(0, observation(0, [0, 0, 0])) == ""  # a repeat: nothing pending
     assert b.pending == {}
     assert "ahead" in b.observe(0, observation(5, [0, 0, 0]))  # more than one step after the last
@@ -82,7 +86,9 @@ def test_the_barrier_times_out_after_its_timeout_and_says_what_it_held():
     assert b.ready() == []  # not more than the timeout yet
     clock.now = 2.01
     [release] = b.ready()
-    assert release.timed_out and (release.held, release.expected) == (1, 2) and b.timeouts == 1
+    assert release.timed_out
+    assert (release.held, release.expected) == (1, 2)
+    assert b.timeouts == 1
     # The missing message, after its step ran: outside the steps the process collects now.
     assert "outside" in b.hear(query("robot_0", 2, 2), "robot_0")
     b.observe(0, observation(4, [0, 0, 0]))
@@ -99,7 +105,8 @@ def test_a_late_message_of_a_step_already_taken_is_refused_as_late():
     assert b.hear(query("robot_1", 3, 1), "robot_1") == REPEATED
     b.inbox.steps.setdefault(2, {})[("robot_2", 1)] = query("robot_2", 2, 1)  # held past its step
     [release] = b.ready()
-    assert len(release.messages) == 1 and (LATE, 1) in release.refusals
+    assert len(release.messages) == 1
+    assert (LATE, 1) in release.refusals
 
 
 def test_per_robot_observations_arriving_after_their_step_was_taken_get_the_same_messages():
@@ -109,7 +116,8 @@ def test_per_robot_observations_arriving_after_their_step_was_taken_get_the_same
     [first] = b.ready()
     b.observe(2, observation(7, [1, 0, 0]))  # robot_2's observation of the same step, later
     [second] = b.ready()
-    assert [i for i, _ in second.robots] == [2] and second.messages == first.messages
+    assert [i for i, _ in second.robots] == [2]
+    assert second.messages == first.messages
     assert second.refusals == []
 
 
@@ -118,7 +126,8 @@ def test_the_world_moving_on_replaces_a_pending_observation_and_keeps_the_clock(
     b.observe(0, observation(3, [1, 0, 0]))
     clock.now = 0.8
     b.observe(0, observation(4, [0, 0, 0]))  # the world went on without robot_0
-    assert b.pending[0].step == 4 and b.since == 0.0
+    assert b.pending[0].step == 4
+    assert b.since == 0.0
     [release] = b.ready()  # step 4's inbox (stamp 3) is complete: nothing was sent in step 3
     assert release.step == 4
 
@@ -132,7 +141,9 @@ def test_host_names_differ_for_different_robot_sets():
     assert host_name([0, 5]) == "agents_0_0__5_5"
     assert host_name([0, 1, 2, 7]) == "agents_0_2__7_7"
     many = host_name(list(range(0, 400, 2)))  # 200 runs: spelt out, far over a node name's length
-    assert len(many) < 40 and many.startswith("agents_0_398_") and many != host_name(list(range(0, 402, 2)))
+    assert len(many) < 40
+    assert many.startswith("agents_0_398_")
+    assert many != host_name(list(range(0, 402, 2)))
     for name in ("agents_0_5", "agents_0_0__5_5", many):
         assert HOST_NAME.fullmatch(name)
 

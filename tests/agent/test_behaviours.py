@@ -110,9 +110,11 @@ def test_avoid_ignores_a_robot_behind_or_abeam(robot):
 def test_avoid_steps_right_of_a_robot_ahead_on_the_left_and_left_of_one_on_the_right(robot):
     avoid = robot.make(Avoid)
     assert robot.tick(avoid, observe(0, theta=0.0, robots=[(10.1, 10.3)])) == Status.RUNNING
-    assert robot.ctx.angular == -MAX_TURN and robot.ctx.linear > 0.9 * CRUISE
+    assert robot.ctx.angular == -MAX_TURN
+    assert robot.ctx.linear > 0.9 * CRUISE
     assert robot.tick(avoid, observe(1, theta=0.0, robots=[(10.1, 9.7)])) == Status.RUNNING
-    assert robot.ctx.angular == MAX_TURN and robot.ctx.linear > 0.9 * CRUISE
+    assert robot.ctx.angular == MAX_TURN
+    assert robot.ctx.linear > 0.9 * CRUISE
 
 
 def test_avoid_never_sidesteps_into_a_wall(robot):
@@ -201,7 +203,8 @@ def test_deliver_keeps_going_just_outside_radius(robot):
     deliver = deliver_red(robot)
     x = 1.0 + CONFIG.deliver_radius + 1e-6
     assert robot.tick(deliver, observe(0, x=x, y=1.0, theta=math.pi, carrying=3, carrying_colour=RED)) == Status.RUNNING
-    assert robot.ctx.action == ACTION_NONE and robot.ctx.linear == pytest.approx(CRUISE)
+    assert robot.ctx.action == ACTION_NONE
+    assert robot.ctx.linear == pytest.approx(CRUISE)
 
 
 # ------------------------------------------------------------------ Fetch
@@ -222,7 +225,8 @@ def test_fetch_approaches_nearest_of_its_colour(robot):
     # Target 2 is straight to the left: turn left at the limit.
     assert robot.ctx.angular == MAX_TURN
     assert robot.ctx.linear == pytest.approx(0.0, abs=1e-9)
-    assert robot.ctx.action == ACTION_NONE and robot.ctx.target_id == NO_TARGET
+    assert robot.ctx.action == ACTION_NONE
+    assert robot.ctx.target_id == NO_TARGET
 
 
 def test_fetch_drives_when_facing(robot):
@@ -377,9 +381,11 @@ def test_tree_of_each_kind(brains, kind):
     assert tree_outline(text) == expected_outline("robot_3", letters)
 
     root = brain.tree.root
-    assert isinstance(root, py_trees.composites.Selector) and root.memory is False
+    assert isinstance(root, py_trees.composites.Selector)
+    assert root.memory is False
     assert [type(c) for c in root.children] == [Ask, Avoid, py_trees.composites.Selector, Walk]
-    assert root.children[2] is brain.knowledge and brain.knowledge.memory is False
+    assert root.children[2] is brain.knowledge
+    assert brain.knowledge.memory is False
     for composite in root.iterate():
         if isinstance(composite, py_trees.composites.Composite):
             assert composite.memory is False, composite.name
@@ -389,10 +395,13 @@ def test_tree_of_each_kind(brains, kind):
         sense, sel = handler.children
         deliver, fetch = sel.children
         assert isinstance(handler, py_trees.composites.Sequence)
-        assert isinstance(sense, Sense) and sense.colour == colour
-        assert isinstance(deliver, Deliver) and (deliver.x, deliver.y) == ARENA.zone_centre(colour)
+        assert isinstance(sense, Sense)
+        assert sense.colour == colour
+        assert isinstance(deliver, Deliver)
+        assert (deliver.x, deliver.y) == ARENA.zone_centre(colour)
         assert deliver.radius == CONFIG.deliver_radius
-        assert isinstance(fetch, Fetch) and fetch.reach == REACH
+        assert isinstance(fetch, Fetch)
+        assert fetch.reach == REACH
         assert brain.strings[colour] == handler_string(colour)
     assert sorted(brain.strings) == sorted(brain.innate)
 
@@ -405,10 +414,12 @@ def test_each_kind_fetches_what_it_knows_and_asks_for_the_rest(brains, kind, col
     command, outbox, _ = brain.step(observe(0, theta=0.0, targets=[(5, colour, 10.0, 13.0)]), [])
     if colour in brain.innate:
         assert outbox == []
-        assert command.angular == MAX_TURN and command.linear == pytest.approx(0.0, abs=1e-9)
+        assert command.angular == MAX_TURN
+        assert command.linear == pytest.approx(0.0, abs=1e-9)
     else:
         assert [(type(m), m.colour) for m in outbox] == [(KnowledgeQuery, colour)]
-        assert command.linear == CRUISE and abs(command.angular) <= MAX_TURN / 2
+        assert command.linear == CRUISE
+        assert abs(command.angular) <= MAX_TURN / 2
     assert command.knowledge_sent == len(outbox)
 
 
@@ -418,10 +429,12 @@ def test_priorities_avoid_then_carried_colour_then_colour_order(brains):
     carrying = dict(carrying=8, carrying_colour=RED, targets=[(1, BLUE, 10.0, 11.0)])
     # Carrying red and seeing blue: deliver red (straight on to the red zone).
     command, _, _ = brain.step(observe(0, theta=facing_red_zone, **carrying), [])
-    assert command.linear == pytest.approx(CRUISE) and command.angular == pytest.approx(0.0, abs=1e-9)
+    assert command.linear == pytest.approx(CRUISE)
+    assert command.angular == pytest.approx(0.0, abs=1e-9)
     # The same with a robot right in front: avoid wins.
     command, _, _ = brain.step(observe(1, theta=facing_red_zone, robots=[(9.9, 9.9)], **carrying), [])
-    assert command.linear == pytest.approx(0.0, abs=1e-9) and abs(command.angular) == MAX_TURN
+    assert command.linear == pytest.approx(0.0, abs=1e-9)
+    assert abs(command.angular) == MAX_TURN
     # Free, blue nearer than red: the knowledge selector tries colours in order R, G, Y, B.
     command, _, _ = brain.step(observe(2, theta=0.0, targets=[(1, BLUE, 10.1, 10.0), (2, RED, 10.0, 12.0)]), [])
     assert command.angular == MAX_TURN  # turning left to the red one, not picking the blue one
@@ -433,7 +446,8 @@ def test_learned_subtrees_hang_after_innate_in_colour_order(brains):
     teach(brain, RED, 20)
     assert [c.name for c in brain.knowledge.children] == ["handle_G", "handle_R", "handle_B"]
     assert tree_outline(brain.tree_text()) == expected_outline("robot_6", ["G", "R", "B"])
-    assert brain.strings[BLUE] == handler_string(BLUE) and brain.strings[RED] == handler_string(RED)
+    assert brain.strings[BLUE] == handler_string(BLUE)
+    assert brain.strings[RED] == handler_string(RED)
 
 
 # ------------------------------------------------------------------ namespacing
@@ -446,7 +460,8 @@ def test_each_brain_has_its_own_blackboard_entry(brains):
     assert storage["/robot_1/context"] is b.ctx
     for brain in (a, b):
         behaviours = [n for n in brain.tree.root.iterate() if isinstance(n, RobotBehaviour)]
-        assert behaviours and all(n.ctx is brain.ctx for n in behaviours)
+        assert behaviours
+        assert all(n.ctx is brain.ctx for n in behaviours)
         assert all(n.namespace == "/" + brain.name for n in behaviours)
 
 
@@ -479,7 +494,8 @@ def test_two_brains_in_one_process_do_not_interfere(brains):
 def test_a_graft_in_one_brain_leaves_the_other_alone(brains):
     a, b = brains("robot_0", "I"), brains("robot_1", "I")
     teach(a, RED, 10)
-    assert a.known == {RED} and b.known == set()
+    assert a.known == {RED}
+    assert b.known == set()
     assert [c.name for c in b.knowledge.children] == []
     _, outbox, _ = b.step(observe(12, targets=[(1, RED, 11.0, 10.0)]), [])
     assert [(type(m), m.colour, m.asker) for m in outbox] == [(KnowledgeQuery, RED, "robot_1")]

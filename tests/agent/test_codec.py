@@ -113,8 +113,10 @@ def test_round_trip_canonical_form_and_hash(tree):
     assert back == tree
     for mine, theirs in zip(tree.walk(), back.walk()):
         for (k1, v1), (k2, v2) in zip(mine.params, theirs.params):
-            assert k1 == k2 and type(v2) is (int if SCHEMA[mine.kind][k1] == "colour" else float)
-            assert v1 == v2 and (v1 + 0.0).hex() == (v2 + 0.0).hex()
+            assert k1 == k2
+            assert type(v2) is (int if SCHEMA[mine.kind][k1] == "colour" else float)
+            assert v1 == v2
+            assert (v1 + 0.0).hex() == (v2 + 0.0).hex()
 
     # serialize is stable and deterministic.
     assert serialize(back) == text
@@ -123,7 +125,8 @@ def test_round_trip_canonical_form_and_hash(tree):
 
     # Equal trees give equal strings, whatever Python numbers they were built from.
     other = equal_variant(tree)
-    assert other == tree and serialize(other) == text
+    assert other == tree
+    assert serialize(other) == text
 
     # The hash is stable: 16 hex digits of sha256 of the canonical string.
     digest = subtree_hash(text)
@@ -290,7 +293,8 @@ def test_a_tree_too_long_in_canonical_form_is_rejected():
     # With one deliver fewer it fits, and then it round-trips.
     shorter = f"{VERSION} seq(sense(colour=R),{','.join([d] * 55)})"
     node = parse(shorter)
-    assert len(serialize(node)) <= MAX_LENGTH and parse(serialize(node)) == node
+    assert len(serialize(node)) <= MAX_LENGTH
+    assert parse(serialize(node)) == node
 
 
 def test_codec_constants_are_documented_values():

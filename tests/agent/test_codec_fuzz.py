@@ -57,7 +57,8 @@ def check_valid(node: Node, depth: int = 1) -> int:
     assert isinstance(node, Node)
     assert depth <= MAX_DEPTH
     if node.kind in COMPOSITES:
-        assert node.params == () and 1 <= len(node.children)
+        assert node.params == ()
+        assert 1 <= len(node.children)
         return 1 + sum(check_valid(child, depth + 1) for child in node.children)
     assert node.kind in SCHEMA, node.kind
     assert node.children == ()
@@ -66,10 +67,13 @@ def check_valid(node: Node, depth: int = 1) -> int:
     for key, value in node.params:
         spec = schema[key]
         if spec == "colour":
-            assert type(value) is int and value in COLOURS
+            assert type(value) is int
+            assert value in COLOURS
         else:
             _, low, high = spec
-            assert type(value) is float and math.isfinite(value) and low <= value <= high
+            assert type(value) is float
+            assert math.isfinite(value)
+            assert low <= value <= high
     return 1
 
 
@@ -78,7 +82,8 @@ def check(text) -> Node | SubtreeParseError:
     try:
         node = parse(text)
     except SubtreeParseError as error:
-        assert error.reason and isinstance(error.reason, str)
+        assert error.reason
+        assert isinstance(error.reason, str)
         assert any(p.fullmatch(error.reason) for p in MESSAGES), f"unspecific message {error.reason!r} for {text!r:.200}"
         assert isinstance(error.position, int)
         if isinstance(text, (str, bytes, bytearray)):
@@ -89,7 +94,8 @@ def check(text) -> Node | SubtreeParseError:
     canonical = serialize(node)
     assert len(canonical) <= MAX_LENGTH
     again = parse(canonical)
-    assert again == node and serialize(again) == canonical
+    assert again == node
+    assert serialize(again) == canonical
     return node
 
 
@@ -183,7 +189,8 @@ def test_mutated_and_random_strings():
         else:
             accepted += 1
     # Both outcomes are exercised, and many different problems are found.
-    assert accepted > 200 and rejected > 10_000
+    assert accepted > 200
+    assert rejected > 10_000
     assert len(reasons) >= 15, sorted(reasons)
 
 

@@ -73,11 +73,13 @@ def test_i_robot_ends_holding_exactly_what_the_m_robot_serialised(brains):
     assert i.known == {RED}
     assert i.strings[RED] == m.strings[RED] == response.subtree
     assert subtree_hash(i.strings[RED]) == subtree_hash(m.strings[RED]) == i.memory.held[RED].digest
-    assert "reach=0.45" in i.strings[RED] and i.strings[RED] != handler_string(RED)
+    assert "reach=0.45" in i.strings[RED]
+    assert i.strings[RED] != handler_string(RED)
     assert i.memory.held[RED].grafted_at == 2
     assert [(s.step, s.event, s.event_colour) for s in bus.states["robot_1"]] == [(0, "spawn", 255), (2, "graft", RED)]
     assert bus.states["robot_1"][-1].learned_mask == 1 << RED
-    assert i.counts["queries_sent"] == 1 and i.counts["grafted"] == 1
+    assert i.counts["queries_sent"] == 1
+    assert i.counts["grafted"] == 1
     assert m.counts["responses_sent"] == 1
     # The grafted branch is live: the I robot now goes for the red target (to its left) ...
     assert bus.commands["robot_1"][2].angular == m.config.max_turn
@@ -100,7 +102,8 @@ def test_learned_knowledge_is_passed_on_unchanged(brains):
     for k in range(3, 6):
         bus.step(k, placed(positions, sights))
     assert far.strings[YELLOW] == near.strings[YELLOW] == m.strings[YELLOW]
-    assert m.counts["responses_sent"] == 1 and near.counts["responses_sent"] == 1  # m was out of range of far
+    assert m.counts["responses_sent"] == 1
+    assert near.counts["responses_sent"] == 1  # m was out of range of far
 
 
 def test_several_askers_answered_in_one_step(brains):
@@ -128,7 +131,8 @@ def test_an_m_robot_out_of_range_does_not_answer(brains):
     obs = placed({"robot_0": (15.01, 10.0), "robot_1": (10.0, 10.0)}, {"robot_1": [(3, RED, 10.0, 14.0)]})
     for k in range(120):
         bus.step(k, obs)
-    assert responses(bus.sent) == [] and m.counts["responses_sent"] == 0
+    assert responses(bus.sent) == []
+    assert m.counts["responses_sent"] == 0
     assert i.known == set()
 
 
@@ -147,7 +151,9 @@ def test_an_answer_from_out_of_range_is_not_heard(brains):
     _, (query,), _ = i.step(observe(0, targets=[(1, RED, 12.0, 10.0)]), [])
     far = response_to(query, handler_string(RED), responder="robot_0", x=10.0 + i.config.comm_range + 0.01)
     _, _, states = i.step(observe(1), [far])
-    assert states == [] and i.known == set() and i.counts["rejected"] == 0
+    assert states == []
+    assert i.known == set()
+    assert i.counts["rejected"] == 0
 
 
 # ------------------------------------------------------------------ query timing
@@ -167,8 +173,10 @@ def test_a_late_answer_is_ignored(brains):
     i = brains("robot_1", "I", config(query_timeout=50))
     _, (query,), _ = i.step(observe(0, targets=[(3, RED, 12.0, 10.0)]), [])
     _, _, states = i.step(observe(50), [response_to(query, handler_string(RED), step=49)])
-    assert states == [] and i.known == set()
-    assert i.counts["rejected"] == 0 and i.counts["grafted"] == 0
+    assert states == []
+    assert i.known == set()
+    assert i.counts["rejected"] == 0
+    assert i.counts["grafted"] == 0
 
 
 def test_one_graft_per_query(brains):
@@ -178,7 +186,8 @@ def test_one_graft_per_query(brains):
     assert [s.event for s in states] == ["graft"]
     # A second, different answer to the same query in a later step changes nothing.
     _, _, states = i.step(observe(2), [response_to(query, handler_string(RED, reach=0.5), responder="robot_6")])
-    assert states == [] and i.strings[RED] == handler_string(RED)
+    assert states == []
+    assert i.strings[RED] == handler_string(RED)
 
 
 # ------------------------------------------------------------------ canonical order
@@ -198,7 +207,9 @@ def test_first_response_in_canonical_order_wins(brains):
     assert m10.strings[GREEN] != m9.strings[GREEN]
     bus.step(2, obs)
     assert i.strings[GREEN] == m9.strings[GREEN]
-    assert i.counts["grafted"] == 1 and i.counts["rejected"] == 0 and i.counts["duplicates"] == 0
+    assert i.counts["grafted"] == 1
+    assert i.counts["rejected"] == 0
+    assert i.counts["duplicates"] == 0
     assert [s.event for s in bus.states["robot_1"]] == ["spawn", "graft"]
 
 
@@ -234,7 +245,9 @@ def test_an_unsolicited_response_is_rejected_and_counted(brains):
     _, _, states = i.step(observe(1), [bogus])
     assert [(s.event, s.event_colour, s.reason) for s in states] == [
         ("spawn", 255, ""), ("reject", RED, "unsolicited: no open query with this id and colour")]
-    assert i.counts["rejected"] == 1 and i.known == set() and i.tree_text() == tree
+    assert i.counts["rejected"] == 1
+    assert i.known == set()
+    assert i.tree_text() == tree
 
 
 def test_a_response_with_the_wrong_colour_for_its_query_is_unsolicited(brains):
@@ -244,7 +257,8 @@ def test_a_response_with_the_wrong_colour_for_its_query_is_unsolicited(brains):
     odd = KnowledgeResponse(1, 2, query.query_id, "robot_0", "robot_1", 10.0, 10.0, 7, handler_string(RED))
     _, _, states = i.step(observe(1), [wrong, odd])
     assert [(s.event, s.event_colour) for s in states] == [("reject", BLUE), ("reject", 255)]
-    assert i.counts["rejected"] == 2 and i.known == set()
+    assert i.counts["rejected"] == 2
+    assert i.known == set()
     # The real query is still open.
     _, _, states = i.step(observe(2), [response_to(query, handler_string(RED))])
     assert [s.event for s in states] == ["graft"]
@@ -254,7 +268,9 @@ def test_responses_for_other_robots_are_ignored(brains):
     i = brains("robot_1", "I")
     other = KnowledgeResponse(0, 1, 1, "robot_0", "robot_2", 10.0, 10.0, RED, handler_string(RED))
     _, _, states = i.step(observe(1), [other])
-    assert [s.event for s in states] == ["spawn"] and i.counts["rejected"] == 0 and i.known == set()
+    assert [s.event for s in states] == ["spawn"]
+    assert i.counts["rejected"] == 0
+    assert i.known == set()
 
 
 def test_a_robot_ignores_its_own_messages(brains):
@@ -281,7 +297,8 @@ def test_without_sharing_nobody_asks_or_answers(brains):
     obs = placed({"robot_0": (11.0, 10.0), "robot_1": (10.0, 10.0)}, {"robot_1": [(3, RED, 10.0, 14.0)]})
     for k in range(5):
         bus.step(k, obs)
-    assert bus.sent == [] and i.known == set()
+    assert bus.sent == []
+    assert i.known == set()
     _, outbox, _ = m.step(observe(5), [KnowledgeQuery(4, 1, 1, "robot_1", 10.0, 10.0, RED)])
     assert outbox == []
 

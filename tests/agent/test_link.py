@@ -37,5 +37,6 @@ def test_delayed_messages_arrive_one_to_max_delay_steps_later():
         for message in link.deliver(k, heard):
             arrivals.append(k - sent[(message.asker, message.step)])
     assert link.delayed == 200
-    assert arrivals and set(arrivals) <= {1, 2, 3, 4}
+    assert arrivals
+    assert set(arrivals) <= {1, 2, 3, 4}
     assert len(set(arrivals)) == 4

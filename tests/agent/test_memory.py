@@ -50,8 +50,12 @@ def test_gone_after_the_duration_and_not_before_every_step(brains):
         assert states == [] and RED in brain.known, k
     _, _, states = brain.step(observe(grafted_at + 1001), [])  # age 1001 > duration
     assert events(states) == [("forget", RED)]
-    assert states[0].learned_mask == 0 and states[0].forgotten == 1 and states[0].learned_at[RED] == -1
-    assert brain.known == set() and brain.strings == {} and brain.knowledge.children == []
+    assert states[0].learned_mask == 0
+    assert states[0].forgotten == 1
+    assert states[0].learned_at[RED] == -1
+    assert brain.known == set()
+    assert brain.strings == {}
+    assert brain.knowledge.children == []
     assert_consistent(brain)
 
 
@@ -80,7 +84,8 @@ def test_relearned_after_forgetting(brains):
     assert RED not in brain.known
     states = teach(brain, RED, 1200)
     assert events(states) == [("graft", RED)]
-    assert brain.memory.held[RED].grafted_at == 1201 and brain.counts["grafted"] == 2
+    assert brain.memory.held[RED].grafted_at == 1201
+    assert brain.counts["grafted"] == 2
     assert_consistent(brain)
 
 
@@ -109,8 +114,10 @@ def test_innate_knowledge_stays_forever(brains, kind):
     for k in range(0, 60_001, 100):
         _, _, states = brain.step(observe(k), [])
         assert all(s.event == "spawn" for s in states)
-    assert brain.strings == before and brain.tree_text() == tree_before
-    assert brain.memory.held == {} and brain.counts["forgotten"] == 0
+    assert brain.strings == before
+    assert brain.tree_text() == tree_before
+    assert brain.memory.held == {}
+    assert brain.counts["forgotten"] == 0
     assert brain.state(60_000, "check").innate_mask == sum(1 << c for c in brain.innate)
 
 
@@ -120,7 +127,8 @@ def test_learned_forgotten_innate_kept(brains):
     assert brain.known == {RED, YELLOW}
     _, _, states = brain.step(observe(1100), [])
     assert events(states) == [("forget", YELLOW)]
-    assert brain.known == {RED} and brain.strings[RED] == handler_string(RED)
+    assert brain.known == {RED}
+    assert brain.strings[RED] == handler_string(RED)
     assert [c.name for c in brain.knowledge.children] == ["handle_R"]
     assert_consistent(brain)
 
@@ -129,7 +137,8 @@ def test_innate_colours_are_never_learned_again(brains):
     brain = brains("robot_2", "M", config(memory_size=1))
     assert brain.memory.held == {}
     decision = brain.memory.decide_graft(RED, subtree_hash(handler_string(RED)), brain.innate, set())
-    assert not decision.accept and decision.reason == "duplicate: R is innate"
+    assert not decision.accept
+    assert decision.reason == "duplicate: R is innate"
 
 
 # ------------------------------------------------------------------ size and eviction
@@ -142,7 +151,8 @@ def test_oldest_evicts_the_earliest_graft(brains):
     brain.step(observe(25, targets=[(1, BLUE, 11.0, 10.0)]), [])  # using BLUE does not save it
     states = teach(brain, GREEN, 30)
     assert events(states) == [("evict", BLUE), ("graft", GREEN)]
-    assert held(brain) == {RED, GREEN} and brain.counts["evicted"] == 1
+    assert held(brain) == {RED, GREEN}
+    assert brain.counts["evicted"] == 1
     assert states[0].learned_mask == 1 << RED  # the evict state is published before the graft
     assert_consistent(brain)
 
@@ -152,7 +162,8 @@ def test_lru_evicts_the_least_recently_used(brains):
     teach(brain, BLUE, 10)
     teach(brain, RED, 20)
     brain.step(observe(25, targets=[(1, BLUE, 11.0, 10.0)]), [])  # BLUE's condition held at 25
-    assert brain.memory.held[BLUE].last_used == 25 and brain.memory.held[RED].last_used == 21
+    assert brain.memory.held[BLUE].last_used == 25
+    assert brain.memory.held[RED].last_used == 21
     states = teach(brain, GREEN, 30)
     assert events(states) == [("evict", RED), ("graft", GREEN)]
     assert held(brain) == {BLUE, GREEN}
@@ -166,8 +177,10 @@ def test_reject_keeps_what_is_held(brains):
     tree = brain.tree_text()
     states = teach(brain, GREEN, 30)
     assert [(s.event, s.event_colour, s.reason) for s in states] == [("reject", GREEN, "memory full (2), policy reject")]
-    assert held(brain) == {BLUE, RED} and brain.tree_text() == tree
-    assert brain.counts["rejected"] == 1 and brain.counts["evicted"] == 0
+    assert held(brain) == {BLUE, RED}
+    assert brain.tree_text() == tree
+    assert brain.counts["rejected"] == 1
+    assert brain.counts["evicted"] == 0
     assert_consistent(brain)
 
 
@@ -193,7 +206,8 @@ def test_size_one_alternates(brains):
         expected = [("graft", colour)] if i == 0 else [("evict", colours[i - 1]), ("graft", colour)]
         assert events(states) == expected
         assert held(brain) == {colour}
-    assert brain.counts["grafted"] == 6 and brain.counts["evicted"] == 5
+    assert brain.counts["grafted"] == 6
+    assert brain.counts["evicted"] == 5
     assert_consistent(brain)
 
 
@@ -277,19 +291,24 @@ def test_memory_decisions_for_any_sequence(policy, size, ops):
         digest = f"{colour}:{version}"
         decision = memory.decide_graft(colour, digest, frozenset(), set(in_use))
         if colour in snapshot:
-            assert not decision.accept and decision.duplicate
+            assert not decision.accept
+            assert decision.duplicate
             same = snapshot[colour][2] == digest
             assert decision.reason == ("duplicate: %s already held" % "RGYB"[colour]) + ("" if same else " (other version)")
         elif len(snapshot) < size:
-            assert decision.accept and decision.evict is None
+            assert decision.accept
+            assert decision.evict is None
         elif policy == "reject":
-            assert not decision.accept and decision.reason == f"memory full ({size}), policy reject"
+            assert not decision.accept
+            assert decision.reason == f"memory full ({size}), policy reject"
         else:
             free = [c for c in snapshot if c not in in_use]
             if not free:
-                assert not decision.accept and decision.reason == f"memory full ({size}), all in use"
+                assert not decision.accept
+                assert decision.reason == f"memory full ({size}), all in use"
             else:
-                assert decision.accept and decision.evict in free
+                assert decision.accept
+                assert decision.evict in free
                 if policy == "oldest":
                     assert snapshot[decision.evict][0] == min(snapshot[c][0] for c in free)
                 else:
@@ -317,7 +336,8 @@ def test_forget_waits_while_carrying_and_happens_right_after_the_drop(brains):
         assert command.angular != 0.0 or command.linear != 0.0  # still delivering, not in limbo
     zx, zy = 1.0, 1.0  # the red zone's centre
     command, _, states = brain.step(observe(300, x=zx, y=zy, carrying=7, carrying_colour=RED), [])
-    assert command.action == ACTION_DROP and states == []
+    assert command.action == ACTION_DROP
+    assert states == []
     _, _, states = brain.step(observe(301, x=zx, y=zy), [])  # not a check step: the deferred removal is released
     assert events(states) == [("forget", RED)]
     assert brain.known == set()
@@ -331,7 +351,8 @@ def test_forget_waits_while_the_branch_is_running(brains):
         _, _, states = brain.step(observe(k, targets=[(3, BLUE, 15.0, 10.0)]), [])
         assert states == [] and BLUE in brain.known, k
     _, _, states = brain.step(observe(200), [])  # the target is gone; the branch fails at this tick
-    assert states == [] and BLUE in brain.known
+    assert states == []
+    assert BLUE in brain.known
     _, _, states = brain.step(observe(201), [])  # so the removal happens before the next tick
     assert events(states) == [("forget", BLUE)]
     assert_consistent(brain)
@@ -357,10 +378,12 @@ def test_duplicate_answers_are_grafted_once(brains):
     answers = [response_to(query, text, responder=f"robot_{i}", x=11.0, y=10.0) for i in (4, 7, 9)]
     _, _, states = brain.step(observe(1), answers)
     assert events(states) == [("graft", RED)]
-    assert brain.counts["grafted"] == 1 and len(brain.knowledge.children) == 1
+    assert brain.counts["grafted"] == 1
+    assert len(brain.knowledge.children) == 1
     # The same answers once more: still one.
     _, _, states = brain.step(observe(2), answers)
-    assert events(states, "graft") == [] and len(brain.knowledge.children) == 1
+    assert events(states, "graft") == []
+    assert len(brain.knowledge.children) == 1
     assert_consistent(brain)
 
 
@@ -379,7 +402,8 @@ def test_memory_refuses_the_same_hash_twice():
 def test_equal_trees_share_one_hash():
     a = serialize(composite("seq", leaf("sense", colour=RED), leaf("deliver", colour=RED, radius=1.0, x=-0.0, y=2)))
     b = serialize(composite("seq", leaf("sense", colour=RED), leaf("deliver", colour=RED, radius=1, x=0.0, y=2.0)))
-    assert a == b and subtree_hash(a) == subtree_hash(b)
+    assert a == b
+    assert subtree_hash(a) == subtree_hash(b)
 
 
 # ------------------------------------------------------------------ rejections
@@ -405,10 +429,15 @@ def test_bad_strings_are_rejected_counted_and_change_nothing(brains, name):
     (query,) = outbox
     tree, strings, memory = brain.tree_text(), dict(brain.strings), dict(brain.memory.held)
     _, _, states = brain.step(observe(1), [response_to(query, text)])
-    assert len(states) == 1 and states[0].event == "reject" and states[0].event_colour == RED
-    assert states[0].reason.startswith(reason) and states[0].reason
+    assert len(states) == 1
+    assert states[0].event == "reject"
+    assert states[0].event_colour == RED
+    assert states[0].reason.startswith(reason)
+    assert states[0].reason
     assert states[0].rejected == 1 == brain.counts["rejected"]
-    assert brain.tree_text() == tree and brain.strings == strings and brain.memory.held == memory
+    assert brain.tree_text() == tree
+    assert brain.strings == strings
+    assert brain.memory.held == memory
     # Nothing changed: the query is still open, and a good answer is still taken.
     _, _, states = brain.step(observe(2), [response_to(query, handler_string(RED))])
     assert events(states) == [("graft", RED)]

@@ -67,7 +67,8 @@ def test_learning_mode_defaults_to_qru_and_sharing_false_is_none():
     assert BrainConfig().learning_mode == "qru"
     assert BrainConfig(sharing=False).learning_mode == "none"
     none = build(BrainConfig, {"learning_mode": "none"}, "brain")
-    assert none.sharing is False and none == BrainConfig(sharing=False)
+    assert none.sharing is False
+    assert none == BrainConfig(sharing=False)
     assert build(BrainConfig, {"learning_mode": "ebu", "buffer_size": 3}, "brain").buffer_size == 3
 
 
@@ -88,7 +89,8 @@ def test_bad_learning_settings_are_named(values, message):
 def test_none_asks_nothing_and_answers_nothing(brains):
     (m, i, _), bus = scene(brains, "none")
     run(bus, range(5), still({"robot_1": [RED_TARGET]}))
-    assert bus.sent == [] and i.known == set()
+    assert bus.sent == []
+    assert i.known == set()
     assert m.counts["responses_sent"] == i.counts["queries_sent"] == 0
 
 
@@ -100,7 +102,8 @@ def test_qru_the_asker_grafts_directly_and_the_bystander_learns_nothing(brains):
     run(bus, range(4), still({"robot_1": [RED_TARGET]}))
     assert events(bus, "robot_1") == [(2, "graft", RED, "direct")]
     assert i.counts["learned_direct"] == i.counts["grafted"] == 1
-    assert events(bus, "robot_2") == [] and bystander.known == set()
+    assert events(bus, "robot_2") == []
+    assert bystander.known == set()
     last = bus.states["robot_1"][-1]
     assert (last.learned_direct, last.learned_passive, last.learned_buffered, last.buffer_mask) == (1, 0, 0, 0)
 
@@ -130,7 +133,8 @@ def test_qra_borrows_for_the_encounter_and_drops_after_delivering(brains):
     observations = qra_carry()
     run(bus, range(3), observations)
     assert events(bus, "robot_1") == [(2, "borrow", RED, "")]
-    assert RED in i.known and i.strings[RED] == m.strings[RED]  # it acts on the answer ...
+    assert RED in i.known
+    assert i.strings[RED] == m.strings[RED]  # it acts on the answer ...
     assert bus.states["robot_1"][-1].learned_mask == 0  # ... but learns nothing: Knowledge% stays innate
     assert bus.commands["robot_1"][-1].linear > 0  # fetching the red target
     run(bus, range(3, 10), observations)
@@ -138,7 +142,9 @@ def test_qra_borrows_for_the_encounter_and_drops_after_delivering(brains):
     assert RED in i.known
     run(bus, [10, 11], observations)
     assert events(bus, "robot_1") == [(2, "borrow", RED, ""), (10, "release", RED, "")]
-    assert RED not in i.known and i.strings == {} and i.knowledge.children == []
+    assert RED not in i.known
+    assert i.strings == {}
+    assert i.knowledge.children == []
     assert all(s.learned_mask == 0 for s in bus.states["robot_1"])
     assert (i.counts["borrowed"], i.counts["released"], i.counts["grafted"]) == (1, 1, 0)
 
@@ -165,7 +171,8 @@ def test_qra_keeps_the_borrowing_while_the_target_is_in_sight_and_never_passes_i
     run(bus, range(8), observations)
     assert events(bus, "robot_1") == [(2, "borrow", RED, "")]
     asked = [q for q in bus.sent if isinstance(q, KnowledgeQuery) and q.asker == "robot_3"]
-    assert asked and not [r for r in bus.sent if isinstance(r, KnowledgeResponse) and r.responder == "robot_1"]
+    assert asked
+    assert not [r for r in bus.sent if isinstance(r, KnowledgeResponse) and r.responder == "robot_1"]
 
 
 # ------------------------------------------------------------------ eu
@@ -176,7 +183,8 @@ def test_eu_a_bystander_in_range_grafts_the_overheard_answer_as_passive_learning
     run(bus, range(4), still({"robot_1": [RED_TARGET]}))
     assert events(bus, "robot_1") == [(2, "graft", RED, "direct")]
     assert events(bus, "robot_2") == [(2, "graft", RED, "passive")]
-    assert bystander.strings[RED] == m.strings[RED] and bystander.memory.held[RED].grafted_at == 2
+    assert bystander.strings[RED] == m.strings[RED]
+    assert bystander.memory.held[RED].grafted_at == 2
     assert (bystander.counts["learned_passive"], bystander.counts["learned_direct"], bystander.counts["grafted"]) == (1, 0, 1)
     assert bystander.counts["queries_sent"] == 0
 
@@ -188,8 +196,10 @@ def test_eu_out_of_range_or_knowing_the_colour_learns_nothing(brains):
     knower = brains("robot_2", "R", cfg)  # knows red innately
     bus = Bus([m, i, knower, far])
     run(bus, range(4), still({"robot_1": [RED_TARGET]}))
-    assert events(bus, "robot_3") == [] and far.known == set()
-    assert events(bus, "robot_2") == [] and knower.counts["duplicates"] == 0
+    assert events(bus, "robot_3") == []
+    assert far.known == set()
+    assert events(bus, "robot_2") == []
+    assert knower.counts["duplicates"] == 0
 
 
 def test_eu_memory_size_applies_to_passive_learning_without_a_reject(brains):
@@ -199,7 +209,8 @@ def test_eu_memory_size_applies_to_passive_learning_without_a_reject(brains):
     assert bystander.known == {RED}
     # Now robot_1 (holding red, size 1, reject) cannot take green; the bystander may not either.
     run(bus, range(4, 8), still({"robot_1": [(8, GREEN, 10.0, 13.0)]}))
-    assert GREEN not in bystander.known and bystander.counts["rejected"] == 0
+    assert GREEN not in bystander.known
+    assert bystander.counts["rejected"] == 0
     assert i.counts["rejected"] == 1  # the asker's own answer is refused, and that is an event
 
 
@@ -220,7 +231,9 @@ def test_eu_an_open_query_closes_when_the_colour_is_overheard(brains):
     answers = [(r.seq, r.asker) for r in bus.sent if isinstance(r, KnowledgeResponse)]
     assert answers == [(1, "robot_1"), (2, "robot_2")]
     assert events(bus, "robot_2") == [(2, "graft", RED, "passive")]
-    assert bystander.queries == {} and bystander.counts["grafted"] == 1 and bystander.counts["rejected"] == 0
+    assert bystander.queries == {}
+    assert bystander.counts["grafted"] == 1
+    assert bystander.counts["rejected"] == 0
 
 
 # ------------------------------------------------------------------ ebu
@@ -230,14 +243,16 @@ def test_ebu_buffers_an_overheard_answer_and_grafts_it_on_meeting_the_colour_wit
     (m, i, bystander), bus = scene(brains, "ebu")
     run(bus, range(4), still({"robot_1": [RED_TARGET]}))
     assert events(bus, "robot_2") == [(2, "buffer", RED, "")]
-    assert bystander.known == set() and bus.states["robot_2"][-1].buffer_mask == 1 << RED
+    assert bystander.known == set()
+    assert bus.states["robot_2"][-1].buffer_mask == 1 << RED
     assert bus.states["robot_2"][-1].learned_mask == 0  # buffered is not known
     sent = bus.step(4, still({"robot_2": [(9, RED, 11.0, 12.0)]}))
     assert events(bus, "robot_2")[-1] == (4, "graft", RED, "buffered")
     assert not [q for q in sent if isinstance(q, KnowledgeQuery) and q.asker == "robot_2"]
     last = bus.states["robot_2"][-1]
     assert (last.learned_buffered, last.learned_passive, last.learned_direct, last.overheard) == (1, 0, 0, 1)
-    assert last.buffer_mask == 0 and last.learned_mask == 1 << RED
+    assert last.buffer_mask == 0
+    assert last.learned_mask == 1 << RED
     assert bystander.strings[RED] == m.strings[RED]
     # The graft comes after the tick of step 4; the next tick fetches.
     bus.step(5, still({"robot_2": [(9, RED, 11.0, 11.2)]}))
@@ -300,8 +315,12 @@ def test_buffer_one_entry_per_colour_first_kept():
     node = parse(handler_string(RED))
     assert buffer.decide(RED).stored
     buffer.put(RED, node, 5)
-    assert not buffer.decide(RED).stored and buffer.mask == 1 and len(buffer) == 1
-    assert buffer.take(RED).heard_at == 5 and buffer.take(RED) is None and buffer.mask == 0
+    assert not buffer.decide(RED).stored
+    assert buffer.mask == 1
+    assert len(buffer) == 1
+    assert buffer.take(RED).heard_at == 5
+    assert buffer.take(RED) is None
+    assert buffer.mask == 0
 
 
 def test_buffer_expiry_only_at_check_steps_and_strictly_older():
@@ -313,7 +332,8 @@ def test_buffer_expiry_only_at_check_steps_and_strictly_older():
     assert buffer.expired(110) == [RED, GREEN]
     unlimited = OverheardBuffer(duration=None, size=None)
     unlimited.put(RED, parse(handler_string(RED)), 0)
-    assert unlimited.expired(10**9 // 100 * 100) == [] and RED in unlimited
+    assert unlimited.expired(10**9 // 100 * 100) == []
+    assert RED in unlimited
 
 
 @pytest.mark.parametrize("policy, victim", [("oldest", GREEN), ("lru", GREEN), ("reject", None)])
@@ -322,7 +342,8 @@ def test_buffer_size_and_policy(policy, victim):
     buffer.put(RED, parse(handler_string(RED)), 7)
     buffer.put(GREEN, parse(handler_string(GREEN)), 3)
     offer = buffer.decide(BLUE)
-    assert offer.stored == (victim is not None) and offer.evicted == victim
+    assert offer.stored == (victim is not None)
+    assert offer.evicted == victim
 
 
 def _second_asker_scene(brains, mode, **changes):
@@ -348,7 +369,8 @@ def test_eu_a_full_memory_takes_no_overheard_subtree_it_would_have_to_evict_for(
     run(bus, range(8), observations)
     assert events(bus, "robot_2") == [(2, "graft", RED, "passive")]  # green overheard at 6: no room
     assert events(bus, "robot_4") == [(6, "graft", GREEN, "direct")]
-    assert bystander.counts["evicted"] == 0 and bystander.known == {RED, BLUE}
+    assert bystander.counts["evicted"] == 0
+    assert bystander.known == {RED, BLUE}
 
 
 def test_ebu_a_full_memory_keeps_the_entry_buffered_and_does_not_ask(brains):
@@ -360,4 +382,5 @@ def test_ebu_a_full_memory_keeps_the_entry_buffered_and_does_not_ask(brains):
     assert events(bus, "robot_2")[-1] == (8, "graft", RED, "buffered")
     sent = bus.step(9, still({"robot_2": [(10, GREEN, 11.0, 12.0)]}))
     assert not [q for q in sent if isinstance(q, KnowledgeQuery) and q.asker == "robot_2"]
-    assert bus.states["robot_2"][-1].buffer_mask == 1 << GREEN and bystander.known == {RED, BLUE}
+    assert bus.states["robot_2"][-1].buffer_mask == 1 << GREEN
+    assert bystander.known == {RED, BLUE}

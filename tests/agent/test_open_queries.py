@@ -51,10 +51,13 @@ def test_a_knower_that_comes_within_range_while_the_query_is_open_answers_it(bra
     answers = responses(bus.sent)
     # The first repeat it can hear is the one of step 240: it answers in the next step.
     assert [(r.responder, r.step) for r in answers] == [("robot_0", 241)]
-    assert i.known == {RED} and i.memory.held[RED].grafted_at == 242
+    assert i.known == {RED}
+    assert i.memory.held[RED].grafted_at == 242
     first = queries(bus.sent)
-    assert {q.query_id for q in first} == {1} and [q.step for q in first] == list(range(0, 241, 20))
-    assert i.counts["queries_sent"] == 1 and i.repeats_sent == 12
+    assert {q.query_id for q in first} == {1}
+    assert [q.step for q in first] == list(range(0, 241, 20))
+    assert i.counts["queries_sent"] == 1
+    assert i.repeats_sent == 12
     assert not i.queries  # answered: closed, no more repeats
 
 
@@ -71,14 +74,18 @@ def test_a_query_closes_unanswered_after_its_lifetime(brains):
     for k in range(300):
         bus.step(k, observations)
     assert [q.step for q in queries(bus.sent)] == [0, 20, 40, 60, 80]
-    assert responses(bus.sent) == [] and i.known == set() and not i.queries
+    assert responses(bus.sent) == []
+    assert i.known == set()
+    assert not i.queries
 
 
 def test_the_open_window_lifetime_is_500(brains):
     assert CONFIG.query_timeout == 500
     i = brains("robot_1", "I")
     sent = [k for k in range(1200) if i.step(observe(k, targets=[(3, RED, 12.0, 10.0)] if k == 0 else []), [])[1]]
-    assert sent[0] == 0 and sent[-1] < 500 and len(sent) == 1 + (499 // CONFIG.query_repeat_period)
+    assert sent[0] == 0
+    assert sent[-1] < 500
+    assert len(sent) == 1 + (499 // CONFIG.query_repeat_period)
 
 
 def test_each_robot_answers_a_query_once_however_often_it_is_announced(brains):
@@ -108,17 +115,21 @@ def test_the_first_valid_answer_is_grafted_and_later_ones_are_counted_and_droppe
     # A third knower answers a step later: the query is closed.
     _, _, states = i.step(observe(2), [response_to(query, handler_string(RED), responder="robot_4", step=1)])
     assert states == []
-    assert i.counts["grafted"] == 1 and i.late_answers == 2
-    assert i.counts["rejected"] == 0 and i.counts["duplicates"] == 0
+    assert i.counts["grafted"] == 1
+    assert i.late_answers == 2
+    assert i.counts["rejected"] == 0
+    assert i.counts["duplicates"] == 0
 
 
 def test_a_bad_answer_leaves_the_query_open(brains):
     i = brains("robot_1", "I", config(query_timeout=100))
     _, (query,), _ = i.step(observe(0, targets=[(3, RED, 12.0, 10.0)]), [])
     _, _, states = i.step(observe(1), [response_to(query, "not a subtree", responder="robot_2")])
-    assert events(states) == [("reject", RED)] and RED in i.queries
+    assert events(states) == [("reject", RED)]
+    assert RED in i.queries
     _, _, states = i.step(observe(30), [response_to(query, handler_string(RED), responder="robot_3", step=29)])
-    assert events(states) == [("graft", RED)] and not i.queries
+    assert events(states) == [("graft", RED)]
+    assert not i.queries
 
 
 def test_one_graft_per_answered_query_in_a_swarm(brains):
@@ -148,7 +159,8 @@ def test_a_robot_asks_about_an_unknown_colour_beside_a_known_target(brains):
     r = brains("robot_1", "R")
     # A red target at reach and a green one beside it: it picks the red one and asks about green.
     command, outbox, _ = r.step(observe(0, targets=[(1, RED, 10.1, 10.0), (2, GREEN, 10.5, 10.0)]), [])
-    assert command.action == ACTION_PICK and command.target_id == 1
+    assert command.action == ACTION_PICK
+    assert command.target_id == 1
     assert [q.colour for q in queries(outbox)] == [GREEN]
 
 
@@ -181,7 +193,8 @@ def test_forgotten_then_met_again_asks_again(brains):
     red = [(3, RED, 12.0, 10.0)]
     _, (query,), _ = i.step(observe(0, targets=red), [])
     i.step(observe(1, targets=red), [response_to(query, handler_string(RED))])
-    assert i.known == {RED} and not i.sighted
+    assert i.known == {RED}
+    assert not i.sighted
     for k in range(2, 120):
         _, outbox, _ = i.step(observe(k), [])
         assert outbox == []
@@ -200,7 +213,8 @@ def test_memory_size_counts_innate_colours(brains):
     assert r.known == {RED, GREEN}
     # Full (2 colours known): it sees blue and does not ask (the reference never replaces one).
     _, outbox, _ = r.step(observe(10, targets=[(5, BLUE, 11.0, 10.0)]), [])
-    assert outbox == [] and r.known == {RED, GREEN}
+    assert outbox == []
+    assert r.known == {RED, GREEN}
 
 
 @pytest.mark.parametrize("kind, size, capacity", [("I", 2, 2), ("R", 1, 0), ("M", 4, 0), ("M", 2, 0), ("G", 4, 3)])
@@ -222,7 +236,8 @@ def test_ask_when_full_evicts_but_never_innate(brains):
     r = brains("robot_1", "R", config(memory_size=2, ask_when_full=True))
     teach(r, GREEN, 0)
     states = teach(r, BLUE, 10)
-    assert events(states) == [("evict", GREEN), ("graft", BLUE)] and r.known == {RED, BLUE}
+    assert events(states) == [("evict", GREEN), ("graft", BLUE)]
+    assert r.known == {RED, BLUE}
 
 
 # ------------------------------------------------------------------ unlimited memory
@@ -235,14 +250,16 @@ def test_unlimited_memory_keeps_everything_learned(brains):
     for k in range(100, 1_000_001, 10_000):
         _, _, states = i.step(observe(k), [])
         assert states == []
-    assert i.known == {RED, GREEN, YELLOW, BLUE} and i.counts["forgotten"] == 0
+    assert i.known == {RED, GREEN, YELLOW, BLUE}
+    assert i.counts["forgotten"] == 0
 
 
 def test_unlimited_memory_from_yaml_null():
     from ephem_core.config.params import build
 
     cfg = build(BrainConfig, {"memory_duration": None, "memory_size": None}, "brain")
-    assert cfg.memory_duration is None and cfg.memory_size is None
+    assert cfg.memory_duration is None
+    assert cfg.memory_size is None
     for key, value, message in (("memory_size", 0, "must be >= 1"), ("memory_duration", -1, "must be >= 1"),
                                 ("memory_size", 1.5, "must be an integer or null"),
                                 ("memory_size", True, "must be an integer or null")):
@@ -260,7 +277,8 @@ def test_a_repeated_announcement_counts_as_one_query():
     metrics.knowledge_message(KnowledgeQuery(61, 1, 2, "robot_0", 1.0, 1.0, GREEN))
     metrics.knowledge_message(KnowledgeResponse(62, 1, 2, "robot_1", "robot_0", 1.0, 1.0, GREEN, "x"))
     row = metrics.finish()[1]
-    assert row["queries_sent"] == 2 and row["responses_sent"] == 1
+    assert row["queries_sent"] == 2
+    assert row["responses_sent"] == 1
 
 
 def test_open_queries_hold_their_slot(brains):
@@ -272,4 +290,5 @@ def test_open_queries_hold_their_slot(brains):
     # Blue answered: one learned, one open: still no room for green.
     blue = queries(outbox)[0]
     _, outbox, _ = i.step(observe(1, targets=seen), [response_to(blue, handler_string(BLUE))])
-    assert queries(outbox) == [] and i.known == {BLUE}
+    assert queries(outbox) == []
+    assert i.known == {BLUE}

@@ -51,17 +51,24 @@ def test_a_pause_is_a_wait_then_a_cooldown_and_nothing_cuts_it_short():
     pause.start(100, QUERY)
     assert [pause.waiting(s) for s in (100, 101, 601, 602)] == [True, True, True, False]
     assert [pause.cooling(s) for s in (601, 602, 1101, 1102)] == [False, True, True, False]
-    assert pause.requesting(601) and not pause.requesting(602)
-    assert pause.sensing(601) and not pause.sensing(602) and pause.sensing(1102)
-    assert pause.paused(1101) and not pause.paused(1102)
+    assert pause.requesting(601)
+    assert not pause.requesting(602)
+    assert pause.sensing(601)
+    assert not pause.sensing(602)
+    assert pause.sensing(1102)
+    assert pause.paused(1101)
+    assert not pause.paused(1102)
     pause.start(200, TEACH)  # a new act starts a new pause (the reference's flags are set again)
-    assert pause.waiting(701) and not pause.requesting(300)
+    assert pause.waiting(701)
+    assert not pause.requesting(300)
 
 
 def test_no_pause_when_wait_and_cooldown_are_zero():
     pause = Pause(0, 0)
     pause.start(10, QUERY)
-    assert not pause.waiting(11) and not pause.cooling(11) and not pause.paused(11)
+    assert not pause.waiting(11)
+    assert not pause.cooling(11)
+    assert not pause.paused(11)
 
 
 # ------------------------------------------------------------------ edge-triggered sensing, pure
@@ -118,7 +125,8 @@ def test_a_delivery_starts_the_wait_too(brains):
     for k in range(1, 502):
         command, _, _ = m.step(observe(k, zx, zy), [])
         assert command.linear == 0.0, k
-    assert m.pause.waiting(501) and m.pause.cooling(502)
+    assert m.pause.waiting(501)
+    assert m.pause.cooling(502)
 
 
 def test_a_full_robot_still_asks_and_its_query_is_announced_once(brains):
@@ -155,10 +163,13 @@ def test_a_free_teacher_teaches_the_first_requester_in_range_and_pauses(brains):
         bus.step(k, obs)
     answers = responses(bus.sent)
     assert [(a.responder, a.asker, a.step) for a in answers] == [("robot_2", "robot_0", 1)]
-    assert robots[0].known == {RED} and robots[1].known == set()
-    assert robots[2].pause.reason == TEACH and robots[2].pause.waiting(502)
+    assert robots[0].known == {RED}
+    assert robots[1].known == set()
+    assert robots[2].pause.reason == TEACH
+    assert robots[2].pause.waiting(502)
     # robot_1's window passed while the teacher waited: it was never answered.
-    assert robots[1].counts["grafted"] == 0 and len(first_queries(bus.sent)) == 2
+    assert robots[1].counts["grafted"] == 0
+    assert len(first_queries(bus.sent)) == 2
 
 
 def test_a_teacher_that_does_not_know_the_first_requesters_colour_teaches_nobody(brains):
@@ -189,7 +200,8 @@ def test_a_busy_robot_does_not_teach(brains):
 
     for k in range(50):
         bus.step(k, obs)
-    assert responses(bus.sent) == [] and robots[0].known == set()
+    assert responses(bus.sent) == []
+    assert robots[0].known == set()
 
 
 def test_a_taught_robot_picks_the_target_it_asked_about_when_its_wait_ends(brains):
@@ -199,9 +211,11 @@ def test_a_taught_robot_picks_the_target_it_asked_about_when_its_wait_ends(brain
     answer = response_to(queries(outbox)[0], handler_string(RED, reach=REFERENCE.pick_reach,
                                                             radius=REFERENCE.deliver_radius))
     _, _, states = i.step(observe(1, targets=target), [answer])
-    assert [s.event for s in states] == ["graft"] and i.known == {RED}
+    assert [s.event for s in states] == ["graft"]
+    assert i.known == {RED}
     actions = [i.step(observe(k, targets=target), [])[0].action for k in range(2, 504)]
-    assert ACTION_PICK not in actions[:500] and actions[500] == ACTION_PICK  # step 502: the wait is over
+    assert ACTION_PICK not in actions[:500]
+    assert actions[500] == ACTION_PICK  # step 502: the wait is over
 
 
 # ------------------------------------------------------------------ memory
@@ -217,8 +231,10 @@ def test_memory_size_is_a_refusing_cap_on_all_known_colours(brains):
         if colour == GREEN:
             assert [s.event for s in states] == ["graft"]
         else:
-            assert [s.event for s in states] == ["reject"] and "memory full" in states[0].reason
-    assert r.known == {RED, GREEN} and r.counts["evicted"] == 0
+            assert [s.event for s in states] == ["reject"]
+            assert "memory full" in states[0].reason
+    assert r.known == {RED, GREEN}
+    assert r.counts["evicted"] == 0
 
 
 def test_idle_forgetting_counts_random_walk_ticks_and_drops_all_learned_colours_at_once(brains):
@@ -233,7 +249,9 @@ def test_idle_forgetting_counts_random_walk_ticks_and_drops_all_learned_colours_
         _, _, states = i.step(observe(k), [])
         forgot += [(s.step, s.event_colour) for s in states if s.event == "forget"]
     # No walking during the wait (steps 1..501): 300 walk ticks end at step 801.
-    assert forgot == [(801, RED), (801, GREEN)] and i.known == set() and i.idle_walk < 400
+    assert forgot == [(801, RED), (801, GREEN)]
+    assert i.known == set()
+    assert i.idle_walk < 400
 
 
 def test_a_pickup_resets_the_idle_clock(brains):

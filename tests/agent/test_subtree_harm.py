@@ -49,5 +49,7 @@ def test_the_brain_refuses_a_harmful_answer_and_keeps_asking():
     obs.step = 1
     _, _, states = brain.step(obs, [forged])
     rejects = [s for s in states if s.event == "reject"]
-    assert rejects and "cannot make progress" in rejects[0].reason
-    assert brain.learned_mask() == 0 and query.colour in brain.queries  # still asking
+    assert rejects
+    assert "cannot make progress" in rejects[0].reason
+    assert brain.learned_mask() == 0
+    assert query.colour in brain.queries  # still asking

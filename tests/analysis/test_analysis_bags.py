@@ -28,7 +28,8 @@ STORAGES = ("mcap", "sqlite3")
 def test_bag_gives_the_live_metrics(demo_bags, storage):
     rows, _, bags = demo_bags
     result = read_bag(bags[storage])
-    assert result.complete and result.steps == ITERATIONS
+    assert result.complete
+    assert result.steps == ITERATIONS
     assert result.rows == rows
     assert len(rows) == ITERATIONS // 100 + 1
 
@@ -68,8 +69,10 @@ def test_metadata_is_rosbag2_v9_with_the_trial(demo_bags, demo_spec, storage):
     custom = meta["custom_data"]
     assert all(isinstance(v, str) for v in custom.values())
     assert json.loads(custom["ephem.spec"]) == json.loads(json.dumps(demo_spec.to_dict()))
-    assert custom["ephem.condition"] == "demo" and custom["ephem.seed"] == str(demo_spec.seed)
-    assert custom["ephem.trial"] == "0" and custom["ephem.version"].startswith("ephem ")
+    assert custom["ephem.condition"] == "demo"
+    assert custom["ephem.seed"] == str(demo_spec.seed)
+    assert custom["ephem.trial"] == "0"
+    assert custom["ephem.version"].startswith("ephem ")
     assert custom["ephem.last_step"] == str(ITERATIONS - 1)
     for topic in meta["topics_with_message_count"]:
         assert topic["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
@@ -184,11 +187,13 @@ def test_sigkilled_writer_loses_at_most_the_last_flush_interval(tmp_path, storag
     with pytest.raises(BagError, match=rf"{bag}: bag was never closed.*analyze --recover"):
         read_bag(bag)
     result = recover_bag(bag)
-    assert result.recovered and result.backup.exists()
+    assert result.recovered
+    assert result.backup.exists()
     steps = assert_prefix(bag, flushed)
     assert result.last_step == steps - 1
     info = read_info(bag)
-    assert info["spec"]["condition"] == "kill" and "recovered" in info
+    assert info["spec"]["condition"] == "kill"
+    assert "recovered" in info
     assert not recover_bag(bag).recovered  # a complete bag is left alone
 
 
@@ -199,7 +204,8 @@ def test_disk_full_raises_and_keeps_the_flushed_data(tmp_path, storage):
                           text=True, env=child_env(), timeout=60)
     assert done.returncode == 3, done.stderr
     message = done.stdout.strip().splitlines()[-1]
-    assert message.startswith(f"BagError: {bag}: ") and "--recover" in message
+    assert message.startswith(f"BagError: {bag}: ")
+    assert "--recover" in message
     flushed = max(int(x) for x in done.stdout.split() if x.isdigit())
     recover_bag(bag)
     assert_prefix(bag, flushed - 100)  # the flush at `flushed` itself may be the one that failed
@@ -244,12 +250,15 @@ def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, sto
     finally:
         if child.poll() is None:
             child.kill()
-    assert (bag / "metadata.yaml").exists() and not (bag / PARTIAL_FILE).exists()
+    assert (bag / "metadata.yaml").exists()
+    assert not (bag / PARTIAL_FILE).exists()
     result = read_bag(bag)  # no recovery needed
-    assert not result.complete and 300 <= result.steps < 4000
+    assert not result.complete
+    assert 300 <= result.steps < 4000
     # every row it has equals the live run's row (same spec and seed, rows only depend on the past)
     n = min(len(result.rows), len(live_rows))
-    assert n >= 3 and result.rows[:n] == live_rows[:n]
+    assert n >= 3
+    assert result.rows[:n] == live_rows[:n]
 
 
 def test_type_hashes_match_the_ros_build(demo_bags):

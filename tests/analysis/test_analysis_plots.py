@@ -35,7 +35,9 @@ def test_two_trials_get_a_min_max_band_not_a_t_interval():
     for column, (lo, hi) in (("delivered", (10, 30)), ("knowledge_pct", (20, 60))):
         curve = band(two, column)
         assert curve.kind == "min-max"
-        assert curve.low[-1] == lo and curve.high[-1] == hi and curve.mean[-1] == (lo + hi) / 2
+        assert curve.low[-1] == lo
+        assert curve.high[-1] == hi
+        assert curve.mean[-1] == (lo + hi) / 2
         assert curve.low[0] == curve.high[0] == 0
 
 
@@ -47,8 +49,10 @@ def test_bands_are_clipped_to_the_range_of_the_quantity():
         curve = band(spread, column)
         x, mean, half = spread.curve(column)
         assert curve.kind == "t95"
-        assert mean[-1] - half[-1] < 0 and mean[-1] + half[-1] > upper  # unclipped it would leave the range
-        assert curve.low.min() == 0 and curve.high.max() == upper
+        assert mean[-1] - half[-1] < 0
+        assert mean[-1] + half[-1] > upper  # unclipped it would leave the range
+        assert curve.low.min() == 0
+        assert curve.high.max() == upper
         inside = (mean - half >= 0) & (mean + half <= upper)
         assert np.allclose(curve.low[inside], (mean - half)[inside])
 

@@ -51,9 +51,11 @@ def test_analyze_writes_csv_plots_and_report(analysed):
     for heading in ("## Summary", "## Finding 1", "## Finding 3", "## Findings not tested by this run"):
         assert heading in report
     assert "## Finding 2" not in report  # no M conditions in this run: one line says what it needs
-    assert "- Finding 2 (" in report and "It needs M1, M2" in report
+    assert "- Finding 2 (" in report
+    assert "It needs M1, M2" in report
     assert report.index("## Summary") < report.index("![targets.png]") < report.index("## Finding 1")
-    assert "Rule:" in report and "| T1K | 2 |" in report
+    assert "Rule:" in report
+    assert "| T1K | 2 |" in report
     assert {r["condition"] for r in read_csv(out / "summary.csv")} == set(CONDITIONS)
 
 
@@ -63,8 +65,11 @@ def test_a_single_condition_report_shows_its_own_curves_and_no_empty_findings(st
     (run / "T1K").symlink_to(study_run / "T1K", target_is_directory=True)
     assert analyze.main([str(run), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     report = (tmp_path / "out" / "report.md").read_text()
-    assert "## Summary" in report and "| T1K | 2 |" in report and "![targets.png](targets.png)" in report
-    assert "## Finding " not in report and "Not tested" not in report
+    assert "## Summary" in report
+    assert "| T1K | 2 |" in report
+    assert "![targets.png](targets.png)" in report
+    assert "## Finding " not in report
+    assert "Not tested" not in report
     assert [line[:11] for line in report.splitlines() if line.startswith("- Finding")] == [
         "- Finding 1", "- Finding 2", "- Finding 3"]
 
@@ -87,13 +92,16 @@ def test_bad_bags_are_named_and_skipped(study_run, tmp_path, capsys):
     out = tmp_path / "out"
     assert analyze.main([str(run), "--out", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
-    assert f"FAILED {truncated.parent}: cannot read bag" in err and "truncated" in err
+    assert f"FAILED {truncated.parent}: cannot read bag" in err
+    assert "truncated" in err
     assert f"FAILED {garbage}: unreadable bag metadata" in err
-    assert f"FAILED {unfinished.parent}: bag was never closed" in err and "--recover" in err
+    assert f"FAILED {unfinished.parent}: bag was never closed" in err
+    assert "--recover" in err
     assert (out / "trials" / "T1K" / "T1K_trial00.csv").exists()
     assert not (out / "trials" / "T1K" / "T1K_trial01.csv").exists()
     assert read_csv(out / "conditions" / "T1K.csv")[0]["n"] == "1"
-    assert (out / "report.md").exists() and "T1K_trial01" in (out / "report.md").read_text()
+    assert (out / "report.md").exists()
+    assert "T1K_trial01" in (out / "report.md").read_text()
 
 
 def test_analyze_cli_errors(tmp_path, capsys):
@@ -111,10 +119,13 @@ def test_student_t_and_intervals():
     for df, value in table.items():
         assert t_quantile(0.975, df) == pytest.approx(value, abs=1e-4)
     mean, half, n = mean_ci([1.0, 2.0, 3.0, 4.0])
-    assert (mean, n) == (2.5, 4) and half == pytest.approx(3.1824 * math.sqrt(5 / 3) / 2, rel=1e-4)
-    assert math.isnan(mean_ci([5.0])[1]) and mean_ci([]) [2] == 0
+    assert (mean, n) == (2.5, 4)
+    assert half == pytest.approx(3.1824 * math.sqrt(5 / 3) / 2, rel=1e-4)
+    assert math.isnan(mean_ci([5.0])[1])
+    assert mean_ci([]) [2] == 0
     diff, half = welch([10, 11, 12, 13], [1, 2, 3, 4])
-    assert diff == 9 and 0 < half < 9
+    assert diff == 9
+    assert 0 < half < 9
     assert spearman([1, 2, 3, 4], [10, 20, 15, 40]) == pytest.approx(0.8)
 
 
@@ -124,8 +135,10 @@ def test_reference_parser_handles_blank_lines_trailing_commas_and_repeats(tmp_pa
     path = tmp_path / "X_Tr_7.csv"
     path.write_text(header + "\n" + row.format(i=100) + "\n\n" + row.format(i=200) + row.format(i=200))
     trial = parse_reference_csv(path)
-    assert trial.trial == 7 and list(trial.iteration) == [100, 200]
-    assert list(trial.delivered) == [3, 3] and trial.n_robots == 50
+    assert trial.trial == 7
+    assert list(trial.iteration) == [100, 200]
+    assert list(trial.delivered) == [3, 3]
+    assert trial.n_robots == 50
     assert trial.knowledge_pct[0] == pytest.approx(100 * 104 / 200)
 
 
@@ -140,9 +153,11 @@ def test_reference_data_gives_the_briefs_figures():
     nl = load_reference(REFERENCE / "NL_0_0_10_10_10_10_N_45_18_19_18_200_-1")
     assert (len(el), len(nl)) == (3, 20)
     t50 = [t.iteration[np.argmax(t.delivered >= 50)] for t in el]
-    assert round(np.mean(t50)) == 5367 and round(np.std(t50, ddof=1)) == 306
+    assert round(np.mean(t50)) == 5367
+    assert round(np.std(t50, ddof=1)) == 306
     assert round(np.mean([t.iteration[np.argmax(t.delivered >= 50)] for t in nl])) == 7022
-    assert {t.n_robots for t in nl} == {40} and set(np.unique(nl[0].knowledge_pct)) == {25.0}
+    assert {t.n_robots for t in nl} == {40}
+    assert set(np.unique(nl[0].knowledge_pct)) == {25.0}
 
 
 def _fake_condition(name, duration, size, knowledge, targets, sharing=True, trials=5):
@@ -181,7 +196,8 @@ def test_finding_rules_on_synthetic_conditions():
     world = {"BL": _fake_condition("BL", 20000, 4, 100, 90), "NL": _fake_condition("NL", 20000, 4, 10, 20, False),
              "T20K": rising["T20K"], "T1K": rising["T1K"]}
     found = finding_baseline(world)
-    assert found.verdict == "supported" and "gap" in found.rule
+    assert found.verdict == "supported"
+    assert "gap" in found.rule
     assert finding_baseline({"T1K": rising["T1K"]}).verdict == "not tested"
 
 
@@ -192,7 +208,8 @@ def test_below_the_trials_a_rule_needs_the_verdict_says_so():
               (("T1K", 1000, 30, 40), ("T20K", 20000, 70, 80))}
     found = finding_duration(rising)
     assert found.verdict == "not enough trials (n = 2; this rule needs ≥ 5)"
-    assert "T1K 2" in found.sentence and "not supported" not in found.sentence.lower()
+    assert "T1K 2" in found.sentence
+    assert "not supported" not in found.sentence.lower()
     sizes = {n: _fake_condition(n, 20000, s, 50, 60, trials=t) for n, s, t in (("M1", 1, 5), ("M2", 2, 3), ("M4", 4, 5))}
     assert finding_size(sizes).verdict == "not enough trials (n = 3; this rule needs ≥ 5)"
     world = {"BL": _fake_condition("BL", 20000, 4, 100, 90, trials=2), "T1K": rising["T1K"]}

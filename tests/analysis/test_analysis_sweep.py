@@ -50,7 +50,8 @@ def test_parallel_jobs_and_analysis(study_like, tmp_path, capsys):
                        "--iterations", "200", "--jobs", "2", "--storage", "sqlite3"])
     assert code == 0
     err = capsys.readouterr().err
-    assert "running 2 on 2 job(s)" in err and "2/2 trials" in err
+    assert "running 2 on 2 job(s)" in err
+    assert "2/2 trials" in err
     assert (run / "T1K" / "T1K_trial00" / "T1K_trial00.db3").exists()
     assert (run / "NL" / "NL_trial00" / "metadata.yaml").exists()
     assert (run / "analysis" / "report.md").exists()
@@ -63,7 +64,10 @@ def test_progress_shows_an_eta():
     progress.step("A", 500, 1000)
     progress.finished(TrialOutcome("B", "X", True, 1.0, 1000), 1000)
     line = progress.line()
-    assert "1/4 trials" in line and "1 already done" in line and "37.5 % of steps" in line and "ETA 0:00:1" in line
+    assert "1/4 trials" in line
+    assert "1 already done" in line
+    assert "37.5 % of steps" in line
+    assert "ETA 0:00:1" in line
 
 
 def test_argument_errors(study_like, tmp_path, capsys):
@@ -99,7 +103,8 @@ def test_sweep_prints_each_trial_with_its_final_figures(study_like, study_run, t
     run = tmp_path / "run"
     out = io.StringIO()
     outcomes = run_sweep(study_like, run, conditions=["T1K", "NL"], stream=out)
-    assert len(outcomes) == 4 and all(o.ok for o in outcomes)
+    assert len(outcomes) == 4
+    assert all(o.ok for o in outcomes)
     lines = out.getvalue().splitlines()
     for condition in ("T1K", "NL"):
         for trial in (0, 1):
@@ -116,7 +121,9 @@ def test_every_option_has_help_showing_its_default_and_no_markup():
             continue
         assert action.help and ("(default: " in action.help or "(required)" in action.help), action.dest
     text = parser.format_help()
-    assert "``" not in text and ":mod:" not in text and "::" not in text
+    assert "``" not in text
+    assert ":mod:" not in text
+    assert "::" not in text
 
 
 def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
@@ -139,7 +146,8 @@ def test_domain_base_sets_the_ros_domain(study_like, tmp_path, monkeypatch):
     monkeypatch.setattr(sweep_trial, "run_trial_ros", launcher)
     code = sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--conditions", "NL", "--trials", "2",
                        "--iterations", "100", "--backend", "ros", "--domain-base", "42", "--no-analysis"])
-    assert code == 0 and domains == [42, 42]
+    assert code == 0
+    assert domains == [42, 42]
     with pytest.raises(SystemExit):
         sweep.main([str(study_like), "--out", str(tmp_path / "r"), "--backend", "ros", "--domain-base", "100",
                     "--jobs", "3"])

@@ -39,21 +39,26 @@ def test_steps_table_has_every_trial_and_iteration(analysed):
     assert sorted(steps["iteration"].unique()) == [0, 100, 200, 300]
     assert (steps["time_s"] == steps["iteration"] * 0.02).all()  # dt = 0.02 s (KTBT-MECHANISMS.md §6)
     bl = steps[steps["condition"] == "BL"]
-    assert (bl["robots_I"] == 0).all() and (bl["robots_M"] == 10).all() and (bl["knowledge_pct"] == 100).all()
+    assert (bl["robots_I"] == 0).all()
+    assert (bl["robots_M"] == 10).all()
+    assert (bl["knowledge_pct"] == 100).all()
     assert not steps[steps["condition"] == "NL"]["brain.sharing"].any()
     assert (steps["targets"] == steps[["targets_R", "targets_G", "targets_Y", "targets_B"]].sum(axis=1)).all()
     # seed = base seed + trial, the same in every condition
     assert steps.groupby("trial")["seed"].nunique().eq(1).all()
     csv = pd.read_csv(analysed / "steps.csv")
-    assert list(csv.columns) == list(steps.columns) and len(csv) == len(steps)
+    assert list(csv.columns) == list(steps.columns)
+    assert len(csv) == len(steps)
     assert (csv["knowledge_pct"].to_numpy() == steps["knowledge_pct"].to_numpy()).all()
 
 
 def test_trials_table_matches_the_per_trial_csvs(analysed):
     trials = pd.read_parquet(analysed / "trials.parquet")
     assert len(trials) == len(CONDITIONS) * TRIALS
-    assert list(trials.columns)[:4] == KEY_COLUMNS and set(TRIAL_FIGURES) <= set(trials.columns)
-    assert trials["complete"].all() and (trials["steps"] == 300).all()
+    assert list(trials.columns)[:4] == KEY_COLUMNS
+    assert set(TRIAL_FIGURES) <= set(trials.columns)
+    assert trials["complete"].all()
+    assert (trials["steps"] == 300).all()
     assert sorted(trials["bag"]) == sorted(f"{c}/{c}_trial{t:02d}" for c in CONDITIONS for t in range(TRIALS))
     steps = pd.read_parquet(analysed / "steps.parquet")
     last = steps[steps["iteration"] == 300].set_index(["condition", "trial"])
@@ -62,7 +67,8 @@ def test_trials_table_matches_the_per_trial_csvs(analysed):
         assert row.final_knowledge_pct == last.loc[(row.condition, row.trial), "knowledge_pct"]
         # the learning modes' figures: these trials learn by asking only (qru) or not at all (NL)
         at_end = last.loc[(row.condition, row.trial)]
-        assert row.learned_direct == at_end["grafts"] and row.learned_passive == row.learned_buffered == 0
+        assert row.learned_direct == at_end["grafts"]
+        assert row.learned_passive == row.learned_buffered == 0
         messages = at_end["queries"] + at_end["responses"]
         if row.learned_direct:
             assert row.messages_per_subtree == pytest.approx(messages / row.learned_direct)

@@ -74,7 +74,9 @@ def test_edited_rows_of_a_sqlite3_bag_mark_it(demo_bags, tmp_path):
         for row_id, data in deliveries:
             conn.execute("UPDATE messages SET data = ? WHERE id = ?", (as_collision(data), row_id))
     result = read_bag(bag)
-    assert not result.clean and not result.complete and result.verdict.perturbed
+    assert not result.clean
+    assert not result.complete
+    assert result.verdict.perturbed
     assert result.verdict.reasons[0] == ("edited: the bytes of 1 topic(s) differ from what was recorded: "
                                          f"{EVENTS} (bytes changed)"), result.verdict
 
@@ -87,7 +89,8 @@ def test_an_edited_mcap_chunk_fails_its_crc(demo_bags, tmp_path):
     for _, data in event_rows(next(demo_bags[2]["sqlite3"].glob("*.db3")))[:3]:
         assert data in edited  # uncompressed chunks: the message's bytes as written
         edited = edited.replace(data, as_collision(data), 1)
-    assert len(edited) == len(original) and edited != original
+    assert len(edited) == len(original)
+    assert edited != original
     mcap.write_bytes(edited)
     with pytest.raises(BagError, match="checksum"):
         read_bag(bag)

@@ -176,7 +176,8 @@ def test_spearman_on_tied_ranks():
 
     expected = float(np.corrcoef(ranks(durations), ranks(values))[0, 1])
     assert spearman(durations, values) == pytest.approx(expected, abs=1e-12)
-    assert math.isnan(spearman([1, 1, 1], [1, 2, 3])) and math.isnan(spearman([1, 2], [2, 1]))
+    assert math.isnan(spearman([1, 1, 1], [1, 2, 3]))
+    assert math.isnan(spearman([1, 2], [2, 1]))
 
 
 def test_the_committed_plots_can_be_redrawn_from_the_csvs(tmp_path):

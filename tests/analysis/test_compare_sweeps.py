@@ -20,7 +20,8 @@ def test_grid_crosses_every_condition_and_names_them_from_their_values(study_lik
     axes = parse_grid(["brain.comm_range=1.5,3", "trial.robots.I=4,8"])
     grid = Grid.build(study_like, axes, [])
     names = list(grid.document["conditions"])
-    assert len(names) == 4 * 2 * 2 and names[:4] == [
+    assert len(names) == 4 * 2 * 2
+    assert names[:4] == [
         "T1K_comm_range-1p5_I-4", "T1K_comm_range-1p5_I-8", "T1K_comm_range-3_I-4", "T1K_comm_range-3_I-8"]
     bl = grid.document["conditions"]["BL_comm_range-3_I-8"]
     # the file's own condition settings are kept, the grid's values merged in
@@ -52,7 +53,8 @@ def test_bad_grids_are_refused_naming_the_option(texts, message):
 
 def test_seeds_take_a_list_or_a_range():
     assert parse_seeds("1,2,5") == [1, 2, 5]
-    assert parse_seeds("3-6") == [3, 4, 5, 6] and parse_seeds("1..3,7,2") == [1, 2, 3, 7]
+    assert parse_seeds("3-6") == [3, 4, 5, 6]
+    assert parse_seeds("1..3,7,2") == [1, 2, 3, 7]
     for bad in ("", "a", "5-2", "1,-3"):
         with pytest.raises(ConfigError, match="--seeds"):
             parse_seeds(bad)
@@ -69,7 +71,8 @@ def test_a_grid_sweep_with_seeds_and_a_label(tmp_path, capsys):
     import yaml
 
     manifest = yaml.safe_load((run / "sweep.yaml").read_text())
-    assert manifest["label"] == "near-far" and manifest["grid"] == ["brain.comm_range=1,3"]
+    assert manifest["label"] == "near-far"
+    assert manifest["grid"] == ["brain.comm_range=1,3"]
     assert manifest["experiment"] == str(DEMO.resolve())
     # seeds below the condition's base_seed (1) cannot be a trial
     assert sweep_cli.main([str(DEMO), "--out", str(tmp_path / "low"), "--seeds", "0-1", *SHORT]) == 2
@@ -83,8 +86,11 @@ def test_out_holding_another_experiments_sweep_is_refused(tmp_path, study_like, 
     capsys.readouterr()
     assert sweep_cli.main([str(study_like), "--out", str(run), "--trials", "1", *SHORT]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("sweep: ") and str(DEMO.resolve()) in err and str(study_like.resolve()) in err
-    assert "another --out" in err and (run / "sweep.yaml").read_text() == before
+    assert err.startswith("sweep: ")
+    assert str(DEMO.resolve()) in err
+    assert str(study_like.resolve()) in err
+    assert "another --out" in err
+    assert (run / "sweep.yaml").read_text() == before
 
 
 def test_several_runs_make_one_set_of_tables(tmp_path, capsys):
@@ -100,12 +106,16 @@ def test_several_runs_make_one_set_of_tables(tmp_path, capsys):
     assert list(trials.columns[:5]) == ["condition", "trial", "seed", "label", "brain.comm_range"]
     assert sorted(zip(trials.label, trials.trial, trials["brain.comm_range"])) == [
         ("b", 0, 3.0), ("b", 1, 3.0), ("near", 0, 1.0), ("near", 1, 1.0)]
-    assert list(trials.label.cat.categories) == ["near", "b"] and trials.label.cat.ordered
+    assert list(trials.label.cat.categories) == ["near", "b"]
+    assert trials.label.cat.ordered
     steps = pd.read_parquet(out / "steps.parquet")
     assert set(steps.groupby("label", observed=True).size()) == {2 * 3}  # 2 trials x rows at 0, 100, 200
     report = (out / "report.md").read_text()
-    assert "| near | `" in report and "`--set brain.comm_range=1.0`" in report
-    assert "demo@near" in report and "demo@b" in report and "duplicate" not in report
+    assert "| near | `" in report
+    assert "`--set brain.comm_range=1.0`" in report
+    assert "demo@near" in report
+    assert "demo@b" in report
+    assert "duplicate" not in report
     # the same run given twice: its bags are read once
     assert analyze_main.main([str(a), str(a), "--out", str(tmp_path / "twice"), "--quiet"]) == 0
     assert len(pd.read_parquet(tmp_path / "twice" / "trials.parquet")) == 2
@@ -124,7 +134,8 @@ def test_conditions_are_ordered_categoricals_in_the_files_order(tmp_path):
     run_sweep(experiment, run, trials=1, iterations=100, stream=io.StringIO())
     assert analyze_main.main([str(run), "--quiet"]) == 0
     steps = pd.read_parquet(run / "analysis" / "steps.parquet")
-    assert steps.condition.cat.ordered and list(steps.condition.cat.categories) == ["T10K", "T2K", "T1K"]
+    assert steps.condition.cat.ordered
+    assert list(steps.condition.cat.categories) == ["T10K", "T2K", "T1K"]
     # without a sweep.yaml (bags gathered by hand), numbers in names sort as numbers
     (run / "sweep.yaml").unlink()
     assert analyze_main.main([str(run), "--quiet"]) == 0
@@ -142,7 +153,8 @@ def test_a_bag_given_twice_is_a_duplicate_by_its_fingerprint(tmp_path, capsys):
     shutil.copytree(run / "demo" / "demo_trial00", run / "copy" / "demo_trial00")
     assert analyze_main.main([str(run), "--quiet"]) == 1
     err = capsys.readouterr().err
-    assert "duplicate of" in err and "the same configuration" in err
+    assert "duplicate of" in err
+    assert "the same configuration" in err
 
 
 def test_progress_lines_carry_an_eta(capsys):

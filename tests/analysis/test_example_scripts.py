@@ -28,7 +28,8 @@ def test_compare_modes_plots_two_runs_with_95_percent_bands(tmp_path):
     bands = example["knowledge_bands"](steps)
     last = bands[bands.iteration == 200].iloc[0]
     values = steps[steps.iteration == 200]["knowledge_pct"]
-    assert last["count"] == 3 and abs(last["mean"] - values.mean()) < 1e-9
+    assert last["count"] == 3
+    assert abs(last["mean"] - values.mean()) < 1e-9
     from scipy import stats
 
     assert abs(last["half"] - values.sem() * stats.t.ppf(0.975, 2)) < 1e-9

@@ -29,7 +29,8 @@ def test_a_trial_stopped_early_ends_on_its_state_too():
     spec = experiment.spec("demo", 0, 2000)
     rows, states = _states(spec)
     stopped = int(rows[-1]["iteration"])
-    assert stopped < 2000 and states[-1].step == stopped - 1
+    assert stopped < 2000
+    assert states[-1].step == stopped - 1
     assert sum(states[-1].delivered) == rows[-1]["delivered"]
 
 

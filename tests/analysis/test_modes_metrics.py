@@ -31,7 +31,8 @@ def test_metrics_sum_the_learning_counters_and_the_buffer_occupancy():
     assert {"learned_direct", "learned_buffered", "learned_passive", "borrowed", "released", "overheard",
             "buffer_dropped", "buffer_occupancy"} <= set(COLUMNS)
     assert (last["grafted"], last["learned_direct"], last["learned_buffered"], last["learned_passive"]) == (3, 1, 1, 1)
-    assert last["overheard"] == 1 and last["buffer_occupancy"] == 1
+    assert last["overheard"] == 1
+    assert last["buffer_occupancy"] == 1
     assert rows[0]["buffer_occupancy"] == 0
 
 
@@ -57,10 +58,12 @@ def test_the_counters_survive_the_bag_round_trip(ebu_and_qra_bags):
     for mode, (rows, bag) in out.items():
         assert read_bag(bag).rows == rows, mode
     ebu = out["ebu"][0][-1]
-    assert ebu["learned_buffered"] > 0 and ebu["overheard"] >= ebu["learned_buffered"]
+    assert ebu["learned_buffered"] > 0
+    assert ebu["overheard"] >= ebu["learned_buffered"]
     assert ebu["grafted"] == ebu["learned_direct"] + ebu["learned_buffered"] + ebu["learned_passive"]
     qra = out["qra"][0]
-    assert qra[-1]["borrowed"] > 0 and qra[-1]["grafted"] == 0
+    assert qra[-1]["borrowed"] > 0
+    assert qra[-1]["grafted"] == 0
     assert {r["knowledge_pct"] for r in qra} == {qra[0]["knowledge_pct"]}  # never above innate
 
 
@@ -78,7 +81,8 @@ def test_reference_format_fills_direct_buffered_and_passive(ebu_and_qra_bags):
         last, ours = rows[-1], result.rows[-1]
         assert last[names.index(column)] == ours[counter] > 0
         assert last[names.index("Direct Learn Cum")] == ours["learned_direct"]
-    assert REFERENCE_MAPPING["Buf Learn Cum."] and REFERENCE_MAPPING["Cum. Pass Learn"]
+    assert REFERENCE_MAPPING["Buf Learn Cum."]
+    assert REFERENCE_MAPPING["Cum. Pass Learn"]
 
 
 def test_bags_recorded_before_the_modes_read_with_zero_counters():
@@ -92,4 +96,6 @@ def test_bags_recorded_before_the_modes_read_with_zero_counters():
                           queries_sent=1, responses_sent=0, grafted=1, forgotten=0, evicted=0, rejected=0,
                           duplicates=0)
     message = from_ros("ephem_interfaces/msg/KnowledgeState", old)
-    assert message.grafted == 1 and message.learned_direct == 0 and message.buffer_mask == 0
+    assert message.grafted == 1
+    assert message.learned_direct == 0
+    assert message.buffer_mask == 0

@@ -51,8 +51,10 @@ def test_groups_table_and_findings(tmp_path):
     assert list(unlimited.by_mode) == ["none", "qra", "qru", "eu", "ebu"]
     rows = {r[0]: r for r in table_rows(unlimited)}
     # 100 messages per trial over 10 subtrees (qru), 20 (eu: direct + passive), 10 borrowed (qra)
-    assert rows["qru_U"][9].startswith("10.00") and rows["eu_U"][9].startswith("5.00")
-    assert rows["qra_U"][9].startswith("10.00") and rows["none_U"][9] == "–"
+    assert rows["qru_U"][9].startswith("10.00")
+    assert rows["eu_U"][9].startswith("5.00")
+    assert rows["qra_U"][9].startswith("10.00")
+    assert rows["none_U"][9] == "–"
     assert rows["qru_U"][10].startswith("1.9")  # 100 messages / ~51 targets
     report = write_modes_report(tmp_path / "modes", conditions).read_text()
     assert "### 1. Acting on an answer without keeping it (qra)" in report
@@ -84,7 +86,8 @@ def test_below_the_trials_a_rule_needs_no_mode_comparison_holds_or_fails(tmp_pat
     memory = report.split("### 7.")[1].split("###")[0]
     assert "n=2/2; not enough trials (n = 2; this rule needs ≥ 5))" in memory
     findings = report.split("## Findings")[1].split("### qra")[0]
-    assert "does not hold" not in findings.lower() and "**holds**" not in findings.lower()
+    assert "does not hold" not in findings.lower()
+    assert "**holds**" not in findings.lower()
 
 
 def test_a_run_with_one_mode_gets_no_modes_report():
@@ -101,6 +104,10 @@ def test_unpaired_conditions_fall_back_to_welch():
     a = _condition("eu_U", "eu", 60, 55, 100, trials=4)
     b = _condition("qru_U", "qru", 40, 50, 100, trials=3)
     diff, half, method = difference(a, b, "final_knowledge")
-    assert method == "Welch" and diff > 0 and half > 0
+    assert method == "Welch"
+    assert diff > 0
+    assert half > 0
     diff, half, method = difference(a, _condition("qru_U", "qru", 40, 50, 100, trials=4), "final_knowledge")
-    assert method == "paired" and diff == 20.0 and half == 0.0
+    assert method == "paired"
+    assert diff == 20.0
+    assert half == 0.0

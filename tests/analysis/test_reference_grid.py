@@ -18,9 +18,12 @@ def test_the_shipped_grid_gives_the_reference_figures():
     assert (len(el), len(nl)) == (3, 20)
     assert all(np.all(np.diff(t.iteration) == 100) for t in el + nl)
     t50 = [t.iteration[np.argmax(t.delivered >= 50)] for t in el]
-    assert round(np.mean(t50)) == 5367 and round(np.std(t50, ddof=1)) == 306
-    assert {t.n_robots for t in nl} == {40} and set(np.unique(nl[0].knowledge_pct)) == {25.0}
-    assert "Known St. RG" in nl[0].data and "Known St. RG" not in el[0].data  # the 2021 logs have none
+    assert round(np.mean(t50)) == 5367
+    assert round(np.std(t50, ddof=1)) == 306
+    assert {t.n_robots for t in nl} == {40}
+    assert set(np.unique(nl[0].knowledge_pct)) == {25.0}
+    assert "Known St. RG" in nl[0].data
+    assert "Known St. RG" not in el[0].data  # the 2021 logs have none
 
 
 def test_the_mislabelled_two_colour_columns_are_read_under_what_they_count(tmp_path):
@@ -34,7 +37,8 @@ def test_the_mislabelled_two_colour_columns_are_read_under_what_they_count(tmp_p
     out = tmp_path / "grid.csv"
     write_grid({"NL": [trial]}, out)
     again = load_grid(out)["NL"][0]
-    assert again.data["Known St. RG"][0] == 3 and again.data["Known St. RY"][0] == 1
+    assert again.data["Known St. RG"][0] == 3
+    assert again.data["Known St. RY"][0] == 1
 
 
 def test_a_file_that_is_no_grid_is_refused(tmp_path):

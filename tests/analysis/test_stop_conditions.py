@@ -40,10 +40,13 @@ def test_a_trial_stops_at_the_first_hundred_past_its_percentage(stopping):
     full = run_trial(experiment.spec("full", 0))
     need = 0.05 * 32
     end = stopped[-1]["iteration"]
-    assert end % 100 == 0 and end < 3000
-    assert stopped[-1]["delivered"] >= need and stopped[-2]["delivered"] < need
+    assert end % 100 == 0
+    assert end < 3000
+    assert stopped[-1]["delivered"] >= need
+    assert stopped[-2]["delivered"] < need
     assert stopped == full[: len(stopped)]  # the same trial, only shorter
-    assert len(full) == 31 and full[-1]["iteration"] == 3000
+    assert len(full) == 31
+    assert full[-1]["iteration"] == 3000
 
 
 def test_the_stop_condition_is_validated(stopping, tmp_path):
@@ -68,7 +71,9 @@ def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_pa
     assert len(bags) == 2
     for bag in bags:
         result = read_bag(bag)
-        assert result.complete and result.stopped_early and result.steps < 3000
+        assert result.complete
+        assert result.stopped_early
+        assert result.steps < 3000
         assert result.rows[-1]["iteration"] == result.steps
     assert not read_bag(run / "full" / "full_trial00").stopped_early
     analysis = analyze_run(run)

@@ -92,10 +92,13 @@ def test_local_cluster_equals_the_local_sweep(two_by_two, local_csvs, tmp_path, 
     run = tmp_path / "run"
     assert sweep.main([str(two_by_two), "--out", str(run), "--dask", "local:2", "--no-analysis"]) == 0
     err = capsys.readouterr().err
-    assert "running 4 on Dask (local:2)" in err and "2 worker(s)" in err
-    assert err.count("written by") == 4 and "4/4 trials" in err  # the workers share RUN_DIR here
+    assert "running 4 on Dask (local:2)" in err
+    assert "2 worker(s)" in err
+    assert err.count("written by") == 4
+    assert "4/4 trials" in err  # the workers share RUN_DIR here
     assert analysis_csvs(run) == local_csvs
-    assert not list(run.glob("*/.partial")) and not (run / ".sweep-share").exists()
+    assert not list(run.glob("*/.partial"))
+    assert not (run / ".sweep-share").exists()
 
 
 @pytest.mark.slow

@@ -35,8 +35,10 @@ def test_the_hint_names_the_command_and_the_domain(monkeypatch, capsys):
     hint = view_main.start_hint(args, spec, "42")
     assert "(ROS_DOMAIN_ID=42)" in hint
     command = shlex.split(hint.split(": ", 1)[1].split(";")[0])
-    assert command[:1] == ["swarm"] and command[command.index("--trial") + 1] == "2"
-    assert command[command.index("--condition") + 1] == "demo" and "brain.comm_range=2.0" in command
+    assert command[:1] == ["swarm"]
+    assert command[command.index("--trial") + 1] == "2"
+    assert command[command.index("--condition") + 1] == "demo"
+    assert "brain.comm_range=2.0" in command
     _swarm_parser(monkeypatch).parse_args(command[1:])  # a command swarm takes as it is
     capsys.readouterr()
     assert "ROS_DOMAIN_ID unset (domain 0)" in view_main.start_hint(args, spec, None)
@@ -45,5 +47,6 @@ def test_the_hint_names_the_command_and_the_domain(monkeypatch, capsys):
 
 def test_the_page_shows_the_hint_while_waiting():
     script = (ROOT / "src" / "ephem_analysis" / "ephem_analysis" / "static" / "view.js").read_text()
-    assert "state.meta.start_hint" in script and "waiting for the trial" in script
+    assert "state.meta.start_hint" in script
+    assert "waiting for the trial" in script
     assert Path(view_main.__file__).read_text().count('meta["start_hint"] = hint') == 1

@@ -87,7 +87,9 @@ def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
                           str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=60,
                          env={**os.environ, **env}, stdin=subprocess.DEVNULL)
     assert out.returncode == 2, out.stderr
-    assert out.stderr.startswith("swarm: ") and needle in out.stderr and "Traceback" not in out.stderr
+    assert out.stderr.startswith("swarm: ")
+    assert needle in out.stderr
+    assert "Traceback" not in out.stderr
     assert not (tmp_path / "out").exists()
 
 
@@ -170,4 +172,5 @@ def test_children_forked_by_a_thread_that_ends_live_on(tmp_path):
     while (Path("/proc/self/task") / str(thread.native_id)).exists():
         threading.Event().wait(0.01)
     rest, _ = child.communicate("", timeout=60)  # a signal already sent is handled before the end of stdin
-    assert rest == "" and child.returncode == 0
+    assert rest == ""
+    assert child.returncode == 0

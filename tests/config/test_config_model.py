@@ -62,10 +62,13 @@ def test_an_empty_file_gives_the_defaults_yaml_values(tmp_path):
     bare = load_experiment(write(tmp_path / "bare.yaml", "conditions: {c: {}}\n")).spec("c", 0)
     extended = load_experiment(write(tmp_path / "ext.yaml", f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"
                                                             "conditions: {c: {}}\n")).spec("c", 0)
-    assert bare.world == extended.world and bare.brain == extended.brain and bare.kinds == extended.kinds
+    assert bare.world == extended.world
+    assert bare.brain == extended.brain
+    assert bare.kinds == extended.kinds
     values = yaml.safe_load((ROOT / "config" / "defaults.yaml").read_text())
     assert (bare.brain.comm_range, bare.world.sensing_range, bare.brain.wait_iterations) == (6.33, 0.7, 501)
-    assert values["brain"]["comm_range"] == 6.33 and values["world"]["sensing_range"] == 0.7
+    assert values["brain"]["comm_range"] == 6.33
+    assert values["world"]["sensing_range"] == 0.7
 
 
 def test_speed_and_turn_are_one_parameter_each(tmp_path):
@@ -89,7 +92,8 @@ def test_spec_dict_is_the_effective_config_and_round_trips(tmp_path):
     assert set(data["world"]) == {"arena_width", "arena_height", "zone_size", "zone_margin", "spawn_size", "obstacles",
                                   "dt", "max_speed", "max_turn", "robot_radius", "sensing_range",
                                   "robot_sensing_range", "reach", "target_counts", "state_period", "n_robots"}
-    assert data["brain"]["comm_range"] == 6.33 and data["brain"]["cruise_speed"] == data["world"]["max_speed"]
+    assert data["brain"]["comm_range"] == 6.33
+    assert data["brain"]["cruise_speed"] == data["world"]["max_speed"]
     assert (data["seed"], data["kinds"], data["iterations"]) == (3, "IIIM", 300)
     assert TrialSpec.from_dict(data) == spec
     with pytest.raises(ConfigError, match=r"trial metadata: brain\.memory_size: must be >= 1"):
@@ -121,10 +125,13 @@ def test_set_types_nested_keys_and_precedence():
                                 "world.target_counts=[1, 2, 3, 4]", "trial.robots.I=7", "trial.iterations=500",
                                 "conditions.T1K.brain.memory_duration=300"])
     t1k, m1 = e.spec("T1K"), e.spec("M1")
-    assert t1k.brain.comm_range == 2.0 and isinstance(t1k.brain.comm_range, float)
+    assert t1k.brain.comm_range == 2.0
+    assert isinstance(t1k.brain.comm_range, float)
     assert (t1k.brain.sharing, t1k.brain.eviction) == (False, "lru")
     assert t1k.world.target_counts == (1, 2, 3, 4)
-    assert t1k.kinds.count("I") == 7 and t1k.kinds.count("M") == 5 and t1k.world.n_robots == 12
+    assert t1k.kinds.count("I") == 7
+    assert t1k.kinds.count("M") == 5
+    assert t1k.world.n_robots == 12
     assert t1k.iterations == 500
     assert t1k.brain.memory_duration == 300  # one condition only
     assert m1.brain.memory_duration == base.spec("M1").brain.memory_duration == 20000
@@ -175,7 +182,9 @@ def test_extends_is_relative_to_the_file_that_says_it(tmp_path, monkeypatch):
     write(tmp_path / "study" / "exp.yaml", "extends: ../base/mine.yaml\nconditions: {a: {}}\n")
     monkeypatch.chdir(tmp_path)  # neither the cwd nor the first file's folder
     spec = load_experiment(Path("study/exp.yaml")).spec("a")
-    assert spec.world.target_counts == (4, 4, 4, 4) and spec.brain.comm_range == 2.5 and len(spec.kinds) == 3
+    assert spec.world.target_counts == (4, 4, 4, 4)
+    assert spec.brain.comm_range == 2.5
+    assert len(spec.kinds) == 3
     link = tmp_path / "elsewhere" / "link.yaml"
     link.parent.mkdir()
     write(tmp_path / "elsewhere" / "common.yaml", "world: {target_counts: [6, 6, 6, 6]}\n")
@@ -225,7 +234,8 @@ def test_the_earlier_model_file_holds_the_named_options():
     from ephem_core.config.world import EARLIER_WORLD
 
     values = yaml.safe_load((ROOT / "config" / "earlier_model.yaml").read_text())
-    assert values["world"] == EARLIER_WORLD and values["brain"] == OPEN_WINDOW_MODEL
+    assert values["world"] == EARLIER_WORLD
+    assert values["brain"] == OPEN_WINDOW_MODEL
     spec = load_experiment(ROOT / "config" / "earlier_model.yaml").spec(None)
     assert (spec.brain.answers, spec.brain.wait_iterations, spec.brain.forgetting) == ("any_knower", 0, "subtree_age")
     assert (spec.world.arena_width, spec.world.dt, spec.brain.dt) == (20.0, 0.01, 0.01)

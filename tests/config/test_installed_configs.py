@@ -16,7 +16,8 @@ def test_a_name_finds_the_installed_config(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no config/ here: only the install has it
     for name in ("demo", "demo.yaml"):
         found = Path(find_config(name))
-        assert found.parent.parent.name == "ephem_bringup" and found.parent.name == "config"
+        assert found.parent.parent.name == "ephem_bringup"
+        assert found.parent.name == "config"
         assert found.read_text() == (ROOT / "config" / "demo.yaml").read_text()
     from ephem_core.config import load_experiment
 

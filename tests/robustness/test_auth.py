@@ -120,12 +120,14 @@ def test_without_a_key_nothing_is_checked_but_the_size():
 
 
 def test_keys_from_the_environment():
-    assert tk.key_from_env({}) is None and tk.key_from_env({tk.KEY_ENV: " "}) is None
+    assert tk.key_from_env({}) is None
+    assert tk.key_from_env({tk.KEY_ENV: " "}) is None
     assert tk.key_from_env({tk.KEY_ENV: KEY.hex()}) == KEY
     for bad in ("zz" * 32, KEY.hex()[:-2], KEY.hex() + "00"):
         with pytest.raises(ConfigError, match=tk.KEY_ENV):
             tk.key_from_env({tk.KEY_ENV: bad})
-    assert len(tk.new_key()) == 32 and tk.new_key() != tk.new_key()
+    assert len(tk.new_key()) == 32
+    assert tk.new_key() != tk.new_key()
 
 
 def test_the_verdict_says_whether_the_trial_was_authenticated():
@@ -137,7 +139,8 @@ def test_the_verdict_says_whether_the_trial_was_authenticated():
         live.clock(step)
         live.world_state(step)
     recorded = Verdict.from_dict(live.verdict().to_dict())  # what the recorder writes into the bag
-    assert recorded.authentication == "unauthenticated" and recorded.clean
+    assert recorded.authentication == "unauthenticated"
+    assert recorded.clean
     def reader() -> TrialAudit:  # what read_bag recomputes from the messages
         audit = TrialAudit(2, ["robot_0"], state_period=1)
         for step in (0, 1):
@@ -156,7 +159,8 @@ def test_the_commands_the_world_refused_are_in_the_verdict():
 
     text = trial_end_text(2, 0, 2, refused_commands={tk.BAD_MAC: 7})
     end = parse_trial_end(text, 2)
-    assert end is not None and end["refused_commands"] == {tk.BAD_MAC: 7}
+    assert end is not None
+    assert end["refused_commands"] == {tk.BAD_MAC: 7}
     assert "refused_commands" not in parse_trial_end(trial_end_text(2, 0, 2, refused_commands={}), 2)
     live = TrialAudit(2, ["robot_0"], state_period=1)
     for step in (0, 1):
@@ -164,7 +168,8 @@ def test_the_commands_the_world_refused_are_in_the_verdict():
         live.world_state(step)
     live.end = end
     recorded = Verdict.from_dict(live.verdict().to_dict())
-    assert recorded.perturbed and f"commands refused by the world: 7 ({tk.BAD_MAC}: 7)" in recorded.reasons
+    assert recorded.perturbed
+    assert f"commands refused by the world: 7 ({tk.BAD_MAC}: 7)" in recorded.reasons
     reader = TrialAudit(2, ["robot_0"], state_period=1)
     for step in (0, 1):
         reader.clock(step)

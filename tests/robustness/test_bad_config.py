@@ -208,7 +208,8 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
                                capture_output=True, text=True, timeout=60)
     assert recovered.returncode == 0, recovered.stderr
     result = read_bag(copy)
-    assert not result.complete and result.steps > 200
+    assert not result.complete
+    assert result.steps > 200
     print(f"\nFULL DISK: swarm exit {swarm.returncode}: {errors[0]!r}; recorder: {recorder_errors[0]!r}; "
           f"recovered {result.steps} steps ({result.message_count} messages); earlier bag intact")
     assert re.search(r"recover", recorder_errors[0])

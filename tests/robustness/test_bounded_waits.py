@@ -86,4 +86,5 @@ def test_a_bad_world_timeout_is_named(program, tmp_path):
     if program.endswith("record_main"):
         args += ["--out", str(tmp_path / "bag")]
     done = subprocess.run([sys.executable, "-m", program, *args], capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and "--world-timeout: must be a finite number of seconds > 0" in done.stderr
+    assert done.returncode == 2
+    assert "--world-timeout: must be a finite number of seconds > 0" in done.stderr

@@ -71,9 +71,11 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
     kinds = read_bag(bag).spec["kinds"]
     for i in range(5, 10):
         first, again = spawns[f"robot_{i}"]
-        assert first.step == 0 and again.step >= missing[i]
+        assert first.step == 0
+        assert again.step >= missing[i]
         assert again.innate_mask == sum(1 << c for c in innate_colours(kinds[i]))
-        assert again.learned_mask == 0 and list(again.learned_at) == [-1, -1, -1, -1]
+        assert again.learned_mask == 0
+        assert list(again.learned_at) == [-1, -1, -1, -1]
     for i in range(5):
         assert len(spawns[f"robot_{i}"]) == 1
     print(f"\nDEAD: robots 5-9 missing at step {min(missing.values())}, restarted process rejoined at steps "
@@ -86,4 +88,5 @@ def test_restarted_robot_stops_cleanly(ros_domain, processes, tmp_path):
     agents = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo"), "--robots", "0-1"))
     time.sleep(2.0)
     text = stop(agents, "agents", 20, codes=(130,))
-    assert "Traceback" not in text and "before the end of the trial" in text
+    assert "Traceback" not in text
+    assert "before the end of the trial" in text

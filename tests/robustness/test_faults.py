@@ -57,7 +57,8 @@ def test_late_recorder_gives_an_incomplete_bag_and_exit_3(ros_domain, processes,
     text = recorder.finish("recorder", 30, codes=(EXIT_NOT_CLEAN,))
     assert "trial incomplete" in text
     result = read_bag(bag)
-    assert not result.complete and not result.clean
+    assert not result.complete
+    assert not result.clean
     assert "steps missing on /clock (0-" in result.verdict.reasons[0], result.verdict
 
 

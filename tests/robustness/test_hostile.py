@@ -119,7 +119,8 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     assert without(rows) == without(clean_rows)
     assert honest_states(messages) == honest_states(clean)
     grafts = sorted((m.robot, m.step, m.event_colour) for m in events_of(messages, "graft"))
-    assert grafts == sorted((m.robot, m.step, m.event_colour) for m in events_of(clean, "graft")) and grafts
+    assert grafts == sorted((m.robot, m.step, m.event_colour) for m in events_of(clean, "graft"))
+    assert grafts
     # Every genuine query and response is in the bag, unchanged (the rogue's are there too).
     genuine = knowledge_messages(clean)
     heard = knowledge_messages(messages)
@@ -238,8 +239,10 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     assert sent["sent"]["forged_delivery"] == 100 + by_kind[4] - 1, sent
     result = read_bag(bag)
     rows = result.rows
-    assert len(rows) == len(clean_rows) and result.complete
-    assert not result.clean and result.verdict.status == "perturbed"
+    assert len(rows) == len(clean_rows)
+    assert result.complete
+    assert not result.clean
+    assert result.verdict.status == "perturbed"
     assert result.verdict.authentication == "unauthenticated"  # started by hand without a trial key
     reasons = " | ".join(result.verdict.reasons)
     for topic in ("/robot_*/observation", "/robot_*/command", "/robot_*/knowledge", "/world/events", "/clock"):
@@ -258,7 +261,8 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     # Nothing over-counted: at most every target delivered once, grafts a robot could make.
     total = sum(spec.world.target_counts) if hasattr(spec.world, "target_counts") else None
     assert all(r["delivered"] <= (total or 10**6) for r in rows)
-    assert rows[-1]["grafted"] <= 4 * spec.iterations * len(spec.kinds) and rows[-1]["grafted"] < 2**31
+    assert rows[-1]["grafted"] <= 4 * spec.iterations * len(spec.kinds)
+    assert rows[-1]["grafted"] < 2**31
     assert "world event: target delivered twice" in reasons, reasons
     # The analysis leaves the trial out (nothing clean left: exit 3).
     import subprocess

@@ -40,7 +40,9 @@ def write_bag(path, spec, messages, keep=lambda topic, step, message: True, clos
 def test_a_clean_bag_is_clean(clean_run, tmp_path):
     spec, rows, messages = clean_run
     result = read_bag(write_bag(tmp_path / "bag", spec, messages))
-    assert result.complete and result.clean and result.verdict.reasons == []
+    assert result.complete
+    assert result.clean
+    assert result.verdict.reasons == []
     assert result.rows == rows
 
 
@@ -49,7 +51,8 @@ def test_late_recorder_bag_is_incomplete(clean_run, tmp_path):
     spec, _, messages = clean_run
     bag = write_bag(tmp_path / "late", spec, messages, keep=lambda topic, step, message: step >= 786)
     result = read_bag(bag)
-    assert not result.complete and not result.clean
+    assert not result.complete
+    assert not result.clean
     assert result.verdict.status == "incomplete"
     assert any("786 of 1500 steps missing on /clock (0-785)" in r for r in result.verdict.reasons), result.verdict
 
@@ -59,7 +62,8 @@ def test_a_gap_in_the_middle_is_incomplete(clean_run, tmp_path):
     bag = write_bag(tmp_path / "gap", spec, messages,
                     keep=lambda topic, step, message: not (topic == "/clock" and 700 <= step < 710))
     result = read_bag(bag)
-    assert not result.complete and "10 of 1500 steps missing on /clock (700-709)" in result.verdict.reasons[0]
+    assert not result.complete
+    assert "10 of 1500 steps missing on /clock (700-709)" in result.verdict.reasons[0]
     assert result.steps == 700  # rows stop before the gap
 
 
@@ -68,7 +72,8 @@ def test_a_forged_clock_far_ahead_does_not_complete_a_cut_bag(clean_run, tmp_pat
     spec, _, messages = clean_run
     cut = [m for m in messages if m[1] < 600] + [("/clock", 100_000_000, 100_000_000)]
     result = read_bag(write_bag(tmp_path / "forged", spec, cut))
-    assert not result.complete and result.steps == 600
+    assert not result.complete
+    assert result.steps == 600
     assert any("/clock repeated or outside" in r for r in result.verdict.reasons), result.verdict
 
 
@@ -83,7 +88,9 @@ def test_robot_missing_and_refusals_make_a_trial_perturbed(clean_run, tmp_path):
                          ("/robot_0/knowledge", 500, refused)]
     forged.sort(key=lambda m: m[1])
     result = read_bag(write_bag(tmp_path / "perturbed", spec, forged))
-    assert result.complete and not result.clean and result.verdict.status == "perturbed"
+    assert result.complete
+    assert not result.clean
+    assert result.verdict.status == "perturbed"
     reasons = " | ".join(result.verdict.reasons)
     assert "robots missing: 1 (robot_1 at step 1000)" in reasons
     assert "foreign messages refused by robots: 7" in reasons
@@ -99,7 +106,8 @@ def test_the_recorders_live_verdict_is_kept(clean_run, tmp_path):
     bag = write_bag(tmp_path / "live", spec, messages, closing={"ephem.integrity": json.dumps(live.to_dict())})
     assert json.loads(read_info(bag)["integrity"])["perturbed"] is True
     result = read_bag(bag)
-    assert result.complete and not result.clean
+    assert result.complete
+    assert not result.clean
     assert "publisher of an unexpected node on /clock" in result.verdict.reasons[0]
 
 
@@ -118,7 +126,9 @@ def test_audit_counts_and_end_announcement():
     assert parse_trial_end("[" * 100_000, 10) is None
     audit.clock(3)
     audit.clock(10**9)
-    assert audit.verdict().perturbed and audit.clock_repeats == 1 and audit.clock_outside == 1
+    assert audit.verdict().perturbed
+    assert audit.clock_repeats == 1
+    assert audit.clock_outside == 1
 
 
 def test_a_far_future_stamp_does_not_turn_flushing_off(clean_run, tmp_path):
@@ -167,7 +177,8 @@ def test_analyze_leaves_unclean_trials_out_and_says_why(clean_run, tmp_path):
     code, text = _analyze(run, "--out", tmp_path / "a")
     assert code == 0, text
     report = (tmp_path / "a" / "report.md").read_text()
-    assert "t1: incomplete" in report and "786 of 1500 steps missing on /clock" in report
+    assert "t1: incomplete" in report
+    assert "786 of 1500 steps missing on /clock" in report
     assert "t2: perturbed (robots missing: 1 (robot_1 at step 1000))" in report
     table = (tmp_path / "a" / "conditions" / "in_range.csv").read_text().splitlines()
     assert table[1].split(",")[1] == "1"  # n: the clean trial alone
@@ -264,7 +275,8 @@ def test_states_before_a_late_match_are_named_apart_from_states_lost_in_the_tria
             audit.knowledge_state(state(robot, seq, 10 * seq))
     audit.matched_late["robot_1"] = 25
     lost, early = audit.state_gaps()
-    assert sorted(lost) == ["robot_1", "robot_2"] and list(early) == ["robot_1"]
+    assert sorted(lost) == ["robot_1", "robot_2"]
+    assert list(early) == ["robot_1"]
     assert early["robot_1"][0].describe() == "states 0-2, before step 30"
     assert lost["robot_1"][0].describe() == "state 5, between steps 40 and 60"
     assert lost["robot_2"][0].describe() == "states 0-1, before step 20"  # matched in time: lost
@@ -297,18 +309,24 @@ def test_the_chain_check_of_one_robot():
 
     chain = [state(0, "spawn"), state(3, "graft", grafted=1), state(9, "reject", grafted=1, rejected=4),
              state(9, "reject", grafted=1, rejected=5), state(20, "forget", grafted=1, rejected=5, forgotten=1)]
-    assert gaps("r", chain) == [] and gaps("r", reversed(chain + chain)) == []  # any order, repeats
+    assert gaps("r", chain) == []
+    assert gaps("r", reversed(chain + chain)) == []  # any order, repeats
     assert gaps("r", chain, final=(20, 7)) == []
     without_graft = [s for s in chain if s[2] != "graft"]
     (gap,) = gaps("r", without_graft)
-    assert gap.missing and (gap.after, gap.step, gap.changes) == (0, 9, (("grafted", 1),))
+    assert gap.missing
+    assert (gap.after, gap.step, gap.changes) == (0, 9, (("grafted", 1),))
     (behind,) = gaps("r", [*chain, state(25, "graft", grafted=1, rejected=5, forgotten=1)])
-    assert not behind.missing and behind.changes == (("grafted", 0),)  # a graft that grafted nothing
+    assert not behind.missing
+    assert behind.changes == (("grafted", 0),)  # a graft that grafted nothing
     assert [g.missing for g in gaps("r", [*chain, state(30, "graft", grafted=2)])] == [False]  # counters went down
     (late,) = gaps("r", [*chain, state(40, "graft", grafted=2, rejected=5, forgotten=1)], final=(20, 7))
-    assert not late.missing and late.describe() == "r (step 40: after its final state)"
+    assert not late.missing
+    assert late.describe() == "r (step 40: after its final state)"
     # Restarted at step 30 (its agents process killed, tests/robustness/test_dead_robots.py): a new chain.
     again = [state(30, "spawn"), state(31, "graft", grafted=1), state(35, "forget", grafted=1, forgotten=1)]
-    assert gaps("r", chain + again) == [] and gaps("r", chain + again, final=(35, 2)) == []
+    assert gaps("r", chain + again) == []
+    assert gaps("r", chain + again, final=(35, 2)) == []
     (lost,) = gaps("r", chain + again[::2], final=(35, 2))
-    assert lost.missing and (lost.after, lost.step) == (30, 35)
+    assert lost.missing
+    assert (lost.after, lost.step) == (30, 35)

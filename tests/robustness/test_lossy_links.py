@@ -47,7 +47,8 @@ def test_lossy_link_ros_equals_inproc_and_queries_retry(ros_domain, processes, t
     announced: dict[tuple[str, int], int] = {}
     for q in queries:
         announced[(q.asker, q.query_id)] = announced.get((q.asker, q.query_id), 0) + 1
-    assert len(announced) == lossy["queries_sent"] and max(announced.values()) > 1
+    assert len(announced) == lossy["queries_sent"]
+    assert max(announced.values()) > 1
     print(f"\nLOSSY: loss 0.3, delay 0.1: queries {lossy['queries_sent']} (clean {clean['queries_sent']}), "
           f"responses {lossy['responses_sent']} (clean {clean['responses_sent']}), grafts {lossy['grafted']} "
           f"(clean {clean['grafted']}), Knowledge% {lossy['knowledge_pct']:.1f} (clean "

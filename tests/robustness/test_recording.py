@@ -78,10 +78,13 @@ def test_recorder_sigint_sigterm_sigkill(ros_domain, processes, tmp_path):
 
     term = read_bag(tmp_path / "term")
     assert any(r.startswith("interrupted: the recorder was stopped by signal 15") for r in term.verdict.reasons)
-    assert not term.complete and term.steps >= 1000 and read_all(tmp_path / "term") == term.message_count
+    assert not term.complete
+    assert term.steps >= 1000
+    assert read_all(tmp_path / "term") == term.message_count
     reference = read_bag(tmp_path / "int")
     frozen = reference.steps  # the step the world was frozen in (+1)
-    assert not reference.complete and frozen >= 5000
+    assert not reference.complete
+    assert frozen >= 5000
     assert read_all(tmp_path / "int") == reference.message_count
     lost = {}
     for name in ("kill_mcap", "kill_sqlite3"):
@@ -135,7 +138,8 @@ def test_swarm_interrupted_leaves_a_valid_bag(ros_domain, processes, tmp_path, c
     bag = out / "in_range_trial00"
     assert (bag / "metadata.yaml").exists()
     result = read_bag(bag)
-    assert not result.complete and result.steps >= 1000
+    assert not result.complete
+    assert result.steps >= 1000
     assert read_all(bag) == result.message_count
     print(f"\nSWARM {case}: exit {swarm.process.returncode}, bag valid with {result.steps} steps, "
           f"{result.message_count} messages")

@@ -41,4 +41,5 @@ def test_the_wait_for_acknowledgements_is_one_bound_for_all_publishers(monkeypat
     started = now[0]
     assert spin.wait_all_acked([Acked(), NeverAcked(), NeverAcked(), NeverAcked()], 10.0) is False
     # The bound was spent: the others are looked at without waiting (each one not acknowledged is named).
-    assert given == [10.0, 9.0, 0.0, 0.0] and now[0] - started == 10.0
+    assert given == [10.0, 9.0, 0.0, 0.0]
+    assert now[0] - started == 10.0

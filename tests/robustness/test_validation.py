@@ -36,7 +36,8 @@ def test_every_honest_observation_passes():
     robots, observations = demo_observations()
     problems = {validation.observation_problem(o, robots, [0] * robots) for o in observations}
     assert problems == {""}, problems
-    assert any(o.robot_xy for o in observations) and any(o.target_ids for o in observations)
+    assert any(o.robot_xy for o in observations)
+    assert any(o.target_ids for o in observations)
 
 
 def test_forged_observations_are_refused():
@@ -76,15 +77,20 @@ def test_observation_window():
     assert not validation.observation_window(2000, -1, 2000)  # a restarted robot joins a running trial
     assert validation.observation_window(2000, -1, 0)
     # Without /clock (the batch transport's hosted robots): one step at a time after the first.
-    assert not validation.observation_window(11, 10, -1) and not validation.observation_window(5000, -1, -1)
-    assert validation.observation_window(12, 10, -1) and validation.observation_window(2**32 - 1, 10, -1)
+    assert not validation.observation_window(11, 10, -1)
+    assert not validation.observation_window(5000, -1, -1)
+    assert validation.observation_window(12, 10, -1)
+    assert validation.observation_window(2**32 - 1, 10, -1)
 
 
 def test_knowledge_window_and_fields():
     """Item 6: stamps for steps k+1 and k+2 took the slots before the genuine messages."""
-    assert not validation.knowledge_window(9, 10) and not validation.knowledge_window(10, 10)
-    assert validation.knowledge_window(11, 10) and validation.knowledge_window(12, 10)
-    assert validation.knowledge_window(8, 10) and validation.knowledge_window(2**32 - 1, 10)
+    assert not validation.knowledge_window(9, 10)
+    assert not validation.knowledge_window(10, 10)
+    assert validation.knowledge_window(11, 10)
+    assert validation.knowledge_window(12, 10)
+    assert validation.knowledge_window(8, 10)
+    assert validation.knowledge_window(2**32 - 1, 10)
     robots = frozenset(f"robot_{i}" for i in range(3))
     query = KnowledgeQuery(5, 1, 1, "robot_0", 0.0, 0.0, 0)
     assert not validation.knowledge_problem(query, robots, 3)
@@ -115,7 +121,8 @@ def test_every_honest_command_and_message_passes():
     run_trial(spec, sinks=[sink])
     robots = frozenset(spec.robot_names)
     messages = [m for topic, _, m in sink.messages if topic in ("/knowledge/query", "/knowledge/response")]
-    assert messages and all(not validation.knowledge_problem(m, robots, len(robots)) for m in messages)
+    assert messages
+    assert all(not validation.knowledge_problem(m, robots, len(robots)) for m in messages)
     per_step: dict[tuple[str, int], int] = {}
     for m in messages:
         key = (getattr(m, "asker") if isinstance(m, KnowledgeQuery) else m.responder, m.step)
@@ -158,7 +165,8 @@ def test_a_batch_is_clean_exactly_when_each_observation_is():
 def test_a_command_batch_is_clean_exactly_when_each_command_is():
     """validation.commands_clean (one check per batch) agrees with command_problem (one per command)."""
     honest = [Command(4, 0.5, -0.2, 1, 3, 2), Command(4, 0.0, 0.0, 0, -1, 0), Command(4, -0.3, 0.1, 2, 5, 40)]
-    assert validation.commands_clean(honest, 4, 10) and validation.commands_clean([], 4, 10)
+    assert validation.commands_clean(honest, 4, 10)
+    assert validation.commands_clean([], 4, 10)
     for forged in (Command(4, knowledge_sent=1000), Command(4, knowledge_sent=-1), Command(5), Command(3),
                    Command(4, linear=math.nan), Command(4, angular=math.inf), Command(4, linear=-2e3),
                    Command(4, angular=2e3), Command(4, action=9)):

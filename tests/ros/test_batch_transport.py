@@ -33,7 +33,8 @@ def test_observation_batch_crosses_dds_bit_for_bit():
     expected = runner.begin(300, 7)
     for observation in expected:
         observation.knowledge_sent = batch.knowledge_sent
-    assert any(o.target_ids for o in expected) and any(o.robot_xy for o in expected)  # something is sensed
+    assert any(o.target_ids for o in expected)
+    assert any(o.robot_xy for o in expected)  # something is sensed
     wire = serialize_message(batch_convert.observation_batch_to_ros(batch))
     back = batch_convert.observation_batch_from_ros(deserialize_message(wire, ros.ObservationBatch))
     assert back.check(batch.n_robots) == ""
@@ -63,10 +64,15 @@ def test_command_batch_round_trip_and_hello():
         return batch_convert.command_batch_from_ros(deserialize_message(wire, ros.CommandBatch))
 
     back = crossed(batch)
-    assert back.check() == "" and back.robots == [3, 4, 5, 6] and back.host == "agents_3_6"
+    assert back.check() == ""
+    assert back.robots == [3, 4, 5, 6]
+    assert back.host == "agents_3_6"
     assert back.commands() == commands
     hello = crossed(CommandBatch.hello("agents_0_2", [0, 1, 2], [3, 3, 2]))
-    assert hello.is_hello and hello.check() == "" and hello.robots == [0, 1, 2] and hello.commands() == []
+    assert hello.is_hello
+    assert hello.check() == ""
+    assert hello.robots == [0, 1, 2]
+    assert hello.commands() == []
     assert list(hello.knowledge_sent) == [3, 3, 2]  # in a hello: the readers each robot's writers matched
     hello.knowledge_sent = [3]
     assert "differ in length" in hello.check()

@@ -17,7 +17,8 @@ NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 def test_the_profile_allocates_one_sample_up_front_for_every_writer_and_reader():
     env: dict[str, str] = {}
     path = fastdds_profile.apply(env)
-    assert path is not None and env[fastdds_profile.ENV] == path
+    assert path is not None
+    assert env[fastdds_profile.ENV] == path
     root = ElementTree.parse(path).getroot()
     for kind in ("data_writer", "data_reader"):
         (profile,) = root.iter(f"{NS}{kind}")
@@ -66,7 +67,8 @@ def test_the_shared_gate_looks_a_topic_up_until_its_readers_are_there_then_never
     assert not gate.subscribed(view, ["/r", "/q"])
     assert view.lookups == ["/r", "/q", "/q"]  # /r was seen once: not asked again
     view.readers["/q"].append("recorder")
-    assert gate.subscribed(view, ["/r", "/q"]) and gate.subscribed(view, ["/r", "/q"])
+    assert gate.subscribed(view, ["/r", "/q"])
+    assert gate.subscribed(view, ["/r", "/q"])
     assert view.lookups == ["/r", "/q", "/q", "/q"]
     assert not graph.SubscribedGate(graph.RECORDER, 2).subscribed(view, ["/r"])  # two recorders wanted
 

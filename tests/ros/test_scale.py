@@ -27,4 +27,5 @@ def test_two_hundred_robots_equal_inproc(ros_domain, processes, tmp_path):
     assert read_bag(bag).rows == inproc
     assert "command timeouts" not in (tmp_path / "world.log").read_text()  # a deterministic run
     queries = sum(1 for _ in iter_messages(bag, {"/knowledge/query"}))
-    assert queries > 0 and inproc[-1]["responses_sent"] > 0  # knowledge moved between the nodes
+    assert queries > 0
+    assert inproc[-1]["responses_sent"] > 0  # knowledge moved between the nodes

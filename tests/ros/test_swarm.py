@@ -30,9 +30,11 @@ def test_three_robots_query_response_graft(ros_domain, processes, tmp_path):
     responses = [m for topic, _, m in iter_messages(bag, {"/knowledge/response"})]
     grafts = [m for topic, _, m in iter_messages(bag) if topic.endswith("/knowledge") and m.event == "graft"]
     assert spec.kinds == ("I", "I", "M")
-    assert queries and all(q.asker in ("robot_0", "robot_1") for q in queries)
+    assert queries
+    assert all(q.asker in ("robot_0", "robot_1") for q in queries)
     # The M robot answers first; later, an I robot that learned a colour may answer the other's open query.
-    assert responses and responses[0].responder == "robot_2"
+    assert responses
+    assert responses[0].responder == "robot_2"
     learned = {(g.robot, c) for g in grafts for c in range(4) if g.learned_mask >> c & 1}
     assert all(r.responder == "robot_2" or (r.responder, r.colour) in learned for r in responses)
     first = responses[0]
@@ -59,13 +61,15 @@ def test_out_of_range_robot_gets_no_answer(ros_domain, processes, tmp_path):
 def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, transport, discovery):
     spec, bag = run_swarm(processes, DEMO, "demo", tmp_path, "--agent-processes", "2", "--transport", transport,
                           *discovery, timeout=150)
-    assert spec.iterations >= 2000 and len(spec.kinds) == 10
+    assert spec.iterations >= 2000
+    assert len(spec.kinds) == 10
     result = read_bag(bag)
     from_ros = result.rows
     inproc = run_trial(spec)
     assert len(from_ros) == spec.iterations // 100 + 1
     assert from_ros == inproc
-    assert inproc[-1]["grafted"] > 0 and inproc[-1]["delivered"] > 0  # a run where things happen
+    assert inproc[-1]["grafted"] > 0
+    assert inproc[-1]["delivered"] > 0  # a run where things happen
     # swarm gave every part the trial's key: every message was signed and checked (docs/robustness.md).
     assert result.verdict.authentication == "authenticated" and result.clean, result.verdict
 
@@ -91,8 +95,10 @@ def test_ros_equals_inproc_with_the_open_window_and_a_stop_condition(ros_domain,
     sink = Recorder()
     inproc = run_trial(spec, sinks=[sink])
     result = read_bag(bag)
-    assert result.stopped_early and result.rows == inproc
-    assert inproc[-1]["iteration"] < spec.iterations and inproc[-1]["delivered"] >= 0.15 * spec.world.n_targets
+    assert result.stopped_early
+    assert result.rows == inproc
+    assert inproc[-1]["iteration"] < spec.iterations
+    assert inproc[-1]["delivered"] >= 0.15 * spec.world.n_targets
     first_announced: dict[tuple[str, int], int] = {}
     for topic, step, message in sink.messages:
         if topic == "/knowledge/query":
@@ -194,7 +200,9 @@ def test_graph_names_and_types(ros_domain, processes, transport):
         deadline = time.monotonic() + 20
         while not got and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
-        assert got and "handle_R" in got[-1] and "handle_B" in got[-1]
+        assert got
+        assert "handle_R" in got[-1]
+        assert "handle_B" in got[-1]
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)

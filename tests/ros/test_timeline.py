@@ -35,9 +35,11 @@ def test_marks_are_kept_only_when_asked_for(tmp_path):
     (written,) = (tmp_path / "t").glob("*.json")
     data = json.loads(written.read_text())
     marks = data["marks"]
-    assert [name for name, _ in marks] == ["a", "b"] and marks[0][1] <= marks[1][1]
+    assert [name for name, _ in marks] == ["a", "b"]
+    assert marks[0][1] <= marks[1][1]
     assert data["process"] == "-c"  # sys.argv[0] of `python -c`; the entry module's name otherwise
-    assert len(data["cpu"]) >= 2 and data["cpu"][-1][1] >= data["cpu"][0][1] > 0  # sampled at start and exit
+    assert len(data["cpu"]) >= 2
+    assert data["cpu"][-1][1] >= data["cpu"][0][1] > 0  # sampled at start and exit
 
 
 def test_segments_add_up_to_the_cycle():
@@ -83,8 +85,11 @@ def test_a_ros_trial_leaves_the_marks_of_every_process(ros_domain, processes, tm
                                "--out", str(tmp_path / "run")), env=env)
     finish(process, "swarm", 120)
     world, agents, timelines = step_timeline.load(folder)
-    assert len(world["world.observations"]) == 60 and len(agents) == 1
+    assert len(world["world.observations"]) == 60
+    assert len(agents) == 1
     rows = step_timeline.steps(world, agents)
-    assert len(rows) >= 50 and all(row["cycle"] > 0 for row in rows)
+    assert len(rows) >= 50
+    assert all(row["cycle"] > 0 for row in rows)
     cpu = step_timeline.cpu_per_step(world, timelines)
-    assert {"world_main", "agents_main", "record_main"} <= set(cpu) and all(ms > 0 for ms in cpu.values())
+    assert {"world_main", "agents_main", "record_main"} <= set(cpu)
+    assert all(ms > 0 for ms in cpu.values())

@@ -40,14 +40,16 @@ def test_live_page_draws_five_robots_and_the_step_advances(ros_domain, processes
     chrome.navigate(url)
     chrome.wait_for("(window.ephemState || {}).robots === 5 && window.ephemState.step > 0", 30)
     first = page_state(chrome)
-    assert first["mode"] == "live" and int(first["frames"]) >= 1
+    assert first["mode"] == "live"
+    assert int(first["frames"]) >= 1
     assert int(first["targets"]) > 0
     chrome.wait_for(f"window.ephemState.step > {first['step']} && window.ephemState.frameStep > {first['frameStep']}",
                     20)
     second = page_state(chrome)
     assert int(second["step"]) > int(first["step"])
     assert int(second["robots"]) == 5
-    assert second["js"]["speed"].endswith("it/s") and second["js"]["speed"] != "0 it/s"
+    assert second["js"]["speed"].endswith("it/s")
+    assert second["js"]["speed"] != "0 it/s"
     assert 0 <= float(second["knowledge"]) <= 100
     shot = chrome.screenshot(tmp_path / "viewer-live.png")
     assert shot.stat().st_size > 10_000
@@ -75,7 +77,8 @@ def test_live_page_draws_five_robots_and_the_step_advances(ros_domain, processes
         markers = got[-1].markers
         assert markers[0].action == Marker.DELETEALL
         cylinders = [m for m in markers if m.ns == "ephem/robots" and m.type == Marker.CYLINDER]
-        assert len(cylinders) == 5 and all(m.header.frame_id == "map" for m in cylinders)
+        assert len(cylinders) == 5
+        assert all(m.header.frame_id == "map" for m in cylinders)
         # Joining midway, as the markers and the viewer do: every robot's latest
         # KnowledgeState, latched, comes at once (the knowledge the markers draw).
         from ephem_core import topics
@@ -106,11 +109,13 @@ def test_replay_page_plays_pauses_and_seeks(processes, browser, five_robot_bag, 
     chrome.navigate(url)
     chrome.wait_for("(window.ephemState || {}).robots === 5 && window.ephemState.frames === 151", 20)
     first = page_state(chrome)
-    assert first["mode"] == "replay" and first["playing"] == "true"
+    assert first["mode"] == "replay"
+    assert first["playing"] == "true"
     # Playing: the step counter advances on its own.
     chrome.wait_for(f"window.ephemState.step > {first['step']}", 10)
     second = page_state(chrome)
-    assert int(second["step"]) > int(first["step"]) and int(second["step"]) % 10 == 0
+    assert int(second["step"]) > int(first["step"])
+    assert int(second["step"]) % 10 == 0
     # Pause (the button): the step stands still.
     chrome.evaluate("document.getElementById('play').click()")
     paused = page_state(chrome)
@@ -121,7 +126,9 @@ def test_replay_page_plays_pauses_and_seeks(processes, browser, five_robot_bag, 
     chrome.evaluate("(() => { const s = document.getElementById('seek'); s.value = '120';"
                     " s.dispatchEvent(new Event('input')); })()")
     sought = page_state(chrome)
-    assert sought["frameIndex"] == "120" and sought["step"] == "1200" and sought["robots"] == "5"
+    assert sought["frameIndex"] == "120"
+    assert sought["step"] == "1200"
+    assert sought["robots"] == "5"
     # The numbers the analysis gives for the bag: the frame of step 1200 is its row 1201.
     from ephem_analysis.bags import read_bag
 

@@ -49,13 +49,17 @@ def test_markers_of_a_world_state():
     # Free targets only, one sphere list per colour: 2 red, 0 green (carried), 0 yellow (delivered), 1 blue.
     assert [len(t["points"]) for t in by_ns["ephem/targets"]] == [2, 0, 0, 1]
     robots = by_ns["ephem/robots"]
-    assert len(robots) == 3 and all(r["type"] == mk.CYLINDER for r in robots)
+    assert len(robots) == 3
+    assert all(r["type"] == mk.CYLINDER for r in robots)
     assert [r["color"][:3] for r in robots] == [mk.KNOWLEDGE_RGB[4], mk.KNOWLEDGE_RGB[1], mk.KNOWLEDGE_RGB[0]]
     assert [r["position"][:2] for r in robots] == [(1.0, 1.0), (4.0, 4.0), (7.0, 2.0)]
     carried = by_ns["ephem/carried"]
-    assert len(carried) == 1 and carried[0]["id"] == 1 and carried[0]["color"][:3] == mk.TARGET_RGB[1]
+    assert len(carried) == 1
+    assert carried[0]["id"] == 1
+    assert carried[0]["color"][:3] == mk.TARGET_RGB[1]
     assert by_ns["ephem/learned"][0]["points"] == [(4.0, 4.0, 0.22)]
-    assert "Knowledge 41.7 %" in by_ns["ephem/label"][0]["text"] and "delivered 1/5" in by_ns["ephem/label"][0]["text"]
+    assert "Knowledge 41.7 %" in by_ns["ephem/label"][0]["text"]
+    assert "delivered 1/5" in by_ns["ephem/label"][0]["text"]
 
 
 def test_marker_array_message_and_innate_masks():
@@ -67,9 +71,13 @@ def test_marker_array_message_and_innate_masks():
     assert len(array.markers) == len(specs)
     assert array.markers[0].action == Marker.DELETEALL
     cylinders = [m for m in array.markers if m.type == Marker.CYLINDER]
-    assert len(cylinders) == 3 and {m.header.frame_id for m in cylinders} == {"map"}
-    assert cylinders[1].pose.position.x == 4.0 and cylinders[1].color.a == 1.0
-    assert mk.innate_mask("M") == 0b1111 and mk.innate_mask("G") == 0b0010 and mk.innate_mask("I") == 0
+    assert len(cylinders) == 3
+    assert {m.header.frame_id for m in cylinders} == {"map"}
+    assert cylinders[1].pose.position.x == 4.0
+    assert cylinders[1].color.a == 1.0
+    assert mk.innate_mask("M") == 0b1111
+    assert mk.innate_mask("G") == 0b0010
+    assert mk.innate_mask("I") == 0
 
 
 class FakeNode:
@@ -111,7 +119,8 @@ def test_markers_know_what_the_brains_state_says():
     assert sorted(node.subscriptions) == ["robot_0/knowledge/latest", "robot_1/knowledge/latest",
                                           "robot_2/knowledge/latest"]
     msg_type, callback, profile = node.subscriptions["robot_1/knowledge/latest"]
-    assert msg_type is RosKnowledgeState and profile == qos.LATCHED
+    assert msg_type is RosKnowledgeState
+    assert profile == qos.LATCHED
     assert publisher.known == [0, 0b0010, 0b1111]  # innate, before any state
     state = KnowledgeState(step=40, robot="robot_1", kind="G", innate_mask=0b0010, learned_mask=0b1001,
                            learned_at=[40, -1, -1, 12], event="graft", event_colour=0, reason="",
@@ -156,10 +165,12 @@ def test_view_model_queries_and_knowledge():
     later.step = 210
     frame = model.frame(later)
     robots = frame["robots"]
-    assert robots[0][3:5] == [0b0100, 0b0100] and robots[0][6] == 0b0001  # yellow grafted: only red still asked
+    assert robots[0][3:5] == [0b0100, 0b0100]
+    assert robots[0][6] == 0b0001  # yellow grafted: only red still asked
     assert robots[1][3:5] == [0b1000, 0b1000]  # from its latched state
     assert robots[2][3:5] == [0b1111, 0]  # innate
-    assert robots[1][5] == 1 and robots[0][5] == 255  # robot 1 carries a green target
+    assert robots[1][5] == 1  # robot 1 carries a green target
+    assert robots[0][5] == 255
     assert frame["knowledge_pct"] == pytest.approx(100 * 6 / 12)
     assert frame["robots_knowing"] == [0, 2, 0, 0, 1]
     assert [t[2] for t in frame["targets"]] == [0, 0, 3]
@@ -175,7 +186,8 @@ def test_view_model_survives_a_malformed_world_state():
     bad = WorldState(step=5, robot_pose=[1.0, 1.0], carrying=[7], target_xy=[1.0, 2.0, 3.0],
                      target_colours=[0, 9, 1], target_status=[0, 0], delivered=[0, 0, 0, 0])
     frame = model.frame(bad)
-    assert frame["robots"] == [] and frame["targets"] == [[1.0, 2.0, 0]]
+    assert frame["robots"] == []
+    assert frame["targets"] == [[1.0, 2.0, 0]]
     model.knowledge_state(KnowledgeState(6, "robot_99", "I", 1, 1, [-1] * 4, "graft", 0, "", 0, 0, 0, 0, 0, 0, 0))
     assert model.known() == [0, 0b1111]
 
@@ -186,8 +198,12 @@ def test_bag_frames_agree_with_the_analysis(five_robot_bag):
 
     meta, frames, steps = load_bag(five_robot_bag)
     # a state every 10 steps, and the last step's (1499): the world publishes its final state
-    assert steps == 1500 and len(frames) == 151 and frames[-1]["step"] == 1499 and meta["robots"] == [f"robot_{i}" for i in range(5)]
-    assert meta["kinds"] == "IIIIM" and meta["arena"] == {"width": 8.0, "height": 8.0, "zone_size": 2.0}
+    assert steps == 1500
+    assert len(frames) == 151
+    assert frames[-1]["step"] == 1499
+    assert meta["robots"] == [f"robot_{i}" for i in range(5)]
+    assert meta["kinds"] == "IIIIM"
+    assert meta["arena"] == {"width": 8.0, "height": 8.0, "zone_size": 2.0}
     rows = read_bag(five_robot_bag, sample_period=1).rows
     for frame in frames:  # frame of step s = the state after step s = analysis row s + 1
         row = rows[frame["step"] + 1]
@@ -218,11 +234,14 @@ def test_server_routes_and_loopback_only():
                 return response.status, response.headers.get("Content-Type"), response.read()
 
         status, kind, body = get("/")
-        assert status == 200 and kind.startswith("text/html") and b"static/view.js" in body
+        assert status == 200
+        assert kind.startswith("text/html")
+        assert b"static/view.js" in body
         assert b"http" not in body.replace(b"http-equiv", b"")  # no external asset
         assert get("/static/view.js")[1].startswith("text/javascript")
         data = json.loads(get("/api/frames?from=3")[2])
-        assert data["frames"] == [{"step": 3}, {"step": 4}] and data["next"] == 5
+        assert data["frames"] == [{"step": 3}, {"step": 4}]
+        assert data["next"] == 5
         assert data["status"] == {"mode": "replay", "frames": 5, "state": "x"}
         assert json.loads(get("/api/meta")[2])["name"] == "t"
         for path, code in (("/static/../view_server.py", 404), ("/nothing", 404), ("/api/frames?from=x", 400)):
@@ -270,7 +289,8 @@ def test_analyze_movie_writes_a_gif(five_robot_bag, tmp_path, artifact):
     out = tmp_path / "movie.gif"
     assert main(["--movie", str(out), "--movie-frames", "6", "--quiet", str(five_robot_bag)]) == 0
     with Image.open(out) as gif:
-        assert gif.n_frames == 6 and gif.size == (768, 464)  # 9.6 x 5.8 in at 80 dpi: the legend below
+        assert gif.n_frames == 6
+        assert gif.size == (768, 464)  # 9.6 x 5.8 in at 80 dpi: the legend below
     artifact(out, "viewer-movie.gif")
     assert main(["--movie", str(tmp_path / "movie.avi"), str(five_robot_bag)]) == 2
     assert main(["--movie", str(out), str(tmp_path)]) == 2  # no bag there
@@ -287,7 +307,8 @@ def test_movie_draws_the_web_views_legend(five_robot_bag):
     meta, _, _ = load_bag(five_robot_bag)
     assert meta["legend"] == LEGEND
     page = (ROOT / "src" / "ephem_analysis" / "ephem_analysis" / "static" / "view.js").read_text()
-    assert "lg.marks.join" in page and "thick black rim" not in page  # the page holds no legend text of its own
+    assert "lg.marks.join" in page
+    assert "thick black rim" not in page  # the page holds no legend text of its own
     fig = Figure()
     add_legend(fig)
     drawn = [t.get_text() for t in fig.texts] + [t.get_text() for lg in fig.legends for t in lg.get_texts()]
@@ -303,13 +324,17 @@ def test_pick_frames_keeps_ends():
 
     frames = [{"step": s} for s in range(0, 1000, 10)]
     picked = pick_frames(frames, 7)
-    assert len(picked) == 7 and picked[0]["step"] == 0 and picked[-1]["step"] == 990
-    assert pick_frames(frames, None) == frames and pick_frames(frames[:3], 10) == frames[:3]
+    assert len(picked) == 7
+    assert picked[0]["step"] == 0
+    assert picked[-1]["step"] == 990
+    assert pick_frames(frames, None) == frames
+    assert pick_frames(frames[:3], 10) == frames[:3]
 
 
 def test_setup_installs_the_page_and_the_entry_point():
     setup = (ROOT / "src" / "ephem_analysis" / "setup.py").read_text()
-    assert "view = ephem_analysis.view_main:entry_point" in setup and "static/*.js" in setup
+    assert "view = ephem_analysis.view_main:entry_point" in setup
+    assert "static/*.js" in setup
     assert Path(ROOT / "scripts" / "install-chromium").stat().st_mode & 0o111
 
 

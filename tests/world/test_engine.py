@@ -33,7 +33,8 @@ def test_study_trial_completes_and_knowledge_spreads():
     assert [r["iteration"] for r in rows] == list(range(0, 20001, 100))
     assert rows[0]["knowledge_pct"] == pytest.approx(10.0)  # 5 M robots of 50 know everything
     assert max(r["knowledge_pct"] for r in rows) > 10.0 + 10.0  # knowledge spread well beyond the innate
-    assert rows[-1]["grafted"] > 0 and rows[-1]["delivered"] > 0
+    assert rows[-1]["grafted"] > 0
+    assert rows[-1]["delivered"] > 0
 
 
 def test_same_seed_same_trial_different_seed_different():
@@ -41,7 +42,8 @@ def test_same_seed_same_trial_different_seed_different():
     a, b = Recorder(), Recorder()
     rows_a = run_trial(experiment.spec("demo", 0, 800), sinks=[a])
     rows_b = run_trial(experiment.spec("demo", 0, 800), sinks=[b])
-    assert rows_a == rows_b and a.messages == b.messages
+    assert rows_a == rows_b
+    assert a.messages == b.messages
     c = Recorder()
     run_trial(experiment.spec("demo", 1, 800), sinks=[c])
     assert c.messages != a.messages
@@ -53,7 +55,8 @@ def test_messages_of_a_step_reach_brains_next_step():
     run_trial(spec, sinks=[sink])
     queries = [(s, m) for t, s, m in sink.messages if t == "/knowledge/query"]
     responses = [(s, m) for t, s, m in sink.messages if t == "/knowledge/response"]
-    assert queries and responses
+    assert queries
+    assert responses
     announced = {(m.asker, m.query_id, s) for s, m in queries}
     for step, response in responses:
         # An answer is sent exactly one step after an announcement of the query it answers.

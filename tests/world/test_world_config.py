@@ -21,9 +21,12 @@ def test_defaults_are_the_documented_ones():
     assert (c.arena_width, c.arena_height, c.zone_size, c.zone_margin, c.spawn_size) == (79.6, 79.6, 10.0, 6.8, 40.0)
     assert (c.dt, c.max_speed, c.max_turn) == (0.02, 3.0, pytest.approx(math.radians(200)))
     assert (c.robot_radius, c.sensing_range, c.robot_sensing_range, c.reach) == (0.33, 0.7, 1.5, 0.7)
-    assert c.zone_centre(RED) == pytest.approx((11.8, 11.8)) and c.zone_centre(YELLOW) == pytest.approx((67.8, 67.8))
-    assert c.spawn_bounds() == pytest.approx((19.8, 19.8, 59.8, 59.8)) and not c.obstacles
-    assert c.target_counts == (25, 25, 25, 25) and c.n_targets == 100
+    assert c.zone_centre(RED) == pytest.approx((11.8, 11.8))
+    assert c.zone_centre(YELLOW) == pytest.approx((67.8, 67.8))
+    assert c.spawn_bounds() == pytest.approx((19.8, 19.8, 59.8, 59.8))
+    assert not c.obstacles
+    assert c.target_counts == (25, 25, 25, 25)
+    assert c.n_targets == 100
     assert (c.n_robots, c.state_period) == (50, 100)
 
 
@@ -37,8 +40,10 @@ def test_zones_sit_at_their_corners():
     assert c.zone_centre(GREEN) == (19.0, 1.0)
     assert c.zone_centre(YELLOW) == (19.0, 9.0)
     assert c.zone_centre(BLUE) == (1.0, 9.0)
-    assert c.in_zone(RED, 2.0, 2.0) and not c.in_zone(RED, 2.0001, 1.0)
-    assert c.in_zone(YELLOW, 20.0, 10.0) and not c.in_zone(YELLOW, 17.9, 9.0)
+    assert c.in_zone(RED, 2.0, 2.0)
+    assert not c.in_zone(RED, 2.0001, 1.0)
+    assert c.in_zone(YELLOW, 20.0, 10.0)
+    assert not c.in_zone(YELLOW, 17.9, 9.0)
     assert c.free_area == pytest.approx(200.0 - 16.0)
     with pytest.raises(ValueError):
         c.zone_bounds(4)
@@ -62,10 +67,14 @@ def test_zone_centre_is_inside_its_zone_and_no_other():
 
 def test_from_dict_round_trip_and_int_for_float():
     c = from_dict({"arena_width": 50, "target_counts": [1, 2, 3, 4]}, n_robots=7)
-    assert c.arena_width == 50.0 and isinstance(c.arena_width, float)
-    assert c.target_counts == (1, 2, 3, 4) and c.n_targets == 10 and c.n_robots == 7
+    assert c.arena_width == 50.0
+    assert isinstance(c.arena_width, float)
+    assert c.target_counts == (1, 2, 3, 4)
+    assert c.n_targets == 10
+    assert c.n_robots == 7
     data = c.to_dict()
-    assert data.pop("n_robots") == 7 and from_dict(data, n_robots=7) == c
+    assert data.pop("n_robots") == 7
+    assert from_dict(data, n_robots=7) == c
     assert from_dict({}) == WorldConfig()
 
 

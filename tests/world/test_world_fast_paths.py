@@ -44,9 +44,11 @@ def test_contacts_and_sensed_robots_match_query_radius(n):
             w.robot_x[rng.integers(n)] = rng.uniform(0.5, w.config.arena_width - 0.5)
         batch = w.sense(step, 0)
         offsets, robot_xy = reference_robots_seen(w)
-        assert np.array_equal(batch.robot_offsets, offsets) and np.array_equal(batch.robot_xy, robot_xy)
+        assert np.array_equal(batch.robot_offsets, offsets)
+        assert np.array_equal(batch.robot_xy, robot_xy)
         keys = w._contact_keys()
-        assert np.array_equal(keys, reference_contacts(w)) and keys.dtype == np.int64
+        assert np.array_equal(keys, reference_contacts(w))
+        assert keys.dtype == np.int64
         contacts += keys.size
         w.apply(step, [Command(step, 0.5, float(rng.uniform(-1, 1))) for _ in range(n)])
     assert n == 2 or contacts > 0  # the crowd touches: the comparison saw contacts
@@ -58,4 +60,5 @@ def test_clip_is_numpy_clip_on_finite_values():
     for low, high in ((0.0, 1.0), (-2.5, 2.5), (0.2, 19.8)):
         assert np.array_equal(_clip(values, low, high), np.clip(values, low, high))
     # The one difference, which motion cannot see (a zero speed moves nothing): the sign of a clipped zero.
-    assert not np.signbit(_clip(np.array([-0.0]), 0.0, 1.0)[0]) and np.signbit(np.clip(np.array([-0.0]), 0.0, 1.0)[0])
+    assert not np.signbit(_clip(np.array([-0.0]), 0.0, 1.0)[0])
+    assert np.signbit(np.clip(np.array([-0.0]), 0.0, 1.0)[0])

@@ -84,7 +84,8 @@ def test_sorted_by_distance_then_index():
 def test_empty_inputs_and_bad_radius():
     e = np.zeros(0)
     nb = query_radius(np.array([1.0, 2.0]), np.array([0.0, 0.0]), e, e, 1.0)
-    assert nb.offsets.tolist() == [0, 0, 0] and nb.item.size == 0
+    assert nb.offsets.tolist() == [0, 0, 0]
+    assert nb.item.size == 0
     assert query_radius(e, e, np.array([1.0]), np.array([1.0]), 1.0).offsets.tolist() == [0]
     for method in ("grid", "brute"):
         for bad in (0.0, -1.0, np.inf, np.nan):

@@ -67,7 +67,8 @@ class Ledger:
         held = carrying[carrying >= 0]
         assert held.size == np.unique(held).size == n_car
         robots = np.flatnonzero(carrying >= 0)
-        assert np.all(carrier[held] == robots) and np.all(status[held] == CARRIED)
+        assert np.all(carrier[held] == robots)
+        assert np.all(status[held] == CARRIED)
         assert np.all(carrier[status != CARRIED] == -1)
         assert np.array_equal(w.target_x[held], w.robot_x[robots])
         assert np.array_equal(w.target_y[held], w.robot_y[robots])
@@ -136,10 +137,12 @@ def test_long_run_conserves_targets_and_delivers_each_once():
 def test_same_seed_same_events_and_observations_different_seed_differs():
     _, _, ev_a, obs_a = run(5, 400, record_obs=True)
     _, _, ev_b, obs_b = run(5, 400, record_obs=True)
-    assert ev_a == ev_b and obs_a == obs_b
+    assert ev_a == ev_b
+    assert obs_a == obs_b
     assert any(e.kind == PICKUP for e in ev_a)
     _, _, ev_c, obs_c = run(6, 400, record_obs=True)
-    assert obs_c[0] != obs_a[0] and ev_c != ev_a
+    assert obs_c[0] != obs_a[0]
+    assert ev_c != ev_a
 
 
 def test_initial_state_is_a_function_of_the_rng_only():
@@ -147,7 +150,8 @@ def test_initial_state_is_a_function_of_the_rng_only():
     a = World(cfg, np.random.default_rng(1)).state(0)
     b = World(cfg, np.random.default_rng(1)).state(0)
     c = World(cfg, np.random.default_rng(2)).state(0)
-    assert a == b and a != c
+    assert a == b
+    assert a != c
 
 
 TINY = earlier_world(

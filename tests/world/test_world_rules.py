@@ -68,7 +68,8 @@ def test_initial_placement_outside_zones_inside_margin():
         assert np.all(w.zone_of(x, y) == -1)
         assert np.all((x >= r) & (x <= c.arena_width - r) & (y >= r) & (y <= c.arena_height - r))
     assert np.all((w.robot_theta >= -math.pi) & (w.robot_theta < math.pi))
-    assert np.all(w.target_status == FREE) and np.all(w.carrying == NO_TARGET)
+    assert np.all(w.target_status == FREE)
+    assert np.all(w.carrying == NO_TARGET)
     # ids by colour blocks
     assert w.target_colour.tolist() == [0] * 100 + [1] * 100 + [2] * 100 + [3] * 100
 
@@ -122,7 +123,8 @@ def test_heading_wraps_to_half_open_interval():
     assert math.pi - 0.03 < w.robot_theta[1] < math.pi
     theta = wrap_angle(np.array([math.pi, -math.pi, -1e-20, 3 * math.pi, 7.0]))
     assert np.all((theta >= -math.pi) & (theta < math.pi))
-    assert theta[0] == -math.pi and theta[1] == -math.pi
+    assert theta[0] == -math.pi
+    assert theta[1] == -math.pi
 
 
 def test_walls_clip_position():
@@ -160,7 +162,8 @@ def test_missing_robot_ignores_action_and_keeps_carrying():
     w.apply(0, with_cmd(w, 0, action=ACTION_PICK, target_id=0))
     ev = w.apply(1, [None, Command(1), Command(1)])
     assert [e.kind for e in ev] == [ROBOT_MISSING]
-    assert w.carrying[0] == 0 and w.target_status[0] == CARRIED
+    assert w.carrying[0] == 0
+    assert w.target_status[0] == CARRIED
 
 
 def test_wrong_number_of_commands():
@@ -207,11 +210,14 @@ def test_pick_within_reach_only():
     reach = w.config.reach
     w.target_x[0], w.target_y[0] = x + reach * 1.0001, y
     assert w.apply(0, with_cmd(w, 0, action=ACTION_PICK, target_id=0)) == []
-    assert w.carrying[0] == NO_TARGET and w.target_status[0] == FREE
+    assert w.carrying[0] == NO_TARGET
+    assert w.target_status[0] == FREE
     w.target_x[0] = w.robot_x[0] + reach * 0.999
     ev = w.apply(1, with_cmd(w, 0, step=1, action=ACTION_PICK, target_id=0))
     assert [(e.kind, e.robot, e.target, e.colour) for e in ev] == [(PICKUP, 0, 0, RED)]
-    assert w.carrying[0] == 0 and w.target_status[0] == CARRIED and w.target_carrier[0] == 0
+    assert w.carrying[0] == 0
+    assert w.target_status[0] == CARRIED
+    assert w.target_carrier[0] == 0
     # the carried target is no longer visible to anyone
     assert all(0 not in o.target_ids for o in w.observations(2, 0))
 
@@ -232,7 +238,8 @@ def test_contested_pick_lowest_index_wins():
     # robot 3 cannot take it from robot 1 later either
     cmds = idle(w, 1)
     cmds[3] = Command(1, action=ACTION_PICK, target_id=2)
-    assert w.apply(1, cmds) == [] and w.carrying[3] == NO_TARGET
+    assert w.apply(1, cmds) == []
+    assert w.carrying[3] == NO_TARGET
 
 
 def test_pick_ignored_while_carrying_or_bad_id():
@@ -242,7 +249,8 @@ def test_pick_ignored_while_carrying_or_bad_id():
     w.target_y[[0, 1]] = w.robot_y[0]
     w.apply(0, with_cmd(w, 0, action=ACTION_PICK, target_id=0))
     assert w.apply(1, with_cmd(w, 0, step=1, action=ACTION_PICK, target_id=1)) == []
-    assert w.carrying[0] == 0 and w.target_status[1] == FREE
+    assert w.carrying[0] == 0
+    assert w.target_status[1] == FREE
     for bad in (-1, w.n_targets, 10**12):
         assert w.apply(2, with_cmd(w, 1, step=2, action=ACTION_PICK, target_id=bad)) == []
 
@@ -257,7 +265,8 @@ def test_drop_outside_zone_frees_target_where_the_robot_is():
     assert (w.target_x[4], w.target_y[4]) == (w.robot_x[0], w.robot_y[0])
     ev = w.apply(30, with_cmd(w, 0, step=30, action=ACTION_DROP, linear=1.0))
     assert [(e.kind, e.robot, e.target, e.colour) for e in ev] == [(DROP, 0, 4, YELLOW)]
-    assert w.target_status[4] == FREE and w.carrying[0] == NO_TARGET
+    assert w.target_status[4] == FREE
+    assert w.carrying[0] == NO_TARGET
     assert w.target_x[4] < w.robot_x[0]  # dropped before the robot moved on
     assert 4 in w.observations(31, 0)[0].target_ids
     assert w.delivered_counts() == [0, 0, 0, 0]
@@ -288,15 +297,18 @@ def test_delivery_in_own_zone_exactly_once():
     assert [(e.kind, e.robot, e.target, e.colour) for e in ev if e.kind != COLLISION] == [
         (DELIVERY, 0, t, GREEN)
     ]
-    assert w.target_status[t] == DELIVERED and w.delivered_counts() == [0, 1, 0, 0]
-    assert w.n_delivered == 1 and not w.all_delivered()
+    assert w.target_status[t] == DELIVERED
+    assert w.delivered_counts() == [0, 1, 0, 0]
+    assert w.n_delivered == 1
+    assert not w.all_delivered()
     # gone: not visible, not pickable, a second drop does nothing
     assert all(t not in o.target_ids for o in w.observations(2, 0))
     cmds = idle(w, 2)
     cmds[0] = Command(2, action=ACTION_DROP)
     cmds[1] = Command(2, action=ACTION_PICK, target_id=t)
     assert [e for e in w.apply(2, cmds) if e.kind != COLLISION] == []
-    assert w.delivered_counts() == [0, 1, 0, 0] and w.carrying[1] == NO_TARGET
+    assert w.delivered_counts() == [0, 1, 0, 0]
+    assert w.carrying[1] == NO_TARGET
 
 
 def test_drop_then_pick_by_another_robot_in_the_same_step():
@@ -310,7 +322,8 @@ def test_drop_then_pick_by_another_robot_in_the_same_step():
     cmds[1] = Command(1, action=ACTION_PICK, target_id=0)
     ev = w.apply(1, cmds)
     assert [(e.kind, e.robot) for e in ev] == [(DROP, 0), (PICKUP, 1)]
-    assert w.carrying.tolist() == [-1, 0, -1] and w.target_carrier[0] == 1
+    assert w.carrying.tolist() == [-1, 0, -1]
+    assert w.target_carrier[0] == 1
 
 
 def test_all_delivered():
@@ -321,7 +334,8 @@ def test_all_delivered():
     w.robot_x[0], w.robot_y[0] = w.config.zone_centre(BLUE)
     assert not w.all_delivered()
     w.apply(1, [Command(1, action=ACTION_DROP)])
-    assert w.all_delivered() and w.delivered_counts() == [0, 0, 0, 1]
+    assert w.all_delivered()
+    assert w.delivered_counts() == [0, 0, 0, 1]
 
 
 # --------------------------------------------------------------- collisions
@@ -361,9 +375,12 @@ def test_state_snapshot():
     s = w.state(300)
     assert s.step == 300
     assert s.robot_pose[:3] == [w.robot_x[0], w.robot_y[0], w.robot_theta[0]]
-    assert len(s.robot_pose) == 9 and len(s.target_xy) == 16
-    assert s.carrying == [-1, -1, -1] and s.target_status == [0] * 8
-    assert s.target_colours == [0, 0, 1, 1, 2, 2, 3, 3] and s.delivered == [0, 0, 0, 0]
+    assert len(s.robot_pose) == 9
+    assert len(s.target_xy) == 16
+    assert s.carrying == [-1, -1, -1]
+    assert s.target_status == [0] * 8
+    assert s.target_colours == [0, 0, 1, 1, 2, 2, 3, 3]
+    assert s.delivered == [0, 0, 0, 0]
 
 
 def test_events_ordered_by_phase_then_robot_index():
@@ -410,5 +427,7 @@ def test_obstacle_walls_stop_a_robot_at_its_body_radius():
     for k in range(40):
         w.apply(k, [Command(k, linear=cfg.max_speed), Command(k)])
     gap = cfg.robot_radius + OBSTACLE_THICKNESS / 2
-    assert w.robot_y[0] > mid_y + 0.98 * gap and w.robot_y[0] < mid_y + gap + 0.07
-    assert w.robot_x[1] == 10.0 and len(cfg.arena.obstacles) == 16
+    assert w.robot_y[0] > mid_y + 0.98 * gap
+    assert w.robot_y[0] < mid_y + gap + 0.07
+    assert w.robot_x[1] == 10.0
+    assert len(cfg.arena.obstacles) == 16

@@ -15,7 +15,8 @@ def test_same_seed_same_streams():
 
 def test_robot_seeds_are_64_bit_python_ints_and_distinct():
     _, seeds = trial_seeds(7, 200)
-    assert len(seeds) == 200 and len(set(seeds)) == 200
+    assert len(seeds) == 200
+    assert len(set(seeds)) == 200
     assert all(type(s) is int and 0 <= s < 2**64 for s in seeds)
 
 
