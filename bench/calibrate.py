@@ -36,6 +36,7 @@ Exit status 0 when every goal figure passes, 1 otherwise.
 
 from __future__ import annotations
 
+import contextlib
 import argparse
 import json
 import math
@@ -161,10 +162,8 @@ def run_one(job: tuple[str, str, int, int, int, float]) -> dict[str, list[float]
     n_targets = spec.world.n_targets
     metrics = MetricsAccumulator(list(spec.kinds), spec.iterations)
     sink = _StopSink(metrics, math.ceil(stop_fraction * n_targets - 1e-9), min_iterations)
-    try:
+    with contextlib.suppress(_Stop):
         run_trial(spec, sinks=[sink])
-    except _Stop:
-        pass
     rows = metrics.finish()
     out = {key: [row[key] for row in rows] for key in KEEP if key != "open_queries"}
     out["open_queries"] = sink.open_queries(out["iteration"], spec.brain.query_timeout)

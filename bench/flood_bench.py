@@ -40,7 +40,7 @@ class Sampler(threading.Thread):
     def __init__(self, pids: list[int]):
         super().__init__(daemon=True)
         self.pids = pids
-        self.peak = {pid: 0 for pid in pids}
+        self.peak = dict.fromkeys(pids, 0)
         self.stop = threading.Event()
 
     def run(self) -> None:

@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+import contextlib
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,18 +99,14 @@ def ros(n: int, tmp: Path, domain: int, discovery: str = "simple", processes: in
     peak, killed = 0, False
     while proc.poll() is None:
         pids = subprocess.run(["pgrep", "-f", f"agents_main.*{config}"], capture_output=True, text=True).stdout.split()
-        try:
+        with contextlib.suppress(FileNotFoundError):
             peak = max(peak, sum(rss_kib(p) for p in pids))
-        except FileNotFoundError:
-            pass
         if NO_TEARDOWN and not killed and "finished" in _read(out / "world.log"):
             # The world is done: kill the agents (by pid) instead of waiting minutes for their nodes to go
             # down (not measured; their Fast DDS shared-memory segments stay behind in /dev/shm).
             for pid in pids:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.kill(int(pid), signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
             killed = True
         time.sleep(0.5)
     total = time.monotonic() - began

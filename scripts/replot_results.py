@@ -63,7 +63,7 @@ def rebuilt(name: str, table: Path, spec: dict) -> Condition:
             sd = half * math.sqrt(n) / t_quantile(0.975, n - 1) if n > 1 else 0.0
             values[column] = mean + sd * z
         for i in range(n):
-            trial_row = {c: 0.0 for c in COLUMNS}
+            trial_row = dict.fromkeys(COLUMNS, 0.0)
             trial_row.update(iteration=int(row["iteration"]), delivered=values["delivered"][i],
                              knowledge_pct=values["knowledge_pct"][i])
             trials[i].append(trial_row)

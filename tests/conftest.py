@@ -16,6 +16,7 @@ Tests that use ``ros_domain`` are marked ``ros`` automatically
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import itertools
 import os
@@ -108,14 +109,10 @@ def processes() -> Iterator[Callable[..., subprocess.Popen]]:
     yield start
     for process in started:
         if process.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired, ValueError):
             process.communicate(timeout=10)
-        except (subprocess.TimeoutExpired, ValueError):
-            pass
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

@@ -18,14 +18,14 @@ import time
 MAX_SECONDS = 90 * 60  # the longest a load process lives: CI's own bound on a run
 CHECK_EVERY = 0.2  # s of spinning between two looks at the parent and the deadline
 
-_LOOP = """
+_LOOP = f"""
 import os, sys, time
 parent, deadline = int(sys.argv[1]), time.monotonic() + float(sys.argv[2])
 while os.getppid() == parent and time.monotonic() < deadline:
-    until = time.monotonic() + {check}
+    until = time.monotonic() + {CHECK_EVERY}
     while time.monotonic() < until:
         sum(range(1000))
-""".format(check=CHECK_EVERY)
+"""
 
 
 def start(cores: int | None = None, seconds: float = MAX_SECONDS) -> list[subprocess.Popen]:

@@ -23,7 +23,7 @@ def _parser(module: str, monkeypatch) -> argparse.ArgumentParser:
     return parser_of(module, monkeypatch)
 
 
-@pytest.mark.parametrize("name, module", ENTRY_POINTS, ids=[e[0] for e in ENTRY_POINTS])
+@pytest.mark.parametrize(("name", "module"), ENTRY_POINTS, ids=[e[0] for e in ENTRY_POINTS])
 def test_help_explains_every_option_with_its_default(name, module, monkeypatch, capsys):
     parser = _parser(module, monkeypatch)
     text = capsys.readouterr().out
@@ -38,7 +38,7 @@ def test_help_explains_every_option_with_its_default(name, module, monkeypatch, 
             assert "default" in action.help, f"{name} {option}: default {action.default!r} not said"
 
 
-@pytest.mark.parametrize("name, module", [e for e in ENTRY_POINTS if e[0] != "analyze"],
+@pytest.mark.parametrize(("name", "module"), [e for e in ENTRY_POINTS if e[0] != "analyze"],
                          ids=[e[0] for e in ENTRY_POINTS if e[0] != "analyze"])
 def test_the_trial_entry_points_say_how_to_start_a_trial_by_hand(name, module, monkeypatch, capsys):
     _parser(module, monkeypatch)

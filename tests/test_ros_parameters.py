@@ -44,7 +44,7 @@ def test_a_parameter_means_what_set_means():
     assert by_param.world.dt == 0.02
 
 
-@pytest.mark.parametrize("tail, needle", [
+@pytest.mark.parametrize(("tail", "needle"), [
     (["-p", "brain.comm_range"], "expected KEY:=VALUE"),
     (["--params-file"], "needs a value"),
     (["--params-file", "/no/such/file.yaml"], "--params-file /no/such/file.yaml: no such config file"),
@@ -69,7 +69,7 @@ def test_standard_node_parameters_and_rcl_options_go_to_rclpy(tmp_path):
     assert Path(ros[2]).read_text() == '{"/**": {"ros__parameters": {"use_sim_time": true}}}'
 
 
-@pytest.mark.parametrize("tail, needle", [
+@pytest.mark.parametrize(("tail", "needle"), [
     (["--set", "brain.comm_range=2"], "--ros-args: '--set' is not a ROS argument"),
     (["--iterations", "5"], "--ros-args: '--iterations' is not a ROS argument"),
     (["-p", "brain.comm_rang:=1"], "--ros-args -p brain.comm_rang:=1: unknown parameter 'brain.comm_rang'; did you "

@@ -6,7 +6,7 @@ Everything goes through the public brain API only: ``Brain.step(obs, inbox)``.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from ephem_core.arena import ArenaGeometry
 from ephem_agent.brain import Brain

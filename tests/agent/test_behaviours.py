@@ -131,7 +131,7 @@ def test_avoid_never_sidesteps_into_a_wall(robot):
 def test_avoid_gives_way_after_its_patience_for_as_long(robot):
     avoid = robot.make(Avoid)
     patience = CONFIG.avoid_patience
-    blocked = dict(theta=0.0, robots=[(10.2, 10.0)])
+    blocked = {"theta": 0.0, "robots": [(10.2, 10.0)]}
     statuses = [robot.tick(avoid, observe(k, **blocked)) for k in range(3 * patience + 2)]
     running = [k for k, s in enumerate(statuses) if s == Status.RUNNING]
     assert running == list(range(patience)) + list(range(2 * patience + 1, 3 * patience + 1))
@@ -147,15 +147,15 @@ def test_avoid_gives_way_after_its_patience_for_as_long(robot):
 
 
 @pytest.mark.parametrize(
-    "kwargs, expected",
+    ("kwargs", "expected"),
     [
-        (dict(), Status.FAILURE),
-        (dict(targets=[(1, RED, 12.0, 10.0)]), Status.SUCCESS),
-        (dict(targets=[(1, GREEN, 12.0, 10.0)]), Status.FAILURE),
-        (dict(targets=[(1, GREEN, 11.0, 10.0), (2, RED, 12.0, 10.0)]), Status.SUCCESS),
-        (dict(carrying=5, carrying_colour=RED), Status.SUCCESS),
-        (dict(carrying=5, carrying_colour=GREEN, targets=[(1, RED, 12.0, 10.0)]), Status.FAILURE),
-        (dict(carrying=5, carrying_colour=RED, targets=[(1, GREEN, 12.0, 10.0)]), Status.SUCCESS),
+        ({}, Status.FAILURE),
+        ({"targets": [(1, RED, 12.0, 10.0)]}, Status.SUCCESS),
+        ({"targets": [(1, GREEN, 12.0, 10.0)]}, Status.FAILURE),
+        ({"targets": [(1, GREEN, 11.0, 10.0), (2, RED, 12.0, 10.0)]}, Status.SUCCESS),
+        ({"carrying": 5, "carrying_colour": RED}, Status.SUCCESS),
+        ({"carrying": 5, "carrying_colour": GREEN, "targets": [(1, RED, 12.0, 10.0)]}, Status.FAILURE),
+        ({"carrying": 5, "carrying_colour": RED, "targets": [(1, GREEN, 12.0, 10.0)]}, Status.SUCCESS),
     ],
     ids=["nothing", "sees-red", "sees-green", "sees-both", "carries-red", "carries-green-sees-red", "carries-red-sees-green"],
 )
@@ -426,7 +426,7 @@ def test_each_kind_fetches_what_it_knows_and_asks_for_the_rest(brains, kind, col
 def test_priorities_avoid_then_carried_colour_then_colour_order(brains):
     brain = brains("robot_5", "M")
     facing_red_zone = math.atan2(-9.0, -9.0)
-    carrying = dict(carrying=8, carrying_colour=RED, targets=[(1, BLUE, 10.0, 11.0)])
+    carrying = {"carrying": 8, "carrying_colour": RED, "targets": [(1, BLUE, 10.0, 11.0)]}
     # Carrying red and seeing blue: deliver red (straight on to the red zone).
     command, _, _ = brain.step(observe(0, theta=facing_red_zone, **carrying), [])
     assert command.linear == pytest.approx(CRUISE)

@@ -25,6 +25,7 @@ from ephem_agent.codec import MAX_DEPTH, MAX_LENGTH, MAX_NODES, MAX_NUMBER_LENGT
 from ephem_core.errors import SubtreeParseError
 from ephem_core.messages import COLOURS
 from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, composite, leaf
+import contextlib
 
 # Every message the parser may give, as documented in docs/stringbt.md.
 KINDS = "|".join(SCHEMA)
@@ -58,7 +59,7 @@ def check_valid(node: Node, depth: int = 1) -> int:
     assert depth <= MAX_DEPTH
     if node.kind in COMPOSITES:
         assert node.params == ()
-        assert 1 <= len(node.children)
+        assert len(node.children) >= 1
         return 1 + sum(check_valid(child, depth + 1) for child in node.children)
     assert node.kind in SCHEMA, node.kind
     assert node.children == ()
@@ -320,10 +321,8 @@ def test_parse_evaluates_and_imports_nothing(monkeypatch):
         monkeypatch.setattr(builtins, name, spy(name))
     try:
         for text, _, _ in HOSTILE.values():
-            try:
+            with contextlib.suppress(SubtreeParseError):
                 parse(text)
-            except SubtreeParseError:
-                pass
         parse(handler_string(0))
     finally:
         monkeypatch.undo()

@@ -72,7 +72,7 @@ def test_learning_mode_defaults_to_qru_and_sharing_false_is_none():
     assert build(BrainConfig, {"learning_mode": "ebu", "buffer_size": 3}, "brain").buffer_size == 3
 
 
-@pytest.mark.parametrize("values, message", [
+@pytest.mark.parametrize(("values", "message"), [
     ({"learning_mode": "qrx"}, "brain.learning_mode: must be one of none, qra, qru, eu, ebu, got 'qrx'"),
     ({"sharing": False}, "brain.sharing: unknown parameter (it follows brain.learning_mode: set that instead)"),
     ({"buffer_size": 0}, "brain.buffer_size: must be >= 1"),
@@ -336,7 +336,7 @@ def test_buffer_expiry_only_at_check_steps_and_strictly_older():
     assert RED in unlimited
 
 
-@pytest.mark.parametrize("policy, victim", [("oldest", GREEN), ("lru", GREEN), ("reject", None)])
+@pytest.mark.parametrize(("policy", "victim"), [("oldest", GREEN), ("lru", GREEN), ("reject", None)])
 def test_buffer_size_and_policy(policy, victim):
     buffer = OverheardBuffer(duration=None, size=2, policy=policy)
     buffer.put(RED, parse(handler_string(RED)), 7)

@@ -217,7 +217,7 @@ def test_memory_size_counts_innate_colours(brains):
     assert r.known == {RED, GREEN}
 
 
-@pytest.mark.parametrize("kind, size, capacity", [("I", 2, 2), ("R", 1, 0), ("M", 4, 0), ("M", 2, 0), ("G", 4, 3)])
+@pytest.mark.parametrize(("kind", "size", "capacity"), [("I", 2, 2), ("R", 1, 0), ("M", 4, 0), ("M", 2, 0), ("G", 4, 3)])
 def test_learned_slots_are_size_minus_innate(brains, kind, size, capacity):
     brain = brains("robot_1", kind, config(memory_size=size))
     assert brain.capacity == capacity

@@ -18,7 +18,7 @@ def test_every_innate_subtree_is_harmless():
         assert harm(parse(serialize(colour_handler(colour, x, y, 0.75, 0.25))), colour, ARENA) == ""
 
 
-@pytest.mark.parametrize("text, why", [
+@pytest.mark.parametrize(("text", "why"), [
     ("ephem/1 seq(sense(colour=R))", "cannot make progress"),
     ("ephem/1 seq(sense(colour=R),fetch(colour=R,reach=0.25))", "cannot make progress"),
     ("ephem/1 seq(sense(colour=R),sel(deliver(colour=R,radius=0.75,x=10000,y=10000),"

@@ -236,7 +236,7 @@ TRIAL = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("storage,mode", [("mcap", "int"), ("sqlite3", "term")])
+@pytest.mark.parametrize(("storage", "mode"), [("mcap", "int"), ("sqlite3", "term")])
 def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, storage, mode):
     live_rows, _, _ = demo_bags
     bag = tmp_path / "interrupted"

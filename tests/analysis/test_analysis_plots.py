@@ -21,7 +21,7 @@ def _condition(name: str, finals: list[tuple[float, float]], dt: float = 0.01, d
     for t, (targets, knowledge) in enumerate(finals):
         rows = []
         for k, iteration in enumerate(range(0, 1001, 100)):
-            row = {c: 0.0 for c in COLUMNS}
+            row = dict.fromkeys(COLUMNS, 0.0)
             row.update(iteration=iteration, delivered=targets * k / 10, knowledge_pct=knowledge * k / 10)
             rows.append(row)
         spec = {"condition": name, "trial": t, "seed": t, "iterations": 1000, "kinds": "IIIM",

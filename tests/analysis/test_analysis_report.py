@@ -169,7 +169,7 @@ def _fake_condition(name, duration, size, knowledge, targets, sharing=True, tria
         wobble = 0.5 * t
         rows = []
         for k, iteration in enumerate(range(0, 1001, 100)):
-            row = {c: 0.0 for c in COLUMNS}
+            row = dict.fromkeys(COLUMNS, 0.0)
             row["iteration"] = iteration
             row["knowledge_pct"] = 10 + (knowledge + wobble - 10) * k / 10
             row["delivered"] = (targets + wobble) * k / 10

@@ -91,7 +91,7 @@ def _conditions(report: dict) -> dict[str, Condition]:
         settings = report["conditions"][name]
         spec = {"condition": name, "iterations": 20000, "kinds": "",
                 "brain": {k: settings[k] for k in ("memory_duration", "memory_size", "sharing")}}
-        rows = [{c: 0.0 for c in COLUMNS}]
+        rows = [dict.fromkeys(COLUMNS, 0.0)]
         condition = Condition(name, [TrialResult(Path(name), spec, {}, rows, 0, True, 0) for _ in range(trials)])
         condition.figures = [TrialFigures(**{f: values[f][i] for f in FIGURES}) for i in range(trials)]
         out[name] = condition

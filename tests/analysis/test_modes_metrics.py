@@ -12,7 +12,7 @@ MODES = ROOT / "tests" / "data" / "modes.yaml"
 
 
 def state(step, robot, event, **counters):
-    values = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
+    values = {"queries_sent": 0, "responses_sent": 0, "grafted": 0, "forgotten": 0, "evicted": 0, "rejected": 0, "duplicates": 0}
     values.update(counters)
     return KnowledgeState(step=step, robot=robot, kind="I", innate_mask=0, learned_mask=0, learned_at=[-1] * 4,
                           event=event, event_colour=0, reason="", **values)

@@ -17,7 +17,7 @@ def _condition(name, mode, knowledge, targets, per_trial_messages, duration=None
         wobble = 0.5 * t
         rows = []
         for k, iteration in enumerate(range(0, 1001, 100)):
-            row = {c: 0.0 for c in COLUMNS}
+            row = dict.fromkeys(COLUMNS, 0.0)
             row["iteration"] = iteration
             row["knowledge_pct"] = 10 + (knowledge + wobble - 10) * k / 10
             row["delivered"] = (targets + wobble) * k / 10

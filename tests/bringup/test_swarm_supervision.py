@@ -18,6 +18,7 @@ from ephem_bringup import swarm
 from ephem_bringup.sweep import jobs as sweep_jobs
 from ephem_core import domain_ids
 from ephem_core.errors import ConfigError
+import contextlib
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = str(ROOT / "tests" / "data" / "three_robots.yaml")
@@ -27,10 +28,8 @@ def open_paths() -> set[str]:
     fds = Path("/proc/self/fd")
     paths = set()
     for fd in fds.iterdir():
-        try:
+        with contextlib.suppress(OSError):
             paths.add(os.readlink(fd))
-        except OSError:
-            pass
     return paths
 
 
@@ -78,7 +77,7 @@ def test_domain_id_rule_is_one_range():
         domain_ids.domain_id_from_env({"ROS_DOMAIN_ID": "150"})
 
 
-@pytest.mark.parametrize("args, env, needle", [
+@pytest.mark.parametrize(("args", "env", "needle"), [
     (["--domain-id", "150"], {}, "--domain-id: must be in 0..101"),
     ([], {"ROS_DOMAIN_ID": "200"}, "ROS_DOMAIN_ID: must be in 0..101"),
 ])

@@ -143,7 +143,7 @@ def asker(node, executor, values: dict, peer: str | None, deadline: float) -> in
             "matched": matched,
             "sent": sent,
             "fields": exchange_fields(KnowledgeResponse),
-            "topics": {name: types for name, types in node.get_topic_names_and_types()},
+            "topics": dict(node.get_topic_names_and_types()),
             "query_subscribers": endpoints(node.get_subscriptions_info_by_topic(QUERY_TOPIC)),
             "response_publishers": endpoints(node.get_publishers_info_by_topic(RESPONSE_TOPIC)),
         }

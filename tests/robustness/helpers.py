@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+import contextlib
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = ROOT / "tests" / "data" / "three_robots.yaml"
@@ -156,10 +157,8 @@ def finish_trial(trial: Trial, world_timeout: float) -> None:
     for i, agents in enumerate(trial.agents):
         # They exit by themselves on the world's end; a SIGINT sent while one is in its last C++ teardown
         # (after Python restored the default handler) killed it with -2 (seen once, test_two_hosts).
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             agents.process.wait(15)
-        except subprocess.TimeoutExpired:
-            pass
         stop(agents, f"agents{i}")
     if trial.recorder is not None:
         stop(trial.recorder, "recorder")
@@ -186,10 +185,8 @@ class RssSampler:
     def _run(self) -> None:
         while not self._stop.is_set():
             for pid in self.pids:
-                try:
+                with contextlib.suppress(OSError):
                     self.samples[pid].append(rss_kb(pid))
-                except OSError:
-                    pass
             self._stop.wait(self.period)
 
     def __enter__(self) -> RssSampler:

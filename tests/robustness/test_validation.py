@@ -125,7 +125,7 @@ def test_every_honest_command_and_message_passes():
     assert all(not validation.knowledge_problem(m, robots, len(robots)) for m in messages)
     per_step: dict[tuple[str, int], int] = {}
     for m in messages:
-        key = (getattr(m, "asker") if isinstance(m, KnowledgeQuery) else m.responder, m.step)
+        key = (m.asker if isinstance(m, KnowledgeQuery) else m.responder, m.step)
         per_step[key] = per_step.get(key, 0) + 1
     assert max(per_step.values()) <= validation.max_messages_per_step(len(robots))
 

@@ -66,7 +66,7 @@ for name in ("/clock", topics.CLOCK, topics.QUERY, topics.knowledge("robot_3")):
 """
 
 
-@pytest.mark.parametrize("ros_args, expected", [
+@pytest.mark.parametrize(("ros_args", "expected"), [
     ([], ["/clock", "/clock", "/knowledge/query", "/robot_3/knowledge"]),
     (["--ros-args", "-r", "__ns:=/swarm_a"],
      ["/swarm_a/clock", "/swarm_a/clock", "/swarm_a/knowledge/query", "/swarm_a/robot_3/knowledge"]),

@@ -18,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 from typing import Any
+import contextlib
 
 FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -153,14 +154,10 @@ class Chromium:
     def close(self) -> None:
         try:
             if self.process.poll() is None:
-                try:
+                with contextlib.suppress(CdpError, OSError):
                     self.call("Browser.close", session=False, timeout=5)
-                except (CdpError, OSError):
-                    pass
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     self.process.wait(5)
-                except subprocess.TimeoutExpired:
-                    pass
         finally:
             try:  # the browser and whatever it left of its own process group
                 os.killpg(self.process.pid, signal.SIGKILL)
@@ -168,10 +165,8 @@ class Chromium:
                 pass
             self.process.wait(10)
             for fd in (self._to_chrome, self._from_chrome):
-                try:
+                with contextlib.suppress(OSError):
                     os.close(fd)
-                except OSError:
-                    pass
             if self._log is not subprocess.DEVNULL:
                 self._log.close()
 

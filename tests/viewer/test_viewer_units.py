@@ -266,7 +266,7 @@ def test_static_page_uses_no_external_asset():
 # -------------------------------------------------------------------- CLI
 
 
-@pytest.mark.parametrize("args, message", [
+@pytest.mark.parametrize(("args", "message"), [
     ([], "give --config"),
     (["--bag", "/nonexistent/bag"], "/nonexistent/bag: no such bag"),
     (["--bag", "x", "--config", "config/demo.yaml"], "give one of them"),
@@ -342,7 +342,7 @@ def test_view_model_tells_direct_passive_and_buffered_learning_apart():
     from ephem_analysis.view_model import ViewModel
 
     def knowledge(step, event, colour, reason, learned, **counters):
-        base = dict(queries_sent=0, responses_sent=0, grafted=0, forgotten=0, evicted=0, rejected=0, duplicates=0)
+        base = {"queries_sent": 0, "responses_sent": 0, "grafted": 0, "forgotten": 0, "evicted": 0, "rejected": 0, "duplicates": 0}
         base.update(counters)
         return KnowledgeState(step, "robot_0", "I", 0, learned, [-1] * 4, event, colour, reason, **base)
 

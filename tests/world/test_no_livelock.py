@@ -70,7 +70,7 @@ def dense(tmp_path_factory):
     return load_experiment(path)
 
 
-@pytest.mark.parametrize("condition, trial", [("crowd", 0), ("crowd", 1), ("crowd", 2), ("learners", 0),
+@pytest.mark.parametrize(("condition", "trial"), [("crowd", 0), ("crowd", 1), ("crowd", 2), ("learners", 0),
                                               ("corridor", 0)])
 def test_no_carrier_holds_a_target_longer_than_three_diagonal_times(dense, condition, trial):
     spec = dense.spec(condition, trial)

@@ -25,17 +25,17 @@ def earlier_world(**changes):
     """The world these tests were written for (EARLIER_WORLD: a 20 m arena, corner zones), with changes."""
     return WorldConfig(**{**EARLIER_WORLD, **changes})
 
-SMALL = dict(
-    arena_width=8.0,
-    arena_height=8.0,
-    zone_size=1.5,
-    max_speed=3.0,
-    n_robots=12,
-    target_counts=(6, 6, 6, 6),
+SMALL = {
+    "arena_width": 8.0,
+    "arena_height": 8.0,
+    "zone_size": 1.5,
+    "max_speed": 3.0,
+    "n_robots": 12,
+    "target_counts": (6, 6, 6, 6),
     # Pinned, not the calibrated default (0.5 m): the greedy forager needs to
     # see targets from afar for the run to exercise every rule it checks.
-    sensing_range=3.0,
-)
+    "sensing_range": 3.0,
+}
 
 
 class Ledger:
