@@ -31,6 +31,7 @@ import argparse
 import statistics
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 
@@ -78,6 +79,16 @@ def trial_rate(config: Path, condition: str, iterations: int, env: dict[str, str
     return float(found.group(1))
 
 
+def check_and_read(key: bytes, topic: bytes, data: bytes, msg_type: type) -> object:
+    """What a reader of a signed topic does with each sample: check the signature, then deserialise."""
+    from rclpy.serialization import deserialize_message
+
+    from ephem_core import trial_key
+
+    trial_key.problem(key, topic, data, 1 << 20)
+    return deserialize_message(data, msg_type)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", type=Path, default=Path(__file__).resolve().parents[1] / "config" / "study.yaml")
@@ -120,10 +131,10 @@ def main() -> int:
             data = trial_key.sign(key, signed.topic, serialize_message(message))
             costs: dict[str, list[float]] = {"typed": [], "signed": [], "deser": [], "check": []}
             for _ in range(args.rounds):
-                for way, run in (("typed", lambda: typed.publish(message)), ("signed", lambda: signed.publish(message)),
-                                 ("deser", lambda: deserialize_message(data, msg_type)),
-                                 ("check", lambda: (trial_key.problem(key, signed.topic, data, 1 << 20),
-                                                    deserialize_message(data, msg_type)))):
+                for way, run in (("typed", partial(typed.publish, message)),
+                                 ("signed", partial(signed.publish, message)),
+                                 ("deser", partial(deserialize_message, data, msg_type)),
+                                 ("check", partial(check_and_read, key, signed.topic, data, msg_type))):
                     start = time.perf_counter()
                     for _ in range(args.count):
                         run()

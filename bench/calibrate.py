@@ -36,8 +36,8 @@ Exit status 0 when every goal figure passes, 1 otherwise.
 
 from __future__ import annotations
 
-import contextlib
 import argparse
+import contextlib
 import json
 import math
 import os

@@ -18,6 +18,7 @@ measures whole swarms.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import subprocess
 import sys
@@ -41,57 +42,69 @@ def cpu_seconds() -> float:
     return times.user + times.system
 
 
-def child(n: int, first: int, last: int) -> int:
-    from ephem_core.ros import fastdds_profile
+def count(endpoint) -> int:
+    """How many of the topic's other ends this writer or reader has matched."""
+    return endpoint.get_subscription_count() if hasattr(endpoint, "get_subscription_count") \
+        else endpoint.get_publisher_count()
 
-    fastdds_profile.apply()  # leaves a variant's own FASTRTPS_DEFAULT_PROFILES_FILE alone
-    import rclpy
-    from rclpy.experimental.events_executor import EventsExecutor
-    from rclpy.node import Node
+
+def robot_nodes(first: int, last: int, order: str, writer_qos, readers) -> list:
+    """One node per robot with its four knowledge endpoints (``node.endpoints``, in ``order``) and the
+    three recorded/latched writers an agent also has (``node.others``)."""
+    import rclpy.node
 
     from ephem_core import topics
     from ephem_core.ros import graph, qos
     from ephem_interfaces import msg as ros
     from std_msgs.msg import String
 
-    rclpy.init()
-    base = rss_kib()
-    nodes = []
-    began = time.monotonic()
-    readers = qos.knowledge_readers(n)
-    writer_qos = qos.KNOWLEDGE
-    best_effort = os.environ.get("EPHEM_BENCH_BEST_EFFORT", "")
-    if best_effort:  # no reliable state per pair: no timers, no acknacks
-        from rclpy.qos import ReliabilityPolicy
+    def writers(node) -> list:
+        return [node.create_publisher(ros.KnowledgeQuery, topics.QUERY, writer_qos),
+                node.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, writer_qos)]
 
-        readers = type(readers)(depth=readers.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
-        if best_effort == "all":  # else the writers stay reliable (a recorder's reader would still be)
-            writer_qos = type(readers)(depth=qos.KNOWLEDGE.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
-    order = os.environ.get("EPHEM_BENCH_ORDER", "writers")
+    def subs(node) -> list:
+        return [node.create_subscription(ros.KnowledgeQuery, topics.QUERY, lambda m: None, readers),
+                node.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, lambda m: None, readers)]
+
+    nodes = []
     for i in range(first, last):
         name = f"robot_{i}"
-        node = Node(name, start_parameter_services=False, parameter_overrides=[graph.NO_TYPE_DESCRIPTION_SERVICE])
-        def writers() -> list:
-            return [node.create_publisher(ros.KnowledgeQuery, topics.QUERY, writer_qos),
-                    node.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, writer_qos)]
-
-        def subs() -> list:
-            return [node.create_subscription(ros.KnowledgeQuery, topics.QUERY, lambda m: None, readers),
-                    node.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, lambda m: None, readers)]
-        node.endpoints = writers() + subs() if order == "writers" else subs() + writers()
+        node = rclpy.node.Node(name, start_parameter_services=False,
+                               parameter_overrides=[graph.NO_TYPE_DESCRIPTION_SERVICE])
+        node.endpoints = writers(node) + subs(node) if order == "writers" else subs(node) + writers(node)
         node.others = [node.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED),
                        node.create_publisher(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED),
                        node.create_publisher(String, topics.tree(name), qos.LATCHED)]
         nodes.append(node)
-    created = time.monotonic() - began
-    executor = EventsExecutor()
+    return nodes
+
+
+def repair_stuck(nodes: list, n: int, readers) -> int:
+    """Make anew every endpoint that matched fewer than n while the graph knows n others (as AgentNode does)."""
+    from ephem_core.ros import qos
+
+    repaired = 0
     for node in nodes:
-        executor.add_node(node)
+        for j, e in enumerate(node.endpoints):
+            writer = hasattr(e, "get_subscription_count")
+            topic = e.topic_name
+            others = len(node.get_subscriptions_info_by_topic(topic) if writer
+                         else node.get_publishers_info_by_topic(topic))
+            if count(e) < n and others >= n:
+                print(f"repair: {node.get_name()} {topic} {'writer' if writer else 'reader'} matched "
+                      f"{count(e)}/{n}, discovered {others}", file=sys.stderr, flush=True)
+                if writer:
+                    node.destroy_publisher(e)
+                    node.endpoints[j] = node.create_publisher(e.msg_type, topic, qos.KNOWLEDGE)
+                else:
+                    node.destroy_subscription(e)
+                    node.endpoints[j] = node.create_subscription(e.msg_type, topic, lambda m: None, readers)
+                repaired += 1
+    return repaired
 
-    def count(endpoint) -> int:
-        return endpoint.get_subscription_count() if hasattr(endpoint, "get_subscription_count") \
-            else endpoint.get_publisher_count()
 
+def wait_for_matches(executor, nodes: list, n: int, readers) -> tuple[list, int]:
+    """Spin until every endpoint matched n others or MATCH_TIMEOUT passed: (endpoints still short, repairs)."""
     deadline = time.monotonic() + MATCH_TIMEOUT
     waiting = [e for node in nodes for e in node.endpoints]
     repair = os.environ.get("EPHEM_BENCH_REPAIR") == "1"  # make a stuck endpoint anew, as AgentNode does
@@ -104,36 +117,58 @@ def child(n: int, first: int, last: int) -> int:
             counts, since = [count(e) for e in waiting], now
         elif repair and now - since > 10:
             since = now
-            for node in nodes:
-                for j, e in enumerate(node.endpoints):
-                    writer = hasattr(e, "get_subscription_count")
-                    topic = e.topic_name
-                    others = len(node.get_subscriptions_info_by_topic(topic) if writer
-                                 else node.get_publishers_info_by_topic(topic))
-                    if count(e) < n and others >= n:
-                        print(f"repair: {node.get_name()} {topic} {'writer' if writer else 'reader'} matched "
-                              f"{count(e)}/{n}, discovered {others}", file=sys.stderr, flush=True)
-                        if writer:
-                            node.destroy_publisher(e)
-                            node.endpoints[j] = node.create_publisher(e.msg_type,
-                                                                      topic, qos.KNOWLEDGE)
-                        else:
-                            node.destroy_subscription(e)
-                            node.endpoints[j] = node.create_subscription(e.msg_type, topic, lambda m: None, readers)
-                        repaired += 1
+            repaired += repair_stuck(nodes, n, readers)
             waiting = [e for node in nodes for e in node.endpoints if count(e) < n]
-    seconds = time.monotonic() - began
-    cpu = cpu_seconds()
-    missing = sum(n - count(e) for e in waiting)
+    return waiting, repaired
+
+
+def report_short(nodes: list, n: int, order: str) -> None:
+    """Name every endpoint short of n matches, with what the graph (discovery) knows of the topic's other ends."""
+    from ephem_core import topics
+
     kinds = ("query writer", "response writer", "query reader", "response reader")
     for node in nodes:
-        for kind, e in zip(kinds if order == "writers" else kinds[2:] + kinds[:2], node.endpoints):
-            if count(e) < n:  # what the graph (discovery) knows of the topic's other ends, beside the match count
+        for kind, e in zip(kinds if order == "writers" else kinds[2:] + kinds[:2], node.endpoints, strict=True):
+            if count(e) < n:
                 topic = topics.QUERY if kind.startswith("query") else topics.RESPONSE
                 known = len(node.get_subscriptions_info_by_topic(topic) if "writer" in kind
                             else node.get_publishers_info_by_topic(topic))
                 print(f"short: {node.get_name()} {kind} matched {count(e)}/{n}, discovered {known}",
                       file=sys.stderr, flush=True)
+
+
+def child(n: int, first: int, last: int) -> int:
+    from ephem_core.ros import fastdds_profile
+
+    fastdds_profile.apply()  # leaves a variant's own FASTRTPS_DEFAULT_PROFILES_FILE alone
+    import rclpy
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    from ephem_core.ros import qos
+
+    rclpy.init()
+    base = rss_kib()
+    began = time.monotonic()
+    readers = qos.knowledge_readers(n)
+    writer_qos = qos.KNOWLEDGE
+    best_effort = os.environ.get("EPHEM_BENCH_BEST_EFFORT", "")
+    if best_effort:  # no reliable state per pair: no timers, no acknacks
+        from rclpy.qos import ReliabilityPolicy
+
+        readers = type(readers)(depth=readers.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+        if best_effort == "all":  # else the writers stay reliable (a recorder's reader would still be)
+            writer_qos = type(readers)(depth=qos.KNOWLEDGE.depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+    order = os.environ.get("EPHEM_BENCH_ORDER", "writers")
+    nodes = robot_nodes(first, last, order, writer_qos, readers)
+    created = time.monotonic() - began
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    waiting, repaired = wait_for_matches(executor, nodes, n, readers)
+    seconds = time.monotonic() - began
+    cpu = cpu_seconds()
+    missing = sum(n - count(e) for e in waiting)
+    report_short(nodes, n, order)
     if repaired:
         print(f"repaired {repaired} endpoints", file=sys.stderr, flush=True)
     print(f"{created:.1f} {seconds:.1f} {cpu:.1f} {(rss_kib() - base) / len(nodes):.0f} {missing}", flush=True)
@@ -201,7 +236,7 @@ def run(n: int, processes: int, variant: str, domain: int, tmp: Path) -> list[li
     bounds = [round(i * n / processes) for i in range(processes + 1)]
     procs = [subprocess.Popen([sys.executable, __file__, "--child", str(n), str(a), str(b)], env=env,
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-             for a, b in zip(bounds, bounds[1:])]
+             for a, b in itertools.pairwise(bounds)]
     outs = [p.stdout.readline().split() for p in procs]
     for p in procs:
         p.communicate("\n", timeout=120)

@@ -94,7 +94,7 @@ def run(n: int, profile: str, domain: int) -> tuple[float, float, int]:
     outs = [p.stdout.readline().split() for p in procs]  # both matched (or timed out)
     for p in procs:
         p.communicate(timeout=120)
-    if any(p.returncode != 0 or len(o) != 3 for p, o in zip(procs, outs)):
+    if any(p.returncode != 0 or len(o) != 3 for p, o in zip(procs, outs, strict=True)):
         raise RuntimeError(f"N={n} {profile}: {outs}")
     return sum(float(o[0]) for o in outs) / 2, max(float(o[1]) for o in outs), sum(int(o[2]) for o in outs)
 

@@ -20,6 +20,7 @@ discovery and with a Fast DDS discovery server (``swarm
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
@@ -29,7 +30,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-import contextlib
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -139,7 +139,7 @@ def steps(world: dict[str, list[int]], agents: list[dict[str, list[int]]]) -> li
         sent = first_after(marks["agents.commanded"], begun)
         publish = between(marks.get("knowledge.publish", []), taken, begun)
         done = between(marks.get("knowledge.published", []), taken, begun)
-        knowledge = sum(b - a for a, b in zip(publish, done))
+        knowledge = sum(b - a for a, b in zip(publish, done, strict=False))  # a mark without its pair at the trial's end counts nothing
         arrived = first_after(commands_in, begun)
         if arrived is None or sent is None or arrived > end:
             continue

@@ -28,7 +28,9 @@ def test_help_explains_every_option_with_its_default(name, module, monkeypatch, 
     parser = _parser(module, monkeypatch)
     text = capsys.readouterr().out
     assert text.startswith(f"usage: {name}")
-    assert "``" not in text and ":class:" not in text and ":mod:" not in text, text
+    assert "``" not in text, text
+    assert ":class:" not in text, text
+    assert ":mod:" not in text, text
     for action in parser._actions:
         if "--help" in action.option_strings:
             continue

@@ -44,9 +44,9 @@ def result_of(process: subprocess.Popen, name: str) -> dict:
         out, err = process.communicate()
         raise AssertionError(f"{name} did not finish within {TIMEOUT + 10} s\nstdout:\n{out}\nstderr:\n{err}") from None
     lines = [line for line in out.splitlines() if line.startswith("RESULT ")]
-    assert process.returncode == 0 and lines, (
-        f"{name} failed (exit {process.returncode})\nstdout:\n{out}\nstderr:\n{err}"
-    )
+    failed = f"{name} failed (exit {process.returncode})\nstdout:\n{out}\nstderr:\n{err}"
+    assert process.returncode == 0, failed
+    assert lines, failed
     return json.loads(lines[-1][len("RESULT ") :])
 
 

@@ -390,7 +390,7 @@ def test_tree_of_each_kind(brains, kind):
         if isinstance(composite, py_trees.composites.Composite):
             assert composite.memory is False, composite.name
 
-    for letter, handler in zip(letters, brain.knowledge.children):
+    for letter, handler in zip(letters, brain.knowledge.children, strict=True):
         colour = COLOUR_LETTERS.index(letter)
         sense, sel = handler.children
         deliver, fetch = sel.children

@@ -111,8 +111,8 @@ def test_round_trip_canonical_form_and_hash(tree):
     # parse(serialize(t)) == t, with exact floats (the only liberty is the sign of zero).
     back = parse(text)
     assert back == tree
-    for mine, theirs in zip(tree.walk(), back.walk()):
-        for (k1, v1), (k2, v2) in zip(mine.params, theirs.params):
+    for mine, theirs in zip(tree.walk(), back.walk(), strict=True):
+        for (k1, v1), (k2, v2) in zip(mine.params, theirs.params, strict=True):
             assert k1 == k2
             assert type(v2) is (int if SCHEMA[mine.kind][k1] == "colour" else float)
             assert v1 == v2
@@ -243,7 +243,7 @@ def padded_string(length: int) -> str:
             literals[i].append("0")
             missing -= 1
         i = (i + 1) % len(literals)
-    out = parts[0] + "".join("".join(lit) + part for lit, part in zip(literals, parts[1:]))
+    out = parts[0] + "".join("".join(lit) + part for lit, part in zip(literals, parts[1:], strict=True))
     assert len(out) == length
     return out
 

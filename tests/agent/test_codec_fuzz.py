@@ -12,6 +12,7 @@ All randomness is seeded, so the test is deterministic.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import importlib
 import math
 import random
@@ -25,7 +26,6 @@ from ephem_agent.codec import MAX_DEPTH, MAX_LENGTH, MAX_NODES, MAX_NUMBER_LENGT
 from ephem_core.errors import SubtreeParseError
 from ephem_core.messages import COLOURS
 from ephem_agent.subtree import COMPOSITES, SCHEMA, Node, composite, leaf
-import contextlib
 
 # Every message the parser may give, as documented in docs/stringbt.md.
 KINDS = "|".join(SCHEMA)
@@ -78,18 +78,23 @@ def check_valid(node: Node, depth: int = 1) -> int:
     return 1
 
 
+def check_refusal(error: SubtreeParseError, text) -> None:
+    """A refusal names one of the known reasons and a position inside the text."""
+    assert error.reason
+    assert isinstance(error.reason, str)
+    assert any(p.fullmatch(error.reason) for p in MESSAGES), f"unspecific message {error.reason!r} for {text!r:.200}"
+    assert isinstance(error.position, int)
+    if isinstance(text, (str, bytes, bytearray)):
+        assert 0 <= error.position <= len(text), (error.position, len(text))
+    assert str(error) == f"{error.reason} (at position {error.position})"
+
+
 def check(text) -> Node | SubtreeParseError:
     """Parse ``text`` and check whichever outcome; any other exception fails the test."""
     try:
         node = parse(text)
     except SubtreeParseError as error:
-        assert error.reason
-        assert isinstance(error.reason, str)
-        assert any(p.fullmatch(error.reason) for p in MESSAGES), f"unspecific message {error.reason!r} for {text!r:.200}"
-        assert isinstance(error.position, int)
-        if isinstance(text, (str, bytes, bytearray)):
-            assert 0 <= error.position <= len(text), (error.position, len(text))
-        assert str(error) == f"{error.reason} (at position {error.position})"
+        check_refusal(error, text)
         return error
     assert check_valid(node) <= MAX_NODES
     canonical = serialize(node)

@@ -47,7 +47,8 @@ def test_gone_after_the_duration_and_not_before_every_step(brains):
     assert brain.memory.held[RED].grafted_at == grafted_at
     for k in range(grafted_at + 1, grafted_at + 1000 + 1):  # age 1 .. 1000: kept
         _, _, states = brain.step(observe(k), [])
-        assert states == [] and RED in brain.known, k
+        assert states == [], k
+        assert RED in brain.known, k
     _, _, states = brain.step(observe(grafted_at + 1001), [])  # age 1001 > duration
     assert events(states) == [("forget", RED)]
     assert states[0].learned_mask == 0
@@ -70,7 +71,8 @@ def test_gone_at_the_first_check_past_the_duration(brains, duration):
     steps = sorted(set(range(period, first_check, period)) | {grafted_at + duration, first_check - 1})
     for k in steps:
         _, _, states = brain.step(observe(k), [])
-        assert states == [] and GREEN in brain.known, k
+        assert states == [], k
+        assert GREEN in brain.known, k
     _, _, states = brain.step(observe(first_check), [])
     assert events(states) == [("forget", GREEN)]
     assert first_check - grafted_at > duration >= first_check - period - grafted_at
@@ -294,7 +296,7 @@ def test_memory_decisions_for_any_sequence(policy, size, ops):
             assert not decision.accept
             assert decision.duplicate
             same = snapshot[colour][2] == digest
-            assert decision.reason == ("duplicate: %s already held" % "RGYB"[colour]) + ("" if same else " (other version)")
+            assert decision.reason == f"duplicate: {'RGYB'[colour]} already held" + ("" if same else " (other version)")
         elif len(snapshot) < size:
             assert decision.accept
             assert decision.evict is None
@@ -332,7 +334,8 @@ def test_forget_waits_while_carrying_and_happens_right_after_the_drop(brains):
     assert command.target_id == 7  # pick
     for k in range(3, 300):  # carrying, on the way home, far past the expiry
         command, _, states = brain.step(observe(k, carrying=7, carrying_colour=RED), [])
-        assert states == [] and RED in brain.known, k
+        assert states == [], k
+        assert RED in brain.known, k
         assert command.angular != 0.0 or command.linear != 0.0  # still delivering, not in limbo
     zx, zy = 1.0, 1.0  # the red zone's centre
     command, _, states = brain.step(observe(300, x=zx, y=zy, carrying=7, carrying_colour=RED), [])
@@ -349,7 +352,8 @@ def test_forget_waits_while_the_branch_is_running(brains):
     teach(brain, BLUE, 0)
     for k in range(2, 200):  # approaching a blue target all the time: fetch is RUNNING
         _, _, states = brain.step(observe(k, targets=[(3, BLUE, 15.0, 10.0)]), [])
-        assert states == [] and BLUE in brain.known, k
+        assert states == [], k
+        assert BLUE in brain.known, k
     _, _, states = brain.step(observe(200), [])  # the target is gone; the branch fails at this tick
     assert states == []
     assert BLUE in brain.known

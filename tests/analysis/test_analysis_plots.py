@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -62,7 +63,7 @@ def test_identical_settings_are_found_and_neighbours_have_distinct_colours():
     assert identical_settings([a, b, c]) == {"M4": "T20K"}
     colours = [style(name, k)[0] for k, name in enumerate(STUDY_ORDER)]
     assert len(set(colours)) == len(colours)
-    assert all(x != y for x, y in zip(colours, colours[1:]))
+    assert all(x != y for x, y in itertools.pairwise(colours))
     assert style("demo", 0)[0] != style("other", 1)[0]
 
 

@@ -86,5 +86,5 @@ def test_symlinked_bags_are_found_and_analysed(study_run, tmp_path):
     out = tmp_path / "out"
     assert analyze_main.main([str(run), "--out", str(out), "--quiet"]) == 0
     trials = pd.read_parquet(out / "trials.parquet")
-    assert sorted(zip(trials["condition"], trials["trial"])) == [("BL", 0), ("T1K", 0), ("T1K", 1)]
+    assert sorted(zip(trials["condition"], trials["trial"], strict=True)) == [("BL", 0), ("T1K", 0), ("T1K", 1)]
     assert (out / "trials" / "BL" / "BL_trial00.csv").exists()

@@ -97,7 +97,8 @@ def test_an_edited_mcap_chunk_fails_its_crc(demo_bags, tmp_path):
     # The CRCs written again to match: the digest of /world/events still tells.
     rewrite_chunk_crcs(mcap)
     result = read_bag(bag)
-    assert not result.clean and result.verdict.reasons[0].endswith(f"{EVENTS} (bytes changed)"), result.verdict
+    assert not result.clean, result.verdict
+    assert result.verdict.reasons[0].endswith(f"{EVENTS} (bytes changed)"), result.verdict
 
 
 def test_digests_ignore_the_order_and_see_any_change():

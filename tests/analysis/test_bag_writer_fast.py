@@ -30,9 +30,9 @@ def test_clock_bytes_are_rosbags_own(dt_ns):
 
 
 def test_a_clock_beyond_int32_seconds_is_a_bag_error(tmp_path):
-    with BagWriter(tmp_path / "bag", {"world": {"dt": 1.0}}) as writer:
-        with pytest.raises(BagError, match=rf"{tmp_path / 'bag'}: cannot serialise {CLOCK_TYPE} on /clock"):
-            writer.write("/clock", 2**31, 2**31)
+    with BagWriter(tmp_path / "bag", {"world": {"dt": 1.0}}) as writer, \
+            pytest.raises(BagError, match=rf"{tmp_path / 'bag'}: cannot serialise {CLOCK_TYPE} on /clock"):
+        writer.write("/clock", 2**31, 2**31)
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

@@ -107,7 +107,7 @@ def _same(ours: str, theirs: str) -> bool:
     a, b = _NUMBER.split(ours), _NUMBER.split(theirs)
     if len(a) != len(b) or a[0::2] != b[0::2]:
         return False
-    for x, y in zip(a[1::2], b[1::2]):
+    for x, y in zip(a[1::2], b[1::2], strict=True):
         unit = 10.0 ** -len(y.partition(".")[2])
         if abs(float(x) - float(y)) > unit * 1.0001:
             return False
@@ -116,7 +116,7 @@ def _same(ours: str, theirs: str) -> bool:
 
 def _same_rows(ours: list[list[str]], theirs: list[list[str]]) -> bool:
     return len(ours) == len(theirs) and all(
-        len(r) == len(t) and all(_same(x, y) for x, y in zip(r, t)) for r, t in zip(ours, theirs))
+        len(r) == len(t) and all(_same(x, y) for x, y in zip(r, t, strict=True)) for r, t in zip(ours, theirs, strict=True))
 
 
 def _check_table(finding, committed: dict) -> None:
@@ -144,7 +144,7 @@ def test_finding_1_is_reproduced_given_the_committed_spearman_rho():
     assert _same_rows(finding.table, committed["rows"])
     rho_free = [re.sub(r"Spearman ρ = [-\d.]+(; )", r"\1", d) for d in finding.details]
     passes = []
-    for ours, theirs in zip(rho_free, committed["details"]):
+    for ours, theirs in zip(rho_free, committed["details"], strict=True):
         rho = float(re.search(r"Spearman ρ = ([-\d.]+)", theirs).group(1))
         without = re.sub(r"Spearman ρ = [-\d.]+(; )", r"\1", theirs)
         # The Welch part (difference ± half-width) must match; the verdict is recomputed from it and rho.

@@ -104,7 +104,7 @@ def test_several_runs_make_one_set_of_tables(tmp_path, capsys):
     assert analyze_main.main([str(a), str(b), "--out", str(out), "--quiet"]) == 0
     trials = pd.read_parquet(out / "trials.parquet")
     assert list(trials.columns[:5]) == ["condition", "trial", "seed", "label", "brain.comm_range"]
-    assert sorted(zip(trials.label, trials.trial, trials["brain.comm_range"])) == [
+    assert sorted(zip(trials.label, trials.trial, trials["brain.comm_range"], strict=True)) == [
         ("b", 0, 3.0), ("b", 1, 3.0), ("near", 0, 1.0), ("near", 1, 1.0)]
     assert list(trials.label.cat.categories) == ["near", "b"]
     assert trials.label.cat.ordered

@@ -190,8 +190,8 @@ def test_extends_is_relative_to_the_file_that_says_it(tmp_path, monkeypatch):
     write(tmp_path / "elsewhere" / "common.yaml", "world: {target_counts: [6, 6, 6, 6]}\n")
     link.symlink_to(tmp_path / "base" / "mine.yaml")
     assert load_experiment(link).spec(None).world.target_counts == (6, 6, 6, 6)  # beside the file as named
+    write(tmp_path / "base" / "mine.yaml", "extends: nothere.yaml\n")
     with pytest.raises(ConfigError, match=r"mine\.yaml: extends: .*nothere\.yaml: no such config file"):
-        write(tmp_path / "base" / "mine.yaml", "extends: nothere.yaml\n")
         load_experiment(tmp_path / "base" / "mine.yaml")
 
 

@@ -290,7 +290,7 @@ class Rogue:
         if message.step == READY:
             return
         counts = self.sent_at.setdefault(message.step, {})
-        for index, sent in zip(message.robots, message.knowledge_sent):
+        for index, sent in zip(message.robots, message.knowledge_sent, strict=True):
             counts[int(index)] = int(sent)
 
     def on_observation(self, message: Observation) -> None:
@@ -316,9 +316,9 @@ class Rogue:
         if not self.genuine(message.responder) or message.x == OURS:
             return
         query = self.open_queries.get(message.asker)
-        if query is not None and query.query_id == message.query_id and message.subtree.startswith("ephem/1 seq(sense"):
-            if message.x != query.x or message.y != query.y:  # a genuine answer (not one of ours) closed it
-                del self.open_queries[message.asker]
+        if (query is not None and query.query_id == message.query_id and message.subtree.startswith("ephem/1 seq(sense")
+                and (message.x != query.x or message.y != query.y)):  # a genuine answer (not one of ours) closed it
+            del self.open_queries[message.asker]
         if self.mode == "race":
             self.heard += 1  # (a race spoof is heard here too: not counted per step)
             return

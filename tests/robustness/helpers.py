@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import subprocess
@@ -11,7 +12,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-import contextlib
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = ROOT / "tests" / "data" / "three_robots.yaml"

@@ -32,7 +32,8 @@ def test_hand_started_agents_and_recorder_exit_when_the_world_ends(ros_domain, p
     text = trial.recorder.finish("recorder", 30)
     assert "trial clean" in text
     result = read_bag(bag)
-    assert result.clean and result.complete, result.verdict
+    assert result.clean, result.verdict
+    assert result.complete, result.verdict
 
 
 @pytest.mark.timeout(120)
@@ -85,7 +86,8 @@ def test_sigterm_to_a_part_mid_trial_is_not_success(ros_domain, processes, tmp_p
     bag = out / "in_range_trial00"
     assert (bag / "metadata.yaml").exists()  # finalised
     result = read_bag(bag)
-    assert not result.clean and not result.complete, result.verdict
+    assert not result.clean, result.verdict
+    assert not result.complete, result.verdict
     assert any(r.startswith("interrupted") for r in result.verdict.reasons), result.verdict
 
 
@@ -117,7 +119,8 @@ def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tm
     before_match = ("incomplete: final knowledge state of", "incomplete: knowledge states published before the "
                     "recorder matched their writer")
     for reason in result.verdict.reasons:
-        assert reason.startswith(before_match) and "missing" not in reason, text
+        assert reason.startswith(before_match), text
+        assert "missing" not in reason, text
     late = result.verdict.counts.get("matched_late", {})
     assert all(name in late for name in result.verdict.counts.get("state_gaps_before_match", {})), result.verdict
     assert result.complete == (recorder.process.returncode == 0), text

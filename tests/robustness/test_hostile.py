@@ -66,7 +66,8 @@ def finish_with_rogue(trial, rogue, world_timeout: float) -> dict:
     trial.recorder.finish("recorder", DRAIN_MAX + 30)
     sent = rogue_result(rogue)
     finish_trial(trial, 10)
-    assert sent["acked"] == sent["last_step"] and sent["waits_given_up"] == 0, sent
+    assert sent["acked"] == sent["last_step"], sent
+    assert sent["waits_given_up"] == 0, sent
     return sent
 
 
@@ -111,7 +112,8 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     rows = result.rows
     # 0. Equal, and marked: a foreign node published on the knowledge topics and robots refused its messages.
     reasons = " | ".join(result.verdict.reasons)
-    assert result.complete and result.verdict.status == "perturbed", result.verdict
+    assert result.complete, result.verdict
+    assert result.verdict.status == "perturbed", result.verdict
     assert "a publisher of an unexpected node on /knowledge/query" in reasons, reasons
     assert "foreign messages refused by robots" in reasons, reasons
     # 1. The honest results equal the clean inproc run: deliveries, knowledge, grafts, forgetting.
@@ -154,7 +156,8 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
           f"genuine messages {len(genuine)}, all in the bag; grafts {len(grafts)}")
     # The rogue heard every step and sent its quota for each: the flood's size is fixed by the trial.
     steps = spec.iterations - 1  # steps 1 .. N-1
-    assert sent["last_step"] == spec.iterations - 1 and sent["flooded_steps"] == steps, sent
+    assert sent["last_step"] == spec.iterations - 1, sent
+    assert sent["flooded_steps"] == steps, sent
     assert sent["total"] - sent["sent"].get("echo", 0) == (PER_STEP * steps + steps // BIG_EVERY), sent
     assert sent["sent"]["oversized"] == steps // BIG_EVERY, sent
     # Every genuine message of steps 1 .. N-3 echoed once (at step s + 2, which the rogue acknowledges
@@ -195,7 +198,8 @@ def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
     # writers reach it) and answers each one of another robot: exactly one spoof per such query in the bag.
     queries = [m for t, _, m in messages if t == "/knowledge/query" and m.step >= 1 and m.asker != responder]
     answers = sum(n for kind, n in sent["sent"].items() if kind.startswith("answer_"))
-    assert answers == len(queries) and answers > 0, (answers, len(queries), sent)
+    assert answers == len(queries), (answers, len(queries), sent)
+    assert answers > 0, (answers, len(queries), sent)
     # Whether a spoof wins its race depends on scheduling (that is the attack): when one
     # did, the brain's own checks caught what the transport could not.
     assert all(r.startswith(("bad subtree:", "unsolicited", "duplicate", "memory full")) for r in brain), reasons
@@ -234,8 +238,10 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     # One forgery per step from step 1 on, by step % 6: the counts are fixed by the trial.
     by_kind = Counter(k % 6 for k in range(1, spec.iterations))
     assert sent["sent"]["forged_observation"] == 2 * by_kind[0], sent
-    assert sent["sent"]["forged_command"] == by_kind[1] and sent["sent"]["prefill"] == 2 * by_kind[2], sent
-    assert sent["sent"]["forged_state"] == by_kind[3] and sent["sent"]["forged_clock"] == by_kind[5], sent
+    assert sent["sent"]["forged_command"] == by_kind[1], sent
+    assert sent["sent"]["prefill"] == 2 * by_kind[2], sent
+    assert sent["sent"]["forged_state"] == by_kind[3], sent
+    assert sent["sent"]["forged_clock"] == by_kind[5], sent
     assert sent["sent"]["forged_delivery"] == 100 + by_kind[4] - 1, sent
     result = read_bag(bag)
     rows = result.rows
@@ -312,9 +318,10 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     messages = bag_messages(bag)
     result = read_bag(bag)
     # 1. Nothing changed: the honest results equal the clean inproc run of the same seed.
-    assert result.complete and len(result.rows) == len(clean_rows), result.verdict
+    assert result.complete, result.verdict
+    assert len(result.rows) == len(clean_rows), result.verdict
     changed = [(a["iteration"], {k: (a[k], b[k]) for k in a if a[k] != b[k]})
-               for a, b in zip(without(result.rows), without(clean_rows)) if a != b]
+               for a, b in zip(without(result.rows), without(clean_rows), strict=True) if a != b]
     assert not changed, (changed[:3], result.verdict.reasons)
     assert honest_states(messages) == honest_states(clean)
     assert knowledge_messages(messages) == knowledge_messages(clean)  # no forgery recorded, none lost
@@ -325,7 +332,8 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     foreign = verdict.counts["foreign"]
     steps = sent["last_step"]  # the rogue forged at every step 1..last_step it heard
     prefill = 4 * n * steps  # responses and queries claiming each robot, for steps k and k + 1
-    assert sent["sent"]["prefill"] == prefill and sent["sent"]["forged_command_batch"] == steps, sent
+    assert sent["sent"]["prefill"] == prefill, sent
+    assert sent["sent"]["forged_command_batch"] == steps, sent
     # Each reader counts the forgeries it took. The rogue is a lockstep peer, so its writers are matched to
     # every reader before step 0; but under load a reader can still miss some: a robot's reader keeps 16
     # messages per robot of the trial (qos.knowledge_readers), and the recorder stops after the end once
@@ -346,7 +354,8 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     assert steps // 2 <= refused_by_world[BAD_MAC] <= forged, refused_by_world
     assert verdict.counts["refused_by_world"] == refused_by_world, verdict  # announced with the end, in the bag
     # 3. Still marked: a node that is not the trial's published on its topics.
-    assert verdict.status == "perturbed" and verdict.authentication == "authenticated", verdict
+    assert verdict.status == "perturbed", verdict
+    assert verdict.authentication == "authenticated", verdict
     text = " | ".join(verdict.reasons)
     for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge",
                   "/robot_*/command", "/robot_*/observation"):

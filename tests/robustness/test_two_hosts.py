@@ -58,7 +58,8 @@ def test_cut_cable_robots_missing_then_rejoin(ros_domain, processes, tmp_path, h
     events = [m for _, _, m in iter_messages(bag, {"/world/events"})]
     missing = {m.robot: m.step for m in events if m.kind == ROBOT_MISSING}
     rejoined = {m.robot: m.step for m in events if m.kind == ROBOT_REJOINED}
-    assert sorted(missing) == list(range(10)) and sorted(rejoined) == list(range(10)), events
+    assert sorted(missing) == list(range(10)), events
+    assert sorted(rejoined) == list(range(10)), events
     assert all(rejoined[i] > missing[i] for i in range(10))
     # The world kept stepping while the cable was down, and stepped to the end.
     steps = [step for _, _, step in iter_messages(bag, {"/clock"})]

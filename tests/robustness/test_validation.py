@@ -173,4 +173,5 @@ def test_a_command_batch_is_clean_exactly_when_each_command_is():
         for position in range(len(honest) + 1):
             batch = honest[:position] + [forged] + honest[position:]
             each = all(not validation.command_problem(c, 4, 10) for c in batch)
-            assert not each and validation.commands_clean(batch, 4, 10) == each, forged
+            assert not each, forged
+            assert validation.commands_clean(batch, 4, 10) == each, forged

@@ -50,7 +50,8 @@ def test_swarm_refuses_a_bad_namespace(processes, tmp_path):
                                "--out", str(tmp_path / "out"), "--namespace", "swarm a"))
     out, err = process.communicate(timeout=60)
     assert process.returncode == 2, (out, err)
-    assert err.startswith("swarm: --namespace 'swarm a'") and "Traceback" not in err, err
+    assert err.startswith("swarm: --namespace 'swarm a'"), err
+    assert "Traceback" not in err, err
     assert not (tmp_path / "out").exists()
 
 

@@ -71,7 +71,8 @@ def test_ros_equals_inproc_for_ten_robots(ros_domain, processes, tmp_path, trans
     assert inproc[-1]["grafted"] > 0
     assert inproc[-1]["delivered"] > 0  # a run where things happen
     # swarm gave every part the trial's key: every message was signed and checked (docs/robustness.md).
-    assert result.verdict.authentication == "authenticated" and result.clean, result.verdict
+    assert result.verdict.authentication == "authenticated", result.verdict
+    assert result.clean, result.verdict
 
 
 OPEN_WINDOW = """\

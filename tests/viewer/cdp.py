@@ -8,6 +8,7 @@ object ended by a NUL byte. No websocket, no port, no extra Python package.
 from __future__ import annotations
 
 import base64
+import contextlib
 import fcntl
 import json
 import os
@@ -18,7 +19,6 @@ import threading
 import time
 from pathlib import Path
 from typing import Any
-import contextlib
 
 FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -51,7 +51,8 @@ class Chromium:
 
         args = [binary, *FLAGS, f"--user-data-dir={user_data_dir}", f"--window-size={width},{height}",
                 "--remote-debugging-pipe", "about:blank"]
-        self._log = open(log, "w") if log else subprocess.DEVNULL
+        # open for the browser's whole life, closed in close(): no with-block spans that
+        self._log = open(log, "w") if log else subprocess.DEVNULL  # noqa: SIM115
         self.process = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=self._log, stderr=self._log,
                                         pass_fds=(3, 4), preexec_fn=child_fds, start_new_session=True)
         os.close(high_r)
@@ -159,10 +160,9 @@ class Chromium:
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     self.process.wait(5)
         finally:
-            try:  # the browser and whatever it left of its own process group
+            # the browser and whatever it left of its own process group
+            with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(self.process.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
             self.process.wait(10)
             for fd in (self._to_chrome, self._from_chrome):
                 with contextlib.suppress(OSError):

@@ -23,7 +23,8 @@ def page_state(chrome) -> dict:
     both = json.loads(chrome.evaluate(STATE))  # one evaluation: the page cannot change in between
     data, js = both["data"], both["js"]
     # The data attributes and window.ephemState say the same.
-    assert int(data["robots"]) == js["robots"] and int(data["step"]) == js["step"], (data, js)
+    assert int(data["robots"]) == js["robots"], (data, js)
+    assert int(data["step"]) == js["step"], (data, js)
     return {**data, "js": js}
 
 

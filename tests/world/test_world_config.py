@@ -45,7 +45,7 @@ def test_zones_sit_at_their_corners():
     assert c.in_zone(YELLOW, 20.0, 10.0)
     assert not c.in_zone(YELLOW, 17.9, 9.0)
     assert c.free_area == pytest.approx(200.0 - 16.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown colour 4"):
         c.zone_bounds(4)
 
 

@@ -89,9 +89,9 @@ def test_empty_inputs_and_bad_radius():
     assert query_radius(e, e, np.array([1.0]), np.array([1.0]), 1.0).offsets.tolist() == [0]
     for method in ("grid", "brute"):
         for bad in (0.0, -1.0, np.inf, np.nan):
-            with pytest.raises(ValueError):
+            with pytest.raises(ValueError, match="radius must be finite and > 0"):
                 query_radius(e, e, e, e, bad, method=method)
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match="must be 1-D arrays of matching lengths"):
             query_radius(np.zeros(2), np.zeros(3), e, e, 1.0, method=method)
 
 

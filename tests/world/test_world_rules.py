@@ -148,7 +148,7 @@ def test_non_finite_velocity_is_zero_and_none_is_idle_with_events():
     before = (w.robot_x.copy(), w.robot_y.copy(), w.robot_theta.copy())
     ev = w.apply(0, [Command(0, math.nan, math.inf), None, Command(0, -math.inf, math.nan)])
     assert [(e.kind, e.robot) for e in ev] == [(ROBOT_MISSING, 1)]
-    for a, b in zip(before, (w.robot_x, w.robot_y, w.robot_theta)):
+    for a, b in zip(before, (w.robot_x, w.robot_y, w.robot_theta), strict=True):
         assert np.array_equal(a, b)
     assert w.apply(1, [None, None, Command(1)]) == [WorldEvent(1, ROBOT_MISSING, robot=0)]
     ev = w.apply(2, [Command(2), Command(2), Command(2)])

@@ -42,7 +42,10 @@ def test_matches_documented_derivation():
     assert np.array_equal(rng.random(4), expected)
 
 
-@pytest.mark.parametrize(("seed", "n"), [(-1, 3), (1.5, 3), (True, 3), (1, -1)])
-def test_bad_arguments(seed, n):
-    with pytest.raises(ValueError):
+@pytest.mark.parametrize(("seed", "n", "message"), [(-1, 3, "trial seed must be >= 0"),
+                                                     (1.5, 3, "trial seed must be an integer"),
+                                                     (True, 3, "trial seed must be an integer"),
+                                                     (1, -1, "n_robots must be an integer >= 0")])
+def test_bad_arguments(seed, n, message):
+    with pytest.raises(ValueError, match=message):
         trial_seeds(seed, n)
