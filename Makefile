@@ -3,14 +3,17 @@
 # and reuses both afterwards; see scripts/bootstrap.
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
-.PHONY: help bootstrap demo test test-stress shell lint clean distclean
+.PHONY: help bootstrap demo check test test-stress shell lint clean distclean
 
 # Extra pytest arguments, e.g. make test PYTEST_ARGS="-k exchange -x"
 PYTEST_ARGS ?=
+# pytest-xdist workers of make check and make test (auto: one per core); PYTEST_JOBS=0 runs in one process.
+PYTEST_JOBS ?= auto
 
 help:
 	@echo "make demo       run the main job: a short swarm trial on ROS 2, recorded and analysed (scripts/demo)"
-	@echo "make test       run the test suite"
+	@echo "make check      lint, and the tests that need neither DDS nor a process of their own, not slow (every change)"
+	@echo "make test       the whole suite, what CI runs (tiers: README, Tests)"
 	@echo "make test-stress  the DDS tests (tests/ros, tests/robustness) with every core kept busy by the run itself"
 	@echo "make shell      a bash shell with everything sourced (same as: source scripts/env.sh)"
 	@echo "make bootstrap  create .venv and build the workspace (done by the others when needed)"
@@ -24,8 +27,17 @@ bootstrap:
 demo:
 	@scripts/demo
 
+# The tiers (README, "Tests"; markers in pytest.ini). check: lint, then every test outside the ros and
+# subprocess tiers that is not slow; both run, and it fails if either does. test: everything, over pytest-xdist workers
+# (each DDS test on a domain of its own, tests/conftest.py); loadgroup keeps a module that shares one
+# trial (xdist_group) on one worker.
+check:
+	@$(MAKE) --no-print-directory lint; lint=$$?; \
+	  source scripts/env.sh && python -m pytest -m "not ros and not subprocess and not slow" -n $(PYTEST_JOBS) $(PYTEST_ARGS); \
+	  tests=$$?; [ $$lint -eq 0 ] && [ $$tests -eq 0 ]
+
 test:
-	@source scripts/env.sh && python -m pytest $(PYTEST_ARGS)
+	@source scripts/env.sh && python -m pytest -n $(PYTEST_JOBS) --dist loadgroup $(PYTEST_ARGS)
 
 # The DDS tiers under a load of their own (one busy process per core, tests/stress_load.py): a test
 # whose verdict depends on the machine's speed or load fails here before it fails in CI.

@@ -10,8 +10,12 @@ inherits it; ``ros_domain.env`` is the same environment as a dict.
 kills whatever is still running when the test ends, passed, failed or timed
 out, so no test leaves DDS participants behind.
 
-Tests that use ``ros_domain`` are marked ``ros`` automatically
-(``pytest -m "not ros"`` skips everything that needs DDS).
+Tiers (markers, pytest.ini): ``ros`` needs DDS (every test that uses
+``ros_domain``, marked automatically); ``subprocess`` starts a process of its
+own (marked by hand, or automatically through ``processes``); ``slow`` takes
+more than a few seconds. A test that starts a process without either marker
+fails (``_processes_only_where_marked``), so ``make check``
+(``-m "not ros and not subprocess"``) is what it says.
 """
 
 from __future__ import annotations
@@ -73,15 +77,31 @@ def _lock_domain(first_choice: int) -> tuple[int, int]:
         time.sleep(0.2)
 
 
+def _first_choice() -> int:
+    """Where this test starts looking for a free domain id.
+
+    Each run starts somewhere else (its pid), and moves on by one per test, so a test does not take
+    the id a test just left (whose killed processes' participants the DDS graph may still list until
+    their lease ends). Under pytest-xdist, every worker of the run has a part of the range of its own,
+    from the same start (the controller's pid), so the workers do not take each other's ids either.
+    """
+    span = DOMAIN_LAST - DOMAIN_FIRST + 1
+    worker = os.environ.get("PYTEST_XDIST_WORKER")  # "gw0", "gw1", ... under xdist
+    if worker is None:
+        start = os.getpid() * 7
+    else:
+        workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+        start = os.getppid() * 7 + int(worker.removeprefix("gw")) * span // workers
+    return DOMAIN_FIRST + (start + next(_domains_taken)) % span
+
+
 @pytest.fixture
 def ros_domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[RosDomain]:
     if importlib.util.find_spec("rclpy") is None or importlib.util.find_spec("ephem_interfaces") is None:
         pytest.fail(
             "rclpy or ephem_interfaces is not importable: run the tests with `make test` (or after `source scripts/env.sh`)"
         )
-    span = DOMAIN_LAST - DOMAIN_FIRST + 1
-    first_choice = DOMAIN_FIRST + (os.getpid() * 7 + next(_domains_taken)) % span
-    domain, fd = _lock_domain(first_choice)
+    domain, fd = _lock_domain(_first_choice())
     try:
         monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -121,7 +141,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    if config.getoption("--stress-load"):
+    # Under pytest-xdist the controller keeps the load, not every worker as well.
+    if config.getoption("--stress-load") and not hasattr(config, "workerinput"):
         import stress_load
 
         config.stash[_STRESS] = stress_load.start()
@@ -142,5 +163,56 @@ def pytest_report_header(config: pytest.Config) -> str | None:
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
-        if "ros_domain" in getattr(item, "fixturenames", ()):
+        fixtures = getattr(item, "fixturenames", ())
+        if "ros_domain" in fixtures:
             item.add_marker(pytest.mark.ros)
+        if "processes" in fixtures:
+            item.add_marker(pytest.mark.subprocess)
+    _long_modules_first(items)
+
+
+def _long_modules_first(items: list[pytest.Item]) -> None:
+    """Modules with a slow test first, then those with a DDS test, then the rest (each module's tests stay
+    together and in their order, so a module-scoped fixture is made once): under pytest-xdist the longest
+    tests start first instead of keeping one worker busy after the others ran out of work."""
+    rank: dict[str, int] = {}
+    for item in items:
+        marks = {mark.name for mark in item.iter_markers()}
+        here = 0 if "slow" in marks else 1 if "ros" in marks else 2
+        rank[item.module.__name__] = min(rank.get(item.module.__name__, 2), here)
+    items.sort(key=lambda item: rank[item.module.__name__])
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _provenance_asked_once() -> None:
+    """A bag's provenance names the git commit (``git describe``, once per process): asked here, before
+    any test's guard below, so a test that only writes a bag starts no process of its own."""
+    from ephem_analysis.bags.provenance import software_version
+
+    software_version()
+
+
+class UnmarkedProcessError(AssertionError):
+    """A test outside the ``subprocess`` and ``ros`` tiers started a process."""
+
+
+@pytest.fixture(autouse=True)
+def _processes_only_where_marked(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``make check`` runs the tests that start no process: a test that starts one says so with its marker.
+
+    Whatever starts a process here goes through one of these: subprocess.Popen (subprocess.run,
+    asyncio, ...), multiprocessing's spawn and forkserver (``spawnv_passfds``) or ``os.fork``.
+    """
+    marks = {mark.name for mark in request.node.iter_markers()}
+    if marks & {"subprocess", "ros"}:
+        return
+
+    def refuse(*_args: object, **_kwargs: object) -> None:
+        raise UnmarkedProcessError(f"{request.node.nodeid} starts a process: mark it "
+                                   "@pytest.mark.subprocess (or run it in this process)")
+
+    import multiprocessing.util
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+    monkeypatch.setattr(multiprocessing.util, "spawnv_passfds", refuse)
+    monkeypatch.setattr(os, "fork", refuse)

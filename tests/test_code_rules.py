@@ -28,6 +28,7 @@ def test_ci_lints_then_tests():
     assert "mypy --strict " + " ".join(f"-p {p}" for p in PACKAGES_TYPED) in lint
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_every_package_passes_mypy_strict():
     command = [sys.executable, "-m", "mypy", "--strict", *(f"-p{p}" for p in PACKAGES_TYPED)]
@@ -94,6 +95,7 @@ def test_a_package_of_modules_exports_every_module(package):
     assert sorted(importlib.import_module(package).__all__) == sorted(modules)
 
 
+@pytest.mark.subprocess
 def test_importing_a_package_imports_none_of_its_modules():
     """``import ephem_agent.codec`` must not pay for the brain: the exports resolve on first use."""
     code = ("import sys, ephem_agent, ephem_world, ephem_analysis, ephem_bringup\n"

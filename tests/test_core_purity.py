@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 ROS_MODULES = ("rclpy", "rosidl_runtime_py", "ephem_interfaces", "geometry_msgs", "std_msgs", "rosgraph_msgs",
                "visualization_msgs")
@@ -39,6 +41,7 @@ def test_the_rule_finds_the_shell_and_the_core():
             "ephem_agent.agents_main"} <= set(modules) - set(shell)
 
 
+@pytest.mark.subprocess
 def test_core_modules_import_without_rclpy():
     core = [m for m in all_modules() if not is_ros_shell(m)]
     code = (

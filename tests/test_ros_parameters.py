@@ -5,7 +5,6 @@ An unknown parameter is refused with an error, never ignored.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +14,7 @@ import pytest
 from ephem_core.cli import split_ros_args
 from ephem_core.config import load_experiment
 from ephem_core.errors import ConfigError
+from entry_points import run_entry_point
 
 ROOT = Path(__file__).resolve().parents[1]
 THREE = str(ROOT / "tests" / "data" / "three_robots.yaml")
@@ -125,9 +125,7 @@ def test_declared_parameters_are_the_config_keys_and_take_a_p_back():
 
 @pytest.mark.parametrize("module", ["ephem_world.world_main", "ephem_agent.agents_main"])
 def test_an_unknown_parameter_is_refused(module):
-    out = subprocess.run([sys.executable, "-m", module, "--config", THREE, "--ros-args", "-p",
-                          "brain.memory_duraton:=5"], capture_output=True, text=True, timeout=60,
-                         env=dict(os.environ), stdin=subprocess.DEVNULL)
+    out = run_entry_point(module, ["--config", THREE, "--ros-args", "-p", "brain.memory_duraton:=5"])
     assert out.returncode == 2, out.stderr
     assert out.stderr.startswith(f"{module.split('.')[1].removesuffix('_main')}: ")
     assert "memory_duraton" in out.stderr

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 import stress_load
 
 
@@ -15,6 +17,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / 100  # utime + stime, in clock ticks of 10 ms
 
 
+@pytest.mark.subprocess
 def test_the_load_keeps_its_cores_busy_and_stops():
     load = stress_load.start(cores=2)
     try:
@@ -29,11 +32,13 @@ def test_the_load_keeps_its_cores_busy_and_stops():
     assert all(p.returncode is not None for p in load)
 
 
+@pytest.mark.subprocess
 def test_the_load_ends_by_itself_at_its_deadline():
     load = stress_load.start(cores=1, seconds=0.5)
     assert load[0].wait(30) == 0
 
 
+@pytest.mark.subprocess
 def test_the_load_leaves_when_its_parent_is_gone(tmp_path):
     # A parent that starts a load for an hour, prints its pid and dies without stopping it.
     script = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import stress_load; "

@@ -55,12 +55,14 @@ def test_main_job_entry_point_runs(ros_domain, processes):
     assert "/knowledge/response [ephem_interfaces/msg/KnowledgeResponse]" in out
 
 
+@pytest.mark.subprocess
 def test_run_lists_entry_points():
     listing = subprocess.run([str(ROOT / "scripts" / "run")], capture_output=True, text=True, timeout=60)
     assert listing.returncode == 0, listing.stderr
     assert "exchange_demo" in listing.stdout
 
 
+@pytest.mark.subprocess
 def test_run_rejects_unknown_entry_point():
     result = subprocess.run(
         [str(ROOT / "scripts" / "run"), "no_such_entry_point"], capture_output=True, text=True, timeout=60
@@ -69,6 +71,7 @@ def test_run_rejects_unknown_entry_point():
     assert "no entry point 'no_such_entry_point'" in result.stderr
 
 
+@pytest.mark.subprocess
 def test_run_python_is_the_workspace_interpreter():
     """docs/performance.md and the benches say ``scripts/run python bench/<script>.py``."""
     result = subprocess.run(

@@ -165,6 +165,7 @@ def assert_prefix(bag: Path, at_least_steps: int) -> int:
     return steps
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("storage", STORAGES)
 def test_sigkilled_writer_loses_at_most_the_last_flush_interval(tmp_path, storage):
     bag = tmp_path / "killed"
@@ -197,6 +198,7 @@ def test_sigkilled_writer_loses_at_most_the_last_flush_interval(tmp_path, storag
     assert not recover_bag(bag).recovered  # a complete bag is left alone
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("storage", STORAGES)
 def test_disk_full_raises_and_keeps_the_flushed_data(tmp_path, storage):
     bag = tmp_path / "full"
@@ -236,6 +238,7 @@ TRIAL = textwrap.dedent("""
 """)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize(("storage", "mode"), [("mcap", "int"), ("sqlite3", "term")])
 def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, storage, mode):
     live_rows, _, _ = demo_bags

@@ -44,6 +44,7 @@ def test_resume_refuses_bags_made_with_other_settings(study_run, study_like, tmp
         run_sweep(study_like, run, iterations=200, stream=io.StringIO())
 
 
+@pytest.mark.subprocess
 def test_parallel_jobs_and_analysis(study_like, tmp_path, capsys):
     run = tmp_path / "run"
     code = sweep.main([str(study_like), "--out", str(run), "--conditions", "T1K,NL", "--trials", "1",
@@ -119,7 +120,8 @@ def test_every_option_has_help_showing_its_default_and_no_markup():
     for action in parser._actions:
         if action.dest in ("help", "experiment"):
             continue
-        assert action.help and ("(default: " in action.help or "(required)" in action.help), action.dest
+        assert action.help, action.dest
+        assert "(default: " in action.help or "(required)" in action.help, action.dest
     text = parser.format_help()
     assert "``" not in text
     assert ":mod:" not in text
@@ -180,5 +182,7 @@ def test_a_local_ros_sweep_takes_the_domain_locks(study_like, tmp_path, monkeypa
                            "--iterations", "100", "--backend", "ros", "--domain-base", str(base), "--no-analysis"])
     finally:
         os.close(held)
-    assert code == 0 and len(used) == 2 and all(d > base for d, _ in used), used
+    assert code == 0, used
+    assert len(used) == 2, used
+    assert all(d > base for d, _ in used), used
     assert all(fd is None for _, fd in used), used  # the sweep held the lock of the domain it ran on

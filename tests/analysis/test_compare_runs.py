@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = str(ROOT / "bench" / "compare_runs.py")
 
@@ -16,6 +18,7 @@ def compare(a: Path, b: Path) -> subprocess.CompletedProcess:
                           timeout=300)
 
 
+@pytest.mark.subprocess
 def test_a_run_equals_its_copy_and_a_swapped_or_missing_bag_is_named(study_run, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(study_run, copy)

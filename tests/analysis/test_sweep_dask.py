@@ -86,6 +86,7 @@ def local_csvs(tmp_path_factory, two_by_two) -> dict[str, str]:
     return analysis_csvs(run)
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_local_cluster_equals_the_local_sweep(two_by_two, local_csvs, tmp_path, capsys):
@@ -101,6 +102,7 @@ def test_local_cluster_equals_the_local_sweep(two_by_two, local_csvs, tmp_path, 
     assert not (run / ".sweep-share").exists()
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_csvs, tmp_path):
@@ -141,6 +143,7 @@ def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_
     assert analysis_csvs(run) == local_csvs
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_resume_after_the_client_is_interrupted(two_by_two, local_csvs, tmp_path, processes):
@@ -193,6 +196,7 @@ def lan():
         subprocess.run([script, "down", *hosts], capture_output=True, timeout=60)
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_scheduler_and_two_workers_on_three_hosts_stream_the_bags_back(two_by_two, local_csvs, tmp_path,

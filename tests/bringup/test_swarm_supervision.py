@@ -6,6 +6,7 @@ world and the agents.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import subprocess
@@ -18,7 +19,7 @@ from ephem_bringup import swarm
 from ephem_bringup.sweep import jobs as sweep_jobs
 from ephem_core import domain_ids
 from ephem_core.errors import ConfigError
-import contextlib
+from entry_points import run_entry_point
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = str(ROOT / "tests" / "data" / "three_robots.yaml")
@@ -33,6 +34,7 @@ def open_paths() -> set[str]:
     return paths
 
 
+@pytest.mark.subprocess
 @pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc (Linux)")
 def test_swarm_keeps_no_log_file_open(tmp_path):
     processes = swarm.Processes()
@@ -43,6 +45,7 @@ def test_swarm_keeps_no_log_file_open(tmp_path):
     assert "usage" in log.read_text()
 
 
+@pytest.mark.subprocess
 def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tmp_path):
     processes = swarm.Processes()
     # A world that says nothing for a minute (as one waiting for its robots does)...
@@ -81,10 +84,10 @@ def test_domain_id_rule_is_one_range():
     (["--domain-id", "150"], {}, "--domain-id: must be in 0..101"),
     ([], {"ROS_DOMAIN_ID": "200"}, "ROS_DOMAIN_ID: must be in 0..101"),
 ])
-def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
-    out = subprocess.run([sys.executable, "-m", "ephem_bringup.swarm", "--config", THREE, "--out",
-                          str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=60,
-                         env={**os.environ, **env}, stdin=subprocess.DEVNULL)
+def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle, monkeypatch):
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    out = run_entry_point("ephem_bringup.swarm", ["--config", THREE, "--out", tmp_path / "out", *args])  # main(argv)
     assert out.returncode == 2, out.stderr
     assert out.stderr.startswith("swarm: ")
     assert needle in out.stderr
@@ -92,6 +95,7 @@ def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.subprocess
 def test_demo_picks_a_private_domain_no_test_holds():
     assert "python -m ephem_core.domain_ids" in (ROOT / "scripts" / "demo").read_text()
     held = {}
@@ -112,6 +116,11 @@ def test_demo_picks_a_private_domain_no_test_holds():
             if probe is None:
                 pytest.skip(f"another process took domain {keep} meanwhile")
             os.close(probe)
+            # Every id free at the start is held here but keep: another id was held by another process
+            # then (a DDS test on another pytest-xdist worker) and left since, which is no wrong pick.
+            chosen = {picked, int(out.stdout.strip())} - {keep}
+            if not chosen & set(held):
+                pytest.skip(f"another process left domain {sorted(chosen)} meanwhile")
         assert (picked, out.stdout.strip()) == (keep, str(keep))
     finally:
         for fd in held.values():
@@ -147,6 +156,7 @@ def test_the_barrier_timeout_follows_the_command_timeout_and_swarm_forwards_it(t
         assert agents[agents.index("--barrier-timeout") + 1] == forwarded
 
 
+@pytest.mark.subprocess
 def test_children_forked_by_a_thread_that_ends_live_on(tmp_path):
     """Issue 24, defect 2: PR_SET_PDEATHSIG fires when the forking *thread* exits (a Dask task's)."""
     import threading

@@ -12,6 +12,7 @@ import pytest
 from ephem_analysis.bags import read_bag, read_info
 from ephem_bringup.engine import run_trial
 from ephem_core.config import load_experiment
+from entry_points import run_entry_point
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = ROOT / "tests" / "data" / "three_robots.yaml"
@@ -24,6 +25,7 @@ def run(args: list[str], timeout: float) -> subprocess.CompletedProcess[str]:
                           stdin=subprocess.DEVNULL)
 
 
+@pytest.mark.subprocess
 @pytest.mark.timeout(180)
 def test_sweep_set_reaches_the_bags_and_guards_resume(tmp_path):
     out = tmp_path / "run"
@@ -38,13 +40,17 @@ def test_sweep_set_reaches_the_bags_and_guards_resume(tmp_path):
     # The same command resumes (nothing to do); other overrides are other settings, refused.
     again = run(["ephem_bringup.sweep", str(THREE), "--out", str(out), "--conditions", "in_range", "--no-analysis",
                  *SETS], 120)
-    assert again.returncode == 0 and "1 already done" in again.stderr, again.stderr
+    assert again.returncode == 0, again.stderr
+    assert "1 already done" in again.stderr, again.stderr
     other = run(["ephem_bringup.sweep", str(THREE), "--out", str(out), "--conditions", "in_range", "--no-analysis",
                  *SETS, "--set", "brain.comm_range=30"], 120)
-    assert other.returncode == 2 and "brain.comm_range: 40.0 in the bag, 30.0 now" in other.stderr, other.stderr
+    assert other.returncode == 2, other.stderr
+    assert "brain.comm_range: 40.0 in the bag, 30.0 now" in other.stderr, other.stderr
     typo = run(["ephem_bringup.sweep", str(THREE), "--out", str(out), "--set", "brain.comm_rang=3"], 60)
     lines = [line for line in typo.stderr.splitlines() if line.strip()]
-    assert typo.returncode == 2 and len(lines) == 1 and "did you mean 'brain.comm_range'?" in lines[0], typo.stderr
+    assert typo.returncode == 2, typo.stderr
+    assert len(lines) == 1, typo.stderr
+    assert "did you mean 'brain.comm_range'?" in lines[0], typo.stderr
 
 
 @pytest.mark.timeout(180)
@@ -74,6 +80,8 @@ def test_world_and_agents_refuse_unknown_ros_parameters(entry, tmp_path):
                                (["--params-file", str(params)], "did you mean 'brain.memory_size'?"),
                                (["--params-file", str(fifo)], "not a regular file (a FIFO)"),
                                (["-p", "max_speed:=2"], "unknown section 'max_speed'")):
-        done = run([entry, "--config", str(THREE), "--ros-args", *ros_args], 60)
+        done = run_entry_point(entry, ["--config", str(THREE), "--ros-args", *ros_args])  # main(argv), here
         lines = [line for line in (done.stdout + done.stderr).splitlines() if line.startswith(entry.split(".")[1].removesuffix("_main") + ":")]
-        assert done.returncode == 2 and len(lines) == 1 and fragment in lines[0], done.stdout + done.stderr
+        assert done.returncode == 2, done.stdout + done.stderr
+        assert len(lines) == 1, done.stdout + done.stderr
+        assert fragment in lines[0], done.stdout + done.stderr

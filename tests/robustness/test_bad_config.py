@@ -6,12 +6,13 @@ import os
 import re
 import shutil
 import subprocess
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 
 from ephem_analysis.bags import read_bag
+
+from entry_points import run_module_command
 
 from .helpers import DEMO, THREE, module
 
@@ -52,13 +53,20 @@ def command(entry: str, config, tmp: Path, *extra: str) -> list[str]:
 HANG_GUARD = 180.0
 
 
-def check(entry: str, args: list, keyword: str, code: int | None = None, timeout: float = HANG_GUARD) -> str:
-    """Run ``args``; it must fail with one line naming ``keyword``, no traceback (and exit ``code``)."""
-    try:
-        done = subprocess.run([str(a) for a in args], capture_output=True, text=True, timeout=timeout,
-                              stdin=subprocess.DEVNULL)
-    except subprocess.TimeoutExpired:
-        return f"{entry} {args[2:]}: did not fail within {timeout} s (it waits instead of refusing)"
+def check(entry: str, args: list, keyword: str, code: int | None = None, timeout: float = HANG_GUARD,
+          process: bool = False) -> str:
+    """Run ``args`` (``python -m MODULE ...``); it must fail with one line naming ``keyword``, no traceback (and
+    exit ``code``). In this process (the entry point's ``main(argv)``, tests/entry_points.py), or with
+    ``process``, as a process of its own: what the interpreter adds (imports, the exit status) is checked
+    once per entry point, by its missing-config case."""
+    if process:
+        try:
+            done = subprocess.run([str(a) for a in args], capture_output=True, text=True, timeout=timeout,
+                                  stdin=subprocess.DEVNULL)
+        except subprocess.TimeoutExpired:
+            return f"{entry} {args[2:]}: did not fail within {timeout} s (it waits instead of refusing)"
+    else:
+        done = run_module_command(args)
     text = done.stdout + done.stderr
     # An error line starts with the entry point's name; so does its notice of running without a trial key.
     notice = f"{PREFIX[entry]} no EPHEM_TRIAL_KEY:"
@@ -77,10 +85,11 @@ def check(entry: str, args: list, keyword: str, code: int | None = None, timeout
 
 
 def run_all(cases: list[tuple]) -> list[str]:
-    with ThreadPoolExecutor(4) as pool:
-        return [p for p in pool.map(lambda case: check(*case), cases) if p]
+    """Every case in this process, one after the other (they share sys.argv and the standard streams)."""
+    return [p for p in (check(*case) for case in cases) if p]
 
 
+@pytest.mark.subprocess
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize("entry", ENTRY_POINTS)
 def test_bad_configs_fail_with_one_clear_line(entry, tmp_path):
@@ -91,7 +100,9 @@ def test_bad_configs_fail_with_one_clear_line(entry, tmp_path):
         config = tmp_path / f"{name}.yaml"
         config.write_text(f"extends: {DEFAULTS}\n{text}\n")
         cases.append((entry, command(entry, config, tmp_path / name), keyword))
-    cases.append((entry, command(entry, tmp_path / "missing.yaml", tmp_path / "missing"), "no such config file"))
+    # As a process: the interpreter around main (its imports, the exit status the OS reports).
+    missing = check(entry, command(entry, tmp_path / "missing.yaml", tmp_path / "missing"), "no such config file",
+                    process=True)
     condition = ("--conditions", "nope") if entry == "sweep" else ("--condition", "nope")
     cases.append((entry, command(entry, DEMO, tmp_path / "cond", *condition), "unknown condition 'nope'"))
     if entry != "sweep":
@@ -110,7 +121,7 @@ def test_bad_configs_fail_with_one_clear_line(entry, tmp_path):
     if entry in specific:
         extra, keyword = specific[entry]
         cases.append((entry, command(entry, DEMO, tmp_path / "extra", *extra), keyword))
-    problems = run_all(cases)
+    problems = [p for p in (missing, *run_all(cases)) if p]
     assert not problems, "\n\n".join(problems)
 
 
@@ -125,6 +136,7 @@ def small_bag(path: Path) -> list:
         return run_trial(spec, sinks=[writer])
 
 
+@pytest.mark.subprocess
 def test_unwritable_output_folders(tmp_path):
     a_file = tmp_path / "file"
     a_file.write_text("not a folder")
@@ -192,13 +204,17 @@ def test_full_disk_during_recording(ros_domain, processes, tmp_path, small_disk)
                                                    "--iterations", "200000", "--out", out)],
                            capture_output=True, text=True, timeout=100)
     text = swarm.stdout + swarm.stderr
-    assert swarm.returncode != 0 and "Traceback" not in text, text
+    assert swarm.returncode != 0, text
+    assert "Traceback" not in text, text
     errors = [line for line in text.splitlines() if line.startswith("swarm:")]
-    assert len(errors) == 1 and "recorder exited with 2" in errors[0], text
+    assert len(errors) == 1, text
+    assert "recorder exited with 2" in errors[0], text
     log = (out / "recorder.log").read_text()
-    assert "Traceback" not in log and "Error occurred" not in log, log
+    assert "Traceback" not in log, log
+    assert "Error occurred" not in log, log
     recorder_errors = [line for line in log.splitlines() if line.startswith("record:")]
-    assert len(recorder_errors) == 1 and "disk full" in recorder_errors[0], log
+    assert len(recorder_errors) == 1, log
+    assert "disk full" in recorder_errors[0], log
     # What was recorded before is intact.
     assert read_bag(first).rows == rows
     # The cut bag reads up to its last flush after the documented recovery (here, off the full disk).

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import json
 import signal
-import sys
 
 import pytest
 
 from ephem_analysis.bags.reader import read_info
+from entry_points import run_entry_point
 
 from .helpers import THREE, module, start, trial_args
 
@@ -37,7 +37,8 @@ def test_a_recorder_started_after_the_world_has_gone_gives_up_with_its_line(ros_
     text = recorder.finish("recorder", 30, codes=(1,))
     assert f"record: no world on domain {ros_domain.domain_id} after {WAIT} s" in text, text
     verdict = recorded_verdict(bag)  # sealed, and saying why it holds nothing
-    assert not verdict["complete"] and verdict["perturbed"], verdict
+    assert not verdict["complete"], verdict
+    assert verdict["perturbed"], verdict
     assert f"interrupted: no world on domain {ros_domain.domain_id} after {WAIT} s" in verdict["reasons"]
 
 
@@ -80,11 +81,9 @@ def test_a_world_that_leaves_without_the_end_ends_agents_and_recorder(ros_domain
 
 @pytest.mark.parametrize("program", ["ephem_agent.agents_main", "ephem_analysis.record_main"])
 def test_a_bad_world_timeout_is_named(program, tmp_path):
-    import subprocess
-
     args = [*trial_args(THREE, "in_range", 10), "--world-timeout", "nan"]
     if program.endswith("record_main"):
         args += ["--out", str(tmp_path / "bag")]
-    done = subprocess.run([sys.executable, "-m", program, *args], capture_output=True, text=True, timeout=60)
+    done = run_entry_point(program, args)  # main(argv), in this process
     assert done.returncode == 2
     assert "--world-timeout: must be a finite number of seconds > 0" in done.stderr

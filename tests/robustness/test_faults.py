@@ -129,6 +129,7 @@ def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tm
 DRAINING = 10.5  # s: longer than the old 10 s kill guard, shorter than DRAIN_MAX
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(60)
 def test_swarm_never_kills_a_recorder_draining_within_its_limit(tmp_path):

@@ -152,12 +152,9 @@ def test_a_far_future_stamp_does_not_turn_flushing_off(clean_run, tmp_path):
 
 
 def _analyze(*args):
-    import subprocess
+    from entry_points import run_entry_point
 
-    from .helpers import module
-
-    done = subprocess.run(module("ephem_analysis.analyze", *args, "--quiet"), capture_output=True, text=True,
-                          timeout=120)
+    done = run_entry_point("ephem_analysis.analyze", [*args, "--quiet"])  # python -m ..., in this process
     return done.returncode, done.stdout + done.stderr
 
 
@@ -191,7 +188,8 @@ def test_analyze_leaves_unclean_trials_out_and_says_why(clean_run, tmp_path):
     # Nothing clean left: a non-zero exit.
     (run / "t0").rename(tmp_path / "t0")
     code, text = _analyze(run, "--out", tmp_path / "c")
-    assert code == 3 and "no clean trial left" in text, text
+    assert code == 3, text
+    assert "no clean trial left" in text, text
 
 
 def test_forged_recorded_topics_do_not_inflate_the_metrics(clean_run, tmp_path):
@@ -232,7 +230,8 @@ def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, t
     dropped = max(i for i, m in states if m.robot == "robot_1")
     cut = [m for i, m in enumerate(messages) if i != dropped]
     result = read_bag(write_bag(tmp_path / "cut", spec, cut, closing=closing))
-    assert not result.complete and result.verdict.status == "incomplete", result.verdict
+    assert not result.complete, result.verdict
+    assert result.verdict.status == "incomplete", result.verdict
     reason = f"final knowledge state of 1 robot(s) missing: robot_1 (step {last['robot_1'][0]})"
     assert any(reason in r for r in result.verdict.reasons), result.verdict
 
@@ -252,7 +251,8 @@ def test_a_lost_knowledge_state_makes_the_bag_incomplete(tmp_path):
     before, lost, after = chain[0], chain[1], chain[2]
     bag = write_bag(tmp_path / "bag", spec, messages, keep=lambda topic, step, m: m is not lost)
     result = read_bag(bag)
-    assert not result.complete and result.verdict.status == "incomplete", result.verdict
+    assert not result.complete, result.verdict
+    assert result.verdict.status == "incomplete", result.verdict
     # Named by the states' own numbers (KnowledgeState.seq): that state of the robot is not in the bag.
     assert (f"incomplete: knowledge states missing for 1 robot(s): {robot} (state {lost.seq}, between steps "
             f"{before.step} and {after.step})" in result.verdict.reasons), result.verdict.reasons
@@ -296,7 +296,8 @@ def test_a_forged_knowledge_state_is_out_of_sequence_not_a_loss(clean_run, tmp_p
     forged = [*messages, ("/robot_0/knowledge", 500, ahead), ("/robot_0/knowledge", 600, wild)]
     forged.sort(key=lambda item: item[1])
     result = read_bag(write_bag(tmp_path / "bag", spec, forged))
-    assert result.complete and result.verdict.status == "perturbed", result.verdict
+    assert result.complete, result.verdict
+    assert result.verdict.status == "perturbed", result.verdict
     (reason,) = [r for r in result.verdict.reasons if "out of sequence" in r]
     assert reason.startswith("knowledge states out of sequence for 1 robot(s): robot_0"), reason
 

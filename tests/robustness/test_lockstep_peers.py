@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 
 import pytest
 
 from ephem_analysis.bags import read_bag
+from entry_points import run_entry_point
 
 from .helpers import ROOT, THREE, inproc, module, start, start_trial, stop, trial_args
 
@@ -46,8 +46,10 @@ def test_a_peer_that_acknowledges_every_step_sees_them_all_and_changes_nothing(r
 @pytest.mark.timeout(180)
 def test_a_peer_that_stops_acknowledging_marks_the_trial_perturbed(ros_domain, processes, tmp_path):
     rows, result, peer, world = run_with_peer(processes, tmp_path, "--stop-at", "100", command_timeout="1")
-    assert peer["acked"] == 99 and peer["heard"] == ITERATIONS, peer  # not waited for after its deadline
-    assert result.complete and result.verdict.status == "perturbed", result.verdict
+    assert peer["acked"] == 99, peer  # not waited for after its deadline
+    assert peer["heard"] == ITERATIONS, peer
+    assert result.complete, result.verdict
+    assert result.verdict.status == "perturbed", result.verdict
     assert "lockstep peers missing: 1 (watcher at step 100)" in result.verdict.reasons, result.verdict
     assert "lockstep peer watcher did not acknowledge step 100" in world
     assert result.rows == rows  # the robots' trial itself went on unchanged
@@ -69,9 +71,10 @@ def test_bad_peer_names_fail_with_one_clear_line():
     for name, message in (("1x", "expected a ROS node name"), ("world", "the name of a node of the trial itself"),
                           ("robot_2", "the name of a node of the trial itself")):
         for program in ("ephem_world.world_main", "ephem_bringup.swarm"):
-            done = subprocess.run(module(program, *trial_args(THREE, "in_range", 10), "--lockstep-peer", name),
-                                  capture_output=True, text=True, timeout=60)
+            done = run_entry_point(program, [*trial_args(THREE, "in_range", 10), "--lockstep-peer", name])
             assert done.returncode == 2, (program, done.stdout, done.stderr)
             lines = done.stderr.strip().splitlines()
             prefix = {"ephem_world.world_main": "world", "ephem_bringup.swarm": "swarm"}[program]
-            assert len(lines) == 1 and lines[0].startswith(f"{prefix}: --lockstep-peer") and message in lines[0], lines
+            assert len(lines) == 1, lines
+            assert lines[0].startswith(f"{prefix}: --lockstep-peer"), lines
+            assert message in lines[0], lines

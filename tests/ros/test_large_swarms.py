@@ -9,6 +9,8 @@ import sys
 import xml.etree.ElementTree as ElementTree
 from types import SimpleNamespace
 
+import pytest
+
 from ephem_core.ros import fastdds_profile, graph
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
@@ -35,6 +37,7 @@ def test_a_profile_file_of_the_users_own_is_left_alone(tmp_path):
         assert env == {name: str(tmp_path / "mine.xml")}
 
 
+@pytest.mark.subprocess
 def test_every_ephem_process_points_fast_dds_at_the_profile_before_its_first_node():
     code = ("import os; from ephem_core.ros import spin; spin.init('probe', []); "
             "import rclpy; from rclpy.node import Node; Node('probe', start_parameter_services=False); "

@@ -24,6 +24,7 @@ def marks_of(events: list[tuple[str, float]]) -> dict[str, list[int]]:
     return marks
 
 
+@pytest.mark.subprocess
 def test_marks_are_kept_only_when_asked_for(tmp_path):
     code = "from ephem_core.ros import timeline; timeline.mark('a'); timeline.mark('b'); print(timeline.enabled())"
     env = {k: v for k, v in os.environ.items() if k != "EPHEM_TIMELINE"}

@@ -102,6 +102,7 @@ def test_live_page_draws_five_robots_and_the_step_advances(ros_domain, processes
         rclpy.shutdown(context=context)
 
 
+@pytest.mark.subprocess
 @pytest.mark.timeout(60)
 def test_replay_page_plays_pauses_and_seeks(processes, browser, five_robot_bag, tmp_path, artifact):
     viewer = processes(module("ephem_analysis.view_main", "--bag", str(five_robot_bag), "--port", "0"))

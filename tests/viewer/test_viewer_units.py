@@ -15,8 +15,9 @@ import pytest
 from ephem_core.arena import ArenaGeometry
 from ephem_core.messages import KnowledgeQuery, KnowledgeState, WorldState
 from ephem_world import markers as mk
+from entry_points import run_entry_point
 
-from .helpers import ROOT, module
+from .helpers import ROOT
 
 
 def small_state() -> WorldState:
@@ -133,6 +134,7 @@ def test_markers_know_what_the_brains_state_says():
     assert [round(m.color.r, 2) for m in cylinders] == [round(mk.KNOWLEDGE_RGB[n][0], 2) for n in (0, 3, 4)]
 
 
+@pytest.mark.subprocess
 def test_markers_and_view_model_import_without_rclpy():
     code = ("import sys, ephem_world.markers, ephem_analysis.view_model, ephem_analysis.view_server, "
             "ephem_analysis.movie\n"
@@ -260,7 +262,9 @@ def test_static_page_uses_no_external_asset():
     static = ROOT / "src" / "ephem_analysis" / "ephem_analysis" / "static"
     for name in ("index.html", "view.js", "view.css"):
         text = (static / name).read_text()
-        assert "http://" not in text and "https://" not in text and "//cdn" not in text, name
+        assert "http://" not in text, name
+        assert "https://" not in text, name
+        assert "//cdn" not in text, name
 
 
 # -------------------------------------------------------------------- CLI
@@ -272,10 +276,12 @@ def test_static_page_uses_no_external_asset():
     (["--bag", "x", "--config", "config/demo.yaml"], "give one of them"),
     (["--config", "config/demo.yaml", "--port", "70000"], "--port: must be in 0..65535"),
 ])
-def test_view_cli_errors(args, message):
-    result = subprocess.run(module("ephem_analysis.view_main", *args), capture_output=True, text=True, timeout=60,
-                            cwd=ROOT)
-    assert result.returncode == 2 and message in result.stderr and "Traceback" not in result.stderr, result.stderr
+def test_view_cli_errors(args, message, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the configs are named relative to the checkout
+    result = run_entry_point("ephem_analysis.view_main", args)  # main(argv), in this process
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr, result.stderr
 
 
 # ------------------------------------------------------------------ movie
