@@ -29,15 +29,15 @@ demo:
 
 # The tiers (README, "Tests"; markers in pytest.ini). check: lint, then every test outside the ros and
 # subprocess tiers that is not slow; both run, and it fails if either does. test: everything, over pytest-xdist workers
-# (each DDS test on a domain of its own, tests/conftest.py); loadgroup keeps a module that shares one
-# trial (xdist_group) on one worker.
+# (each DDS test on a domain of its own, tests/conftest.py); worksteal: a worker that ran out of tests takes
+# some of another's, so one long test does not leave the others idle.
 check:
 	@$(MAKE) --no-print-directory lint; lint=$$?; \
 	  source scripts/env.sh && python -m pytest -m "not ros and not subprocess and not slow" -n $(PYTEST_JOBS) $(PYTEST_ARGS); \
 	  tests=$$?; [ $$lint -eq 0 ] && [ $$tests -eq 0 ]
 
 test:
-	@source scripts/env.sh && python -m pytest -n $(PYTEST_JOBS) --dist loadgroup $(PYTEST_ARGS)
+	@source scripts/env.sh && python -m pytest -n $(PYTEST_JOBS) --dist worksteal $(PYTEST_ARGS)
 
 # The DDS tiers under a load of their own (one busy process per core, tests/stress_load.py): a test
 # whose verdict depends on the machine's speed or load fails here before it fails in CI.
