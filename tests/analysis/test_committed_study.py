@@ -180,6 +180,7 @@ def test_spearman_on_tied_ranks():
     assert math.isnan(spearman([1, 2], [2, 1]))
 
 
+@pytest.mark.slow
 def test_the_committed_plots_can_be_redrawn_from_the_csvs(tmp_path):
     """scripts/replot_results.py: the committed study's plots, redrawn from its conditions/*.csv alone."""
     import runpy

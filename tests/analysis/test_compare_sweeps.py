@@ -93,6 +93,7 @@ def test_out_holding_another_experiments_sweep_is_refused(tmp_path, study_like, 
     assert (run / "sweep.yaml").read_text() == before
 
 
+@pytest.mark.slow
 def test_several_runs_make_one_set_of_tables(tmp_path, capsys):
     from ephem_bringup.sweep import run_sweep
 
@@ -124,6 +125,7 @@ def test_several_runs_make_one_set_of_tables(tmp_path, capsys):
     assert "give --out" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_conditions_are_ordered_categoricals_in_the_files_order(tmp_path):
     from ephem_bringup.sweep import run_sweep
 

@@ -6,11 +6,13 @@ import io
 import runpy
 
 import pandas as pd
+import pytest
 from analysis_helpers import DEMO, ROOT
 
 EXAMPLES = ROOT / "docs" / "examples"
 
 
+@pytest.mark.slow
 def test_compare_modes_plots_two_runs_with_95_percent_bands(tmp_path):
     from ephem_analysis.analyze import analyze_run
     from ephem_bringup.sweep import run_sweep

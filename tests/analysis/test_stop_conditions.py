@@ -60,6 +60,7 @@ def test_the_stop_condition_is_validated(stopping, tmp_path):
     assert type(spec).from_dict(spec.to_dict()).stop_at_delivered == 5.0
 
 
+@pytest.mark.slow
 def test_sweep_bags_and_report_handle_trials_that_stopped_early(stopping, tmp_path):
     from ephem_analysis.analyze import analyze_run
     from ephem_analysis.bags import read_bag

@@ -87,6 +87,7 @@ def test_lossy_links_lose_messages_deterministically():
     assert lossy_rows[-1]["grafted"] < clean_rows[-1]["grafted"]
 
 
+@pytest.mark.slow
 def test_range_bus_changes_nothing(tmp_path, monkeypatch):
     """Handing brains only the messages in range gives the same trial as handing them all."""
     from ephem_bringup import engine
