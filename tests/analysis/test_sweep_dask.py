@@ -242,6 +242,7 @@ def test_bad_dask_addresses_fail_clearly(two_by_two, tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.subprocess
 def test_a_worker_killed_while_the_local_cluster_starts_is_one_sweep_line(two_by_two, tmp_path, monkeypatch, capsys):
     """Issue 27, 9: a worker that dies while LocalCluster starts gave two tracebacks and no `sweep:` line."""
     from ephem_bringup.sweep import dask_runner

@@ -30,6 +30,7 @@ def hold_in_another_process(lock_dir, domain: int, namespace: str = "") -> subpr
     return holder
 
 
+@pytest.mark.subprocess
 def test_a_domain_another_trial_holds_is_refused_naming_the_holder(lock_dir, monkeypatch):
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
     holder = hold_in_another_process(lock_dir, 42)
@@ -46,6 +47,7 @@ def test_a_domain_another_trial_holds_is_refused_naming_the_holder(lock_dir, mon
         holder.communicate("")
 
 
+@pytest.mark.subprocess
 def test_no_domain_given_takes_a_free_one_and_holds_it(lock_dir, monkeypatch):
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
     holder = hold_in_another_process(lock_dir, domain_ids.PRIVATE_FIRST)
@@ -73,6 +75,7 @@ def test_a_domain_held_by_the_process_that_started_swarm_is_its_own(lock_dir, mo
         os.close(fd)
 
 
+@pytest.mark.subprocess
 def test_trials_in_different_namespaces_share_a_domain(lock_dir, monkeypatch):
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
     holders = [hold_in_another_process(lock_dir, 42), hold_in_another_process(lock_dir, 42, "/swarm_a")]

@@ -65,6 +65,7 @@ def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tm
     assert "agents0 exited with 2" in processes.failures()
 
 
+@pytest.mark.subprocess
 def test_a_child_that_leaves_before_the_world_finished_stops_the_world(tmp_path, capsys):
     """Issue 27, 3: an agents process that exits 0 (it took a forged end) while the world runs."""
     processes = swarm.Processes()
@@ -77,6 +78,7 @@ def test_a_child_that_leaves_before_the_world_finished_stops_the_world(tmp_path,
     assert "t: agents0 left before the world finished the trial" in capsys.readouterr().err
 
 
+@pytest.mark.subprocess
 def test_children_that_leave_after_the_world_finished_are_not_dead():
     processes = swarm.Processes()
     processes.procs["agents0"] = subprocess.Popen([sys.executable, "-c", "pass"])
