@@ -23,12 +23,14 @@ def _parser(module: str, monkeypatch) -> argparse.ArgumentParser:
     return parser_of(module, monkeypatch)
 
 
-@pytest.mark.parametrize("name, module", ENTRY_POINTS, ids=[e[0] for e in ENTRY_POINTS])
+@pytest.mark.parametrize(("name", "module"), ENTRY_POINTS, ids=[e[0] for e in ENTRY_POINTS])
 def test_help_explains_every_option_with_its_default(name, module, monkeypatch, capsys):
     parser = _parser(module, monkeypatch)
     text = capsys.readouterr().out
     assert text.startswith(f"usage: {name}")
-    assert "``" not in text and ":class:" not in text and ":mod:" not in text, text
+    assert "``" not in text, text
+    assert ":class:" not in text, text
+    assert ":mod:" not in text, text
     for action in parser._actions:
         if "--help" in action.option_strings:
             continue
@@ -38,10 +40,13 @@ def test_help_explains_every_option_with_its_default(name, module, monkeypatch, 
             assert "default" in action.help, f"{name} {option}: default {action.default!r} not said"
 
 
-@pytest.mark.parametrize("name, module", [e for e in ENTRY_POINTS if e[0] != "analyze"],
+@pytest.mark.parametrize(("name", "module"), [e for e in ENTRY_POINTS if e[0] != "analyze"],
                          ids=[e[0] for e in ENTRY_POINTS if e[0] != "analyze"])
 def test_the_trial_entry_points_say_how_to_start_a_trial_by_hand(name, module, monkeypatch, capsys):
     _parser(module, monkeypatch)
     text = " ".join(capsys.readouterr().out.split())
-    assert "--ros-args" in text and "EPHEM_TRIAL_KEY" in text and "use_sim_time" in text
-    assert "start record (first), agents" in text and "then world (last)" in text
+    assert "--ros-args" in text
+    assert "EPHEM_TRIAL_KEY" in text
+    assert "use_sim_time" in text
+    assert "start record (first), agents" in text
+    assert "then world (last)" in text

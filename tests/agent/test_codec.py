@@ -111,10 +111,12 @@ def test_round_trip_canonical_form_and_hash(tree):
     # parse(serialize(t)) == t, with exact floats (the only liberty is the sign of zero).
     back = parse(text)
     assert back == tree
-    for mine, theirs in zip(tree.walk(), back.walk()):
-        for (k1, v1), (k2, v2) in zip(mine.params, theirs.params):
-            assert k1 == k2 and type(v2) is (int if SCHEMA[mine.kind][k1] == "colour" else float)
-            assert v1 == v2 and (v1 + 0.0).hex() == (v2 + 0.0).hex()
+    for mine, theirs in zip(tree.walk(), back.walk(), strict=True):
+        for (k1, v1), (k2, v2) in zip(mine.params, theirs.params, strict=True):
+            assert k1 == k2
+            assert type(v2) is (int if SCHEMA[mine.kind][k1] == "colour" else float)
+            assert v1 == v2
+            assert (v1 + 0.0).hex() == (v2 + 0.0).hex()
 
     # serialize is stable and deterministic.
     assert serialize(back) == text
@@ -123,7 +125,8 @@ def test_round_trip_canonical_form_and_hash(tree):
 
     # Equal trees give equal strings, whatever Python numbers they were built from.
     other = equal_variant(tree)
-    assert other == tree and serialize(other) == text
+    assert other == tree
+    assert serialize(other) == text
 
     # The hash is stable: 16 hex digits of sha256 of the canonical string.
     digest = subtree_hash(text)
@@ -240,7 +243,7 @@ def padded_string(length: int) -> str:
             literals[i].append("0")
             missing -= 1
         i = (i + 1) % len(literals)
-    out = parts[0] + "".join("".join(lit) + part for lit, part in zip(literals, parts[1:]))
+    out = parts[0] + "".join("".join(lit) + part for lit, part in zip(literals, parts[1:], strict=True))
     assert len(out) == length
     return out
 
@@ -290,7 +293,8 @@ def test_a_tree_too_long_in_canonical_form_is_rejected():
     # With one deliver fewer it fits, and then it round-trips.
     shorter = f"{VERSION} seq(sense(colour=R),{','.join([d] * 55)})"
     node = parse(shorter)
-    assert len(serialize(node)) <= MAX_LENGTH and parse(serialize(node)) == node
+    assert len(serialize(node)) <= MAX_LENGTH
+    assert parse(serialize(node)) == node
 
 
 def test_codec_constants_are_documented_values():

@@ -12,6 +12,7 @@ All randomness is seeded, so the test is deterministic.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import importlib
 import math
 import random
@@ -57,7 +58,8 @@ def check_valid(node: Node, depth: int = 1) -> int:
     assert isinstance(node, Node)
     assert depth <= MAX_DEPTH
     if node.kind in COMPOSITES:
-        assert node.params == () and 1 <= len(node.children)
+        assert node.params == ()
+        assert len(node.children) >= 1
         return 1 + sum(check_valid(child, depth + 1) for child in node.children)
     assert node.kind in SCHEMA, node.kind
     assert node.children == ()
@@ -66,11 +68,25 @@ def check_valid(node: Node, depth: int = 1) -> int:
     for key, value in node.params:
         spec = schema[key]
         if spec == "colour":
-            assert type(value) is int and value in COLOURS
+            assert type(value) is int
+            assert value in COLOURS
         else:
             _, low, high = spec
-            assert type(value) is float and math.isfinite(value) and low <= value <= high
+            assert type(value) is float
+            assert math.isfinite(value)
+            assert low <= value <= high
     return 1
+
+
+def check_refusal(error: SubtreeParseError, text) -> None:
+    """A refusal names one of the known reasons and a position inside the text."""
+    assert error.reason
+    assert isinstance(error.reason, str)
+    assert any(p.fullmatch(error.reason) for p in MESSAGES), f"unspecific message {error.reason!r} for {text!r:.200}"
+    assert isinstance(error.position, int)
+    if isinstance(text, (str, bytes, bytearray)):
+        assert 0 <= error.position <= len(text), (error.position, len(text))
+    assert str(error) == f"{error.reason} (at position {error.position})"
 
 
 def check(text) -> Node | SubtreeParseError:
@@ -78,18 +94,14 @@ def check(text) -> Node | SubtreeParseError:
     try:
         node = parse(text)
     except SubtreeParseError as error:
-        assert error.reason and isinstance(error.reason, str)
-        assert any(p.fullmatch(error.reason) for p in MESSAGES), f"unspecific message {error.reason!r} for {text!r:.200}"
-        assert isinstance(error.position, int)
-        if isinstance(text, (str, bytes, bytearray)):
-            assert 0 <= error.position <= len(text), (error.position, len(text))
-        assert str(error) == f"{error.reason} (at position {error.position})"
+        check_refusal(error, text)
         return error
     assert check_valid(node) <= MAX_NODES
     canonical = serialize(node)
     assert len(canonical) <= MAX_LENGTH
     again = parse(canonical)
-    assert again == node and serialize(again) == canonical
+    assert again == node
+    assert serialize(again) == canonical
     return node
 
 
@@ -183,7 +195,8 @@ def test_mutated_and_random_strings():
         else:
             accepted += 1
     # Both outcomes are exercised, and many different problems are found.
-    assert accepted > 200 and rejected > 10_000
+    assert accepted > 200
+    assert rejected > 10_000
     assert len(reasons) >= 15, sorted(reasons)
 
 
@@ -313,10 +326,8 @@ def test_parse_evaluates_and_imports_nothing(monkeypatch):
         monkeypatch.setattr(builtins, name, spy(name))
     try:
         for text, _, _ in HOSTILE.values():
-            try:
+            with contextlib.suppress(SubtreeParseError):
                 parse(text)
-            except SubtreeParseError:
-                pass
         parse(handler_string(0))
     finally:
         monkeypatch.undo()

@@ -18,7 +18,7 @@ def test_every_innate_subtree_is_harmless():
         assert harm(parse(serialize(colour_handler(colour, x, y, 0.75, 0.25))), colour, ARENA) == ""
 
 
-@pytest.mark.parametrize("text, why", [
+@pytest.mark.parametrize(("text", "why"), [
     ("ephem/1 seq(sense(colour=R))", "cannot make progress"),
     ("ephem/1 seq(sense(colour=R),fetch(colour=R,reach=0.25))", "cannot make progress"),
     ("ephem/1 seq(sense(colour=R),sel(deliver(colour=R,radius=0.75,x=10000,y=10000),"
@@ -49,5 +49,7 @@ def test_the_brain_refuses_a_harmful_answer_and_keeps_asking():
     obs.step = 1
     _, _, states = brain.step(obs, [forged])
     rejects = [s for s in states if s.event == "reject"]
-    assert rejects and "cannot make progress" in rejects[0].reason
-    assert brain.learned_mask() == 0 and query.colour in brain.queries  # still asking
+    assert rejects
+    assert "cannot make progress" in rejects[0].reason
+    assert brain.learned_mask() == 0
+    assert query.colour in brain.queries  # still asking

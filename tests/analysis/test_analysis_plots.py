@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ def _condition(name: str, finals: list[tuple[float, float]], dt: float = 0.01, d
     for t, (targets, knowledge) in enumerate(finals):
         rows = []
         for k, iteration in enumerate(range(0, 1001, 100)):
-            row = {c: 0.0 for c in COLUMNS}
+            row = dict.fromkeys(COLUMNS, 0.0)
             row.update(iteration=iteration, delivered=targets * k / 10, knowledge_pct=knowledge * k / 10)
             rows.append(row)
         spec = {"condition": name, "trial": t, "seed": t, "iterations": 1000, "kinds": "IIIM",
@@ -35,7 +36,9 @@ def test_two_trials_get_a_min_max_band_not_a_t_interval():
     for column, (lo, hi) in (("delivered", (10, 30)), ("knowledge_pct", (20, 60))):
         curve = band(two, column)
         assert curve.kind == "min-max"
-        assert curve.low[-1] == lo and curve.high[-1] == hi and curve.mean[-1] == (lo + hi) / 2
+        assert curve.low[-1] == lo
+        assert curve.high[-1] == hi
+        assert curve.mean[-1] == (lo + hi) / 2
         assert curve.low[0] == curve.high[0] == 0
 
 
@@ -47,8 +50,10 @@ def test_bands_are_clipped_to_the_range_of_the_quantity():
         curve = band(spread, column)
         x, mean, half = spread.curve(column)
         assert curve.kind == "t95"
-        assert mean[-1] - half[-1] < 0 and mean[-1] + half[-1] > upper  # unclipped it would leave the range
-        assert curve.low.min() == 0 and curve.high.max() == upper
+        assert mean[-1] - half[-1] < 0
+        assert mean[-1] + half[-1] > upper  # unclipped it would leave the range
+        assert curve.low.min() == 0
+        assert curve.high.max() == upper
         inside = (mean - half >= 0) & (mean + half <= upper)
         assert np.allclose(curve.low[inside], (mean - half)[inside])
 
@@ -58,7 +63,7 @@ def test_identical_settings_are_found_and_neighbours_have_distinct_colours():
     assert identical_settings([a, b, c]) == {"M4": "T20K"}
     colours = [style(name, k)[0] for k, name in enumerate(STUDY_ORDER)]
     assert len(set(colours)) == len(colours)
-    assert all(x != y for x, y in zip(colours, colours[1:]))
+    assert all(x != y for x, y in itertools.pairwise(colours))
     assert style("demo", 0)[0] != style("other", 1)[0]
 
 

@@ -91,7 +91,7 @@ def _conditions(report: dict) -> dict[str, Condition]:
         settings = report["conditions"][name]
         spec = {"condition": name, "iterations": 20000, "kinds": "",
                 "brain": {k: settings[k] for k in ("memory_duration", "memory_size", "sharing")}}
-        rows = [{c: 0.0 for c in COLUMNS}]
+        rows = [dict.fromkeys(COLUMNS, 0.0)]
         condition = Condition(name, [TrialResult(Path(name), spec, {}, rows, 0, True, 0) for _ in range(trials)])
         condition.figures = [TrialFigures(**{f: values[f][i] for f in FIGURES}) for i in range(trials)]
         out[name] = condition
@@ -107,7 +107,7 @@ def _same(ours: str, theirs: str) -> bool:
     a, b = _NUMBER.split(ours), _NUMBER.split(theirs)
     if len(a) != len(b) or a[0::2] != b[0::2]:
         return False
-    for x, y in zip(a[1::2], b[1::2]):
+    for x, y in zip(a[1::2], b[1::2], strict=True):
         unit = 10.0 ** -len(y.partition(".")[2])
         if abs(float(x) - float(y)) > unit * 1.0001:
             return False
@@ -116,7 +116,7 @@ def _same(ours: str, theirs: str) -> bool:
 
 def _same_rows(ours: list[list[str]], theirs: list[list[str]]) -> bool:
     return len(ours) == len(theirs) and all(
-        len(r) == len(t) and all(_same(x, y) for x, y in zip(r, t)) for r, t in zip(ours, theirs))
+        len(r) == len(t) and all(_same(x, y) for x, y in zip(r, t, strict=True)) for r, t in zip(ours, theirs, strict=True))
 
 
 def _check_table(finding, committed: dict) -> None:
@@ -144,7 +144,7 @@ def test_finding_1_is_reproduced_given_the_committed_spearman_rho():
     assert _same_rows(finding.table, committed["rows"])
     rho_free = [re.sub(r"Spearman ρ = [-\d.]+(; )", r"\1", d) for d in finding.details]
     passes = []
-    for ours, theirs in zip(rho_free, committed["details"]):
+    for ours, theirs in zip(rho_free, committed["details"], strict=True):
         rho = float(re.search(r"Spearman ρ = ([-\d.]+)", theirs).group(1))
         without = re.sub(r"Spearman ρ = [-\d.]+(; )", r"\1", theirs)
         # The Welch part (difference ± half-width) must match; the verdict is recomputed from it and rho.
@@ -176,9 +176,11 @@ def test_spearman_on_tied_ranks():
 
     expected = float(np.corrcoef(ranks(durations), ranks(values))[0, 1])
     assert spearman(durations, values) == pytest.approx(expected, abs=1e-12)
-    assert math.isnan(spearman([1, 1, 1], [1, 2, 3])) and math.isnan(spearman([1, 2], [2, 1]))
+    assert math.isnan(spearman([1, 1, 1], [1, 2, 3]))
+    assert math.isnan(spearman([1, 2], [2, 1]))
 
 
+@pytest.mark.slow
 def test_the_committed_plots_can_be_redrawn_from_the_csvs(tmp_path):
     """scripts/replot_results.py: the committed study's plots, redrawn from its conditions/*.csv alone."""
     import runpy

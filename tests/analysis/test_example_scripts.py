@@ -6,11 +6,13 @@ import io
 import runpy
 
 import pandas as pd
+import pytest
 from analysis_helpers import DEMO, ROOT
 
 EXAMPLES = ROOT / "docs" / "examples"
 
 
+@pytest.mark.slow
 def test_compare_modes_plots_two_runs_with_95_percent_bands(tmp_path):
     from ephem_analysis.analyze import analyze_run
     from ephem_bringup.sweep import run_sweep
@@ -28,7 +30,8 @@ def test_compare_modes_plots_two_runs_with_95_percent_bands(tmp_path):
     bands = example["knowledge_bands"](steps)
     last = bands[bands.iteration == 200].iloc[0]
     values = steps[steps.iteration == 200]["knowledge_pct"]
-    assert last["count"] == 3 and abs(last["mean"] - values.mean()) < 1e-9
+    assert last["count"] == 3
+    assert abs(last["mean"] - values.mean()) < 1e-9
     from scipy import stats
 
     assert abs(last["half"] - values.sem() * stats.t.ppf(0.975, 2)) < 1e-9

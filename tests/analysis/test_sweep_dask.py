@@ -86,18 +86,23 @@ def local_csvs(tmp_path_factory, two_by_two) -> dict[str, str]:
     return analysis_csvs(run)
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_local_cluster_equals_the_local_sweep(two_by_two, local_csvs, tmp_path, capsys):
     run = tmp_path / "run"
     assert sweep.main([str(two_by_two), "--out", str(run), "--dask", "local:2", "--no-analysis"]) == 0
     err = capsys.readouterr().err
-    assert "running 4 on Dask (local:2)" in err and "2 worker(s)" in err
-    assert err.count("written by") == 4 and "4/4 trials" in err  # the workers share RUN_DIR here
+    assert "running 4 on Dask (local:2)" in err
+    assert "2 worker(s)" in err
+    assert err.count("written by") == 4
+    assert "4/4 trials" in err  # the workers share RUN_DIR here
     assert analysis_csvs(run) == local_csvs
-    assert not list(run.glob("*/.partial")) and not (run / ".sweep-share").exists()
+    assert not list(run.glob("*/.partial"))
+    assert not (run / ".sweep-share").exists()
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_csvs, tmp_path):
@@ -138,6 +143,7 @@ def test_worker_killed_mid_trial_the_sweep_still_equals_local(two_by_two, local_
     assert analysis_csvs(run) == local_csvs
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_resume_after_the_client_is_interrupted(two_by_two, local_csvs, tmp_path, processes):
@@ -190,6 +196,7 @@ def lan():
         subprocess.run([script, "down", *hosts], capture_output=True, timeout=60)
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_scheduler_and_two_workers_on_three_hosts_stream_the_bags_back(two_by_two, local_csvs, tmp_path,
@@ -235,6 +242,7 @@ def test_bad_dask_addresses_fail_clearly(two_by_two, tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.subprocess
 def test_a_worker_killed_while_the_local_cluster_starts_is_one_sweep_line(two_by_two, tmp_path, monkeypatch, capsys):
     """Issue 27, 9: a worker that dies while LocalCluster starts gave two tracebacks and no `sweep:` line."""
     from ephem_bringup.sweep import dask_runner

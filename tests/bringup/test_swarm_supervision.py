@@ -6,6 +6,7 @@ world and the agents.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import subprocess
@@ -18,6 +19,7 @@ from ephem_bringup import swarm
 from ephem_bringup.sweep import jobs as sweep_jobs
 from ephem_core import domain_ids
 from ephem_core.errors import ConfigError
+from entry_points import run_entry_point
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = str(ROOT / "tests" / "data" / "three_robots.yaml")
@@ -27,13 +29,12 @@ def open_paths() -> set[str]:
     fds = Path("/proc/self/fd")
     paths = set()
     for fd in fds.iterdir():
-        try:
+        with contextlib.suppress(OSError):
             paths.add(os.readlink(fd))
-        except OSError:
-            pass
     return paths
 
 
+@pytest.mark.subprocess
 @pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc (Linux)")
 def test_swarm_keeps_no_log_file_open(tmp_path):
     processes = swarm.Processes()
@@ -44,6 +45,7 @@ def test_swarm_keeps_no_log_file_open(tmp_path):
     assert "usage" in log.read_text()
 
 
+@pytest.mark.subprocess
 def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tmp_path):
     processes = swarm.Processes()
     # A world that says nothing for a minute (as one waiting for its robots does)...
@@ -63,6 +65,7 @@ def test_a_dead_agents_process_stops_the_world_without_waiting_for_its_output(tm
     assert "agents0 exited with 2" in processes.failures()
 
 
+@pytest.mark.subprocess
 def test_a_child_that_leaves_before_the_world_finished_stops_the_world(tmp_path, capsys):
     """Issue 27, 3: an agents process that exits 0 (it took a forged end) while the world runs."""
     processes = swarm.Processes()
@@ -75,6 +78,7 @@ def test_a_child_that_leaves_before_the_world_finished_stops_the_world(tmp_path,
     assert "t: agents0 left before the world finished the trial" in capsys.readouterr().err
 
 
+@pytest.mark.subprocess
 def test_children_that_leave_after_the_world_finished_are_not_dead():
     processes = swarm.Processes()
     processes.procs["agents0"] = subprocess.Popen([sys.executable, "-c", "pass"])
@@ -98,19 +102,22 @@ def test_domain_id_rule_is_one_range():
         domain_ids.domain_id_from_env({"ROS_DOMAIN_ID": "150"})
 
 
-@pytest.mark.parametrize("args, env, needle", [
+@pytest.mark.parametrize(("args", "env", "needle"), [
     (["--domain-id", "150"], {}, "--domain-id: must be in 0..101"),
     ([], {"ROS_DOMAIN_ID": "200"}, "ROS_DOMAIN_ID: must be in 0..101"),
 ])
-def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle):
-    out = subprocess.run([sys.executable, "-m", "ephem_bringup.swarm", "--config", THREE, "--out",
-                          str(tmp_path / "out"), *args], capture_output=True, text=True, timeout=60,
-                         env={**os.environ, **env}, stdin=subprocess.DEVNULL)
+def test_swarm_refuses_a_domain_outside_the_rule(tmp_path, args, env, needle, monkeypatch):
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    out = run_entry_point("ephem_bringup.swarm", ["--config", THREE, "--out", tmp_path / "out", *args])  # main(argv)
     assert out.returncode == 2, out.stderr
-    assert out.stderr.startswith("swarm: ") and needle in out.stderr and "Traceback" not in out.stderr
+    assert out.stderr.startswith("swarm: ")
+    assert needle in out.stderr
+    assert "Traceback" not in out.stderr
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.subprocess
 def test_demo_picks_a_private_domain_no_test_holds():
     assert "python -m ephem_core.domain_ids" in (ROOT / "scripts" / "demo").read_text()
     held = {}
@@ -131,6 +138,11 @@ def test_demo_picks_a_private_domain_no_test_holds():
             if probe is None:
                 pytest.skip(f"another process took domain {keep} meanwhile")
             os.close(probe)
+            # Every id free at the start is held here but keep: another id was held by another process
+            # then (a DDS test on another pytest-xdist worker) and left since, which is no wrong pick.
+            chosen = {picked, int(out.stdout.strip())} - {keep}
+            if not chosen & set(held):
+                pytest.skip(f"another process left domain {sorted(chosen)} meanwhile")
         assert (picked, out.stdout.strip()) == (keep, str(keep))
     finally:
         for fd in held.values():
@@ -166,6 +178,7 @@ def test_the_barrier_timeout_follows_the_command_timeout_and_swarm_forwards_it(t
         assert agents[agents.index("--barrier-timeout") + 1] == forwarded
 
 
+@pytest.mark.subprocess
 def test_children_forked_by_a_thread_that_ends_live_on(tmp_path):
     """Issue 24, defect 2: PR_SET_PDEATHSIG fires when the forking *thread* exits (a Dask task's)."""
     import threading
@@ -190,4 +203,5 @@ def test_children_forked_by_a_thread_that_ends_live_on(tmp_path):
     while (Path("/proc/self/task") / str(thread.native_id)).exists():
         threading.Event().wait(0.01)
     rest, _ = child.communicate("", timeout=60)  # a signal already sent is handled before the end of stdin
-    assert rest == "" and child.returncode == 0
+    assert rest == ""
+    assert child.returncode == 0

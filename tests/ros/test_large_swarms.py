@@ -9,6 +9,8 @@ import sys
 import xml.etree.ElementTree as ElementTree
 from types import SimpleNamespace
 
+import pytest
+
 from ephem_core.ros import fastdds_profile, graph
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
@@ -17,7 +19,8 @@ NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 def test_the_profile_allocates_one_sample_up_front_for_every_writer_and_reader():
     env: dict[str, str] = {}
     path = fastdds_profile.apply(env)
-    assert path is not None and env[fastdds_profile.ENV] == path
+    assert path is not None
+    assert env[fastdds_profile.ENV] == path
     root = ElementTree.parse(path).getroot()
     for kind in ("data_writer", "data_reader"):
         (profile,) = root.iter(f"{NS}{kind}")
@@ -34,6 +37,7 @@ def test_a_profile_file_of_the_users_own_is_left_alone(tmp_path):
         assert env == {name: str(tmp_path / "mine.xml")}
 
 
+@pytest.mark.subprocess
 def test_every_ephem_process_points_fast_dds_at_the_profile_before_its_first_node():
     code = ("import os; from ephem_core.ros import spin; spin.init('probe', []); "
             "import rclpy; from rclpy.node import Node; Node('probe', start_parameter_services=False); "
@@ -66,7 +70,8 @@ def test_the_shared_gate_looks_a_topic_up_until_its_readers_are_there_then_never
     assert not gate.subscribed(view, ["/r", "/q"])
     assert view.lookups == ["/r", "/q", "/q"]  # /r was seen once: not asked again
     view.readers["/q"].append("recorder")
-    assert gate.subscribed(view, ["/r", "/q"]) and gate.subscribed(view, ["/r", "/q"])
+    assert gate.subscribed(view, ["/r", "/q"])
+    assert gate.subscribed(view, ["/r", "/q"])
     assert view.lookups == ["/r", "/q", "/q", "/q"]
     assert not graph.SubscribedGate(graph.RECORDER, 2).subscribed(view, ["/r"])  # two recorders wanted
 

@@ -50,7 +50,8 @@ def test_swarm_refuses_a_bad_namespace(processes, tmp_path):
                                "--out", str(tmp_path / "out"), "--namespace", "swarm a"))
     out, err = process.communicate(timeout=60)
     assert process.returncode == 2, (out, err)
-    assert err.startswith("swarm: --namespace 'swarm a'") and "Traceback" not in err, err
+    assert err.startswith("swarm: --namespace 'swarm a'"), err
+    assert "Traceback" not in err, err
     assert not (tmp_path / "out").exists()
 
 
@@ -66,7 +67,7 @@ for name in ("/clock", topics.CLOCK, topics.QUERY, topics.knowledge("robot_3")):
 """
 
 
-@pytest.mark.parametrize("ros_args, expected", [
+@pytest.mark.parametrize(("ros_args", "expected"), [
     ([], ["/clock", "/clock", "/knowledge/query", "/robot_3/knowledge"]),
     (["--ros-args", "-r", "__ns:=/swarm_a"],
      ["/swarm_a/clock", "/swarm_a/clock", "/swarm_a/knowledge/query", "/swarm_a/robot_3/knowledge"]),
