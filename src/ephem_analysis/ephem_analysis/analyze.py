@@ -171,8 +171,3 @@ def _write_outputs(out: Path, runs: Sequence[Run], conditions: dict[str, Conditi
     reports = [out / "modes" / "report.md", out / "report.md"] if modes else [out / "report.md"]
     return Analysis(out, results, failures, notes, conditions, findings, reports)
 
-
-if __name__ == "__main__":  # `python -m ephem_analysis.analyze` is the command line too
-    from ephem_analysis.analyze_main import entry_point
-
-    entry_point()

@@ -20,7 +20,7 @@ from pathlib import Path
 from ephem_core.cli import EXIT_NOT_CLEAN
 from ephem_core.errors import BagError
 
-from ephem_analysis.analyze import analyze_run
+from ephem_analysis.analyze import Analysis, analyze_run
 from ephem_analysis.bags import recover_bag
 from ephem_analysis.discover import find_bags
 
@@ -83,24 +83,29 @@ def movie_main(args: argparse.Namespace) -> int:
     return 0
 
 
+def recover_main(bags: Sequence[Path]) -> int:
+    """``analyze --recover BAG ...``: rebuild each bag; 1 when one of them cannot be recovered."""
+    status = 0
+    for bag in bags:
+        try:
+            result = recover_bag(bag)
+        except BagError as error:
+            print(f"analyze: {error}", file=sys.stderr)
+            status = 1
+            continue
+        if result.recovered:
+            print(f"{bag}: recovered {result.message_count} messages through step {result.last_step} "
+                  f"(original kept as {result.backup.name if result.backup else '-'})")
+        else:
+            print(f"{bag}: already complete, left as it is")
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.recover:
-        status = 0
-        for bag in args.recover:
-            try:
-                result = recover_bag(bag)
-            except BagError as error:
-                print(f"analyze: {error}", file=sys.stderr)
-                status = 1
-                continue
-            if result.recovered:
-                print(f"{bag}: recovered {result.message_count} messages through step {result.last_step} "
-                      f"(original kept as {result.backup.name if result.backup else '-'})")
-            else:
-                print(f"{bag}: already complete, left as it is")
-        return status
+        return recover_main(args.recover)
     if not args.run_dirs:
         parser.error("RUN_DIR is required (or --recover BAG)")
     if args.movie is not None:
@@ -119,11 +124,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BagError as error:
         print(f"analyze: {error}", file=sys.stderr)
         return 2
+    return report_analysis(analysis, args.quiet)
+
+
+def report_analysis(analysis: Analysis, quiet: bool) -> int:
+    """Say on stderr what the analysis read, failed and found; its exit status (the parser's epilog)."""
     for failure in analysis.failures:
         print(f"analyze: FAILED {failure.message}", file=sys.stderr)
     for note in analysis.notes:
         print(f"analyze: note: {note}", file=sys.stderr)
-    if not args.quiet:
+    if not quiet:
         others = ", ".join(str(r) for r in analysis.reports[1:])
         print(f"[analyze] {len(analysis.results)} bag(s) analysed, {len(analysis.failures)} failed; "
               f"report: {analysis.report}" + (f" (and {others})" if others else ""), file=sys.stderr)

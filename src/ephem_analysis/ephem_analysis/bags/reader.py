@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Container, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -158,8 +158,6 @@ def _read_error(path: Path, error: BaseException) -> BagError:
 
 def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
     """Read a bag and compute its metrics rows (see the module doc)."""
-    from rosbags.highlevel import AnyReader
-
     path = Path(path)
     info = read_info(path)
     spec = info["spec"]
@@ -168,58 +166,96 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
         iterations = int(spec["iterations"])
     except (KeyError, TypeError, ValueError):
         raise BagError(f"{path}: ephem.spec lacks kinds or iterations") from None
-    dt_ns = dt_ns_of(spec)
-    # The accumulator must know where the bag ends before it is fed (it
-    # emits a row as soon as a later step's message arrives), so collect the
-    # messages first and feed them once the last /clock step is known.
-    knowledge: list[Any] = []
-    carrying: dict[int, int] = {}
     world = spec.get("world") if isinstance(spec.get("world"), dict) else {}
     audit = TrialAudit(iterations, [f"robot_{i}" for i in range(len(kinds))], int(world.get("state_period", 100)))
-    count = 0
-    digests = TopicDigests()  # checked against what the writer stored (bags.digest)
+    scan = _scan_messages(path, audit, dt_ns_of(spec))
+    if not audit.clock_steps:
+        raise BagError(f"{path}: bag holds no /clock message, so no complete step")
+    steps = _steps_held(audit.clock_steps)
+    stopped = steps < iterations and stopped_by_condition(spec, steps, scan.knowledge)
+    if stopped:  # the trial ended by its stop condition: complete at `steps`
+        audit.iterations = steps
+    live = _live_verdict(info)
+    verdict = merge(live, audit)
+    complete = verdict.complete
+    # A complete bag: rows through `iterations`, or through the step its stop
+    # condition ended it. A cut one: through the last step whose messages all
+    # precede the last /clock held (i.e. `steps - 1`).
+    horizon = (steps if stopped else iterations) if complete else max(0, steps - 1)
+    metrics = _metrics_of(kinds, horizon, sample_period, scan.knowledge)
+    rows = metrics.finish()
+    for reason, refused in metrics.refused.items():  # what the metrics would not count is foreign too
+        audit.refuse_foreign(reason, refused)
+    if metrics.refused:
+        verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
+    verdict = marked_if_edited(verdict, edited_topics(info, scan.digests))
+    complete = complete and verdict.complete
+    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, scan.count, scan.carrying, stopped,
+                       verdict)
+
+
+@dataclass
+class _Scan:
+    """What one pass over a bag's metric topics collected (the audit is fed on the way)."""
+
+    knowledge: list[Any] = field(default_factory=list)  # every message but /clock and /world/state, in order
+    carrying: dict[int, int] = field(default_factory=dict)  # step -> robots carrying a target after it
+    count: int = 0  # messages read
+    digests: TopicDigests = field(default_factory=TopicDigests)  # checked against what the writer stored
+
+
+def _scan_messages(path: Path, audit: TrialAudit, dt_ns: int) -> _Scan:
+    """Read the metric topics once, feeding ``audit``; the knowledge messages are kept, not yet counted.
+
+    The accumulator must know where the bag ends before it is fed (it emits
+    a row as soon as a later step's message arrives), so the messages are
+    collected first and fed once the last /clock step is known.
+    """
+    from rosbags.highlevel import AnyReader
+
+    scan = _Scan()
     try:
         with AnyReader([path]) as reader:
             wanted = [c for c in reader.connections if c.msgtype in _METRIC_TYPES]
             for connection, _timestamp, raw in reader.messages(connections=wanted):
-                count += 1
-                digests.add(connection.topic, raw)
+                scan.count += 1
+                scan.digests.add(connection.topic, raw)
                 if connection.msgtype == CLOCK_TYPE:
                     audit.clock(from_ros(CLOCK_TYPE, reader.deserialize(raw, CLOCK_TYPE), dt_ns))
                     continue
                 message = from_ros(connection.msgtype, reader.deserialize(raw, connection.msgtype), dt_ns)
                 audit.message(connection.topic, message)
                 if isinstance(message, WorldState):
-                    carrying[message.step] = sum(1 for c in message.carrying if c >= 0)
+                    scan.carrying[message.step] = sum(1 for c in message.carrying if c >= 0)
                 else:
-                    knowledge.append(message)
+                    scan.knowledge.append(message)
     except BagError:
         raise
     except Exception as error:  # noqa: BLE001
         raise _read_error(path, error) from None
-    if not audit.clock_steps:
-        raise BagError(f"{path}: bag holds no /clock message, so no complete step")
-    # Rows run through the steps held from 0 on without a gap: a stamp far
-    # ahead (a forged /clock) or a late start cannot stretch them.
+    return scan
+
+
+def _steps_held(clock_steps: Container[int]) -> int:
+    """How many steps the bag holds from 0 on without a gap: a stamp far ahead (a forged /clock) or a late
+    start cannot stretch the rows."""
     held = 0
-    while held in audit.clock_steps:
+    while held in clock_steps:
         held += 1
-    steps = held
-    last_step = held - 1
-    stopped = steps < iterations and stopped_by_condition(spec, steps, knowledge)
-    if stopped:  # the trial ended by its stop condition: complete at `steps`
-        audit.iterations = steps
+    return held
+
+
+def _live_verdict(info: dict[str, Any]) -> Verdict | None:
+    """What the recorder saw live (the bag's ``ephem.integrity``); None when it stored nothing."""
     recorded = info.get("integrity")
     try:
-        live = Verdict.from_dict(json.loads(recorded)) if isinstance(recorded, str) else None
+        return Verdict.from_dict(json.loads(recorded)) if isinstance(recorded, str) else None
     except (ValueError, TypeError, AttributeError):
-        live = Verdict(False, True, ["the bag's ephem.integrity is unreadable"])
-    verdict = merge(live, audit)
-    complete = verdict.complete
-    # A complete bag: rows through `iterations`, or through the step its stop
-    # condition ended it. A cut one: through the last step whose messages all
-    # precede the last /clock held (i.e. `last_step`).
-    horizon = (steps if stopped else iterations) if complete else max(0, last_step)
+        return Verdict(False, True, ["the bag's ephem.integrity is unreadable"])
+
+
+def _metrics_of(kinds: list[str], horizon: int, sample_period: int, knowledge: list[Any]) -> MetricsAccumulator:
+    """The accumulator fed with every message before ``horizon``, in the order read (not yet finished)."""
     metrics = MetricsAccumulator(kinds, horizon, sample_period=sample_period)
     for message in knowledge:
         if message.step >= horizon:
@@ -230,14 +266,7 @@ def read_bag(path: str | Path, sample_period: int = 100) -> TrialResult:
             metrics.knowledge_message(message)
         elif isinstance(message, WorldEvent):
             metrics.world_event(message)
-    rows = metrics.finish()
-    for reason, count in metrics.refused.items():  # what the metrics would not count is foreign too
-        audit.refuse_foreign(reason, count)
-    if metrics.refused:
-        verdict = merge(live, audit)  # (the live counts joined the audit once: not added twice)
-    verdict = marked_if_edited(verdict, edited_topics(info, digests))
-    complete = complete and verdict.complete
-    return TrialResult(path, spec, info, rows, min(steps, iterations), complete, count, carrying, stopped, verdict)
+    return metrics
 
 
 def marked_if_edited(verdict: Verdict, edited: list[str]) -> Verdict:
