@@ -22,12 +22,17 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ephem_core.errors import EphemError
 from ephem_core.palette import KNOWLEDGE_RGB, TARGET_RGB, popcount
 
 from ephem_analysis.legend import LEGEND
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.collections import PathCollection
+    from matplotlib.lines import Line2D
 
 
 class MovieError(EphemError):
@@ -64,20 +69,12 @@ def render_movie(
 ) -> MovieResult:
     """Render ``bag`` to ``out`` (``.gif``, or ``.mp4`` with ffmpeg); see the module doc."""
     out = Path(out)
-    suffix = out.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise MovieError(f"--movie {out}: the file must end in .gif (or .mp4, with ffmpeg)")
-    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
-        raise MovieError(f"--movie {out}: MP4 needs ffmpeg, which is not installed; write a .gif instead")
-    if fps <= 0:
-        raise MovieError(f"--movie-fps: must be > 0, got {fps}")
+    suffix = _checked_output(out, fps)
 
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import animation
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
 
     from ephem_analysis.view_model import load_bag
 
@@ -86,22 +83,88 @@ def render_movie(
     if not frames:
         raise MovieError(f"{bag}: the bag holds no /world/state message, nothing to draw")
     out.parent.mkdir(parents=True, exist_ok=True)
+    movie = _MovieFigure(meta, all_frames, dpi)
+    # matplotlib's stubs say int, but both writers take any positive rate (1000 / fps ms a frame; ffmpeg's -framerate)
+    writer = (animation.PillowWriter(fps=fps) if suffix == ".gif"  # type: ignore[arg-type]
+              else animation.FFMpegWriter(fps=fps, codec="libx264",  # type: ignore[arg-type]
+                                          extra_args=["-pix_fmt", "yuv420p"]))
+    with writer.saving(movie.fig, str(out), dpi=dpi):
+        for number, frame in enumerate(frames, start=1):
+            movie.draw(frame)
+            writer.grab_frame(facecolor="white")
+            if progress is not None:
+                progress(number, len(frames))
+    if suffix == ".gif":
+        _shrink_gif(out, fps)
+    return MovieResult(out, len(frames), len(frames) / fps, out.stat().st_size)
 
-    arena = meta["arena"]
-    w, h, z = arena["width"], arena["height"], arena["zone_size"]
-    iterations = max(1, int(meta["iterations"]))
-    total = max(1, int(meta["targets_total"]))
 
-    fig_height, top, bottom = 5.8, 0.91, 0.25  # the bottom quarter holds the legend
-    fig = Figure(figsize=(9.6, fig_height), dpi=dpi)
-    fig.patch.set_facecolor("white")
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.05), left=0.02, right=0.98, top=top, bottom=bottom,
-                            wspace=0.18, hspace=0.45)
-    ax = fig.add_subplot(grid[:, 0])
-    ax_k = fig.add_subplot(grid[0, 1])
-    ax_t = fig.add_subplot(grid[1, 1])
+def _checked_output(out: Path, fps: float) -> str:
+    """The movie's suffix (``.gif`` or ``.mp4``), once the output name, ffmpeg and ``fps`` allow it."""
+    suffix = out.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise MovieError(f"--movie {out}: the file must end in .gif (or .mp4, with ffmpeg)")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise MovieError(f"--movie {out}: MP4 needs ffmpeg, which is not installed; write a .gif instead")
+    if fps <= 0:
+        raise MovieError(f"--movie-fps: must be > 0, got {fps}")
+    return suffix
 
-    pad = 0.03 * max(w, h)
+
+class _MovieFigure:
+    """The movie's figure: the arena on the left, Knowledge% and targets collected on the right, the legend
+    below; :meth:`draw` shows one frame of ``frames`` (the curves grow up to it)."""
+
+    HEIGHT, TOP, BOTTOM = 5.8, 0.91, 0.25  # inches; the bottom quarter holds the legend
+
+    def __init__(self, meta: dict[str, Any], frames: list[dict[str, Any]], dpi: int):
+        from matplotlib.figure import Figure
+
+        self.meta = meta
+        self.frames = frames
+        self.index_of = {id(f): i for i, f in enumerate(frames)}
+        self.xs = [f["step"] + 1 for f in frames]
+        arena = meta["arena"]
+        w, h = arena["width"], arena["height"]
+        self.fig = Figure(figsize=(9.6, self.HEIGHT), dpi=dpi)
+        self.fig.patch.set_facecolor("white")
+        grid = self.fig.add_gridspec(2, 2, width_ratios=(1.0, 1.05), left=0.02, right=0.98, top=self.TOP,
+                                     bottom=self.BOTTOM, wspace=0.18, hspace=0.45)
+        ax = self.fig.add_subplot(grid[:, 0])
+        ax_k = self.fig.add_subplot(grid[0, 1])
+        ax_t = self.fig.add_subplot(grid[1, 1])
+        pad = 0.03 * max(w, h)
+        _draw_arena(ax, w, h, arena["zone_size"], pad)
+        # Marker sizes in points^2, scaled to the arena's size on the figure.
+        axis_points = self.HEIGHT * (self.TOP - self.BOTTOM) * 72 * (w / (w + 2 * pad))
+        per_metre = axis_points / max(w, h)
+        robot_size = max(30.0, (2 * max(meta["robot_radius"], 0.15) * per_metre) ** 2 * 2.0)
+        self.marks = _Marks.on(ax, robot_size, max(10.0, robot_size * 0.3))
+        self.front = 0.32 * max(w, h) / 20 + meta["robot_radius"]  # where a robot holds its target
+        add_legend(self.fig)
+        self.title = self.fig.text(0.02, 0.95, "", fontsize=11, ha="left", va="center")
+        self.fig.text(0.98, 0.95, f"{meta['name']}  ({len(meta['robots'])} robots {meta['kinds']}, "
+                      f"seed {meta['seed']})", fontsize=9, ha="right", va="center", color="#555555")
+        iterations = max(1, int(meta["iterations"]))
+        total = max(1, int(meta["targets_total"]))
+        self.curves = [_curve(ax_k, "knowledge_pct", iterations, 100.0, "#5e3c99", "Knowledge %"),
+                       _curve(ax_t, "delivered", iterations, float(total), "#1b7a1b", "targets collected")]
+
+    def draw(self, frame: dict[str, Any]) -> None:
+        self.marks.draw(frame, self.front)
+        self.title.set_text(f"step {frame['step']:>6}    Knowledge {frame['knowledge_pct']:5.1f} %    "
+                            f"targets {frame['delivered']}/{self.meta['targets_total']}")
+        upto = self.index_of[id(frame)] + 1
+        for key, line, dot in self.curves:
+            ys = [f[key] for f in self.frames[:upto]]
+            line.set_data(self.xs[:upto], ys)
+            dot.set_data([self.xs[upto - 1]], [ys[-1]])
+
+
+def _draw_arena(ax: Axes, w: float, h: float, z: float, pad: float) -> None:
+    """The arena's border and its four coloured zones (``z`` metres square, one in each corner)."""
+    from matplotlib.patches import Rectangle
+
     ax.set_xlim(-pad, w + pad)
     ax.set_ylim(-pad, h + pad)
     ax.set_aspect("equal")
@@ -116,89 +179,84 @@ def render_movie(
                                edgecolor=TARGET_RGB[colour], linewidth=1.2))
     ax.add_patch(Rectangle((0, 0), w, h, fill=False, edgecolor="#222222", linewidth=1.6))
 
-    # Marker sizes in points^2, scaled to the arena's size on the figure.
-    axis_points = fig_height * (top - bottom) * 72 * (w / (w + 2 * pad))
-    per_metre = axis_points / max(w, h)
-    robot_size = max(30.0, (2 * max(meta["robot_radius"], 0.15) * per_metre) ** 2 * 2.0)
-    target_size = max(10.0, robot_size * 0.3)
-    targets = ax.scatter([], [], s=target_size, marker="s", linewidths=0)
-    rings = ax.scatter([], [], s=robot_size * 2.6, facecolors="none", linewidths=1.6)
-    robots = ax.scatter([], [], s=robot_size, marker="o", zorder=3)
-    learned = ax.scatter([], [], s=robot_size * 0.18, c="white", edgecolors="#333333", linewidths=0.6, zorder=4)
-    passive = ax.scatter([], [], s=robot_size * 0.4, facecolors="none", edgecolors="white", linewidths=1.4, zorder=4)
-    buffered = ax.scatter([], [], s=robot_size * 0.2, marker="s", c="white", edgecolors="#333333", linewidths=0.6,
-                          zorder=4)
-    carried = ax.scatter([], [], s=target_size, marker="s", edgecolors="#111111", linewidths=0.6, zorder=5)
-    in_buffer = ax.scatter([], [], s=robot_size * 1.9, facecolors="none", edgecolors="#888888", linewidths=1.0,
-                           linestyles="--", zorder=2)
-    add_legend(fig)
-    title = fig.text(0.02, 0.95, "", fontsize=11, ha="left", va="center")
-    fig.text(0.98, 0.95, f"{meta['name']}  ({len(meta['robots'])} robots {meta['kinds']}, seed {meta['seed']})",
-             fontsize=9, ha="right", va="center", color="#555555")
 
-    xs = [f["step"] + 1 for f in all_frames]
-    curves = []
-    for axis, key, ymax, colour, label in ((ax_k, "knowledge_pct", 100.0, "#5e3c99", "Knowledge %"),
-                                           (ax_t, "delivered", float(total), "#1b7a1b", "targets collected")):
-        axis.set_xlim(0, iterations)
-        axis.set_ylim(0, ymax * 1.04)
-        axis.set_title(label, fontsize=10, loc="left")
-        axis.grid(True, color="#dddddd", linewidth=0.6)
-        axis.tick_params(labelsize=8)
-        axis.set_xlabel("iterations", fontsize=8)
-        line, = axis.plot([], [], color=colour, linewidth=1.8)
-        dot, = axis.plot([], [], "o", color=colour, markersize=4)
-        curves.append((key, line, dot))
+def _curve(axis: Axes, key: str, iterations: int, ymax: float, colour: str,
+           label: str) -> tuple[str, Line2D, Line2D]:
+    """An empty curve of the frames' ``key`` against iterations: (key, its line, the dot at its end)."""
+    axis.set_xlim(0, iterations)
+    axis.set_ylim(0, ymax * 1.04)
+    axis.set_title(label, fontsize=10, loc="left")
+    axis.grid(True, color="#dddddd", linewidth=0.6)
+    axis.tick_params(labelsize=8)
+    axis.set_xlabel("iterations", fontsize=8)
+    line, = axis.plot([], [], color=colour, linewidth=1.8)
+    dot, = axis.plot([], [], "o", color=colour, markersize=4)
+    return key, line, dot
 
-    index_of = {id(f): i for i, f in enumerate(all_frames)}
 
-    def how(r: list[Any], k: int) -> int:
-        """r[7], r[8], r[9]: held colours learned by eavesdropping, from the buffer; the buffer (absent in older
-        frames)."""
-        return int(r[k]) if len(r) > k else 0
-    import numpy as np
+def _held_by(robot: list[Any], k: int) -> int:
+    """robot[7], robot[8], robot[9]: held colours learned by eavesdropping, from the buffer; the buffer (absent
+    in older frames)."""
+    return int(robot[k]) if len(robot) > k else 0
 
-    def draw(frame: dict[str, Any]) -> None:
+
+@dataclass
+class _Marks:
+    """The arena's markers, one scatter per meaning (the module doc lists them)."""
+
+    targets: PathCollection
+    rings: PathCollection
+    robots: PathCollection
+    learned: PathCollection
+    passive: PathCollection
+    buffered: PathCollection
+    carried: PathCollection
+    in_buffer: PathCollection
+
+    @classmethod
+    def on(cls, ax: Axes, robot_size: float, target_size: float) -> _Marks:
+        """Empty markers on ``ax``, sized in points^2 (drawn in this order: it breaks ties of zorder)."""
+        return cls(
+            targets=ax.scatter([], [], s=target_size, marker="s", linewidths=0),
+            rings=ax.scatter([], [], s=robot_size * 2.6, facecolors="none", linewidths=1.6),
+            robots=ax.scatter([], [], s=robot_size, marker="o", zorder=3),
+            learned=ax.scatter([], [], s=robot_size * 0.18, c="white", edgecolors="#333333", linewidths=0.6,
+                               zorder=4),
+            passive=ax.scatter([], [], s=robot_size * 0.4, facecolors="none", edgecolors="white", linewidths=1.4,
+                               zorder=4),
+            buffered=ax.scatter([], [], s=robot_size * 0.2, marker="s", c="white", edgecolors="#333333",
+                                linewidths=0.6, zorder=4),
+            carried=ax.scatter([], [], s=target_size, marker="s", edgecolors="#111111", linewidths=0.6, zorder=5),
+            in_buffer=ax.scatter([], [], s=robot_size * 1.9, facecolors="none", edgecolors="#888888",
+                                 linewidths=1.0, linestyles="--", zorder=2),
+        )
+
+    def draw(self, frame: dict[str, Any], front: float) -> None:
+        """Move the markers to ``frame``; a carried target sits ``front`` metres ahead of its robot."""
+        import numpy as np
+
+        def at(robots: list[list[Any]]) -> Any:
+            return np.array([[r[0], r[1]] for r in robots]).reshape(-1, 2)
+
         free = frame["targets"]
-        targets.set_offsets(np.array([[x, y] for x, y, _ in free]).reshape(-1, 2))
-        targets.set_facecolor([TARGET_RGB[c] for _, _, c in free] or "none")
+        self.targets.set_offsets(np.array([[x, y] for x, y, _ in free]).reshape(-1, 2))
+        self.targets.set_facecolor([TARGET_RGB[c] for _, _, c in free] or "none")
         pose = frame["robots"]
-        xy = np.array([[r[0], r[1]] for r in pose]).reshape(-1, 2)
-        robots.set_offsets(xy)
-        robots.set_facecolor([KNOWLEDGE_RGB[popcount(r[3])] for r in pose])
-        robots.set_edgecolor(["#111111" if r[3] & ~r[4] else "#777777" for r in pose])
-        robots.set_linewidth([2.0 if r[3] & ~r[4] else 0.8 for r in pose])
-        learned.set_offsets(np.array([[r[0], r[1]] for r in pose if r[4] & ~how(r, 7) & ~how(r, 8)]).reshape(-1, 2))
-        passive.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 7)]).reshape(-1, 2))
-        buffered.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 8)]).reshape(-1, 2))
-        in_buffer.set_offsets(np.array([[r[0], r[1]] for r in pose if how(r, 9)]).reshape(-1, 2))
+        self.robots.set_offsets(at(pose))
+        self.robots.set_facecolor([KNOWLEDGE_RGB[popcount(r[3])] for r in pose])
+        self.robots.set_edgecolor(["#111111" if r[3] & ~r[4] else "#777777" for r in pose])
+        self.robots.set_linewidth([2.0 if r[3] & ~r[4] else 0.8 for r in pose])
+        self.learned.set_offsets(at([r for r in pose if r[4] & ~_held_by(r, 7) & ~_held_by(r, 8)]))
+        self.passive.set_offsets(at([r for r in pose if _held_by(r, 7)]))
+        self.buffered.set_offsets(at([r for r in pose if _held_by(r, 8)]))
+        self.in_buffer.set_offsets(at([r for r in pose if _held_by(r, 9)]))
         asking = [r for r in pose if r[6]]
-        rings.set_offsets(np.array([[r[0], r[1]] for r in asking]).reshape(-1, 2))
-        rings.set_edgecolor([TARGET_RGB[(r[6] & -r[6]).bit_length() - 1] for r in asking] or "none")
-        front = 0.32 * max(w, h) / 20 + meta["robot_radius"]
+        self.rings.set_offsets(at(asking))
+        self.rings.set_edgecolor([TARGET_RGB[(r[6] & -r[6]).bit_length() - 1] for r in asking] or "none")
         loaded = [r for r in pose if r[5] != 255]
-        carried.set_offsets(np.array([[r[0] + front * np.cos(r[2]), r[1] + front * np.sin(r[2])]
-                                      for r in loaded]).reshape(-1, 2))
-        carried.set_facecolor([TARGET_RGB[r[5]] for r in loaded] or "none")
-        title.set_text(f"step {frame['step']:>6}    Knowledge {frame['knowledge_pct']:5.1f} %    "
-                       f"targets {frame['delivered']}/{meta['targets_total']}")
-        upto = index_of[id(frame)] + 1
-        for key, line, dot in curves:
-            ys = [f[key] for f in all_frames[:upto]]
-            line.set_data(xs[:upto], ys)
-            dot.set_data([xs[upto - 1]], [ys[-1]])
-
-    writer = (animation.PillowWriter(fps=fps) if suffix == ".gif"
-              else animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]))
-    with writer.saving(fig, str(out), dpi=dpi):
-        for number, frame in enumerate(frames, start=1):
-            draw(frame)
-            writer.grab_frame(facecolor="white")
-            if progress is not None:
-                progress(number, len(frames))
-    if suffix == ".gif":
-        _shrink_gif(out, fps)
-    return MovieResult(out, len(frames), len(frames) / fps, out.stat().st_size)
+        self.carried.set_offsets(np.array([[r[0] + front * np.cos(r[2]), r[1] + front * np.sin(r[2])]
+                                           for r in loaded]).reshape(-1, 2))
+        self.carried.set_facecolor([TARGET_RGB[r[5]] for r in loaded] or "none")
 
 
 def add_legend(fig: Any) -> list[str]:
