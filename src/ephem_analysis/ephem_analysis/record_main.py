@@ -21,21 +21,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ephem_core.cli import (EXIT_NOT_CLEAN, add_trial_arguments, add_world_timeout_argument, load_trial, output_path,
                             positive_seconds, run_main, split_ros_args, start_wait)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
+from ephem_core.integrity import Verdict
+
+if TYPE_CHECKING:
+    from ephem_analysis.record_node import RecordNode
 
 TEARDOWN_MAX = 30.0  # s: one node's teardown takes well under a second; more is the Fast DDS hang
 
 
-def main(argv: list[str]) -> int:
-    own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="record", description=__doc__.split("\n\n")[0].replace("``", ""))
+def parse_arguments(own: list[str]) -> argparse.Namespace:
+    """``record``'s own arguments (the ROS ones split off), checked before anything is created."""
+    parser = argparse.ArgumentParser(prog="record", description=(__doc__ or "").split("\n\n")[0].replace("``", ""))
     add_trial_arguments(parser)
     parser.add_argument("--out", required=True, metavar="BAG", help="bag folder to create (must not exist)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
@@ -47,6 +50,12 @@ def main(argv: list[str]) -> int:
     if args.flush_every <= 0:  # 0 or less would never flush: a SIGKILL would lose everything
         raise ConfigError(f"--flush-every: must be an integer > 0, got {args.flush_every}")
     output_path(args.out)
+    return args
+
+
+def main(argv: list[str]) -> int:
+    own, ros_args = split_ros_args(argv)
+    args = parse_arguments(own)
     spec = load_trial(args)
     key = trial_key.key_from_env()  # None: unauthenticated, and the bag says so (docs/robustness.md)
     if key is None:
@@ -57,21 +66,15 @@ def main(argv: list[str]) -> int:
     from ephem_analysis.record_node import RecordNode
 
     writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
-    node = None
-    done: dict[str, Any] = {}  # what finish() concluded
+    node: RecordNode | None = None
+    sealed: list[tuple[Verdict, int]] = []  # what finish() concluded, and the signal that stopped the recorder
 
     def finish(signalled: int) -> None:
         """Seal the bag with its verdict and say it, before the node is destroyed (that can hang)."""
         if node is not None:
-            node.audit.end = node.end.ended
-            if node.end.ended is not None:  # each robot's latched latest state is its final one
-                node.audit.finals = dict(node.finals)
-            if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
-                node.audit.iterations = node.end.ended["finished"]
-            node.audit.interrupted = interruption(node, signalled)
-            verdict = node.audit.verdict(end_required=True)
+            verdict = conclude(node, signalled)
             writer.set_closing_data("ephem.integrity", json.dumps(verdict.to_dict(), sort_keys=True))
-            done.update(verdict=verdict, signalled=signalled)
+            sealed.append((verdict, signalled))
         writer.close()
         if node is not None and node.failed is None:
             print(f"recorded {node.messages} messages to {args.out}; trial {verdict.status} "
@@ -88,14 +91,26 @@ def main(argv: list[str]) -> int:
         ros_spin.spin([node], done=node.finished, activity=node.activity, drain_if=lambda: node.failed is None,
                       settled=node.holds_everything, before_teardown=finish, teardown_max=TEARDOWN_MAX)
     finally:
-        if "verdict" not in done:  # start-up failed: no spin, or it raised before finish()
+        if not sealed:  # start-up failed: no spin, or it raised before finish()
             finish(0)
     if node.failed is not None:
         raise node.failed
-    return exit_status(node, done["verdict"], done["signalled"])
+    verdict, signalled = sealed[0]
+    return exit_status(node, verdict, signalled)
 
 
-def interruption(node, signalled: int) -> str:
+def conclude(node: RecordNode, signalled: int) -> Verdict:
+    """The trial's verdict from what the recorder saw, and how it ended (``signalled``: 0, or the signal)."""
+    node.audit.end = node.end.ended
+    if node.end.ended is not None:  # each robot's latched latest state is its final one
+        node.audit.finals = dict(node.finals)
+    if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
+        node.audit.iterations = node.end.ended["finished"]
+    node.audit.interrupted = interruption(node, signalled)
+    return node.audit.verdict(end_required=True)
+
+
+def interruption(node: RecordNode, signalled: int) -> str:
     """Why the recording stopped before the end of the trial ("" if it did not)."""
     if node.end.ended is not None:
         return ""
@@ -104,7 +119,7 @@ def interruption(node, signalled: int) -> str:
     return node.end.failure or ""
 
 
-def exit_status(node, verdict, signalled: int) -> int:
+def exit_status(node: RecordNode, verdict: Verdict, signalled: int) -> int:
     """The recorder's exit status (the module doc), with the line that says why when it gave up."""
     from ephem_core.ros.graph import where
 
@@ -118,10 +133,6 @@ def exit_status(node, verdict, signalled: int) -> int:
     if node.last_step < 0:  # the latched end reached a recorder that never saw a step
         print(f"record: the trial on {where(node)} ended before this recorder joined", file=sys.stderr, flush=True)
     return 0 if verdict.complete else EXIT_NOT_CLEAN
-
-
-def _finite(value) -> bool:
-    return isinstance(value, (int, float)) and math.isfinite(value) and value >= 1
 
 
 def entry_point() -> None:

@@ -27,10 +27,14 @@ the trial perturbed. Without a key the bag says ``unauthenticated``.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from typing import Any
 
-from rclpy.clock import Clock as WallClock, ClockType
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.clock import Clock as WallClock
+from rclpy.clock_type import ClockType
+from rclpy.event_handler import QoSSubscriptionMatchedInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
 from ephem_core.integrity import TrialAudit, state_order
@@ -40,7 +44,7 @@ from ephem_core.ros import qos
 from ephem_core import topics
 from ephem_interfaces import msg as ros
 
-from ephem_analysis.bags import BagError
+from ephem_analysis.bags import BagError, BagWriter
 
 CLOCK = topics.recorded(topics.CLOCK)
 # An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
@@ -48,7 +52,7 @@ HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8
 
 
 class RecordNode(Node):
-    def __init__(self, writer, robot_names: list[str], dt: float, iterations: int,
+    def __init__(self, writer: BagWriter, robot_names: list[str], dt: float, iterations: int,
                  state_period: int = 100, key: bytes | None = None, world_timeout: float | None = None):
         # The trial's length is needed: the audit checks every one of its steps (an unbounded one never ends).
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
@@ -138,8 +142,8 @@ class RecordNode(Node):
                    if name not in dead and final[0] >= self.first_step and not self.audit.before_match(name, final[0])
                    and final not in self.audit.states_seen.get(name, ()))
 
-    def latest_of(self, name: str):
-        def callback(message) -> None:
+    def latest_of(self, name: str) -> Callable[[ros.KnowledgeState], None]:
+        def callback(message: ros.KnowledgeState) -> None:
             self.handled += 1
             state = convert.state_from_ros(message)
             if state.robot == name and 0 <= state.step < self.iterations:
@@ -147,14 +151,16 @@ class RecordNode(Node):
 
         return callback
 
-    def refuse_latest(self, name: str):
+    def refuse_latest(self, name: str) -> Callable[[str], None]:
         def refuse(reason: str) -> None:
             self.handled += 1
             self.audit.refuse_foreign(f"/{topics.knowledge_latest(name)}: {reason}")
 
         return refuse
 
-    def record(self, msg_type, topic: str, from_ros, profile, max_size: int | None = None, matched=None) -> None:
+    def record(self, msg_type: Any, topic: str, from_ros: Callable[[Any], Any], profile: QoSProfile,
+               max_size: int | None = None,
+               matched: Callable[[QoSSubscriptionMatchedInfo], None] | None = None) -> None:
         """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising.
 
         ``matched``: called with DDS's matched status when a writer comes or goes.
@@ -169,10 +175,10 @@ class RecordNode(Node):
         auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key, refuse,
                                   max_size, event_callbacks=events)
 
-    def matched_state_writer(self, name: str):
+    def matched_state_writer(self, name: str) -> Callable[[QoSSubscriptionMatchedInfo], None]:
         """The first match of robot ``name``'s state writer: once the trial is under way, a late match
         (the audit names the states published before it, ``TrialAudit.matched_late``)."""
-        def on_matched(status) -> None:
+        def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
             self.state_writers[name] = status.current_count
             if status.current_count > 0 and name not in self.writers_matched:
                 self.writers_matched.add(name)
@@ -181,10 +187,10 @@ class RecordNode(Node):
 
         return on_matched
 
-    def _make(self, topic: str, from_ros):
+    def _make(self, topic: str, from_ros: Callable[[Any], Any]) -> Callable[[Any], None]:
         topic = topics.recorded(topic)  # the bag's name, the same in any namespace
 
-        def callback(message) -> None:
+        def callback(message: Any) -> None:
             self.handled += 1
             data = from_ros(message)
             reason = self.foreign(topic, data)
@@ -201,14 +207,13 @@ class RecordNode(Node):
         (refused forgeries still queued behind the last written message are counted in the audit)."""
         return self.handled
 
-    def foreign(self, topic: str, data) -> str:
+    def foreign(self, topic: str, data: Any) -> str:
         """Why a message cannot be this trial's ("" if it can)."""
         if topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
             if sender_of(data) not in self.robots:
                 return f"{topic}: sender is not a robot of this trial"
-        elif isinstance(data, KnowledgeState):
-            if topics.recorded(topics.knowledge(data.robot)) != topic:
-                return f"{topic}: knowledge state of another robot"
+        elif isinstance(data, KnowledgeState) and topics.recorded(topics.knowledge(data.robot)) != topic:
+            return f"{topic}: knowledge state of another robot"
         if not 0 <= data.step < self.iterations:
             return f"{topic}: step outside the trial"
         return ""
@@ -243,9 +248,12 @@ class RecordNode(Node):
                     what = "a second publisher named" if expected else "a publisher of an unexpected node"
                     shown = "/" + re.sub(r"(^|/)robot_[0-9]+/", r"\1robot_*/", topic.lstrip("/"))
                     self.audit.refuse_foreign(f"{what} on {shown}")
-                    self.get_logger().warning(f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
+                    # rclpy's get_logger has no annotation; mypy.ini excludes rclpy's untyped calls, but names
+                    # this one after the subclass (RecordNode.get_logger), which the exclusion does not cover
+                    self.get_logger().warning(  # type: ignore[no-untyped-call]
+                        f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
 
-    def write(self, topic: str, step: int, data) -> None:
+    def write(self, topic: str, step: int, data: Any) -> None:
         # A failed write (disk full, ...) stops the recorder: kept here, not
         # raised into rclpy (which would log it with a traceback), and
         # reported by `record` as one error line.
