@@ -96,6 +96,23 @@ def write_report(
     sub_reports: Sequence[str] = (),
 ) -> None:
     """``sub_reports``: paths (relative to ``path``'s folder) of the reports of parts of the analysis."""
+    lines = _head(runs, results, failures, sub_reports)
+    lines += _runs_section(runs) + _conditions_section(conditions, len(runs) > 1)
+    if conditions:
+        lines += ["## Summary", ""] + _md_table(TABLE_HEADER, [table_row(c) for c in conditions.values()]) + [""]
+    if plots:
+        lines += [f"![{name}]({name})" for name in plots] + [""]
+    lines += _findings_sections(findings, conditions)
+    if failures or notes:
+        lines += ["## Bags not used", ""]
+        lines += [f"- {f.message}" for f in failures] + [f"- {n}" for n in notes] + [""]
+    lines += OUTPUTS_SECTION
+    path.write_text("\n".join(lines), encoding="utf-8")
+
+
+def _head(runs: Sequence[Run], results: Sequence[TrialResult], failures: Sequence[Failure],
+          sub_reports: Sequence[str]) -> list[str]:
+    """The title, what was read, the software, the links to the sub-reports and how to read the values."""
     versions = sorted({str(r.info.get("version", "?")) for r in results})
     folders = ", ".join(f"`{run.path}`" for run in runs)
     lines = [
@@ -115,11 +132,12 @@ def write_report(
         "it. *Mean targets* is the targets-collected curve averaged over the trial (higher = faster).",
         "",
     ]
-    lines += _runs_section(runs) + _conditions_section(conditions, len(runs) > 1)
-    if conditions:
-        lines += ["## Summary", ""] + _md_table(TABLE_HEADER, [table_row(c) for c in conditions.values()]) + [""]
-    if plots:
-        lines += [f"![{name}]({name})" for name in plots] + [""]
+    return lines
+
+
+def _findings_sections(findings: Sequence[Finding], conditions: dict[str, Condition]) -> list[str]:
+    """A section per finding the run tests; then, for the paper's design, the findings it cannot test."""
+    lines: list[str] = []
     untested = [f for f in findings if f.verdict == "not tested"]
     # The paper's design: the run holds conditions of the study (T1K, M2, BL, ...), which its findings compare.
     paper_design = any(c.source in STUDY_ORDER for c in conditions.values())
@@ -132,23 +150,23 @@ def write_report(
     if untested and paper_design:
         lines += ["## Findings not tested by this run", ""]
         lines += [f"- Finding {f.number} ({f.claim}): {f.sentence}" for f in untested] + [""]
-    if failures or notes:
-        lines += ["## Bags not used", ""]
-        lines += [f"- {f.message}" for f in failures] + [f"- {n}" for n in notes] + [""]
-    lines += [
-        "## Outputs",
-        "",
-        "- `steps.parquet` / `steps.csv`: the tidy table, one row per trial and sampled iteration, keyed by "
-        "condition, trial, seed, label and the parameters that differ anywhere in the runs analysed "
-        "(`pd.read_parquet(\"steps.parquet\")`); `trials.parquet` / `trials.csv`: one row per trial.",
-        "- `trials/[<label>/]<condition>/<condition>_trialNN.csv`: each trial's metrics every 100 iterations.",
-        "- `conditions/<condition>.csv`: per iteration, `n` and `<column>_mean`, `<column>_ci95` of every column.",
-        "- `reference_format/`: the same data in the KT-BT reference logs' 35 columns (per trial and condition "
-        "mean); columns ephem does not measure are empty (`Cur. Lrn Req.`, `Cur. Teach Resp.`, "
-        "`Cur. RandomWalk States`, the `Known St.` combinations); "
-        "`Cur. Target Carry States` comes from `/world/state` (the state after iteration i + 1); "
-        "`Cum. Teach. Resp.` counts every response sent.",
-        "- `summary.csv`: the per-trial figures above, mean, CI and n per condition.",
-        "",
-    ]
-    path.write_text("\n".join(lines), encoding="utf-8")
+    return lines
+
+
+# What the analysis folder holds (the module doc of ephem_analysis.analyze says it at length).
+OUTPUTS_SECTION = [
+    "## Outputs",
+    "",
+    "- `steps.parquet` / `steps.csv`: the tidy table, one row per trial and sampled iteration, keyed by "
+    "condition, trial, seed, label and the parameters that differ anywhere in the runs analysed "
+    "(`pd.read_parquet(\"steps.parquet\")`); `trials.parquet` / `trials.csv`: one row per trial.",
+    "- `trials/[<label>/]<condition>/<condition>_trialNN.csv`: each trial's metrics every 100 iterations.",
+    "- `conditions/<condition>.csv`: per iteration, `n` and `<column>_mean`, `<column>_ci95` of every column.",
+    "- `reference_format/`: the same data in the KT-BT reference logs' 35 columns (per trial and condition "
+    "mean); columns ephem does not measure are empty (`Cur. Lrn Req.`, `Cur. Teach Resp.`, "
+    "`Cur. RandomWalk States`, the `Known St.` combinations); "
+    "`Cur. Target Carry States` comes from `/world/state` (the state after iteration i + 1); "
+    "`Cum. Teach. Resp.` counts every response sent.",
+    "- `summary.csv`: the per-trial figures above, mean, CI and n per condition.",
+    "",
+]
