@@ -180,9 +180,9 @@ class MetricsAccumulator:
         row["knowledge_pct"] = 100.0 * sum(know) / (4 * n) if n else 0.0
         for k in range(5):
             row[f"robots_knowing_{k}"] = histogram[k]
-        for name, total in zip(TRAFFIC, self.traffic):
+        for name, total in zip(TRAFFIC, self.traffic, strict=True):
             row[name] = total
-        for name, total in zip(COUNTERS + LEARNING, totals):
+        for name, total in zip(COUNTERS + LEARNING, totals, strict=True):
             row[name] = total
         row["buffer_occupancy"] = sum(bin(mask & 0b1111).count("1") for mask in self.buffers)
         return row

@@ -190,8 +190,8 @@ def difference(a: Condition, b: Condition, figure: str) -> tuple[float, float, s
     in b the trials are paired and the CI is Student's on the per-seed
     differences; otherwise Welch's.
     """
-    seeds_a = {t.spec.get("seed"): v for t, v in zip(a.trials, values(a, figure))}
-    seeds_b = {t.spec.get("seed"): v for t, v in zip(b.trials, values(b, figure))}
+    seeds_a = {t.spec.get("seed"): v for t, v in zip(a.trials, values(a, figure), strict=True)}
+    seeds_b = {t.spec.get("seed"): v for t, v in zip(b.trials, values(b, figure), strict=True)}
     if None not in seeds_a and set(seeds_a) == set(seeds_b) and len(seeds_a) == len(a.trials) == len(b.trials):
         diffs = [seeds_a[s] - seeds_b[s] for s in seeds_a]
         if all(math.isfinite(d) for d in diffs):
@@ -290,7 +290,7 @@ def plot_groups(path: Path, groups: Sequence[Group], column: str, label: str) ->
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(groups), figsize=(5.6 * len(groups), 4.3), squeeze=False, sharey=True)
-    for ax, group in zip(axes[0], groups):
+    for ax, group in zip(axes[0], groups, strict=True):
         for mode, condition in group.by_mode.items():
             x, mean, half = condition.curve(column)
             colour = MODE_COLOURS.get(mode, "#000000")

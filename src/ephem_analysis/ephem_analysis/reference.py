@@ -138,7 +138,7 @@ def parse_reference_csv(path: str | Path) -> ReferenceTrial:
     try:
         table = np.array(cells_of_rows, dtype=float).reshape(len(cells_of_rows), width)
     except ValueError:
-        for cells, number in zip(cells_of_rows, numbers):  # find the culprit for the message
+        for cells, number in zip(cells_of_rows, numbers, strict=True):  # find the culprit for the message
             try:
                 [float(cell) for cell in cells]
             except ValueError:

@@ -128,7 +128,7 @@ class ViewModel:
     # ----------------------------------------------------------------- outputs
 
     def known(self) -> list[int]:
-        return [a | b for a, b in zip(self.innate, self.learned)]
+        return [a | b for a, b in zip(self.innate, self.learned, strict=True)]
 
     def frame(self, state: WorldState) -> dict[str, Any]:
         """The frame of ``state`` (appended to :attr:`frames`)."""
@@ -146,11 +146,10 @@ class ViewModel:
             query_mask = sum(1 << c for c in open_queries)
             robots.append([round(x, 3), round(y, 3), round(theta, 3), known[i], self.learned[i], colour, query_mask,
                            self.passive[i], self.buffered[i], self.buffer[i]])
-        # zip() and the length bound keep a malformed state (a rogue publisher's) from raising.
+        # A non-strict zip() and the length bound keep a malformed state (a rogue publisher's) from raising.
         xy = state.target_xy[: 2 * (len(state.target_xy) // 2)]
-        targets = [[round(x, 3), round(y, 3), c]
-                   for x, y, c, status in zip(xy[0::2], xy[1::2], state.target_colours, state.target_status)
-                   if status == 0 and 0 <= c < 4]
+        free = zip(xy[0::2], xy[1::2], state.target_colours, state.target_status, strict=False)
+        targets = [[round(x, 3), round(y, 3), c] for x, y, c, status in free if status == 0 and 0 <= c < 4]
         histogram = [0] * 5
         for mask in known:
             histogram[popcount(mask)] += 1
@@ -171,7 +170,7 @@ class ViewModel:
 
 def frames_from_messages(model: ViewModel, messages: Iterable[tuple[str, Any]]) -> list[dict[str, Any]]:
     """Feed ``(topic, message)`` pairs in step order (world states last within their step); the frames."""
-    for topic, message in messages:
+    for _topic, message in messages:
         if isinstance(message, WorldState):
             model.frame(message)
         elif isinstance(message, KnowledgeState):

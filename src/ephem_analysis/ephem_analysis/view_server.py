@@ -36,7 +36,7 @@ class FrameStore:
 
     def __init__(self, meta: dict[str, Any], status: Callable[[], dict[str, Any]] | None = None):
         self.meta = meta
-        self._status = status or (lambda: {})
+        self._status = status or dict
         self._lock = threading.Lock()
         self._frames: list[str] = []
 

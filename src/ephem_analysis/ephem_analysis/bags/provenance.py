@@ -9,6 +9,7 @@ dict as JSON: config, condition, trial, seed, iterations, kinds, ...),
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import sys
@@ -35,10 +36,8 @@ def software_version() -> str:
     commit = _git_commit()
     if commit:
         parts[0] += f" (git {commit})"
-    try:
+    with contextlib.suppress(PackageNotFoundError):  # not installed as a distribution: not named
         parts.append(f"rosbags {version('rosbags')}")
-    except PackageNotFoundError:
-        pass
     parts.append(f"python {sys.version.split()[0]}")
     return "; ".join(parts)
 

@@ -161,12 +161,9 @@ def scan_sqlite(path: Path) -> tuple[Channels, Messages]:
     """Every committed topic and message of a ``.db3`` (opening it rolls a hot journal back)."""
     conn = sqlite3.connect(f"file:{path}", uri=True)
     try:
-        definitions = {
-            name: text
-            for name, text in conn.execute(
-                "SELECT topic_type, encoded_message_definition FROM message_definitions"
-            )
-        }
+        definitions: dict[str, str] = dict(
+            conn.execute("SELECT topic_type, encoded_message_definition FROM message_definitions")
+        )
         channels: Channels = {
             tid: (name, msgtype, definitions.get(msgtype, ""), qos)
             for tid, name, msgtype, qos in conn.execute(

@@ -44,6 +44,7 @@ BAG``) makes such a bag readable from what the writer saved at open in
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import signal
@@ -337,10 +338,8 @@ class BagWriter:
                     f"recover with `analyze --recover {self.path}`"
                 ) from None
             self._name_the_distro()
-            try:
+            with contextlib.suppress(OSError):  # harmless: metadata.yaml exists, readers ignore the file
                 (self.path / PARTIAL_FILE).unlink(missing_ok=True)
-            except OSError:
-                pass  # harmless: metadata.yaml exists, readers ignore the file
 
     def _name_the_distro(self) -> None:
         """``ros_distro: jazzy`` in metadata.yaml, as rosbag2 on Jazzy writes it (rosbags writes its own
@@ -360,10 +359,8 @@ class BagWriter:
         self._abort()
 
     def _abort(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # the bag is failed already: aborting is best effort
             self._writer.abort()
-        except Exception:  # noqa: BLE001
-            pass
 
 
 # SIGINT/SIGTERM/SIGHUP are held back while a message or the index is being

@@ -212,8 +212,8 @@ def finding_baseline(conditions: dict[str, Condition]) -> Finding:
         "supported": "The data supports finding 3: every sharing condition moves towards the baseline"
         + (" and beats the no-sharing floor NL." if nl else "."),
         "partly supported": "The data partly supports finding 3: "
-        + ", ".join(c.name for c, ok in zip(sharing, passed) if ok) + " move towards the baseline, "
-        + ", ".join(c.name for c, ok in zip(sharing, passed) if not ok) + " do not.",
+        + ", ".join(c.name for c, ok in zip(sharing, passed, strict=True) if ok) + " move towards the baseline, "
+        + ", ".join(c.name for c, ok in zip(sharing, passed, strict=True) if not ok) + " do not.",
         "not supported": "The data does not support finding 3: no sharing condition moves clearly towards BL.",
     }[verdict]
     return Finding(3, claim, rule, verdict, sentence, rows, header, details)

@@ -114,7 +114,7 @@ def _plot(path: Path, conditions: Sequence[Condition], panels: Sequence[tuple[st
     twins = identical_settings(conditions)
     dt = seconds_per_iteration(conditions)
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.8), squeeze=False)
-    for ax, (column, label) in zip(axes[0], panels):
+    for ax, (column, label) in zip(axes[0], panels, strict=True):
         for k, condition in enumerate(conditions):
             curve = band(condition, column)
             colour, line = style(condition.name, k)
