@@ -228,8 +228,7 @@ def group_verdict(groups: Sequence[Group], held: Sequence[bool], modes: Sequence
 def findings(groups: Sequence[Group]) -> list[str]:
     lines: list[str] = []
     for number, comparison in enumerate(COMPARISONS, start=1):
-        results = [(g, _difference(g, comparison)) for g in groups]
-        results = [(g, r) for g, r in results if r is not None]
+        results = [(g, r) for g in groups if (r := _difference(g, comparison)) is not None]
         lines += [f"### {number}. {comparison.claim}", "", f"Rule: {comparison.rule} Checked in every group "
                   "that has both modes; holds if it holds in all of them, partly if in some. CIs: paired by seed (the "
                   "conditions share their trials' seeds) when both have the same seeds, else Welch's.", ""]

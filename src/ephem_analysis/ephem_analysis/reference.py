@@ -75,6 +75,11 @@ KNOWN = REFERENCE_COLUMNS[15:19]
 COND_KNOWN = REFERENCE_COLUMNS[19:24]
 
 
+def _column_sum(columns: list[np.ndarray]) -> np.ndarray:
+    """The columns added element by element, in their order (from zero, as ``sum`` does)."""
+    return sum(columns, np.zeros_like(columns[0]))
+
+
 @dataclass
 class ReferenceTrial:
     path: Path
@@ -89,7 +94,7 @@ class ReferenceTrial:
     @property
     def delivered(self) -> np.ndarray:
         """Targets delivered so far, all colours."""
-        return sum(self.data[name.strip()] for name in COLLECTED)
+        return _column_sum([self.data[name.strip()] for name in COLLECTED])
 
     @property
     def n_robots(self) -> int:
@@ -99,7 +104,7 @@ class ReferenceTrial:
     @property
     def knowledge_pct(self) -> np.ndarray:
         """(R_k + G_k + Y_k + B_k) / (4 N) * 100 from the ``Cur. Known St.`` columns."""
-        known = sum(self.data[name] for name in KNOWN)
+        known = _column_sum([self.data[name] for name in KNOWN])
         return 100.0 * known / (4 * self.n_robots)
 
     def column(self, name: str) -> np.ndarray:
@@ -187,7 +192,7 @@ def write_grid(sets: dict[str, list[ReferenceTrial]], path: str | Path) -> int:
     row per trial and grid iteration the log has. Columns a log lacks (the
     2021 files have no two-colour counts) are empty.
     """
-    import pandas as pd
+    import pandas as pd  # type: ignore[import-untyped]  # untyped; pandas-stubs not pinned
 
     names = [name.strip() for name in REFERENCE_COLUMNS]
     frames = []

@@ -85,7 +85,7 @@ def write_reference_format(out: Path, condition: Condition) -> None:
         rows = by_iteration[iteration]
         mean_row: list[float | None] = []
         for j in range(len(REFERENCE_COLUMNS)):
-            values = [r[j] for r in rows if r[j] is not None]
+            values = [value for r in rows if (value := r[j]) is not None]
             mean_row.append(float(np.mean(values)) if values else None)
         mean_rows.append(mean_row)
     write_csv(out / f"{condition.name}.csv", REFERENCE_COLUMNS, mean_rows)

@@ -14,7 +14,7 @@ import warnings
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy import stats as scipy_stats
+from scipy import stats as scipy_stats  # type: ignore[import-untyped]  # untyped; scipy-stubs not pinned
 
 __all__ = ["MIN_TRIALS", "mean_ci", "not_enough", "spearman", "t_quantile", "welch"]
 

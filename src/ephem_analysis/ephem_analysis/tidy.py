@@ -92,7 +92,7 @@ def _uniform(frame: Any, parameters: Sequence[str]) -> Any:
 
 def _ordered(frame: Any, labels: Mapping[Path, str] | None, order: Sequence[str] | None) -> Any:
     """``condition`` and ``label`` as ordered categoricals (experiment order; the runs' order)."""
-    import pandas as pd
+    import pandas as pd  # type: ignore[import-untyped]  # untyped; pandas-stubs not pinned
 
     conditions = condition_order_of(order or (), set(frame["condition"]))
     frame["condition"] = pd.Categorical(frame["condition"], categories=conditions, ordered=True)

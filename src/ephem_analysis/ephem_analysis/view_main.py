@@ -27,6 +27,8 @@ from ephem_core.errors import ConfigError
 if TYPE_CHECKING:
     from ephem_core.config import TrialSpec
 
+    from ephem_analysis.view_server import FrameStore, ViewServer
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="view", description=__doc__.split("\n\n")[0].replace("``", ""),
@@ -46,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _serve_until_signal(server) -> None:
+def _serve_until_signal(server: ViewServer) -> None:
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     server.start()
@@ -58,7 +60,7 @@ def _serve_until_signal(server) -> None:
             signal.signal(sig, handler)
 
 
-def _announce(server, what: str, open_browser: bool) -> None:
+def _announce(server: ViewServer, what: str, open_browser: bool) -> None:
     print(f"view: {server.url}  ({what}; Ctrl-C to stop)", flush=True)
     if open_browser:
         import webbrowser
@@ -66,7 +68,7 @@ def _announce(server, what: str, open_browser: bool) -> None:
         webbrowser.open(server.url)
 
 
-def _make_server(store, port: int, verbose: bool):
+def _make_server(store: FrameStore, port: int, verbose: bool) -> ViewServer:
     from ephem_analysis.view_server import ViewServer
 
     if not 0 <= port <= 65535:
@@ -130,7 +132,7 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     from ephem_analysis.view_node import ViewNode
 
     model = ViewModel(spec.kinds, spec.brain.query_timeout)
-    status_of: dict[str, object] = {}
+    status_of: dict[str, ViewNode] = {}
     store = FrameStore(meta, lambda: status_of["node"].status() if "node" in status_of else {"state": "waiting"})
     server = _make_server(store, args.port, args.verbose)
     ros_spin.init("view", ros_args)

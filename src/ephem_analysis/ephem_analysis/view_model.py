@@ -188,7 +188,7 @@ def load_bag(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]], in
     meta = trial_meta(info["spec"], "replay")
     meta["bag"] = str(path)
     wanted = {"/world/state", "/knowledge/query", "/clock"} | {f"/{r}/knowledge" for r in meta["robots"]}
-    messages: list[tuple[int, int, str, Any]] = []
+    messages: list[tuple[int, int, int, Any]] = []  # (step, world state last, order read, message)
     last_clock = -1
     for number, (topic, _stamp, message) in enumerate(iter_messages(path, wanted)):
         if topic == "/clock":

@@ -26,7 +26,7 @@ from collections import deque
 from typing import Any
 
 from rclpy.clock import Clock as RclpyClock
-from rclpy.clock import ClockType
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -125,7 +125,9 @@ class ViewNode(Node):
         for name in self.names:
             self.create_subscription(ros.KnowledgeState, topics.knowledge(name), self.on_knowledge, depth)
         self.subscribed = True
-        self.get_logger().info("trial under way: listening")
+        # rclpy's get_logger has no annotation; mypy.ini excludes rclpy's untyped calls, but names this one
+        # after the subclass (ViewNode.get_logger), which the exclusion does not cover (also below)
+        self.get_logger().info("trial under way: listening")  # type: ignore[no-untyped-call]
 
     # ------------------------------------------------------------- callbacks
 
@@ -134,7 +136,7 @@ class ViewNode(Node):
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // dt_ns
         now = time.monotonic()
         if self.clock_step < 0:
-            self.get_logger().info(f"first /clock: step {step}")
+            self.get_logger().info(f"first /clock: step {step}")  # type: ignore[no-untyped-call]
         if step < self.clock_step:  # a new trial on this domain: start the speed over
             self.samples.clear()
         self.clock_step = step

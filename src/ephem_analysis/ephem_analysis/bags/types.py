@@ -13,7 +13,7 @@ import functools
 import struct
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from ephem_core.messages import (
     WorldEvent,
     WorldState,
 )
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 __all__ = [
     "CLOCK_TYPE",
@@ -50,7 +53,7 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 DEFAULT_DT = DT  # seconds per step when a bag's metadata gives no world.dt (the model's default)
 
 # dataclass -> ROS type name; the reverse map is used by the reader.
-DATACLASS_TYPES: dict[type, str] = {
+DATACLASS_TYPES: dict[type[DataclassInstance], str] = {
     KnowledgeQuery: f"{INTERFACES}/msg/KnowledgeQuery",
     KnowledgeResponse: f"{INTERFACES}/msg/KnowledgeResponse",
     KnowledgeState: f"{INTERFACES}/msg/KnowledgeState",
@@ -59,7 +62,7 @@ DATACLASS_TYPES: dict[type, str] = {
     Observation: f"{INTERFACES}/msg/Observation",
     Command: f"{INTERFACES}/msg/Command",
 }
-TYPE_DATACLASSES: dict[str, type] = {name: cls for cls, name in DATACLASS_TYPES.items()}
+TYPE_DATACLASSES: dict[str, type[DataclassInstance]] = {name: cls for cls, name in DATACLASS_TYPES.items()}
 
 _DTYPES = {
     "float64": np.float64,
@@ -132,10 +135,10 @@ def msgtype_of(message: Any) -> str:
 @functools.cache
 def _field_plan(msgtype: str) -> list[tuple[str, str, Any]]:
     """(field, how, dtype) per field of an ephem message: 'base', 'array' or 'twist'."""
-    from rosbags.typesys.base import Nodetype
+    from rosbags.interfaces import Nodetype
 
     _, fields = typestore().fielddefs[msgtype]
-    plan = []
+    plan: list[tuple[str, str, Any]] = []
     for name, (node, detail) in fields:
         if node == Nodetype.BASE:
             plan.append((name, "base", None))

@@ -283,13 +283,16 @@ class BagWriter:
             _restore_signals(blocked)
 
     def _flush_locked(self) -> None:
+        from rosbags.rosbag2.storage_mcap import McapWriter
+        from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+
         storage = self._writer.storage
         try:
-            if hasattr(storage, "close_chunk"):  # mcap: end the chunk in memory, hand it to the OS
+            if isinstance(storage, McapWriter):  # mcap: end the chunk in memory, hand it to the OS
                 if storage.chunk.bio.tell():
                     storage.close_chunk()
                 storage.bio.flush()
-            elif hasattr(storage, "conn"):  # sqlite3: commit the open transaction
+            elif isinstance(storage, Sqlite3Writer):  # sqlite3: commit the open transaction
                 storage.conn.commit()
         except (OSError, sqlite3.Error) as error:
             self._fail()
