@@ -190,8 +190,8 @@ def difference(a: Condition, b: Condition, figure: str) -> tuple[float, float, s
     in b the trials are paired and the CI is Student's on the per-seed
     differences; otherwise Welch's.
     """
-    seeds_a = {t.spec.get("seed"): v for t, v in zip(a.trials, values(a, figure))}
-    seeds_b = {t.spec.get("seed"): v for t, v in zip(b.trials, values(b, figure))}
+    seeds_a = {t.spec.get("seed"): v for t, v in zip(a.trials, values(a, figure), strict=True)}
+    seeds_b = {t.spec.get("seed"): v for t, v in zip(b.trials, values(b, figure), strict=True)}
     if None not in seeds_a and set(seeds_a) == set(seeds_b) and len(seeds_a) == len(a.trials) == len(b.trials):
         diffs = [seeds_a[s] - seeds_b[s] for s in seeds_a]
         if all(math.isfinite(d) for d in diffs):
@@ -228,8 +228,7 @@ def group_verdict(groups: Sequence[Group], held: Sequence[bool], modes: Sequence
 def findings(groups: Sequence[Group]) -> list[str]:
     lines: list[str] = []
     for number, comparison in enumerate(COMPARISONS, start=1):
-        results = [(g, _difference(g, comparison)) for g in groups]
-        results = [(g, r) for g, r in results if r is not None]
+        results = [(g, r) for g in groups if (r := _difference(g, comparison)) is not None]
         lines += [f"### {number}. {comparison.claim}", "", f"Rule: {comparison.rule} Checked in every group "
                   "that has both modes; holds if it holds in all of them, partly if in some. CIs: paired by seed (the "
                   "conditions share their trials' seeds) when both have the same seeds, else Welch's.", ""]
@@ -290,7 +289,7 @@ def plot_groups(path: Path, groups: Sequence[Group], column: str, label: str) ->
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(groups), figsize=(5.6 * len(groups), 4.3), squeeze=False, sharey=True)
-    for ax, group in zip(axes[0], groups):
+    for ax, group in zip(axes[0], groups, strict=True):
         for mode, condition in group.by_mode.items():
             x, mean, half = condition.curve(column)
             colour = MODE_COLOURS.get(mode, "#000000")

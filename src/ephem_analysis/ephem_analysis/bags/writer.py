@@ -44,6 +44,7 @@ BAG``) makes such a bag readable from what the writer saved at open in
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import signal
@@ -282,13 +283,16 @@ class BagWriter:
             _restore_signals(blocked)
 
     def _flush_locked(self) -> None:
+        from rosbags.rosbag2.storage_mcap import McapWriter
+        from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+
         storage = self._writer.storage
         try:
-            if hasattr(storage, "close_chunk"):  # mcap: end the chunk in memory, hand it to the OS
+            if isinstance(storage, McapWriter):  # mcap: end the chunk in memory, hand it to the OS
                 if storage.chunk.bio.tell():
                     storage.close_chunk()
                 storage.bio.flush()
-            elif hasattr(storage, "conn"):  # sqlite3: commit the open transaction
+            elif isinstance(storage, Sqlite3Writer):  # sqlite3: commit the open transaction
                 storage.conn.commit()
         except (OSError, sqlite3.Error) as error:
             self._fail()
@@ -337,10 +341,8 @@ class BagWriter:
                     f"recover with `analyze --recover {self.path}`"
                 ) from None
             self._name_the_distro()
-            try:
+            with contextlib.suppress(OSError):  # harmless: metadata.yaml exists, readers ignore the file
                 (self.path / PARTIAL_FILE).unlink(missing_ok=True)
-            except OSError:
-                pass  # harmless: metadata.yaml exists, readers ignore the file
 
     def _name_the_distro(self) -> None:
         """``ros_distro: jazzy`` in metadata.yaml, as rosbag2 on Jazzy writes it (rosbags writes its own
@@ -360,10 +362,8 @@ class BagWriter:
         self._abort()
 
     def _abort(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # the bag is failed already: aborting is best effort
             self._writer.abort()
-        except Exception:  # noqa: BLE001
-            pass
 
 
 # SIGINT/SIGTERM/SIGHUP are held back while a message or the index is being
