@@ -33,7 +33,8 @@ def imported_modules(package: str) -> set[str]:
                 found |= {alias.name.split(".")[0] for alias in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 found.add(node.module.split(".")[0])
-    return {m for m in found if m not in sys.stdlib_module_names and m != "setuptools"}
+    # _typeshed: the type checker's stdlib stubs, imported only under TYPE_CHECKING (never at run time).
+    return {m for m in found if m not in sys.stdlib_module_names and m not in ("setuptools", "_typeshed")}
 
 
 def rosdep_key(module: str) -> str:

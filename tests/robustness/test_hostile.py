@@ -274,7 +274,7 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     import subprocess
 
     from .helpers import module
-    done = subprocess.run(module("ephem_analysis.analyze", bag.parent, "--out", tmp_path / "analysis", "--quiet"),
+    done = subprocess.run(module("ephem_analysis.analyze_main", bag.parent, "--out", tmp_path / "analysis", "--quiet"),
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stdout + done.stderr
     report = (tmp_path / "analysis" / "report.md").read_text()

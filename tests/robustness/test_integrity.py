@@ -154,7 +154,7 @@ def test_a_far_future_stamp_does_not_turn_flushing_off(clean_run, tmp_path):
 def _analyze(*args):
     from entry_points import run_entry_point
 
-    done = run_entry_point("ephem_analysis.analyze", [*args, "--quiet"])  # python -m ..., in this process
+    done = run_entry_point("ephem_analysis.analyze_main", [*args, "--quiet"])  # python -m ..., in this process
     return done.returncode, done.stdout + done.stderr
 
 

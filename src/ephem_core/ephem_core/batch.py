@@ -144,6 +144,8 @@ class CommandBatch:
         return ""
 
     def commands(self) -> list[Command]:
+        if self.is_hello:  # knowledge_sent holds the readers per robot then; there is no command
+            return []
         step = int(self.step)
         columns = (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent)
         return [Command(step, *values) for values in zip(*(_plain(column) for column in columns), strict=True)]
