@@ -192,13 +192,13 @@ def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: 
             if not stopping and processes.dead_helper("world") is not None:
                 stopping = True
                 processes.interrupt("world")
-            elif not stopping and not finished and processes.dead_helper("world", finished) is not None:
+            elif not stopping and not finished and (gone := processes.dead_helper("world", False)) is not None:
                 # A child left while the world runs: the world prints "finished" before it announces the
                 # end, so a child that took the genuine end finds that line here within moments.
                 early_exit = early_exit or time.monotonic()
                 if time.monotonic() - early_exit > EARLY_EXIT_GRACE:
-                    print(f"{label}: {processes.dead_helper('world', finished)} left before the world "
-                          "finished the trial (a forged end of the trial?); stopping the world", file=sys.stderr)
+                    print(f"{label}: {gone} left before the world finished the trial (a forged end of the "
+                          "trial?); stopping the world", file=sys.stderr)
                     stopping = True
                     processes.interrupt("world")
     world.wait()

@@ -15,6 +15,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
+from ephem_core.config.fingerprint import flatten
+
 if TYPE_CHECKING:
     from rclpy.node import Node
 
@@ -23,14 +25,8 @@ __all__ = ["config_parameters", "declare_read_only", "flat_parameters"]
 
 def flat_parameters(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Nested values with dotted keys; None (an unset optional, e.g. no stop condition) left out."""
-    flat: dict[str, Any] = {}
-    for key, value in values.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            flat.update(flat_parameters(value, f"{name}."))
-        elif value is not None:
-            flat[name] = list(value) if isinstance(value, tuple) else value
-    return flat
+    return {name: list(value) if isinstance(value, tuple) else value
+            for name, value in flatten(values, prefix).items() if value is not None}
 
 
 def config_parameters(spec: Mapping[str, Any]) -> dict[str, Any]:
