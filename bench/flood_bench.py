@@ -9,7 +9,10 @@ is sampled every 0.1 s from ``/proc/<pid>/status``; the same trial runs
 again without the flood. Prints, per run and process, the RSS at the first
 ``/clock`` and the peak growth over it, and the flood's rate.
 
-Run: ``source scripts/env.sh && nice -n 10 python bench/flood_bench.py [--count 1500] [--iterations 6000]``
+With ``--recorder`` the trial is recorded too, and the recorder's growth is
+compared with the agents' (issue 27, item 10: at most 2x).
+
+Run: ``source scripts/env.sh && nice -n 10 python bench/flood_bench.py [--count 1500] [--iterations 6000] [--recorder]``
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import argparse
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -51,8 +55,9 @@ class Sampler(threading.Thread):
 
 
 def run(config: Path, condition: str, iterations: int, count: int, env: dict[str, str],
-        robots: int = 10) -> dict[str, object]:
-    """One trial; with ``count`` > 0 the flood. Returns RSS figures (kB) and the flood's rate."""
+        bag: Path | None = None) -> dict[str, object]:
+    """One trial (recorded into ``bag`` if given); with ``count`` > 0 the flood. Returns RSS figures (kB) and the
+    flood's rate."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
@@ -65,8 +70,14 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
     agents = [subprocess.Popen(module + ["ephem_agent.agents_main", *common, "--robots", group,
                                          "--barrier-timeout", "60"], env=env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL) for group in ("0-4", "5-9")]
-    world = subprocess.Popen(module + ["ephem_world.world_main", *common, "--command-timeout", "60"], env=env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    recorder = []
+    if bag is not None:
+        recorder = [subprocess.Popen(module + ["ephem_analysis.record_main", *common, "--out", str(bag)], env=env,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    world = subprocess.Popen(module + ["ephem_world.world_main", *common, "--command-timeout", "60",
+                                       "--recorders", str(len(recorder))],
+                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    readers = len(agents) + len(recorder)  # one knowledge reader per agents process (its host) and recorder
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("flood")
     heard = {"clock": False}
@@ -74,12 +85,12 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
     publisher = node.create_publisher(KnowledgeResponse, "/knowledge/response", qos.KNOWLEDGE)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    pids = [a.pid for a in agents]
+    pids = [p.pid for p in agents + recorder]
     try:
         deadline = time.monotonic() + 120
         # The trial has begun, and this writer is matched to every robot's reader (a reliable
         # writer drops, for a reader, what it published before the match).
-        while (not heard["clock"] or publisher.get_subscription_count() < robots) \
+        while (not heard["clock"] or publisher.get_subscription_count() < readers) \
                 and time.monotonic() < deadline and world.poll() is None:
             executor.spin_once(timeout_sec=0.05)
         matched = publisher.get_subscription_count()
@@ -94,14 +105,14 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
         seconds = time.monotonic() - start
         flood_done_step = world.poll() is None
         world.wait(600)
-        for process in agents:
-            process.wait(60)
+        for process in agents + recorder:
+            process.wait(600)
         sampler.stop.set()
         sampler.join()
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        for process in [world, *agents]:
+        for process in [world, *agents, *recorder]:
             if process.poll() is None:
                 process.kill()
                 process.wait()
@@ -116,6 +127,8 @@ def main() -> int:
     parser.add_argument("--condition", default="demo")
     parser.add_argument("--iterations", type=int, default=6000)
     parser.add_argument("--count", type=int, default=1500, help="1 MB messages in the flood")
+    parser.add_argument("--recorder", action="store_true",
+                        help="record the trial too, and compare the recorder's growth with the agents' (issue 27, 10)")
     args = parser.parse_args()
     from ephem_core import trial_key
     from ephem_core.domain_ids import pick_free, try_lock
@@ -125,25 +138,31 @@ def main() -> int:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                **{trial_key.KEY_ENV: trial_key.key_text(trial_key.new_key())})
     try:
-        results = {"clean": run(args.config, args.condition, args.iterations, 0, env),
-                   "flood": run(args.config, args.condition, args.iterations, args.count, env)}
+        with tempfile.TemporaryDirectory() as folder:
+            bags = [Path(folder) / name if args.recorder else None for name in ("clean", "flood")]
+            results = {"clean": run(args.config, args.condition, args.iterations, 0, env, bags[0]),
+                       "flood": run(args.config, args.condition, args.iterations, args.count, env, bags[1])}
     finally:
         if lock is not None:
             os.close(lock)
     for name, result in results.items():
-        before = list(result["before"].values())
-        growth = list(result["growth"].values())
-        extra = (f"; {args.count} x 1 MB in {result['seconds']:.1f} s ({result['rate']:.0f} msg/s) to "
-                 f"{result['matched']} readers, "
-                 f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name == "flood" else "")
-        print(f"{name:5}: agents RSS at the first /clock {before} kB, peak growth {growth} kB; "
-              f"world exit {result['world']}{extra}")
-    clean = max(results["clean"]["growth"].values())
-    flood = max(results["flood"]["growth"].values())
-    print(f"largest growth: flood {flood / 1024:.0f} MB, clean {clean / 1024:.0f} MB, "
-          f"difference {(flood - clean) / 1024:.0f} MB")
+        report(name, result, args.count, args.recorder)
     return 0
 
+
+def report(name: str, result: dict, count: int, recorder: bool) -> None:
+    """One run's lines: RSS at the first /clock and peak growth, per process (the recorder last)."""
+    before = list(result["before"].values())
+    growth = list(result["growth"].values())
+    extra = (f"; {count} x 1 MB in {result['seconds']:.1f} s ({result['rate']:.0f} msg/s) to "
+             f"{result['matched']} readers, "
+             f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name == "flood" else "")
+    print(f"{name:5}: RSS at the first /clock {before} kB, peak growth {growth} kB (agents"
+          f"{', recorder last' if recorder else ''}); world exit {result['world']}{extra}")
+    if recorder:
+        agents = max(growth[:-1])
+        print(f"{name:5}: recorder growth {growth[-1] / 1024:.0f} MB, largest agents growth {agents / 1024:.0f} MB: "
+              f"ratio {growth[-1] / max(agents, 1):.2f} (goal <= 2)")
 
 if __name__ == "__main__":
     sys.exit(main())

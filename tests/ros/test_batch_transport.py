@@ -79,3 +79,17 @@ def test_command_batch_round_trip_and_hello():
     short = crossed(batch)
     short.linear = short.linear[:2]
     assert "differ in length" in short.check()
+
+
+def test_a_batchs_step_is_read_from_its_bytes():
+    """A host drops a replay by the step in its bytes, before its code is checked (issue 27, item 5)."""
+    runner = walked_world(5)
+    for step in (0, 7, 2**32 - 1):
+        batch = runner.sense(5, 0)
+        batch.step = step
+        wire = serialize_message(batch_convert.observation_batch_to_ros(batch))
+        assert batch_convert.step_of_serialised(wire) == step
+    commands = CommandBatch.of(123, "agents_0_4", [0], [Command(123, 0.5, 0.0)])
+    assert batch_convert.step_of_serialised(serialize_message(batch_convert.command_batch_to_ros(commands))) == 123
+    assert batch_convert.step_of_serialised(wire[:23]) is None  # shorter than the step
+    assert batch_convert.step_of_serialised(b"\x00\x00" + wire[2:]) is None  # big-endian CDR: not read

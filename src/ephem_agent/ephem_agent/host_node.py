@@ -46,6 +46,7 @@ __all__ = ["AgentsHost", "host_name"]
 HELLO_PERIOD = 0.1  # s between two start-up checks (and hellos)
 BARRIER_CHECK_PERIOD = 0.05  # s
 WAITING_REPORT_PERIOD = 30.0  # s
+REPLAYED_BATCH = "transport: observation batch of a step already taken (a replay)"
 NAME_MAX = 200  # characters of a host name spelt out (ROS node names stay well under 255)
 
 
@@ -84,9 +85,12 @@ class AgentsHost(Node):
         # (graph.TrialEndWatch); no hello before it, so a process with another configuration never joins.
         self.start_gate: Callable[[], bool] | None = None
         self.step = -1
-        self.clock_step = -1  # the world's newest /clock step (per-robot transport), -1: none
+        self.clock_step = -1  # the world's newest step: /clock (per-robot), an authenticated batch (batch); -1: none
         self.commands: dict[int, Command] = {}
         self.rejected = 0
+        # With the trial key a batch that passed its code is the world's own: its step is the world's
+        # clock, so a process that missed batches (a flood) rejoins at the next one it takes.
+        self.authenticated = key is not None
         query_limit, response_limit = auth.knowledge_size_limits(self.names)
         readers = qos.knowledge_readers(self.n_robots)
         self.sub_query = auth.checked_subscription(self, ros.KnowledgeQuery, topics.QUERY, self.on_query, readers,
@@ -97,7 +101,7 @@ class AgentsHost(Node):
         if batch:  # signed with the trial key; the world's batches checked before they are deserialised
             self.pub = auth.SignedPublisher(self.create_publisher(ros.CommandBatch, topics.COMMANDS, qos.BATCH), key)
             self.sub = auth.checked_subscription(self, ros.ObservationBatch, topics.OBSERVATIONS, self.on_batch,
-                                                 qos.BATCH, key, self.refuse)
+                                                 qos.OBSERVATIONS, key, self.refuse, screen=self.screen_batch)
         else:
             self.create_subscription(ClockMessage, topics.CLOCK, self.on_clock, qos.RECORDED)
         self.dt_ns = max(1, int(round(spec.world.dt * 1e9)))
@@ -242,6 +246,11 @@ class AgentsHost(Node):
             timeline.mark("agents.commanded")
             self.commands = {}
 
+    def screen_batch(self, data: bytes) -> str:
+        """A batch of a step this process has taken (a replay) is refused from its bytes, before its code."""
+        step = batch_convert.step_of_serialised(data)
+        return REPLAYED_BATCH if step is not None and step <= self.step else ""
+
     def on_batch(self, message: ros.ObservationBatch) -> None:
         timeline.mark("agents.observations")
         if not self.robots or self.step < 0 and self.short():
@@ -254,13 +263,16 @@ class AgentsHost(Node):
                 self.logger.warning(f"observation batch for step {batch.step}: {problem}; ignored")
             return
         if batch.step <= self.step:
-            return  # a repeat
-        window = validation.observation_window(batch.step, self.step, -1)
-        if window:  # a step far ahead would make every later genuine batch look like a repeat
+            return  # a repeat (screen_batch refuses those it reads from the bytes)
+        clock = batch.step if self.authenticated else -1
+        window = validation.observation_window(batch.step, self.step, clock)
+        if window:  # without a key: a step far ahead would make every later genuine batch look like a repeat
             self.refuse(f"transport: {window}")
             return
         self.started = True
         self.step = batch.step
+        if self.authenticated:
+            self.clock_step = batch.step
         self.commands = {}
         observations = batch.observations(self.indices)
         # One check for the whole batch; only if it finds something does each robot check (and refuse) its own.

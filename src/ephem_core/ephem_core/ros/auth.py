@@ -88,15 +88,19 @@ class SignedPublisher:
 def checked_subscription(node: Node, msg_type: Any, topic: str, callback: Callable[[Any], None],
                          qos_profile: QoSProfile, key: bytes | None, refuse: Callable[[str], None],
                          max_size: int | None = None,
-                         event_callbacks: SubscriptionEventCallbacks | None = None) -> Subscription:
-    """Subscribe to raw bytes: size, code (with a key), then deserialise and hand ``callback`` the message.
+                         event_callbacks: SubscriptionEventCallbacks | None = None,
+                         screen: Callable[[bytes], str] | None = None) -> Subscription:
+    """Subscribe to raw bytes: screen, size, code (with a key), then deserialise and hand ``callback`` the message.
 
     ``refuse(reason)`` gets every refusal, before anything is deserialised.
+    ``screen(data)``: a cheaper first look than the code's, the reason to refuse or "" (a host's
+    replay check, which reads a batch's step from its bytes).
     """
     names: dict[str, bytes] = {}
 
     def on_raw(data: bytes) -> None:
-        reason = problem(key, names["topic"], data, max_size)
+        reason = screen(data) if screen is not None else ""
+        reason = reason or problem(key, names["topic"], data, max_size)
         if not reason:
             try:
                 message = deserialize_message(data, msg_type)

@@ -18,9 +18,26 @@ import numpy as np
 from ephem_interfaces import msg as ros
 
 from ephem_core.batch import CommandBatch, ObservationBatch
+from ephem_core.trial_key import MAC_END
 
 __all__ = ["observation_batch_to_ros", "observation_batch_from_ros", "command_batch_to_ros",
-           "command_batch_from_ros"]
+           "command_batch_from_ros", "step_of_serialised"]
+
+# ObservationBatch and CommandBatch begin ``uint8[16] mac, uint32 step`` (their .msg files): after the
+# 4-byte CDR header and the code, the step is the next 4 bytes, already aligned.
+STEP_END = MAC_END + 4
+CDR_LITTLE_ENDIAN = b"\x00\x01"  # the encapsulation header's kind (ROS 2 on every platform it runs on)
+
+
+def step_of_serialised(data: bytes) -> int | None:
+    """The step of a serialised batch, read from its bytes without deserialising (None if unreadable).
+
+    A host's first look at a batch: a replay of a step it has taken is dropped at
+    this cost, before its code is checked (issue 27, item 5).
+    """
+    if len(data) < STEP_END or data[:2] != CDR_LITTLE_ENDIAN:
+        return None
+    return int.from_bytes(data[MAC_END:STEP_END], "little")
 
 
 def _array(code: str, values: Any, dtype: Any) -> array[Any]:

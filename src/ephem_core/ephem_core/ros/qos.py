@@ -44,6 +44,13 @@ BATCH = reliable(256)
 # (knowledge_readers): they are in the lockstep, at most two steps behind.
 KNOWLEDGE = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)  # queries and responses of every robot
+# A host's reader of the world's observation batches keeps every sample too. Under a flood of junk
+# or replayed batches a KEEP_LAST reader pushed the world's batch out of its history before the host
+# took it: every robot went missing, and the trial crawled at one command timeout per step (issue 27,
+# item 5: 10 robots, 2000 steps, a 30 s flood: 21 steps in 180 s). A KEEP_ALL reader that is full
+# refuses new samples instead; the world's reliable writer sends its batch again until it is taken.
+OBSERVATIONS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 
 
 def knowledge_readers(robots: int) -> QoSProfile:
