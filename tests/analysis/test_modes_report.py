@@ -90,12 +90,15 @@ def test_below_the_trials_a_rule_needs_no_mode_comparison_holds_or_fails(tmp_pat
     assert "**holds**" not in findings.lower()
 
 
-def test_a_run_with_one_mode_gets_no_modes_report():
+def test_a_run_with_one_interacting_mode_gets_no_modes_report():
+    """The paper's study (qru, and NL's none as its floor) is not a comparison of modes."""
     from ephem_analysis.modes_report import modes_compared
 
     one = {"T1K": _condition("T1K", "qru", 10, 20, 5, duration=1000, size=4)}
     assert not modes_compared(one)
-    assert modes_compared({**one, "NL": _condition("NL", "none", 10, 5, 0, learned=())})
+    with_floor = {**one, "NL": _condition("NL", "none", 10, 5, 0, learned=())}
+    assert not modes_compared(with_floor)
+    assert modes_compared({**with_floor, "eu": _condition("eu", "eu", 12, 22, 6, duration=1000, size=4)})
 
 
 def test_unpaired_conditions_fall_back_to_welch():

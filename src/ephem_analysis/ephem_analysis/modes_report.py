@@ -58,7 +58,12 @@ def composition(condition: Condition) -> str:
 
 
 def modes_compared(conditions: dict[str, Condition]) -> bool:
-    return len({learning_mode(c) for c in conditions.values()}) > 1
+    """Whether the run compares learning modes: two or more that interact.
+
+    The paper's study has one (qru) beside its no-interaction floor NL (none): a
+    floor, not a comparison of modes, and its own report already says what NL shows.
+    """
+    return len({learning_mode(c) for c in conditions.values()} - {"none"}) > 1
 
 
 # ------------------------------------------------------------------ per-trial figures
