@@ -27,7 +27,7 @@ String that is about 2-8 µs a reader, but it grows with the type's fields
 and array elements: about 25 µs for rcl_interfaces/Log (7 fields), about
 38 µs for ephem's KnowledgeQuery and KnowledgeResponse (their uint8[16]
 ``mac`` alone is 16 elements), more than the Python delivery it saves. A
-content-filtered knowledge transport was built on this (session 6) and ran
+content-filtered knowledge transport built on this ran
 slower than delivering to every robot node; it was not kept.
 """
 

@@ -1,7 +1,7 @@
 """How long the full study takes on inproc, and what parallel trials buy on this machine.
 
     scripts/run python bench/study_bench.py [--iterations 4000] [--conditions T1K,BL]
-    scripts/run python bench/study_bench.py --baseline /tmp/base [--rounds 3]
+    scripts/run python bench/study_bench.py --baseline ../ephem-base [--rounds 3]
 
 Times trials of the study's conditions (engine + bag writer, as `sweep` runs
 them), then two trials at once in two processes, and extrapolates the
@@ -10,7 +10,7 @@ conditions cost about the same per iteration). The measured figure of record
 is the real sweep's wall time (docs/performance.md); this bench explains it.
 
 ``--baseline DIR`` compares with the code of another checkout (e.g.
-``git worktree add --detach /tmp/base <commit>``): each round runs every
+``git worktree add --detach ../ephem-base <commit>``): each round runs every
 condition once with each code, in fresh processes, alternating which goes
 first, so both see the same machine; it prints both per-iteration costs side
 by side, their ratio, and each one's extrapolated study wall time.

@@ -2,7 +2,7 @@
 # Two checkouts side by side in one run: bench/backends_bench.py in each, alternating, ROUNDS times.
 #
 #     bench/worktrees_ab.sh AFTER_DIR BEFORE_DIR [backends_bench.py args...]
-#     e.g. bench/worktrees_ab.sh /work/wt/rosspeed /work/wt/rosspeed-base --iterations 2000 --processes 1
+#     e.g. bench/worktrees_ab.sh ../ephem-new ../ephem-base --iterations 2000 --processes 1
 #
 # Each directory is a bootstrapped worktree (its own .venv, build and install). Every line says which
 # commit ran and the load average at its start: a change's effect is read from neighbouring rounds,

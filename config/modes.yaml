@@ -1,4 +1,4 @@
-# The learning-modes study (issue 17): the five modes of brain.learning_mode
+# The learning-modes study: the five modes of brain.learning_mode
 # (docs/brain.md) x two memory settings, 45 I + 5 M robots (the defaults),
 # plus the five modes on a single-colour mix (10 each of R, G, Y, B robots,
 # 100 targets) with unlimited memory. Results: docs/results/modes/.

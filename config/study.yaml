@@ -13,4 +13,4 @@ conditions:
   M3:   {brain: {memory_size: 3}}
   M4:   {brain: {memory_size: 4}}
   BL:   {trial: {robots: {I: 0, M: 50}}}
-  NL:   {brain: {learning_mode: none}}   # no interaction (formerly sharing: false)
+  NL:   {brain: {learning_mode: none}}   # no interaction (brain.sharing is false)

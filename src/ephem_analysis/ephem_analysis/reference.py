@@ -1,4 +1,4 @@
-"""The KT-BT reference simulator's CSV logs (``../shared/reference/ktbt-simdata``).
+"""The KT-BT reference simulator's CSV logs (its released ``ktbt-simdata``; the grid ephem ships is ``data/reference/ktbt/``).
 
 Format (see ``SOURCE.md`` there): one header line, a trailing comma on every
 line, blank lines between some rows, a row every 100 or 10 iterations, and

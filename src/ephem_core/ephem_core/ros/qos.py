@@ -46,8 +46,8 @@ KNOWLEDGE = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPo
                        durability=DurabilityPolicy.VOLATILE)  # queries and responses of every robot
 # A host's reader of the world's observation batches keeps every sample too. Under a flood of junk
 # or replayed batches a KEEP_LAST reader pushed the world's batch out of its history before the host
-# took it: every robot went missing, and the trial crawled at one command timeout per step (issue 27,
-# item 5: 10 robots, 2000 steps, a 30 s flood: 21 steps in 180 s). A KEEP_ALL reader that is full
+# took it: every robot went missing, and the trial crawled at one command timeout per step (10
+# robots, 2000 steps, a 30 s flood: 21 steps in 180 s; tests/robustness/test_observation_flood.py). A KEEP_ALL reader that is full
 # refuses new samples instead; the world's reliable writer sends its batch again until it is taken.
 OBSERVATIONS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
@@ -58,7 +58,7 @@ def knowledge_readers(robots: int) -> QoSProfile:
     return reliable(min(KNOWLEDGE_DEPTH, max(KNOWLEDGE_READER_MIN, KNOWLEDGE_READER_PER_ROBOT * robots)))
 # Knowledge states, events, world state, clock. A KEEP_LAST history overwrites a sample its reader
 # has not taken yet: under the rogue flood (every refusal is a state) a recorder behind by 1024 of a
-# robot's states lost one of them, a graft, in a bag still called complete (session 4). Histories
+# robot's states lost one of them, a graft, in a bag still called complete. Histories
 # grow on demand (fastdds_profile), so the depth costs memory only while a recorder is behind.
 RECORDED = reliable(16384)
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
