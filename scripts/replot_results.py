@@ -37,14 +37,19 @@ def settings(report: Path) -> dict[str, dict]:
     """condition -> (iterations, kinds, brain) from report.md's conditions table."""
     out = {}
     section = report.read_text(encoding="utf-8").split("## Conditions", 1)[1].split("\n## ", 1)[0]
+    header: list[str] = []
     for line in section.splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if not line.startswith("| ") or cells[0] == "condition" or len(cells) < 7:
+        if not line.startswith("| ") or set(cells[0]) <= {"-"}:
             continue
-        kinds = "".join(kind * int(count) for count, kind in re.findall(r"(\d+) (\w)", cells[3]))
-        out[cells[0]] = {"iterations": int(cells[2]), "kinds": kinds,
-                         "brain": {"memory_duration": int(cells[4]), "memory_size": int(cells[5]),
-                                   "sharing": cells[6] == "True"}}
+        if cells[0] == "condition":  # columns by name: "memory duration" or "brain.memory_duration"
+            header = [c.removeprefix("brain.").replace(" ", "_") for c in cells]
+            continue
+        row = dict(zip(header, cells, strict=True))
+        kinds = "".join(kind * int(count) for count, kind in re.findall(r"(\d+) (\w)", row["robots"]))
+        out[cells[0]] = {"iterations": int(row["iterations"]), "kinds": kinds,
+                         "brain": {"memory_duration": int(row["memory_duration"]),
+                                   "memory_size": int(row["memory_size"]), "sharing": row["sharing"] == "True"}}
     return out
 
 

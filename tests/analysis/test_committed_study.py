@@ -50,11 +50,17 @@ def _report() -> dict:
     text = (RESULTS / "report.md").read_text(encoding="utf-8")
     sections = re.split(r"^## ", text, flags=re.M)
     conditions = {}
+    header: list[str] = []
     for line in sections[[s.startswith("Conditions") for s in sections].index(True)].splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if line.startswith("| ") and cells[0] != "condition":
-            conditions[cells[0]] = {"trials": int(cells[1]), "memory_duration": _number(cells[4]),
-                                    "memory_size": _number(cells[5]), "sharing": cells[6] == "True"}
+        if not line.startswith("| "):
+            continue
+        if cells[0] == "condition":  # columns by name: "memory duration" or "brain.memory_duration"
+            header = [c.removeprefix("brain.").replace(" ", "_") for c in cells]
+            continue
+        row = dict(zip(header, cells, strict=True))
+        conditions[cells[0]] = {"trials": int(row["trials"]), "memory_duration": _number(row["memory_duration"]),
+                                "memory_size": _number(row["memory_size"]), "sharing": row["sharing"] == "True"}
     findings = {}
     for section in sections:
         match = re.match(r"Finding (\d): ", section)
