@@ -81,6 +81,10 @@ class AgentsHost(Node):
         self.recorders = recorders
         self.gate = graph.SubscribedGate(graph.RECORDER, recorders)
         self.started = False
+        # Whether this process has said hello: the world counts on it from then on. A reader that joins the
+        # knowledge topics later (any node) makes short() non-empty again until the robots' writers match it,
+        # and must not make this process drop the step-0 batch: its robots would miss step 0.
+        self.greeted = False
         # Set by agents_main: whether the world's configuration was heard and equals this process's
         # (graph.TrialEndWatch); no hello before it, so a process with another configuration never joins.
         self.start_gate: Callable[[], bool] | None = None
@@ -160,6 +164,7 @@ class AgentsHost(Node):
         readers = [robot.knowledge_readers() for robot in self.robots]
         self.pub.publish(batch_convert.command_batch_to_ros(CommandBatch.hello(self.get_name(), self.indices,
                                                                                readers)))
+        self.greeted = True
 
     def on_waiting_timer(self) -> None:
         if self.step >= 0:
@@ -253,7 +258,7 @@ class AgentsHost(Node):
 
     def on_batch(self, message: ros.ObservationBatch) -> None:
         timeline.mark("agents.observations")
-        if not self.robots or self.step < 0 and self.short():
+        if not self.robots or self.step < 0 and not self.greeted and self.short():
             return  # not connected yet (a restarted process): as if not subscribed
         batch = batch_convert.observation_batch_from_ros(message)
         problem = batch.check(self.n_robots)
