@@ -20,19 +20,16 @@ import sys
 from pathlib import Path
 
 import pandas as pd
-from scipy import stats
+from ephem_analysis import stats
 
 METRICS = {"final_knowledge_pct": "final Knowledge%", "mean_targets": "mean targets",
            "final_targets": "final targets", "forgets": "forgettings per trial"}
 
 
 def mean_ci(values: pd.Series) -> str:
-    """'mean ± half-width of the 95 % interval' (no ± for a single value)."""
-    n = len(values)
-    if n < 2:
-        return f"{values.mean():.2f}"
-    half = values.sem() * stats.t.ppf(0.975, n - 1)
-    return f"{values.mean():.2f} ± {half:.2f}"
+    """'mean ± half-width of the 95 % interval' (no ± for a single value): the analysis's own statistics."""
+    mean, half, n = stats.mean_ci(values)
+    return f"{mean:.2f}" if n < 2 else f"{mean:.2f} ± {half:.2f}"
 
 
 def paired(first: pd.DataFrame, second: pd.DataFrame, metric: str) -> list[str]:
