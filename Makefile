@@ -7,8 +7,12 @@ SHELL := /bin/bash
 
 # Extra pytest arguments, e.g. make test PYTEST_ARGS="-k exchange -x"
 PYTEST_ARGS ?=
-# pytest-xdist workers of make check and make test (auto: one per core); PYTEST_JOBS=0 runs in one process.
-PYTEST_JOBS ?= auto
+# pytest-xdist workers (PYTEST_JOBS=0 runs in one process). make check: one per core. make test: one
+# more than the cores, since its DDS tests spend much of their time waiting for other processes and
+# discovery (with one worker per core the suite kept 1.6 of 2 cores busy: docs/architecture.md, "Tests").
+PYTEST_JOBS ?=
+CHECK_JOBS = $(or $(PYTEST_JOBS),auto)
+TEST_JOBS = $(or $(PYTEST_JOBS),$(shell echo $$(( $$(nproc) + 1 ))))
 
 help:
 	@echo "make demo       run the main job: a short swarm trial on ROS 2, recorded and analysed (scripts/demo)"
@@ -33,11 +37,11 @@ demo:
 # some of another's, so one long test does not leave the others idle.
 check:
 	@$(MAKE) --no-print-directory lint; lint=$$?; \
-	  source scripts/env.sh && python -m pytest -m "not ros and not subprocess and not slow" -n $(PYTEST_JOBS) $(PYTEST_ARGS); \
+	  source scripts/env.sh && python -m pytest -m "not ros and not subprocess and not slow" -n $(CHECK_JOBS) $(PYTEST_ARGS); \
 	  tests=$$?; [ $$lint -eq 0 ] && [ $$tests -eq 0 ]
 
 test:
-	@source scripts/env.sh && python -m pytest -n $(PYTEST_JOBS) --dist worksteal $(PYTEST_ARGS)
+	@source scripts/env.sh && python -m pytest -n $(TEST_JOBS) --dist worksteal $(PYTEST_ARGS)
 
 # The DDS tiers under a load of their own (one busy process per core, tests/stress_load.py): a test
 # whose verdict depends on the machine's speed or load fails here before it fails in CI.

@@ -146,22 +146,20 @@ def wait_idle(pid: int, quiet: float = 1.0, timeout: float = 30.0) -> None:
 
 
 def finish_trial(trial: Trial, world_timeout: float) -> None:
-    """Wait for the world, then stop agents and recorder with SIGINT; all must exit 0."""
+    """Wait for the world, then for agents and recorder, which end by themselves on the world's end; all exit 0.
+
+    The recorder drains the wire after the end until it holds the last step and every robot's final
+    state (``RecordNode.holds_everything``, DRAIN_MAX at most): its own exit is the condition, so a
+    recorder behind a flood is waited for, and one that never ends fails the test.
+    """
+    from ephem_core.cli import DRAIN_MAX
+
     assert trial.world is not None
     trial.world.finish("world", world_timeout)
-    time.sleep(0.5)  # the recorder takes the last messages off the wire
-    if trial.recorder is not None and trial.recorder.process.poll() is None:
-        # A recorder stopped with a backlog loses it (SIGINT stops it between
-        # two callbacks); after a flood it may be seconds behind.
-        wait_idle(trial.recorder.process.pid)
     for i, agents in enumerate(trial.agents):
-        # They exit by themselves on the world's end; a SIGINT sent while one is in its last C++ teardown
-        # (after Python restored the default handler) killed it with -2 (seen once, test_two_hosts).
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            agents.process.wait(15)
-        stop(agents, f"agents{i}")
+        agents.finish(f"agents{i}", 30)
     if trial.recorder is not None:
-        stop(trial.recorder, "recorder")
+        trial.recorder.finish("recorder", DRAIN_MAX + 30)
 
 
 def rss_kb(pid: int) -> int:

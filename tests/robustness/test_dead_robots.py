@@ -29,7 +29,7 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
     os.killpg(trial.agents[1].process.pid, signal.SIGKILL)
     trial.world.wait_for("robot_9 sent no command", 30)
     killed_at = time.monotonic()
-    time.sleep(1.0)  # the world steps on with robots 5-9 idle
+    # While the new process starts (a Python start and discovery: seconds), the world steps on with robots 5-9 idle.
     restarted = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo", ITERATIONS),
                                         "--robots", "5-9", "--wait-for-recorder", "--barrier-timeout", "1"))
     trial.world.wait_for("rejoined", 60)
@@ -86,7 +86,7 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
 def test_restarted_robot_stops_cleanly(ros_domain, processes, tmp_path):
     """An agents process with no world to talk to waits, and exits 130 on SIGINT (no trial ended: no success)."""
     agents = start(processes, module("ephem_agent.agents_main", *trial_args(DEMO, "demo"), "--robots", "0-1"))
-    time.sleep(2.0)
+    agents.wait_for("starting robots", 60)  # its nodes exist, and it spins, waiting for a world
     text = stop(agents, "agents", 20, codes=(130,))
     assert "Traceback" not in text
     assert "before the end of the trial" in text

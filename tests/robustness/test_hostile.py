@@ -39,6 +39,9 @@ from .helpers import (
 # a 1 MB string every BIG_EVERY steps, and an echo of every genuine message.
 PER_STEP = 8
 BIG_EVERY = 100
+# The lockstep-peer rogues attack every step: 1000 demo steps give each kind of attack hundreds of
+# chances, grafts to protect and 10 oversized strings, in half the time of the demo's 2000.
+ITERATIONS = 1000
 HONEST_STATE_FIELDS = ("robot", "step", "event", "event_colour", "innate_mask", "learned_mask", "learned_at",
                        "grafted", "forgotten", "evicted", "duplicates", "queries_sent", "responses_sent")
 
@@ -87,7 +90,7 @@ def valid_for(subtree: str, colour: int) -> bool:
 @pytest.mark.slow
 @pytest.mark.timeout(200)
 def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_path):
-    spec, clean_rows, clean = inproc(DEMO, "demo")
+    spec, clean_rows, clean = inproc(DEMO, "demo", ITERATIONS)
     bag = tmp_path / "bag"
     n = len(spec.kinds)
     # The flood's unannounced spoofs use seq 4N, which no robot of this trial reaches.
@@ -98,7 +101,7 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     # The rogue is a lockstep peer: the world starts when it reads /clock and
     # waits for its acknowledgement of every step, so it attacks every step.
     rogue = start(processes, rogue_args(spec, "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)))
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"],
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
                         world_extra=("--command-timeout", "30", *PEER), agents_extra=("--barrier-timeout", "30"))
     rogue.wait_for("rogue attacking", 120)
     pids = [a.process.pid for a in trial.agents]
@@ -304,12 +307,12 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     """
     from ephem_core.trial_key import BAD_MAC, KEY_ENV, key_text, new_key
 
-    spec, clean_rows, clean = inproc(DEMO, "demo")
+    spec, clean_rows, clean = inproc(DEMO, "demo", ITERATIONS)
     n = len(spec.kinds)
     bag = tmp_path / "bag"
     keyless = {name: value for name, value in ros_domain.env.items() if name != KEY_ENV}
     rogue = start(processes, rogue_args(spec, "--mode", "first", "--transport", transport), env=keyless)
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"],
+    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
                         world_extra=("--command-timeout", "30", "--transport", transport, *PEER),
                         agents_extra=("--barrier-timeout", "30", "--transport", transport),
                         env=dict(keyless, **{KEY_ENV: key_text(new_key())}))

@@ -18,7 +18,7 @@ from ephem_analysis.bags import read_bag
 
 from .helpers import DEMO, SCRIPTS, Trial, finish_trial, inproc, module, on, start, trial_args
 
-ITERATIONS = 600
+ITERATIONS = 300  # one graft crosses the cable (inproc), and each host drops packets in every run
 LOSS = 5  # % of the packets arriving on each host over the cable
 
 

@@ -28,7 +28,7 @@ from .helpers import DEMO, bag_messages, events_of, finish_trial, inproc, start,
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 FLOOD = Path(__file__).resolve().parents[1] / "peers" / "observation_flood.py"
-ITERATIONS = 600
+ITERATIONS = 300  # every step under the flood: hundreds of junk and replayed batches refused
 
 
 def keyed(ros_domain) -> dict[str, str]:

@@ -26,11 +26,13 @@ class Recorder:
 
 @pytest.mark.slow
 @pytest.mark.timeout(300)
-def test_study_trial_completes_and_knowledge_spreads():
-    spec = load_experiment(STUDY).spec("T20K", 0)
+def test_study_trial_runs_and_knowledge_spreads():
+    """The study's mix for half its length (the whole study runs in docs/results: scripts/run sweep)."""
+    study = load_experiment(STUDY)
+    spec = study.spec("T20K", 0)
     assert (spec.kinds.count("I"), spec.kinds.count("M"), spec.world.n_targets, spec.iterations) == (45, 5, 100, 20000)
-    rows = run_trial(spec)
-    assert [r["iteration"] for r in rows] == list(range(0, 20001, 100))
+    rows = run_trial(study.spec("T20K", 0, 10000))
+    assert [r["iteration"] for r in rows] == list(range(0, 10001, 100))
     assert rows[0]["knowledge_pct"] == pytest.approx(10.0)  # 5 M robots of 50 know everything
     assert max(r["knowledge_pct"] for r in rows) > 10.0 + 10.0  # knowledge spread well beyond the innate
     assert rows[-1]["grafted"] > 0

@@ -113,8 +113,10 @@ def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], k
         ros_spin.wait_all_acked([p for node in nodes for p in node.recorded_publishers()], ACK_WAIT)
         return True
 
-    print(robots_start_line(spec, indices, os.environ.get("ROS_DOMAIN_ID")), file=sys.stderr, flush=True)
-    signalled = ros_spin.spin([host, *nodes], done=finished)
+    def say_started() -> None:
+        print(robots_start_line(spec, indices, os.environ.get("ROS_DOMAIN_ID")), file=sys.stderr, flush=True)
+
+    signalled = ros_spin.spin([host, *nodes], done=finished, on_spinning=say_started)
     for node in nodes:
         print(robot_end_line(node.brain.name, node.brain.counts, None if end.ended is None else end.ended["finished"]),
               file=sys.stderr, flush=True)

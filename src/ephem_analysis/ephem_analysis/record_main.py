@@ -89,12 +89,12 @@ def main(argv: list[str]) -> int:
         world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
         node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key,
                           world_timeout, spec.to_dict())
-        print("recorder ready", file=sys.stderr, flush=True)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         # No drain for a recorder that refused the world's configuration: nothing of that trial is its to keep.
         ros_spin.spin([node], done=node.finished, activity=node.activity,
                       drain_if=lambda: node.failed is None and node.end.config_differs is None,
-                      settled=node.holds_everything, before_teardown=finish, teardown_max=TEARDOWN_MAX)
+                      settled=node.holds_everything, before_teardown=finish, teardown_max=TEARDOWN_MAX,
+                      on_spinning=lambda: print("recorder ready", file=sys.stderr, flush=True))
     finally:
         if not sealed:  # start-up failed: no spin, or it raised before finish()
             finish(0)

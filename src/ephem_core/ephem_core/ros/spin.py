@@ -56,7 +56,8 @@ def init(program: str, ros_args: Sequence[str]) -> None:
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
          activity: Callable[[], int] | None = None, drain_idle: float = DRAIN_IDLE, drain_max: float = DRAIN_MAX,
          drain_if: Callable[[], bool] = lambda: True, settled: Callable[[], bool] = lambda: True,
-         before_teardown: Callable[[int], None] | None = None, teardown_max: float | None = None) -> int:
+         before_teardown: Callable[[int], None] | None = None, teardown_max: float | None = None,
+         on_spinning: Callable[[], None] = lambda: None) -> int:
     """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns the signal's number (0: none).
 
     With ``activity`` (a count that grows with every message handled), the
@@ -75,6 +76,8 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     is finished: destroying a node can hang in Fast DDS (:func:`_teardown`).
     ``teardown_max``: seconds the teardown may take before the process is
     ended with exit status 1 and every thread's stack on stderr.
+    ``on_spinning()`` runs once SIGINT and SIGTERM are this loop's (the line that says a process is up):
+    a signal sent as soon as that line is read stops the loop like any other.
     """
     stop = {"signal": 0}
 
@@ -82,6 +85,7 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
         stop["signal"] = signum
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    on_spinning()
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
