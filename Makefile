@@ -9,7 +9,7 @@ SHELL := /bin/bash
 PYTEST_ARGS ?=
 # pytest-xdist workers (PYTEST_JOBS=0 runs in one process). make check: one per core. make test: one
 # more than the cores, since its DDS tests spend much of their time waiting for other processes and
-# discovery (with one worker per core the suite kept 1.6 of 2 cores busy: docs/architecture.md, "Tests").
+# discovery (with one worker per core the suite kept 1.6 of 2 cores busy: docs/architecture.md, "Test tiers").
 PYTEST_JOBS ?=
 CHECK_JOBS = $(or $(PYTEST_JOBS),auto)
 TEST_JOBS = $(or $(PYTEST_JOBS),$(shell echo $$(( $$(nproc) + 1 ))))
