@@ -116,10 +116,13 @@ def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], k
     def say_started() -> None:
         print(robots_start_line(spec, indices, os.environ.get("ROS_DOMAIN_ID")), file=sys.stderr, flush=True)
 
-    signalled = ros_spin.spin([host, *nodes], done=finished, on_spinning=say_started)
-    for node in nodes:
-        print(robot_end_line(node.brain.name, node.brain.counts, None if end.ended is None else end.ended["finished"]),
-              file=sys.stderr, flush=True)
+    def say_ended(_signalled: int) -> None:
+        # Before the nodes are destroyed: a teardown that hangs in Fast DDS (ephem_core.ros.spin) loses no line.
+        for node in nodes:
+            print(robot_end_line(node.brain.name, node.brain.counts,
+                                 None if end.ended is None else end.ended["finished"]), file=sys.stderr, flush=True)
+
+    signalled = ros_spin.spin([host, *nodes], done=finished, on_spinning=say_started, before_teardown=say_ended)
     if end.ended is None and not signalled and end.failure is not None:
         print(f"agents: {end.failure}", file=sys.stderr, flush=True)
         return 1
