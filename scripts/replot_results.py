@@ -28,6 +28,7 @@ import yaml
 from ephem_analysis.aggregate import Condition
 from ephem_analysis.bags import TrialResult
 from ephem_analysis.metrics import COLUMNS
+from ephem_analysis.report import read_conditions
 from ephem_analysis.report.plots import write_plots
 from ephem_analysis.stats import t_quantile
 from ephem_analysis.study import condition_sort_key
@@ -36,20 +37,11 @@ from ephem_analysis.study import condition_sort_key
 def settings(report: Path) -> dict[str, dict]:
     """condition -> (iterations, kinds, brain) from report.md's conditions table."""
     out = {}
-    section = report.read_text(encoding="utf-8").split("## Conditions", 1)[1].split("\n## ", 1)[0]
-    header: list[str] = []
-    for line in section.splitlines():
-        cells = [c.strip() for c in line.strip("|").split("|")]
-        if not line.startswith("| ") or set(cells[0]) <= {"-"}:
-            continue
-        if cells[0] == "condition":  # columns by name: "memory duration" or "brain.memory_duration"
-            header = [c.removeprefix("brain.").replace(" ", "_") for c in cells]
-            continue
-        row = dict(zip(header, cells, strict=True))
+    for name, row in read_conditions(report.read_text(encoding="utf-8")).items():
         kinds = "".join(kind * int(count) for count, kind in re.findall(r"(\d+) (\w)", row["robots"]))
-        out[cells[0]] = {"iterations": int(row["iterations"]), "kinds": kinds,
-                         "brain": {"memory_duration": int(row["memory_duration"]),
-                                   "memory_size": int(row["memory_size"]), "sharing": row["sharing"] == "True"}}
+        out[name] = {"iterations": int(row["iterations"]), "kinds": kinds,
+                     "brain": {"memory_duration": int(row["memory_duration"]),
+                               "memory_size": int(row["memory_size"]), "sharing": row["sharing"] == "True"}}
     return out
 
 

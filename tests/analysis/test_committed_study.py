@@ -27,7 +27,7 @@ from analysis_helpers import ROOT
 from ephem_analysis.aggregate import FIGURES, Condition, TrialFigures
 from ephem_analysis.bags import TrialResult
 from ephem_analysis.metrics import COLUMNS
-from ephem_analysis.report import finding_baseline, finding_duration, finding_size
+from ephem_analysis.report import finding_baseline, finding_duration, finding_size, read_conditions
 from ephem_analysis.report.findings import table_row
 from ephem_analysis.stats import spearman, t_quantile
 
@@ -49,18 +49,9 @@ def _report() -> dict:
     """Conditions table, and per finding: table rows, verdict line and detail lines of report.md."""
     text = (RESULTS / "report.md").read_text(encoding="utf-8")
     sections = re.split(r"^## ", text, flags=re.M)
-    conditions = {}
-    header: list[str] = []
-    for line in sections[[s.startswith("Conditions") for s in sections].index(True)].splitlines():
-        cells = [c.strip() for c in line.strip("|").split("|")]
-        if not line.startswith("| "):
-            continue
-        if cells[0] == "condition":  # columns by name: "memory duration" or "brain.memory_duration"
-            header = [c.removeprefix("brain.").replace(" ", "_") for c in cells]
-            continue
-        row = dict(zip(header, cells, strict=True))
-        conditions[cells[0]] = {"trials": int(row["trials"]), "memory_duration": _number(row["memory_duration"]),
-                                "memory_size": _number(row["memory_size"]), "sharing": row["sharing"] == "True"}
+    conditions = {name: {"trials": int(row["trials"]), "memory_duration": _number(row["memory_duration"]),
+                         "memory_size": _number(row["memory_size"]), "sharing": row["sharing"] == "True"}
+                  for name, row in read_conditions(text).items()}
     findings = {}
     for section in sections:
         match = re.match(r"Finding (\d): ", section)

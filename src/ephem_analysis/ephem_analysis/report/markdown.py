@@ -20,7 +20,7 @@ from ephem_analysis.report.findings import TABLE_HEADER, Finding, table_row
 from ephem_analysis.runs import Run
 from ephem_analysis.study import STUDY_ORDER
 
-__all__ = ["write_report"]
+__all__ = ["read_conditions", "write_report"]
 
 SUB_REPORT_TITLES = {"modes/report.md": "the learning-modes report"}
 
@@ -33,6 +33,26 @@ def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return lines
+
+
+def read_conditions(text: str) -> dict[str, dict[str, str]]:
+    """The conditions table of a report.md (``_conditions_section``): condition -> {column: cell}.
+
+    Columns are named as parameters: ``brain.memory_size`` (today's header) and
+    ``memory size`` (older reports') are both ``memory_size``.
+    """
+    section = text.split("## Conditions", 1)[1].split("\n## ", 1)[0]
+    header: list[str] = []
+    table: dict[str, dict[str, str]] = {}
+    for line in section.splitlines():
+        if not line.startswith("| "):  # prose, and the |---| line under the header
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if not header:
+            header = [c.removeprefix("brain.").replace(" ", "_") for c in cells]
+            continue
+        table[cells[0]] = dict(zip(header, cells, strict=True))
+    return table
 
 
 def _runs_section(runs: Sequence[Run]) -> list[str]:
