@@ -40,7 +40,7 @@ from .helpers import (
 PER_STEP = 8
 BIG_EVERY = 100
 # The lockstep-peer rogues attack every step: 1000 demo steps give each kind of attack hundreds of
-# chances, grafts to protect and 10 oversized strings, in half the time of the demo's 2000.
+# chances, grafts to protect and 9 oversized strings (999 steps // BIG_EVERY), in half the time of the demo's 2000.
 ITERATIONS = 1000
 HONEST_STATE_FIELDS = ("robot", "step", "event", "event_colour", "innate_mask", "learned_mask", "learned_at",
                        "grafted", "forgotten", "evicted", "duplicates", "queries_sent", "responses_sent")
