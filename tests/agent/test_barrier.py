@@ -48,6 +48,19 @@ def test_robots_step_once_every_announced_message_is_held():
     assert b.ready() == []
 
 
+def test_the_released_messages_are_in_canonical_order_whatever_their_arrival():
+    """Sorted once for the process (Inbox.take): each robot's brain is told they are in order."""
+    names = [f"robot_{i}" for i in range(11)]
+    b = Barrier(names, 5.0, Clock())
+    sent = [0] * 11
+    sent[10], sent[2] = 2, 1
+    b.observe(0, observation(4, sent))
+    for sender, seq in [("robot_10", 2), ("robot_2", 1), ("robot_10", 1)]:
+        assert b.hear(query(sender, 3, seq), sender) == ""
+    [release] = b.ready()
+    assert [(m.asker, m.seq) for m in release.messages] == [("robot_2", 1), ("robot_10", 1), ("robot_10", 2)]
+
+
 def test_a_step_without_messages_releases_at_once_and_a_repeat_observation_is_ignored():
     b, _ = barrier()
     b.observe(0, observation(0, [0, 0, 0]))

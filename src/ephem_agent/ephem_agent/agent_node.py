@@ -102,8 +102,9 @@ class AgentNode(Node):
     # -------------------------------------------------------------- the step
 
     def step(self, observation: Observation, inbox: list[KnowledgeMessage]) -> None:
-        """Tick the brain on the step's observation and messages; publish what it sends, its state and command."""
-        command, outbox, states = self.brain.step(observation, inbox)
+        """Tick the brain on the step's observation and messages (in canonical order: the barrier's
+        ``Release.messages``); publish what it sends, its state and command."""
+        command, outbox, states = self.brain.step(observation, inbox, ordered=True)
         for message in outbox:
             publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
             timeline.mark("knowledge.publish")

@@ -37,7 +37,7 @@ class Release:
 
     step: int
     robots: list[tuple[int, Observation]]
-    messages: list[KnowledgeMessage]
+    messages: list[KnowledgeMessage]  # in canonical order (Inbox.take)
     refusals: Refusals = field(default_factory=list)  # for every robot of the process (each heard them)
     timed_out: bool = False
     held: int = 0  # announced messages held (of ``expected``) when the barrier timed out

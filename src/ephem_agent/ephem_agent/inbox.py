@@ -12,7 +12,7 @@ readers are reliable, so DDS delivers every message once.
 from __future__ import annotations
 
 from ephem_core import validation
-from ephem_core.messages import KnowledgeMessage
+from ephem_core.messages import KnowledgeMessage, canonical_order
 
 __all__ = ["Inbox", "NOT_ANNOUNCED", "REPEATED", "STEP_WINDOW"]
 
@@ -60,7 +60,11 @@ class Inbox:
 
     def take(self, step: int, sent: list[int], names: dict[str, int]
              ) -> tuple[list[KnowledgeMessage], list[tuple[str, int]]]:
-        """Empty the inbox up to ``step``: (its announced messages, the refusals as (reason, count))."""
+        """Empty the inbox up to ``step``: (its announced messages in canonical order, the refusals as (reason, count)).
+
+        Sorted here, once for every robot of the process (each brain is told so): sorting the same
+        messages again in each of 50 brains was a sixth of an agents process's time (cProfile, N = 50).
+        """
         refusals: list[tuple[str, int]] = []
         bucket = self.steps.get(step, {})
         announced = _announced(bucket, sent, names)
@@ -70,7 +74,7 @@ class Inbox:
             if old < step:  # arrived after its step had been taken
                 refusals.append((LATE, len(self.steps[old])))
             del self.steps[old]
-        return list(announced.values()), refusals
+        return canonical_order(list(announced.values())), refusals
 
 
 def _announced(bucket: dict[Key, KnowledgeMessage], sent: list[int], names: dict[str, int]
