@@ -81,11 +81,12 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("flood")
     heard = {"clock": False}
-    node.create_subscription(Clock, "/clock", lambda m: heard.update(clock=True), qos.RECORDED)
+    clock = node.create_subscription(Clock, "/clock", lambda m: heard.update(clock=True), qos.RECORDED)
     publisher = node.create_publisher(KnowledgeResponse, "/knowledge/response", qos.KNOWLEDGE)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     pids = [p.pid for p in agents + recorder]
+    began = time.monotonic()
     try:
         deadline = time.monotonic() + 120
         # The trial has begun, and this writer is matched to every robot's reader (a reliable
@@ -94,6 +95,9 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
                 and time.monotonic() < deadline and world.poll() is None:
             executor.spin_once(timeout_sec=0.05)
         matched = publisher.get_subscription_count()
+        # Not spun from here on: a reader that is never taken would hold the world's last /clock unacknowledged,
+        # and the world waits for that (ACK_WAIT) before it exits.
+        node.destroy_subscription(clock)
         before = {pid: rss_kb(pid) for pid in pids}
         sampler = Sampler(pids)
         sampler.start()
@@ -105,8 +109,10 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
         seconds = time.monotonic() - start
         flood_done_step = world.poll() is None
         world.wait(600)
+        trial_end = time.monotonic()
         for process in agents + recorder:
             process.wait(600)
+        exits = [time.monotonic() - trial_end, [process.returncode for process in agents + recorder]]
         sampler.stop.set()
         sampler.join()
     finally:
@@ -118,7 +124,8 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
                 process.wait()
     return {"before": before, "growth": {pid: sampler.peak[pid] - before[pid] for pid in pids},
             "seconds": seconds, "rate": count / seconds if seconds > 0 else 0.0, "during_trial": flood_done_step,
-            "world": world.returncode, "matched": matched}
+            "world": world.returncode, "matched": matched,
+            "after_world": exits[0], "exits": exits[1], "wall": trial_end - began}
 
 
 def main() -> int:
@@ -142,12 +149,32 @@ def main() -> int:
             bags = [Path(folder) / name if args.recorder else None for name in ("clean", "flood")]
             results = {"clean": run(args.config, args.condition, args.iterations, 0, env, bags[0]),
                        "flood": run(args.config, args.condition, args.iterations, args.count, env, bags[1])}
+            if args.recorder:
+                compare_bags(bags[0], bags[1])
     finally:
         if lock is not None:
             os.close(lock)
     for name, result in results.items():
         report(name, result, args.count, args.recorder)
     return 0
+
+
+def compare_bags(clean: Path, flood: Path) -> None:
+    """What the flood cost the recording: its verdict, and whether its metrics are the clean run's."""
+    from ephem_analysis.bags import read_bag
+
+    results = {name: read_bag(path) for name, path in (("clean", clean), ("flood", flood))}
+    for name, result in results.items():
+        verdict = result.verdict
+        status = "complete" if result.complete else "INCOMPLETE"
+        print(f"{name:5}: bag {status}, {result.message_count} messages; verdict: "
+              f"{'perturbed' if verdict.perturbed else 'clean'}"
+              + (f" ({'; '.join(verdict.reasons)[:200]})" if verdict.reasons else ""))
+    rows = [results[name].rows for name in ("clean", "flood")]
+    differ = sorted({key for a, b in zip(*rows, strict=False) for key in a if a.get(key) != b.get(key)})
+    same = rows[0] == rows[1]
+    print(f"flood: metrics rows {'equal to' if same else 'DIFFERENT from'} the clean run's"
+          + (f" (columns {', '.join(differ)}; {len(rows[0])} and {len(rows[1])} rows)" if not same else ""))
 
 
 def report(name: str, result: dict, count: int, recorder: bool) -> None:
@@ -158,8 +185,9 @@ def report(name: str, result: dict, count: int, recorder: bool) -> None:
              f"{result['matched']} readers, "
              f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name == "flood" else "")
     print(f"{name:5}: RSS at the first /clock {before} kB, peak growth {growth} kB (agents"
-          f"{', recorder last' if recorder else ''}); world exit {result['world']}{extra}")
-    if recorder:
+          f"{', recorder last' if recorder else ''}); world exit {result['world']} after {result['wall']:.1f} s{extra}; the others exited "
+          f"{result['exits']} {result['after_world']:.1f} s after the world")
+    if recorder and name == "flood":  # (clean, both grow by a MB or so: no ratio to speak of)
         agents = max(growth[:-1])
         print(f"{name:5}: recorder growth {growth[-1] / 1024:.0f} MB, largest agents growth {agents / 1024:.0f} MB: "
               f"ratio {growth[-1] / max(agents, 1):.2f} (goal <= 2)")

@@ -12,6 +12,7 @@ from collections import Counter
 import pytest
 
 from ephem_agent.codec import parse
+from ephem_agent.host_node import REPLAYED_BATCH
 from ephem_core.cli import DRAIN_MAX
 from ephem_core.errors import SubtreeParseError
 from ephem_agent.subtree import handled_colour
@@ -330,7 +331,10 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     assert knowledge_messages(messages) == knowledge_messages(clean)  # no forgery recorded, none lost
     # 2. Every forgery refused, by its reason, before anything else looked at it.
     reasons = Counter(m.reason for m in events_of(messages, "reject"))
-    assert set(reasons) == {BAD_MAC}, reasons  # the robots: knowledge and observation batches
+    # The robots: knowledge and observation batches. A forged batch for step k that reaches a host after it
+    # took step k is refused from its step before its code is looked at (host_node.screen_batch): seen 5
+    # of about 1000 on a loaded machine, so both reasons count, and the code must have refused most.
+    assert set(reasons) <= {BAD_MAC, REPLAYED_BATCH} and reasons[BAD_MAC] > reasons[REPLAYED_BATCH], reasons
     verdict = result.verdict
     foreign = verdict.counts["foreign"]
     steps = sent["last_step"]  # the rogue forged at every step 1..last_step it heard

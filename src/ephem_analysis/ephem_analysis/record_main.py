@@ -25,7 +25,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from ephem_core.cli import (EXIT_NOT_CLEAN, add_trial_arguments, add_world_timeout_argument, load_trial, output_path,
-                            positive_seconds, run_main, split_ros_args, start_wait)
+                            positive_seconds, remapped_namespace, run_main, split_ros_args, start_wait)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
 from ephem_core.integrity import Verdict
@@ -64,7 +64,8 @@ def main(argv: list[str]) -> int:
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bags import BagWriter
     from ephem_analysis.bags.reader import marked_if_other_config
-    from ephem_analysis.record_node import RecordNode
+    from ephem_analysis.record_node import RecordNode, knowledge_reader_bounds
+    from ephem_core.ros.graph import RECORDER
 
     writer = BagWriter(args.out, spec.to_dict(), storage=args.storage, flush_every_steps=args.flush_every)
     node: RecordNode | None = None
@@ -85,10 +86,11 @@ def main(argv: list[str]) -> int:
                   file=sys.stderr, flush=True)
 
     try:
-        ros_spin.init("record", ros_args)
+        bounded = knowledge_reader_bounds(remapped_namespace(ros_args, RECORDER), len(spec.kinds))
+        ros_spin.init("record", ros_args, bounded)
         world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
         node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key,
-                          world_timeout, spec.to_dict())
+                          world_timeout, spec.to_dict(), bounded)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         # No drain for a recorder that refused the world's configuration: nothing of that trial is its to keep.
         ros_spin.spin([node], done=node.finished, activity=node.activity,

@@ -27,7 +27,7 @@ the trial perturbed. Without a key the bag says ``unauthenticated``.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from rclpy.clock import Clock as WallClock
@@ -35,6 +35,7 @@ from rclpy.clock_type import ClockType
 from rclpy.event_handler import QoSSubscriptionMatchedInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 
 from ephem_core.integrity import TrialAudit, state_order
@@ -51,10 +52,24 @@ CLOCK = topics.recorded(topics.CLOCK)
 HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
 
 
+def knowledge_reader_bounds(namespace: str, robots: int) -> dict[str, int]:
+    """The most samples the recorder's knowledge readers hold untaken: the hosts' depth (qos.knowledge_readers).
+
+    Its readers keep every sample (qos.KNOWLEDGE: a flood must cost time, never a genuine message), so
+    without a bound a flood of 1 MB strings it has not taken yet sat in its memory (issue 27, item 10:
+    +1149 MB against the agents' +166 MB). With one, a full reader refuses the next sample and the
+    robots' reliable writers, which keep every sample too, send it again (``fastdds_profile``). Keyed by
+    the resolved topic name, the profile's key (``spin.init`` writes it before the participant exists).
+    """
+    depth = qos.knowledge_readers(robots).depth
+    prefix = namespace.rstrip("/")
+    return {f"{prefix}/{topic}": depth for topic in (topics.QUERY, topics.RESPONSE)}
+
+
 class RecordNode(Node):
     def __init__(self, writer: BagWriter, robot_names: list[str], dt: float, iterations: int,
                  state_period: int = 100, key: bytes | None = None, world_timeout: float | None = None,
-                 config: dict[str, Any] | None = None):
+                 config: dict[str, Any] | None = None, bounded: Mapping[str, int] | None = None):
         # The trial's length is needed: the audit checks every one of its steps (an unbounded one never ends).
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise ValueError(f"RecordNode: iterations must be a positive int, got {iterations!r}")
@@ -80,8 +95,13 @@ class RecordNode(Node):
         self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
         self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
-        self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit)
-        self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE, response_limit)
+        knowledge = [self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit),
+                     self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE,
+                                 response_limit)]
+        unbounded = [sub.topic_name for sub in knowledge if bounded is not None and sub.topic_name not in bounded]
+        if unbounded:  # a remap the profile did not foresee: the recording is the same, its memory unbounded
+            self.get_logger().warning(f"no memory bound for the readers of {', '.join(unbounded)} (bounded: "
+                                      f"{', '.join(sorted(bounded or {}))}): a flood can fill this recorder's memory")
         self.record(ros.WorldEvent, topics.EVENTS, convert.event_from_ros, qos.RECORDED)
         self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED)
         self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
@@ -164,7 +184,7 @@ class RecordNode(Node):
 
     def record(self, msg_type: Any, topic: str, from_ros: Callable[[Any], Any], profile: QoSProfile,
                max_size: int | None = None,
-               matched: Callable[[QoSSubscriptionMatchedInfo], None] | None = None) -> None:
+               matched: Callable[[QoSSubscriptionMatchedInfo], None] | None = None) -> Subscription:
         """Subscribe to ``topic`` as raw bytes, checked (size, then the trial's code) before deserialising.
 
         ``matched``: called with DDS's matched status when a writer comes or goes.
@@ -176,8 +196,8 @@ class RecordNode(Node):
             self.audit.refuse_foreign(f"{shown}: {reason}")
 
         events = SubscriptionEventCallbacks(matched=matched) if matched is not None else None
-        auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key, refuse,
-                                  max_size, event_callbacks=events)
+        return auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key,
+                                         refuse, max_size, event_callbacks=events)
 
     def matched_state_writer(self, name: str) -> Callable[[QoSSubscriptionMatchedInfo], None]:
         """The first match of robot ``name``'s state writer: once the trial is under way, a late match

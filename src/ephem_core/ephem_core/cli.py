@@ -260,6 +260,19 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
     return own, ros if len(ros) > 1 else []
 
 
+def remapped_namespace(ros_args: list[str], node_name: str) -> str:
+    """The namespace ``-r [NODE:]__ns:=NS`` gives the node ``node_name`` ("/" without one), as rcl reads it
+    (the first rule that applies), for what must be known before the node exists (a topic's resolved name)."""
+    for flag, rule in zip(ros_args, ros_args[1:], strict=False):
+        if flag not in ("-r", "--remap"):
+            continue
+        target, sep, value = rule.partition(":=")
+        node, _, name = target.rpartition(":")
+        if sep and name == "__ns" and node in ("", node_name):
+            return "/" + value.strip("/")
+    return "/"
+
+
 def _param_override(option: str, text: str) -> tuple[str, str]:
     """(key, ``--set`` text) of ``-p KEY:=VALUE``, the key checked like ``--set``'s but named as ``-p``."""
     key, sep, value = text.partition(":=")

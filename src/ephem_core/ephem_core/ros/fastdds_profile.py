@@ -23,10 +23,11 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
-from collections.abc import MutableMapping
+from collections.abc import Mapping, MutableMapping
 from pathlib import Path
+from xml.sax.saxutils import escape
 
-__all__ = ["ENV", "PROFILE_XML", "apply", "profile_path"]
+__all__ = ["ENV", "PROFILE_XML", "apply", "profile_path", "profile_xml"]
 
 ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x (Jazzy); 3.x reads FASTDDS_DEFAULT_PROFILES_FILE too
 ENV_V3 = "FASTDDS_DEFAULT_PROFILES_FILE"
@@ -37,7 +38,7 @@ INITIAL_SAMPLES = 1
 # nothing on a clean link (docs/architecture.md, "DDS-coping code": the loss test below DDS).
 HEARTBEAT_NS = 100_000_000
 
-PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
+_HEAD = f"""<?xml version="1.0" encoding="UTF-8" ?>
 <!-- ephem (ephem_core.ros.fastdds_profile): allocate history and proxy room on demand; a short heartbeat -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -48,29 +49,51 @@ PROFILE_XML = f"""<?xml version="1.0" encoding="UTF-8" ?>
     <data_reader profile_name="ephem_reader" is_default_profile="true">
       <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
     </data_reader>
-  </profiles>
+"""
+_TAIL = """  </profiles>
 </dds>
+"""
+# A KEEP_ALL reader's history holds every sample not taken yet, up to ``max_samples`` (Fast DDS's default:
+# 5000). A reader whose history is full refuses a new sample without acknowledging it, and a reliable
+# writer sends it again later: a bound costs time, never a sample. rmw_fastrtps looks up a reader's QoS
+# in the profile named after its topic (the resolved ROS name) and then sets history, reliability and
+# durability from the rclpy QoS, so such a profile bounds one process's readers of one topic only.
+_BOUNDED_READER = """    <data_reader profile_name="{topic}">
+      <topic><resourceLimitsQos><max_samples>{samples}</max_samples><allocated_samples>{initial}</allocated_samples></resourceLimitsQos></topic>
+    </data_reader>
 """
 
 
-def profile_path() -> Path:
+def profile_xml(bounded_readers: Mapping[str, int] | None = None) -> str:
+    """The profile; ``bounded_readers``: resolved topic name -> the most samples its readers hold untaken."""
+    readers = "".join(_BOUNDED_READER.format(topic=escape(topic, {'"': "&quot;"}), samples=samples,
+                                             initial=INITIAL_SAMPLES)
+                      for topic, samples in sorted((bounded_readers or {}).items()))
+    return _HEAD + readers + _TAIL
+
+
+PROFILE_XML = profile_xml()
+
+
+def profile_path(xml: str = PROFILE_XML) -> Path:
     """The profile as a file (written once per content; a file name per content, so no process reads a half)."""
-    digest = hashlib.sha256(PROFILE_XML.encode()).hexdigest()[:12]
+    digest = hashlib.sha256(xml.encode()).hexdigest()[:12]
     path = Path(tempfile.gettempdir()) / f"ephem-fastdds-{digest}.xml"
-    if not path.is_file() or path.read_text() != PROFILE_XML:
+    if not path.is_file() or path.read_text() != xml:
         fd, partial = tempfile.mkstemp(dir=path.parent, prefix=".ephem-fastdds-", suffix=".xml")
         with os.fdopen(fd, "w") as handle:
-            handle.write(PROFILE_XML)
+            handle.write(xml)
         os.chmod(partial, 0o644)
         os.replace(partial, path)
     return path
 
 
-def apply(environ: MutableMapping[str, str] | None = None) -> str | None:
+def apply(environ: MutableMapping[str, str] | None = None,
+          bounded_readers: Mapping[str, int] | None = None) -> str | None:
     """Point Fast DDS at the profile (before the first node); the path, or None when the user chose a file."""
     env = os.environ if environ is None else environ
     if env.get(ENV) or env.get(ENV_V3):
         return None
-    path = str(profile_path())
+    path = str(profile_path(profile_xml(bounded_readers)))
     env[ENV] = path
     return path

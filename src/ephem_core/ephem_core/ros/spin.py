@@ -13,7 +13,7 @@ import faulthandler
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 
 import rclpy
@@ -42,13 +42,14 @@ SPIN_SLICE = 0.02
 CLOCK_FOLLOWS_NAMESPACE = ("--ros-args", "-r", "/clock:=clock")
 
 
-def init(program: str, ros_args: Sequence[str]) -> None:
+def init(program: str, ros_args: Sequence[str], bounded_readers: Mapping[str, int] | None = None) -> None:
     """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off.
 
-    Also points Fast DDS at ephem's memory profile (``fastdds_profile``),
-    before any participant exists.
+    Also points Fast DDS at ephem's memory profile (``fastdds_profile``, with
+    ``bounded_readers``: resolved topic -> samples this process's readers of
+    it hold at most), before any participant exists.
     """
-    fastdds_profile.apply()
+    fastdds_profile.apply(bounded_readers=bounded_readers)
     rclpy.init(args=[program, *ros_args, *CLOCK_FOLLOWS_NAMESPACE],
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 
