@@ -334,7 +334,8 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     # The robots: knowledge and observation batches. A forged batch for step k that reaches a host after it
     # took step k is refused from its step before its code is looked at (host_node.screen_batch): seen 5
     # of about 1000 on a loaded machine, so both reasons count, and the code must have refused most.
-    assert set(reasons) <= {BAD_MAC, REPLAYED_BATCH} and reasons[BAD_MAC] > reasons[REPLAYED_BATCH], reasons
+    assert set(reasons) <= {BAD_MAC, REPLAYED_BATCH}, reasons
+    assert reasons[BAD_MAC] > reasons[REPLAYED_BATCH], reasons
     verdict = result.verdict
     foreign = verdict.counts["foreign"]
     steps = sent["last_step"]  # the rogue forged at every step 1..last_step it heard
