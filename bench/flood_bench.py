@@ -10,9 +10,10 @@ again without the flood. Prints, per run and process, the RSS at the first
 ``/clock`` and the peak growth over it, and the flood's rate.
 
 With ``--recorder`` the trial is recorded too, and the recorder's growth is
-compared with the agents' (issue 27, item 10: at most 2x).
+compared with the agents' (issue 27, item 10: at most 2x); ``--unbounded`` adds
+the flood once more with no bound on the recorder's readers, side by side.
 
-Run: ``source scripts/env.sh && nice -n 10 python bench/flood_bench.py [--count 1500] [--iterations 6000] [--recorder]``
+Run: ``source scripts/env.sh && nice -n 10 python bench/flood_bench.py [--count 1500] [--iterations 6000] [--recorder [--unbounded]]``
 """
 
 from __future__ import annotations
@@ -136,6 +137,9 @@ def main() -> int:
     parser.add_argument("--count", type=int, default=1500, help="1 MB messages in the flood")
     parser.add_argument("--recorder", action="store_true",
                         help="record the trial too, and compare the recorder's growth with the agents' (issue 27, 10)")
+    parser.add_argument("--unbounded", action="store_true",
+                        help="with --recorder: the flood once more with every process on ephem's profile as a file "
+                             "of the user's own, so the recorder's readers get no bound (the comparison)")
     args = parser.parse_args()
     from ephem_core import trial_key
     from ephem_core.domain_ids import pick_free, try_lock
@@ -146,11 +150,18 @@ def main() -> int:
                **{trial_key.KEY_ENV: trial_key.key_text(trial_key.new_key())})
     try:
         with tempfile.TemporaryDirectory() as folder:
-            bags = [Path(folder) / name if args.recorder else None for name in ("clean", "flood")]
-            results = {"clean": run(args.config, args.condition, args.iterations, 0, env, bags[0]),
-                       "flood": run(args.config, args.condition, args.iterations, args.count, env, bags[1])}
+            names = ["clean", "flood"] + (["unbounded"] if args.recorder and args.unbounded else [])
+            bags = {name: Path(folder) / name if args.recorder else None for name in names}
+            results = {"clean": run(args.config, args.condition, args.iterations, 0, env, bags["clean"]),
+                       "flood": run(args.config, args.condition, args.iterations, args.count, env, bags["flood"])}
+            if "unbounded" in names:
+                from ephem_core.ros import fastdds_profile
+
+                plain = dict(env, **{fastdds_profile.ENV: str(fastdds_profile.profile_path())})
+                results["unbounded"] = run(args.config, args.condition, args.iterations, args.count, plain,
+                                           bags["unbounded"])
             if args.recorder:
-                compare_bags(bags[0], bags[1])
+                compare_bags(bags)
     finally:
         if lock is not None:
             os.close(lock)
@@ -159,22 +170,23 @@ def main() -> int:
     return 0
 
 
-def compare_bags(clean: Path, flood: Path) -> None:
-    """What the flood cost the recording: its verdict, and whether its metrics are the clean run's."""
+def compare_bags(bags: dict[str, Path | None]) -> None:
+    """What the flood cost the recording: each bag's verdict, and whether its metrics are the clean run's."""
     from ephem_analysis.bags import read_bag
 
-    results = {name: read_bag(path) for name, path in (("clean", clean), ("flood", flood))}
+    results = {name: read_bag(path) for name, path in bags.items() if path is not None}
     for name, result in results.items():
         verdict = result.verdict
         status = "complete" if result.complete else "INCOMPLETE"
         print(f"{name:5}: bag {status}, {result.message_count} messages; verdict: "
               f"{'perturbed' if verdict.perturbed else 'clean'}"
               + (f" ({'; '.join(verdict.reasons)[:200]})" if verdict.reasons else ""))
-    rows = [results[name].rows for name in ("clean", "flood")]
-    differ = sorted({key for a, b in zip(*rows, strict=False) for key in a if a.get(key) != b.get(key)})
-    same = rows[0] == rows[1]
-    print(f"flood: metrics rows {'equal to' if same else 'DIFFERENT from'} the clean run's"
-          + (f" (columns {', '.join(differ)}; {len(rows[0])} and {len(rows[1])} rows)" if not same else ""))
+    clean = results["clean"].rows
+    for name in [name for name in results if name != "clean"]:
+        rows = results[name].rows
+        differ = sorted({key for a, b in zip(clean, rows, strict=False) for key in a if a.get(key) != b.get(key)})
+        print(f"{name}: metrics rows {'equal to' if rows == clean else 'DIFFERENT from'} the clean run's"
+              + (f" (columns {', '.join(differ)}; {len(clean)} and {len(rows)} rows)" if rows != clean else ""))
 
 
 def report(name: str, result: dict, count: int, recorder: bool) -> None:
@@ -183,11 +195,11 @@ def report(name: str, result: dict, count: int, recorder: bool) -> None:
     growth = list(result["growth"].values())
     extra = (f"; {count} x 1 MB in {result['seconds']:.1f} s ({result['rate']:.0f} msg/s) to "
              f"{result['matched']} readers, "
-             f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name == "flood" else "")
+             f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name != "clean" else "")
     print(f"{name:5}: RSS at the first /clock {before} kB, peak growth {growth} kB (agents"
           f"{', recorder last' if recorder else ''}); world exit {result['world']} after {result['wall']:.1f} s{extra}; the others exited "
           f"{result['exits']} {result['after_world']:.1f} s after the world")
-    if recorder and name == "flood":  # (clean, both grow by a MB or so: no ratio to speak of)
+    if recorder and name != "clean":  # (clean, both grow by a MB or so: no ratio to speak of)
         agents = max(growth[:-1])
         print(f"{name:5}: recorder growth {growth[-1] / 1024:.0f} MB, largest agents growth {agents / 1024:.0f} MB: "
               f"ratio {growth[-1] / max(agents, 1):.2f} (goal <= 2)")
