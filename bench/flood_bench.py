@@ -68,8 +68,9 @@ def run(config: Path, condition: str, iterations: int, count: int, env: dict[str
 
     common = ["--config", str(config), "--condition", condition, "--iterations", str(iterations)]
     module = [sys.executable, "-m"]
+    waits = ["--wait-for-recorder"] if bag is not None else []  # every state writer matched before step 0
     agents = [subprocess.Popen(module + ["ephem_agent.agents_main", *common, "--robots", group,
-                                         "--barrier-timeout", "60"], env=env, stdout=subprocess.DEVNULL,
+                                         "--barrier-timeout", "60", *waits], env=env, stdout=subprocess.DEVNULL,
                                stderr=subprocess.DEVNULL) for group in ("0-4", "5-9")]
     recorder = []
     if bag is not None:
