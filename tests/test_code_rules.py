@@ -134,3 +134,30 @@ def test_only_the_agent_node_names_the_tree_topic():
     users = sorted(path.relative_to(ROOT / "src").as_posix() for path in (ROOT / "src").rglob("*.py")
                    if "topics.tree(" in path.read_text())
     assert users == ["ephem_agent/ephem_agent/agent_node.py"]
+
+
+def private_reads(source: str) -> list[str]:
+    """``line: expression`` for every ``x._name`` read of an object other than ``self``/``cls`` (dunders aside)."""
+    import ast
+
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            owner = node.value.id if isinstance(node.value, ast.Name) else None
+            if owner not in ("self", "cls"):
+                found.append(f"{node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+def test_private_reads_are_found():
+    assert private_reads("clock._time_source.attach_clock(c)\nself._x = 1\nx.__class__") == ["1: clock._time_source"]
+
+
+def test_the_ros_shell_reads_no_private_attribute():
+    """rclpy's private attributes change between releases unannounced (issue 24, defect 11: a node's clock
+    reached through ``_time_source``). The modules that import rclpy use its public API only."""
+    sources = {str(path.relative_to(ROOT)): path.read_text() for path in sorted((ROOT / "src").rglob("*.py"))}
+    shell = {name: text for name, text in sources.items() if "import rclpy" in text or "from rclpy" in text}
+    assert len(shell) > 10
+    found = {name: reads for name, text in shell.items() if (reads := private_reads(text))}
+    assert found == {}
