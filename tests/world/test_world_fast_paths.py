@@ -5,7 +5,7 @@ import pytest
 
 from ephem_core.config.world import EARLIER_WORLD, WorldConfig
 from ephem_core.messages import Command
-from ephem_world.grid import query_radius
+from ephem_core.neighbours import query_radius
 from ephem_world.world import World, _clip
 
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius
+from ephem_core.neighbours import BRUTE_MAX_PAIRS, query_radius
 
 coord = st.floats(min_value=-50.0, max_value=50.0, allow_nan=False, allow_infinity=False)
 points = st.lists(st.tuples(coord, coord), max_size=40)

@@ -6,8 +6,10 @@ the host subscribes once to ``/knowledge/query`` and ``/knowledge/response``
 for all of them, with reliable readers deep enough for a step's burst (DDS
 delivers every message once), and puts each message into the process's
 :class:`~ephem_agent.barrier.Barrier`. When a step's announced messages are
-all in, every robot of that step is handed its observation and the same
-messages; each brain's range rule decides what it hears (docs/lockstep.md).
+all in, every robot of that step is handed its observation and the messages
+from senders within its range (:class:`~ephem_agent.hearing.RangeBus`, as in
+the in-process engine); each brain's range rule decides what it hears
+(docs/lockstep.md).
 
 Batch transport: each step the host takes the one ``ObservationBatch`` on
 ``/world/observations`` and sends its robots' commands back as one
@@ -40,6 +42,7 @@ from ephem_interfaces import msg as ros
 from ephem_agent.agent_node import AgentNode
 from ephem_agent.barrier import Barrier, Release
 from ephem_agent.codec import MAX_LENGTH as MAX_SUBTREE_LENGTH
+from ephem_agent.hearing import RangeBus
 
 __all__ = ["AgentsHost", "host_name"]
 
@@ -78,6 +81,7 @@ class AgentsHost(Node):
         self.robots: list[AgentNode] = []  # in the order of indices; set by attach()
         self.by_index: dict[int, AgentNode] = {}
         self.barrier = Barrier(self.names, barrier_timeout)
+        self.hearing = RangeBus(spec.brain)
         self.recorders = recorders
         self.gate = graph.SubscribedGate(graph.RECORDER, recorders)
         self.started = False
@@ -232,11 +236,14 @@ class AgentsHost(Node):
                 f"{self.barrier.timeout:g} s; going on without the rest")
         for reason, count in release.refusals:
             self.refuse(reason, count)
-        for index, observation in release.robots:
+        # Each robot gets the messages from senders in its range only, as in the in-process engine: its brain
+        # would ignore the others, and at N = 1000 hearing every message was most of a robot's step.
+        heard = self.hearing.heard_by([observation for _, observation in release.robots], release.messages)
+        for (index, observation), messages in zip(release.robots, heard, strict=True):
             robot = self.by_index[index]
             if release.timed_out:  # reported like a refusal: the step ran without all its messages
                 robot.brain.refuse(BARRIER_TIMEOUT_REASON)
-            robot.step(observation, release.messages)
+            robot.step(observation, messages)
 
     def send_command(self, index: int, command: Command) -> None:
         """A robot's command; the batch goes out once every robot of this process has given its own."""

@@ -98,10 +98,7 @@ class RecordNode(Node):
         knowledge = [self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit),
                      self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE,
                                  response_limit)]
-        unbounded = [sub.topic_name for sub in knowledge if bounded is not None and sub.topic_name not in bounded]
-        if unbounded:  # a remap the profile did not foresee: the recording is the same, its memory unbounded
-            self.get_logger().warning(f"no memory bound for the readers of {', '.join(unbounded)} (bounded: "
-                                      f"{', '.join(sorted(bounded or {}))}): a flood can fill this recorder's memory")
+        self.check_bounded(knowledge, bounded)
         self.record(ros.WorldEvent, topics.EVENTS, convert.event_from_ros, qos.RECORDED)
         self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED)
         self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
@@ -181,6 +178,15 @@ class RecordNode(Node):
             self.audit.refuse_foreign(f"/{topics.knowledge_latest(name)}: {reason}")
 
         return refuse
+
+    def check_bounded(self, readers: list[Subscription], bounded: Mapping[str, int] | None) -> None:
+        """Warn when a knowledge reader's resolved name has no bound (a remap the profile did not foresee:
+        the recording is the same, its memory unbounded under a flood)."""
+        unbounded = [sub.topic_name for sub in readers if bounded is not None and sub.topic_name not in bounded]
+        if unbounded:
+            Node.get_logger(self).warning(f"no memory bound for the readers of {', '.join(unbounded)} (bounded: "
+                                          f"{', '.join(sorted(bounded or {}))}): a flood can fill this recorder's "
+                                          "memory")
 
     def record(self, msg_type: Any, topic: str, from_ros: Callable[[Any], Any], profile: QoSProfile,
                max_size: int | None = None,

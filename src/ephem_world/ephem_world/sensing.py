@@ -15,7 +15,7 @@ import numpy as np
 
 from ephem_core.batch import ObservationBatch
 from ephem_core.messages import NO_COLOUR
-from ephem_world.grid import BRUTE_MAX_PAIRS, Neighbours, neighbours_within, query_radius, squared_distances
+from ephem_core.neighbours import BRUTE_MAX_PAIRS, Neighbours, neighbours_within, query_radius, squared_distances
 
 if TYPE_CHECKING:
     from ephem_world.world import World

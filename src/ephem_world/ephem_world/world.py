@@ -97,7 +97,7 @@ from ephem_core.messages import (
 from ephem_core.arena import OBSTACLE_THICKNESS
 from ephem_core.batch import ObservationBatch
 from ephem_core.config.world import WorldConfig
-from ephem_world.grid import BRUTE_MAX_PAIRS, query_radius, squared_distances
+from ephem_core.neighbours import BRUTE_MAX_PAIRS, query_radius, squared_distances
 from ephem_world.motion import _clip, push_out_of_walls, sample_outside, wrap_angle
 from ephem_world.sensing import sense
 
