@@ -49,6 +49,11 @@ from ephem_analysis.bags import BagError, BagWriter
 
 CLOCK = topics.recorded(topics.CLOCK)
 # An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
+# Topics whose publishers the recorder looks up per second. A lookup scans the whole graph (0.8 ms per
+# topic at N = 1000, about 6000 topics): looking at every topic each second took 47 s of the recorder's
+# CPU in a 15-step trial of 1000 robots, a core the lockstep then lacked. Round robin (3 topics per robot),
+# a trial of up to 80 robots is still looked at whole each second, and every trial once more at its end.
+PUBLISHERS_CHECKED = 256
 HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
 
 
@@ -122,7 +127,9 @@ class RecordNode(Node):
             self.expected[topics.observation(name)] = {graph.WORLD}
             self.expected[topics.command(name)] = {name}
         self.foreign_publishers: set[tuple[str, str]] = set()
-        self.create_timer(1.0, self.check_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
+        self.check_order = list(self.expected)
+        self.check_next = 0
+        self.create_timer(1.0, self.check_some_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
         self.checked_at_end = False
 
     def finished(self) -> bool:
@@ -259,29 +266,40 @@ class RecordNode(Node):
         self.first_step = min(self.first_step, step)
         self.write(CLOCK, step, step)
 
+    def check_some_publishers(self) -> None:
+        """The next ``PUBLISHERS_CHECKED`` topics of the trial, round robin (all of them in a small trial)."""
+        count = len(self.check_order)
+        for _ in range(min(PUBLISHERS_CHECKED, count)):
+            self.check_topic(self.check_order[self.check_next])
+            self.check_next = (self.check_next + 1) % count
+
     def check_publishers(self) -> None:
         """Count every publisher on a trial topic whose node is not the one expected there.
 
         Each expected node has one publisher per topic: a second one of the
         same name is an impostor too (node names are not authenticated).
         """
-        for topic, allowed in self.expected.items():
-            names = graph.publisher_nodes(self, topic)
-            for name in set(names):
-                if name == graph.UNKNOWN:
-                    continue  # its node's name is not discovered yet: looked at again in a second
-                expected = name in allowed or (topic == topics.COMMANDS and HOST_NAME.fullmatch(name))
-                if expected and names.count(name) == 1:
-                    continue
-                if (topic, name) not in self.foreign_publishers:
-                    self.foreign_publishers.add((topic, name))
-                    what = "a second publisher named" if expected else "a publisher of an unexpected node"
-                    shown = "/" + re.sub(r"(^|/)robot_[0-9]+/", r"\1robot_*/", topic.lstrip("/"))
-                    self.audit.refuse_foreign(f"{what} on {shown}")
-                    # rclpy's get_logger has no annotation; mypy.ini excludes rclpy's untyped calls, but names
-                    # this one after the subclass (RecordNode.get_logger), which the exclusion does not cover
-                    self.get_logger().warning(  # type: ignore[no-untyped-call]
-                        f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
+        for topic in self.expected:
+            self.check_topic(topic)
+
+    def check_topic(self, topic: str) -> None:
+        allowed = self.expected[topic]
+        names = graph.publisher_nodes(self, topic)
+        for name in set(names):
+            if name == graph.UNKNOWN:
+                continue  # its node's name is not discovered yet: looked at again at its next turn
+            expected = name in allowed or (topic == topics.COMMANDS and HOST_NAME.fullmatch(name))
+            if expected and names.count(name) == 1:
+                continue
+            if (topic, name) not in self.foreign_publishers:
+                self.foreign_publishers.add((topic, name))
+                what = "a second publisher named" if expected else "a publisher of an unexpected node"
+                shown = "/" + re.sub(r"(^|/)robot_[0-9]+/", r"\1robot_*/", topic.lstrip("/"))
+                self.audit.refuse_foreign(f"{what} on {shown}")
+                # rclpy's get_logger has no annotation; mypy.ini excludes rclpy's untyped calls, but names
+                # this one after the subclass (RecordNode.get_logger), which the exclusion does not cover
+                self.get_logger().warning(  # type: ignore[no-untyped-call]
+                    f"node {name[:40]!r} publishes on {topic}: the trial is perturbed")
 
     def write(self, topic: str, step: int, data: Any) -> None:
         # A failed write (disk full, ...) stops the recorder: kept here, not
