@@ -49,11 +49,12 @@ from ephem_analysis.bags import BagError, BagWriter
 
 CLOCK = topics.recorded(topics.CLOCK)
 # An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
-# Topics whose publishers the recorder looks up per second. A lookup scans the whole graph (0.8 ms per
-# topic at N = 1000, about 6000 topics): looking at every topic each second took 47 s of the recorder's
-# CPU in a 15-step trial of 1000 robots, a core the lockstep then lacked. Round robin (3 topics per robot),
-# a trial of up to 80 robots is still looked at whole each second, and every trial once more at its end.
-PUBLISHERS_CHECKED = 256
+# Topics whose publishers the recorder looks up per second. A lookup scans the whole graph (0.8-1.2 ms
+# per topic at N = 1000, about 3000 topics): looking at every topic each second took 47 s of the
+# recorder's CPU in a 15-step trial of 1000 robots, 256 a second still 25 s, a core the lockstep then
+# lacked. Round robin (3 topics per robot), a trial of up to 18 robots (the demo's 10) is still looked
+# at whole each second, 1000 robots every 47 s, and every trial once more at its end.
+PUBLISHERS_CHECKED = 64
 HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
 
 
