@@ -21,8 +21,9 @@ class RangeBus:
     """Which of a step's messages each robot can hear: a cut that scales, not a rule of its own.
 
     Every brain applies the communication-range rule itself, and a message
-    out of its range has no effect at all on it. So handing each brain only the messages from senders within
-    range, found with the world's uniform grid, changes nothing, and turns
+    out of its range has no effect at all on it. So handing each brain only
+    the messages from senders within range, found with a uniform grid
+    (``ephem_core.neighbours``), changes nothing, and turns
     N brains x M messages into N x (messages nearby). The cut is a hair
     wider than the range, so that rounding can never drop a message the
     brain's own check would keep. With delayed links it is off: a delayed

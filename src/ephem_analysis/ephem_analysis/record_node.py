@@ -62,8 +62,8 @@ def knowledge_reader_bounds(namespace: str, robots: int) -> dict[str, int]:
     """The most samples the recorder's knowledge readers hold untaken: the hosts' depth (qos.knowledge_readers).
 
     Its readers keep every sample (qos.KNOWLEDGE: a flood must cost time, never a genuine message), so
-    without a bound a flood of 1 MB strings it has not taken yet sat in its memory (issue 27, item 10:
-    +1149 MB against the agents' +166 MB). With one, a full reader refuses the next sample and the
+    without a bound a flood of 1 MB strings it has not taken yet sits in its memory
+    (``bench/flood_bench.py --recorder --unbounded``: +1104 MB against the agents' +165 MB). With one, a full reader refuses the next sample and the
     robots' reliable writers, which keep every sample too, send it again (``fastdds_profile``). Keyed by
     the resolved topic name, the profile's key (``spin.init`` writes it before the participant exists).
     """

@@ -12,6 +12,10 @@ QoS (depth, reliability and durability still come from ``ephem_core.ros.qos``;
 about 22 KiB to about 5 KiB per node and further robot (docs/performance.md,
 "Memory per robot node"; ``bench/memory_bench.py``).
 
+A process can also bound its readers of named topics (:func:`profile_xml`'s
+``bounded_readers``, the recorder's knowledge readers:
+``ephem_analysis.record_node.knowledge_reader_bounds``).
+
 Fast DDS reads its default profiles from the file named by
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the first participant is created;
 :func:`apply` points it at this profile unless the user named a file of
