@@ -198,8 +198,8 @@ def report(name: str, result: dict, count: int, recorder: bool) -> None:
              f"{result['matched']} readers, "
              f"{'within' if result['during_trial'] else 'NOT within'} the trial" if name != "clean" else "")
     print(f"{name:5}: RSS at the first /clock {before} kB, peak growth {growth} kB (agents"
-          f"{', recorder last' if recorder else ''}); world exit {result['world']} after {result['wall']:.1f} s{extra}; the others exited "
-          f"{result['exits']} {result['after_world']:.1f} s after the world")
+          f"{', recorder last' if recorder else ''}); world exit {result['world']} after {result['wall']:.1f} s"
+          f"{extra}; the others exited {result['exits']} {result['after_world']:.1f} s after the world")
     if recorder and name != "clean":  # (clean, both grow by a MB or so: no ratio to speak of)
         agents = max(growth[:-1])
         print(f"{name:5}: recorder growth {growth[-1] / 1024:.0f} MB, largest agents growth {agents / 1024:.0f} MB: "

@@ -48,13 +48,13 @@ from ephem_interfaces import msg as ros
 from ephem_analysis.bags import BagError, BagWriter
 
 CLOCK = topics.recorded(topics.CLOCK)
-# An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
 # Topics whose publishers the recorder looks up per second. A lookup scans the whole graph (0.8-1.2 ms
 # per topic at N = 1000, about 3000 topics): looking at every topic each second took 47 s of the
 # recorder's CPU in a 15-step trial of 1000 robots, 256 a second still 25 s, a core the lockstep then
 # lacked. Round robin (3 topics per robot), a trial of up to 18 robots (the demo's 10) is still looked
 # at whole each second, 1000 robots every 47 s, and every trial once more at its end.
 PUBLISHERS_CHECKED = 64
+# An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
 HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
 
 
@@ -63,9 +63,10 @@ def knowledge_reader_bounds(namespace: str, robots: int) -> dict[str, int]:
 
     Its readers keep every sample (qos.KNOWLEDGE: a flood must cost time, never a genuine message), so
     without a bound a flood of 1 MB strings it has not taken yet sits in its memory
-    (``bench/flood_bench.py --recorder --unbounded``: +1104 MB against the agents' +165 MB). With one, a full reader refuses the next sample and the
-    robots' reliable writers, which keep every sample too, send it again (``fastdds_profile``). Keyed by
-    the resolved topic name, the profile's key (``spin.init`` writes it before the participant exists).
+    (``bench/flood_bench.py --recorder --unbounded``: +1104 MB against the agents' +165 MB). With one, a
+    full reader refuses the next sample and the robots' reliable writers, which keep every sample too,
+    send it again (``fastdds_profile``). Keyed by the resolved topic name, the profile's key
+    (``spin.init`` writes it before the participant exists).
     """
     depth = qos.knowledge_readers(robots).depth
     prefix = namespace.rstrip("/")

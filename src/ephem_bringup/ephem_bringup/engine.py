@@ -15,7 +15,6 @@ import contextlib
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
-
 from ephem_core import topics
 from ephem_agent.brain import Brain
 from ephem_agent.hearing import RangeBus
