@@ -25,10 +25,10 @@ def msg_field_names(path: Path) -> list[str]:
     return names
 
 
-# PeerAck: a lockstep peer's acknowledgement to the world node (world --lockstep-peer); TrialStatus: the
-# world's signed end-of-trial text (ephem_core.integrity.trial_end_text). Neither reaches a brain or the
-# world core, so neither has a core dataclass; nor has TrialConfig, the world's configuration (TrialSpec).
-SHELL_ONLY = {"PeerAck", "TrialConfig", "TrialStatus"}
+# TrialStatus: the world's signed end-of-trial text (ephem_core.integrity.trial_end_text). It reaches
+# neither a brain nor the world core, so it has no core dataclass; nor has TrialConfig, the world's
+# configuration (TrialSpec).
+SHELL_ONLY = {"TrialConfig", "TrialStatus"}
 
 
 @pytest.mark.parametrize("msg", sorted(p.stem for p in MSG_DIR.glob("*.msg") if p.stem not in SHELL_ONLY))

@@ -29,7 +29,7 @@ def test_every_message_field_is_documented():
     sections = re.split(r"^### ", doc, flags=re.M)
     by_title = {s.split("\n", 1)[0].strip().strip("`"): s for s in sections[1:]}
     messages = sorted(MSG_DIR.glob("*.msg"))
-    assert len(messages) == 12
+    assert len(messages) == 11
     for msg in messages:
         section = by_title.get(msg.stem)
         assert section is not None, f"docs/interfaces.md has no '### {msg.stem}' section"

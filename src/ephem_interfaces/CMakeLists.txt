@@ -19,7 +19,6 @@ set(msg_files
   "msg/KnowledgeState.msg"
   "msg/WorldEvent.msg"
   "msg/WorldState.msg"
-  "msg/PeerAck.msg"
   "msg/TrialStatus.msg"
   "msg/TrialConfig.msg"
 )

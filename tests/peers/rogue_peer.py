@@ -1,24 +1,29 @@
 """A hostile peer: floods /knowledge/query and /knowledge/response with bad and spoofed messages.
 
-    rogue_peer.py --robots N [--mode flood|race|forge] [--lockstep-peer] [--per-step K]
-                  [--big-every-steps B] [--rate MSGS_PER_S] [--big-every S] [--duration S]
+    rogue_peer.py --robots N [--mode flood|race|forge|first] [--per-step K] [--big-every-steps B]
+                  [--rate MSGS_PER_S] [--big-every S] [--duration S] [-- AGENTS_ARGUMENTS]
 
-With ``--lockstep-peer`` (the tests) it is a lockstep peer of the world
-(``world --lockstep-peer rogue``, docs/lockstep.md): it waits until its
-publishers are matched by the readers they attack (the robots and
-``--recorders`` recorders), only then subscribes to ``/clock`` (so it never
-counts as one of the readers the robots wait for before step 0), and
-acknowledges each step only once that step's attack has been sent
-(published synchronously, so it is on its way to the robots before the
-acknowledgement is: ``ephem_core.ros.lockstep_peer``). The world does not start step 0 before the
-rogue reads ``/clock`` and applies no step's commands before the rogue's
-acknowledgement: how much it sends, and when, is fixed by the trial, not
-by the machine's speed. It attacks until SIGINT, SIGTERM or ``--duration``
-and prints ``RESULT {"sent": {category: count}, ...}`` on stdout.
+With ``-- AGENTS_ARGUMENTS`` (the tests) it rides in an agents process: the
+arguments after ``--`` are those of ``agents`` (``--config ... --robots 5-9``),
+that process hosts those robots honestly, and the rogue is a node of its own
+(``rogue``) beside them. Its host steps the rogue with its robots: when the
+host's barrier lets its robots take step k, the rogue sends step k's attack
+first, and the robots take the step only once the rogue is done with it
+(what it waits for: below). The world applies no step's commands before
+that process's, so how much the rogue sends, and when, is fixed by the
+trial, not by the machine's speed; rmw_fastrtps publishes synchronously,
+so the attack of step k is on its way before the robots' commands of k
+are. The host says hello only once the rogue's publishers are matched by
+the readers they attack (each agents process's host and ``--recorders``
+recorders). The process ends with the trial, and prints
+``RESULT {"sent": {category: count}, ...}`` on stdout.
+
+Without ``--`` (benches) it is a node of its own that reads ``/clock`` and
+attacks until SIGINT, SIGTERM or ``--duration``.
 
 When it starts listening (at step 0) it subscribes to the knowledge topics
 and the robots' commands, then to every robot's latched ``/robot_<i>/tree``,
-and acknowledges step 0 only once it holds every robot's tree: a robot's
+and lets its host take step 0 only once it holds every robot's tree: a robot's
 process announces the rogue's subscriptions to its writers in the order
 they were made, so the tree proves its knowledge and command writers reach
 the rogue too. From step 1 on it hears every genuine message.
@@ -29,8 +34,8 @@ first at each step; and a 1 MB string every ``--big-every-steps`` steps),
 so the flood's size is a function of the trial's length; or, with
 ``--per-step 0``, at ``--rate`` messages/s of wall-clock time (a 1 MB string
 every ``--big-every`` seconds), for benches. Every kind is refused for one
-reason, whatever the timing (the world holds step k until the rogue's
-acknowledgement, so a robot is collecting step k or k + 1 when these arrive):
+reason, whatever the timing (the world holds step k until the rogue is
+done with it, so a robot is collecting step k or k + 1 when these arrive):
 
 * ``foreign_sender``: responses and queries from names that are no robot
   of the trial (``rogue_7``, ``""``, a 40-digit robot number, a 10 kB name);
@@ -48,7 +53,7 @@ acknowledgement, so a robot is collecting step k or k + 1 when these arrive):
   or every ``--big-every`` seconds);
 * ``echo``: every genuine message of step s >= 1, replayed with the same
   (sender, step, seq) and a poisoned content at step s + 2, when it is
-  outside every robot's window (the rogue acknowledges step s + 2 only once
+  outside every robot's window (the rogue lets step s + 2 be taken only once
   it has heard every message of step s, as counted by the robots' commands).
 
 ``forge`` (issue 15, items 6-9) forges the lockstep and the recorded
@@ -102,7 +107,6 @@ from rclpy.experimental import EventsExecutor
 from rosgraph_msgs.msg import Clock
 
 from ephem_core.ros import qos
-from ephem_core.ros.lockstep_peer import LockstepPeer
 from ephem_interfaces.msg import Command, CommandBatch, KnowledgeQuery, KnowledgeResponse, Observation
 from std_msgs.msg import String
 
@@ -177,8 +181,8 @@ class Rogue:
         self.open_queries: dict[str, KnowledgeQuery] = {}  # race: last query of each asker, until answered
         self.queries_in: dict[int, int] = {}  # race: queries heard per step (the latest step only)
         self.raced = -1
-        self.peer: LockstepPeer | None = None
-        self.due = -1  # the step to acknowledge (peer mode), -1: none
+        self.peer: HostedPeer | None = None
+        self.due = -1  # the step its host waits for (hosted), -1: none
         self.due_since = 0.0
         if mode == "forge":
             self.forge_setup()
@@ -205,15 +209,12 @@ class Rogue:
                     and min(p.get_subscription_count() for p in (self.pub_state, self.pub_event)) >= self.recorders)
         return True
 
-    def join_lockstep(self, dt: float, iterations: int | None) -> None:
-        self.peer = LockstepPeer(self.node, dt, self.on_step, ready=self.matched, iterations=iterations)
-
     def on_step(self, step: int) -> None:
         self.take_step(step)
         self.due, self.due_since = step, time.monotonic()
 
     def ready_to_ack(self) -> bool:
-        """What the due step's acknowledgement waits for (bounded by WAIT_LIMIT)."""
+        """What the due step waits for (bounded by WAIT_LIMIT)."""
         step = self.due
         if self.listens() and len(self.trees) < self.robots:
             ready = False  # step 0: not every robot's writers are known to reach us yet
@@ -241,7 +242,7 @@ class Rogue:
     # ------------------------------------------------------------ listening
 
     def on_clock(self, message: Clock) -> None:
-        """Without --lockstep-peer: /clock as it comes (a forged one of ours at 10^6 s ignored)."""
+        """Not hosted: /clock as it comes (a forged one of ours at 10^6 s ignored)."""
         if message.clock.sec >= 1_000_000:
             return
         step = round((message.clock.sec * 1_000_000_000 + message.clock.nanosec) / 10_000_000)
@@ -479,7 +480,7 @@ class Rogue:
         kind = k % 6
         if kind == 0:
             # Stamped k + 1: the world publishes the genuine observation of k + 1 only after
-            # the rogue's acknowledgement of k, so this one always arrives first and meets the checks.
+            # the rogue's host has taken step k, so this one always arrives first and meets the checks.
             obs = Observation(step=k + 1, knowledge_expected=0, x=1.0, y=1.0, theta=0.0, carrying=-1,
                               carrying_colour=255)
             obs.knowledge_sent = [0] * self.robots
@@ -593,26 +594,96 @@ class Rogue:
             self.publish("oversized", self.response(self.step - 1, 1, self.names[0], BIG, self.names[-1], 0))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--robots", type=int, required=True, help="robots in the trial (names to spoof)")
-    parser.add_argument("--mode", choices=("flood", "race", "forge", "first"), default="flood")
-    parser.add_argument("--transport", choices=("batch", "per-robot"), default="batch",
-                        help="first: the trial's transport (whose topics must be matched before step 0)")
-    parser.add_argument("--per-step", type=int, default=0,
-                        help="flood messages per /clock step heard (0: flood at --rate per second instead)")
-    parser.add_argument("--big-every-steps", type=int, default=0,
-                        help="steps between 1 MB strings in per-step mode (0: none)")
-    parser.add_argument("--rate", type=float, default=2000.0, help="flood messages per second")
-    parser.add_argument("--big-every", type=float, default=0.5, help="seconds between 1 MB strings (0: none)")
-    parser.add_argument("--duration", type=float, default=600.0, help="seconds at most")
-    parser.add_argument("--lockstep-peer", action="store_true",
-                        help="be a lockstep peer of the world (world --lockstep-peer rogue): the tests")
-    parser.add_argument("--recorders", type=int, default=1, help="recorders reading the attacked topics (default 1)")
-    parser.add_argument("--dt", type=float, default=0.01, help="the trial's dt, to read /clock (default 0.01)")
-    parser.add_argument("--iterations", type=int, default=None,
-                        help="the trial's iterations: a /clock past them is not a step (default: no bound)")
-    args = parser.parse_args()
+class HostedPeer:
+    """The rogue's steps, as its host's barrier releases them; ``ack`` lets the host take the step."""
+
+    def __init__(self, on_step):
+        self.on_step = on_step
+        self.step = -1  # the last step handed to the rogue
+        self.acked = -1  # the last step the rogue is done with
+
+    def offer(self, step: int) -> None:
+        if step > self.step:
+            self.step = step
+            self.on_step(step)
+
+    def ack(self, step: int) -> None:
+        self.acked = max(self.acked, step)
+
+
+def hosted(args: argparse.Namespace, agents_argv: list[str]) -> int:
+    """Run ``agents agents_argv`` with the rogue beside its robots, stepped by their host (module docstring).
+
+    The agents process is ephem's own (``ephem_agent.agents_main``); only its
+    host class is this file's subclass, which holds each release of the
+    barrier until the rogue has attacked that step, and the rogue's node is
+    spun with the process's nodes.
+    """
+    import rclpy.node
+
+    from ephem_agent import agents_main, host_node
+    from ephem_core.ros import spin as ros_spin
+
+    hosted_rogue: dict[str, Rogue] = {}
+    base = host_node.AgentsHost
+
+    class RogueHost(base):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            rogue = Rogue(rclpy.node.Node("rogue"), args.robots, args.mode, args.rate, args.big_every,
+                          args.per_step, args.big_every_steps, args.recorders)
+            rogue.transport = args.transport
+            rogue.peer = HostedPeer(rogue.on_step)
+            hosted_rogue["rogue"] = rogue
+            self.rogue = rogue
+            self.held: list = []  # releases of the barrier the rogue is not done with yet
+
+        def short(self) -> list[str]:
+            out = super().short()
+            if not out and not self.rogue.matched():
+                out.append("the rogue's publishers not matched by the readers they attack")
+            return out
+
+        def take(self, release) -> None:
+            self.held.append(release)
+            self.take_held()
+
+        def release(self) -> None:
+            super().release()
+            self.take_held()
+
+        def take_held(self) -> None:
+            while self.held:
+                release = self.held[0]
+                self.rogue.peer.offer(release.step)
+                self.rogue.ack_if_ready()
+                if self.rogue.peer.acked < release.step:
+                    return  # retried on the next message or barrier tick
+                self.held.pop(0)
+                base.take(self, release)
+
+    host_node.AgentsHost = RogueHost  # agents_main imports it when it starts its nodes
+    spin = ros_spin.spin
+    ros_spin.spin = lambda nodes, **kw: spin([*nodes, hosted_rogue["rogue"].node], **kw)
+    started = time.monotonic()
+    code = agents_main.main(agents_argv)
+    rogue = hosted_rogue["rogue"]
+    print_result(rogue, time.monotonic() - started)
+    return code
+
+
+def print_result(rogue: Rogue, elapsed: float) -> None:
+    total = sum(rogue.sent.values())
+    print("RESULT " + json.dumps({"sent": rogue.sent, "total": total, "seconds": round(elapsed, 2),
+                                  "rate": round(total / elapsed, 1) if elapsed > 0 else 0.0,
+                                  "heard": rogue.heard, "last_step": rogue.step, "flooded_steps": rogue.flooded,
+                                  "per_step": rogue.per_step,
+                                  "acked": rogue.peer.acked if rogue.peer is not None else -1,
+                                  "waits_given_up": rogue.waits_given_up}), flush=True)
+
+
+def standalone(args: argparse.Namespace) -> int:
+    """A node of its own reading ``/clock`` (benches): until SIGINT, SIGTERM or ``--duration``."""
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = {"now": False}
     signal.signal(signal.SIGINT, lambda *_: stop.update(now=True))
@@ -621,10 +692,7 @@ def main() -> int:
     rogue = Rogue(node, args.robots, args.mode, args.rate, args.big_every, args.per_step, args.big_every_steps,
                   args.recorders)
     rogue.transport = args.transport
-    if args.lockstep_peer:
-        rogue.join_lockstep(args.dt, args.iterations)
-    else:
-        node.create_subscription(Clock, "/clock", rogue.on_clock, qos.RECORDED)
+    node.create_subscription(Clock, "/clock", rogue.on_clock, qos.RECORDED)
     executor = EventsExecutor()
     executor.add_node(node)
     start = time.monotonic()
@@ -636,8 +704,6 @@ def main() -> int:
         clocked = rogue.step < 0 or args.mode != "flood" or args.per_step > 0  # nothing to send on a timer
         wait = 0.05 if clocked else max(0.0, min(0.005, next_send - time.monotonic()))
         executor.spin_once(timeout_sec=wait)
-        if rogue.peer is not None:
-            rogue.ack_if_ready()
         now = time.monotonic()
         if rogue.step >= 0 and attack_started is None:
             attack_started = now
@@ -655,16 +721,30 @@ def main() -> int:
         executor.spin_once(timeout_sec=0.05)
         if rogue.heard == seen:
             break
-    total = sum(rogue.sent.values())
-    print("RESULT " + json.dumps({"sent": rogue.sent, "total": total, "seconds": round(elapsed, 2),
-                                  "rate": round(total / elapsed, 1) if elapsed > 0 else 0.0,
-                                  "heard": rogue.heard, "last_step": rogue.step, "flooded_steps": rogue.flooded,
-                                  "per_step": rogue.per_step,
-                                  "acked": rogue.peer.acked if rogue.peer is not None else -1,
-                                  "waits_given_up": rogue.waits_given_up}), flush=True)
+    print_result(rogue, elapsed)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
+
+
+def main() -> int:
+    argv = sys.argv[1:]
+    own, agents_argv = (argv[:argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, None)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--robots", type=int, required=True, help="robots in the trial (names to spoof)")
+    parser.add_argument("--mode", choices=("flood", "race", "forge", "first"), default="flood")
+    parser.add_argument("--transport", choices=("batch", "per-robot"), default="batch",
+                        help="first: the trial's transport (whose topics must be matched before step 0)")
+    parser.add_argument("--per-step", type=int, default=0,
+                        help="flood messages per step (0: flood at --rate per second instead)")
+    parser.add_argument("--big-every-steps", type=int, default=0,
+                        help="steps between 1 MB strings in per-step mode (0: none)")
+    parser.add_argument("--rate", type=float, default=2000.0, help="flood messages per second")
+    parser.add_argument("--big-every", type=float, default=0.5, help="seconds between 1 MB strings (0: none)")
+    parser.add_argument("--duration", type=float, default=600.0, help="seconds at most (not hosted)")
+    parser.add_argument("--recorders", type=int, default=1, help="recorders reading the attacked topics (default 1)")
+    args = parser.parse_args(own)
+    return standalone(args) if agents_argv is None else hosted(args, agents_argv)
 
 
 if __name__ == "__main__":

@@ -96,11 +96,14 @@ class Trial:
 
 def start_trial(processes, config, condition, bag: Path | None, robot_groups: list[str],
                 iterations: int | None = None, world_extra: tuple = (), agents_extra: tuple = (),
-                prefix: tuple = (), world_prefix: tuple | None = None, env: dict | None = None) -> Trial:
+                prefix: tuple = (), world_prefix: tuple | None = None, env: dict | None = None,
+                rogue: tuple[str, list[str]] | None = None) -> Trial:
     """Recorder (if ``bag``), one agents process per robot group, then the world.
 
     ``prefix`` is put before every command (e.g. ``ip netns exec ns``),
     ``world_prefix`` before the world's and the recorder's if given.
+    ``rogue``: (a robot group, the rogue's arguments): that group's agents
+    process carries the rogue (tests/peers/rogue_peer.py ... -- AGENTS_ARGUMENTS).
     """
     common = trial_args(config, condition, iterations)
     trial = Trial()
@@ -112,8 +115,12 @@ def start_trial(processes, config, condition, bag: Path | None, robot_groups: li
         trial.recorder.wait_for("recorder ready", 60)
     recording = ("--wait-for-recorder",) if bag is not None else ()
     for group in robot_groups:
-        trial.agents.append(start(processes, list(prefix) + module("ephem_agent.agents_main", *common, "--robots",
-                                                                   group, *recording, *agents_extra), **kwargs))
+        agents = [*common, "--robots", group, *recording, *agents_extra]
+        if rogue is not None and group == rogue[0]:
+            command = [sys.executable, str(ROGUE), *rogue[1], "--", *agents]
+        else:
+            command = module("ephem_agent.agents_main", *agents)
+        trial.agents.append(start(processes, list(prefix) + command, **kwargs))
     trial.world = start(processes, wprefix + module("ephem_world.world_main", *common, *recording, *world_extra),
                         **kwargs)
     return trial

@@ -1,4 +1,7 @@
-"""Hostile knowledge (issue 8): a rogue peer floods the knowledge topics of a real ROS trial.
+"""Hostile knowledge (issue 8): a rogue floods the knowledge topics of a real ROS trial.
+
+The rogue rides in one of the trial's agents processes, stepped by its host
+(tests/peers/rogue_peer.py), so what it sends at each step is fixed by the trial.
 
 Run with ``-s`` to see the measured numbers (they go to docs/robustness.md).
 """
@@ -6,7 +9,6 @@ Run with ``-s`` to see the measured numbers (they go to docs/robustness.md).
 from __future__ import annotations
 
 import json
-import sys
 from collections import Counter
 
 import pytest
@@ -20,7 +22,6 @@ from ephem_analysis.bags import read_bag
 
 from .helpers import (
     DEMO,
-    ROGUE,
     THREE,
     RssSampler,
     bag_messages,
@@ -29,7 +30,6 @@ from .helpers import (
     inproc,
     knowledge_messages,
     rss_kb,
-    start,
     start_trial,
     stop,
     without,
@@ -40,7 +40,7 @@ from .helpers import (
 # a 1 MB string every BIG_EVERY steps, and an echo of every genuine message.
 PER_STEP = 8
 BIG_EVERY = 100
-# The lockstep-peer rogues attack every step: 1000 demo steps give each kind of attack hundreds of
+# The rogues attack every step: 1000 demo steps give each kind of attack hundreds of
 # chances, grafts to protect and 9 oversized strings (999 steps // BIG_EVERY), in half the time of the demo's 2000.
 ITERATIONS = 1000
 HONEST_STATE_FIELDS = ("robot", "step", "event", "event_colour", "innate_mask", "learned_mask", "learned_at",
@@ -53,13 +53,13 @@ def honest_states(messages) -> list[tuple]:
                   for m in events_of(messages) if m.event != "reject")
 
 
-def rogue_args(spec, *extra: str) -> list[str]:
-    """The rogue as a lockstep peer of the trial's world (``world --lockstep-peer rogue``)."""
-    return [sys.executable, str(ROGUE), "--robots", str(len(spec.kinds)), "--lockstep-peer",
-            "--iterations", str(spec.iterations), "--dt", str(spec.world.dt), *extra]
+def rogue_in(group: str, spec, *extra: str) -> tuple[str, list[str]]:
+    """The rogue in the agents process of robot ``group`` (``start_trial(rogue=...)``)."""
+    return group, ["--robots", str(len(spec.kinds)), *extra]
 
 
-PEER = ("--lockstep-peer", "rogue")  # the rogue's node name
+def rogue_process(trial, group_index: int):
+    return trial.agents[group_index]
 
 
 def finish_with_rogue(trial, rogue, world_timeout: float) -> dict:
@@ -99,11 +99,11 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     # The flood costs every robot a Python callback per message; on this 2-core
     # machine (shared with other jobs) the timeouts must cover that backlog, or
     # the world would count slow robots as missing (a result the test would see).
-    # The rogue is a lockstep peer: the world starts when it reads /clock and
-    # waits for its acknowledgement of every step, so it attacks every step.
-    rogue = start(processes, rogue_args(spec, "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)))
+    # The rogue rides in robots 5-9's process: they take no step before its attack of that step.
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
-                        world_extra=("--command-timeout", "30", *PEER), agents_extra=("--barrier-timeout", "30"))
+                        world_extra=("--command-timeout", "30"), agents_extra=("--barrier-timeout", "30"),
+                        rogue=rogue_in("5-9", spec, "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)))
+    rogue = rogue_process(trial, 1)
     rogue.wait_for("rogue attacking", 120)
     pids = [a.process.pid for a in trial.agents]
     before = {pid: rss_kb(pid) for pid in pids}
@@ -164,7 +164,7 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     assert sent["flooded_steps"] == steps, sent
     assert sent["total"] - sent["sent"].get("echo", 0) == (PER_STEP * steps + steps // BIG_EVERY), sent
     assert sent["sent"]["oversized"] == steps // BIG_EVERY, sent
-    # Every genuine message of steps 1 .. N-3 echoed once (at step s + 2, which the rogue acknowledges
+    # Every genuine message of steps 1 .. N-3 echoed once (at step s + 2, which the rogue lets its host take
     # only once it heard them all), none of step 0 (heard before its subscriptions were matched).
     assert sent["sent"]["echo"] == sum(1 for m in genuine if 1 <= m.step <= spec.iterations - 3), sent
     assert refused >= sent["total"]  # each of 10 robots refuses what reaches it
@@ -188,17 +188,18 @@ def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
     # Until the rogue's first spoof the trial is the clean run: it has queries to race.
     responder = spec.robot_names[-1]
     assert [m for t, _, m in clean if t == "/knowledge/query" and m.step >= 1 and m.asker != responder]
-    rogue = start(processes, rogue_args(spec, "--mode", "race"))
     # The responder (robot_2, the M robot) in a process of its own: in its own
     # process its messages reach its neighbours at once, and no spoof can win.
     trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"],
-                        world_extra=("--command-timeout", "30", *PEER), agents_extra=("--barrier-timeout", "30"))
+                        world_extra=("--command-timeout", "30"), agents_extra=("--barrier-timeout", "30"),
+                        rogue=rogue_in("0-1", spec, "--mode", "race"))
+    rogue = rogue_process(trial, 0)
     sent = finish_with_rogue(trial, rogue, 90)
     messages = bag_messages(bag)
     rows = read_bag(bag).rows
     reasons = Counter(m.reason for m in events_of(messages, "reject"))
     brain = {r: n for r, n in reasons.items() if not r.startswith("transport:")}
-    # The rogue hears every genuine query from step 1 on (it acknowledges step 0 only once every robot's
+    # The rogue hears every genuine query from step 1 on (it lets its host take step 0 only once every robot's
     # writers reach it) and answers each one of another robot: exactly one spoof per such query in the bag.
     queries = [m for t, _, m in messages if t == "/knowledge/query" and m.step >= 1 and m.asker != responder]
     answers = sum(n for kind, n in sent["sent"].items() if kind.startswith("answer_"))
@@ -233,11 +234,12 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     """
     spec, clean_rows, _ = inproc(THREE, "in_range")
     bag = tmp_path / "bag"
-    rogue = start(processes, rogue_args(spec, "--mode", "forge"))
     # The per-robot transport: the forged observations and commands go to the topics robots and world read.
     trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"],
-                        world_extra=("--command-timeout", "30", "--transport", "per-robot", *PEER),
-                        agents_extra=("--barrier-timeout", "30", "--transport", "per-robot"))
+                        world_extra=("--command-timeout", "30", "--transport", "per-robot"),
+                        agents_extra=("--barrier-timeout", "30", "--transport", "per-robot"),
+                        rogue=rogue_in("2", spec, "--mode", "forge"))
+    rogue = rogue_process(trial, 1)
     sent = finish_with_rogue(trial, rogue, 150)  # every agents process and the recorder exit 0: nothing crashed
     # One forgery per step from step 1 on, by step % 6: the counts are fixed by the trial.
     by_kind = Counter(k % 6 for k in range(1, spec.iterations))
@@ -259,7 +261,7 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
         assert f"a publisher of an unexpected node on {topic}" in reasons, reasons
     # robot_1 refuses both forged observations of every 6th step, whatever the timing: the one
     # stamped k + 1 arrives before the genuine one of k + 1 exists (the world publishes that only
-    # after the rogue's acknowledgement of k), and 2^32 - 1 is ahead of any /clock.
+    # after the rogue's host has taken step k), and 2^32 - 1 is ahead of any /clock.
     refused = result.verdict.counts["refused_by_robots"]
     assert refused["transport: observation: robot_xy of 1 values for 3 robots"] == by_kind[0], refused
     assert refused["transport: observation: stamped ahead of the world's clock"] == by_kind[0], refused
@@ -312,12 +314,14 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     n = len(spec.kinds)
     bag = tmp_path / "bag"
     keyless = {name: value for name, value in ros_domain.env.items() if name != KEY_ENV}
-    rogue = start(processes, rogue_args(spec, "--mode", "first", "--transport", transport), env=keyless)
+    # The rogue's process hosts robots 5-9 with the key; the rogue's own messages carry none.
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
-                        world_extra=("--command-timeout", "30", "--transport", transport, *PEER),
+                        world_extra=("--command-timeout", "30", "--transport", transport),
                         agents_extra=("--barrier-timeout", "30", "--transport", transport),
-                        env=dict(keyless, **{KEY_ENV: key_text(new_key())}))
-    sent = finish_with_rogue(trial, rogue, 180)  # the rogue, a lockstep peer, forged at every step 1..N-1
+                        env=dict(keyless, **{KEY_ENV: key_text(new_key())}),
+                        rogue=rogue_in("5-9", spec, "--mode", "first", "--transport", transport))
+    rogue = rogue_process(trial, 1)
+    sent = finish_with_rogue(trial, rogue, 180)  # the rogue forged at every step 1..N-1 its host took
     world = trial.world.all()
     messages = bag_messages(bag)
     result = read_bag(bag)
@@ -342,7 +346,7 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     prefill = 4 * n * steps  # responses and queries claiming each robot, for steps k and k + 1
     assert sent["sent"]["prefill"] == prefill, sent
     assert sent["sent"]["forged_command_batch"] == steps, sent
-    # Each reader counts the forgeries it took. The rogue is a lockstep peer, so its writers are matched to
+    # Each reader counts the forgeries it took. The rogue's host says hello only once its writers are matched to
     # every reader before step 0; but under load a reader can still miss some: a robot's reader keeps 16
     # messages per robot of the trial (qos.knowledge_readers), and the recorder stops after the end once
     # nothing new was *written* for a moment, with refused forgeries perhaps still queued (seen: 39 627 of

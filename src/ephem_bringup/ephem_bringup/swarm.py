@@ -50,7 +50,6 @@ from ephem_core.topics import check_namespace
 from ephem_core.config import TrialSpec, load_experiment
 from ephem_bringup.discovery import DiscoveryServer
 from ephem_bringup.spawn import popen
-from ephem_world.peers import check_peer_names
 
 
 POLL = 0.2  # s between looks at the children while the world is quiet
@@ -233,7 +232,6 @@ def run_trial_ros(
     discovery_server: str | None = None,
     overrides: list[str] | tuple[str, ...] = (),
     namespace: str | None = None,
-    peers: list[str] | tuple[str, ...] = (),
     start_timeout: float | None = None,
     barrier_timeout: float | None = None,
 ) -> Verdict | None:
@@ -244,7 +242,6 @@ def run_trial_ros(
     for this trial (``ephem_bringup.discovery``), every process its client.
     ``overrides`` are ``--set`` texts, passed on to every process of the trial.
     ``namespace``: the ROS namespace of every process (``-r __ns:=...``).
-    ``peers``: node names the world waits for at every step (``world --lockstep-peer``).
     ``barrier_timeout``: the agents' ``--barrier-timeout`` (None: ``cli.barrier_timeout(command_timeout)``,
     so that the barrier gives up before the world does).
     ``start_timeout``: the world's ``--start-timeout`` (None: its default, 60 s + 0.5 s per robot).
@@ -258,7 +255,7 @@ def run_trial_ros(
         common += ["--iterations", str(iterations)]
     barrier = barrier_timeout_of(command_timeout) if barrier_timeout is None else barrier_timeout
     launch = Launch(common, _ros_arguments(namespace), bag_path, storage, transport, barrier, command_timeout,
-                    tuple(peers), start_timeout)
+                    start_timeout)
     processes = Processes()
     interrupted = False
     log_error = ""
@@ -289,7 +286,6 @@ class Launch:
     transport: str
     barrier_timeout: float
     command_timeout: float
-    peers: tuple[str, ...]
     start_timeout: float | None
 
     def command_lines(self, robots: int, agent_processes: int) -> dict[str, list[str]]:
@@ -305,8 +301,6 @@ class Launch:
                                    *self.ros_args]
         world = ["ephem_world.world_main", *self.common, "--command-timeout", str(self.command_timeout),
                  "--transport", self.transport, *recording]
-        for peer in self.peers:
-            world += ["--lockstep-peer", peer]
         if self.start_timeout is not None:
             world += ["--start-timeout", str(self.start_timeout)]
         lines["world"] = world + self.ros_args
@@ -409,10 +403,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--namespace", default=None, metavar="NS",
                         help="ROS namespace of every process of the trial, e.g. /swarm_a: trials in different "
                              "namespaces can share a domain (default: the root namespace)")
-    parser.add_argument("--lockstep-peer", action="append", default=[], metavar="NODE", dest="peers",
-                        help="passed on to the world: it also waits for node NODE at start and for its "
-                             "acknowledgement of every step (docs/lockstep.md, 'Lockstep peers'); repeatable "
-                             "(default: none)")
     parser.add_argument("--barrier-timeout", type=float, default=None, metavar="SECONDS",
                         help="passed on to the agents: seconds a step waits for its knowledge messages "
                              "(default: half the --command-timeout, so that it gives up first)")
@@ -434,7 +424,6 @@ def checked_arguments(args: argparse.Namespace) -> tuple[AbstractContextManager[
         check_barrier_timeout(args.barrier_timeout, args.command_timeout)
     out = output_path(args.out)
     spec = load_trial(args)
-    check_peer_names(args.peers, spec.robot_names)
     bag = None if args.no_record else output_path(str(out / spec.name))
     if bag is not None and bag.exists():
         raise ConfigError(f"{bag}: already exists; choose another --out or remove it")
@@ -463,7 +452,7 @@ def main(argv: list[str]) -> int:
             verdict = run_trial_ros(args.config, spec.condition, args.trial, bag, domain_id, args.iterations,
                                     args.agent_processes, args.storage, args.command_timeout, log_dir=out,
                                     transport=args.transport, discovery_server=args.discovery_server,
-                                    overrides=args.overrides, namespace=args.namespace, peers=args.peers,
+                                    overrides=args.overrides, namespace=args.namespace,
                                     start_timeout=args.start_timeout, barrier_timeout=args.barrier_timeout)
     except KeyboardInterrupt:
         print(f"{spec.name}: {'terminated' if terminated else 'interrupted'} after "

@@ -17,9 +17,7 @@ a number missing between recorded ones is a lost state, numbers below the
 first recorded one states published before the recorder matched the robot's
 writer, :meth:`TrialAudit.state_gaps`). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
-world declared missing, a lockstep peer the world declared missing
-(``world --lockstep-peer``; the world names it in its end-of-trial
-announcement), a robot's barrier timeout, messages a robot or the
+world declared missing, a robot's barrier timeout, messages a robot or the
 recorder refused as foreign, a knowledge state out of its robot's sequence, a publisher of an unexpected name, or a
 process stopped before the world announced the end. A clean trial is
 complete and not perturbed; the analysis leaves the others out by default.
@@ -43,7 +41,7 @@ PERTURBING_REASONS = ("transport:", "lockstep:", "bad subtree:")
 BARRIER_TIMEOUT_REASON = "lockstep: barrier timeout"
 # How many reasons or robots a verdict lists by name (the rest is counted).
 LISTED = 5
-MAX_PEERS = 100  # lockstep peers an end-of-trial announcement may name (a bound on what is read off the wire)
+MAX_REASONS = 100  # refusal reasons an end-of-trial announcement may name (a bound on what is read off the wire)
 
 
 def state_order(state: KnowledgeState) -> int:
@@ -53,19 +51,14 @@ def state_order(state: KnowledgeState) -> int:
 
 
 def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None,
-                   peers_missing: Mapping[str, int] | None = None,
                    refused_commands: Mapping[str, int] | None = None) -> str:
     """The world's end-of-trial announcement on ``topics.STATUS`` (JSON): the steps it ran, of ``iterations``.
 
-    Fewer steps than iterations: the trial's stop condition ended it early.
-    ``peers_missing``: the lockstep peers that missed a step's deadline, with
-    the first step each missed (only there when one did). ``refused_commands``:
+    Fewer steps than iterations: the trial's stop condition ended it early. ``refused_commands``:
     the commands the world refused, by reason (a forged batch's bad code, ...).
     """
     data: dict[str, Any] = {"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
                             "command_timeouts": int(command_timeouts)}
-    if peers_missing:
-        data["peers_missing"] = {str(name): int(step) for name, step in peers_missing.items()}
     if refused_commands:
         data["refused_commands"] = {str(reason): int(n) for reason, n in refused_commands.items()}
     return json.dumps(data)
@@ -84,13 +77,9 @@ def parse_trial_end(text: str, iterations: int) -> dict[str, Any] | None:
         return None
     timeouts = data.get("command_timeouts", 0)
     end: dict[str, Any] = {"finished": finished, "command_timeouts": timeouts if isinstance(timeouts, int) else 0}
-    peers = data.get("peers_missing")
-    if isinstance(peers, dict):
-        end["peers_missing"] = {str(name)[:64]: step for name, step in list(peers.items())[:MAX_PEERS]
-                                if isinstance(step, int)}
     refused = data.get("refused_commands")
     if isinstance(refused, dict):
-        end["refused_commands"] = {str(reason)[:200]: n for reason, n in list(refused.items())[:MAX_PEERS]
+        end["refused_commands"] = {str(reason)[:200]: n for reason, n in list(refused.items())[:MAX_REASONS]
                                    if isinstance(n, int) and n > 0}
     return end
 
@@ -147,7 +136,6 @@ class TrialAudit:
         self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
         self.end: dict[str, Any] | None = None  # the world's announcement, if heard
         self.world_refused: dict[str, int] = {}  # commands the world refused, by reason (from a recorded verdict)
-        self.peers_missing: dict[str, int] = {}  # lockstep peer -> first step missed (from the announcement)
         self.states_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, order) of its states fed
         self.chains: dict[str, set[knowledge_chain.Entry]] = {}  # robot -> its states, as the chain check keeps them
         self.finals: dict[str, tuple[int, int]] = {}  # robot -> (step, order) of its final state, when known
@@ -322,7 +310,7 @@ class TrialAudit:
         return reasons
 
     def _absent(self, counts: dict[str, Any]) -> list[str]:
-        """The robots the world declared missing, and the lockstep peers."""
+        """The robots the world declared missing."""
         reasons: list[str] = []
         if self.missing:
             robots = ", ".join(f"robot_{i} at step {s}" for i, s in sorted(self.missing.items())[:LISTED])
@@ -330,12 +318,6 @@ class TrialAudit:
             reasons.append(f"robots missing: {len(self.missing)} ({robots}{more})")
             counts["robots_missing"] = len(self.missing)
             counts["robot_missing_events"] = self.missing_events
-        peers = self._with_announced(self.peers_missing, "peers_missing")
-        if peers:
-            listed = ", ".join(f"{name} at step {s}" for name, s in sorted(peers.items())[:LISTED])
-            more = ", ..." if len(peers) > LISTED else ""
-            reasons.append(f"lockstep peers missing: {len(peers)} ({listed}{more})")
-            counts["peers_missing"] = dict(sorted(peers.items()))
         return reasons
 
     def _with_announced(self, known: Mapping[str, int], key: str) -> dict[str, int]:
@@ -394,7 +376,6 @@ def _absorb(recorded: Verdict, audit: TrialAudit) -> None:
             audit.foreign[reason] = count
     _merge_finals(audit, recorded.counts.get("final_states", {}))
     _merge_robot_steps(audit, recorded.counts.get("matched_late", {}), audit.matched_late)
-    _merge_counted(recorded.counts.get("peers_missing", {}), audit.peers_missing)
     _merge_counted(recorded.counts.get("refused_by_world", {}), audit.world_refused)
     for reason in recorded.reasons:
         if reason.startswith("interrupted: "):
@@ -407,8 +388,7 @@ def merge(recorded: Verdict | None, audit: TrialAudit) -> Verdict:
 
     The recorder counted what it refused and never wrote (forged ``/clock``
     steps, foreign publishers) and knows whether it was interrupted or
-    heard the end (and the lockstep peers the world declared missing);
-    those join the reader's own counts.
+    heard the end; those join the reader's own counts.
     """
     if recorded is None:
         return audit.verdict()

@@ -38,9 +38,6 @@ CONFIG = "world/config"
 # for every agents process, one command message back from each.
 OBSERVATIONS = "world/observations"
 COMMANDS = "world/commands"
-# Lockstep peers (world --lockstep-peer NODE, docs/lockstep.md) acknowledge each step here
-# (ephem_interfaces/PeerAck); nothing publishes or reads it in a trial without peers.
-PEER_ACK = "world/peer_ack"
 
 
 def recorded(topic: str) -> str:

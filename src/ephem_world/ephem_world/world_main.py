@@ -15,7 +15,6 @@ from ephem_core.cli import (COMMAND_TIMEOUT, START_WAIT_BASE, START_WAIT_PER_ROB
                             add_trial_arguments, load_trial, positive_seconds, run_main, split_ros_args, start_wait)
 from ephem_core.errors import ConfigError
 from ephem_core import trial_key
-from ephem_world.peers import check_peer_names
 
 
 TEARDOWN_MAX = 30.0  # s: the world's one node goes down in well under a second
@@ -36,12 +35,6 @@ def main(argv: list[str]) -> int:
                         "(default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
-    parser.add_argument("--lockstep-peer", action="append", default=[], metavar="NODE", dest="peers",
-                        help="also wait, before step 0, for the node NODE to read /clock and publish on "
-                             "world/peer_ack, and at every step for its PeerAck of that step (under "
-                             "--command-timeout; a peer that misses it marks the trial perturbed); for a monitor, "
-                             "fault injector or viewer that must see every step; repeatable; docs/lockstep.md "
-                             "(default: none)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
@@ -49,7 +42,6 @@ def main(argv: list[str]) -> int:
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
     spec = load_trial(args)
-    peers = check_peer_names(args.peers, spec.robot_names)
     key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
     if key is None:
         print(f"world: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
@@ -60,7 +52,7 @@ def main(argv: list[str]) -> int:
     ros_spin.init("world", ros_args)
     start_timeout = args.start_timeout if args.start_timeout is not None else start_wait(len(spec.kinds))
     node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
-                     transport=args.transport, key=key, peers=peers)
+                     transport=args.transport, key=key)
     # A teardown hung in Fast DDS (ephem_core.ros.spin) ends the world with status 1, not never.
     ros_spin.spin([node], done=lambda: node.done, teardown_max=TEARDOWN_MAX)
     if node.failed:

@@ -9,10 +9,6 @@ Lockstep (docs/lockstep.md), step k:
    command from it arrives again (``ROBOT_REJOINED``);
 3. apply the commands through the same :class:`WorldRunner` as the engine,
    publish events and, every ``state_period`` steps, the world state.
-
-With lockstep peers (``--lockstep-peer``, :mod:`ephem_world.peers_node`) step 2
-also waits for every peer's acknowledgement of step k, under the same
-timeout.
 """
 
 from __future__ import annotations
@@ -41,7 +37,6 @@ from ephem_interfaces import msg as ros
 from ephem_core.config.trial import TrialSpec
 from ephem_world.lockstep import WorldRunner
 from ephem_world.markers import MarkerPublisher
-from ephem_world.peers_node import LockstepPeers
 from ephem_world.transport_node import make_transport
 
 
@@ -69,7 +64,6 @@ class WorldNode(Node):
         recorders: int = 1,
         transport: str = TRANSPORTS[0],
         key: bytes | None = None,
-        peers: list[str] | tuple[str, ...] = (),
     ):
         super().__init__("world")
         # Node.get_logger is unannotated, and mypy takes a call through ``self`` for this class's own.
@@ -99,8 +93,6 @@ class WorldNode(Node):
         self.refused: dict[str, int] = {}  # commands refused, by reason
         self.transport = make_transport(transport, self, self.names, self.on_commands,
                                         recorders if wait_for_recorder else 0, key, self.refuse)
-        # None without --lockstep-peer: the step's hot path then tests one attribute, nothing more.
-        self.peers = LockstepPeers(self, peers, self.on_peers_done) if peers else None
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
@@ -127,8 +119,6 @@ class WorldNode(Node):
         a rogue, ``ros2 topic echo``) does not stand in for it.
         """
         if not self.transport.ready():
-            return False
-        if self.peers is not None and not self.peers.ready(self.pub_clock):
             return False
         if self.wait_for_recorder:
             publishers = (self.pub_events, self.pub_state, self.pub_clock, self.pub_config)
@@ -163,13 +153,11 @@ class WorldNode(Node):
                 self.failed = f"robots did not connect {on} ({self.transport.waiting_for()})"
                 if self.wait_for_recorder and self.transport.ready():
                     self.failed = f"the recorder node {graph.RECORDER!r} did not connect {on}"
-                if self.peers is not None and self.transport.ready() and self.peers.unready():
-                    self.failed = f"lockstep peers {', '.join(self.peers.unready())} did not connect {on}"
                 self.failed += auth.key_mismatch()
                 self.logger.error(self.failed)
                 self.done = True
             return
-        waiting = self.waiting_for or self.nobody_present or (self.peers is not None and self.peers.waiting)
+        waiting = self.waiting_for or self.nobody_present
         if waiting and step_overdue(now, self.step_started, previous_tick, self.command_timeout):
             self.end_step()
 
@@ -179,8 +167,6 @@ class WorldNode(Node):
         self.step = step
         self.commands = [None] * self.n
         self.waiting_for = sum(1 for m in self.missing if not m)
-        if self.peers is not None:
-            self.peers.begin(step)
         batch = self.runner.sense(step, sum(knowledge_sent))
         batch.knowledge_sent = knowledge_sent
         self.transport.publish(batch)
@@ -228,17 +214,9 @@ class WorldNode(Node):
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
             self.logger.info(f"{self.names[index]} rejoined at step {self.step}")
-            return self.nobody_present and self.peers_done()
+            return self.nobody_present
         self.waiting_for -= 1
-        return self.waiting_for == 0 and self.peers_done()
-
-    def peers_done(self) -> bool:
-        return self.peers is None or self.peers.waiting == 0
-
-    def on_peers_done(self) -> None:
-        """The last awaited peer acknowledged the step: it ends if every robot's command is in too."""
-        if self.waiting_for == 0 and not self.nobody_present and not self.done and self.step >= 0:
-            self.end_step()
+        return self.waiting_for == 0
 
     def refuse(self, reason: str, whose: str = "") -> None:
         """A command (or command batch) refused: counted by reason, logged once per reason."""
@@ -256,8 +234,6 @@ class WorldNode(Node):
                 self.logger.warning(f"{self.names[i]} sent no command for step {step}; treated as idle")
         self.waiting_for = 0
         self.nobody_present = False
-        if self.peers is not None:
-            self.peers.end(step)
         events, state = self.runner.end(step, self.commands)
         for event in events:
             self.publish_event(event)
@@ -272,8 +248,6 @@ class WorldNode(Node):
         if step + 1 >= self.spec.iterations or stopped:
             self.done = True
             note = "" if not self.timeouts else f"; {self.timeouts} command timeouts: not a deterministic run"
-            if self.peers is not None and self.peers.first_missing:
-                note += f"; lockstep peers missing: {', '.join(sorted(self.peers.first_missing))}"
             if stopped:
                 note += f"; stopped: {self.spec.stop_at_delivered:g} % of the targets delivered"
             seconds = time.monotonic() - self.started_at
@@ -288,9 +262,8 @@ class WorldNode(Node):
 
     def announce_end(self, steps: int) -> None:
         """Tell agents and recorder the trial is over after ``steps`` steps (they exit on it); wait until they have it."""
-        peers_missing = self.peers.first_missing if self.peers is not None else None
         # With the commands it refused (a forged batch's bad code, ...): the recorder puts them in the verdict.
-        end = trial_end_text(steps, self.timeouts, self.spec.iterations, peers_missing, self.refused)
+        end = trial_end_text(steps, self.timeouts, self.spec.iterations, self.refused)
         self.pub_status.publish(ros.TrialStatus(data=end))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
