@@ -4,7 +4,7 @@
         [--discovery simple,server] [--agent-processes 2]
 
 The arena grows with N so that density stays that of the study (50 robots
-and 100 targets in 20 m x 20 m); targets = 2 N (5000 targets at N = 5000,
+and 100 targets in config/defaults.yaml's arena, 79.6 m x 79.6 m); targets = 2 N (5000 targets at N = 5000,
 as issue 7 asks, would be the same density rule at 2500 robots: we use 2 N
 throughout and say so). Every trial is the study's 45 I : 5 M mix.
 Prints, per backend and N: it/s, µs per robot-step, the ratio of that to
@@ -45,13 +45,22 @@ M_SHARE = 0.1  # the study's 45 I : 5 M
 ROS_ITERATIONS: int | None = None
 
 
+def study_arena() -> tuple[float, float]:
+    """The arena of config/defaults.yaml (the study's 50 robots), width and height in m."""
+    import yaml
+
+    world = yaml.safe_load((ROOT / "config" / "defaults.yaml").read_text())["world"]
+    return float(world["arena_width"]), float(world["arena_height"])
+
+
 def scaled_yaml(n: int, path: Path, iterations: int, m_share: float | None = None) -> None:
-    side = 20.0 * math.sqrt(n / 50.0)
+    """An experiment of one condition ``N<n>``: n robots at the study's density and mix."""
+    width, height = (side * math.sqrt(n / 50.0) for side in study_arena())
     per = n * 2 // 4
     i_count = n - round(n * (M_SHARE if m_share is None else m_share))
     path.write_text(
         f"extends: {ROOT / 'config' / 'defaults.yaml'}\n"
-        f"world: {{arena_width: {side:.3f}, arena_height: {side:.3f}, target_counts: [{per}, {per}, {per}, {per}]}}\n"
+        f"world: {{arena_width: {width:.3f}, arena_height: {height:.3f}, target_counts: [{per}, {per}, {per}, {per}]}}\n"
         f"trial: {{iterations: {iterations}, robots: {{I: {i_count}, M: {n - i_count}}}, trials: 1}}\n"
         f"conditions: {{N{n}: {{}}}}\n"
     )

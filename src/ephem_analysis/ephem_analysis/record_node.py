@@ -9,8 +9,10 @@ What cannot be the trial's is not written but counted, by reason, in the
 audit (:class:`~ephem_core.integrity.TrialAudit`) that goes into the bag's
 metadata: a ``/clock`` step outside ``0 .. N-1`` or repeated, a knowledge
 state whose robot is not its topic's, a query or response from no robot of
-the trial. Once a second it also looks at who publishes on every topic
-of the trial: a publisher whose node is not the expected one (the world for
+the trial. Once a second it also looks at the nodes of the graph, and at
+the topics published by any node that is not the trial's own (or whose name
+two nodes share), and at the end of the trial at who publishes on every
+topic of the trial: a publisher whose node is not the expected one (the world for
 ``/clock``, ``/world/*`` and the observations, robot i for
 ``/robot_i/knowledge`` and its command, a robot for ``/knowledge/*``), or a
 second one of the same name, marks the trial perturbed (node names are what
@@ -27,6 +29,7 @@ the trial perturbed. Without a key the bag says ``unauthenticated``.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -48,12 +51,10 @@ from ephem_interfaces import msg as ros
 from ephem_analysis.bags import BagError, BagWriter
 
 CLOCK = topics.recorded(topics.CLOCK)
-# Topics whose publishers the recorder looks up per second. A lookup scans the whole graph (0.8-1.2 ms
-# per topic at N = 1000, about 3000 topics): looking at every topic each second took 47 s of the
-# recorder's CPU in a 15-step trial of 1000 robots, 256 a second still 25 s, a core the lockstep then
-# lacked. Round robin (3 topics per robot), a trial of up to 18 robots (the demo's 10) is still looked
-# at whole each second, 1000 robots every 47 s, and every trial once more at its end.
-PUBLISHERS_CHECKED = 64
+# Why the look each second starts from the nodes, not the topics: a topic's publishers are looked up
+# by scanning the whole graph (0.8-1.8 ms per topic at N = 1000, about 3000 topics). Every topic each
+# second took 47 s of the recorder's CPU in a 15-step trial of 1000 robots; 64 topics a second, round
+# robin, still took 29 s of a 30-step trial (cProfile of record_main, 16 320 look-ups).
 # An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
 HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
 
@@ -129,8 +130,8 @@ class RecordNode(Node):
             self.expected[topics.observation(name)] = {graph.WORLD}
             self.expected[topics.command(name)] = {name}
         self.foreign_publishers: set[tuple[str, str]] = set()
-        self.check_order = list(self.expected)
-        self.check_next = 0
+        self.own_nodes = {*self.robots, graph.WORLD}  # publish on trial topics (hosts too: HOST_NAME)
+        self.by_resolved = {self.resolve_topic_name(topic): topic for topic in self.expected}
         self.create_timer(1.0, self.check_some_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
         self.checked_at_end = False
 
@@ -269,11 +270,23 @@ class RecordNode(Node):
         self.write(CLOCK, step, step)
 
     def check_some_publishers(self) -> None:
-        """The next ``PUBLISHERS_CHECKED`` topics of the trial, round robin (all of them in a small trial)."""
-        count = len(self.check_order)
-        for _ in range(min(PUBLISHERS_CHECKED, count)):
-            self.check_topic(self.check_order[self.check_next])
-            self.check_next = (self.check_next + 1) % count
+        """The trial topics that a node not the trial's own publishes on, each looked at (once a second)."""
+        for topic in sorted(self.suspect_topics()):
+            self.check_topic(topic)
+
+    def suspect_topics(self) -> set[str]:
+        """Trial topics published by a node that is not the trial's, or by one of two nodes of one name."""
+        nodes = Counter(self.get_node_names_and_namespaces())
+        out: set[str] = set()
+        for (name, namespace), count in nodes.items():
+            if count == 1 and (name in self.own_nodes or HOST_NAME.fullmatch(name)):
+                continue
+            try:
+                published = self.get_publisher_names_and_types_by_node(name, namespace)
+            except RuntimeError:  # rclpy's NodeNameNonExistentError is one: it left the graph meanwhile
+                continue
+            out.update(self.by_resolved[topic] for topic, _ in published if topic in self.by_resolved)
+        return out
 
     def check_publishers(self) -> None:
         """Count every publisher on a trial topic whose node is not the one expected there.
