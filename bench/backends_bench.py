@@ -8,8 +8,11 @@ agents in 1, 2, ... processes (world and recorder in their own processes);
 and each ROS figure's ratio to inproc (goal of issue 14: within 2x at
 N = 50, 3x at N = 200), for each transport. ``--robots N`` scales the
 study's arena with N (the density rule of bench/scale_bench.py). Each ROS run is a full `swarm` trial with a recorder, timed
-from the world's first step to its last (start-up discovery excluded, and
-reported separately). Also checks that every ROS run's metrics equal inproc's.
+from the world's first step to its last. Reported beside it: the start-up
+(launch to the world's first step, from the stamp of its "robots connected"
+line) and the end (its last step to the end of every process: the
+recorder's drain and the nodes' teardown). Also checks that every ROS run's metrics equal inproc's, and prints its bag's
+verdict (``clean``, or why not: an incomplete or perturbed bag says so).
 """
 
 from __future__ import annotations
@@ -60,13 +63,13 @@ def main() -> int:
     inproc_rows = run_trial(spec)
     inproc = args.iterations / (time.perf_counter() - start)
     print(f"trial: {spec.name}, {len(spec.kinds)} robots, {args.iterations} iterations")
-    print(f"{'backend':<40}{'it/s':>10}{'ratio to inproc':>18}{'start-up s':>12}{'metrics':>10}")
-    print(f"{'inproc':<40}{inproc:>10.0f}{1.0:>18.2f}{'':>12}{'':>10}")
+    print(f"{'backend':<40}{'it/s':>10}{'ratio to inproc':>18}{'start-up s':>12}{'end s':>8}{'metrics':>10}  bag")
+    print(f"{'inproc':<40}{inproc:>10.1f}{1.0:>18.2f}{'':>12}{'':>8}{'':>10}")
     runs = [(t, int(c)) for t in args.transports.split(",") for c in args.processes.split(",")]
     for transport, count in runs:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp)
-            began = time.perf_counter()
+            began, launched = time.perf_counter(), time.time()
             proc = subprocess.run(
                 [sys.executable, "-m", "ephem_bringup.swarm", "--config", args.config, "--condition", args.condition,
                  "--iterations", str(args.iterations), "--out", str(out), "--agent-processes", str(count),
@@ -81,12 +84,16 @@ def main() -> int:
                 print(proc.stdout, proc.stderr, f"(logs kept in {kept})")
                 return 1
             log = (out / "world.log").read_text()
-            rates = [float(r) for r in re.findall(r"finished \d+ iterations in [\d.]+ s, ([\d.]+) it/s", log)]
-            rate = rates[-1] if rates else args.iterations / total
-            startup = total - args.iterations / rate
-            same = read_bag(out / spec.name).rows == inproc_rows
+            found = re.findall(r"finished \d+ iterations in ([\d.]+) s, ([\d.]+) it/s", log)
+            seconds, rate = (float(found[-1][0]), float(found[-1][1])) if found else (total, args.iterations / total)
+            connected = re.findall(r"\[(\d+\.\d+)\] \[world\]: \d+ robots connected", log)
+            startup = float(connected[-1]) - launched if connected else float("nan")
+            end = total - seconds - startup
+            result = read_bag(out / spec.name)
+            same = result.rows == inproc_rows
             label = f"ros {transport}, agents in {count} process{'es' if count > 1 else ''}"
-            print(f"{label:<40}{rate:>10.0f}{inproc / rate:>18.2f}{startup:>12.1f}{'equal' if same else 'DIFFER':>10}",
+            print(f"{label:<40}{rate:>10.1f}{inproc / rate:>18.2f}{startup:>12.1f}{end:>8.1f}"
+                  f"{'equal' if same else 'DIFFER':>10}  {'clean' if result.clean else result.verdict.reasons}",
                   flush=True)
     return 0
 
