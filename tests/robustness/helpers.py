@@ -92,6 +92,7 @@ class Trial:
     recorder: Output | None = None
     agents: list[Output] = field(default_factory=list)
     world: Output | None = None
+    rogue: Output | None = None  # the agents process that carries the rogue (start_trial's ``rogue``)
 
 
 def start_trial(processes, config, condition, bag: Path | None, robot_groups: list[str],
@@ -103,7 +104,8 @@ def start_trial(processes, config, condition, bag: Path | None, robot_groups: li
     ``prefix`` is put before every command (e.g. ``ip netns exec ns``),
     ``world_prefix`` before the world's and the recorder's if given.
     ``rogue``: (a robot group, the rogue's arguments): that group's agents
-    process carries the rogue (tests/peers/rogue_peer.py ... -- AGENTS_ARGUMENTS).
+    process carries the rogue (tests/peers/rogue_peer.py ... -- AGENTS_ARGUMENTS),
+    and is ``Trial.rogue``.
     """
     common = trial_args(config, condition, iterations)
     trial = Trial()
@@ -116,11 +118,14 @@ def start_trial(processes, config, condition, bag: Path | None, robot_groups: li
     recording = ("--wait-for-recorder",) if bag is not None else ()
     for group in robot_groups:
         agents = [*common, "--robots", group, *recording, *agents_extra]
-        if rogue is not None and group == rogue[0]:
+        carries_rogue = rogue is not None and group == rogue[0]
+        if carries_rogue:
             command = [sys.executable, str(ROGUE), *rogue[1], "--", *agents]
         else:
             command = module("ephem_agent.agents_main", *agents)
         trial.agents.append(start(processes, list(prefix) + command, **kwargs))
+        if carries_rogue:
+            trial.rogue = trial.agents[-1]
     trial.world = start(processes, wprefix + module("ephem_world.world_main", *common, *recording, *world_extra),
                         **kwargs)
     return trial

@@ -58,10 +58,6 @@ def rogue_in(group: str, spec, *extra: str) -> tuple[str, list[str]]:
     return group, ["--robots", str(len(spec.kinds)), *extra]
 
 
-def rogue_process(trial, group_index: int):
-    return trial.agents[group_index]
-
-
 def finish_with_rogue(trial, rogue, world_timeout: float) -> dict:
     """World, then recorder (its last look at the publishers sees the rogue), then the rogue, then the rest."""
     trial.world.finish("world", world_timeout)
@@ -103,7 +99,7 @@ def test_rogue_flood_leaves_honest_results_unchanged(ros_domain, processes, tmp_
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
                         world_extra=("--command-timeout", "30"), agents_extra=("--barrier-timeout", "30"),
                         rogue=rogue_in("5-9", spec, "--per-step", str(PER_STEP), "--big-every-steps", str(BIG_EVERY)))
-    rogue = rogue_process(trial, 1)
+    rogue = trial.rogue
     rogue.wait_for("rogue attacking", 120)
     pids = [a.process.pid for a in trial.agents]
     before = {pid: rss_kb(pid) for pid in pids}
@@ -193,7 +189,7 @@ def test_perfectly_timed_spoof_is_contained(ros_domain, processes, tmp_path):
     trial = start_trial(processes, THREE, "in_range", bag, ["0-1", "2"],
                         world_extra=("--command-timeout", "30"), agents_extra=("--barrier-timeout", "30"),
                         rogue=rogue_in("0-1", spec, "--mode", "race"))
-    rogue = rogue_process(trial, 0)
+    rogue = trial.rogue
     sent = finish_with_rogue(trial, rogue, 90)
     messages = bag_messages(bag)
     rows = read_bag(bag).rows
@@ -239,7 +235,7 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
                         world_extra=("--command-timeout", "30", "--transport", "per-robot"),
                         agents_extra=("--barrier-timeout", "30", "--transport", "per-robot"),
                         rogue=rogue_in("2", spec, "--mode", "forge"))
-    rogue = rogue_process(trial, 1)
+    rogue = trial.rogue
     sent = finish_with_rogue(trial, rogue, 150)  # every agents process and the recorder exit 0: nothing crashed
     # One forgery per step from step 1 on, by step % 6: the counts are fixed by the trial.
     by_kind = Counter(k % 6 for k in range(1, spec.iterations))
@@ -320,7 +316,7 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
                         agents_extra=("--barrier-timeout", "30", "--transport", transport),
                         env=dict(keyless, **{KEY_ENV: key_text(new_key())}),
                         rogue=rogue_in("5-9", spec, "--mode", "first", "--transport", transport))
-    rogue = rogue_process(trial, 1)
+    rogue = trial.rogue
     sent = finish_with_rogue(trial, rogue, 180)  # the rogue forged at every step 1..N-1 its host took
     world = trial.world.all()
     messages = bag_messages(bag)
