@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 
@@ -25,3 +26,27 @@ def test_before_teardown_runs_while_the_node_is_alive(ros_domain):
     done = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=50)
     assert done.returncode == 0, done.stderr
     assert "before [(0, 'teardown_probe', True, True)] after False" in done.stdout, done.stdout + done.stderr
+
+
+BEFORE_SPIN = r"""
+import sys
+import rclpy
+from ephem_core.ros import spin
+spin.init("probe", [])
+node = rclpy.create_node("early_signal_probe")
+print("made", flush=True)
+sys.stdin.readline()  # the test signals this process here: its node is on the graph, it does not spin yet
+print("spin gave", spin.spin([node]), flush=True)
+"""
+
+
+@pytest.mark.timeout(60)
+def test_a_signal_before_spin_stops_the_process_like_one_while_spinning(ros_domain):
+    probe = subprocess.Popen([sys.executable, "-c", BEFORE_SPIN], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    assert probe.stdout is not None
+    assert probe.stdout.readline() == "made\n"
+    probe.send_signal(signal.SIGTERM)
+    out, err = probe.communicate("go\n", timeout=50)
+    assert probe.returncode == 0, err
+    assert "spin gave 15" in out, out + err

@@ -42,13 +42,43 @@ SPIN_SLICE = 0.02
 CLOCK_FOLLOWS_NAMESPACE = ("--ros-args", "-r", "/clock:=clock")
 
 
+# The signal that asked this process to stop (0: none yet), and the handlers it replaced.
+_stop = {"signal": 0}
+_previous: dict[int, object] = {}
+
+
+def _request_stop(signum: int, frame: FrameType | None) -> None:
+    _stop["signal"] = signum
+
+
+def _catch_stop_signals() -> None:
+    """SIGINT and SIGTERM only set ``_stop`` from here on (idempotent).
+
+    Caught from ``init`` on, not from ``spin``: a node is on the graph as soon
+    as it is made, and a signal sent once it is seen there (before its
+    process spins) must stop it like any other, not kill it mid-construction.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if sig not in _previous:
+            _previous[sig] = signal.signal(sig, _request_stop)
+
+
+def _release_stop_signals() -> None:
+    for sig, handler in _previous.items():
+        signal.signal(sig, handler)  # type: ignore[arg-type]  # what signal.signal gave back
+    _previous.clear()
+    _stop["signal"] = 0
+
+
 def init(program: str, ros_args: Sequence[str], bounded_readers: Mapping[str, int] | None = None) -> None:
     """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off.
 
+    From here on SIGINT and SIGTERM set the stop flag that ``spin`` obeys.
     Also points Fast DDS at ephem's memory profile (``fastdds_profile``, with
     ``bounded_readers``: resolved topic -> samples this process's readers of
     it hold at most), before any participant exists.
     """
+    _catch_stop_signals()
     fastdds_profile.apply(bounded_readers=bounded_readers)
     rclpy.init(args=[program, *ros_args, *CLOCK_FOLLOWS_NAMESPACE],
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -80,12 +110,8 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     ``on_spinning()`` runs once SIGINT and SIGTERM are this loop's (the line that says a process is up):
     a signal sent as soon as that line is read stops the loop like any other.
     """
-    stop = {"signal": 0}
-
-    def request_stop(signum: int, frame: FrameType | None) -> None:
-        stop["signal"] = signum
-
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop = _stop
+    _catch_stop_signals()
     on_spinning()
     executor = EventsExecutor()
     for node in nodes:
@@ -105,9 +131,9 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
                 before_teardown(stop["signal"])
         finally:
             _teardown(executor, nodes, teardown_max)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return stop["signal"]
+        signum = stop["signal"]
+        _release_stop_signals()
+    return signum
 
 
 def _drain(executor: Executor, activity: Callable[[], int], seconds: float, idle: float,
