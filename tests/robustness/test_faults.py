@@ -92,15 +92,17 @@ def test_sigterm_to_a_part_mid_trial_is_not_success(ros_domain, processes, tmp_p
 
 
 @pytest.mark.timeout(150)
-def test_wait_for_recorder_waits_for_the_recorder_node(ros_domain, processes, tmp_path):
-    """Item 5: a passive reader of every recorded topic does not stand in for the recorder."""
+@pytest.mark.parametrize("name", ["standin", "recorder"])
+def test_wait_for_recorder_waits_for_the_recorder_node(name, ros_domain, processes, tmp_path):
+    """A passive reader of every recorded topic does not stand in for the recorder, even by its name:
+    the world starts on the recorder's signed ready, not on a name in the graph."""
     common = trial_args(THREE, "in_range")
-    standin = start(processes, [sys.executable, str(STANDIN), "--robots", "3"])
+    standin = start(processes, [sys.executable, str(STANDIN), "--robots", "3", "--name", name])
     standin.wait_for("standin ready", 30)
     # (agents without the gate, so the world sees every robot and then waits for the recorder alone)
     agents = start(processes, module("ephem_agent.agents_main", *common))
     world = start(processes, module("ephem_world.world_main", *common, "--wait-for-recorder"))
-    world.wait_for("waiting for the recorder node 'recorder'", 60)
+    world.wait_for("waiting for 1 recorder(s) to say recorder/ready", 60)
     time.sleep(2.0)  # a stand-in, discovered long ago, still does not start the trial
     assert "starting" not in world.all()
     bag = tmp_path / "bag"

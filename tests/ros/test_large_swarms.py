@@ -1,5 +1,4 @@
-"""What large swarms need: ephem's Fast DDS profile (ephem_core.ros.fastdds_profile), the robots' shared
-start-up gate (graph) and their start-up polling rate (agent_node)."""
+"""What large swarms need: ephem's Fast DDS profile (ephem_core.ros.fastdds_profile)."""
 
 from __future__ import annotations
 
@@ -7,11 +6,10 @@ import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
-from types import SimpleNamespace
 
 import pytest
 
-from ephem_core.ros import fastdds_profile, graph
+from ephem_core.ros import fastdds_profile
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 
@@ -47,32 +45,3 @@ def test_every_ephem_process_points_fast_dds_at_the_profile_before_its_first_nod
                          stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == str(fastdds_profile.profile_path())
-
-
-class GraphOf:
-    """A node's graph view: which nodes read each topic; counts the lookups."""
-
-    def __init__(self, readers: dict[str, list[str]]):
-        self.readers = readers
-        self.lookups: list[str] = []
-
-    def get_subscriptions_info_by_topic(self, topic: str) -> list[SimpleNamespace]:
-        self.lookups.append(topic)
-        return [SimpleNamespace(node_name=name) for name in self.readers.get(topic, [])]
-
-
-def test_the_shared_gate_looks_a_topic_up_until_its_readers_are_there_then_never_again(monkeypatch):
-    monkeypatch.delenv("ROS_DISCOVERY_SERVER", raising=False)
-    view = GraphOf({"/q": ["robot_0"], "/r": ["recorder"]})
-    gate = graph.SubscribedGate(graph.RECORDER, 1)
-    assert not gate.subscribed(view, ["/r", "/q"])  # /q has no recorder yet
-    view.readers["/q"].append("someone_else")
-    assert not gate.subscribed(view, ["/r", "/q"])
-    assert view.lookups == ["/r", "/q", "/q"]  # /r was seen once: not asked again
-    view.readers["/q"].append("recorder")
-    assert gate.subscribed(view, ["/r", "/q"])
-    assert gate.subscribed(view, ["/r", "/q"])
-    assert view.lookups == ["/r", "/q", "/q", "/q"]
-    assert not graph.SubscribedGate(graph.RECORDER, 2).subscribed(view, ["/r"])  # two recorders wanted
-
-

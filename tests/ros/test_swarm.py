@@ -125,7 +125,7 @@ def test_world_survives_a_killed_agent_process(ros_domain, processes, tmp_path):
     second = processes(module("ephem_agent.agents_main", *trial, "--robots", "5-9", "--wait-for-recorder"))
     world = processes(module("ephem_world.world_main", *trial, "--command-timeout", "2", "--wait-for-recorder"))
     # The world waits for every robot (and the recorder) before step 0.
-    wait_for_line(world, "connected", 60, stream="stderr")
+    wait_for_line(world, "connected; starting", 60, stream="stderr")
     # Frozen first, so the trial cannot end before the kill however fast it runs (the world can only
     # go on by declaring robots 5-9 missing), then killed.
     os.kill(second.pid, signal.SIGSTOP)

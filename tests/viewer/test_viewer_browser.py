@@ -35,7 +35,7 @@ def test_live_page_draws_five_robots_and_the_step_advances(ros_domain, processes
     url = view_url(viewer)  # a viewer started before the trial, which then starts as usual
     processes(module("ephem_agent.agents_main", *trial))
     world = processes(module("ephem_world.world_main", *trial))
-    wait_for_line(world, "connected", 45, stream="stderr")
+    wait_for_line(world, "connected; starting", 45, stream="stderr")
 
     chrome = browser()
     chrome.navigate(url)

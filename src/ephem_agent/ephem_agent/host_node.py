@@ -83,7 +83,6 @@ class AgentsHost(Node):
         self.barrier = Barrier(self.names, barrier_timeout)
         self.hearing = RangeBus(spec.brain)
         self.recorders = recorders
-        self.gate = graph.SubscribedGate(graph.RECORDER, recorders)
         self.started = False
         # Whether this process has said hello: the world counts on it from then on. A reader that joins the
         # knowledge topics later (any node) makes short() non-empty again until the robots' writers match it,
@@ -147,10 +146,6 @@ class AgentsHost(Node):
                        f"{'; ...' if len(lagging) > 3 else ''})")
         if not out and self.start_gate is not None and not self.start_gate():
             out.append("the world's configuration")
-        if not out and self.recorders:
-            recorded = [topics.QUERY, topics.RESPONSE] + [topics.knowledge(self.names[i]) for i in self.indices]
-            if not self.gate.subscribed(self, recorded):
-                out.append(f"the recorder node {graph.RECORDER!r} on the knowledge topics")
         return out
 
     def on_hello_timer(self) -> None:

@@ -102,20 +102,33 @@ class RecordNode(Node):
         self.end = graph.TrialEndWatch(self, self.iterations, world_timeout, key, config)
         self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
         self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
-        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED)
-        knowledge = [self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit),
+        # Ready (topics.RECORDER_READY) once each recorded topic's reader has matched its writers: DDS's
+        # matched events, counted here. A topic in ``short`` still lacks some.
+        self.writers_needed: dict[str, int] = {}
+        self.short: set[str] = set()
+        self.pub_ready = auth.SignedPublisher(self.create_publisher(ros.TrialStatus, topics.RECORDER_READY, qos.READY),
+                                              key)
+        self.said_ready = False
+        self.end.on_config_heard = self.say_ready
+        n = len(robot_names)
+        self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED,
+                                 event_callbacks=SubscriptionEventCallbacks(matched=self.writers_of(topics.CLOCK, 1)))
+        knowledge = [self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit,
+                                 matched=self.writers_of(topics.QUERY, n)),
                      self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE,
-                                 response_limit)]
+                                 response_limit, matched=self.writers_of(topics.RESPONSE, n))]
         self.check_bounded(knowledge, bounded)
-        self.record(ros.WorldEvent, topics.EVENTS, convert.event_from_ros, qos.RECORDED)
-        self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED)
+        self.record(ros.WorldEvent, topics.EVENTS, convert.event_from_ros, qos.RECORDED,
+                    matched=self.writers_of(topics.EVENTS, 1))
+        self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED,
+                    matched=self.writers_of(topics.STATE, 1))
         self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
                          topics.QUERY: self.robots, topics.RESPONSE: self.robots}
         for name in robot_names:
             topic = topics.knowledge(name)
             self.expected[topic] = {name}
             self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED,
-                        matched=self.matched_state_writer(name))
+                        matched=self.matched_state_writer(name, self.writers_of(topic, 1)))
         # Not recorded: each robot's latched latest state, its final one once the trial ended. The audit
         # then checks that the final state of every robot is among the recorded ones (integrity.py).
         self.finals: dict[str, tuple[int, int]] = {}
@@ -215,10 +228,36 @@ class RecordNode(Node):
         return auth.checked_subscription(self, msg_type, topic, self._make(topic, from_ros), profile, self.key,
                                          refuse, max_size, event_callbacks=events)
 
-    def matched_state_writer(self, name: str) -> Callable[[QoSSubscriptionMatchedInfo], None]:
-        """The first match of robot ``name``'s state writer: once the trial is under way, a late match
-        (the audit names the states published before it, ``TrialAudit.matched_late``)."""
+    def writers_of(self, topic: str, needed: int) -> Callable[[QoSSubscriptionMatchedInfo], None]:
+        """The matched callback of ``topic``'s reader, which is short until ``needed`` writers have matched."""
+        self.writers_needed[topic] = needed
+        self.short.add(topic)
+
         def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
+            if status.current_count >= needed:
+                self.short.discard(topic)
+            else:
+                self.short.add(topic)
+            self.say_ready()
+
+        return on_matched
+
+    def say_ready(self) -> None:
+        """Once, when every reader has matched its writers and the world's configuration is this one's."""
+        if self.said_ready or self.short or self.end.world_config is None or self.end.failure is not None:
+            return
+        self.said_ready = True
+        self.pub_ready.publish(ros.TrialStatus(data=graph.ready_text(self.end.world_config,
+                                                                     self.get_fully_qualified_name())))
+        self.get_logger().info("matched every writer of the trial: ready")  # type: ignore[no-untyped-call]
+
+    def matched_state_writer(self, name: str, count: Callable[[QoSSubscriptionMatchedInfo], None]
+                             ) -> Callable[[QoSSubscriptionMatchedInfo], None]:
+        """The first match of robot ``name``'s state writer: once the trial is under way, a late match
+        (the audit names the states published before it, ``TrialAudit.matched_late``). ``count``: the
+        ready count's callback of the same reader."""
+        def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
+            count(status)
             self.state_writers[name] = status.current_count
             if status.current_count > 0 and name not in self.writers_matched:
                 self.writers_matched.add(name)

@@ -34,6 +34,10 @@ STATUS = "world/status"
 # The world's effective configuration and its fingerprint (latched, ephem_interfaces/TrialConfig, signed),
 # before step 0: agents and recorder refuse to start on a difference (ephem_core.config.fingerprint).
 CONFIG = "world/config"
+# A recorder says here that it can record the whole trial (latched, ephem_interfaces/TrialStatus, signed;
+# JSON: ephem_analysis.record_node.ready_text): its readers have matched every writer of the trial and it
+# holds the world's configuration. With --wait-for-recorder the world starts step 0 on it.
+RECORDER_READY = "recorder/ready"
 # The batch transport (the default, docs/lockstep.md): one observation message per step
 # for every agents process, one command message back from each.
 OBSERVATIONS = "world/observations"

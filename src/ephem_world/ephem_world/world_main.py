@@ -31,7 +31,7 @@ def main(argv: list[str]) -> int:
                              f"{START_WAIT_PER_ROBOT:g} per robot; "
                              "DDS discovery grows with the number of nodes)")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until the recorder node (named 'recorder') reads every recorded topic "
+                        help="do not start until the recorder says it has matched every writer of the trial (recorder/ready) "
                         "(default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
                         help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")

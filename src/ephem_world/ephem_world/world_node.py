@@ -17,7 +17,6 @@ import json
 import sys
 import time
 
-from rclpy.duration import Duration
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -81,6 +80,8 @@ class WorldNode(Node):
         self.start_timeout = start_timeout
         self.wait_for_recorder = wait_for_recorder
         self.recorders = recorders  # how many recorder nodes to wait for (tests run several)
+        self.recorders_ready = (graph.RecordersReady(self, fingerprint(spec.to_dict()), key) if wait_for_recorder
+                                else None)
         self.progress_every = progress_every
         self.dt_ns = int(round(spec.world.dt * 1e9))
 
@@ -112,29 +113,24 @@ class WorldNode(Node):
     # -------------------------------------------------------------- start-up
 
     def graph_ready(self) -> bool:
-        """Every robot is connected, and so is the recorder node if expected.
+        """Every robot is connected, and so are the recorders if expected.
 
-        The recorder is recognised by its node name, on every topic it
-        records from the world and the robots: any other reader (a viewer,
-        a rogue, ``ros2 topic echo``) does not stand in for it.
+        A recorder counts once it has announced itself ready (``graph.RecordersReady``): its readers
+        have matched every writer of the trial, and it holds this world's configuration. Any other
+        reader (a viewer, a rogue, ``ros2 topic echo``) does not stand in for it. DDS matches each
+        end on its own: the world's writers must have matched the recorders' readers too.
         """
         if not self.transport.ready():
             return False
-        if self.wait_for_recorder:
-            publishers = (self.pub_events, self.pub_state, self.pub_clock, self.pub_config)
-            # The configuration acknowledged, not only matched: the recorder holds it before step 0.
-            if min(p.get_subscription_count() for p in publishers) >= 1 and self.pub_config.wait_for_all_acked(
-                    Duration(nanoseconds=0)):
-                # The topics the world publishes (a discovery server's client knows only the endpoints it
-                # matches); the robots check the recorder on theirs. The configuration too: a recorder with
-                # another one refuses before step 0.
-                recorded = [topics.CLOCK, topics.EVENTS, topics.STATE, topics.CONFIG]
-                if graph.subscribed(self, recorded, graph.RECORDER, self.recorders):
-                    return True
+        if self.recorders_ready is not None:
+            publishers = (self.pub_events, self.pub_state, self.pub_clock)
+            if (len(self.recorders_ready.ready) >= self.recorders
+                    and min(p.get_subscription_count() for p in publishers) >= self.recorders):
+                return True
             if not self.said_waiting:
                 self.said_waiting = True
-                print(f"robots connected; waiting for the recorder node {graph.RECORDER!r}", file=sys.stderr,
-                      flush=True)
+                print(f"robots connected; waiting for {self.recorders} recorder(s) to say {topics.RECORDER_READY}",
+                      file=sys.stderr, flush=True)
             return False
         return True
 
@@ -152,7 +148,8 @@ class WorldNode(Node):
                 on = f"on {graph.where(self)} within {self.start_timeout:g} s"
                 self.failed = f"robots did not connect {on} ({self.transport.waiting_for()})"
                 if self.wait_for_recorder and self.transport.ready():
-                    self.failed = f"the recorder node {graph.RECORDER!r} did not connect {on}"
+                    ready = len(self.recorders_ready.ready) if self.recorders_ready is not None else 0
+                    self.failed = f"{ready} of {self.recorders} recorder(s) said {topics.RECORDER_READY} {on}"
                 self.failed += auth.key_mismatch()
                 self.logger.error(self.failed)
                 self.done = True

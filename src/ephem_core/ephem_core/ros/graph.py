@@ -1,17 +1,19 @@
-"""Who is on the ROS graph: the nodes behind a topic's endpoints (rclpy's graph API).
+"""Who is on the ROS graph: the nodes behind a topic's endpoints (rclpy's graph API), the world's
+end and configuration as each process hears them, and the recorders' ready announcements.
 
 Node names are not authenticated (docs/robustness.md, threat model), but
-they are what the graph offers: a start-up gate that waits for the node
-named ``recorder`` is not satisfied by any other reader of the topics, and a
-topic with a publisher of an unexpected name is a perturbed trial.
+they are what the graph offers: a topic with a publisher of an unexpected
+name is a perturbed trial. What a process starts on is signed instead: the
+world's configuration, and each recorder's ready (``RecordersReady``).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import socket
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from rclpy.clock import Clock
@@ -42,53 +44,43 @@ WORLD_CHECK_PERIOD = 0.25  # s between two looks at the world's deadline (steady
 NO_TYPE_DESCRIPTION_SERVICE = Parameter("start_type_description_service", value=False)
 
 
-def subscriber_nodes(node: Node, topic: str) -> list[str]:
-    """Names of the nodes subscribed to ``topic`` (one entry per subscription)."""
-    return [info.node_name for info in node.get_subscriptions_info_by_topic(topic)]
-
-
 def publisher_nodes(node: Node, topic: str) -> list[str]:
     """Names of the nodes publishing on ``topic`` (one entry per publisher)."""
     return [info.node_name for info in node.get_publishers_info_by_topic(topic)]
 
 
-def names_known() -> bool:
-    """Whether this process learns other nodes' names: not as a plain client of a Fast DDS discovery
-    server (it is told the endpoints it matches, without their node names; a super client is told all)."""
-    return not os.environ.get("ROS_DISCOVERY_SERVER") or os.environ.get("ROS_SUPER_CLIENT", "").upper() == "TRUE"
+def ready_text(fingerprint: str, node: str) -> str:
+    """A recorder's ready announcement (``topics.RECORDER_READY``): the world configuration it holds, and
+    which recorder it is (host, process and node: several recorders of one name each count once)."""
+    return json.dumps({"ready": f"{socket.gethostname()} {os.getpid()} {node}", "fingerprint": fingerprint},
+                      sort_keys=True)
 
 
-def subscribed(node: Node, topics: list[str], name: str, count: int = 1) -> bool:
-    """Whether ``count`` nodes called ``name`` read every one of ``topics`` (one subscription each).
+class RecordersReady:
+    """Counts the recorders ready to record a trial of ``fingerprint`` (their announcements, signed
+    with ``key`` like every ephem message): what a world with ``--wait-for-recorder`` starts on."""
 
-    Where node names are not known (:func:`names_known`), a subscriber of an
-    unknown node counts: the gate is then by number only, as before.
-    """
-    accepted = {name} if names_known() else {name, UNKNOWN}
-    return all(sum(1 for n in subscriber_nodes(node, topic) if n in accepted) >= count for topic in topics)
+    def __init__(self, node: Node, fingerprint: str, key: bytes | None):
+        self.node = node
+        self.fingerprint = fingerprint
+        self.ready: set[str] = set()
+        auth.checked_subscription(node, ros.TrialStatus, topics.RECORDER_READY, self.on_ready, qos.READY, key,
+                                  self.refuse)
 
+    def on_ready(self, message: Any) -> None:  # ros.TrialStatus, its code checked
+        try:
+            data = json.loads(message.data)
+        except (ValueError, RecursionError):
+            data = None
+        if not isinstance(data, dict) or not isinstance(data.get("ready"), str):
+            self.refuse("not a recorder's announcement")
+        elif data.get("fingerprint") != self.fingerprint:
+            self.refuse("a recorder of another configuration")
+        else:
+            self.ready.add(data["ready"])
 
-class SubscribedGate:
-    """:func:`subscribed` for many nodes of one process (one participant, so one graph view).
-
-    A topic seen read by ``count`` nodes called ``name`` is not looked up
-    again: a start-up gate only waits for readers to appear, and each lookup
-    builds an info object per endpoint of the topic (N robots asking about a
-    topic of N readers was N^2 objects at every poll).
-    """
-
-    def __init__(self, name: str, count: int = 1):
-        self.name = name
-        self.count = count
-        self.seen: set[str] = set()
-
-    def subscribed(self, node: Node, topics: list[str]) -> bool:
-        for topic in topics:
-            if topic not in self.seen:
-                if not subscribed(node, [topic], self.name, self.count):
-                    return False
-                self.seen.add(topic)
-        return True
+    def refuse(self, reason: str) -> None:
+        self.node.get_logger().warning(f"ignored a message on {topics.RECORDER_READY}: {reason}")
 
 
 def where(node: Node) -> str:
@@ -134,6 +126,7 @@ class TrialEndWatch:
         self.config = config
         self.world_config: str | None = None  # the fingerprint of the world's configuration, once heard
         self.config_differs: str | None = None  # the keys that differ, when this process refused to start on them
+        self.on_config_heard: Callable[[], None] = lambda: None  # once world_config is set (the recorder's ready)
         if config is not None:
             auth.checked_subscription(node, ros.TrialConfig, topics.CONFIG, self.on_config, qos.LATCHED, key,
                                       self.refuse_config)
@@ -185,6 +178,7 @@ class TrialEndWatch:
         if differ and self.failure is None and self.ended is None:
             self.config_differs = differ
             self.failure = f"the world on {where(self.node)} runs another configuration than this process: {differ}"
+        self.on_config_heard()
 
     def refuse_config(self, reason: str) -> None:
         self.node.get_logger().warning(f"ignored a message on {topics.CONFIG}: {reason}")

@@ -63,3 +63,7 @@ def knowledge_readers(robots: int) -> QoSProfile:
 RECORDED = reliable(16384)
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)  # /robot_<i>/tree
+# recorder/ready: one latched sample from each of several recorders. A KEEP_LAST reader holds its depth over
+# all writers of a topic: at depth 1 a second recorder's sample could replace the first before it is taken.
+READY = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
