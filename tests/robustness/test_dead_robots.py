@@ -56,6 +56,8 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
     steps = [step for _, _, step in iter_messages(bag, {"/clock"})]
     assert steps == list(range(ITERATIONS))
     assert read_bag(bag).complete
+    # The recorder says when it lost (or matched again) a writer mid-trial: what it publishes unmatched is lost.
+    assert "robot_9's knowledge state writer at step" in trial.recorder.all()
     # Restarted with the same names, they rejoined, after they went missing, and stayed.
     assert {5, 6, 7, 8, 9} <= set(rejoined), events
     assert all(rejoined[i] > missing[i] for i in range(5, 10))

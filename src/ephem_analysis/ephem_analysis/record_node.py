@@ -263,6 +263,12 @@ class RecordNode(Node):
                 self.writers_matched.add(name)
                 if self.last_step >= 0:
                     self.audit.matched_late[name] = self.last_step
+            elif self.last_step >= 0 and self.end.ended is None and status.current_count_change:
+                # Mid-trial: a writer lost (its participant's lease ran out, or it died) or matched again.
+                # What it publishes while unmatched is lost to this reader; the audit names the gap.
+                writer = f"{name}'s knowledge state writer"
+                what = f"lost the match of {writer}" if status.current_count_change < 0 else f"matched {writer} again"
+                self.get_logger().warning(f"{what} at step {self.last_step}")  # type: ignore[no-untyped-call]
 
         return on_matched
 
