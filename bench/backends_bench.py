@@ -12,7 +12,8 @@ from the world's first step to its last. Reported beside it: the start-up
 (launch to the world's first step, from the stamp of its "robots connected"
 line) and the end (its last step to the end of every process: the
 recorder's drain and the nodes' teardown). Also checks that every ROS run's metrics equal inproc's, and prints its bag's
-verdict (``clean``, or why not: an incomplete or perturbed bag says so).
+verdict (``clean``, or why not: an incomplete or perturbed bag says so; its row is still
+printed, its logs kept, and the bench exits 1).
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ def main() -> int:
         args.condition = f"N{args.robots}"
 
     from ephem_analysis.bags import read_bag
+    from ephem_core.cli import EXIT_NOT_CLEAN
     from ephem_bringup.engine import run_trial
     from ephem_core.config import load_experiment
 
@@ -66,6 +68,7 @@ def main() -> int:
     print(f"{'backend':<40}{'it/s':>10}{'ratio to inproc':>18}{'start-up s':>12}{'end s':>8}{'metrics':>10}  bag")
     print(f"{'inproc':<40}{inproc:>10.1f}{1.0:>18.2f}{'':>12}{'':>8}{'':>10}")
     runs = [(t, int(c)) for t in args.transports.split(",") for c in args.processes.split(",")]
+    failed = False
     for transport, count in runs:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp)
@@ -82,7 +85,9 @@ def main() -> int:
                 kept = Path(tempfile.mkdtemp(prefix="backends_bench_failed_"))
                 shutil.copytree(out, kept, dirs_exist_ok=True)  # the logs outlive the temporary folder
                 print(proc.stdout, proc.stderr, f"(logs kept in {kept})")
-                return 1
+                if proc.returncode != EXIT_NOT_CLEAN:
+                    return 1
+                failed = True  # a bag that is not clean: its row still says how fast, and its verdict why
             log = (out / "world.log").read_text()
             found = re.findall(r"finished \d+ iterations in ([\d.]+) s, ([\d.]+) it/s", log)
             seconds, rate = (float(found[-1][0]), float(found[-1][1])) if found else (total, args.iterations / total)
@@ -95,7 +100,7 @@ def main() -> int:
             print(f"{label:<40}{rate:>10.1f}{inproc / rate:>18.2f}{startup:>12.1f}{end:>8.1f}"
                   f"{'equal' if same else 'DIFFER':>10}  {'clean' if result.clean else result.verdict.reasons}",
                   flush=True)
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
