@@ -110,7 +110,14 @@ class RecordNode(Node):
                                               key)
         self.said_ready = False
         self.end.on_config_heard = self.say_ready
-        n = len(robot_names)
+        self.finals: dict[str, tuple[int, int]] = {}  # robot -> its latest state's (step, order), from the latch
+        self.subscribe(query_limit, response_limit, bounded)
+        self.watch_publishers()
+        self.checked_at_end = False
+
+    def subscribe(self, query_limit: int, response_limit: int, bounded: Mapping[str, int] | None) -> None:
+        """Every recorded topic, each reader counting its writers for the ready (``writers_of``)."""
+        n = len(self.names)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, qos.RECORDED,
                                  event_callbacks=SubscriptionEventCallbacks(matched=self.writers_of(topics.CLOCK, 1)))
         knowledge = [self.record(ros.KnowledgeQuery, topics.QUERY, convert.query_from_ros, qos.KNOWLEDGE, query_limit,
@@ -122,31 +129,31 @@ class RecordNode(Node):
                     matched=self.writers_of(topics.EVENTS, 1))
         self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED,
                     matched=self.writers_of(topics.STATE, 1))
-        self.expected = {topics.CLOCK: {graph.WORLD}, topics.EVENTS: {graph.WORLD}, topics.STATE: {graph.WORLD},
-                         topics.QUERY: self.robots, topics.RESPONSE: self.robots}
-        for name in robot_names:
+        for name in self.names:
             topic = topics.knowledge(name)
-            self.expected[topic] = {name}
             self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED,
                         matched=self.matched_state_writer(name, self.writers_of(topic, 1)))
         # Not recorded: each robot's latched latest state, its final one once the trial ended. The audit
         # then checks that the final state of every robot is among the recorded ones (integrity.py).
-        self.finals: dict[str, tuple[int, int]] = {}
-        for name in robot_names:
+        for name in self.names:
             auth.checked_subscription(self, ros.KnowledgeState, topics.knowledge_latest(name), self.latest_of(name),
                                       qos.LATCHED, self.key, self.refuse_latest(name))
-        # Not recorded, but watched: who may publish the lockstep's own topics.
-        self.expected[topics.STATUS] = {graph.WORLD}
-        self.expected[topics.OBSERVATIONS] = {graph.WORLD}
-        self.expected[topics.COMMANDS] = set()  # the agents processes' hosts: HOST_NAME
-        for name in robot_names:
-            self.expected[topics.observation(name)] = {graph.WORLD}
+
+    def watch_publishers(self) -> None:
+        """Who may publish on each topic of the trial, recorded or not (the lockstep's own), looked at
+        once a second (``check_some_publishers``) and at the end (``check_publishers``)."""
+        world = {graph.WORLD}
+        self.expected = {topics.CLOCK: world, topics.EVENTS: world, topics.STATE: world, topics.STATUS: world,
+                         topics.OBSERVATIONS: world, topics.QUERY: self.robots, topics.RESPONSE: self.robots,
+                         topics.COMMANDS: set()}  # the agents processes' hosts: HOST_NAME
+        for name in self.names:
+            self.expected[topics.knowledge(name)] = {name}
+            self.expected[topics.observation(name)] = world
             self.expected[topics.command(name)] = {name}
         self.foreign_publishers: set[tuple[str, str]] = set()
         self.own_nodes = {*self.robots, graph.WORLD}  # publish on trial topics (hosts too: HOST_NAME)
         self.by_resolved = {self.resolve_topic_name(topic): topic for topic in self.expected}
         self.create_timer(1.0, self.check_some_publishers, clock=WallClock(clock_type=ClockType.STEADY_TIME))
-        self.checked_at_end = False
 
     def finished(self) -> bool:
         """Whether to stop (a write failed, or the world announced the end); at the end, one last look
