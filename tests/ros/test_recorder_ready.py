@@ -74,6 +74,7 @@ def test_the_recorder_is_ready_once_every_writer_is_matched_and_only_then(ros_do
                           and recorder.end.world_config == held, 20), (recorder.short, recorder.end.world_config)
         spin_until(executor, lambda: False, 1.0)
         assert not recorder.said_ready
+        assert recorder.not_ready() == "writers on 1 topic(s): robot_2/knowledge 0/1"  # what it logs while waiting
         assert ready.ready == set()
         robots[2].create_publisher(ros.KnowledgeState, topics.knowledge("robot_2"), qos.RECORDED)
         assert spin_until(executor, lambda: len(ready.ready) == 1, 20), recorder.short

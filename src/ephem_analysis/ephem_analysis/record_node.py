@@ -57,6 +57,7 @@ CLOCK = topics.recorded(topics.CLOCK)
 # robin, still took 29 s of a 30-step trial (cProfile of record_main, 16 320 look-ups).
 # An agents process's host node (ephem_agent.host_node.host_name): its robots' runs, or first, last and a digest.
 HOST_NAME = re.compile(r"agents_[0-9]+_[0-9]+(?:(?:__[0-9]+_[0-9]+)*|_[0-9a-f]{8})")
+WAITING_REPORT_PERIOD = 30.0  # s: as often as an agents process's host says what it waits for
 
 
 def knowledge_reader_bounds(namespace: str, robots: int) -> dict[str, int]:
@@ -105,11 +106,15 @@ class RecordNode(Node):
         # Ready (topics.RECORDER_READY) once each recorded topic's reader has matched its writers: DDS's
         # matched events, counted here. A topic in ``short`` still lacks some.
         self.writers_needed: dict[str, int] = {}
+        self.writers_now: dict[str, int] = {}  # topic -> writers its reader has matched (DDS's count)
         self.short: set[str] = set()
         self.pub_ready = auth.SignedPublisher(self.create_publisher(ros.TrialStatus, topics.RECORDER_READY, qos.READY),
                                               key)
         self.said_ready = False
         self.end.on_config_heard = self.say_ready
+        # Until ready, every WAITING_REPORT_PERIOD s: what it still waits for (a start-up that does not connect).
+        self.waiting_timer = self.create_timer(WAITING_REPORT_PERIOD, self.on_waiting_timer,
+                                               clock=WallClock(clock_type=ClockType.STEADY_TIME))
         self.finals: dict[str, tuple[int, int]] = {}  # robot -> its latest state's (step, order), from the latch
         self.subscribe(query_limit, response_limit, bounded)
         self.watch_publishers()
@@ -241,6 +246,7 @@ class RecordNode(Node):
         self.short.add(topic)
 
         def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
+            self.writers_now[topic] = status.current_count
             if status.current_count >= needed:
                 self.short.discard(topic)
             else:
@@ -254,9 +260,25 @@ class RecordNode(Node):
         if self.said_ready or self.short or self.end.world_config is None or self.end.failure is not None:
             return
         self.said_ready = True
+        self.destroy_timer(self.waiting_timer)
         self.pub_ready.publish(ros.TrialStatus(data=graph.ready_text(self.end.world_config,
                                                                      self.get_fully_qualified_name())))
         self.get_logger().info("matched every writer of the trial: ready")  # type: ignore[no-untyped-call]
+
+    def not_ready(self) -> str:
+        """What this recorder still lacks before it says it is ready, in a few words."""
+        lacking = [f"{topic} {self.writers_now.get(topic, 0)}/{self.writers_needed[topic]}"
+                   for topic in sorted(self.short)]
+        out = [f"writers on {len(lacking)} topic(s): {', '.join(lacking[:3])}{', ...' if len(lacking) > 3 else ''}"
+               ] if lacking else []
+        if self.end.world_config is None:
+            out.append("the world's configuration")
+        return "; ".join(out)
+
+    def on_waiting_timer(self) -> None:
+        if not self.said_ready and self.end.failure is None:
+            self.get_logger().warning(  # type: ignore[no-untyped-call]
+                f"not ready to record yet, waiting for: {self.not_ready()}")
 
     def matched_state_writer(self, name: str, count: Callable[[QoSSubscriptionMatchedInfo], None]
                              ) -> Callable[[QoSSubscriptionMatchedInfo], None]:
