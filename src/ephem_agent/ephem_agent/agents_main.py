@@ -61,9 +61,10 @@ def _parser() -> argparse.ArgumentParser:
                              f"--command-timeout, so that it fires first (default {BARRIER_TIMEOUT:g}, "
                              "swarm passes half its --command-timeout)")
     parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until a recorder listens to this robot's topics (default: start at once)")
+                        help="do not start until every robot's knowledge writers have matched the recorders' "
+                             "readers too (default: start at once)")
     parser.add_argument("--recorders", type=int, default=1,
-                        help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
+                        help="with --wait-for-recorder: how many recorders (default 1)")
     add_transport_argument(parser)
     add_world_timeout_argument(parser)
     return parser
