@@ -117,6 +117,7 @@ def test_audit_counts_and_end_announcement():
         audit.clock(step)
     audit.world_state(0)
     audit.world_state(5)
+    audit.knowledge_state(KnowledgeState(0, "robot_0", "I", 0, 0, [-1] * 4, "spawn", 255, "", 0, 0, 0, 0, 0, 0, 0))
     assert audit.verdict().clean
     assert not audit.verdict(end_required=True).complete  # live: the world never said it ended
     audit.end = parse_trial_end(trial_end_text(10, 0), 10)
@@ -284,6 +285,31 @@ def test_states_before_a_late_match_are_named_apart_from_states_lost_in_the_tria
     assert any(r.startswith("incomplete: knowledge states published before the recorder matched their writer "
                             "for 1 robot(s): robot_1 (states 0-2") for r in reasons), reasons
     assert any(r.startswith("incomplete: knowledge states missing for 2 robot(s): robot_1 (state 5") for r in reasons)
+
+
+def test_a_robot_of_which_nothing_was_recorded_makes_the_bag_incomplete():
+    """Every robot publishes its spawn state at its first step: a robot with no state and no final state
+    heard (its latched latest lost too) lost all it published. Not one declared missing or matched late."""
+    def spawn(robot: str) -> KnowledgeState:
+        return KnowledgeState(0, robot, "I", 0, 0, [-1] * 4, "spawn", 255, "", 0, 0, 0, 0, 0, 0, 0, seq=0)
+
+    names = [f"robot_{i}" for i in range(5)]
+    audit = TrialAudit(10, names, 100)
+    for step in range(10):
+        audit.clock(step)
+    audit.world_state(0)
+    audit.knowledge_state(spawn("robot_0"))
+    audit.finals["robot_0"] = (0, state_order(spawn("robot_0")))
+    audit.matched_late["robot_2"] = 3
+    audit.world_event(WorldEvent(0, ROBOT_MISSING, 3))
+    assert audit.silent_robots() == ["robot_1", "robot_4"]
+    verdict = audit.verdict()
+    assert not verdict.complete
+    assert "incomplete: no knowledge state recorded of 2 robot(s): robot_1, robot_4" in verdict.reasons
+    assert verdict.counts["robots_without_states"] == 2
+    for name in ("robot_1", "robot_4"):
+        audit.knowledge_state(spawn(name))
+    assert audit.silent_robots() == []
 
 
 def test_a_forged_knowledge_state_is_out_of_sequence_not_a_loss(clean_run, tmp_path):

@@ -216,6 +216,11 @@ class TrialAudit:
                 reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}"
                                f"{', ...' if len(names) > LISTED else ''}")
                 counts[key] = len(names)
+        silent = self.silent_robots()
+        if silent:
+            listed = ", ".join(silent[:LISTED]) + (", ..." if len(silent) > LISTED else "")
+            reasons.append(f"incomplete: no knowledge state recorded of {len(silent)} robot(s): {listed}")
+            counts["robots_without_states"] = len(silent)
         lost_states, early_states = self.state_gaps()
         for by_robot, what, key in ((lost_states, "incomplete: knowledge states missing", "state_gaps"),
                                  (early_states, "incomplete: knowledge states published before the recorder matched "
@@ -228,6 +233,18 @@ class TrialAudit:
         if self.matched_late:
             counts["matched_late"] = dict(sorted(self.matched_late.items()))
         return reasons
+
+    def silent_robots(self) -> list[str]:
+        """Robots of which nothing was recorded: every robot publishes a state at its first step (its
+        spawn), so a robot with no recorded state and no final state heard lost all it published. Not
+        a robot the world declared missing (it may never have stepped), nor one the recorder matched
+        late (what it published before the match is named apart)."""
+        def index(name: str) -> int:
+            prefix, _, number = name.rpartition("_")
+            return int(number) if prefix == "robot" and number.isdigit() else -1
+
+        return sorted((name for name in self.names if name not in self.numbers and name not in self.finals
+                       and name not in self.matched_late and index(name) not in self.missing), key=index)
 
     def state_gaps(self) -> tuple[dict[str, list[StateGap]], dict[str, list[StateGap]]]:
         """The knowledge states missing by their own numbers: (lost, published before the match)."""
