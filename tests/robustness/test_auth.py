@@ -132,12 +132,15 @@ def test_keys_from_the_environment():
 
 def test_the_verdict_says_whether_the_trial_was_authenticated():
     from ephem_core.integrity import TrialAudit, Verdict, merge
+    from ephem_core.messages import KnowledgeState
 
+    spawn = KnowledgeState(0, "robot_0", "I", 0, 0, [-1] * 4, "spawn", 255, "", 0, 0, 0, 0, 0, 0, 0)
     live = TrialAudit(2, ["robot_0"], state_period=1)
     live.authentication = "unauthenticated"
     for step in (0, 1):
         live.clock(step)
         live.world_state(step)
+    live.knowledge_state(spawn)
     recorded = Verdict.from_dict(live.verdict().to_dict())  # what the recorder writes into the bag
     assert recorded.authentication == "unauthenticated"
     assert recorded.clean
@@ -146,6 +149,7 @@ def test_the_verdict_says_whether_the_trial_was_authenticated():
         for step in (0, 1):
             audit.clock(step)
             audit.world_state(step)
+        audit.knowledge_state(spawn)
         return audit
 
     assert merge(recorded, reader()).authentication == "unauthenticated"
