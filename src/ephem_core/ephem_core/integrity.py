@@ -15,7 +15,8 @@ trial and writes each robot's final (step, order) into the bag's verdict,
 every state before it (a robot numbers its states, ``KnowledgeState.seq``:
 a number missing between recorded ones is a lost state, numbers below the
 first recorded one states published before the recorder matched the robot's
-writer, :meth:`TrialAudit.state_gaps`). It is **perturbed**
+writer, :meth:`TrialAudit.state_gaps`), and a state of every robot (each
+publishes its spawn at its first step, :meth:`TrialAudit.silent_robots`). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
 world declared missing, a robot's barrier timeout, messages a robot or the
 recorder refused as foreign, a knowledge state out of its robot's sequence, a publisher of an unexpected name, or a
