@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 
@@ -25,7 +26,10 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
     bag = tmp_path / "bag"
     trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], iterations=ITERATIONS,
                         world_extra=("--command-timeout", "2"))  # 0.5 s: live robots missed it under load
-    trial.world.wait_for("progress 1000/", 90)
+    try:
+        trial.world.wait_for("progress 1000/", 90)
+    except AssertionError as error:  # a start-up that did not connect: what each agents process waited for
+        raise AssertionError("\n".join([str(error), *(agents.all() for agents in trial.agents)])) from None
     os.killpg(trial.agents[1].process.pid, signal.SIGKILL)
     trial.world.wait_for("robot_9 sent no command", 30)
     killed_at = time.monotonic()
@@ -57,7 +61,9 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
     assert steps == list(range(ITERATIONS))
     assert read_bag(bag).complete
     # The recorder says when it lost (or matched again) a writer mid-trial: what it publishes unmatched is lost.
-    assert "robot_9's knowledge state writer at step" in trial.recorder.all()
+    # (Lost once the killed participant's lease runs out; matched again once the restarted one is found.)
+    assert re.search(r"(lost the match of robot_9's knowledge state writer|matched robot_9's knowledge state "
+                     r"writer again) at step", trial.recorder.all()), trial.recorder.all()
     # Restarted with the same names, they rejoined, after they went missing, and stayed.
     assert {5, 6, 7, 8, 9} <= set(rejoined), events
     assert all(rejoined[i] > missing[i] for i in range(5, 10))
