@@ -102,7 +102,6 @@ class RecordNode(Node):
         # With this recorder's config: a world with another one is refused before step 0 (one trial, one config).
         self.end = graph.TrialEndWatch(self, self.iterations, world_timeout, key, config)
         self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
-        self.state_writers: dict[str, int] = {}  # robot -> its state writers matched now (DDS's count)
         # Ready (topics.RECORDER_READY) once each recorded topic's reader has matched its writers: DDS's
         # matched events, counted here. A topic in ``short`` still lacks some.
         self.writers_needed: dict[str, int] = {}
@@ -194,7 +193,7 @@ class RecordNode(Node):
         # robot declared missing (dead), and not a state published before this recorder's first
         # step or its match of the robot's writer (a late recorder never gets it).
         dead = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
-        return all(self.state_writers.get(name, 0) == 0 for name, final in self.finals.items()
+        return all(self.writers_now.get(topics.knowledge(name), 0) == 0 for name, final in self.finals.items()
                    if name not in dead and final[0] >= self.first_step and not self.audit.before_match(name, final[0])
                    and final not in self.audit.states_seen.get(name, ()))
 
@@ -287,7 +286,6 @@ class RecordNode(Node):
         ready count's callback of the same reader."""
         def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
             count(status)
-            self.state_writers[name] = status.current_count
             if status.current_count > 0 and name not in self.writers_matched:
                 self.writers_matched.add(name)
                 if self.last_step >= 0:

@@ -33,7 +33,7 @@ from typing import Any
 
 from ephem_core import knowledge_chain, state_numbers
 from ephem_core.state_numbers import StateGap
-from ephem_core.messages import ROBOT_MISSING, KnowledgeState, WorldEvent
+from ephem_core.messages import ROBOT_MISSING, KnowledgeState, WorldEvent, robot_index, robot_sort_key
 
 # Reasons of KnowledgeState "reject" events that say something foreign reached a
 # robot or the lockstep left the protocol (a clean run has none of them; the
@@ -240,12 +240,9 @@ class TrialAudit:
         spawn), so a robot with no recorded state and no final state heard lost all it published. Not
         a robot the world declared missing (it may never have stepped), nor one the recorder matched
         late (what it published before the match is named apart)."""
-        def index(name: str) -> int:
-            prefix, _, number = name.rpartition("_")
-            return int(number) if prefix == "robot" and number.isdigit() else -1
-
         return sorted((name for name in self.names if name not in self.numbers and name not in self.finals
-                       and name not in self.matched_late and index(name) not in self.missing), key=index)
+                       and name not in self.matched_late and robot_index(name) not in self.missing),
+                      key=robot_sort_key)
 
     def state_gaps(self) -> tuple[dict[str, list[StateGap]], dict[str, list[StateGap]]]:
         """The knowledge states missing by their own numbers: (lost, published before the match)."""

@@ -67,6 +67,12 @@ def canonical_order(messages: list[KnowledgeMessage]) -> list[KnowledgeMessage]:
     return sorted(messages, key=lambda m: (robot_sort_key(sender_of(m)), m.seq))
 
 
+def robot_index(name: str) -> int:
+    """The index of ``robot_<i>`` (-1 for any other name)."""
+    prefix, _, number = name.rpartition("_")
+    return int(number) if prefix == "robot" and number.isdigit() else -1
+
+
 def robot_sort_key(name: str) -> tuple[int, str]:
     prefix, _, number = name.rpartition("_")
     return (int(number), prefix) if number.isdigit() else (-1, name)

@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Container, Mapping
 from dataclasses import dataclass
 
+from ephem_core.messages import robot_index
+
 __all__ = ["StateGap", "by_robot", "gaps"]
 
 
@@ -59,8 +61,7 @@ def by_robot(numbers: Mapping[str, Mapping[int, int]], restarted: Container[int]
     lost: dict[str, list[StateGap]] = {}
     early: dict[str, list[StateGap]] = {}
     for name in sorted(numbers):
-        prefix, _, index = name.rpartition("_")
-        if prefix == "robot" and index.isdigit() and int(index) in restarted:
+        if robot_index(name) in restarted:
             continue
         found = gaps(numbers[name])
         if found and found[0].first == 0 and name in matched_late:

@@ -78,7 +78,6 @@ class WorldNode(Node):
         self.runner = WorldRunner(spec.world, spec.seed, spec.stop_at_delivered, spec.iterations)
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
-        self.wait_for_recorder = wait_for_recorder
         self.recorders = recorders  # how many recorder nodes to wait for (tests run several)
         self.recorders_ready = (graph.RecordersReady(self, fingerprint(spec.to_dict()), key) if wait_for_recorder
                                 else None)
@@ -147,8 +146,8 @@ class WorldNode(Node):
             elif now - self.created > self.start_timeout:
                 on = f"on {graph.where(self)} within {self.start_timeout:g} s"
                 self.failed = f"robots did not connect {on} ({self.transport.waiting_for()})"
-                if self.wait_for_recorder and self.transport.ready():
-                    ready = len(self.recorders_ready.ready) if self.recorders_ready is not None else 0
+                if self.recorders_ready is not None and self.transport.ready():
+                    ready = len(self.recorders_ready.ready)
                     self.failed = f"{ready} of {self.recorders} recorder(s) said {topics.RECORDER_READY} {on}"
                 self.failed += auth.key_mismatch()
                 self.logger.error(self.failed)
