@@ -549,7 +549,7 @@ class Rogue:
         host = f"agents_{n // 2}_{n - 1}" if robot >= n // 2 else f"agents_0_{n // 2 - 1}"
         self.pub_commands.publish(CommandBatch(step=k, host=host, robots=[robot], linear=[0.7], angular=[0.0],
                                                action=[0], target_id=[-1],
-                                               knowledge_sent=[4 * n if k % 2 else 0]))
+                                               knowledge_sent=[4 * n if k % 2 else 0], states_published=[0]))
         self.count("forged_command_batch")
         batch = ObservationBatch(step=k + 1, knowledge_expected=0, knowledge_sent=[0] * n, pose=[1.0] * (3 * n),
                                  carrying=[-1] * n, carrying_colour=[255] * n, target_offsets=[0] * (n + 1),

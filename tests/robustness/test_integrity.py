@@ -14,7 +14,7 @@ from dataclasses import replace
 import pytest
 
 from ephem_analysis.bags import BagWriter, read_bag, read_info
-from ephem_core.integrity import TrialAudit, parse_trial_end, state_order, trial_end_text
+from ephem_core.integrity import TrialAudit, parse_trial_end, trial_end_text
 from ephem_core.messages import ROBOT_MISSING, WorldEvent
 
 from .helpers import THREE, inproc
@@ -215,17 +215,21 @@ def test_forged_recorded_topics_do_not_inflate_the_metrics(clean_run, tmp_path):
 def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, tmp_path):
     """Every /clock step and world state there, but robot_1's last KnowledgeState lost: not complete.
 
-    A robot publishes a state only when its knowledge changes, and latches the last
-    one on /robot_<i>/knowledge/latest; the recorder writes each robot's final
-    (step, order) from there into the bag's verdict, as written here.
+    A robot publishes a state only when its knowledge changes, and each of its commands
+    tells the world how many it has published; the world's end-of-trial announcement
+    names each robot's count and the step of its last one, and the recorder writes
+    each robot's final (number, step) from there into the bag's verdict, as here.
     """
     spec, _, messages = clean_run
     recorder = TrialAudit(spec.iterations, spec.robot_names)
     for topic, _, message in messages:
         recorder.message(topic, message)
     states = [(i, m) for i, (topic, _, m) in enumerate(messages) if topic.endswith("/knowledge")]
-    last = {m.robot: (m.step, state_order(m)) for _, m in states}  # in publishing order: the last one wins
-    recorder.finals = dict(last)
+    last = {m.robot: (m.seq, m.step) for _, m in states}  # in publishing order: the last one wins
+    counted = [(last[name][0] + 1, last[name][1]) for name in spec.robot_names]
+    recorder.take_end(parse_trial_end(trial_end_text(spec.iterations, 0, spec.iterations, None, counted),
+                                      spec.iterations))
+    assert recorder.finals == last
     closing = {"ephem.integrity": json.dumps(recorder.verdict().to_dict())}
     assert read_bag(write_bag(tmp_path / "whole", spec, messages, closing=closing)).clean
     dropped = max(i for i, m in states if m.robot == "robot_1")
@@ -233,7 +237,7 @@ def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, t
     result = read_bag(write_bag(tmp_path / "cut", spec, cut, closing=closing))
     assert not result.complete, result.verdict
     assert result.verdict.status == "incomplete", result.verdict
-    reason = f"final knowledge state of 1 robot(s) missing: robot_1 (step {last['robot_1'][0]})"
+    reason = f"final knowledge state of 1 robot(s) missing: robot_1 (step {last['robot_1'][1]})"
     assert any(reason in r for r in result.verdict.reasons), result.verdict
 
 
@@ -299,7 +303,7 @@ def test_a_robot_of_which_nothing_was_recorded_makes_the_bag_incomplete():
         audit.clock(step)
     audit.world_state(0)
     audit.knowledge_state(spawn("robot_0"))
-    audit.finals["robot_0"] = (0, state_order(spawn("robot_0")))
+    audit.finals["robot_0"] = (0, 0)  # its number and step, from the world's end
     audit.matched_late["robot_2"] = 3
     audit.world_event(WorldEvent(0, ROBOT_MISSING, 3))
     assert audit.silent_robots() == ["robot_1", "robot_4"]
@@ -310,6 +314,31 @@ def test_a_robot_of_which_nothing_was_recorded_makes_the_bag_incomplete():
     for name in ("robot_1", "robot_4"):
         audit.knowledge_state(spawn(name))
     assert audit.silent_robots() == []
+
+
+def test_a_state_numbered_after_the_robots_final_one_is_foreign():
+    """The world's end names robot_0's final state as its number 1 (it published 2): a recorded number 2 is
+    no state of that robot, and the trial is perturbed; robot_1's final state, never recorded, is missing."""
+    def state(robot: str, seq: int) -> KnowledgeState:
+        return KnowledgeState(seq, robot, "I", 0, 0, [-1] * 4, "spawn" if seq == 0 else "reject", 255, "",
+                              0, 0, 0, 0, 0, seq, 0, seq=seq)
+
+    audit = TrialAudit(10, ["robot_0", "robot_1"], 100)
+    for step in range(10):
+        audit.clock(step)
+    audit.world_state(0)
+    for robot, seq in (("robot_0", 0), ("robot_0", 1), ("robot_0", 2), ("robot_1", 0)):
+        audit.knowledge_state(state(robot, seq))
+    audit.take_end(parse_trial_end(trial_end_text(10, 0, 10, None, [(2, 1), (2, 7)]), 10))
+    assert audit.after_final() == {"robot_0": 1}
+    verdict = audit.verdict()
+    assert verdict.perturbed
+    assert not verdict.complete
+    assert "knowledge states numbered after the robot's final one for 1 robot(s): robot_0 (1)" in verdict.reasons
+    assert "incomplete: final knowledge state of 1 robot(s) missing: robot_1 (step 7)" in verdict.reasons
+    # What the world announced is read back only when it is a count per robot.
+    assert "states_published" not in parse_trial_end('{"finished": 10, "states_published": [[1, -2]]}', 10)
+    assert "states_published" not in parse_trial_end('{"finished": 10, "states_published": [[1.5, 2]]}', 10)
 
 
 def test_a_forged_knowledge_state_is_out_of_sequence_not_a_loss(clean_run, tmp_path):
@@ -338,7 +367,6 @@ def test_the_chain_check_of_one_robot():
              state(9, "reject", grafted=1, rejected=5), state(20, "forget", grafted=1, rejected=5, forgotten=1)]
     assert gaps("r", chain) == []
     assert gaps("r", reversed(chain + chain)) == []  # any order, repeats
-    assert gaps("r", chain, final=(20, 7)) == []
     without_graft = [s for s in chain if s[2] != "graft"]
     (gap,) = gaps("r", without_graft)
     assert gap.missing
@@ -347,13 +375,9 @@ def test_the_chain_check_of_one_robot():
     assert not behind.missing
     assert behind.changes == (("grafted", 0),)  # a graft that grafted nothing
     assert [g.missing for g in gaps("r", [*chain, state(30, "graft", grafted=2)])] == [False]  # counters went down
-    (late,) = gaps("r", [*chain, state(40, "graft", grafted=2, rejected=5, forgotten=1)], final=(20, 7))
-    assert not late.missing
-    assert late.describe() == "r (step 40: after its final state)"
     # Restarted at step 30 (its agents process killed, tests/robustness/test_dead_robots.py): a new chain.
     again = [state(30, "spawn"), state(31, "graft", grafted=1), state(35, "forget", grafted=1, forgotten=1)]
     assert gaps("r", chain + again) == []
-    assert gaps("r", chain + again, final=(35, 2)) == []
-    (lost,) = gaps("r", chain + again[::2], final=(35, 2))
+    (lost,) = gaps("r", chain + again[::2])
     assert lost.missing
     assert (lost.after, lost.step) == (30, 35)

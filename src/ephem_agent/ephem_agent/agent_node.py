@@ -117,6 +117,7 @@ class AgentNode(Node):
                 self.pub_state.publish(message)
             self.pub_latest.publish(messages[-1])
             self.publish_tree()
+        command.states_published = self.states
         if self.pub_command is None:
             self.host.send_command(self.index, command)
         else:
@@ -130,7 +131,7 @@ class AgentNode(Node):
 
     def recorded_publishers(self) -> list[auth.SignedPublisher]:
         """What the recorder must have acknowledged before this robot's process exits (spin.wait_all_acked)."""
-        return [self.pub_state, self.pub_latest, self.pub_query, self.pub_response]
+        return [self.pub_state, self.pub_query, self.pub_response]
 
     def destroy_node(self) -> None:
         self.brain.close()

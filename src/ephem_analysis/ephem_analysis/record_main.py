@@ -108,9 +108,7 @@ def main(argv: list[str]) -> int:
 
 def conclude(node: RecordNode, signalled: int) -> Verdict:
     """The trial's verdict from what the recorder saw, and how it ended (``signalled``: 0, or the signal)."""
-    node.audit.end = node.end.ended
-    if node.end.ended is not None:  # each robot's latched latest state is its final one
-        node.audit.finals = dict(node.finals)
+    node.audit.take_end(node.end.ended)  # with each robot's final state, as the world counted them
     if node.end.ended is not None:  # stopped early by its stop condition: complete at that step
         node.audit.iterations = node.end.ended["finished"]
     node.audit.interrupted = interruption(node, signalled)

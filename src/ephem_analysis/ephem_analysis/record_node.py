@@ -41,7 +41,7 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 
-from ephem_core.integrity import TrialAudit, state_order
+from ephem_core.integrity import TrialAudit
 from ephem_core.messages import KnowledgeState, sender_of
 from ephem_core.ros import auth, convert, graph
 from ephem_core.ros import qos
@@ -114,7 +114,6 @@ class RecordNode(Node):
         # Until ready, every WAITING_REPORT_PERIOD s: what it still waits for (a start-up that does not connect).
         self.waiting_timer = self.create_timer(WAITING_REPORT_PERIOD, self.on_waiting_timer,
                                                clock=WallClock(clock_type=ClockType.STEADY_TIME))
-        self.finals: dict[str, tuple[int, int]] = {}  # robot -> its latest state's (step, order), from the latch
         self.subscribe(query_limit, response_limit, bounded)
         self.watch_publishers()
         self.checked_at_end = False
@@ -137,11 +136,6 @@ class RecordNode(Node):
             topic = topics.knowledge(name)
             self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED,
                         matched=self.matched_state_writer(name, self.writers_of(topic, 1)))
-        # Not recorded: each robot's latched latest state, its final one once the trial ended. The audit
-        # then checks that the final state of every robot is among the recorded ones (integrity.py).
-        for name in self.names:
-            auth.checked_subscription(self, ros.KnowledgeState, topics.knowledge_latest(name), self.latest_of(name),
-                                      qos.LATCHED, self.key, self.refuse_latest(name))
 
     def watch_publishers(self) -> None:
         """Who may publish on each topic of the trial, recorded or not (the lockstep's own), looked at
@@ -168,11 +162,12 @@ class RecordNode(Node):
             return False
         if not self.checked_at_end:
             self.checked_at_end = True
+            self.audit.take_end(self.end.ended)  # with each robot's final state, which the drain waits for
             self.check_publishers()
         return True
 
     def holds_everything(self) -> bool:
-        """After the end: the last step's /clock and each robot's final (latched) state recorded.
+        """After the end: the last step's /clock and each robot's final state (the world's count) recorded.
 
         The drain goes on until then (DRAIN_MAX at most): a quiet wire is not proof of
         an empty one while a reliable writer is repairing a lost sample. What a writer that has
@@ -193,25 +188,10 @@ class RecordNode(Node):
         # robot declared missing (dead), and not a state published before this recorder's first
         # step or its match of the robot's writer (a late recorder never gets it).
         dead = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
-        return all(self.writers_now.get(topics.knowledge(name), 0) == 0 for name, final in self.finals.items()
-                   if name not in dead and final[0] >= self.first_step and not self.audit.before_match(name, final[0])
-                   and final not in self.audit.states_seen.get(name, ()))
-
-    def latest_of(self, name: str) -> Callable[[ros.KnowledgeState], None]:
-        def callback(message: ros.KnowledgeState) -> None:
-            self.handled += 1
-            state = convert.state_from_ros(message)
-            if state.robot == name and 0 <= state.step < self.iterations:
-                self.finals[name] = (state.step, state_order(state))
-
-        return callback
-
-    def refuse_latest(self, name: str) -> Callable[[str], None]:
-        def refuse(reason: str) -> None:
-            self.handled += 1
-            self.audit.refuse_foreign(f"/{topics.knowledge_latest(name)}: {reason}")
-
-        return refuse
+        return all(self.writers_now.get(topics.knowledge(name), 0) == 0
+                   for name, (_, step) in self.audit.finals.items()
+                   if name not in dead and step >= self.first_step and not self.audit.before_match(name, step)
+                   and not self.audit.holds_final(name))
 
     def check_bounded(self, readers: list[Subscription], bounded: Mapping[str, int] | None) -> None:
         """Warn when a knowledge reader's resolved name has no bound (a remap the profile did not foresee:

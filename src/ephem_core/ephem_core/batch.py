@@ -110,12 +110,13 @@ class CommandBatch:
     action: Any
     target_id: Any
     knowledge_sent: Any
+    states_published: Any
 
     @classmethod
     def of(cls, step: int, host: str, robots: Sequence[int], commands: Sequence[Command]) -> CommandBatch:
         return cls(step, host, list(robots), [c.linear for c in commands], [c.angular for c in commands],
                    [c.action for c in commands], [c.target_id for c in commands],
-                   [c.knowledge_sent for c in commands])
+                   [c.knowledge_sent for c in commands], [c.states_published for c in commands])
 
     @classmethod
     def hello(cls, host: str, robots: Sequence[int], readers: Sequence[int]) -> CommandBatch:
@@ -125,7 +126,7 @@ class CommandBatch:
         query and response writers), in ``knowledge_sent``: the world starts once every robot's writers
         reach every agents process and the recorders (docs/lockstep.md, "Start-up").
         """
-        return cls(READY, host, list(robots), [], [], [], [], list(readers))
+        return cls(READY, host, list(robots), [], [], [], [], list(readers), [])
 
     @property
     def is_hello(self) -> bool:
@@ -133,7 +134,7 @@ class CommandBatch:
 
     def check(self) -> str:
         """'' when every array has an entry per robot (or, in a hello, none), else what is wrong."""
-        columns = (self.linear, self.angular, self.action, self.target_id)
+        columns = (self.linear, self.angular, self.action, self.target_id, self.states_published)
         lengths = {len(a) for a in columns}
         if self.is_hello:
             wrong = lengths != {0} or len(self.knowledge_sent) != len(self.robots)
@@ -147,5 +148,6 @@ class CommandBatch:
         if self.is_hello:  # knowledge_sent holds the readers per robot then; there is no command
             return []
         step = int(self.step)
-        columns = (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent)
+        columns = (self.linear, self.angular, self.action, self.target_id, self.knowledge_sent,
+                   self.states_published)
         return [Command(step, *values) for values in zip(*(_plain(column) for column in columns), strict=True)]

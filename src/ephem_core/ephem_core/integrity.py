@@ -8,10 +8,11 @@ A trial is **complete** when ``/clock`` holds every step ``0 .. N-1`` once
 (the first step and every gap are checked, not only the last step),
 ``/world/state`` every ``state_period``-th of them, and every robot's final
 knowledge state: the last ``KnowledgeState`` a robot publishes (a robot
-publishes one only when its knowledge changes, and latches the last one on
-``/robot_<i>/knowledge/latest``; the recorder reads those at the end of the
-trial and writes each robot's final (step, order) into the bag's verdict,
-``counts["final_states"]``, which the reader checks against the bag), and
+publishes one only when its knowledge changes; each command it sends the
+world carries how many it has published, and the world's end-of-trial
+announcement names each robot's count and the step of its last one; the
+recorder writes each robot's final (number, step) into the bag's verdict,
+``counts["final_state_numbers"]``, which the reader checks against the bag), and
 every state before it (a robot numbers its states, ``KnowledgeState.seq``:
 a number missing between recorded ones is a lost state, numbers below the
 first recorded one states published before the recorder matched the robot's
@@ -19,7 +20,8 @@ writer, :meth:`TrialAudit.state_gaps`), and a state of every robot (each
 publishes its spawn at its first step, :meth:`TrialAudit.silent_robots`). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
 world declared missing, a robot's barrier timeout, messages a robot or the
-recorder refused as foreign, a knowledge state out of its robot's sequence, a publisher of an unexpected name, or a
+recorder refused as foreign, a knowledge state out of its robot's sequence or numbered
+after its final one, a publisher of an unexpected name, or a
 process stopped before the world announced the end. A clean trial is
 complete and not perturbed; the analysis leaves the others out by default.
 """
@@ -27,7 +29,7 @@ complete and not perturbed; the analysis leaves the others out by default.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +45,7 @@ BARRIER_TIMEOUT_REASON = "lockstep: barrier timeout"
 # How many reasons or robots a verdict lists by name (the rest is counted).
 LISTED = 5
 MAX_REASONS = 100  # refusal reasons an end-of-trial announcement may name (a bound on what is read off the wire)
+MAX_ROBOTS = 100_000  # robots an end-of-trial announcement may count the states of (the same bound)
 
 
 def state_order(state: KnowledgeState) -> int:
@@ -52,16 +55,20 @@ def state_order(state: KnowledgeState) -> int:
 
 
 def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None,
-                   refused_commands: Mapping[str, int] | None = None) -> str:
+                   refused_commands: Mapping[str, int] | None = None,
+                   states_published: Sequence[tuple[int, int]] | None = None) -> str:
     """The world's end-of-trial announcement on ``topics.STATUS`` (JSON): the steps it ran, of ``iterations``.
 
     Fewer steps than iterations: the trial's stop condition ended it early. ``refused_commands``:
-    the commands the world refused, by reason (a forged batch's bad code, ...).
+    the commands the world refused, by reason (a forged batch's bad code, ...). ``states_published``:
+    per robot (by index), the KnowledgeStates it published and the step of its last one (-1: none).
     """
     data: dict[str, Any] = {"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
                             "command_timeouts": int(command_timeouts)}
     if refused_commands:
         data["refused_commands"] = {str(reason): int(n) for reason, n in refused_commands.items()}
+    if states_published is not None:
+        data["states_published"] = [[int(n), int(step)] for n, step in states_published]
     return json.dumps(data)
 
 
@@ -82,7 +89,16 @@ def parse_trial_end(text: str, iterations: int) -> dict[str, Any] | None:
     if isinstance(refused, dict):
         end["refused_commands"] = {str(reason)[:200]: n for reason, n in list(refused.items())[:MAX_REASONS]
                                    if isinstance(n, int) and n > 0}
+    published = data.get("states_published")
+    if isinstance(published, list) and len(published) <= MAX_ROBOTS and all(map(_is_count, published)):
+        end["states_published"] = [(n, step) for n, step in published]
     return end
+
+
+def _is_count(entry: object) -> bool:
+    """Whether ``entry`` is a robot's [states published, step of the last] as the world announces it."""
+    return (isinstance(entry, list) and len(entry) == 2 and all(type(v) is int for v in entry)
+            and entry[0] >= 0 and entry[1] >= -1)
 
 
 @dataclass
@@ -137,9 +153,9 @@ class TrialAudit:
         self.foreign: dict[str, int] = {}  # what the recorder or the reader refused -> count
         self.end: dict[str, Any] | None = None  # the world's announcement, if heard
         self.world_refused: dict[str, int] = {}  # commands the world refused, by reason (from a recorded verdict)
-        self.states_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, order) of its states fed
         self.chains: dict[str, set[knowledge_chain.Entry]] = {}  # robot -> its states, as the chain check keeps them
-        self.finals: dict[str, tuple[int, int]] = {}  # robot -> (step, order) of its final state, when known
+        # robot -> (KnowledgeState.seq, step) of its final state, from the world's end (``take_end``), when known
+        self.finals: dict[str, tuple[int, int]] = {}
         # robot -> the last /clock step the recorder had taken when its reader matched the robot's state
         # writer, for robots matched only once the trial was under way (a recorder the robots did not wait
         # for: ``agents`` without --wait-for-recorder). A reliable reader gets every state published after
@@ -150,6 +166,14 @@ class TrialAudit:
         self.authentication = ""  # Verdict.authentication, as the live recorder knew it
 
     # -------------------------------------------------------------- feeding
+
+    def take_end(self, end: Mapping[str, Any] | None) -> None:
+        """The world's end-of-trial announcement (``parse_trial_end``), with each robot's final state."""
+        self.end = dict(end) if end is not None else None
+        by_index = {robot_index(name): name for name in self.names}
+        for i, (published, step) in enumerate((end or {}).get("states_published", ())):
+            if published > 0 and i in by_index:
+                self.finals[by_index[i]] = (published - 1, step)
 
     def clock(self, step: int) -> None:
         if not 0 <= step < self.iterations:
@@ -171,7 +195,6 @@ class TrialAudit:
         if state.robot not in self.names:
             self.refuse_foreign(f"knowledge state of {state.robot[:40]!r}, not a robot of this trial")
             return
-        self.states_seen.setdefault(state.robot, set()).add((state.step, state_order(state)))
         self.chains.setdefault(state.robot, set()).add(knowledge_chain.entry(state))
         self.numbers.setdefault(state.robot, {}).setdefault(state.seq, state.step)
         previous = self.last_rejected.get(state.robot, 0)
@@ -205,15 +228,14 @@ class TrialAudit:
         """The reasons for knowledge states not in the recording: lost in the trial, or published
         before the recorder matched their writer (not a loss in the trial, and not a whole recording)."""
         reasons: list[str] = []
-        unrecorded = sorted(name for name, final in self.finals.items()
-                            if final not in self.states_seen.get(name, ()))
-        early = [name for name in unrecorded if self.before_match(name, self.finals[name][0])]
+        unrecorded = sorted(name for name, final in self.finals.items() if not self.holds_final(name))
+        early = [name for name in unrecorded if self.before_match(name, self.finals[name][1])]
         lost = [name for name in unrecorded if name not in early]
         for names, what, key in ((lost, "missing", "final_states_missing"),
                                  (early, "published before the recorder matched its writer",
                                   "final_states_before_match")):
             if names:
-                listed = ", ".join(f"{name} (step {self.finals[name][0]})" for name in names[:LISTED])
+                listed = ", ".join(f"{name} (step {self.finals[name][1]})" for name in names[:LISTED])
                 reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}"
                                f"{', ...' if len(names) > LISTED else ''}")
                 counts[key] = len(names)
@@ -234,6 +256,22 @@ class TrialAudit:
         if self.matched_late:
             counts["matched_late"] = dict(sorted(self.matched_late.items()))
         return reasons
+
+    def holds_final(self, name: str) -> bool:
+        """Whether the final state the world announced of ``name`` is among the recorded ones."""
+        return name in self.finals and self.finals[name][0] in self.numbers.get(name, {})
+
+    def after_final(self) -> dict[str, int]:
+        """Per robot: its recorded states numbered after its final one (no robot makes them: foreign).
+
+        Not a robot the world declared missing: restarted, it numbers from 0 again.
+        """
+        out: dict[str, int] = {}
+        for name, (final, _) in sorted(self.finals.items()):
+            beyond = sum(1 for seq in self.numbers.get(name, {}) if seq > final)
+            if beyond and robot_index(name) not in self.missing:
+                out[name] = beyond
+        return out
 
     def silent_robots(self) -> list[str]:
         """Robots of which nothing was recorded: every robot publishes a state at its first step (its
@@ -265,7 +303,7 @@ class TrialAudit:
     def verdict(self, end_required: bool = False) -> Verdict:
         """``end_required``: a live recorder also needs the world's announcement of the end."""
         counts: dict[str, Any] = {}
-        chains = {name: knowledge_chain.gaps(name, self.chains[name], self.finals.get(name)) for name in self.chains}
+        chains = {name: knowledge_chain.gaps(name, self.chains[name]) for name in self.chains}
         incomplete = self._incomplete(counts, end_required)
         perturbed = self._perturbed(chains, counts)
         return Verdict(not incomplete, bool(perturbed), incomplete + perturbed, counts, self.authentication)
@@ -275,7 +313,7 @@ class TrialAudit:
         reasons = self._steps_missing(counts)
         reasons += self._missing_states(counts)
         if self.finals:
-            counts["final_states"] = {name: list(final) for name, final in sorted(self.finals.items())}
+            counts["final_state_numbers"] = {name: list(final) for name, final in sorted(self.finals.items())}
         if end_required and self.end is None and not self.interrupted:
             reasons.append("incomplete: the world never announced the end of the trial")
         return reasons
@@ -316,6 +354,12 @@ class TrialAudit:
         if finding:
             reasons.append(finding[0])
             counts["states_out_of_sequence"] = finding[1]
+        after_final = self.after_final()
+        if after_final:
+            listed = ", ".join(f"{name} ({n})" for name, n in list(after_final.items())[:LISTED])
+            reasons.append(f"knowledge states numbered after the robot's final one for {len(after_final)} robot(s): "
+                           f"{listed}{', ...' if len(after_final) > LISTED else ''}")
+            counts["states_after_final"] = after_final
         foreign = dict(self.foreign)
         if self.clock_repeats or self.clock_outside:
             foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
@@ -370,7 +414,7 @@ def _merge_robot_steps(audit: TrialAudit, recorded: object, into: dict[str, int]
 
 
 def _merge_finals(audit: TrialAudit, recorded: object) -> None:
-    """The recorded ``{robot: [step, order]}`` of the robots' final states (checked) joined into the audit's."""
+    """The recorded ``{robot: [seq, step]}`` of the robots' final states (checked) joined into the audit's."""
     for name, final in (recorded.items() if isinstance(recorded, dict) else ()):
         if (name in audit.names and isinstance(final, list) and len(final) == 2
                 and all(isinstance(v, int) for v in final)):
@@ -389,7 +433,7 @@ def _absorb(recorded: Verdict, audit: TrialAudit) -> None:
     for reason, count in dict(recorded.counts.get("foreign", {})).items():
         if reason not in audit.foreign and isinstance(count, int):
             audit.foreign[reason] = count
-    _merge_finals(audit, recorded.counts.get("final_states", {}))
+    _merge_finals(audit, recorded.counts.get("final_state_numbers", {}))
     _merge_robot_steps(audit, recorded.counts.get("matched_late", {}), audit.matched_late)
     _merge_counted(recorded.counts.get("refused_by_world", {}), audit.world_refused)
     for reason in recorded.reasons:

@@ -16,9 +16,8 @@ Two findings, kept apart:
   and none went down: states were lost in between (the recording is
   incomplete);
 - **out of sequence**: a state no robot produces in that place: a counter
-  that goes down, an event whose own counter does not grow, or a state
-  after the robot's final one (``final``, when the recorder named it) or
-  beyond its counters, or a counter grown faster than a robot can
+  that goes down, an event whose own counter does not grow, or a counter
+  grown faster than a robot can
   (:data:`MAX_PER_STEP`). Something foreign was recorded (the trial is
   perturbed); such states are left out of the chain, so a forgery does not
   pass for a loss.
@@ -28,8 +27,8 @@ process died and was restarted begins again at 0 (the world reports the
 restart, ``ROBOT_MISSING`` and ``ROBOT_REJOINED``). What this cannot see: a
 lost ``reject`` state directly followed by another ``reject`` (the number
 of messages refused per state is free), and a lost ``spawn`` (it changes
-no counter). The final state itself is
-checked by the audit (``ephem_core.integrity``).
+no counter). The final state itself, and states numbered after it, are
+checked by the audit by their numbers (``ephem_core.integrity``).
 """
 
 from __future__ import annotations
@@ -77,7 +76,7 @@ class Gap:
     def describe(self) -> str:
         changes = ", ".join(f"{name} {delta:+d}" for name, delta in self.changes)
         if not self.missing:
-            return f"{self.robot} (step {self.step}: {changes or 'after its final state'})"
+            return f"{self.robot} (step {self.step}: {changes})"
         where = f"between steps {self.after} and {self.step}" if self.after >= 0 else f"before step {self.step}"
         return f"{self.robot} ({where}: {changes})"
 
@@ -101,13 +100,11 @@ def _judge(event: str, before: tuple[int, ...], after: tuple[int, ...],
     return extra, True
 
 
-def gaps(robot: str, entries: Iterable[Entry], final: tuple[int, int] | None = None) -> list[Gap]:
+def gaps(robot: str, entries: Iterable[Entry]) -> list[Gap]:
     """Where ``robot``'s recorded states (their :func:`entry`, any order, repeats allowed) are not a whole chain.
 
     A ``spawn`` state begins a chain afresh (a robot restarted after its agents process died begins again
-    with every counter at 0; its restart is reported by the world, ROBOT_MISSING). ``final``: the (step,
-    order) of the robot's final state, when the recorder knew it; states after it, or with a counter
-    above its, are out of sequence.
+    with every counter at 0; its restart is reported by the world, ROBOT_MISSING).
     """
     ordered = sorted(set(entries), key=lambda e: (e[0], sum(e[1]), e[2]))
     lives: list[list[Entry]] = [[]]
@@ -116,13 +113,6 @@ def gaps(robot: str, entries: Iterable[Entry], final: tuple[int, int] | None = N
             lives.append([])
         lives[-1].append(e)
     out: list[Gap] = []
-    if final is not None:
-        last = next((e for e in lives[-1] if (e[0], sum(e[1])) == final), None)
-        if last is not None:
-            beyond = [e for e in lives[-1]
-                      if (e[0], sum(e[1])) > final or any(a > b for a, b in zip(e[1], last[1], strict=True))]
-            out += [Gap(robot, -1, e[0], (), False) for e in beyond]
-            lives[-1] = [e for e in lives[-1] if e not in beyond]
     for life in lives:
         after, before = -1, ZERO
         for step, counters, event in life:

@@ -105,6 +105,9 @@ class Command:
     action: int = ACTION_NONE
     target_id: int = NO_TARGET
     knowledge_sent: int = 0
+    # The KnowledgeStates the robot has published so far (its shell numbers them, ``numbered``): the world
+    # announces each robot's last count at the end, and the recorder checks that it holds them all.
+    states_published: int = 0
 
 
 @dataclass(slots=True)

@@ -10,3 +10,4 @@ geometry_msgs/Twist velocity   # linear.x [m/s] and angular.z [rad/s] of a unicy
 uint8 action
 int32 target_id                # target to pick (ACTION_PICK), -1 otherwise
 uint32 knowledge_sent          # knowledge messages this robot published in `step`
+uint32 states_published        # KnowledgeStates this robot has published so far (the next one's seq)

@@ -12,3 +12,4 @@ float64[] angular           # turn rate, counter-clockwise [rad/s]
 uint8[] action              # Command.ACTION_NONE, ACTION_PICK or ACTION_DROP
 int32[] target_id           # target to pick (ACTION_PICK), -1 otherwise
 uint32[] knowledge_sent     # knowledge messages each robot published in `step`
+uint32[] states_published   # KnowledgeStates each robot has published so far (empty in a hello)

@@ -75,9 +75,10 @@ def command_batch_to_ros(b: CommandBatch) -> ros.CommandBatch:
     m.action = array("B", b.action)
     m.target_id = array("i", b.target_id)
     m.knowledge_sent = array("I", b.knowledge_sent)
+    m.states_published = array("I", b.states_published)
     return m
 
 
 def command_batch_from_ros(m: ros.CommandBatch) -> CommandBatch:
     return CommandBatch(m.step, m.host, m.robots.tolist(), m.linear, m.angular, m.action, m.target_id,
-                        m.knowledge_sent)
+                        m.knowledge_sent, m.states_published)

@@ -104,11 +104,13 @@ def command_to_ros(c: core.Command) -> ros.Command:
         action=c.action,
         target_id=c.target_id,
         knowledge_sent=c.knowledge_sent,
+        states_published=c.states_published,
     )
 
 
 def command_from_ros(m: ros.Command) -> core.Command:
-    return core.Command(m.step, m.velocity.linear.x, m.velocity.angular.z, m.action, m.target_id, m.knowledge_sent)
+    return core.Command(m.step, m.velocity.linear.x, m.velocity.angular.z, m.action, m.target_id, m.knowledge_sent,
+                        m.states_published)
 
 
 def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
