@@ -13,7 +13,8 @@ from the world's first step to its last. Reported beside it: the start-up
 line) and the end (its last step to the end of every process: the
 recorder's drain and the nodes' teardown). Also checks that every ROS run's metrics equal inproc's, and prints its bag's
 verdict (``clean``, or why not: an incomplete or perturbed bag says so; its row is still
-printed, its logs kept, and the bench exits 1).
+printed, its logs kept, and the bench exits 1; so does a run whose metrics differ, after naming the first
+row and keys that do).
 """
 
 from __future__ import annotations
@@ -82,9 +83,7 @@ def main() -> int:
             )
             total = time.perf_counter() - began
             if proc.returncode != 0:
-                kept = Path(tempfile.mkdtemp(prefix="backends_bench_failed_"))
-                shutil.copytree(out, kept, dirs_exist_ok=True)  # the logs outlive the temporary folder
-                print(proc.stdout, proc.stderr, f"(logs kept in {kept})")
+                print(proc.stdout, proc.stderr, f"(logs kept in {keep(out)})")
                 if proc.returncode != EXIT_NOT_CLEAN:
                     return 1
                 failed = True  # a bag that is not clean: its row still says how fast, and its verdict why
@@ -96,11 +95,33 @@ def main() -> int:
             end = total - seconds - startup
             result = read_bag(out / spec.name)
             same = result.rows == inproc_rows
+            if not same:
+                print(f"metrics differ: {first_difference(inproc_rows, result.rows)} (bag and logs kept in "
+                      f"{keep(out)})", flush=True)
+                failed = True
             label = f"ros {transport}, agents in {count} process{'es' if count > 1 else ''}"
             print(f"{label:<40}{rate:>10.1f}{inproc / rate:>18.2f}{startup:>12.1f}{end:>8.1f}"
                   f"{'equal' if same else 'DIFFER':>10}  {'clean' if result.clean else result.verdict.reasons}",
                   flush=True)
     return 1 if failed else 0
+
+
+def keep(out: Path) -> Path:
+    """A copy of a run's folder (bag, logs) that outlives the temporary one."""
+    kept = Path(tempfile.mkdtemp(prefix="backends_bench_failed_"))
+    shutil.copytree(out, kept, dirs_exist_ok=True)
+    return kept
+
+
+def first_difference(expected: list[dict[str, float]], got: list[dict[str, float]]) -> str:
+    """Where two trials' metrics rows part: the first row that differs, and its keys that do."""
+    if len(expected) != len(got):
+        return f"{len(got)} rows, inproc {len(expected)}"
+    for row, (a, b) in enumerate(zip(expected, got, strict=True)):
+        keys = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+        if keys:
+            return f"row {row}: " + ", ".join(f"{k} (inproc {a.get(k)}, ros {b.get(k)})" for k in keys[:8])
+    return "none"
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ import pytest
 
 from ephem_analysis.bags import BagWriter, read_bag, read_info
 from ephem_core.integrity import TrialAudit, parse_trial_end, trial_end_text
-from ephem_core.messages import ROBOT_MISSING, WorldEvent
+from ephem_core.messages import ROBOT_MISSING, KnowledgeQuery, KnowledgeResponse, WorldEvent
 
 from .helpers import THREE, inproc
 
@@ -226,9 +226,7 @@ def test_a_bag_without_a_robots_final_knowledge_state_is_incomplete(clean_run, t
         recorder.message(topic, message)
     states = [(i, m) for i, (topic, _, m) in enumerate(messages) if topic.endswith("/knowledge")]
     last = {m.robot: (m.seq, m.step) for _, m in states}  # in publishing order: the last one wins
-    counted = [(last[name][0] + 1, last[name][1]) for name in spec.robot_names]
-    recorder.take_end(parse_trial_end(trial_end_text(spec.iterations, 0, spec.iterations, None, counted),
-                                      spec.iterations))
+    recorder.take_end(parse_trial_end(end_text(spec, messages), spec.iterations))
     assert recorder.finals == last
     closing = {"ephem.integrity": json.dumps(recorder.verdict().to_dict())}
     assert read_bag(write_bag(tmp_path / "whole", spec, messages, closing=closing)).clean
@@ -329,7 +327,7 @@ def test_a_state_numbered_after_the_robots_final_one_is_foreign():
     audit.world_state(0)
     for robot, seq in (("robot_0", 0), ("robot_0", 1), ("robot_0", 2), ("robot_1", 0)):
         audit.knowledge_state(state(robot, seq))
-    audit.take_end(parse_trial_end(trial_end_text(10, 0, 10, None, [(2, 1), (2, 7)]), 10))
+    audit.take_end(parse_trial_end(trial_end_text(10, 0, 10, None, [(2, 1, 0), (2, 7, 0)]), 10))
     assert audit.after_final() == {"robot_0": 1}
     verdict = audit.verdict()
     assert verdict.perturbed
@@ -337,8 +335,51 @@ def test_a_state_numbered_after_the_robots_final_one_is_foreign():
     assert "knowledge states numbered after the robot's final one for 1 robot(s): robot_0 (1)" in verdict.reasons
     assert "incomplete: final knowledge state of 1 robot(s) missing: robot_1 (step 7)" in verdict.reasons
     # What the world announced is read back only when it is a count per robot.
-    assert "states_published" not in parse_trial_end('{"finished": 10, "states_published": [[1, -2]]}', 10)
-    assert "states_published" not in parse_trial_end('{"finished": 10, "states_published": [[1.5, 2]]}', 10)
+    for wrong in ("[[1, -2, 0]]", "[[1.5, 2, 0]]", "[[1, 2]]", "[[1, 2, -1]]"):
+        assert "published" not in parse_trial_end(f'{{"finished": 10, "published": {wrong}}}', 10), wrong
+
+
+def end_text(spec, messages) -> str:
+    """The world's end announcement of a recorded trial: per robot its states, its last one's step, and its
+    knowledge messages, as its commands counted them."""
+    states, steps, sent = {}, {}, {}
+    for _, _, m in messages:
+        if isinstance(m, KnowledgeState):
+            states[m.robot], steps[m.robot] = m.seq + 1, m.step
+        elif isinstance(m, (KnowledgeQuery, KnowledgeResponse)):
+            sender = m.asker if isinstance(m, KnowledgeQuery) else m.responder
+            sent[sender] = sent.get(sender, 0) + 1
+    published = [(states.get(n, 0), steps.get(n, -1), sent.get(n, 0)) for n in spec.robot_names]
+    return trial_end_text(spec.iterations, 0, spec.iterations, None, published)
+
+
+def test_a_lost_knowledge_message_makes_the_bag_incomplete_and_a_stray_one_perturbed(clean_run, tmp_path):
+    """The world counts each robot's queries and responses (its commands' knowledge_sent) and announces them:
+    a recording without one of them is incomplete, one with a message more of a robot is perturbed."""
+    spec, _, messages = clean_run
+    query = next(m for _, _, m in messages if isinstance(m, KnowledgeQuery))
+    audits = []
+    for fed in ([m for m in messages if m[2] is not query],
+                [*messages, ("/knowledge/query", query.step, replace(query, seq=query.seq + 50))]):
+        audit = TrialAudit(spec.iterations, spec.robot_names, spec.world.state_period)
+        for topic, _, m in fed:
+            audit.message(topic, m)
+        audit.take_end(parse_trial_end(end_text(spec, messages), spec.iterations))
+        audits.append(audit.verdict())
+    lost, stray = audits
+    assert not lost.complete, lost
+    assert not lost.perturbed, lost
+    assert lost.counts["knowledge_missing"] == {query.asker: 1}
+    assert any(r.startswith(f"incomplete: knowledge messages missing: 1 of 1 robot(s): {query.asker} (1 of ")
+               for r in lost.reasons), lost.reasons
+    assert stray.complete, stray
+    assert stray.perturbed, stray
+    assert stray.counts["knowledge_beyond"] == {query.asker: 1}
+    whole = TrialAudit(spec.iterations, spec.robot_names, spec.world.state_period)
+    for topic, _, m in messages:
+        whole.message(topic, m)
+    whole.take_end(parse_trial_end(end_text(spec, messages), spec.iterations))
+    assert whole.verdict().clean, whole.verdict()
 
 
 def test_a_forged_knowledge_state_is_out_of_sequence_not_a_loss(clean_run, tmp_path):

@@ -106,6 +106,7 @@ class RecordNode(Node):
         # matched events, counted here. A topic in ``short`` still lacks some.
         self.writers_needed: dict[str, int] = {}
         self.writers_now: dict[str, int] = {}  # topic -> writers its reader has matched (DDS's count)
+        self.matches_changed = 0  # matched events so far
         self.short: set[str] = set()
         self.pub_ready = auth.SignedPublisher(self.create_publisher(ros.TrialStatus, topics.RECORDER_READY, qos.READY),
                                               key)
@@ -117,6 +118,8 @@ class RecordNode(Node):
         self.subscribe(query_limit, response_limit, bounded)
         self.watch_publishers()
         self.checked_at_end = False
+        # (handled, matches_changed) when holds_everything last found something owed (None: not since)
+        self.settled_at: tuple[int, int] | None = None
 
     def subscribe(self, query_limit: int, response_limit: int, bounded: Mapping[str, int] | None) -> None:
         """Every recorded topic, each reader counting its writers for the ready (``writers_of``)."""
@@ -187,11 +190,24 @@ class RecordNode(Node):
         # this recorder's acknowledgements before it leaves, so what it owes comes first): not a
         # robot declared missing (dead), and not a state published before this recorder's first
         # step or its match of the robot's writer (a late recorder never gets it).
+        looked = (self.handled, self.matches_changed)
+        if self.settled_at == looked:
+            return False  # nothing came or left since the last look, which found something owed
+        self.settled_at = looked
         dead = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
-        return all(self.writers_now.get(topics.knowledge(name), 0) == 0
+        if not all(self.writers_now.get(topics.knowledge(name), 0) == 0
                    for name, (_, step) in self.audit.finals.items()
                    if name not in dead and step >= self.first_step and not self.audit.before_match(name, step)
-                   and not self.audit.holds_final(name))
+                   and not self.audit.holds_final(name)):
+            return False
+        # Every knowledge message the world counted, while the knowledge topics still have writers: not of
+        # a robot this recorder matched late, nor any when it took its first step late.
+        writers = self.writers_now.get(topics.QUERY, 0) + self.writers_now.get(topics.RESPONSE, 0)
+        owed = [name for name in self.audit.knowledge_owed() if name not in self.audit.matched_late]
+        if writers and owed and self.first_step == 0:
+            return False
+        self.settled_at = None
+        return True
 
     def check_bounded(self, readers: list[Subscription], bounded: Mapping[str, int] | None) -> None:
         """Warn when a knowledge reader's resolved name has no bound (a remap the profile did not foresee:
@@ -226,6 +242,7 @@ class RecordNode(Node):
 
         def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
             self.writers_now[topic] = status.current_count
+            self.matches_changed += 1
             if status.current_count >= needed:
                 self.short.discard(topic)
             else:

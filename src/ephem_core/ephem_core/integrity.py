@@ -17,11 +17,14 @@ every state before it (a robot numbers its states, ``KnowledgeState.seq``:
 a number missing between recorded ones is a lost state, numbers below the
 first recorded one states published before the recorder matched the robot's
 writer, :meth:`TrialAudit.state_gaps`), and a state of every robot (each
-publishes its spawn at its first step, :meth:`TrialAudit.silent_robots`). It is **perturbed**
+publishes its spawn at its first step, :meth:`TrialAudit.silent_robots`), and every
+knowledge message (query or response) of every robot: the world counts
+each robot's from its commands' ``knowledge_sent`` and announces the totals
+at the end (``counts["knowledge_published"]``). It is **perturbed**
 when something outside the deterministic protocol happened: a robot the
 world declared missing, a robot's barrier timeout, messages a robot or the
 recorder refused as foreign, a knowledge state out of its robot's sequence or numbered
-after its final one, a publisher of an unexpected name, or a
+after its final one, knowledge messages beyond a robot's count, a publisher of an unexpected name, or a
 process stopped before the world announced the end. A clean trial is
 complete and not perturbed; the analysis leaves the others out by default.
 """
@@ -35,7 +38,8 @@ from typing import Any
 
 from ephem_core import knowledge_chain, state_numbers
 from ephem_core.state_numbers import StateGap
-from ephem_core.messages import ROBOT_MISSING, KnowledgeState, WorldEvent, robot_index, robot_sort_key
+from ephem_core.messages import (ROBOT_MISSING, KnowledgeQuery, KnowledgeResponse, KnowledgeState, WorldEvent,
+                                 robot_index, robot_sort_key)
 
 # Reasons of KnowledgeState "reject" events that say something foreign reached a
 # robot or the lockstep left the protocol (a clean run has none of them; the
@@ -56,19 +60,20 @@ def state_order(state: KnowledgeState) -> int:
 
 def trial_end_text(steps: int, command_timeouts: int, iterations: int | None = None,
                    refused_commands: Mapping[str, int] | None = None,
-                   states_published: Sequence[tuple[int, int]] | None = None) -> str:
+                   published: Sequence[tuple[int, int, int]] | None = None) -> str:
     """The world's end-of-trial announcement on ``topics.STATUS`` (JSON): the steps it ran, of ``iterations``.
 
     Fewer steps than iterations: the trial's stop condition ended it early. ``refused_commands``:
-    the commands the world refused, by reason (a forged batch's bad code, ...). ``states_published``:
-    per robot (by index), the KnowledgeStates it published and the step of its last one (-1: none).
+    the commands the world refused, by reason (a forged batch's bad code, ...). ``published``: per
+    robot (by index), from its commands: the KnowledgeStates it published, the step of its last one (-1:
+    none) and the knowledge messages (queries and responses) it published.
     """
     data: dict[str, Any] = {"finished": int(steps), "iterations": int(iterations if iterations is not None else steps),
                             "command_timeouts": int(command_timeouts)}
     if refused_commands:
         data["refused_commands"] = {str(reason): int(n) for reason, n in refused_commands.items()}
-    if states_published is not None:
-        data["states_published"] = [[int(n), int(step)] for n, step in states_published]
+    if published is not None:
+        data["published"] = [[int(states), int(step), int(sent)] for states, step, sent in published]
     return json.dumps(data)
 
 
@@ -89,16 +94,16 @@ def parse_trial_end(text: str, iterations: int) -> dict[str, Any] | None:
     if isinstance(refused, dict):
         end["refused_commands"] = {str(reason)[:200]: n for reason, n in list(refused.items())[:MAX_REASONS]
                                    if isinstance(n, int) and n > 0}
-    published = data.get("states_published")
+    published = data.get("published")
     if isinstance(published, list) and len(published) <= MAX_ROBOTS and all(map(_is_count, published)):
-        end["states_published"] = [(n, step) for n, step in published]
+        end["published"] = [(states, step, sent) for states, step, sent in published]
     return end
 
 
 def _is_count(entry: object) -> bool:
-    """Whether ``entry`` is a robot's [states published, step of the last] as the world announces it."""
-    return (isinstance(entry, list) and len(entry) == 2 and all(type(v) is int for v in entry)
-            and entry[0] >= 0 and entry[1] >= -1)
+    """Whether ``entry`` is a robot's [states, step of the last, knowledge messages] as the world announces it."""
+    return (isinstance(entry, list) and len(entry) == 3 and all(type(v) is int for v in entry)
+            and entry[0] >= 0 and entry[1] >= -1 and entry[2] >= 0)
 
 
 @dataclass
@@ -156,6 +161,8 @@ class TrialAudit:
         self.chains: dict[str, set[knowledge_chain.Entry]] = {}  # robot -> its states, as the chain check keeps them
         # robot -> (KnowledgeState.seq, step) of its final state, from the world's end (``take_end``), when known
         self.finals: dict[str, tuple[int, int]] = {}
+        self.sent: dict[str, int] = {}  # robot -> the knowledge messages it published, from the world's end
+        self.knowledge_seen: dict[str, set[tuple[int, int]]] = {}  # robot -> (step, seq) of its messages fed
         # robot -> the last /clock step the recorder had taken when its reader matched the robot's state
         # writer, for robots matched only once the trial was under way (a recorder the robots did not wait
         # for: ``agents`` without --wait-for-recorder). A reliable reader gets every state published after
@@ -171,9 +178,11 @@ class TrialAudit:
         """The world's end-of-trial announcement (``parse_trial_end``), with each robot's final state."""
         self.end = dict(end) if end is not None else None
         by_index = {robot_index(name): name for name in self.names}
-        for i, (published, step) in enumerate((end or {}).get("states_published", ())):
-            if published > 0 and i in by_index:
-                self.finals[by_index[i]] = (published - 1, step)
+        for i, (states, step, sent) in enumerate((end or {}).get("published", ())):
+            if i in by_index:
+                self.sent[by_index[i]] = sent
+                if states > 0:
+                    self.finals[by_index[i]] = (states - 1, step)
 
     def clock(self, step: int) -> None:
         if not 0 <= step < self.iterations:
@@ -203,6 +212,27 @@ class TrialAudit:
             reason = state.reason.split(" at step ")[0]  # one key per kind of reason
             self.refused[reason] = self.refused.get(reason, 0) + max(1, state.rejected - previous)
 
+    def knowledge_message(self, message: KnowledgeQuery | KnowledgeResponse) -> None:
+        """A query or response: counted by sender, once per (step, seq), against what the world counted."""
+        sender = message.asker if isinstance(message, KnowledgeQuery) else message.responder
+        if sender in self.names:
+            self.knowledge_seen.setdefault(sender, set()).add((message.step, message.seq))
+
+    def knowledge_owed(self) -> dict[str, int]:
+        """Per robot, the knowledge messages the world counted (its commands' ``knowledge_sent``) not fed
+        here. Not a robot the world declared missing (what it sent before it went is not known)."""
+        out: dict[str, int] = {}
+        for name, sent in sorted(self.sent.items(), key=lambda item: robot_sort_key(item[0])):
+            owed = sent - len(self.knowledge_seen.get(name, ()))
+            if owed > 0 and robot_index(name) not in self.missing:
+                out[name] = owed
+        return out
+
+    def knowledge_beyond(self) -> dict[str, int]:
+        """Per robot, recorded knowledge messages beyond those the world counted (no robot sends them)."""
+        return {name: len(seen) - self.sent[name] for name, seen in sorted(self.knowledge_seen.items())
+                if name in self.sent and len(seen) > self.sent[name] and robot_index(name) not in self.missing}
+
     def refuse_foreign(self, reason: str, count: int = 1) -> None:
         """Something the recorder (or reader) took for foreign: a message of no robot, an unknown publisher."""
         self.foreign[reason] = self.foreign.get(reason, 0) + count
@@ -215,6 +245,8 @@ class TrialAudit:
             self.knowledge_state(message)
         elif isinstance(message, WorldEvent):
             self.world_event(message)
+        elif isinstance(message, (KnowledgeQuery, KnowledgeResponse)):
+            self.knowledge_message(message)
         elif topic.endswith("/state") and hasattr(message, "robot_pose"):
             self.world_state(message.step)
 
@@ -239,6 +271,7 @@ class TrialAudit:
                 reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}"
                                f"{', ...' if len(names) > LISTED else ''}")
                 counts[key] = len(names)
+        reasons += self._missing_knowledge(counts)
         silent = self.silent_robots()
         if silent:
             listed = ", ".join(silent[:LISTED]) + (", ..." if len(silent) > LISTED else "")
@@ -272,6 +305,21 @@ class TrialAudit:
             if beyond and robot_index(name) not in self.missing:
                 out[name] = beyond
         return out
+
+    def _missing_knowledge(self, counts: dict[str, Any]) -> list[str]:
+        """Knowledge messages the world counted and the recording lacks: of robots matched in time (lost in
+        the trial), and of robots the recorder matched only once the trial was under way."""
+        owed = self.knowledge_owed()
+        reasons = []
+        for late, what, key in ((False, "missing", "knowledge_missing"),
+                                (True, "missing of robots the recorder matched late", "knowledge_before_match")):
+            named = {name: n for name, n in owed.items() if (name in self.matched_late) == late}
+            if named:
+                listed = ", ".join(f"{name} ({n} of {self.sent[name]})" for name, n in list(named.items())[:LISTED])
+                reasons.append(f"incomplete: knowledge messages {what}: {sum(named.values())} of "
+                               f"{len(named)} robot(s): {listed}{', ...' if len(named) > LISTED else ''}")
+                counts[key] = named
+        return reasons
 
     def silent_robots(self) -> list[str]:
         """Robots of which nothing was recorded: every robot publishes a state at its first step (its
@@ -314,6 +362,8 @@ class TrialAudit:
         reasons += self._missing_states(counts)
         if self.finals:
             counts["final_state_numbers"] = {name: list(final) for name, final in sorted(self.finals.items())}
+        if self.sent:
+            counts["knowledge_published"] = dict(sorted(self.sent.items()))
         if end_required and self.end is None and not self.interrupted:
             reasons.append("incomplete: the world never announced the end of the trial")
         return reasons
@@ -354,6 +404,12 @@ class TrialAudit:
         if finding:
             reasons.append(finding[0])
             counts["states_out_of_sequence"] = finding[1]
+        beyond = self.knowledge_beyond()
+        if beyond:
+            listed = ", ".join(f"{name} ({n})" for name, n in list(beyond.items())[:LISTED])
+            reasons.append(f"knowledge messages beyond those the world counted for {len(beyond)} robot(s): "
+                           f"{listed}{', ...' if len(beyond) > LISTED else ''}")
+            counts["knowledge_beyond"] = beyond
         after_final = self.after_final()
         if after_final:
             listed = ", ".join(f"{name} ({n})" for name, n in list(after_final.items())[:LISTED])
@@ -434,6 +490,7 @@ def _absorb(recorded: Verdict, audit: TrialAudit) -> None:
         if reason not in audit.foreign and isinstance(count, int):
             audit.foreign[reason] = count
     _merge_finals(audit, recorded.counts.get("final_state_numbers", {}))
+    _merge_robot_steps(audit, recorded.counts.get("knowledge_published", {}), audit.sent)
     _merge_robot_steps(audit, recorded.counts.get("matched_late", {}), audit.matched_late)
     _merge_counted(recorded.counts.get("refused_by_world", {}), audit.world_refused)
     for reason in recorded.reasons:

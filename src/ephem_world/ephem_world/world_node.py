@@ -96,9 +96,9 @@ class WorldNode(Node):
 
         self.step = -1
         self.commands: list[Command | None] = [None] * self.n
-        # Per robot: the KnowledgeStates it has published, and the step of its last one (from its commands),
-        # announced at the end: the recorder checks that it holds each robot's final state.
-        self.states_published = [(0, -1)] * self.n
+        # Per robot, from its commands: the KnowledgeStates it has published, the step of its last one, and
+        # its knowledge messages, announced at the end: the recorder checks that it holds them all.
+        self.published = [(0, -1, 0)] * self.n
         self.waiting_for = 0
         self.nobody_present = False  # every robot is missing in this step
         self.missing = [False] * self.n
@@ -209,8 +209,10 @@ class WorldNode(Node):
             self.refuse(problem, f" for {self.names[index]}")
             return False
         self.commands[index] = command
-        if command.states_published != self.states_published[index][0]:
-            self.states_published[index] = (command.states_published, command.step)
+        states, step, sent = self.published[index]
+        if command.states_published != states:
+            states, step = command.states_published, command.step
+        self.published[index] = (states, step, sent + command.knowledge_sent)
         if self.missing[index]:
             # The world core emits ROBOT_REJOINED when it sees the command.
             self.missing[index] = False
@@ -264,7 +266,7 @@ class WorldNode(Node):
     def announce_end(self, steps: int) -> None:
         """Tell agents and recorder the trial is over after ``steps`` steps (they exit on it); wait until they have it."""
         # With the commands it refused (a forged batch's bad code, ...): the recorder puts them in the verdict.
-        end = trial_end_text(steps, self.timeouts, self.spec.iterations, self.refused, self.states_published)
+        end = trial_end_text(steps, self.timeouts, self.spec.iterations, self.refused, self.published)
         self.pub_status.publish(ros.TrialStatus(data=end))
         # Reliable data a reader has not acknowledged dies with its writer: a recorder
         # lagging behind a flood would lose the last steps if the world exited now.
