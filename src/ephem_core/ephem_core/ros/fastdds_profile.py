@@ -48,7 +48,7 @@ _HEAD = f"""<?xml version="1.0" encoding="UTF-8" ?>
   <profiles>
     <data_writer profile_name="ephem_writer" is_default_profile="true">
       <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
-      <times><heartbeatPeriod><sec>0</sec><nanosec>{HEARTBEAT_NS}</nanosec></heartbeatPeriod></times>
+      <times><heartbeatPeriod><sec>{HEARTBEAT_NS // 10**9}</sec><nanosec>{HEARTBEAT_NS % 10**9}</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="ephem_reader" is_default_profile="true">
       <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
