@@ -162,14 +162,16 @@ def finish_trial(trial: Trial, world_timeout: float) -> None:
 
     The recorder drains the wire after the end until it holds the last step and every robot's final
     state (``RecordNode.holds_everything``, DRAIN_MAX at most): its own exit is the condition, so a
-    recorder behind a flood is waited for, and one that never ends fails the test.
+    recorder behind a flood is waited for, and one that never ends fails the test. An agents process
+    waits up to ACK_WAIT for the recorder's acknowledgement of what it published, longer on a loaded
+    machine: that bound, not a guess at the machine's speed, is what it is given.
     """
-    from ephem_core.cli import DRAIN_MAX
+    from ephem_core.cli import ACK_WAIT, DRAIN_MAX
 
     assert trial.world is not None
     trial.world.finish("world", world_timeout)
     for i, agents in enumerate(trial.agents):
-        agents.finish(f"agents{i}", 30)
+        agents.finish(f"agents{i}", ACK_WAIT + 30)
     if trial.recorder is not None:
         trial.recorder.finish("recorder", DRAIN_MAX + 30)
 
