@@ -370,11 +370,20 @@ def test_a_lost_knowledge_message_makes_the_bag_incomplete_and_a_stray_one_pertu
     assert not lost.complete, lost
     assert not lost.perturbed, lost
     assert lost.counts["knowledge_missing"] == {query.asker: 1}
-    assert any(r.startswith(f"incomplete: knowledge messages missing: 1 of 1 robot(s): {query.asker} (1 of ")
+    assert any(r.startswith(f"incomplete: knowledge messages missing for 1 robot(s), 1 in all: {query.asker} (1 of ")
                for r in lost.reasons), lost.reasons
     assert stray.complete, stray
     assert stray.perturbed, stray
     assert stray.counts["knowledge_beyond"] == {query.asker: 1}
+    late = TrialAudit(spec.iterations, spec.robot_names, spec.world.state_period)  # its writer matched late
+    for topic, _, m in messages:
+        if m is not query:
+            late.message(topic, m)
+    late.matched_late[query.asker] = 0
+    late.take_end(parse_trial_end(end_text(spec, messages), spec.iterations))
+    late_counts = late.verdict().counts
+    assert late_counts["knowledge_before_match"] == {query.asker: 1}
+    assert "knowledge_missing" not in late_counts
     whole = TrialAudit(spec.iterations, spec.robot_names, spec.world.state_period)
     for topic, _, m in messages:
         whole.message(topic, m)

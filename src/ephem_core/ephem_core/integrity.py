@@ -311,13 +311,13 @@ class TrialAudit:
         the trial), and of robots the recorder matched only once the trial was under way."""
         owed = self.knowledge_owed()
         reasons = []
-        for late, what, key in ((False, "missing", "knowledge_missing"),
-                                (True, "missing of robots the recorder matched late", "knowledge_before_match")):
+        for late, whose, key in ((False, "", "knowledge_missing"),
+                                 (True, " the recorder matched late", "knowledge_before_match")):
             named = {name: n for name, n in owed.items() if (name in self.matched_late) == late}
             if named:
                 listed = ", ".join(f"{name} ({n} of {self.sent[name]})" for name, n in list(named.items())[:LISTED])
-                reasons.append(f"incomplete: knowledge messages {what}: {sum(named.values())} of "
-                               f"{len(named)} robot(s): {listed}{', ...' if len(named) > LISTED else ''}")
+                reasons.append(f"incomplete: knowledge messages missing for {len(named)} robot(s){whose}, "
+                               f"{sum(named.values())} in all: {listed}{', ...' if len(named) > LISTED else ''}")
                 counts[key] = named
         return reasons
 
