@@ -267,24 +267,21 @@ class TrialAudit:
                                  (early, "published before the recorder matched its writer",
                                   "final_states_before_match")):
             if names:
-                listed = ", ".join(f"{name} (step {self.finals[name][1]})" for name in names[:LISTED])
-                reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}"
-                               f"{', ...' if len(names) > LISTED else ''}")
+                listed = _listed([f"{name} (step {self.finals[name][1]})" for name in names])
+                reasons.append(f"incomplete: final knowledge state of {len(names)} robot(s) {what}: {listed}")
                 counts[key] = len(names)
         reasons += self._missing_knowledge(counts)
         silent = self.silent_robots()
         if silent:
-            listed = ", ".join(silent[:LISTED]) + (", ..." if len(silent) > LISTED else "")
-            reasons.append(f"incomplete: no knowledge state recorded of {len(silent)} robot(s): {listed}")
+            reasons.append(f"incomplete: no knowledge state recorded of {len(silent)} robot(s): {_listed(silent)}")
             counts["robots_without_states"] = len(silent)
         lost_states, early_states = self.state_gaps()
         for by_robot, what, key in ((lost_states, "incomplete: knowledge states missing", "state_gaps"),
                                  (early_states, "incomplete: knowledge states published before the recorder matched "
                                   "their writer", "state_gaps_before_match")):
             if by_robot:
-                listed = ", ".join(f"{name} ({found[0].describe()})" for name, found in list(by_robot.items())[:LISTED])
-                more = ", ..." if len(by_robot) > LISTED else ""
-                reasons.append(f"{what} for {len(by_robot)} robot(s): {listed}{more}")
+                listed = _listed([f"{name} ({found[0].describe()})" for name, found in by_robot.items()])
+                reasons.append(f"{what} for {len(by_robot)} robot(s): {listed}")
                 counts[key] = {name: len(found) for name, found in by_robot.items()}
         if self.matched_late:
             counts["matched_late"] = dict(sorted(self.matched_late.items()))
@@ -315,9 +312,9 @@ class TrialAudit:
                                  (True, " the recorder matched late", "knowledge_before_match")):
             named = {name: n for name, n in owed.items() if (name in self.matched_late) == late}
             if named:
-                listed = ", ".join(f"{name} ({n} of {self.sent[name]})" for name, n in list(named.items())[:LISTED])
+                listed = _listed([f"{name} ({n} of {self.sent[name]})" for name, n in named.items()])
                 reasons.append(f"incomplete: knowledge messages missing for {len(named)} robot(s){whose}, "
-                               f"{sum(named.values())} in all: {listed}{', ...' if len(named) > LISTED else ''}")
+                               f"{sum(named.values())} in all: {listed}")
                 counts[key] = named
         return reasons
 
@@ -373,10 +370,9 @@ class TrialAudit:
         gaps = self.gaps()
         if gaps:
             lost = sum(b - a + 1 for a, b in gaps)
-            listed = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in gaps[:LISTED])
+            listed = _listed([f"{a}" if a == b else f"{a}-{b}" for a, b in gaps])
             counts["steps_missing"] = lost
-            return [f"incomplete: {lost} of {self.iterations} steps missing on /clock ({listed}"
-                    f"{', ...' if len(gaps) > LISTED else ''})"]
+            return [f"incomplete: {lost} of {self.iterations} steps missing on /clock ({listed})"]
         expected_states = set(range(0, self.iterations, self.state_period))
         states_missing = len(expected_states - self.state_steps)
         if states_missing:
@@ -404,18 +400,14 @@ class TrialAudit:
         if finding:
             reasons.append(finding[0])
             counts["states_out_of_sequence"] = finding[1]
-        beyond = self.knowledge_beyond()
-        if beyond:
-            listed = ", ".join(f"{name} ({n})" for name, n in list(beyond.items())[:LISTED])
-            reasons.append(f"knowledge messages beyond those the world counted for {len(beyond)} robot(s): "
-                           f"{listed}{', ...' if len(beyond) > LISTED else ''}")
-            counts["knowledge_beyond"] = beyond
-        after_final = self.after_final()
-        if after_final:
-            listed = ", ".join(f"{name} ({n})" for name, n in list(after_final.items())[:LISTED])
-            reasons.append(f"knowledge states numbered after the robot's final one for {len(after_final)} robot(s): "
-                           f"{listed}{', ...' if len(after_final) > LISTED else ''}")
-            counts["states_after_final"] = after_final
+        for what, by_robot, key in (("knowledge messages beyond those the world counted", self.knowledge_beyond(),
+                                     "knowledge_beyond"),
+                                    ("knowledge states numbered after the robot's final one", self.after_final(),
+                                     "states_after_final")):
+            if by_robot:
+                listed = _listed([f"{name} ({n})" for name, n in by_robot.items()])
+                reasons.append(f"{what} for {len(by_robot)} robot(s): {listed}")
+                counts[key] = by_robot
         foreign = dict(self.foreign)
         if self.clock_repeats or self.clock_outside:
             foreign["/clock repeated or outside 0..N-1"] = self.clock_repeats + self.clock_outside
@@ -428,9 +420,8 @@ class TrialAudit:
         """The robots the world declared missing."""
         reasons: list[str] = []
         if self.missing:
-            robots = ", ".join(f"robot_{i} at step {s}" for i, s in sorted(self.missing.items())[:LISTED])
-            more = ", ..." if len(self.missing) > LISTED else ""
-            reasons.append(f"robots missing: {len(self.missing)} ({robots}{more})")
+            robots = _listed([f"robot_{i} at step {s}" for i, s in sorted(self.missing.items())])
+            reasons.append(f"robots missing: {len(self.missing)} ({robots})")
             counts["robots_missing"] = len(self.missing)
             counts["robot_missing_events"] = self.missing_events
         return reasons
@@ -450,6 +441,11 @@ def _tally(what: str, counted: Mapping[str, int], listed: int | None = None) -> 
     return f"{what}: {sum(counted.values())} (" + "; ".join(f"{r}: {n}" for r, n in top) + ")"
 
 
+def _listed(items: Sequence[str]) -> str:
+    """The first LISTED of ``items``, comma-separated, with ", ..." when there are more."""
+    return ", ".join(items[:LISTED]) + (", ..." if len(items) > LISTED else "")
+
+
 def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]], missing: bool,
                    what: str) -> tuple[str, dict[str, int]] | None:
     """The reason naming the robots whose chains have gaps of this kind (``Gap.missing``), and their counts."""
@@ -457,8 +453,8 @@ def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]], missing: boo
     by_robot = {name: found for name, found in by_robot.items() if found}
     if not by_robot:
         return None
-    listed = ", ".join(found[0].describe() for found in list(by_robot.values())[:LISTED])
-    return (f"{what} for {len(by_robot)} robot(s): {listed}{', ...' if len(by_robot) > LISTED else ''}",
+    listed = _listed([found[0].describe() for found in by_robot.values()])
+    return (f"{what} for {len(by_robot)} robot(s): {listed}",
             {name: len(found) for name, found in by_robot.items()})
 
 
