@@ -467,7 +467,7 @@ class Rogue:
         self.forge_types = (Command, KnowledgeState, WorldEvent)
         self.pub_obs = self.node.create_publisher(Observation, "/robot_1/observation", qos.STEP)
         self.pub_cmd = self.node.create_publisher(Command, "/robot_2/command", qos.STEP)
-        self.pub_state = self.node.create_publisher(KnowledgeState, "/robot_0/knowledge", qos.RECORDED)
+        self.pub_state = self.node.create_publisher(KnowledgeState, "/knowledge/states", qos.KNOWLEDGE)
         self.pub_event = self.node.create_publisher(WorldEvent, "/world/events", qos.RECORDED)
         self.pub_clock = self.node.create_publisher(Clock, "/clock", qos.RECORDED)
 
@@ -519,7 +519,7 @@ class Rogue:
         self.first_types = (CommandBatch, KnowledgeState, ObservationBatch, WorldEvent)
         self.pub_commands = self.node.create_publisher(CommandBatch, "/world/commands", qos.BATCH)
         self.pub_observations = self.node.create_publisher(ObservationBatch, "/world/observations", qos.BATCH)
-        self.pub_state = self.node.create_publisher(KnowledgeState, "/robot_0/knowledge", qos.RECORDED)
+        self.pub_state = self.node.create_publisher(KnowledgeState, "/knowledge/states", qos.KNOWLEDGE)
         self.pub_event = self.node.create_publisher(WorldEvent, "/world/events", qos.RECORDED)
         # The per-robot transport's topics too (nobody reads them with the batch transport).
         from ephem_interfaces.msg import Command

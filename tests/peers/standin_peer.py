@@ -42,8 +42,7 @@ def main() -> int:
     node.create_subscription(ros.WorldState, topics.STATE, count, qos.RECORDED)
     node.create_subscription(ros.KnowledgeQuery, topics.QUERY, count, qos.KNOWLEDGE)
     node.create_subscription(ros.KnowledgeResponse, topics.RESPONSE, count, qos.KNOWLEDGE)
-    for i in range(args.robots):
-        node.create_subscription(ros.KnowledgeState, topics.knowledge(f"robot_{i}"), count, qos.RECORDED)
+    node.create_subscription(ros.KnowledgeState, topics.STATES, count, qos.KNOWLEDGE)
     print("standin ready", file=sys.stderr, flush=True)
     executor = EventsExecutor()
     executor.add_node(node)

@@ -62,8 +62,8 @@ def test_killed_agents_process_rejoins_after_restart(ros_domain, processes, tmp_
     assert read_bag(bag).complete
     # The recorder says when it lost (or matched again) a writer mid-trial: what it publishes unmatched is lost.
     # (Lost once the killed participant's lease runs out; matched again once the restarted one is found.)
-    assert re.search(r"(lost the match of robot_9's knowledge state writer|matched robot_9's knowledge state "
-                     r"writer again) at step", trial.recorder.all()), trial.recorder.all()
+    assert re.search(r"(lost the match of|matched) [0-9]+ knowledge state writer\(s\) at step", trial.recorder.all()
+                     ), trial.recorder.all()
     # Restarted with the same names, they rejoined, after they went missing, and stayed.
     assert {5, 6, 7, 8, 9} <= set(rejoined), events
     assert all(rejoined[i] > missing[i] for i in range(5, 10))

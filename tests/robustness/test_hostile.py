@@ -253,7 +253,7 @@ def test_forged_lockstep_and_recorded_topics_are_refused_or_marked(ros_domain, p
     assert result.verdict.status == "perturbed"
     assert result.verdict.authentication == "unauthenticated"  # started by hand without a trial key
     reasons = " | ".join(result.verdict.reasons)
-    for topic in ("/robot_*/observation", "/robot_*/command", "/robot_*/knowledge", "/world/events", "/clock"):
+    for topic in ("/robot_*/observation", "/robot_*/command", "/knowledge/states", "/world/events", "/clock"):
         assert f"a publisher of an unexpected node on {topic}" in reasons, reasons
     # robot_1 refuses both forged observations of every 6th step, whatever the timing: the one
     # stamped k + 1 arrives before the genuine one of k + 1 exists (the world publishes that only
@@ -348,7 +348,7 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     # nothing new was *written* for a moment, with refused forgeries perhaps still queued (seen: 39 627 of
     # 39 980 with two busy loops on the 2 cores). Hence bounds, not counts.
     expected = {"/knowledge/response": prefill // 2, "/knowledge/query": prefill // 2,
-                "/robot_0/knowledge": sent["sent"]["forged_state"], "/world/events": sent["sent"]["forged_event"]}
+                "/knowledge/states": sent["sent"]["forged_state"], "/world/events": sent["sent"]["forged_event"]}
     for topic, count in expected.items():  # the recorder
         assert count // 2 <= foreign[f"{topic}: {BAD_MAC}"] <= count, (topic, foreign)
     # The robots: every knowledge forgery, and the observation batch (batch) or robot_1's observation (per-robot).
@@ -365,7 +365,7 @@ def test_well_formed_forgeries_that_arrive_first_are_refused_by_the_trial_key(ro
     assert verdict.status == "perturbed", verdict
     assert verdict.authentication == "authenticated", verdict
     text = " | ".join(verdict.reasons)
-    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/robot_*/knowledge",
+    for topic in ("/knowledge/response", "/world/commands", "/world/observations", "/knowledge/states",
                   "/robot_*/command", "/robot_*/observation"):
         assert f"a publisher of an unexpected node on {topic}" in text, text
     print(f"\nROGUE first (keyless, {transport}): sent {sent['sent']} over {steps} steps; refused by robots {by_robots} "

@@ -70,7 +70,7 @@ def test_the_look_each_second_touches_only_the_topics_of_foreign_nodes(ros_domai
         looked.clear()
         node.check_publishers()  # the end of the trial: every topic
         assert sorted(looked) == sorted(node.expected)
-        assert len(looked) == 3 * len(names) + 8  # knowledge, command and observation per robot, 8 of the trial
+        assert len(looked) == 3 * len(names) + 9  # knowledge, command and observation per robot, 9 of the trial
     finally:
         for other in others:
             other.destroy_node()

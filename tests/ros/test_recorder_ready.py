@@ -43,7 +43,7 @@ def robot_writers(node: Node, name: str, state: bool = True) -> None:
     node.create_publisher(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
     node.create_publisher(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
     if state:
-        node.create_publisher(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
+        node.create_publisher(ros.KnowledgeState, topics.STATES, qos.KNOWLEDGE)
 
 
 def test_the_recorder_is_ready_once_every_writer_is_matched_and_only_then(ros_domain, tmp_path):
@@ -70,13 +70,13 @@ def test_the_recorder_is_ready_once_every_writer_is_matched_and_only_then(ros_do
     try:
         # Everything else matches within this wait; the recorder lacks one reader's match, and says nothing.
         held = fingerprint(config)
-        assert spin_until(executor, lambda: recorder.short == {topics.knowledge("robot_2")}
+        assert spin_until(executor, lambda: recorder.short == {topics.STATES}
                           and recorder.end.world_config == held, 20), (recorder.short, recorder.end.world_config)
         spin_until(executor, lambda: False, 1.0)
         assert not recorder.said_ready
-        assert recorder.not_ready() == "writers on 1 topic(s): robot_2/knowledge 0/1"  # what it logs while waiting
+        assert recorder.not_ready() == "writers on 1 topic(s): knowledge/states 2/3"  # what it logs while waiting
         assert ready.ready == set()
-        robots[2].create_publisher(ros.KnowledgeState, topics.knowledge("robot_2"), qos.RECORDED)
+        robots[2].create_publisher(ros.KnowledgeState, topics.STATES, qos.KNOWLEDGE)
         assert spin_until(executor, lambda: len(ready.ready) == 1, 20), recorder.short
         (said,) = ready.ready
         assert said.endswith(" /recorder")

@@ -2,7 +2,9 @@
 
 Each robot has its own name and its own publishers: ``/knowledge/query`` and
 ``/knowledge/response`` (so a message's publisher is the robot it names),
-``/robot_<i>/knowledge`` and ``/robot_<i>/tree``. It hears nothing itself:
+``/knowledge/states`` (every robot's states, the topic the recorder reads),
+``/robot_<i>/knowledge`` (its own states, for people and tools) and
+``/robot_<i>/tree``. It hears nothing itself:
 its agents process's host node (ephem_agent.host_node) reads the knowledge
 topics once for all its robots, runs the lockstep barrier, and calls
 :meth:`AgentNode.step` with the robot's observation and the step's messages.
@@ -59,6 +61,7 @@ class AgentNode(Node):
         self.pub_command = None if batch else self.signed(ros.Command, topics.command(name), qos.STEP)
         self.pub_query = self.signed(ros.KnowledgeQuery, topics.QUERY, qos.KNOWLEDGE)
         self.pub_response = self.signed(ros.KnowledgeResponse, topics.RESPONSE, qos.KNOWLEDGE)
+        self.pub_states = self.signed(ros.KnowledgeState, topics.STATES, qos.KNOWLEDGE)  # the recorder's
         self.pub_state = self.signed(ros.KnowledgeState, topics.knowledge(name), qos.RECORDED)
         self.pub_latest = self.signed(ros.KnowledgeState, topics.knowledge_latest(name), qos.LATCHED)
         self.pub_tree = self.create_publisher(String, topics.tree(name), qos.LATCHED)
@@ -84,8 +87,8 @@ class AgentNode(Node):
         short = []
         if self.knowledge_readers() < readers:
             short.append(f"knowledge readers {self.knowledge_readers()}/{readers}")
-        if self.pub_state.get_subscription_count() < self.recorders:
-            short.append(f"state readers {self.pub_state.get_subscription_count()}/{self.recorders}")
+        if self.pub_states.get_subscription_count() < self.recorders:
+            short.append(f"state readers {self.pub_states.get_subscription_count()}/{self.recorders}")
         if self.pub_command is not None and self.pub_command.get_subscription_count() < 1:
             short.append("command reader 0/1")
         return ", ".join(short)
@@ -114,6 +117,7 @@ class AgentNode(Node):
             messages = [convert.state_to_ros(state) for state in numbered(states, self.states)]
             self.states += len(states)
             for message in messages:
+                self.pub_states.publish(message)
                 self.pub_state.publish(message)
             self.pub_latest.publish(messages[-1])
             self.publish_tree()
@@ -131,7 +135,7 @@ class AgentNode(Node):
 
     def recorded_publishers(self) -> list[auth.SignedPublisher]:
         """What the recorder must have acknowledged before this robot's process exits (spin.wait_all_acked)."""
-        return [self.pub_state, self.pub_query, self.pub_response]
+        return [self.pub_states, self.pub_query, self.pub_response]
 
     def destroy_node(self) -> None:
         self.brain.close()

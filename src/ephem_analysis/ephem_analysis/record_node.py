@@ -8,8 +8,9 @@ and hands it to the same :class:`~ephem_analysis.bags.BagWriter` the
 What cannot be the trial's is not written but counted, by reason, in the
 audit (:class:`~ephem_core.integrity.TrialAudit`) that goes into the bag's
 metadata: a ``/clock`` step outside ``0 .. N-1`` or repeated, a knowledge
-state whose robot is not its topic's, a query or response from no robot of
-the trial. Once a second it also looks at the nodes of the graph, and at
+state, query or response of no robot of the trial. Knowledge states come on
+one topic, ``/knowledge/states``, and go into the bag under their robot's
+``/robot_<i>/knowledge``. Once a second it also looks at the nodes of the graph, and at
 the topics published by any node that is not the trial's own (or whose name
 two nodes share), and at the end of the trial at who publishes on every
 topic of the trial: a publisher whose node is not the expected one (the world for
@@ -72,7 +73,7 @@ def knowledge_reader_bounds(namespace: str, robots: int) -> dict[str, int]:
     """
     depth = qos.knowledge_readers(robots).depth
     prefix = namespace.rstrip("/")
-    return {f"{prefix}/{topic}": depth for topic in (topics.QUERY, topics.RESPONSE)}
+    return {f"{prefix}/{topic}": depth for topic in (topics.QUERY, topics.RESPONSE, topics.STATES)}
 
 
 class RecordNode(Node):
@@ -101,7 +102,9 @@ class RecordNode(Node):
         self.first_step = 2**62  # the first /clock step this recorder took
         # With this recorder's config: a world with another one is refused before step 0 (one trial, one config).
         self.end = graph.TrialEndWatch(self, self.iterations, world_timeout, key, config)
-        self.writers_matched: set[str] = set()  # robots whose state writer this recorder matched
+        # Robots whose state writer this recorder matched: from the graph, at its first step and at each
+        # match after it (the states reader's matched status counts writers but names none).
+        self.writers_matched: set[str] = set()
         # Ready (topics.RECORDER_READY) once each recorded topic's reader has matched its writers: DDS's
         # matched events, counted here. A topic in ``short`` still lacks some.
         self.writers_needed: dict[str, int] = {}
@@ -130,15 +133,13 @@ class RecordNode(Node):
                                  matched=self.writers_of(topics.QUERY, n)),
                      self.record(ros.KnowledgeResponse, topics.RESPONSE, convert.response_from_ros, qos.KNOWLEDGE,
                                  response_limit, matched=self.writers_of(topics.RESPONSE, n))]
+        knowledge.append(self.record(ros.KnowledgeState, topics.STATES, convert.state_from_ros, qos.KNOWLEDGE,
+                                     matched=self.matched_state_writers(self.writers_of(topics.STATES, n))))
         self.check_bounded(knowledge, bounded)
         self.record(ros.WorldEvent, topics.EVENTS, convert.event_from_ros, qos.RECORDED,
                     matched=self.writers_of(topics.EVENTS, 1))
         self.record(ros.WorldState, topics.STATE, convert.world_state_from_ros, qos.RECORDED,
                     matched=self.writers_of(topics.STATE, 1))
-        for name in self.names:
-            topic = topics.knowledge(name)
-            self.record(ros.KnowledgeState, topic, convert.state_from_ros, qos.RECORDED,
-                        matched=self.matched_state_writer(name, self.writers_of(topic, 1)))
 
     def watch_publishers(self) -> None:
         """Who may publish on each topic of the trial, recorded or not (the lockstep's own), looked at
@@ -146,7 +147,7 @@ class RecordNode(Node):
         world = {graph.WORLD}
         self.expected = {topics.CLOCK: world, topics.EVENTS: world, topics.STATE: world, topics.STATUS: world,
                          topics.OBSERVATIONS: world, topics.QUERY: self.robots, topics.RESPONSE: self.robots,
-                         topics.COMMANDS: set()}  # the agents processes' hosts: HOST_NAME
+                         topics.STATES: self.robots, topics.COMMANDS: set()}  # the agents processes' hosts: HOST_NAME
         for name in self.names:
             self.expected[topics.knowledge(name)] = {name}
             self.expected[topics.observation(name)] = world
@@ -186,7 +187,7 @@ class RecordNode(Node):
             return False
         if self.end.config is not None and self.end.world_config is None and self.end.world_publishers > 0:
             return False  # the world's configuration, latched, is still owed: the bag keeps its fingerprint
-        # Each robot's final state, while its writer is still matched (an agents process waits for
+        # Each robot's final state, while state writers are still matched (an agents process waits for
         # this recorder's acknowledgements before it leaves, so what it owes comes first): not a
         # robot declared missing (dead), and not a state published before this recorder's first
         # step or its match of the robot's writer (a late recorder never gets it).
@@ -195,10 +196,9 @@ class RecordNode(Node):
             return False  # nothing came or left since the last look, which found something owed
         self.settled_at = looked
         dead = {self.names[i] for i in self.audit.missing if 0 <= i < len(self.names)}
-        if not all(self.writers_now.get(topics.knowledge(name), 0) == 0
-                   for name, (_, step) in self.audit.finals.items()
-                   if name not in dead and step >= self.first_step and not self.audit.before_match(name, step)
-                   and not self.audit.holds_final(name)):
+        if self.writers_now.get(topics.STATES, 0) > 0 and any(
+                name not in dead and step >= self.first_step and not self.audit.before_match(name, step)
+                and not self.audit.holds_final(name) for name, (_, step) in self.audit.finals.items()):
             return False
         # Every knowledge message the world counted, while the knowledge topics still have writers: not of
         # a robot this recorder matched late, nor any when it took its first step late.
@@ -276,23 +276,32 @@ class RecordNode(Node):
             self.get_logger().warning(  # type: ignore[no-untyped-call]
                 f"not ready to record yet, waiting for: {self.not_ready()}")
 
-    def matched_state_writer(self, name: str, count: Callable[[QoSSubscriptionMatchedInfo], None]
-                             ) -> Callable[[QoSSubscriptionMatchedInfo], None]:
-        """The first match of robot ``name``'s state writer: once the trial is under way, a late match
-        (the audit names the states published before it, ``TrialAudit.matched_late``). ``count``: the
-        ready count's callback of the same reader."""
+    def state_writers(self) -> set[str]:
+        """The robots of this trial that publish knowledge states, as the graph has them now."""
+        return set(graph.publisher_nodes(self, topics.STATES)) & self.robots
+
+    def matched_state_writers(self, count: Callable[[QoSSubscriptionMatchedInfo], None]
+                              ) -> Callable[[QoSSubscriptionMatchedInfo], None]:
+        """Matches of state writers once the trial is under way: a robot's first is a late match (the
+        audit names the states published before it, ``TrialAudit.matched_late``); any other, a writer
+        lost (its participant's lease ran out, or it died) or matched again, is logged: what it publishes
+        unmatched is lost to this reader, and the audit names the gap. ``count``: the ready count's
+        callback of the same reader."""
         def on_matched(status: QoSSubscriptionMatchedInfo) -> None:
             count(status)
-            if status.current_count > 0 and name not in self.writers_matched:
-                self.writers_matched.add(name)
-                if self.last_step >= 0:
+            change = status.current_count_change
+            if self.last_step < 0 or self.end.ended is not None or not change:
+                return
+            now = self.state_writers()
+            if change > 0:
+                for name in sorted(now - self.writers_matched):
                     self.audit.matched_late[name] = self.last_step
-            elif self.last_step >= 0 and self.end.ended is None and status.current_count_change:
-                # Mid-trial: a writer lost (its participant's lease ran out, or it died) or matched again.
-                # What it publishes while unmatched is lost to this reader; the audit names the gap.
-                writer = f"{name}'s knowledge state writer"
-                what = f"lost the match of {writer}" if status.current_count_change < 0 else f"matched {writer} again"
-                self.get_logger().warning(f"{what} at step {self.last_step}")  # type: ignore[no-untyped-call]
+                self.writers_matched |= now
+            what = f"lost the match of {-change}" if change < 0 else f"matched {change}"
+            gone = sorted(self.writers_matched - now)
+            self.get_logger().warning(  # type: ignore[no-untyped-call]
+                f"{what} knowledge state writer(s) at step {self.last_step}"
+                + (f"; not in the graph: {', '.join(gone[:5])}{', ...' if len(gone) > 5 else ''}" if gone else ""))
 
         return on_matched
 
@@ -307,7 +316,9 @@ class RecordNode(Node):
                 self.audit.refuse_foreign(reason)
                 return
             self.audit.message(topic, data)
-            self.write(topic, data.step, data)
+            # A robot's states go under its own topic: the bag has /robot_<i>/knowledge, as inproc writes it.
+            shown = topics.recorded(topics.knowledge(data.robot)) if isinstance(data, KnowledgeState) else topic
+            self.write(shown, data.step, data)
 
         return callback
 
@@ -321,8 +332,8 @@ class RecordNode(Node):
         if topic in (topics.recorded(topics.QUERY), topics.recorded(topics.RESPONSE)):
             if sender_of(data) not in self.robots:
                 return f"{topic}: sender is not a robot of this trial"
-        elif isinstance(data, KnowledgeState) and topics.recorded(topics.knowledge(data.robot)) != topic:
-            return f"{topic}: knowledge state of another robot"
+        elif isinstance(data, KnowledgeState) and data.robot not in self.robots:
+            return f"{topic}: knowledge state of no robot of this trial"
         if not 0 <= data.step < self.iterations:
             return f"{topic}: step outside the trial"
         return ""
@@ -334,6 +345,8 @@ class RecordNode(Node):
             self.audit.refuse_foreign("/clock: step outside the trial or repeated")
             return
         self.audit.clock(step)
+        if self.last_step < 0:  # the trial is under way for this recorder: who it matched until now
+            self.writers_matched = self.state_writers()
         self.last_step = max(self.last_step, step)
         self.first_step = min(self.first_step, step)
         self.write(CLOCK, step, step)

@@ -20,6 +20,10 @@ from ephem_core.errors import ConfigError
 
 QUERY = "knowledge/query"
 RESPONSE = "knowledge/response"
+# Every robot's knowledge states on one topic (N writers, like the two above): what the recorder reads,
+# and writes under each robot's /robot_<i>/knowledge in the bag. One reader where 1000 per-robot readers
+# stalled its participant's knowledge streams (docs/performance.md, "1000 robots").
+STATES = "knowledge/states"
 EVENTS = "world/events"
 STATE = "world/state"
 # Relative as well: ROS sim time (use_sim_time) reads the absolute /clock, which
