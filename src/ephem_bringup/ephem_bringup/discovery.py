@@ -26,8 +26,6 @@ from pathlib import Path
 
 from ephem_core.errors import EphemError
 
-__all__ = ["DiscoveryServer", "server_program"]
-
 START_TIMEOUT = 20.0  # s for the server to say it runs
 
 
@@ -43,22 +41,15 @@ def server_program() -> list[str]:
     raise EphemError("--discovery-server: no fast-discovery-server or fastdds program found (Fast DDS tools)")
 
 
-def free_udp_port(address: str) -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind((address, 0))
-        return int(probe.getsockname()[1])
-
-
 class DiscoveryServer:
-    """Runs the server on ``address`` (a free UDP port) for the life of a ``with`` block.
+    """The server on ``address`` and a free UDP port, from :meth:`start` to :meth:`stop`; ``environment`` is
+    what every process of the trial needs to use it."""
 
-    ``environment`` is what every process of the trial needs to use it.
-    """
-
-    def __init__(self, address: str, log: Path, listen: str | None = None):
+    def __init__(self, address: str, log: Path):
         self.address = address
-        self.listen = listen or address
-        self.port = free_udp_port(self.listen if self.listen != "0.0.0.0" else "127.0.0.1")
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind((address, 0))
+            self.port = int(probe.getsockname()[1])
         self.log = log
         self.process: subprocess.Popen[bytes] | None = None
 
@@ -66,8 +57,8 @@ class DiscoveryServer:
     def environment(self) -> dict[str, str]:
         return {"ROS_DISCOVERY_SERVER": f"{self.address}:{self.port}"}
 
-    def __enter__(self) -> DiscoveryServer:
-        command = [*server_program(), "-i", "0", "-l", self.listen, "-p", str(self.port)]
+    def start(self) -> DiscoveryServer:
+        command = [*server_program(), "-i", "0", "-l", self.address, "-p", str(self.port)]
         with open(self.log, "w") as handle:
             self.process = subprocess.Popen(command, stdout=handle, stderr=subprocess.STDOUT,
                                             stdin=subprocess.DEVNULL)
@@ -87,6 +78,3 @@ class DiscoveryServer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()

@@ -326,7 +326,7 @@ def _with_discovery_server(address: str | None, env: dict[str, str], transport: 
     """(the trial's discovery server, started, or None; the world's environment); ``env`` made its clients'."""
     if address is None:
         return None, env
-    server = DiscoveryServer(address, logs / "discovery.log").__enter__()
+    server = DiscoveryServer(address, logs / "discovery.log").start()
     env.update(server.environment)
     # per-robot: the world reads the knowledge topics' readers off the graph
     return server, (dict(env, ROS_SUPER_CLIENT="TRUE") if transport == "per-robot" else env)
