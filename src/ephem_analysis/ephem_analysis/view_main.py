@@ -108,11 +108,10 @@ def start_hint(args: argparse.Namespace, spec: TrialSpec, domain: str | None) ->
     """What to start for the trial this viewer waits for, and on which ROS domain (console and page)."""
     import shlex
 
-    from ephem_core.cli import set_arguments
+    from ephem_core.cli import trial_arguments
 
-    command = ["swarm", "--config", str(args.config), "--condition", spec.condition, "--trial",
-               str(args.trial), *(["--iterations", str(args.iterations)] if args.iterations is not None else []),
-               *set_arguments(list(args.overrides)), "--out", "BAG"]
+    command = ["swarm", *trial_arguments(args.config, spec.condition, args.trial, args.iterations, args.overrides),
+               "--out", "BAG"]
     where = f"ROS_DOMAIN_ID={domain}" if domain else "ROS_DOMAIN_ID unset (domain 0)"
     return (f"start the trial on the same domain ({where}): {shlex.join(command)}; or by hand, record, agents, "
             "then world with the same --config, --condition, --trial and EPHEM_TRIAL_KEY (world --help)")

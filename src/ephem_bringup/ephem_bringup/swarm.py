@@ -22,7 +22,6 @@ timeouts, foreign messages, steps missing: the reasons are printed); 130 /
 from __future__ import annotations
 
 import argparse
-import contextlib
 import itertools
 import os
 import queue
@@ -39,9 +38,8 @@ from typing import IO, Any, NoReturn
 
 from ephem_core.cli import (ACK_WAIT, COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
                             add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
-                            load_trial, output_path, positive_seconds, run_main, set_arguments)
-from ephem_core import trial_key
-from ephem_core import domain_ids
+                            load_trial, output_path, positive_seconds, run_main, trial_arguments)
+from ephem_core import domain_ids, trial_key
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError
 from ephem_core.integrity import Verdict
@@ -59,6 +57,10 @@ POLL = 0.2  # s between looks at the children while the world is quiet
 AGENTS_GRACE = 10.0
 STOP_MARGIN = 20.0
 RECORDER_GRACE = DRAIN_MAX + STOP_MARGIN
+# How long the world and agents get to exit by themselves (they wait up to ACK_WAIT for the recorder's
+# acknowledgements of their last messages first).
+STOP_GRACE = ACK_WAIT + STOP_MARGIN
+EARLY_EXIT_GRACE = 5.0  # s a child may be gone before the world's "finished" line is read
 
 
 class SwarmError(EphemError):
@@ -74,16 +76,15 @@ class Processes:
     def start(self, name: str, args: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
         """``python -m args`` with stdout and stderr to ``log`` (the child holds the file; we close our copy)."""
         with open(log, "w") as handle:
-            proc = popen([sys.executable, "-m", *args], env=env, stdout=handle, stderr=subprocess.STDOUT,
-                         stdin=subprocess.DEVNULL)
-        self.procs[name] = proc
-        return proc
+            return self._popen(name, args, env, stdout=handle)
 
     def start_piped(self, name: str, args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
         """``python -m args`` with its output (text) on a pipe to us: the world, whose progress we relay."""
-        proc = popen([sys.executable, "-m", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                     stdin=subprocess.DEVNULL, text=True)
-        self.procs[name] = proc
+        return self._popen(name, args, env, stdout=subprocess.PIPE, text=True)
+
+    def _popen(self, name: str, args: list[str], env: dict[str, str], **options: Any) -> subprocess.Popen[Any]:
+        proc = self.procs[name] = popen([sys.executable, "-m", *args], env=env, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, **options)
         return proc
 
     def dead_helper(self, main: str, main_finished: bool = True) -> str | None:
@@ -110,28 +111,24 @@ class Processes:
                    if name not in self.signalled)
 
     def stop(self, names: list[str], timeout: float = 10.0) -> None:
+        """SIGINT to these children; those still running after ``timeout`` seconds are killed."""
         for name in names:
             self.interrupt(name)
+        self.wait_for_exit(names, timeout, kill=True)
+
+    def wait_for_exit(self, names: list[str], timeout: float, kill: bool = False) -> None:
+        """Let these children exit by themselves, for ``timeout`` seconds at most (``kill``: then kill them)."""
         deadline = time.monotonic() + timeout
         for name in names:
-            proc = self.procs.get(name)
-            if proc is None:
+            if (proc := self.procs.get(name)) is None:
                 continue
             try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
+                proc.wait(max(0.1 if kill else 0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-                self.killed.add(name)
-
-    def wait_for_exit(self, names: list[str], timeout: float) -> None:
-        """Let these children exit by themselves, for ``timeout`` seconds at most (no signal)."""
-        deadline = time.monotonic() + timeout
-        for name in names:
-            proc = self.procs.get(name)
-            if proc is not None:
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    proc.wait(max(0.0, deadline - time.monotonic()))
+                if kill:
+                    proc.kill()
+                    proc.wait()
+                    self.killed.add(name)
 
     def failures(self, finished: bool = False) -> list[str]:
         """Children that failed; after a finished trial, one we stopped with SIGINT did not fail,
@@ -184,8 +181,7 @@ def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: 
                 world_log.write(line)
                 if line.startswith("progress") and not quiet:
                     # One line rewritten in place on a terminal, a line each in a log.
-                    tty = sys.stderr.isatty()
-                    start, end = ("\r", "") if tty else ("", "\n")
+                    start, end = ("\r", "") if sys.stderr.isatty() else ("", "\n")
                     print(f"{start}{label}: {with_eta(line.strip())}", end=end, file=sys.stderr, flush=True)
             finished = finished or line.startswith("finished ")
             if not stopping and processes.dead_helper("world") is not None:
@@ -201,12 +197,6 @@ def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: 
                     stopping = True
                     processes.interrupt("world")
     world.wait()
-
-
-# s: how long swarm waits for the world and agents to exit by themselves (they wait up to ACK_WAIT for the
-# recorder's acknowledgements of their last messages first)
-STOP_GRACE = ACK_WAIT + STOP_MARGIN
-EARLY_EXIT_GRACE = 5.0  # s a child may be gone before the world's "finished" line is read
 
 
 def split_robots(n: int, groups: int) -> list[str]:
@@ -250,12 +240,10 @@ def run_trial_ros(
     check_domain_id(domain_id)
     logs = Path(log_dir) if log_dir else (Path(bag_path).parent if bag_path else Path("."))
     logs.mkdir(parents=True, exist_ok=True)
-    common = ["--config", str(config), "--condition", spec.condition, "--trial", str(trial), *set_arguments(list(overrides))]
-    if iterations is not None:
-        common += ["--iterations", str(iterations)]
+    common = trial_arguments(config, spec.condition, trial, iterations, overrides)
+    ros_args = [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
     barrier = barrier_timeout_of(command_timeout) if barrier_timeout is None else barrier_timeout
-    launch = Launch(common, _ros_arguments(namespace), bag_path, storage, transport, barrier, command_timeout,
-                    start_timeout)
+    launch = Launch(common, ros_args, bag_path, storage, transport, barrier, command_timeout, start_timeout)
     processes = Processes()
     interrupted = False
     log_error = ""
@@ -305,10 +293,6 @@ class Launch:
             world += ["--start-timeout", str(self.start_timeout)]
         lines["world"] = world + self.ros_args
         return lines
-
-
-def _ros_arguments(namespace: str | None) -> list[str]:
-    return [] if namespace is None else ["--ros-args", "-r", f"__ns:={check_namespace(namespace)}"]
 
 
 def trial_environment(domain_id: int) -> dict[str, str]:

@@ -6,7 +6,7 @@ import argparse
 import math
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -144,9 +144,12 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
                              "(default: none, the file's values)")
 
 
-def set_arguments(overrides: list[str]) -> list[str]:
-    """``--set`` options that pass ``overrides`` on to a child process."""
-    return [arg for text in overrides for arg in ("--set", text)]
+def trial_arguments(config: str | Path, condition: str, trial: int, iterations: int | None,
+                    overrides: Sequence[str]) -> list[str]:
+    """The options of :func:`add_trial_arguments` that name this trial, for another process's command line."""
+    return ["--config", str(config), "--condition", condition, "--trial", str(trial),
+            *(["--iterations", str(iterations)] if iterations is not None else []),
+            *(arg for text in overrides for arg in ("--set", text))]
 
 
 def load_trial(args: argparse.Namespace) -> TrialSpec:
