@@ -13,15 +13,18 @@ curves, the step and the speed. See docs/viewer.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import shlex
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ephem_core.cli import (add_trial_arguments, add_world_timeout_argument, positive_seconds, run_main,
-                            split_ros_args, start_wait)
+from ephem_core.cli import (add_trial_arguments, add_world_timeout_argument, load_trial, positive_seconds, run_main,
+                            split_ros_args, start_wait, trial_arguments)
 from ephem_core.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -48,10 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _serve_until_signal(server: ViewServer) -> None:
+def _wait_for_signal() -> None:
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    server.start()
     try:
         while not stop.wait(0.5):
             pass
@@ -60,24 +62,29 @@ def _serve_until_signal(server: ViewServer) -> None:
             signal.signal(sig, handler)
 
 
-def _announce(server: ViewServer, what: str, open_browser: bool) -> None:
-    print(f"view: {server.url}  ({what}; Ctrl-C to stop)", flush=True)
-    if open_browser:
-        import webbrowser
-
-        webbrowser.open(server.url)
-
-
-def _make_server(store: FrameStore, port: int, verbose: bool) -> ViewServer:
+@contextlib.contextmanager
+def _serving(store: FrameStore, args: argparse.Namespace, what: str) -> Iterator[ViewServer]:
+    """The page served on ``--port`` and announced for the ``with`` block, the server closed after it."""
     from ephem_analysis.view_server import ViewServer
 
-    if not 0 <= port <= 65535:
-        raise ConfigError(f"--port: must be in 0..65535, got {port}")
+    if not 0 <= args.port <= 65535:
+        raise ConfigError(f"--port: must be in 0..65535, got {args.port}")
     try:
-        return ViewServer(store, port, verbose)
+        server = ViewServer(store, args.port, args.verbose)
     except OSError as error:
-        raise ConfigError(f"--port {port}: cannot listen on 127.0.0.1 ({error.strerror}); "
+        raise ConfigError(f"--port {args.port}: cannot listen on 127.0.0.1 ({error.strerror}); "
                           "choose another port, or --port 0 for any free one") from None
+    server.start()
+    try:
+        print(f"view: {server.url}  ({what}; Ctrl-C to stop)", flush=True)
+        if args.open:
+            import webbrowser
+
+            webbrowser.open(server.url)
+        yield server
+    finally:
+        server.shutdown()
+        server.server_close()
 
 
 def replay(args: argparse.Namespace) -> int:
@@ -94,22 +101,13 @@ def replay(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.bag}: the bag holds no /world/state message, nothing to show")
     store = FrameStore(meta)
     store.extend(frames)
-    server = _make_server(store, args.port, args.verbose)
-    _announce(server, f"replay of {meta['name']}: {len(frames)} frames, {steps} steps", args.open)
-    try:
-        _serve_until_signal(server)
-    finally:
-        server.shutdown()
-        server.server_close()
+    with _serving(store, args, f"replay of {meta['name']}: {len(frames)} frames, {steps} steps"):
+        _wait_for_signal()
     return 0
 
 
 def start_hint(args: argparse.Namespace, spec: TrialSpec, domain: str | None) -> str:
     """What to start for the trial this viewer waits for, and on which ROS domain (console and page)."""
-    import shlex
-
-    from ephem_core.cli import trial_arguments
-
     command = ["swarm", *trial_arguments(args.config, spec.condition, args.trial, args.iterations, args.overrides),
                "--out", "BAG"]
     where = f"ROS_DOMAIN_ID={domain}" if domain else "ROS_DOMAIN_ID unset (domain 0)"
@@ -118,8 +116,6 @@ def start_hint(args: argparse.Namespace, spec: TrialSpec, domain: str | None) ->
 
 
 def live(args: argparse.Namespace, ros_args: list[str]) -> int:
-    from ephem_core.cli import load_trial
-
     from ephem_analysis.view_model import ViewModel, trial_meta
     from ephem_analysis.view_server import FrameStore
 
@@ -130,22 +126,15 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.view_node import ViewNode
 
-    model = ViewModel(spec.kinds, spec.brain.query_timeout)
-    status_of: dict[str, ViewNode] = {}
-    store = FrameStore(meta, lambda: status_of["node"].status() if "node" in status_of else {"state": "waiting"})
-    server = _make_server(store, args.port, args.verbose)
-    ros_spin.init("view", ros_args)
-    world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
-    node = ViewNode(spec.robot_names, model, store, spec.iterations, world_timeout)
-    status_of["node"] = node
-    server.start()
-    _announce(server, f"live: {spec.name}, {len(spec.kinds)} robots", args.open)
-    print(f"[view] waiting for the trial: {hint}", file=sys.stderr, flush=True)
-    try:
+    node: ViewNode | None = None  # the page asks for the status before the node exists
+    store = FrameStore(meta, lambda: node.status() if node is not None else {"state": "waiting"})
+    with _serving(store, args, f"live: {spec.name}, {len(spec.kinds)} robots"):
+        ros_spin.init("view", ros_args)
+        world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
+        node = ViewNode(spec.robot_names, ViewModel(spec.kinds, spec.brain.query_timeout), store, spec.iterations,
+                        world_timeout)
+        print(f"[view] waiting for the trial: {hint}", file=sys.stderr, flush=True)
         ros_spin.spin([node], done=node.gave_up)
-    finally:
-        server.shutdown()
-        server.server_close()
     if node.gave_up():
         print(f"view: {node.end.failure}", file=sys.stderr, flush=True)
         return 1

@@ -1,21 +1,17 @@
 """The viewer's ROS node: listens to a running trial and turns its world states into frames.
 
-It never changes when or how a trial runs. The world and the agents start
-step 0 once they count enough readers on their topics (docs/lockstep.md),
-so a reader that is not part of the trial must not be counted before then.
-The node therefore reads at once only the latched
-``/robot_<i>/knowledge/latest`` topics (which no readiness check counts;
-they give every robot's latest KnowledgeState when the viewer joins a run
-midway) and, best effort, ``/world/commands`` (read by the world only, and
-counted by nobody: the batch transport's hellos say which robots are ready,
-its command batches that the trial is stepping), and subscribes to ``/clock``,
-``/world/state``, ``/robot_<i>/knowledge`` and ``/knowledge/query`` only
-once the trial is under way: every robot is ready (per-robot transport:
-it reads its observation topic, which an agent does only once ready; batch
-transport: its agents process has said hello for it, or commands flow) and, if a recorder is in the graph,
-the recorder reads ``/clock``, ``/world/state`` and ``/world/events``; and
-that has held for 0.2 s. A viewer started first therefore misses
-the first few steps of a trial, never the other way round.
+It never changes when or how a trial runs. The world and the agents start step 0 once they count
+enough readers on their topics (docs/lockstep.md), so a reader that is not part of the trial must not
+be counted before then. The node therefore reads at once only the latched ``/robot_<i>/knowledge/latest``
+topics (which no readiness check counts; they give every robot's latest KnowledgeState when the viewer
+joins a run midway) and, best effort, ``/world/commands`` (read by the world only, and counted by
+nobody: the batch transport's hellos say which robots are ready, its command batches that the trial is
+stepping), and subscribes to ``/clock``, ``/world/state``, ``/robot_<i>/knowledge`` and
+``/knowledge/query`` only once the trial is under way: every robot is ready (per-robot transport: it
+reads its observation topic, which an agent does only once ready; batch transport: its agents process
+has said hello for it, or commands flow) and, if a recorder is in the graph, the recorder reads
+``/clock``, ``/world/state`` and ``/world/events``; and that has held for 0.2 s. A viewer started first
+therefore misses the first few steps of a trial, never the other way round.
 """
 
 from __future__ import annotations
@@ -78,8 +74,6 @@ class ViewNode(Node):
         steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
         self.graph_timer = self.create_timer(0.05, self.on_graph_timer, clock=steady)
 
-    # --------------------------------------------------------------- joining
-
     def on_command_batch(self, message: ros.CommandBatch) -> None:
         if message.step == READY:
             self.announced.update(int(i) for i in message.robots)
@@ -91,7 +85,7 @@ class ViewNode(Node):
         return self.end.failure is not None and not self.end.world_seen
 
     def robots_ready(self) -> bool:
-        if self.stepping or len(self.announced & set(range(len(self.names)))) == len(self.names):
+        if self.stepping or self.announced >= set(range(len(self.names))):
             return True  # batch transport
         return all(self.count_subscribers(topics.observation(name)) >= 1 for name in self.names)
 
@@ -129,8 +123,6 @@ class ViewNode(Node):
         # after the subclass (ViewNode.get_logger), which the exclusion does not cover (also below)
         self.get_logger().info("trial under way: listening")  # type: ignore[no-untyped-call]
 
-    # ------------------------------------------------------------- callbacks
-
     def on_clock(self, message: Clock) -> None:
         dt_ns = max(1, int(round(self.store.meta["dt"] * 1e9)))
         step = (message.clock.sec * 1_000_000_000 + message.clock.nanosec) // dt_ns
@@ -155,8 +147,6 @@ class ViewNode(Node):
 
     def on_query(self, message: ros.KnowledgeQuery) -> None:
         self.model.query(convert.query_from_ros(message))
-
-    # ----------------------------------------------------------------- status
 
     def status(self) -> dict[str, Any]:
         """For ``/api/status`` (called from the HTTP threads; reads plain attributes only)."""
