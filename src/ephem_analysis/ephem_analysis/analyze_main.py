@@ -17,14 +17,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ephem_core.cli import EXIT_NOT_CLEAN
+from ephem_core.cli import EXIT_NOT_CLEAN, run_main
 from ephem_core.errors import BagError
 
 from ephem_analysis.analyze import Analysis, analyze_run
 from ephem_analysis.bags import recover_bag
 from ephem_analysis.discover import find_bags
-
-__all__ = ["build_parser", "entry_point", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,11 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def movie_main(args: argparse.Namespace) -> int:
+def movie_main(args: argparse.Namespace, source: Path) -> int:
     """``analyze --movie OUT BAG``: see :mod:`ephem_analysis.movie`."""
     from ephem_analysis.movie import MovieError, render_movie, stderr_progress
 
-    source = args.run_dir
     bags = find_bags(source) if source.is_dir() else []
     if len(bags) != 1:
         found = f"{len(bags)} bags" if bags else "no bag"
@@ -111,8 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.movie is not None:
         if len(args.run_dirs) > 1:
             parser.error("--movie renders one bag: give one RUN_DIR")
-        args.run_dir = args.run_dirs[0]
-        return movie_main(args)
+        return movie_main(args, args.run_dirs[0])
     if len(args.run_dirs) > 1 and args.out is None:
         parser.error(f"{len(args.run_dirs)} run folders: give --out OUT_DIR for their common analysis")
     if args.jobs < 1:
@@ -148,9 +144,6 @@ def report_analysis(analysis: Analysis, quiet: bool) -> int:
 
 
 def entry_point() -> None:
-    """Console script ``analyze``."""
-    from ephem_core.cli import run_main
-
     run_main(main, prog="analyze")
 
 
