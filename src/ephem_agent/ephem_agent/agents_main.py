@@ -16,12 +16,11 @@ import argparse
 import os
 import sys
 
-from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_transport_argument, add_trial_arguments,
-                            add_world_timeout_argument, load_trial, positive_seconds, run_main, split_ros_args,
-                            start_wait)
+from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_recorder_arguments, add_transport_argument,
+                            add_trial_arguments, add_world_timeout_argument, load_trial, positive_seconds, run_main,
+                            split_ros_args, start_wait, trial_key_from_env)
 from ephem_core.config.trial import TrialSpec
 from ephem_core.errors import ConfigError
-from ephem_core import trial_key
 from ephem_core.seeding import robot_seeds
 
 
@@ -60,11 +59,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="seconds to wait for a step's knowledge messages before going on; below the world's "
                              f"--command-timeout, so that it fires first (default {BARRIER_TIMEOUT:g}, "
                              "swarm passes half its --command-timeout)")
-    parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until every robot's knowledge writers have matched the recorders' "
-                             "readers too (default: start at once)")
-    parser.add_argument("--recorders", type=int, default=1,
-                        help="with --wait-for-recorder: how many recorders (default 1)")
+    add_recorder_arguments(parser, "every robot's knowledge writers have matched the recorders' readers too")
     add_transport_argument(parser)
     add_world_timeout_argument(parser)
     return parser
@@ -79,10 +74,7 @@ def main(argv: list[str]) -> int:
     positive_seconds(args.world_timeout, "--world-timeout")
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
-    key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
-    if key is None:
-        print(f"agents: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
-    return host_robots(spec, args, indices, key, ros_args)
+    return host_robots(spec, args, indices, trial_key_from_env("agents"), ros_args)
 
 
 def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], key: bytes | None,
@@ -101,8 +93,8 @@ def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], k
     host = AgentsHost(spec, indices, args.barrier_timeout, batch, key, recorders)
     nodes = [AgentNode(spec, i, seeds[i], host, key, batch) for i in indices]
     host.attach(nodes)
-    world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
-    end = TrialEndWatch(host, spec.iterations, world_timeout, key, spec.to_dict())  # one trial, one config
+    end = TrialEndWatch(host, spec.iterations, start_wait(len(spec.kinds), args.world_timeout), key,
+                        spec.to_dict())  # one trial, one config
     host.start_gate = lambda: end.world_config is not None and end.failure is None
 
     def finished() -> bool:

@@ -25,9 +25,9 @@ import sys
 from typing import TYPE_CHECKING
 
 from ephem_core.cli import (EXIT_NOT_CLEAN, add_trial_arguments, add_world_timeout_argument, load_trial, output_path,
-                            positive_seconds, remapped_namespace, run_main, split_ros_args, start_wait)
+                            positive_seconds, remapped_namespace, run_main, split_ros_args, start_wait,
+                            trial_key_from_env)
 from ephem_core.errors import ConfigError
-from ephem_core import trial_key
 from ephem_core.integrity import Verdict
 
 if TYPE_CHECKING:
@@ -57,9 +57,7 @@ def main(argv: list[str]) -> int:
     own, ros_args = split_ros_args(argv)
     args = parse_arguments(own)
     spec = load_trial(args)
-    key = trial_key.key_from_env()  # None: unauthenticated, and the bag says so (docs/robustness.md)
-    if key is None:
-        print(f"record: no {trial_key.KEY_ENV}: recording unauthenticated", file=sys.stderr, flush=True)
+    key = trial_key_from_env("record", "recording")  # None: unauthenticated, and the bag says so
 
     from ephem_core.ros import spin as ros_spin
     from ephem_analysis.bags import BagWriter
@@ -88,9 +86,8 @@ def main(argv: list[str]) -> int:
     try:
         bounded = knowledge_reader_bounds(remapped_namespace(ros_args, RECORDER), len(spec.kinds))
         ros_spin.init("record", ros_args, bounded)
-        world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
         node = RecordNode(writer, spec.robot_names, spec.world.dt, spec.iterations, spec.world.state_period, key,
-                          world_timeout, spec.to_dict(), bounded)
+                          start_wait(len(spec.kinds), args.world_timeout), spec.to_dict(), bounded)
         # On the end of the trial or SIGINT/SIGTERM, take what is still on the wire before closing the bag.
         # No drain for a recorder that refused the world's configuration: nothing of that trial is its to keep.
         ros_spin.spin([node], done=node.finished, activity=node.activity,

@@ -130,9 +130,8 @@ def live(args: argparse.Namespace, ros_args: list[str]) -> int:
     store = FrameStore(meta, lambda: node.status() if node is not None else {"state": "waiting"})
     with _serving(store, args, f"live: {spec.name}, {len(spec.kinds)} robots"):
         ros_spin.init("view", ros_args)
-        world_timeout = args.world_timeout if args.world_timeout is not None else start_wait(len(spec.kinds))
         node = ViewNode(spec.robot_names, ViewModel(spec.kinds, spec.brain.query_timeout), store, spec.iterations,
-                        world_timeout)
+                        start_wait(len(spec.kinds), args.world_timeout))
         print(f"[view] waiting for the trial: {hint}", file=sys.stderr, flush=True)
         ros_spin.spin([node], done=node.gave_up)
     if node.gave_up():

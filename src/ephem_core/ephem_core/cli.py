@@ -67,15 +67,33 @@ START_WAIT_BASE = 60.0
 START_WAIT_PER_ROBOT = 0.5
 
 
-def start_wait(robots: int) -> float:
-    """The default start-up bound, in seconds, for a trial of ``robots`` robots."""
-    return START_WAIT_BASE + START_WAIT_PER_ROBOT * robots
+def start_wait(robots: int, given: float | None = None) -> float:
+    """The start-up bound, in seconds, for a trial of ``robots`` robots: ``given``, or else the default."""
+    return given if given is not None else START_WAIT_BASE + START_WAIT_PER_ROBOT * robots
 
 
 def add_world_timeout_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world-timeout", type=float, default=None, metavar="SECONDS",
                         help=f"seconds to wait for the world of the trial to appear on the domain before giving up "
                              f"with exit status 1 (default: {START_WAIT_BASE:g} + {START_WAIT_PER_ROBOT:g} per robot)")
+
+
+def add_recorder_arguments(parser: argparse.ArgumentParser, waits_for: str) -> None:
+    """``--wait-for-recorder`` (do not start until ``waits_for``) and ``--recorders``."""
+    parser.add_argument("--wait-for-recorder", action="store_true",
+                        help=f"do not start until {waits_for} (default: start at once)")
+    parser.add_argument("--recorders", type=int, default=1,
+                        help="with --wait-for-recorder: how many recorders to wait for (default 1)")
+
+
+def trial_key_from_env(prog: str, doing: str = "running") -> bytes | None:
+    """The trial's key (``EPHEM_TRIAL_KEY``); None, said on stderr, runs unauthenticated (docs/robustness.md)."""
+    from ephem_core import trial_key
+
+    key = trial_key.key_from_env()
+    if key is None:
+        print(f"{prog}: no {trial_key.KEY_ENV}: {doing} unauthenticated", file=sys.stderr, flush=True)
+    return key
 # Exit codes (docs/robustness.md): 2 a user error (one `PROGRAM:` line) or a failed
 # part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
 # 128 + signal number for a process stopped by a signal before the trial's end.

@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ephem_core.cli import (COMMAND_TIMEOUT, START_WAIT_BASE, START_WAIT_PER_ROBOT, add_transport_argument,
-                            add_trial_arguments, load_trial, positive_seconds, run_main, split_ros_args, start_wait)
+from ephem_core.cli import (COMMAND_TIMEOUT, START_WAIT_BASE, START_WAIT_PER_ROBOT, add_recorder_arguments,
+                            add_transport_argument, add_trial_arguments, load_trial, positive_seconds, run_main,
+                            split_ros_args, start_wait, trial_key_from_env)
 from ephem_core.errors import ConfigError
-from ephem_core import trial_key
 
 
 TEARDOWN_MAX = 30.0  # s: the world's one node goes down in well under a second
@@ -30,11 +30,7 @@ def main(argv: list[str]) -> int:
                         help=f"seconds to wait for every robot to connect (default: {START_WAIT_BASE:g} + "
                              f"{START_WAIT_PER_ROBOT:g} per robot; "
                              "DDS discovery grows with the number of nodes)")
-    parser.add_argument("--wait-for-recorder", action="store_true",
-                        help="do not start until the recorder says it has matched every writer of the trial (recorder/ready) "
-                        "(default: start at once)")
-    parser.add_argument("--recorders", type=int, default=1,
-                        help="with --wait-for-recorder: how many recorder nodes to wait for (default 1)")
+    add_recorder_arguments(parser, "the recorder says it has matched every writer of the trial (recorder/ready)")
     add_transport_argument(parser)
     args = parser.parse_args(own)
     for name in ("command_timeout", "start_timeout"):
@@ -42,17 +38,14 @@ def main(argv: list[str]) -> int:
     if args.recorders < 1:
         raise ConfigError(f"--recorders: must be >= 1, got {args.recorders}")
     spec = load_trial(args)
-    key = trial_key.key_from_env()  # None: unauthenticated (docs/robustness.md, "Authentication")
-    if key is None:
-        print(f"world: no {trial_key.KEY_ENV}: running unauthenticated", file=sys.stderr, flush=True)
+    key = trial_key_from_env("world")
 
     from ephem_core.ros import spin as ros_spin
     from ephem_world.world_node import WorldNode
 
     ros_spin.init("world", ros_args)
-    start_timeout = args.start_timeout if args.start_timeout is not None else start_wait(len(spec.kinds))
-    node = WorldNode(spec, args.command_timeout, start_timeout, args.wait_for_recorder, recorders=args.recorders,
-                     transport=args.transport, key=key)
+    node = WorldNode(spec, args.command_timeout, start_wait(len(spec.kinds), args.start_timeout),
+                     args.wait_for_recorder, recorders=args.recorders, transport=args.transport, key=key)
     # A teardown hung in Fast DDS (ephem_core.ros.spin) ends the world with status 1, not never.
     ros_spin.spin([node], done=lambda: node.done, teardown_max=TEARDOWN_MAX)
     if node.failed:
