@@ -51,9 +51,8 @@ from ephem_bringup.spawn import popen
 
 
 POLL = 0.2  # s between looks at the children while the world is quiet
-# After the world's end: how long agents get to exit by themselves, and how
-# long the recorder gets (its own drain limit plus a margin) before a SIGINT;
-# a recorder still running STOP_MARGIN after that SIGINT is killed.
+# After the world's end: how long agents get to exit by themselves, and how long the recorder gets (its own
+# drain limit plus a margin) before a SIGINT; a recorder still running STOP_MARGIN after that SIGINT is killed.
 AGENTS_GRACE = 10.0
 STOP_MARGIN = 20.0
 RECORDER_GRACE = DRAIN_MAX + STOP_MARGIN
@@ -138,10 +137,9 @@ class Processes:
                 return False
             if finished and name in self.signalled and code in (130, -signal.SIGINT):
                 return False
-            # An agents process killed while shutting down after the trial
-            # lost nothing (robots record nothing themselves; the recorder
-            # stops after them): hundreds of robot nodes take minutes to take
-            # down their endpoints.
+            # An agents process killed while shutting down after the trial lost nothing (robots record
+            # nothing themselves; the recorder stops after them): hundreds of robot nodes take minutes to
+            # take down their endpoints.
             if finished and name in self.killed and name.startswith("agents"):
                 return False
             return not (name == "recorder" and code == EXIT_NOT_CLEAN)
@@ -336,11 +334,10 @@ def stop_all(processes: Processes, robots: int, interrupted: bool) -> bool:
     if finished:  # the world announced the end: agents and recorder exit by themselves
         processes.wait_for_exit(names, AGENTS_GRACE + 0.1 * robots)
         processes.wait_for_exit(["recorder"], RECORDER_GRACE)
-    # An agents process takes its robot nodes down one by one, each
-    # endpoint's removal announced to every participant: seconds per
-    # hundred robots, and tens of seconds for ten robots on a machine
-    # loaded many times over (seen: 13 s was not enough). The kill is a
-    # hang guard, not a speed limit, so it waits far longer than that.
+    # An agents process takes its robot nodes down one by one, each endpoint's removal announced to every
+    # participant: seconds per hundred robots, and tens of seconds for ten robots on a machine loaded many
+    # times over (seen: 13 s was not enough). The kill is a hang guard, not a speed limit, so it waits far
+    # longer than that.
     processes.stop(["world", *names], timeout=STOP_GRACE + 0.5 * robots)
     processes.stop(["recorder"], timeout=RECORDER_GRACE)
     return finished
@@ -349,8 +346,8 @@ def stop_all(processes: Processes, robots: int, interrupted: bool) -> bool:
 def _outcome(processes: Processes, finished: bool, interrupted: bool, log_error: str, spec: TrialSpec, logs: Path,
              bag_path: str | Path | None) -> Verdict | None:
     """The bag's verdict; SwarmError if a part failed, KeyboardInterrupt if the trial was interrupted."""
-    # Ctrl-C reaches the whole process group: a child that ended by SIGINT
-    # before we saw ours is the same interruption, not a failure.
+    # Ctrl-C reaches the whole process group: a child that ended by SIGINT before we saw ours is the same
+    # interruption, not a failure.
     if interrupted or processes.interrupted_by_user():
         raise KeyboardInterrupt
     failures = processes.failures(finished) + ([log_error] if log_error else [])
