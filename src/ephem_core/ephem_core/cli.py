@@ -94,6 +94,8 @@ def trial_key_from_env(prog: str, doing: str = "running") -> bytes | None:
     if key is None:
         print(f"{prog}: no {trial_key.KEY_ENV}: {doing} unauthenticated", file=sys.stderr, flush=True)
     return key
+
+
 # Exit codes (docs/robustness.md): 2 a user error (one `PROGRAM:` line) or a failed
 # part; 3 the trial ran but is not clean (perturbed, or its bag incomplete);
 # 128 + signal number for a process stopped by a signal before the trial's end.
