@@ -50,9 +50,11 @@ def test_the_namespace_a_node_will_have_is_read_from_its_remap_rules(ros_args, n
 def test_the_bounds_are_the_hosts_depth_under_the_resolved_names():
     from ephem_analysis.record_node import knowledge_reader_bounds
 
-    assert knowledge_reader_bounds("/", 10) == {"/knowledge/query": 160, "/knowledge/response": 160}
+    assert knowledge_reader_bounds("/", 10) == {"/knowledge/query": 160, "/knowledge/response": 160,
+                                                "/knowledge/states": 160}
     assert knowledge_reader_bounds("/swarm_a", 1000) == {"/swarm_a/knowledge/query": 4096,
-                                                         "/swarm_a/knowledge/response": 4096}
+                                                         "/swarm_a/knowledge/response": 4096,
+                                                         "/swarm_a/knowledge/states": 4096}
 
 
 READER = """

@@ -62,7 +62,8 @@ WAITING_REPORT_PERIOD = 30.0  # s: as often as an agents process's host says wha
 
 
 def knowledge_reader_bounds(namespace: str, robots: int) -> dict[str, int]:
-    """The most samples the recorder's knowledge readers hold untaken: the hosts' depth (qos.knowledge_readers).
+    """The most samples the recorder's knowledge readers (queries, responses, states) hold untaken: the
+    hosts' depth (qos.knowledge_readers), 16 per robot.
 
     Its readers keep every sample (qos.KNOWLEDGE: a flood must cost time, never a genuine message), so
     without a bound a flood of 1 MB strings it has not taken yet sits in its memory
