@@ -15,11 +15,18 @@ engine would give it.
 
 from __future__ import annotations
 
+import dataclasses
+
 from geometry_msgs.msg import Twist, Vector3
 
 from ephem_interfaces import msg as ros
 
 from ephem_core import messages as core
+
+# KnowledgeState has the same fields on both sides (tests/test_messages.py), all plain values but learned_at.
+_STATE_FIELDS = tuple(field.name for field in dataclasses.fields(core.KnowledgeState))
+
+
 def query_to_ros(q: core.KnowledgeQuery) -> ros.KnowledgeQuery:
     return ros.KnowledgeQuery(
         check_fields=False, step=q.step, seq=q.seq, query_id=q.query_id, asker=q.asker, x=q.x, y=q.y, colour=q.colour
@@ -114,64 +121,13 @@ def command_from_ros(m: ros.Command) -> core.Command:
 
 
 def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
-    return ros.KnowledgeState(
-        check_fields=False,
-        step=s.step,
-        seq=s.seq,
-        robot=s.robot,
-        kind=s.kind,
-        innate_mask=s.innate_mask,
-        learned_mask=s.learned_mask,
-        learned_at=s.learned_at,
-        event=s.event,
-        event_colour=s.event_colour,
-        reason=s.reason,
-        queries_sent=s.queries_sent,
-        responses_sent=s.responses_sent,
-        grafted=s.grafted,
-        forgotten=s.forgotten,
-        evicted=s.evicted,
-        rejected=s.rejected,
-        duplicates=s.duplicates,
-        learned_direct=s.learned_direct,
-        learned_buffered=s.learned_buffered,
-        learned_passive=s.learned_passive,
-        borrowed=s.borrowed,
-        released=s.released,
-        overheard=s.overheard,
-        buffer_dropped=s.buffer_dropped,
-        buffer_mask=s.buffer_mask,
-    )
+    return ros.KnowledgeState(check_fields=False, **{name: getattr(s, name) for name in _STATE_FIELDS})
 
 
 def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
-    return core.KnowledgeState(
-        seq=m.seq,
-        step=m.step,
-        robot=m.robot,
-        kind=m.kind,
-        innate_mask=m.innate_mask,
-        learned_mask=m.learned_mask,
-        learned_at=[int(v) for v in m.learned_at],
-        event=m.event,
-        event_colour=m.event_colour,
-        reason=m.reason,
-        queries_sent=m.queries_sent,
-        responses_sent=m.responses_sent,
-        grafted=m.grafted,
-        forgotten=m.forgotten,
-        evicted=m.evicted,
-        rejected=m.rejected,
-        duplicates=m.duplicates,
-        learned_direct=m.learned_direct,
-        learned_buffered=m.learned_buffered,
-        learned_passive=m.learned_passive,
-        borrowed=m.borrowed,
-        released=m.released,
-        overheard=m.overheard,
-        buffer_dropped=m.buffer_dropped,
-        buffer_mask=m.buffer_mask,
-    )
+    values = {name: getattr(m, name) for name in _STATE_FIELDS}
+    values["learned_at"] = [int(v) for v in m.learned_at]
+    return core.KnowledgeState(**values)
 
 
 def event_to_ros(e: core.WorldEvent) -> ros.WorldEvent:
