@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import Executor
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
@@ -85,8 +86,8 @@ def init(program: str, ros_args: Sequence[str], bounded_readers: Mapping[str, in
 
 
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
-         activity: Callable[[], int] | None = None, drain_idle: float = DRAIN_IDLE, drain_max: float = DRAIN_MAX,
-         drain_if: Callable[[], bool] = lambda: True, settled: Callable[[], bool] = lambda: True,
+         activity: Callable[[], int] | None = None, drain_if: Callable[[], bool] = lambda: True,
+         settled: Callable[[], bool] = lambda: True,
          before_teardown: Callable[[int], None] | None = None, teardown_max: float | None = None,
          on_spinning: Callable[[], None] = lambda: None) -> int:
     """Spin ``nodes`` until ``done()`` or SIGINT/SIGTERM; returns the signal's number (0: none).
@@ -94,10 +95,10 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     With ``activity`` (a count that grows with every message handled), the
     loop does not stop at once (unless ``drain_if()`` is false, e.g. after a
     write error): spinning goes on until nothing new has arrived for
-    ``drain_idle`` seconds (at most ``drain_max``), so a recorder stopped
+    ``DRAIN_IDLE`` seconds (at most ``DRAIN_MAX``), so a recorder stopped
     right after the trial still takes the messages already on the wire.
     Until ``settled()`` a quiet wire does not end the drain either (at most
-    ``drain_max``): a sample lost on a reliable stream is repaired only at
+    ``DRAIN_MAX``): a sample lost on a reliable stream is repaired only at
     the writer's next heartbeat (seconds), and holds back every later sample
     of its writer meanwhile. ``settled()`` says when nothing more is owed
     (a recorder: every step and final state it expects is in, or the writer
@@ -122,9 +123,9 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
             executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
         if activity is not None and drain_if():
             # After a signal mid-trial the wire never goes quiet: take what is on it for a moment, then stop.
-            seconds = min(drain_max, SIGNAL_DRAIN) if stop["signal"] and not done() else drain_max
+            seconds = min(DRAIN_MAX, SIGNAL_DRAIN) if stop["signal"] and not done() else DRAIN_MAX
             # after a signal nothing more is owed: the drain ends once the wire is quiet
-            _drain(executor, activity, seconds, drain_idle, settled=lambda: bool(stop["signal"]) or settled())
+            _drain(executor, activity, seconds, settled=lambda: bool(stop["signal"]) or settled())
     finally:
         try:
             if before_teardown is not None:
@@ -136,12 +137,11 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     return signum
 
 
-def _drain(executor: Executor, activity: Callable[[], int], seconds: float, idle: float,
-           settled: Callable[[], bool]) -> None:
-    """Run events until nothing new has arrived for ``idle`` seconds and ``settled()``, at most ``seconds``."""
+def _drain(executor: Executor, activity: Callable[[], int], seconds: float, settled: Callable[[], bool]) -> None:
+    """Run events until nothing new has arrived for DRAIN_IDLE seconds and ``settled()``, at most ``seconds``."""
     deadline = time.monotonic() + seconds
     seen, quiet_since = activity(), time.monotonic()
-    while ok() and time.monotonic() < deadline and (time.monotonic() - quiet_since < idle or not settled()):
+    while ok() and time.monotonic() < deadline and (time.monotonic() - quiet_since < DRAIN_IDLE or not settled()):
         executor.spin_once(timeout_sec=0.05)
         if activity() != seen:
             seen, quiet_since = activity(), time.monotonic()
@@ -164,9 +164,9 @@ def _teardown(executor: Executor, nodes: Sequence[Node], teardown_max: float | N
         faulthandler.cancel_dump_traceback_later()
 
 
-def wait_all_acked(publishers: Sequence[object], seconds: float, deadline: float | None = None) -> bool:
-    """Block until every reader acknowledged every publisher's messages, at most ``seconds`` in all
-    (or until ``deadline``, monotonic s, if given); whether they all did.
+def wait_all_acked(publishers: Sequence[object], seconds: float) -> bool:
+    """Block until every reader acknowledged every publisher's messages, at most ``seconds`` in all;
+    whether they all did.
 
     Reliable data a reader has not acknowledged dies with its writer: a process
     that exits at once after its last message would lose it to a lagging reader.
@@ -174,9 +174,7 @@ def wait_all_acked(publishers: Sequence[object], seconds: float, deadline: float
     publisher is looked at without waiting, and every one not acknowledged is
     named on stderr (what its readers lack is lost with this process).
     """
-    from rclpy.duration import Duration
-
-    end = time.monotonic() + seconds if deadline is None else deadline
+    end = time.monotonic() + seconds
     unacknowledged = []
     for publisher in publishers:
         left = max(0.0, end - time.monotonic())
