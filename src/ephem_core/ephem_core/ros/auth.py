@@ -25,7 +25,7 @@ from ephem_core.trial_key import BAD_MAC, KEY_ENV, MAC_END, MAC_START, UNREADABL
 from ephem_core.validation import MAX_SUBTREE
 from ephem_interfaces import msg as ros
 
-__all__ = ["SignedPublisher", "checked_subscription", "key_mismatch", "size_limit", "knowledge_size_limits"]
+__all__ = ["SignedPublisher", "checked_subscription", "key_mismatch", "knowledge_size_limits"]
 
 # Messages this process refused by their code, by what the code was: the code of another key, or none
 # (zeros: a process started without the trial key). Named in a start-up failure line (key_mismatch):
@@ -44,11 +44,6 @@ def key_mismatch() -> str:
             f"the same ${KEY_ENV}")
 
 
-def size_limit(largest: Iterable[Any]) -> int:
-    """The serialised size of the largest message that can be genuine (one example per shape)."""
-    return max(len(padded(serialize_message(message))) for message in largest)  # as on the wire
-
-
 def knowledge_size_limits(robot_names: Iterable[str], subtree_chars: int = MAX_SUBTREE) -> tuple[int, int]:
     """(query, response): the serialised size of the largest genuine one (issue 15, item 11).
 
@@ -60,7 +55,7 @@ def knowledge_size_limits(robot_names: Iterable[str], subtree_chars: int = MAX_S
     longest = max(robot_names, key=len)
     query = ros.KnowledgeQuery(asker=longest)
     response = ros.KnowledgeResponse(responder=longest, asker=longest, subtree="x" * subtree_chars)
-    return size_limit([query]), size_limit([response])
+    return len(padded(serialize_message(query))), len(padded(serialize_message(response)))  # as on the wire
 
 
 class SignedPublisher:
