@@ -21,19 +21,17 @@ from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ephem_core.ros import convert
+from ephem_core import topics, validation
 from ephem_core.cli import ACK_WAIT, COMMAND_TIMEOUT, TRANSPORTS
-from ephem_core.ros import auth, graph, qos
-from ephem_core.ros.spin import wait_all_acked
-from ephem_core.ros.params import declare_read_only
 from ephem_core.config.fingerprint import fingerprint
-from ephem_core import topics
-from ephem_core import validation
+from ephem_core.config.trial import TrialSpec
 from ephem_core.integrity import trial_end_text
-from ephem_core.messages import Command, WorldEvent
+from ephem_core.messages import Command
+from ephem_core.ros import auth, convert, graph, qos
+from ephem_core.ros.params import declare_read_only
+from ephem_core.ros.spin import wait_all_acked
 from ephem_interfaces import msg as ros
 
-from ephem_core.config.trial import TrialSpec
 from ephem_world.lockstep import WorldRunner
 from ephem_world.markers import MarkerPublisher
 from ephem_world.transport_node import make_transport
@@ -67,11 +65,12 @@ class WorldNode(Node):
         super().__init__("world")
         # Node.get_logger is unannotated, and mypy takes a call through ``self`` for this class's own.
         self.logger: RcutilsLogger = Node.get_logger(self)
-        declare_read_only(self, spec.to_dict())  # ros2 param get /world brain.comm_range
+        config = spec.to_dict()
+        declare_read_only(self, config)  # ros2 param get /world brain.comm_range
         # Before step 0, latched: agents and recorder refuse to start with another configuration.
         self.pub_config = auth.SignedPublisher(self.create_publisher(ros.TrialConfig, topics.CONFIG, qos.LATCHED), key)
-        self.pub_config.publish(ros.TrialConfig(fingerprint=fingerprint(spec.to_dict()),
-                                                config=json.dumps(spec.to_dict(), sort_keys=True, default=str)))
+        self.pub_config.publish(ros.TrialConfig(fingerprint=fingerprint(config),
+                                                config=json.dumps(config, sort_keys=True, default=str)))
         self.spec = spec
         self.names = spec.robot_names
         self.n = len(self.names)
@@ -79,8 +78,7 @@ class WorldNode(Node):
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.recorders = recorders  # how many recorder nodes to wait for (tests run several)
-        self.recorders_ready = (graph.RecordersReady(self, fingerprint(spec.to_dict()), key) if wait_for_recorder
-                                else None)
+        self.recorders_ready = graph.RecordersReady(self, fingerprint(config), key) if wait_for_recorder else None
         self.progress_every = progress_every
         self.dt_ns = int(round(spec.world.dt * 1e9))
 
@@ -239,7 +237,7 @@ class WorldNode(Node):
         self.nobody_present = False
         events, state = self.runner.end(step, self.commands)
         for event in events:
-            self.publish_event(event)
+            self.pub_events.publish(convert.event_to_ros(event))
         if state is not None:
             self.pub_state.publish(convert.world_state_to_ros(state))
             self.markers.publish(state)
@@ -272,6 +270,3 @@ class WorldNode(Node):
         # lagging behind a flood would lose the last steps if the world exited now.
         # One bound for all four publishers (ACK_WAIT in all, not each).
         wait_all_acked([self.pub_clock, self.pub_events, self.pub_state, self.pub_status], ACK_WAIT)
-
-    def publish_event(self, event: WorldEvent) -> None:
-        self.pub_events.publish(convert.event_to_ros(event))
