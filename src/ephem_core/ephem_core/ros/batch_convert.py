@@ -11,7 +11,6 @@ reads them with ``tolist()``.
 from __future__ import annotations
 
 from array import array
-from typing import Any
 
 import numpy as np
 
@@ -40,24 +39,19 @@ def step_of_serialised(data: bytes) -> int | None:
     return int.from_bytes(data[MAC_END:STEP_END], "little")
 
 
-def _array(code: str, values: Any, dtype: Any) -> array[Any]:
-    out = array(code)
-    out.frombytes(np.ascontiguousarray(values, dtype=dtype).tobytes())
-    return out
+# Each array field of the batch messages and its array.array typecode (a C type, as numpy's dtype of the same letter).
+OBSERVATION_ARRAYS = {"knowledge_sent": "I", "pose": "d", "carrying": "i", "carrying_colour": "B", "target_offsets": "I",
+                      "target_ids": "i", "target_colours": "B", "target_xy": "d", "robot_offsets": "I", "robot_xy": "d"}
+COMMAND_ARRAYS = {"robots": "I", "linear": "d", "angular": "d", "action": "B", "target_id": "i", "knowledge_sent": "I",
+                  "states_published": "I"}
 
 
 def observation_batch_to_ros(b: ObservationBatch) -> ros.ObservationBatch:
     m = ros.ObservationBatch(check_fields=False, step=b.step, knowledge_expected=b.knowledge_expected)
-    m.knowledge_sent = _array("I", b.knowledge_sent, np.uint32)
-    m.pose = _array("d", b.pose, np.float64)
-    m.carrying = _array("i", b.carrying, np.int32)
-    m.carrying_colour = _array("B", b.carrying_colour, np.uint8)
-    m.target_offsets = _array("I", b.target_offsets, np.uint32)
-    m.target_ids = _array("i", b.target_ids, np.int32)
-    m.target_colours = _array("B", b.target_colours, np.uint8)
-    m.target_xy = _array("d", b.target_xy, np.float64)
-    m.robot_offsets = _array("I", b.robot_offsets, np.uint32)
-    m.robot_xy = _array("d", b.robot_xy, np.float64)
+    for name, code in OBSERVATION_ARRAYS.items():
+        values = array(code)
+        values.frombytes(np.ascontiguousarray(getattr(b, name), dtype=code).tobytes())
+        setattr(m, name, values)
     return m
 
 
@@ -69,13 +63,8 @@ def observation_batch_from_ros(m: ros.ObservationBatch) -> ObservationBatch:
 
 def command_batch_to_ros(b: CommandBatch) -> ros.CommandBatch:
     m = ros.CommandBatch(check_fields=False, step=b.step, host=b.host)
-    m.robots = array("I", b.robots)
-    m.linear = array("d", b.linear)
-    m.angular = array("d", b.angular)
-    m.action = array("B", b.action)
-    m.target_id = array("i", b.target_id)
-    m.knowledge_sent = array("I", b.knowledge_sent)
-    m.states_published = array("I", b.states_published)
+    for name, code in COMMAND_ARRAYS.items():
+        setattr(m, name, array(code, getattr(b, name)))
     return m
 
 
