@@ -16,6 +16,7 @@ engine would give it.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 from geometry_msgs.msg import Twist, Vector3
 
@@ -23,8 +24,13 @@ from ephem_interfaces import msg as ros
 
 from ephem_core import messages as core
 
-# KnowledgeState has the same fields on both sides (tests/test_messages.py), all plain values but learned_at.
-_STATE_FIELDS = tuple(field.name for field in dataclasses.fields(core.KnowledgeState))
+
+def _names(cls: Any) -> tuple[str, ...]:
+    return tuple(field.name for field in dataclasses.fields(cls))
+
+
+# Messages whose fields are their dataclass's (tests/test_messages.py): built from those fields by name.
+_OBSERVATION, _STATE, _WORLD_STATE = _names(core.Observation), _names(core.KnowledgeState), _names(core.WorldState)
 
 
 def query_to_ros(q: core.KnowledgeQuery) -> ros.KnowledgeQuery:
@@ -63,22 +69,7 @@ def knowledge_to_ros(message: core.KnowledgeMessage) -> ros.KnowledgeQuery | ros
 
 
 def observation_to_ros(o: core.Observation) -> ros.Observation:
-    m = ros.Observation(
-        check_fields=False,
-        step=o.step,
-        knowledge_expected=o.knowledge_expected,
-        x=o.x,
-        y=o.y,
-        theta=o.theta,
-        carrying=o.carrying,
-        carrying_colour=o.carrying_colour,
-    )
-    m.target_ids = o.target_ids
-    m.target_colours = o.target_colours
-    m.target_xy = o.target_xy
-    m.robot_xy = o.robot_xy
-    m.knowledge_sent = o.knowledge_sent
-    return m
+    return ros.Observation(check_fields=False, **{name: getattr(o, name) for name in _OBSERVATION})
 
 
 def observation_from_ros(m: ros.Observation) -> core.Observation:
@@ -121,11 +112,11 @@ def command_from_ros(m: ros.Command) -> core.Command:
 
 
 def state_to_ros(s: core.KnowledgeState) -> ros.KnowledgeState:
-    return ros.KnowledgeState(check_fields=False, **{name: getattr(s, name) for name in _STATE_FIELDS})
+    return ros.KnowledgeState(check_fields=False, **{name: getattr(s, name) for name in _STATE})
 
 
 def state_from_ros(m: ros.KnowledgeState) -> core.KnowledgeState:
-    values = {name: getattr(m, name) for name in _STATE_FIELDS}
+    values = {name: getattr(m, name) for name in _STATE}
     values["learned_at"] = [int(v) for v in m.learned_at]
     return core.KnowledgeState(**values)
 
@@ -141,13 +132,7 @@ def event_from_ros(m: ros.WorldEvent) -> core.WorldEvent:
 
 
 def world_state_to_ros(s: core.WorldState) -> ros.WorldState:
-    m = ros.WorldState(check_fields=False, step=s.step, delivered=s.delivered)
-    m.robot_pose = s.robot_pose
-    m.carrying = s.carrying
-    m.target_xy = s.target_xy
-    m.target_colours = s.target_colours
-    m.target_status = s.target_status
-    return m
+    return ros.WorldState(check_fields=False, **{name: getattr(s, name) for name in _WORLD_STATE})
 
 
 def world_state_from_ros(m: ros.WorldState) -> core.WorldState:
