@@ -138,8 +138,7 @@ class AgentsHost(Node):
         if self.sub is not None and self.sub.get_publisher_count() < 1:
             out.append("the world's observations not matched")
         needed = self.readers_needed()
-        lagging = [(robot.get_name(), robot.waiting_for(needed)) for robot in self.robots]
-        lagging = [(name, what) for name, what in lagging if what]
+        lagging = [(robot.get_name(), what) for robot in self.robots if (what := robot.waiting_for(needed))]
         if lagging:
             listed = "; ".join(f"{name}: {what}" for name, what in lagging[:3])
             out.append(f"{len(lagging)} of {len(self.robots)} robots not connected ({listed}"
@@ -246,10 +245,9 @@ class AgentsHost(Node):
             return  # for a step the world has left
         self.commands[index] = command
         if len(self.commands) == len(self.robots):
-            robots = self.indices
             timeline.mark("agents.commands")
             self.pub.publish(batch_convert.command_batch_to_ros(
-                CommandBatch.of(self.step, self.get_name(), robots, [self.commands[i] for i in robots])))
+                CommandBatch.of(self.step, self.get_name(), self.indices, [self.commands[i] for i in self.indices])))
             timeline.mark("agents.commanded")
             self.commands = {}
 
