@@ -99,14 +99,13 @@ class Barrier:
         stamp = step - 1
         if self.taken is not None and self.taken[0] == stamp:
             return self._leave(Release(step, robots, self.taken[1]))
-        sent, names = obs.knowledge_sent, self.index_of
-        expected = obs.knowledge_expected
+        sent, expected, names = obs.knowledge_sent, obs.knowledge_expected, self.index_of
         complete = (self.inbox.held(stamp) >= expected  # cheap first: no scan per arriving message
-                    and len(self.inbox.announced(stamp, sent, names)) >= expected)
+                    and self.inbox.announced(stamp, sent, names) >= expected)
         timed_out = not complete and self.clock() - self.since > self.timeout
         if not (complete or timed_out):
             return None
-        held = len(self.inbox.announced(stamp, sent, names)) if timed_out else expected
+        held = self.inbox.announced(stamp, sent, names) if timed_out else expected
         messages, refusals = self.inbox.take(stamp, sent, names)
         self.taken = (stamp, messages)
         if timed_out:

@@ -54,9 +54,9 @@ class Inbox:
         bucket[key] = message
         return ""
 
-    def announced(self, step: int, sent: list[int], names: dict[str, int]) -> list[KnowledgeMessage]:
-        """The messages of ``step`` the world announced (``sent`` per robot index)."""
-        return list(_announced(self.steps.get(step, {}), sent, names).values())
+    def announced(self, step: int, sent: list[int], names: dict[str, int]) -> int:
+        """How many of the messages of ``step`` the world announced (``sent`` per robot index) are held."""
+        return len(_announced(self.steps.get(step, {}), sent, names))
 
     def take(self, step: int, sent: list[int], names: dict[str, int]
              ) -> tuple[list[KnowledgeMessage], list[tuple[str, int]]]:
