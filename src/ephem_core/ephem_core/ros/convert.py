@@ -44,18 +44,8 @@ def query_from_ros(m: ros.KnowledgeQuery) -> core.KnowledgeQuery:
 
 
 def response_to_ros(r: core.KnowledgeResponse) -> ros.KnowledgeResponse:
-    return ros.KnowledgeResponse(
-        check_fields=False,
-        step=r.step,
-        seq=r.seq,
-        query_id=r.query_id,
-        responder=r.responder,
-        asker=r.asker,
-        x=r.x,
-        y=r.y,
-        colour=r.colour,
-        subtree=r.subtree,
-    )
+    return ros.KnowledgeResponse(check_fields=False, step=r.step, seq=r.seq, query_id=r.query_id, responder=r.responder,
+                                 asker=r.asker, x=r.x, y=r.y, colour=r.colour, subtree=r.subtree)
 
 
 def response_from_ros(m: ros.KnowledgeResponse) -> core.KnowledgeResponse:
@@ -90,20 +80,10 @@ def observation_from_ros(m: ros.Observation) -> core.Observation:
 
 
 def command_to_ros(c: core.Command) -> ros.Command:
-    velocity = Twist(
-        check_fields=False,
-        linear=Vector3(check_fields=False, x=c.linear),
-        angular=Vector3(check_fields=False, z=c.angular),
-    )
-    return ros.Command(
-        check_fields=False,
-        step=c.step,
-        velocity=velocity,
-        action=c.action,
-        target_id=c.target_id,
-        knowledge_sent=c.knowledge_sent,
-        states_published=c.states_published,
-    )
+    velocity = Twist(check_fields=False, linear=Vector3(check_fields=False, x=c.linear),
+                     angular=Vector3(check_fields=False, z=c.angular))
+    return ros.Command(check_fields=False, step=c.step, velocity=velocity, action=c.action, target_id=c.target_id,
+                       knowledge_sent=c.knowledge_sent, states_published=c.states_published)
 
 
 def command_from_ros(m: ros.Command) -> core.Command:
