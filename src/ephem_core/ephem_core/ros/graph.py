@@ -157,6 +157,7 @@ class TrialEndWatch:
         elif self.world_seen and waited > WORLD_GONE_GRACE:
             self.failure = (f"the world on {where(self.node)} left without announcing the end of the trial"
                             f"{auth.key_mismatch()}")
+
     def on_status(self, message: Any) -> None:  # ros.TrialStatus, its code checked
         self.received = message
         self.decide()
