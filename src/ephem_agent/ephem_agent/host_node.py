@@ -94,7 +94,7 @@ class AgentsHost(Node):
         self.step = -1
         self.clock_step = -1  # the world's newest step: /clock (per-robot), an authenticated batch (batch); -1: none
         self.commands: dict[int, Command] = {}
-        self.rejected = 0
+        self.bad_batches = 0  # observation batches refused as malformed (the first one is logged)
         # With the trial key a batch that passed its code is the world's own: its step is the world's
         # clock, so a process that missed batches (a flood) rejoins at the next one it takes.
         self.authenticated = key is not None
@@ -175,7 +175,6 @@ class AgentsHost(Node):
 
     def refuse(self, reason: str, count: int = 1) -> None:
         """A message every robot of the process heard and refuses (each counts it, as each would have)."""
-        self.rejected += count
         for robot in self.robots:
             robot.brain.refuse(reason, count)
 
@@ -263,8 +262,8 @@ class AgentsHost(Node):
         batch = batch_convert.observation_batch_from_ros(message)
         problem = batch.check(self.n_robots)
         if problem:
-            self.rejected += 1
-            if self.rejected == 1:
+            self.bad_batches += 1
+            if self.bad_batches == 1:
                 self.logger.warning(f"observation batch for step {batch.step}: {problem}; ignored")
             return
         if batch.step <= self.step:
