@@ -15,6 +15,10 @@ as fast as one Python process can for ``--duration`` seconds:
 
 Its writer is reliable (a best-effort one would match no reader of the
 topic) and keeps the last 4096 samples: it never waits for a slow reader.
+With ``--hosts N`` it prints ``flood matched`` once its reader has matched the
+world's writer and its writer N readers (the hosts'), besides its own: a test
+starts the trial's recorder, and so step 0, only then (the world waits for it),
+so the flood overlaps the trial however slow discovery is.
 It prints ``flood started``/``flood stopped`` on stderr and, at the end,
 ``RESULT {"sent": {kind: n}, "seconds": s, "rate": r, "heard": n}`` on stdout.
 """
@@ -49,7 +53,7 @@ class ObservationFlood:
         self.heard_count = 0
         self.sent = {"junk": 0, "replay": 0}
         self.pub = node.create_publisher(ObservationBatch, TOPIC, qos.reliable(4096))
-        node.create_subscription(ObservationBatch, TOPIC, self.on_batch, qos.BATCH, raw=True)
+        self.sub = node.create_subscription(ObservationBatch, TOPIC, self.on_batch, qos.BATCH, raw=True)
         self.turn = 0
         self.junk_bytes = self.junk()
 
@@ -90,6 +94,7 @@ def main() -> int:
     parser.add_argument("--start-after-batches", type=int, default=1,
                         help="genuine batches heard before the flood starts")
     parser.add_argument("--give-up", type=float, default=300.0, help="seconds to wait for the trial")
+    parser.add_argument("--hosts", type=int, default=0, help="say 'flood matched' once this many hosts' readers are")
     args = parser.parse_args()
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = {"now": False}
@@ -100,8 +105,13 @@ def main() -> int:
     executor = EventsExecutor()
     executor.add_node(node)
     deadline = time.monotonic() + args.give_up
+    matched = args.hosts == 0
     while not stop["now"] and flood.heard_count < args.start_after_batches and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
+        # Its own writer and reader match each other: one more on each side than the trial's.
+        if not matched and flood.sub.get_publisher_count() >= 2 and flood.pub.get_subscription_count() >= 1 + args.hosts:
+            matched = True
+            print("flood matched", file=sys.stderr, flush=True)
     started = time.monotonic()
     print("flood started", file=sys.stderr, flush=True)
     while not stop["now"] and time.monotonic() - started < args.duration and flood.heard_count:

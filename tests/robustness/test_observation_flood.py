@@ -23,7 +23,8 @@ from ephem_analysis.bags import iter_messages, read_bag
 from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
 from ephem_core.trial_key import BAD_MAC, KEY_ENV, key_text, new_key
 
-from .helpers import DEMO, bag_messages, events_of, finish_trial, inproc, start, start_trial, stop, without
+from .helpers import (DEMO, bag_messages, events_of, finish_trial, inproc, module, start, start_trial, stop, trial_args,
+                      without)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -60,8 +61,15 @@ def test_a_junk_and_replay_flood_leaves_the_trial_equal_to_inproc(ros_domain, pr
     # From the trial's first batch to its end: junk without a key, alternating with genuine batches replayed.
     keyless = {name: value for name, value in ros_domain.env.items() if name != KEY_ENV}
     flood = start(processes, [sys.executable, str(FLOOD), "--kind", "both", "--robots", str(len(spec.kinds)),
-                              "--duration", "600"], env=keyless)
-    trial = start_trial(processes, DEMO, "demo", bag, ["0-4", "5-9"], ITERATIONS, env=keyed(ros_domain))
+                              "--duration", "600", "--hosts", "2"], env=keyless)
+    # The recorder last: the world steps only once it is ready, and it is started once the flood has matched
+    # the world and the hosts, so the flood hears the first batch and floods every step, whatever the load.
+    env = keyed(ros_domain)
+    trial = start_trial(processes, DEMO, "demo", None, ["0-4", "5-9"], ITERATIONS, env=env,
+                        world_extra=("--wait-for-recorder",), agents_extra=("--wait-for-recorder",))
+    flood.wait_for("flood matched", 120)
+    recorder = module("ephem_analysis.record_main", *trial_args(DEMO, "demo", ITERATIONS), "--out", bag)
+    trial.recorder = start(processes, recorder, env=env)
     flood.wait_for("flood started", 120)
     trial.world.finish("world", 200)
     sent = flood_result(flood)
