@@ -95,6 +95,13 @@ class Trial:
     rogue: Output | None = None  # the agents process that carries the rogue (start_trial's ``rogue``)
 
 
+def start_recorder(processes, config, condition, bag: Path, iterations: int | None = None, prefix: tuple | list = (),
+                   env: dict | None = None) -> Output:
+    """The trial's recorder, writing ``bag`` (``start_trial`` starts it first, and waits for it)."""
+    command = list(prefix) + module("ephem_analysis.record_main", *trial_args(config, condition, iterations), "--out", bag)
+    return start(processes, command, **({"env": env} if env is not None else {}))
+
+
 def start_trial(processes, config, condition, bag: Path | None, robot_groups: list[str],
                 iterations: int | None = None, world_extra: tuple = (), agents_extra: tuple = (),
                 prefix: tuple = (), world_prefix: tuple | None = None, env: dict | None = None,
@@ -112,8 +119,7 @@ def start_trial(processes, config, condition, bag: Path | None, robot_groups: li
     wprefix = list(prefix if world_prefix is None else world_prefix)
     kwargs = {"env": env} if env is not None else {}
     if bag is not None:
-        trial.recorder = start(processes, wprefix + module("ephem_analysis.record_main", *common, "--out", bag),
-                               **kwargs)
+        trial.recorder = start_recorder(processes, config, condition, bag, iterations, wprefix, env)
         trial.recorder.wait_for("recorder ready", 60)
     recording = ("--wait-for-recorder",) if bag is not None else ()
     for group in robot_groups:

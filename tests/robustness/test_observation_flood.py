@@ -23,7 +23,7 @@ from ephem_analysis.bags import iter_messages, read_bag
 from ephem_core.messages import ROBOT_MISSING, ROBOT_REJOINED
 from ephem_core.trial_key import BAD_MAC, KEY_ENV, key_text, new_key
 
-from .helpers import (DEMO, bag_messages, events_of, finish_trial, inproc, module, start, start_trial, stop, trial_args,
+from .helpers import (DEMO, bag_messages, events_of, finish_trial, inproc, start, start_recorder, start_trial, stop,
                       without)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -68,8 +68,7 @@ def test_a_junk_and_replay_flood_leaves_the_trial_equal_to_inproc(ros_domain, pr
     trial = start_trial(processes, DEMO, "demo", None, ["0-4", "5-9"], ITERATIONS, env=env,
                         world_extra=("--wait-for-recorder",), agents_extra=("--wait-for-recorder",))
     flood.wait_for("flood matched", 120)
-    recorder = module("ephem_analysis.record_main", *trial_args(DEMO, "demo", ITERATIONS), "--out", bag)
-    trial.recorder = start(processes, recorder, env=env)
+    trial.recorder = start_recorder(processes, DEMO, "demo", bag, ITERATIONS, env=env)
     flood.wait_for("flood started", 120)
     trial.world.finish("world", 200)
     sent = flood_result(flood)

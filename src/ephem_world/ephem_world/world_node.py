@@ -66,10 +66,11 @@ class WorldNode(Node):
         # Node.get_logger is unannotated, and mypy takes a call through ``self`` for this class's own.
         self.logger: RcutilsLogger = Node.get_logger(self)
         config = spec.to_dict()
+        held = fingerprint(config)  # what the recorders' ready must name too
         declare_read_only(self, config)  # ros2 param get /world brain.comm_range
         # Before step 0, latched: agents and recorder refuse to start with another configuration.
         self.pub_config = auth.SignedPublisher(self.create_publisher(ros.TrialConfig, topics.CONFIG, qos.LATCHED), key)
-        self.pub_config.publish(ros.TrialConfig(fingerprint=fingerprint(config),
+        self.pub_config.publish(ros.TrialConfig(fingerprint=held,
                                                 config=json.dumps(config, sort_keys=True, default=str)))
         self.spec = spec
         self.names = spec.robot_names
@@ -78,7 +79,7 @@ class WorldNode(Node):
         self.command_timeout = command_timeout
         self.start_timeout = start_timeout
         self.recorders = recorders  # how many recorder nodes to wait for (tests run several)
-        self.recorders_ready = graph.RecordersReady(self, fingerprint(config), key) if wait_for_recorder else None
+        self.recorders_ready = graph.RecordersReady(self, held, key) if wait_for_recorder else None
         self.progress_every = progress_every
         self.dt_ns = int(round(spec.world.dt * 1e9))
 
