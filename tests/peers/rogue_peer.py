@@ -663,6 +663,11 @@ def hosted(args: argparse.Namespace, agents_argv: list[str]) -> int:
                 base.take(self, release)
 
     host_node.AgentsHost = RogueHost  # agents_main imports it when it starts its nodes
+    # The rogue is a node of this process: its host must hear it from DDS, so this process's participant
+    # matches its own writers (its robots' messages then come back from DDS too, the other path of the host).
+    init = ros_spin.init
+    ros_spin.init = lambda program, ros_args, *a, **kw: init(program, ros_args, *a, **{
+        **kw, "ignore_local_endpoints": False})
     spin = ros_spin.spin
     ros_spin.spin = lambda nodes, **kw: spin([*nodes, hosted_rogue["rogue"].node], **kw)
     started = time.monotonic()

@@ -35,6 +35,10 @@ class RobotHost(Protocol):
     """What a robot node needs of its process's host (ephem_agent.host_node.AgentsHost)."""
 
     recorders: int  # recorder nodes every robot's state writer must reach before step 0
+    own_ear: bool  # DDS leaves out the process's own messages: hand each to hear_own
+
+    def hear_own(self, message: KnowledgeMessage) -> None:
+        """A knowledge message this robot published, for the process's other robots."""
 
     def observe(self, index: int, observation: Observation) -> None:
         """Per-robot transport: robot ``index``'s observation, for the lockstep barrier."""
@@ -75,9 +79,10 @@ class AgentNode(Node):
     # -------------------------------------------------------------- start-up
 
     def knowledge_readers(self) -> int:
-        """Readers matched by both knowledge writers of this robot (the fewer)."""
+        """Readers matched by both knowledge writers of this robot (the fewer), its own host's counted
+        when it hears this robot in-process (``own_ear``)."""
         return min(self.pub_query.publisher.get_subscription_count(),
-                   self.pub_response.publisher.get_subscription_count())
+                   self.pub_response.publisher.get_subscription_count()) + int(self.host.own_ear)
 
     def waiting_for(self, readers: int) -> str:
         """What this robot's writers still lack ("" when nothing); ``readers``: what the knowledge writers need.
@@ -112,6 +117,8 @@ class AgentNode(Node):
             publisher = self.pub_query if isinstance(message, KnowledgeQuery) else self.pub_response
             timeline.mark("knowledge.publish")
             publisher.publish(convert.knowledge_to_ros(message))
+            if self.host.own_ear:
+                self.host.hear_own(message)
             timeline.mark("knowledge.published")
         if states:
             messages = [convert.state_to_ros(state) for state in numbered(states, self.states)]

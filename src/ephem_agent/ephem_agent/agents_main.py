@@ -87,10 +87,11 @@ def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], k
     from ephem_agent.host_node import AgentsHost
 
     seeds = robot_seeds(spec.seed, len(spec.kinds))
-    ros_spin.init("agents", ros_args)
+    # The host hears its own robots in-process: DDS would hand their messages back to this process.
+    own_ear = ros_spin.init("agents", ros_args, ignore_local_endpoints=True)
     batch = args.transport == "batch"
     recorders = args.recorders if args.wait_for_recorder else 0
-    host = AgentsHost(spec, indices, args.barrier_timeout, batch, key, recorders)
+    host = AgentsHost(spec, indices, args.barrier_timeout, batch, key, recorders, own_ear)
     nodes = [AgentNode(spec, i, seeds[i], host, key, batch) for i in indices]
     host.attach(nodes)
     end = TrialEndWatch(host, spec.iterations, start_wait(len(spec.kinds), args.world_timeout), key,

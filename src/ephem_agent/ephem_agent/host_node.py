@@ -5,7 +5,11 @@ The robots are their own nodes (each with its own publishers, ephem_agent.agent_
 the host subscribes once to ``/knowledge/query`` and ``/knowledge/response``
 for all of them, with reliable readers deep enough for a step's burst (DDS
 delivers every message once), and puts each message into the process's
-:class:`~ephem_agent.barrier.Barrier`. When a step's announced messages are
+:class:`~ephem_agent.barrier.Barrier`. With ``own_ear`` (agents_main: the
+process's participant matches no writer of its own with its readers,
+``fastdds_profile``), its own robots' messages come from the robots
+themselves as they publish them (:meth:`AgentsHost.hear_own`), not back
+from DDS. When a step's announced messages are
 all in, every robot of that step is handed its observation and the messages
 from senders within its range (:class:`~ephem_agent.hearing.RangeBus`, as in
 the in-process engine); each brain's range rule decides what it hears
@@ -69,7 +73,7 @@ def host_name(indices: Sequence[int]) -> str:
 
 class AgentsHost(Node):
     def __init__(self, spec: TrialSpec, indices: list[int], barrier_timeout: float, batch: bool = True,
-                 key: bytes | None = None, recorders: int = 0):
+                 key: bytes | None = None, recorders: int = 0, own_ear: bool = False):
         super().__init__(host_name(indices), start_parameter_services=False,
                          parameter_overrides=[graph.NO_TYPE_DESCRIPTION_SERVICE])
         self.indices = list(indices)
@@ -83,6 +87,9 @@ class AgentsHost(Node):
         self.barrier = Barrier(self.names, barrier_timeout)
         self.hearing = RangeBus(spec.brain)
         self.recorders = recorders
+        # Whether DDS leaves out this process's own robots' messages (local endpoints ignored): then the robots
+        # hand them to hear_own, and neither their writers nor this host's readers count each other as matched.
+        self.own_ear = own_ear
         self.started = False
         # Whether this process has said hello: the world counts on it from then on. A reader that joins the
         # knowledge topics later (any node) makes short() non-empty again until the robots' writers match it,
@@ -132,9 +139,10 @@ class AgentsHost(Node):
     def short(self) -> list[str]:
         """What this process still lacks before it can start, in a few words each ([] once connected)."""
         out = []
+        writers = self.n_robots - len(self.indices) if self.own_ear else self.n_robots
         for what, sub in (("query", self.sub_query), ("response", self.sub_response)):
-            if sub.get_publisher_count() < self.n_robots:
-                out.append(f"{what} writers {sub.get_publisher_count()}/{self.n_robots}")
+            if sub.get_publisher_count() < writers:
+                out.append(f"{what} writers {sub.get_publisher_count()}/{writers}")
         if self.sub is not None and self.sub.get_publisher_count() < 1:
             out.append("the world's observations not matched")
         needed = self.readers_needed()
@@ -188,14 +196,23 @@ class AgentsHost(Node):
             return
         self.hear(convert.response_from_ros(message))
 
-    def hear(self, message: KnowledgeMessage) -> None:
+    def hear(self, message: KnowledgeMessage, release: bool = True) -> None:
         timeline.mark("knowledge.delivery")
         problem = (validation.knowledge_problem(message, self.trial_robots, self.n_robots)
                    or self.barrier.hear(message, sender_of(message)))
         if problem:
             self.refuse(problem)
             return
-        self.release()
+        if release:
+            self.release()
+
+    def hear_own(self, message: KnowledgeMessage) -> None:
+        """A message one of this process's robots has just published (``own_ear``), heard as from the wire.
+
+        Nothing is released here: the robots are being stepped, and the next step also waits for the
+        world's next observations.
+        """
+        self.hear(message, release=False)
 
     # -------------------------------------------------------------- the step
 

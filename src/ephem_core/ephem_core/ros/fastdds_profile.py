@@ -14,7 +14,10 @@ about 22 KiB to about 5 KiB per node and further robot (docs/performance.md,
 
 A process can also bound its readers of named topics (:func:`profile_xml`'s
 ``bounded_readers``, the recorder's knowledge readers:
-``ephem_analysis.record_node.knowledge_reader_bounds``).
+``ephem_analysis.record_node.knowledge_reader_bounds``), and match no
+writer with a reader of its own (``ignore_local_endpoints``, an agents
+process: its host hears its own robots' messages in-process,
+``ephem_agent.host_node.AgentsHost.hear_own``).
 
 Fast DDS reads its default profiles from the file named by
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the first participant is created;
@@ -54,6 +57,17 @@ _HEAD = f"""<?xml version="1.0" encoding="UTF-8" ?>
       <topic><resourceLimitsQos><allocated_samples>{INITIAL_SAMPLES}</allocated_samples></resourceLimitsQos></topic>
     </data_reader>
 """
+# Fast DDS (2.10 on) matches no writer of this participant with a reader of it: an agents process's robots
+# publish the knowledge messages its host reads, and DDS would hand each one back to the process that has it
+# already. Per message that costs the robot 14 us of CPU in its publish (20.0 against 5.6 us without a
+# reader) and the host a take, a code check and a deserialisation (docs/performance.md, "A process's own
+# messages"). The ROS graph still shows the host's subscription.
+_IGNORE_LOCAL_ENDPOINTS = """    <participant profile_name="ephem_participant" is_default_profile="true">
+      <rtps><propertiesPolicy><properties>
+        <property><name>fastdds.ignore_local_endpoints</name><value>true</value></property>
+      </properties></propertiesPolicy></rtps>
+    </participant>
+"""
 _TAIL = """  </profiles>
 </dds>
 """
@@ -68,12 +82,13 @@ _BOUNDED_READER = """    <data_reader profile_name="{topic}">
 """
 
 
-def profile_xml(bounded_readers: Mapping[str, int] | None = None) -> str:
-    """The profile; ``bounded_readers``: resolved topic name -> the most samples its readers hold untaken."""
+def profile_xml(bounded_readers: Mapping[str, int] | None = None, ignore_local_endpoints: bool = False) -> str:
+    """The profile; ``bounded_readers``: resolved topic name -> the most samples its readers hold untaken;
+    ``ignore_local_endpoints``: no writer of the process is matched with a reader of the same process."""
     readers = "".join(_BOUNDED_READER.format(topic=escape(topic, {'"': "&quot;"}), samples=samples,
                                              initial=INITIAL_SAMPLES)
                       for topic, samples in sorted((bounded_readers or {}).items()))
-    return _HEAD + readers + _TAIL
+    return _HEAD + readers + (_IGNORE_LOCAL_ENDPOINTS if ignore_local_endpoints else "") + _TAIL
 
 
 PROFILE_XML = profile_xml()
@@ -92,12 +107,13 @@ def profile_path(xml: str = PROFILE_XML) -> Path:
     return path
 
 
-def apply(environ: MutableMapping[str, str] | None = None,
-          bounded_readers: Mapping[str, int] | None = None) -> str | None:
-    """Point Fast DDS at the profile (before the first node); the path, or None when the user chose a file."""
+def apply(environ: MutableMapping[str, str] | None = None, bounded_readers: Mapping[str, int] | None = None,
+          ignore_local_endpoints: bool = False) -> str | None:
+    """Point Fast DDS at the profile (before the first node); the path, or None when the user chose a file
+    (then none of this profile's settings holds)."""
     env = os.environ if environ is None else environ
     if env.get(ENV) or env.get(ENV_V3):
         return None
-    path = str(profile_path(profile_xml(bounded_readers)))
+    path = str(profile_path(profile_xml(bounded_readers, ignore_local_endpoints)))
     env[ENV] = path
     return path

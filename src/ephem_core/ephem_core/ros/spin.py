@@ -71,18 +71,22 @@ def _release_stop_signals() -> None:
     _stop["signal"] = 0
 
 
-def init(program: str, ros_args: Sequence[str], bounded_readers: Mapping[str, int] | None = None) -> None:
+def init(program: str, ros_args: Sequence[str], bounded_readers: Mapping[str, int] | None = None,
+         ignore_local_endpoints: bool = False) -> bool:
     """``rclpy.init`` with ``--ros-args ...`` passed on and rclpy's signal handlers off.
 
     From here on SIGINT and SIGTERM set the stop flag that ``spin`` obeys.
     Also points Fast DDS at ephem's memory profile (``fastdds_profile``, with
     ``bounded_readers``: resolved topic -> samples this process's readers of
-    it hold at most), before any participant exists.
+    it hold at most, and ``ignore_local_endpoints``), before any participant
+    exists. Returns whether local endpoints are ignored: asked for, and not
+    overruled by a profile file of the user's own.
     """
     _catch_stop_signals()
-    fastdds_profile.apply(bounded_readers=bounded_readers)
+    path = fastdds_profile.apply(bounded_readers=bounded_readers, ignore_local_endpoints=ignore_local_endpoints)
     rclpy.init(args=[program, *ros_args, *CLOCK_FOLLOWS_NAMESPACE],
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    return ignore_local_endpoints and path is not None
 
 
 def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
