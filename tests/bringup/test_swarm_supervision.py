@@ -18,6 +18,7 @@ import pytest
 from ephem_bringup import swarm
 from ephem_bringup.sweep import jobs as sweep_jobs
 from ephem_core import domain_ids
+from ephem_core.cli import TEARDOWN_HUNG
 from ephem_core.errors import ConfigError
 from entry_points import run_entry_point
 
@@ -85,6 +86,24 @@ def test_children_that_leave_after_the_world_finished_are_not_dead():
     processes.procs["agents0"].wait()
     assert processes.dead_helper("world", main_finished=True) is None
     assert processes.dead_helper("world", main_finished=False) == "agents0"
+
+
+@pytest.mark.subprocess
+def test_a_child_whose_watchdog_ended_its_hung_teardown_after_the_trial_is_named_not_failed(tmp_path, capsys):
+    """ephem_core.ros.spin: SIGALRM ends a teardown hung in Fast DDS (cli.TEARDOWN_HUNG)."""
+    processes = swarm.Processes()
+    for name in ("world", "agents0", "recorder"):
+        processes.procs[name] = subprocess.Popen([sys.executable, "-c", "import os, signal; "
+                                                  "os.kill(os.getpid(), signal.SIGALRM)"])
+        assert processes.procs[name].wait(timeout=60) == TEARDOWN_HUNG
+    assert processes.dead_helper("world", main_finished=True) is None  # its part was done
+    assert swarm.stop_all(processes, 3, interrupted=False, world_finished=True)
+    assert processes.failures(finished=True) == []
+    assert sorted(processes.hung_in_teardown()) == ["agents0", "recorder", "world"]
+    # Before the world said it finished, the same exit is a failure, and the trial did not finish.
+    assert not swarm.stop_all(processes, 3, interrupted=False, world_finished=False)
+    assert processes.failures(finished=False) == [f"{name} exited with {TEARDOWN_HUNG}"
+                                                  for name in ("world", "agents0", "recorder")]
 
 
 def test_domain_id_rule_is_one_range():

@@ -50,3 +50,28 @@ def test_a_signal_before_spin_stops_the_process_like_one_while_spinning(ros_doma
     out, err = probe.communicate("go\n", timeout=50)
     assert probe.returncode == 0, err
     assert "spin gave 15" in out, out + err
+
+
+HUNG = r"""
+import time
+import rclpy
+from ephem_core.ros import spin
+spin.init("probe", [])
+node = rclpy.create_node("hung_teardown_probe")
+node.destroy_node = lambda: time.sleep(120)  # a teardown that never ends, as Fast DDS's once did
+print("spinning", flush=True)
+spin.spin([node], done=lambda: True, teardown_max=1.0)
+print("not reached", flush=True)
+"""
+
+
+@pytest.mark.timeout(60)
+def test_a_hung_teardown_is_ended_by_sigalrm_with_every_threads_stack(ros_domain):
+    from ephem_core.cli import TEARDOWN_HUNG
+
+    done = subprocess.run([sys.executable, "-c", HUNG], capture_output=True, text=True, timeout=50)
+    assert done.returncode == TEARDOWN_HUNG == -signal.SIGALRM, done.stderr
+    assert "spinning" in done.stdout
+    assert "not reached" not in done.stdout
+    assert "Timeout (0:00:01)!" in done.stderr  # faulthandler's dump, before the SIGALRM
+    assert "in <lambda>" in done.stderr

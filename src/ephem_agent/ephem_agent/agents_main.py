@@ -7,7 +7,10 @@ single-threaded executor's throughput here, BRIEF section 10). Exits 0 when
 the world announces the end of the trial; 1 when no world appeared within
 ``--world-timeout`` or the world left without announcing the end; 128 + the
 signal's number when a signal stops it before that (the trial lost its
-robots: not a success).
+robots: not a success); ended by SIGALRM (``cli.TEARDOWN_HUNG``; a shell
+says 142) when, the trial over, taking its nodes down hangs past
+``TEARDOWN_BASE`` + ``TEARDOWN_PER_NODE`` s per node (Fast DDS can hang
+there: ``ephem_core.ros.spin``).
 """
 
 from __future__ import annotations
@@ -22,6 +25,11 @@ from ephem_core.cli import (ACK_WAIT, BARRIER_TIMEOUT, add_recorder_arguments, a
 from ephem_core.config.trial import TrialSpec
 from ephem_core.errors import ConfigError
 from ephem_core.seeding import robot_seeds
+
+# Seconds an agents process may take to take its nodes down: each endpoint's removal is announced to every
+# participant, seconds per hundred nodes on a busy machine (swarm allows the same before its kill).
+TEARDOWN_BASE = 30.0
+TEARDOWN_PER_NODE = 0.5
 
 
 def parse_robots(text: str | None, n: int) -> list[int]:
@@ -116,7 +124,8 @@ def host_robots(spec: TrialSpec, args: argparse.Namespace, indices: list[int], k
             print(robot_end_line(node.brain.name, node.brain.counts,
                                  None if end.ended is None else end.ended["finished"]), file=sys.stderr, flush=True)
 
-    signalled = ros_spin.spin([host, *nodes], done=finished, on_spinning=say_started, before_teardown=say_ended)
+    signalled = ros_spin.spin([host, *nodes], done=finished, on_spinning=say_started, before_teardown=say_ended,
+                              teardown_max=TEARDOWN_BASE + TEARDOWN_PER_NODE * len(nodes))
     if end.ended is None and not signalled and end.failure is not None:
         print(f"agents: {end.failure}", file=sys.stderr, flush=True)
         return 1

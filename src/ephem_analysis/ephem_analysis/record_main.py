@@ -12,9 +12,10 @@ when the trial ended before the recorder joined), 1 when no world appeared
 within ``--world-timeout`` or the world left without announcing the end
 (the bag is sealed, its verdict says so), 128 +
 the signal's number when a signal stopped it before the end of the trial,
-1 when its node could not be taken down within ``TEARDOWN_MAX`` seconds
-(Fast DDS can hang there: ``ephem_core.ros.spin``); the bag is sealed, and
-the verdict printed, before the node is taken down.
+ended by SIGALRM (``cli.TEARDOWN_HUNG``; a shell says 142) when its node
+could not be taken down within ``TEARDOWN_MAX`` seconds (Fast DDS can hang
+there: ``ephem_core.ros.spin``); the bag is sealed, and the verdict
+printed, before the node is taken down.
 """
 
 from __future__ import annotations

@@ -36,8 +36,8 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any, NoReturn
 
-from ephem_core.cli import (ACK_WAIT, COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TRANSPORTS, add_transport_argument,
-                            add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
+from ephem_core.cli import (ACK_WAIT, COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TEARDOWN_HUNG, TRANSPORTS,
+                            add_transport_argument, add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
                             load_trial, output_path, positive_seconds, run_main, trial_arguments)
 from ephem_core import domain_ids, trial_key
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
@@ -93,7 +93,7 @@ class Processes:
             code = proc.poll()
             if name == main or code is None:
                 continue
-            if not main_finished or (code != 0 and not (name == "recorder" and code == EXIT_NOT_CLEAN)):
+            if not main_finished or code not in (0, TEARDOWN_HUNG, EXIT_NOT_CLEAN if name == "recorder" else 0):
                 return name  # (a recorder's 3 is its bag's verdict, said once the trial is over)
         return None
 
@@ -142,9 +142,15 @@ class Processes:
             # take down their endpoints.
             if finished and name in self.killed and name.startswith("agents"):
                 return False
+            if finished and code == TEARDOWN_HUNG:
+                return False  # its part was done; its watchdog ended a teardown hung in Fast DDS (hung_in_teardown)
             return not (name == "recorder" and code == EXIT_NOT_CLEAN)
 
         return [f"{name} exited with {p.returncode}" for name, p in self.procs.items() if failed(name, p.returncode)]
+
+    def hung_in_teardown(self) -> list[str]:
+        """Children their own watchdog ended in their teardown (``cli.TEARDOWN_HUNG``)."""
+        return [name for name, p in self.procs.items() if p.returncode == TEARDOWN_HUNG]
 
 
 def _read_lines(stream: IO[str], lines: queue.Queue[str | None]) -> None:
@@ -153,8 +159,9 @@ def _read_lines(stream: IO[str], lines: queue.Queue[str | None]) -> None:
     lines.put(None)  # end of file: the world has exited (or closed its output)
 
 
-def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: str, quiet: bool) -> None:
-    """Copy the world's output to ``log`` and its progress to stderr until it exits.
+def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: str, quiet: bool) -> bool:
+    """Copy the world's output to ``log`` and its progress to stderr until it exits; whether it said it
+    finished the trial.
 
     Every ``POLL`` seconds, whether or not the world printed anything, the
     other children are looked at: when one has died (an agents process that
@@ -195,6 +202,7 @@ def relay(world: subprocess.Popen[str], processes: Processes, log: Path, label: 
                     stopping = True
                     processes.interrupt("world")
     world.wait()
+    return finished
 
 
 def split_robots(n: int, groups: int) -> list[str]:
@@ -244,18 +252,19 @@ def run_trial_ros(
     launch = Launch(common, ros_args, bag_path, storage, transport, barrier, command_timeout, start_timeout)
     processes = Processes()
     interrupted = False
+    world_finished = False
     log_error = ""
     env = trial_environment(domain_id)
     server, world_env = _with_discovery_server(discovery_server, env, transport, logs)
     try:
-        start_and_relay(processes, launch.command_lines(len(spec.kinds), agent_processes), env, world_env, logs,
-                        spec.name, quiet)
+        world_finished = start_and_relay(processes, launch.command_lines(len(spec.kinds), agent_processes), env,
+                                         world_env, logs, spec.name, quiet)
     except KeyboardInterrupt:
         interrupted = True
     except OSError as error:  # our own log files (e.g. a full disk); the children are stopped below
         log_error = f"cannot write the logs in {logs} ({error.strerror or error})"
     finally:
-        finished = stop_all(processes, len(spec.kinds), interrupted)
+        finished = stop_all(processes, len(spec.kinds), interrupted, world_finished)
         if server is not None:
             server.stop()
     return _outcome(processes, finished, interrupted, log_error, spec, logs, bag_path)
@@ -315,22 +324,26 @@ def _with_discovery_server(address: str | None, env: dict[str, str], transport: 
 
 
 def start_and_relay(processes: Processes, lines: dict[str, list[str]], env: dict[str, str],
-                    world_env: dict[str, str], logs: Path, label: str, quiet: bool) -> None:
-    """Start every process of the trial (the world last), then relay the world's output until it exits."""
+                    world_env: dict[str, str], logs: Path, label: str, quiet: bool) -> bool:
+    """Start every process of the trial (the world last), then relay the world's output until it exits;
+    whether the world said it finished the trial."""
     for name, args in lines.items():
         if name != "world":
             processes.start(name, args, env, logs / f"{name}.log")
     world = processes.start_piped("world", lines["world"], world_env)
-    relay(world, processes, logs / "world.log", label, quiet)
+    finished = relay(world, processes, logs / "world.log", label, quiet)
     if not quiet and sys.stderr.isatty():
         print(file=sys.stderr)
+    return finished
 
 
-def stop_all(processes: Processes, robots: int, interrupted: bool) -> bool:
-    """Every child ended, in order (the recorder last); whether the world finished the trial."""
+def stop_all(processes: Processes, robots: int, interrupted: bool, world_finished: bool = False) -> bool:
+    """Every child ended, in order (the recorder last); whether the world finished the trial (it exited 0,
+    or said so and then hung in its teardown: ``world_finished``)."""
     names = [n for n in processes.procs if n.startswith("agents")]
     world_proc = processes.procs.get("world")
-    finished = world_proc is not None and world_proc.poll() == 0 and not interrupted
+    code = None if world_proc is None else world_proc.poll()
+    finished = not interrupted and (code == 0 or (code == TEARDOWN_HUNG and world_finished))
     if finished:  # the world announced the end: agents and recorder exit by themselves
         processes.wait_for_exit(names, AGENTS_GRACE + 0.1 * robots)
         processes.wait_for_exit(["recorder"], RECORDER_GRACE)
@@ -351,6 +364,10 @@ def _outcome(processes: Processes, finished: bool, interrupted: bool, log_error:
     if interrupted or processes.interrupted_by_user():
         raise KeyboardInterrupt
     failures = processes.failures(finished) + ([log_error] if log_error else [])
+    if finished and not failures:
+        for name in processes.hung_in_teardown():
+            print(f"{spec.name}: {name}'s teardown hung (Fast DDS) and its watchdog ended it, after its part of "
+                  f"the trial was done (its log has every thread's stack)", file=sys.stderr, flush=True)
     if failures:
         raise SwarmError(f"{spec.name}: " + "; ".join(failures) + f" (logs in {logs})")
     if bag_path is None:

@@ -101,6 +101,9 @@ def trial_key_from_env(prog: str, doing: str = "running") -> bytes | None:
 # 128 + signal number for a process stopped by a signal before the trial's end.
 EXIT_USAGE = 2
 EXIT_NOT_CLEAN = 3
+# A process whose nodes' teardown hung (in Fast DDS, after its part of the trial was done) is ended by
+# its own watchdog's SIGALRM (ephem_core.ros.spin): what subprocess reports then (a shell says 142).
+TEARDOWN_HUNG = -14  # -signal.SIGALRM
 NAME_MAX = 255  # bytes in one file name (Linux file systems)
 
 

@@ -3,7 +3,9 @@
     world --config config/demo.yaml --condition demo --trial 0
 
 Runs the trial in lockstep with the robots and exits when it is done
-(0), or when the robots never connected (1).
+(0), or when the robots never connected (1); ended by SIGALRM
+(``cli.TEARDOWN_HUNG``; a shell says 142) when, the trial done, its node's
+teardown hangs past ``TEARDOWN_MAX`` s (``ephem_core.ros.spin``).
 """
 
 from __future__ import annotations

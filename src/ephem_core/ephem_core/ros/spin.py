@@ -12,6 +12,7 @@ from __future__ import annotations
 import faulthandler
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from types import FrameType
@@ -110,8 +111,9 @@ def spin(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
     Destroys the nodes and shuts rclpy down before returning; first it calls
     ``before_teardown(signal number)``, where what must not be lost (a bag)
     is finished: destroying a node can hang in Fast DDS (:func:`_teardown`).
-    ``teardown_max``: seconds the teardown may take before the process is
-    ended with exit status 1 and every thread's stack on stderr.
+    ``teardown_max``: seconds the teardown may take before every thread's
+    stack goes to stderr and SIGALRM ends the process (``cli.TEARDOWN_HUNG``;
+    the main thread only).
     ``on_spinning()`` runs once SIGINT and SIGTERM are this loop's (the line that says a process is up):
     a signal sent as soon as that line is read stops the loop like any other.
     """
@@ -152,19 +154,27 @@ def _drain(executor: Executor, activity: Callable[[], int], seconds: float, sett
 
 
 def _teardown(executor: Executor, nodes: Sequence[Node], teardown_max: float | None) -> None:
-    """Destroy the nodes and shut rclpy down; past ``teardown_max`` seconds, end the process (status 1)."""
+    """Destroy the nodes and shut rclpy down; past ``teardown_max`` seconds, every thread's stack goes to
+    stderr and, a second later, SIGALRM ends the process (``cli.TEARDOWN_HUNG``)."""
     # Seen once in ~20 trials (gdb): rcl_node_fini -> Fast DDS's destroy_participant waiting, at
     # full CPU and forever, in set_listener for a discovery callback that waits on a lock the
     # destroying thread holds, while the trial's other participants leave. Python's signal
-    # handlers never run again; faulthandler's watchdog is a C thread and still can.
-    if teardown_max is not None:
-        faulthandler.dump_traceback_later(teardown_max, exit=True)
+    # handlers never run again; faulthandler's watchdog is a C thread and still can, and SIGALRM's
+    # default action is the kernel's. Its own status says "hung in teardown" to swarm, where
+    # faulthandler's exit (1) would say "failed".
+    watched = teardown_max if threading.current_thread() is threading.main_thread() else None  # signals: main only
+    if watched is not None:
+        faulthandler.dump_traceback_later(watched)
+        previous = signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.setitimer(signal.ITIMER_REAL, watched + 1.0)
     for node in nodes:
         executor.remove_node(node)
         node.destroy_node()
     executor.shutdown()
     try_shutdown()
-    if teardown_max is not None:
+    if watched is not None:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
         faulthandler.cancel_dump_traceback_later()
 
 
