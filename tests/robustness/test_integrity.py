@@ -417,17 +417,18 @@ def test_the_chain_check_of_one_robot():
              state(9, "reject", grafted=1, rejected=5), state(20, "forget", grafted=1, rejected=5, forgotten=1)]
     assert gaps("r", chain) == []
     assert gaps("r", reversed(chain + chain)) == []  # any order, repeats
-    without_graft = [s for s in chain if s[2] != "graft"]
-    (gap,) = gaps("r", without_graft)
-    assert gap.missing
-    assert (gap.after, gap.step, gap.changes) == (0, 9, (("grafted", 1),))
+    # A lost state is no gap here: the audit names it by the states' numbers (ephem_core.state_numbers).
+    assert gaps("r", [s for s in chain if s[2] != "graft"]) == []
     (behind,) = gaps("r", [*chain, state(25, "graft", grafted=1, rejected=5, forgotten=1)])
-    assert not behind.missing
-    assert behind.changes == (("grafted", 0),)  # a graft that grafted nothing
-    assert [g.missing for g in gaps("r", [*chain, state(30, "graft", grafted=2)])] == [False]  # counters went down
+    assert (behind.step, behind.changes) == (25, (("grafted", 0),))  # a graft that grafted nothing
+    (down,) = gaps("r", [*chain, state(30, "graft", grafted=2)])  # counters went down
+    assert down.changes == (("forgotten", -1), ("rejected", -5))
+    (fast,) = gaps("r", [*chain, state(21, "graft", grafted=10, rejected=5, forgotten=1)])
+    assert fast.changes == (("grafted", 9),)  # more than 4 grafts a step, over 2 steps
+    # An out-of-sequence state is left out: the next genuine one is judged against the last good one.
+    assert gaps("r", [*chain, state(21, "graft", grafted=10, rejected=5, forgotten=1),
+                      state(22, "graft", grafted=2, rejected=5, forgotten=1)]) == [fast]
     # Restarted at step 30 (its agents process killed, tests/robustness/test_dead_robots.py): a new chain.
     again = [state(30, "spawn"), state(31, "graft", grafted=1), state(35, "forget", grafted=1, forgotten=1)]
     assert gaps("r", chain + again) == []
-    (lost,) = gaps("r", chain + again[::2])
-    assert lost.missing
-    assert (lost.after, lost.step) == (30, 35)
+    assert gaps("r", chain + again[::2]) == []

@@ -6,7 +6,8 @@ errors, domain (colours, robot kinds), messages (one dataclass per .msg),
 batch (the batch transport's messages), config, arena, seeding, topics, cli,
 palette, progress (an ETA for long commands), domain_ids, lazy, neighbours (fixed-radius
 neighbour queries on a uniform grid), integrity (is a recorded trial clean), knowledge_chain
-(is every knowledge state of a robot recorded), validation
+(is each recorded knowledge state one its robot produces there), state_numbers
+(the knowledge states' numbers and their gaps), validation
 (checks of what comes off the wire), trial_key (the per-trial key and the
 messages' authentication code), and ros.
 """

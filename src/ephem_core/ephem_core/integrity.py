@@ -396,7 +396,7 @@ class TrialAudit:
         if refused:
             reasons.append(_tally("foreign messages refused by robots", refused, LISTED))
             counts["refused_by_robots"] = dict(sorted(refused.items()))
-        finding = _chain_finding(chains, False, "knowledge states out of sequence")
+        finding = _chain_finding(chains)
         if finding:
             reasons.append(finding[0])
             counts["states_out_of_sequence"] = finding[1]
@@ -446,15 +446,13 @@ def _listed(items: Sequence[str]) -> str:
     return ", ".join(items[:LISTED]) + (", ..." if len(items) > LISTED else "")
 
 
-def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]], missing: bool,
-                   what: str) -> tuple[str, dict[str, int]] | None:
-    """The reason naming the robots whose chains have gaps of this kind (``Gap.missing``), and their counts."""
-    by_robot = {name: [g for g in found if g.missing == missing] for name, found in sorted(chains.items())}
-    by_robot = {name: found for name, found in by_robot.items() if found}
+def _chain_finding(chains: Mapping[str, list[knowledge_chain.Gap]]) -> tuple[str, dict[str, int]] | None:
+    """The reason naming the robots with knowledge states out of sequence, and how many each has."""
+    by_robot = {name: found for name, found in sorted(chains.items()) if found}
     if not by_robot:
         return None
     listed = _listed([found[0].describe() for found in by_robot.values()])
-    return (f"{what} for {len(by_robot)} robot(s): {listed}",
+    return (f"knowledge states out of sequence for {len(by_robot)} robot(s): {listed}",
             {name: len(found) for name, found in by_robot.items()})
 
 
