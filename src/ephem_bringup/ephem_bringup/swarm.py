@@ -37,8 +37,8 @@ from types import FrameType
 from typing import IO, Any, NoReturn
 
 from ephem_core.cli import (ACK_WAIT, COMMAND_TIMEOUT, DRAIN_MAX, EXIT_NOT_CLEAN, TEARDOWN_HUNG, TRANSPORTS,
-                            add_transport_argument, add_trial_arguments, barrier_timeout as barrier_timeout_of, check_barrier_timeout,
-                            load_trial, output_path, positive_seconds, run_main, trial_arguments)
+                            add_transport_argument, add_trial_arguments, barrier_timeout as barrier_timeout_of,
+                            check_barrier_timeout, load_trial, output_path, positive_seconds, run_main, trial_arguments)
 from ephem_core import domain_ids, trial_key
 from ephem_core.domain_ids import check_domain_id, domain_id_from_env
 from ephem_core.errors import ConfigError, EphemError

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -103,7 +104,7 @@ EXIT_USAGE = 2
 EXIT_NOT_CLEAN = 3
 # A process whose nodes' teardown hung (in Fast DDS, after its part of the trial was done) is ended by
 # its own watchdog's SIGALRM (ephem_core.ros.spin): what subprocess reports then (a shell says 142).
-TEARDOWN_HUNG = -14  # -signal.SIGALRM
+TEARDOWN_HUNG = -int(signal.SIGALRM)
 NAME_MAX = 255  # bytes in one file name (Linux file systems)
 
 
