@@ -232,7 +232,7 @@ TRIAL = textwrap.dedent("""
         print(done, flush=True)
         if done == 300:  # wait here for the test's signal (bounded), so the trial cannot end first
             import time
-            time.sleep(30)
+            time.sleep(120)
     with writer:  # SIGINT: KeyboardInterrupt leaves the with block, which closes the bag
         run_trial(spec, sinks=[writer], progress=progress, progress_every=100)
 """)
@@ -249,7 +249,10 @@ def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, sto
         while int(child.stdout.readline() or 0) < 300:
             pass
         child.send_signal(signal.SIGINT if mode == "int" else signal.SIGTERM)
-        child.communicate(timeout=20)
+        # A bound for a hang, not a speed limit: a fresh-clone run beside a 2-trial ROS study (load about 10)
+        # once took more than 20 s here.
+        _, err = child.communicate(timeout=120)
+        assert child.returncode in (0, 130, -signal.SIGINT), err[-2000:]
     finally:
         if child.poll() is None:
             child.kill()
