@@ -239,6 +239,7 @@ TRIAL = textwrap.dedent("""
 
 
 @pytest.mark.subprocess
+@pytest.mark.timeout(240)
 @pytest.mark.parametrize(("storage", "mode"), [("mcap", "int"), ("sqlite3", "term")])
 def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, storage, mode):
     live_rows, _, _ = demo_bags
@@ -251,7 +252,7 @@ def test_interrupted_trial_leaves_a_closed_readable_bag(tmp_path, demo_bags, sto
         child.send_signal(signal.SIGINT if mode == "int" else signal.SIGTERM)
         # A bound for a hang, not a speed limit: a fresh-clone run beside a 2-trial ROS study (load about 10)
         # once took more than 20 s here.
-        _, err = child.communicate(timeout=120)
+        _, err = child.communicate(timeout=60)
         assert child.returncode in (0, 130, -signal.SIGINT), err[-2000:]
     finally:
         if child.poll() is None:
