@@ -158,7 +158,8 @@ def _teardown(executor: Executor, nodes: Sequence[Node], teardown_max: float | N
     stderr and, a second later, SIGALRM ends the process (``cli.TEARDOWN_HUNG``)."""
     # Seen once in ~20 trials (gdb): rcl_node_fini -> Fast DDS's destroy_participant waiting, at
     # full CPU and forever, in set_listener for a discovery callback that waits on a lock the
-    # destroying thread holds, while the trial's other participants leave. Python's signal
+    # destroying thread holds, while the trial's other participants leave. Seen again in a world,
+    # 1 of 8 20000-step trials: EventsExecutor.shutdown -> an event handler's __exit__. Python's signal
     # handlers never run again; faulthandler's watchdog is a C thread and still can, and SIGALRM's
     # default action is the kernel's. Its own status says "hung in teardown" to swarm, where
     # faulthandler's exit (1) would say "failed".
