@@ -59,9 +59,9 @@ _HEAD = f"""<?xml version="1.0" encoding="UTF-8" ?>
 """
 # Fast DDS (2.10 on) matches no writer of this participant with a reader of it: an agents process's robots
 # publish the knowledge messages its host reads, and DDS would hand each one back to the process that has it
-# already. Per message that costs the robot 14 us of CPU in its publish (20.0 against 5.6 us without a
-# reader) and the host a take, a code check and a deserialisation (docs/performance.md, "A process's own
-# messages"). The ROS graph still shows the host's subscription.
+# already. Per message that costs the robot about 13 us of CPU in its publish (15.6-17.7 against 3.0-3.5 us
+# without a reader, bench/publish_cost_bench.py) and the host a take, a code check and a deserialisation
+# (docs/performance.md, "A process's own messages"). The ROS graph still shows the host's subscription.
 _IGNORE_LOCAL_ENDPOINTS = """    <participant profile_name="ephem_participant" is_default_profile="true">
       <rtps><propertiesPolicy><properties>
         <property><name>fastdds.ignore_local_endpoints</name><value>true</value></property>
